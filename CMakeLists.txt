@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.25)
+project(omnilux
+  VERSION 0.1.0
+  DESCRIPTION "Measured-light AR compositing daemon for a mounted capture rig"
+  LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+include(GNUInstallDirs)
+include(CTest)
+
+option(OMNILUX_WERROR "Treat compiler warnings as errors" OFF)
+set(OMNILUX_SANITIZE "" CACHE STRING "Sanitizers: empty, 'address;undefined' or 'thread'")
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+include(OmniluxTargets)
+include(OmniluxDependencies)
+
+configure_file(cmake/build_config.h.in ${PROJECT_BINARY_DIR}/generated/omnilux/build_config.h @ONLY)
+
+# The link graph points only down: core <- drivers, pipeline; pipeline <- render;
+# drivers, render <- sim; all of them <- config <- daemon.
+add_subdirectory(core)
+add_subdirectory(drivers)
+add_subdirectory(pipeline)
+add_subdirectory(render)
+add_subdirectory(sim)
+add_subdirectory(config)
+add_subdirectory(daemon)
+
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()
+
+install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+omnilux_print_summary()

@@ -1,0 +1,27 @@
+# Helpers shared by every omnilux target: warnings, sanitizers, include layout.
+
+function(omnilux_target_defaults target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(OMNILUX_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+  if(OMNILUX_SANITIZE)
+    list(JOIN OMNILUX_SANITIZE "," _san)
+    target_compile_options(${target} PRIVATE -fsanitize=${_san} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    target_link_options(${target} PUBLIC -fsanitize=${_san})
+  endif()
+endfunction()
+
+# omnilux_library(NAME SOURCES ... [PUBLIC_LINKS ...] [PRIVATE_LINKS ...])
+# Declares omnilux_NAME with the repository root as its include root, so headers are
+# included as "core/result.h".
+function(omnilux_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_LINKS;PRIVATE_LINKS" ${ARGN})
+  add_library(omnilux_${name} STATIC ${ARG_SOURCES})
+  add_library(omnilux::${name} ALIAS omnilux_${name})
+  target_include_directories(omnilux_${name} PUBLIC
+    ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
+  target_link_libraries(omnilux_${name} PUBLIC ${ARG_PUBLIC_LINKS} PRIVATE ${ARG_PRIVATE_LINKS})
+  set_target_properties(omnilux_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  omnilux_target_defaults(omnilux_${name})
+endfunction()

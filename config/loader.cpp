@@ -1,0 +1,302 @@
+#include "config/loader.h"
+
+#include <algorithm>
+#include <fstream>
+#include <sstream>
+
+#include "core/log.h"
+
+namespace omnilux {
+namespace {
+
+using config::Schema;
+
+const Schema<DaemonOptions>& daemon_schema() {
+  static const Schema<DaemonOptions> s = [] {
+    Schema<DaemonOptions> s;
+    s.value(&DaemonOptions::state_dir, "state_dir",
+            "Folder of the last good calibration, radiance map and layers; $STATE_DIRECTORY wins under systemd.");
+    s.word(&DaemonOptions::log_level, "log_level", log_level_names(), "Least severe log message written.");
+    s.value(&DaemonOptions::http_listen, "http_listen",
+            "Control API address HOST:PORT (status, metrics, rebuild); empty disables it.");
+    s.value(&DaemonOptions::http_token, "http_token",
+            "Bearer token the control API requires; mandatory on a non-loopback address.");
+    return s;
+  }();
+  return s;
+}
+
+const Schema<CapturePosition>& position_schema() {
+  static const Schema<CapturePosition> s = [] {
+    Schema<CapturePosition> s;
+    s.word(&CapturePosition::tag, "tag", {"C1", "C2"}, "Which of the paper's two capture positions this is.");
+    s.required();
+    s.value(&CapturePosition::position_m, "position_m", "Projection centre in the world (board) frame, metres.");
+    s.required();
+    s.value(&CapturePosition::rotation_deg, "rotation_deg",
+            "Orientation R = Rz(z)·Ry(y)·Rx(x) in degrees; zero looks straight up (+z).");
+    return s;
+  }();
+  return s;
+}
+
+bool is_fisheye(const CameraOptions& c) { return c.role == CameraRole::kFisheye; }
+
+const Schema<CameraOptions>& camera_schema() {
+  static const Schema<CameraOptions> s = [] {
+    Schema<CameraOptions> s;
+    s.value(&CameraOptions::name, "name", "Unique name of the camera.");
+    s.required();
+    s.choice(&CameraOptions::role, "role", {{"viewport", CameraRole::kViewport}, {"fisheye", CameraRole::kFisheye}},
+             "What the camera does: the live viewport, or the fisheye that measures the light.");
+    s.required();
+    s.choice(&CameraOptions::driver, "driver",
+             {{"replay", DriverKind::kReplay},
+              {"sim", DriverKind::kSim},
+              {"v4l2", DriverKind::kV4l2},
+              {"aravis", DriverKind::kAravis},
+              {"libcamera", DriverKind::kLibcamera}},
+             "Camera backend.");
+    s.required();
+    s.value(&CameraOptions::device, "device",
+            "Recording folder (replay), scene file (sim), device node (v4l2), device id (aravis, libcamera); "
+            "empty: the first found.");
+    std::vector<std::pair<std::string, PixelFormat>> formats;
+    for (const std::string& name : pixel_format_names()) formats.emplace_back(name, *parse_pixel_format(name));
+    s.choice(&CameraOptions::pixel_format, "pixel_format", formats, "Pixel format to negotiate.");
+    s.value(&CameraOptions::width, "width", "Image width in pixels; 0: the driver's default.");
+    s.value(&CameraOptions::height, "height", "Image height in pixels; 0: the driver's default.");
+    s.value(&CameraOptions::exposure_us, "exposure_us", "Streaming exposure in µs; 0: leave the camera's setting.");
+    s.value(&CameraOptions::exposures_us, "exposures_us", "Shutter bracket in µs, strictly increasing.");
+    s.only_if(is_fisheye, "role = \"fisheye\"");
+    s.value(&CameraOptions::gain, "gain", "Linear analogue gain.");
+    s.value(&CameraOptions::frame_rate_hz, "frame_rate_hz", "Frame rate to request.");
+    s.table_array(&CameraOptions::positions, "positions", position_schema(),
+                  "Capture positions of a fisheye camera ([[cameras.positions]]).");
+    s.only_if(is_fisheye, "role = \"fisheye\"");
+    s.value(&CameraOptions::intrinsics_file, "intrinsics_file",
+            "Calibration JSON of this camera; empty: calibrate from the board at start.");
+    return s;
+  }();
+  return s;
+}
+
+const Schema<BoardOptions>& board_schema() {
+  static const Schema<BoardOptions> s = [] {
+    Schema<BoardOptions> s;
+    s.choice(&BoardOptions::pattern, "pattern",
+             {{"symmetric_circles", BoardPattern::kSymmetricCircles},
+              {"asymmetric_circles", BoardPattern::kAsymmetricCircles},
+              {"chessboard", BoardPattern::kChessboard}},
+             "Calibration target on the table.");
+    s.value(&BoardOptions::rows, "rows", "Dots (or inner corners) per column.");
+    s.value(&BoardOptions::cols, "cols", "Dots (or inner corners) per row.");
+    s.value(&BoardOptions::pitch_m, "pitch_m", "Centre-to-centre spacing in metres.");
+    s.value(&BoardOptions::dot_diameter_m, "dot_diameter_m", "Dot diameter in metres (circle grids).");
+    s.choice(&BoardOptions::marker, "marker", {{"none", BoardMarker::kNone}, {"corner", BoardMarker::kCorner}},
+             "How the board's orientation is fixed: by convention, or by a larger dot at row 0, column 0.");
+    s.value(&BoardOptions::albedo, "albedo", "Diffuse reflectance of the board's white, for the photometric link.");
+    return s;
+  }();
+  return s;
+}
+
+const Schema<MapOptions>& map_schema() {
+  static const Schema<MapOptions> s = [] {
+    Schema<MapOptions> s;
+    s.value(&MapOptions::feature_count, "feature_count", "Tomasi–Kanade corners per fisheye image.");
+    s.value(&MapOptions::feature_quality, "feature_quality", "Corner quality level relative to the best.");
+    s.value(&MapOptions::feature_min_distance_px, "feature_min_distance_px", "Minimum spacing of corners in pixels.");
+    s.value(&MapOptions::stereo_angle_tol_deg, "stereo_angle_tol_deg",
+            "Largest closest-approach distance of two rays, over their range, as an angle.");
+    s.value(&MapOptions::min_parallax_deg, "min_parallax_deg", "Matches with less parallax are not triangulated.");
+    s.choice(&MapOptions::falloff, "falloff",
+             {{"sato1999", FalloffModel::kSato1999}, {"none", FalloffModel::kNone},
+              {"flat_field", FalloffModel::kFlatField}},
+             "Fisheye lens falloff compensation.");
+    s.value(&MapOptions::flat_field_file, "flat_field_file", "Measured flat-field image (falloff = \"flat_field\").");
+    s.value(&MapOptions::theta_max_deg, "theta_max_deg", "Fisheye pixels beyond this angle off the axis are masked.");
+    s.value(&MapOptions::ground_height_m, "ground_height_m", "Height of the floor below the table top (z = 0), metres.");
+    s.value(&MapOptions::rebuild_interval_s, "rebuild_interval_s", "Periodic rebuild interval; 0: no periodic rebuild.");
+    s.value(&MapOptions::light_change_threshold, "light_change_threshold",
+            "Change of the mean log-radiance of a metering frame that triggers a rebuild.");
+    return s;
+  }();
+  return s;
+}
+
+bool is_mesh(const ObjectOptions& o) { return o.primitive == Primitive::kMesh; }
+
+const Schema<ObjectOptions>& object_schema() {
+  static const Schema<ObjectOptions> s = [] {
+    Schema<ObjectOptions> s;
+    s.value(&ObjectOptions::name, "name", "Unique name of the object.");
+    s.required();
+    s.choice(&ObjectOptions::primitive, "primitive",
+             {{"sphere", Primitive::kSphere},
+              {"cube", Primitive::kCube},
+              {"dodecahedron", Primitive::kDodecahedron},
+              {"hemisphere", Primitive::kHemisphere},
+              {"mesh", Primitive::kMesh}},
+             "Built-in shape, or a mesh file.");
+    s.value(&ObjectOptions::mesh_file, "mesh_file", "OBJ or PLY file.");
+    s.only_if(is_mesh, "primitive = \"mesh\"");
+    s.value(&ObjectOptions::position_m, "position_m", "Position in the world (board) frame, metres.");
+    s.value(&ObjectOptions::rotation_deg, "rotation_deg", "Orientation R = Rz(z)·Ry(y)·Rx(x) in degrees.");
+    s.value(&ObjectOptions::scale_m, "scale_m", "Radius, half edge, or scale of the mesh, metres.");
+    s.value_at<std::array<double, 3>>("kd", [](auto& o) -> auto& { return o.material.kd; },
+                                      "Diffuse reflectance, linear RGB.");
+    s.value_at<std::array<double, 3>>("ks", [](auto& o) -> auto& { return o.material.ks; },
+                                      "Specular reflectance, linear RGB.");
+    s.value_at<double>("sigma", [](auto& o) -> auto& { return o.material.sigma; },
+                       "Surface roughness of the Torrance–Sparrow lobe, radians.");
+    return s;
+  }();
+  return s;
+}
+
+const Schema<RenderOptions>& render_schema() {
+  static const Schema<RenderOptions> s = [] {
+    Schema<RenderOptions> s;
+    s.value(&RenderOptions::dome_frequency, "dome_frequency", "Geodesic dome frequency ν (10ν² + 2 nodes).");
+    s.value(&RenderOptions::irradiance_rel_error, "irradiance_rel_error",
+            "Error budget: the cheapest method meeting it is chosen; 0 uses dome_frequency as is.");
+    s.value(&RenderOptions::edge_samples, "edge_samples", "Rays per viewport pixel on object edges.");
+    s.value(&RenderOptions::threads, "threads", "Render threads; 0: all cores.");
+    return s;
+  }();
+  return s;
+}
+
+bool is_window(const OutputOptions& o) { return o.kind == OutputKind::kWindow; }
+bool is_files(const OutputOptions& o) { return o.kind == OutputKind::kFiles; }
+bool is_http(const OutputOptions& o) { return o.kind == OutputKind::kHttp; }
+
+const Schema<OutputOptions>& output_schema() {
+  static const Schema<OutputOptions> s = [] {
+    Schema<OutputOptions> s;
+    s.choice(&OutputOptions::kind, "kind",
+             {{"window", OutputKind::kWindow}, {"files", OutputKind::kFiles}, {"http", OutputKind::kHttp}},
+             "Where composites go.");
+    s.required();
+    s.value(&OutputOptions::monitor, "monitor", "Monitor index.");
+    s.only_if(is_window, "kind = \"window\"");
+    s.value(&OutputOptions::fullscreen, "fullscreen", "Full screen on that monitor.");
+    s.only_if(is_window, "kind = \"window\"");
+    s.value(&OutputOptions::dir, "dir", "Folder the composites are written to.");
+    s.only_if(is_files, "kind = \"files\"");
+    s.value(&OutputOptions::every_n, "every_n", "Write every Nth composite.");
+    s.only_if(is_files, "kind = \"files\"");
+    s.choice(&OutputOptions::format, "format", {{"png", ImageFileFormat::kPng}, {"exr", ImageFileFormat::kExr}},
+             "PNG (8-bit) or EXR (linear).");
+    s.only_if(is_files, "kind = \"files\"");
+    s.value(&OutputOptions::stream_fps, "stream_fps", "Frame rate of /stream.mjpg.");
+    s.only_if(is_http, "kind = \"http\"");
+    s.value(&OutputOptions::jpeg_quality, "jpeg_quality", "JPEG quality of /stream.mjpg.");
+    s.only_if(is_http, "kind = \"http\"");
+    return s;
+  }();
+  return s;
+}
+
+const Schema<RigConfig>& rig_schema() {
+  static const Schema<RigConfig> s = [] {
+    Schema<RigConfig> s;
+    s.table(&RigConfig::daemon, "daemon", daemon_schema(), "The daemon.");
+    s.table_array(&RigConfig::cameras, "cameras", camera_schema(), "The rig's cameras ([[cameras]]).");
+    s.table(&RigConfig::board, "board", board_schema(), "The calibration board.");
+    s.table(&RigConfig::map, "map", map_schema(), "The radiance-map build.");
+    s.table_array(&RigConfig::objects, "objects", object_schema(), "Virtual objects ([[objects]]).");
+    s.table(&RigConfig::render, "render", render_schema(), "The renderer.");
+    s.table_array(&RigConfig::outputs, "outputs", output_schema(), "Outputs ([[outputs]]).");
+    return s;
+  }();
+  return s;
+}
+
+}  // namespace
+
+std::string ConfigLoad::report() const {
+  std::string out;
+  for (const auto& d : diagnostics) out += d.format() + "\n";
+  return out;
+}
+
+ConfigLoad parse_config(std::string_view text, const std::string& file_name) {
+  ConfigLoad load;
+  toml::table root;
+  try {
+    root = toml::parse(text, file_name);
+  } catch (const toml::parse_error& e) {
+    load.diagnostics.push_back(
+        {file_name, config::location_of(e.source()), "", "TOML syntax error: " + std::string(e.description())});
+    return load;
+  }
+  config::Reader reader(file_name);
+  reader.remember("", {1, 1});
+  RigConfig cfg;
+  rig_schema().read_table(cfg, root, "", reader);
+  std::vector<config::Diagnostic> diagnostics = reader.diagnostics();
+  // Range and consistency checks only make sense on well-typed values.
+  if (diagnostics.empty()) {
+    for (const Problem& p : cfg.validate()) {
+      diagnostics.push_back({file_name, reader.locate(p.field), p.field, p.message});
+    }
+  }
+  std::stable_sort(diagnostics.begin(), diagnostics.end(), [](const auto& a, const auto& b) {
+    return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
+  });
+  load.diagnostics = std::move(diagnostics);
+  if (load.diagnostics.empty()) load.config = std::move(cfg);
+  return load;
+}
+
+ConfigLoad load_config_file(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) {
+    ConfigLoad load;
+    load.diagnostics.push_back({file.string(), {0, 0}, "", "cannot read the file"});
+    return load;
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  return parse_config(text.str(), file.string());
+}
+
+Result<RigConfig> load_config(const std::filesystem::path& file) {
+  ConfigLoad load = load_config_file(file);
+  if (!load.ok()) {
+    std::string report = load.report();
+    if (!report.empty() && report.back() == '\n') report.pop_back();
+    return fail(ErrorCode::kInvalidInput, report);
+  }
+  return std::move(*load.config);
+}
+
+std::string to_toml(const RigConfig& config) {
+  config::Emitter e;
+  rig_schema().write_table(config, "", e);
+  return e.text();
+}
+
+std::vector<config::DocRow> config_reference() {
+  std::vector<config::DocRow> rows;
+  rig_schema().document("", rows);
+  return rows;
+}
+
+std::string config_reference_markdown() {
+  std::string out = "| key | type | default | meaning |\n|---|---|---|---|\n";
+  for (const auto& row : config_reference()) {
+    out += "| `" + row.key + "` | " + row.type + " | `" + row.default_value + "` | " + row.doc + " |\n";
+  }
+  return out;
+}
+
+std::filesystem::path resolve_config_path(const std::filesystem::path& config_file, const std::string& value) {
+  const std::filesystem::path p(value);
+  if (p.empty() || p.is_absolute()) return p;
+  return (config_file.parent_path() / p).lexically_normal();
+}
+
+}  // namespace omnilux

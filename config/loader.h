@@ -1,0 +1,45 @@
+// Reading, validating and printing rig configuration files.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "config/rig_config.h"
+#include "config/schema.h"
+#include "core/result.h"
+
+namespace omnilux {
+
+struct ConfigLoad {
+  std::optional<RigConfig> config;        // set when there is no diagnostic
+  std::vector<config::Diagnostic> diagnostics;  // every problem, in file order
+
+  bool ok() const { return config.has_value(); }
+  // One line per diagnostic.
+  std::string report() const;
+};
+
+// Parses TOML text and validates it; `file_name` is used in the diagnostics.
+ConfigLoad parse_config(std::string_view text, const std::string& file_name);
+
+// Reads a file and parses it; an unreadable file is one diagnostic.
+ConfigLoad load_config_file(const std::filesystem::path& file);
+
+// The same, as a Result whose failure message holds every diagnostic, one per line.
+Result<RigConfig> load_config(const std::filesystem::path& file);
+
+// The effective configuration (defaults filled in) as TOML that parses back equal.
+std::string to_toml(const RigConfig& config);
+
+// The reference of every key: a Markdown table, the one the README carries.
+std::vector<config::DocRow> config_reference();
+std::string config_reference_markdown();
+
+// Resolves a path given in a config file: relative paths are relative to the folder of
+// the config file.
+std::filesystem::path resolve_config_path(const std::filesystem::path& config_file, const std::string& value);
+
+}  // namespace omnilux

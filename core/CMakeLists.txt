@@ -1,0 +1,10 @@
+omnilux_library(core
+  SOURCES
+    error.cpp
+    log.cpp
+    problem.cpp
+    strings.cpp
+  PUBLIC_LINKS
+    spdlog::spdlog fmt::fmt Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads
+  PRIVATE_LINKS
+    PkgConfig::SYSTEMD)

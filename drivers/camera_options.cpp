@@ -1,0 +1,69 @@
+#include "drivers/camera_options.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <set>
+
+namespace omnilux {
+namespace {
+
+bool valid_name(const std::string& name) {
+  return !name.empty() && std::all_of(name.begin(), name.end(), [](unsigned char c) {
+    return std::isalnum(c) || c == '_' || c == '-';
+  });
+}
+
+}  // namespace
+
+Problems CameraOptions::validate() const {
+  Problems problems;
+  auto problem = [&](std::string field, std::string message) {
+    problems.push_back({std::move(field), std::move(message)});
+  };
+  if (!valid_name(name)) problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  if (width < 0) problem("width", "must be positive, or 0 for the driver's default");
+  if (height < 0) problem("height", "must be positive, or 0 for the driver's default");
+  if ((width == 0) != (height == 0)) problem(width == 0 ? "width" : "height", "set width and height together");
+  if (!(exposure_us >= 0) || !std::isfinite(exposure_us)) problem("exposure_us", "must be a finite non-negative time");
+  if (!(gain > 0) || !std::isfinite(gain)) problem("gain", "must be positive");
+  if (!(frame_rate_hz > 0) || !std::isfinite(frame_rate_hz)) problem("frame_rate_hz", "must be positive");
+
+  for (std::size_t i = 0; i < exposures_us.size(); ++i) {
+    if (!(exposures_us[i] > 0) || !std::isfinite(exposures_us[i])) {
+      problem("exposures_us", "every exposure must be positive");
+      break;
+    }
+    if (i > 0 && !(exposures_us[i] > exposures_us[i - 1])) {
+      problem("exposures_us", "must be strictly increasing");
+      break;
+    }
+  }
+
+  if (role == CameraRole::kFisheye) {
+    if (exposures_us.empty()) problem("exposures_us", "a fisheye camera needs a bracket of exposures");
+    if (positions.empty()) problem("positions", "a fisheye camera needs at least one capture position (C1, C2)");
+  }
+  std::set<std::string> tags;
+  for (std::size_t i = 0; i < positions.size(); ++i) {
+    const std::string field = "positions[" + std::to_string(i) + "]";
+    const CapturePosition& p = positions[i];
+    if (p.tag != "C1" && p.tag != "C2") problem(field + ".tag", "must be \"C1\" or \"C2\"");
+    else if (!tags.insert(p.tag).second) problem(field + ".tag", "position " + p.tag + " is given twice");
+    for (double v : p.position_m) {
+      if (!std::isfinite(v)) {
+        problem(field + ".position_m", "must be finite");
+        break;
+      }
+    }
+    for (double v : p.rotation_deg) {
+      if (!std::isfinite(v)) {
+        problem(field + ".rotation_deg", "must be finite");
+        break;
+      }
+    }
+  }
+  return problems;
+}
+
+}  // namespace omnilux

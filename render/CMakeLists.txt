@@ -1,0 +1,6 @@
+omnilux_library(render
+  SOURCES
+    object_options.cpp
+    render_options.cpp
+  PUBLIC_LINKS
+    omnilux::pipeline)

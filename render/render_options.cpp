@@ -1,0 +1,18 @@
+#include "render/render_options.h"
+
+#include <cmath>
+
+namespace omnilux {
+
+Problems RenderOptions::validate() const {
+  Problems problems;
+  if (dome_frequency < 1 || dome_frequency > 128) problems.push_back({"dome_frequency", "must be in [1, 128]"});
+  if (!(irradiance_rel_error >= 0 && irradiance_rel_error < 1)) {
+    problems.push_back({"irradiance_rel_error", "must be in [0, 1) (0 uses dome_frequency as is)"});
+  }
+  if (edge_samples < 1 || edge_samples > 64) problems.push_back({"edge_samples", "must be in [1, 64]"});
+  if (threads < 0) problems.push_back({"threads", "must be non-negative (0: all cores)"});
+  return problems;
+}
+
+}  // namespace omnilux

@@ -1,0 +1,23 @@
+// Options of the superimposition renderer: [render] in the config.
+#pragma once
+
+#include "core/problem.h"
+
+namespace omnilux {
+
+struct RenderOptions {
+  // Geodesic dome frequency ν: 10ν² + 2 nodes on the sphere. The paper's ~1048 nodes
+  // in the hemisphere is ν = 14.
+  int dome_frequency = 14;
+  // When positive, the renderer picks the cheapest method and dome frequency whose
+  // estimated relative irradiance error stays below this; 0 uses dome_frequency as is.
+  double irradiance_rel_error = 0;
+  int edge_samples = 4;  // rays per viewport pixel on object edges (antialiasing)
+  int threads = 0;       // worker threads for rendering; 0: all cores
+
+  bool operator==(const RenderOptions&) const = default;
+
+  Problems validate() const;
+};
+
+}  // namespace omnilux

@@ -1,0 +1,107 @@
+#include "daemon/cli.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "daemon/command.h"
+
+namespace omnilux {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+
+CliRun run(std::vector<std::string> args) {
+  args.insert(args.begin(), "omnilux");
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  CliRun r;
+  testing::internal::CaptureStdout();
+  testing::internal::CaptureStderr();
+  r.status = run_cli(static_cast<int>(argv.size()), argv.data());
+  r.out = testing::internal::GetCapturedStdout();
+  r.err = testing::internal::GetCapturedStderr();
+  return r;
+}
+
+const std::string kExample = std::string(OMNILUX_SOURCE_DIR) + "/config/examples/lab-replay.toml";
+
+TEST(Cli, CheckConfigPrintsTheEffectiveConfiguration) {
+  const CliRun r = run({"check-config", kExample});
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("[daemon]"), std::string::npos);
+  EXPECT_NE(r.out.find("[[cameras.positions]]"), std::string::npos);
+}
+
+TEST(Cli, CheckConfigOfABrokenCopyExitsTwoNamingFileLineAndKey) {
+  const fs::path broken = fs::temp_directory_path() / "omnilux-cli-broken.toml";
+  {
+    std::ifstream in(kExample);
+    std::ofstream out(broken);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.rfind("exposures_us", 0) == 0) line = "exposures_us = [4000.0, 1000.0]";
+      out << line << '\n';
+    }
+  }
+  const CliRun r = run({"check-config", broken.string()});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(broken.string() + ":"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(": cameras[1].exposures_us: must be strictly increasing"), std::string::npos) << r.err;
+  fs::remove(broken);
+}
+
+TEST(Cli, CheckConfigWithoutFileIsBadUsage) {
+  EXPECT_EQ(run({"check-config"}).status, 2);
+}
+
+TEST(Cli, UnknownSubcommandOrOptionIsBadUsage) {
+  EXPECT_EQ(run({"frobnicate"}).status, 2);
+  EXPECT_EQ(run({"check-config", "--no-such-flag", kExample}).status, 2);
+  EXPECT_EQ(run({}).status, 2);
+}
+
+TEST(Cli, EverySubcommandHasHelp) {
+  for (const CommandInfo& info : command_table()) {
+    const CliRun r = run({info.name, "--help"});
+    EXPECT_EQ(r.status, 0) << info.name;
+    EXPECT_NE(r.out.find(info.summary), std::string::npos) << info.name << ":\n" << r.out;
+  }
+}
+
+TEST(Cli, SubcommandsOfDesignSectionSixAllExist) {
+  std::vector<std::string> names;
+  for (const CommandInfo& info : command_table()) names.push_back(info.name);
+  for (const char* expected :
+       {"run", "sim", "record", "calibrate", "hdr", "map", "composite", "probe", "bench", "check-config"}) {
+    EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
+  }
+}
+
+TEST(Cli, SubcommandNotBuiltSaysSoAndFails) {
+  for (const CommandInfo& info : command_table()) {
+    if (info.make) continue;
+    const CliRun r = run({info.name});
+    EXPECT_EQ(r.status, 1) << info.name;
+    EXPECT_NE(r.err.find("not implemented"), std::string::npos) << info.name;
+  }
+}
+
+TEST(Cli, ReferenceIsMarkdown) {
+  const CliRun r = run({"check-config", "--reference"});
+  EXPECT_EQ(r.status, 0);
+  EXPECT_EQ(r.out.rfind("| key | type | default | meaning |", 0), 0u);
+  EXPECT_NE(r.out.find("| `cameras[].exposures_us` |"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace omnilux
