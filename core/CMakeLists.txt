@@ -1,10 +1,11 @@
 omnilux_library(core
   SOURCES
     error.cpp
+    exr_io.cpp
     log.cpp
     problem.cpp
     strings.cpp
   PUBLIC_LINKS
     spdlog::spdlog fmt::fmt Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads
   PRIVATE_LINKS
-    PkgConfig::SYSTEMD)
+    PkgConfig::SYSTEMD OpenEXR::OpenEXR)

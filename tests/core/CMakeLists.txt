@@ -1,3 +1,3 @@
 omnilux_test(omnilux_core_tests
-  SOURCES result_test.cpp strings_test.cpp
-  LINKS omnilux::core)
+  SOURCES exr_io_test.cpp result_test.cpp strings_test.cpp
+  LINKS omnilux::core OpenEXR::OpenEXR)
