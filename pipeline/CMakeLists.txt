@@ -2,5 +2,6 @@ omnilux_library(pipeline
   SOURCES
     board_options.cpp
     map_options.cpp
+    tsai_camera.cpp
   PUBLIC_LINKS
-    omnilux::core)
+    omnilux::core nlohmann_json::nlohmann_json)
