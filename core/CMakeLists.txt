@@ -4,6 +4,7 @@ omnilux_library(core
     exr_io.cpp
     log.cpp
     problem.cpp
+    rotation.cpp
     strings.cpp
   PUBLIC_LINKS
     spdlog::spdlog fmt::fmt Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads

@@ -1,6 +1,8 @@
 omnilux_library(pipeline
   SOURCES
     board_options.cpp
+    fisheye_camera.cpp
+    lens_falloff.cpp
     map_options.cpp
     tsai_camera.cpp
   PUBLIC_LINKS
