@@ -29,13 +29,14 @@ include(OmniluxDependencies)
 configure_file(cmake/build_config.h.in ${PROJECT_BINARY_DIR}/generated/omnilux/build_config.h @ONLY)
 
 # The link graph points only down: core <- drivers, pipeline; pipeline <- render;
-# drivers, render <- sim; all of them <- config <- daemon.
+# drivers, render <- sim; all of them <- config <- bench <- daemon.
 add_subdirectory(core)
 add_subdirectory(drivers)
 add_subdirectory(pipeline)
 add_subdirectory(render)
 add_subdirectory(sim)
 add_subdirectory(config)
+add_subdirectory(bench)
 add_subdirectory(daemon)
 
 if(BUILD_TESTING)

@@ -1,9 +1,10 @@
 omnilux_library(daemon
   SOURCES
     cli.cpp
+    commands/bench.cpp
     commands/check_config.cpp
   PUBLIC_LINKS
-    omnilux::config
+    omnilux::bench
   PRIVATE_LINKS
     CLI11::CLI11)
 

@@ -25,7 +25,7 @@ const std::vector<CommandInfo>& command_table() {
       {"map", "Build the radiance map from the two HDR fisheye images of a recording.", nullptr},
       {"composite", "Composite the virtual objects into a recorded viewport frame.", nullptr},
       {"probe", "Render the radiance map as an equirectangular environment map seen from a point.", nullptr},
-      {"bench", "Run a speed-against-error benchmark of one stage.", nullptr},
+      {"bench", "Run a speed-against-error benchmark of one stage.", make_bench_command},
       {"check-config", "Validate a config file and print the effective configuration.", make_check_config_command},
   };
   return table;

@@ -33,6 +33,7 @@ struct CommandInfo {
 const std::vector<CommandInfo>& command_table();
 
 // The factories of the commands that exist, one per file in daemon/commands/.
+std::unique_ptr<Command> make_bench_command();
 std::unique_ptr<Command> make_check_config_command();
 
 }  // namespace omnilux

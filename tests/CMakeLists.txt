@@ -14,5 +14,6 @@ endfunction()
 
 add_subdirectory(core)
 add_subdirectory(config)
+add_subdirectory(bench)
 add_subdirectory(daemon)
 add_subdirectory(pipeline)

@@ -96,6 +96,12 @@ TEST(Cli, SubcommandNotBuiltSaysSoAndFails) {
   }
 }
 
+TEST(Cli, UnknownBenchStageIsBadUsage) {
+  const CliRun r = run({"bench", "no-such-stage"});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("unknown stage 'no-such-stage'"), std::string::npos) << r.err;
+}
+
 TEST(Cli, ReferenceIsMarkdown) {
   const CliRun r = run({"check-config", "--reference"});
   EXPECT_EQ(r.status, 0);

@@ -1,0 +1,8 @@
+# Benchmarks sit above every module they measure and below the CLI.
+omnilux_library(bench
+  SOURCES
+    bench.cpp
+    stages.cpp
+  PUBLIC_LINKS
+    omnilux::config nlohmann_json::nlohmann_json)
+target_compile_definitions(omnilux_bench PRIVATE OMNILUX_BENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
