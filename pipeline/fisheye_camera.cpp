@@ -79,7 +79,7 @@ FisheyeCamera::FisheyeCamera(FisheyeIntrinsics intrinsics, CameraPose pose)
   const auto& k = intrinsics_.distortion;
   theta_valid_max_ = kPi;
   double prev = 0;
-  for (int i = 1; i <= kMonotonicitySamples; ++i) {
+  for (int i = 1; !k.empty() && i <= kMonotonicitySamples; ++i) {
     const double theta = kPi * i / kMonotonicitySamples;
     if (distortion_slope(k, theta) <= 0) {
       double lo = prev;

@@ -1,0 +1,72 @@
+#include "pipeline/radiance_map.h"
+
+#include <cmath>
+#include <string>
+
+#include "core/error.h"
+
+namespace omnilux {
+
+std::optional<Eigen::Vector3f> sample_rgb(const cv::Mat& bgr, const cv::Mat& mask, const Eigen::Vector2d& pixel) {
+  if (!(std::isfinite(pixel.x()) && std::isfinite(pixel.y()))) return std::nullopt;
+  const double fx = std::floor(pixel.x());
+  const double fy = std::floor(pixel.y());
+  if (fx < -1 || fy < -1 || fx >= bgr.cols || fy >= bgr.rows) return std::nullopt;
+  const int x0 = static_cast<int>(fx);
+  const int y0 = static_cast<int>(fy);
+  const double ax = pixel.x() - fx;
+  const double ay = pixel.y() - fy;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double weight = 0;
+  for (int dy = 0; dy < 2; ++dy) {
+    const int y = y0 + dy;
+    if (y < 0 || y >= bgr.rows) continue;
+    for (int dx = 0; dx < 2; ++dx) {
+      const int x = x0 + dx;
+      if (x < 0 || x >= bgr.cols || mask.at<uchar>(y, x) == 0) continue;
+      const double w = (dx ? ax : 1 - ax) * (dy ? ay : 1 - ay);
+      const cv::Vec3f& v = bgr.at<cv::Vec3f>(y, x);
+      sum += w * Eigen::Vector3d(v[2], v[1], v[0]);
+      weight += w;
+    }
+  }
+  // A sample right on a valid pixel's far edge has weight 0 from it: treat as missing.
+  constexpr double kMinWeight = 1e-9;
+  if (weight < kMinWeight) return std::nullopt;
+  return (sum / weight).cast<float>();
+}
+
+std::optional<Eigen::Vector3f> RadianceMap::environment_radiance(const Eigen::Vector3d& direction_world) const {
+  if (!fev1 || fev1_radiance.empty()) return std::nullopt;
+  const auto pixel = fev1->project(fev1->pose().world_from_camera.transpose() * direction_world);
+  if (!pixel) return std::nullopt;
+  return sample_rgb(fev1_radiance, fev1_mask, *pixel);
+}
+
+void RadianceMap::check_consistent() const {
+  auto bad = [](const std::string& field, const std::string& what) {
+    throw Error(ErrorCode::kInvalidInput, "radiance map: " + field + ": " + what);
+  };
+  const auto nv = static_cast<int>(vertices.size());
+  if (vertex_radiance_rgb.size() != vertices.size()) bad("vertex_radiance_rgb", "one per vertex expected");
+  if (triangle_confidence.size() != triangles.size()) bad("triangle_confidence", "one per triangle expected");
+  if (triangle_source.size() != triangles.size()) bad("triangle_source", "one per triangle expected");
+  for (std::size_t i = 0; i < triangles.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (triangles[i][k] < 0 || triangles[i][k] >= nv) bad("triangles[" + std::to_string(i) + "]", "index out of range");
+    }
+  }
+  for (std::size_t i = 0; i < vertices.size(); ++i) {
+    if (!vertices[i].allFinite()) bad("vertices[" + std::to_string(i) + "]", "not finite");
+  }
+  if (!fev1_radiance.empty()) {
+    if (fev1_radiance.type() != CV_32FC3) bad("fev1_radiance", "expected CV_32FC3");
+    if (fev1_mask.size() != fev1_radiance.size() || fev1_mask.type() != CV_8UC1) bad("fev1_mask", "expected CV_8UC1 of FEV1's size");
+    if (!fev1) bad("fev1", "the camera of the radiance image is missing");
+    if (fev1_radiance.cols != fev1->intrinsics().width || fev1_radiance.rows != fev1->intrinsics().height) {
+      bad("fev1_radiance", "size differs from FEV1's intrinsics");
+    }
+  }
+}
+
+}  // namespace omnilux

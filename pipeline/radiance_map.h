@@ -1,0 +1,97 @@
+// The radiance map (the paper's Section III-B): a triangle mesh of the room in world
+// coordinates whose texture is the radiance FEV1 saw, closed below by a ground plane,
+// with the compensated FEV1 kept for the directions the mesh does not cover.
+//
+// Radiance at a mesh point p is FEV1's compensated radiance in the direction from C1
+// to p: the texture is FEV1 projected from its centre, so radiance_at(p) and
+// environment_radiance(p - C1) are the same lookup. Per-vertex radiance is that lookup
+// at the vertices, for exporters and renderers that prefer vertex colours.
+//
+// Colour: Eigen vectors here are R, G, B; cv::Mat images are B, G, R in memory, as
+// everywhere in omnilux. Radiance is linear, in the HDR merge's relative units.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "pipeline/fisheye_camera.h"
+
+namespace omnilux {
+
+// Where a triangle of the map comes from.
+enum class TriangleSource : std::uint8_t {
+  kStereo,  // Delaunay of matched FEV1 features through their triangulated points
+  kBand,    // fills the gap between the stereo mesh's boundary and the ground
+  kGround,  // the horizontal ground plane closing the lower half
+};
+
+// What the build did, for logs, the map's JSON and the benchmark.
+struct MapBuildStats {
+  int features_fev1 = 0;          // corners + blob points found in FEV1
+  int features_fev2 = 0;
+  int blob_points_fev1 = 0;       // of which centroids and corners of bright blobs
+  int blob_points_fev2 = 0;
+  int candidate_pairs = 0;        // FEV1–FEV2 pairs within the angular tolerance
+  int matched_unique = 0;         // FEV1 features with a single candidate
+  int matched_by_nearest_pixel = 0;  // ambiguities the paper's rule decided
+  int matched_by_mutual_best = 0;    // ... that mutual best match decided after it
+  int matched_by_radiance = 0;       // ... that radiance similarity decided last
+  int rejected_ambiguous = 0;     // ambiguities no rule could decide
+  int rejected_parallel = 0;      // |v1 × v2|² too small, or parallax below the minimum
+  int rejected_behind = 0;        // closest approach behind a camera (t <= 0 or s <= 0)
+  int points = 0;                 // triangulated points in the mesh
+  int spikes_removed = 0;
+  int triangles_stereo = 0;
+  int triangles_band = 0;
+  int triangles_ground = 0;
+  double mean_confidence = 0;     // over stereo triangles FEV2 sees
+  std::vector<std::pair<std::string, double>> stage_ms;  // wall time per stage, in order
+  std::vector<std::string> warnings;                     // degradations worth telling
+
+  bool operator==(const MapBuildStats&) const = default;
+};
+
+struct RadianceMap {
+  // Mesh, world frame (metres). Triangles index vertices; each is wound counter-
+  // clockwise seen from the room's inside (from C1), so normals point inwards.
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<Eigen::Vector3i> triangles;
+  std::vector<Eigen::Vector3f> vertex_radiance_rgb;   // per vertex; 0 where FEV1 does not see it
+  std::vector<float> triangle_confidence;            // per triangle, [0, 1]; 0: no second opinion
+  std::vector<TriangleSource> triangle_source;       // per triangle
+  double ground_height_m = 0;                        // z of the ground plane
+
+  // The cameras of the two captures, and FEV1 compensated for the lens falloff with its
+  // mask (the distant environment and the texture).
+  // (Optional only because a camera has no default; a built or loaded map has both.)
+  std::optional<FisheyeCamera> fev1;
+  std::optional<FisheyeCamera> fev2;
+  cv::Mat fev1_radiance;  // CV_32FC3, B, G, R
+  cv::Mat fev1_mask;      // CV_8UC1, 255 where fev1_radiance is valid
+
+  MapBuildStats stats;
+
+  // FEV1's compensated radiance in a world direction (any length > 0), bilinear over the
+  // valid pixels; empty where FEV1 has no valid pixel (masked, or outside its field).
+  std::optional<Eigen::Vector3f> environment_radiance(const Eigen::Vector3d& direction_world) const;
+  // The texture at a world point: FEV1's radiance in the direction from C1 to it.
+  std::optional<Eigen::Vector3f> radiance_at(const Eigen::Vector3d& point_world) const {
+    if (!fev1) return std::nullopt;
+    return environment_radiance(point_world - fev1->pose().position_m);
+  }
+
+  // Checks sizes and indices; throws omnilux::Error (kInvalidInput) naming the field.
+  void check_consistent() const;
+};
+
+// Bilinear sample of a CV_32FC3 BGR image at a pixel, over the pixels `mask` marks
+// valid (weights renormalised); empty when none of the four neighbours is valid.
+std::optional<Eigen::Vector3f> sample_rgb(const cv::Mat& bgr, const cv::Mat& mask, const Eigen::Vector2d& pixel);
+
+}  // namespace omnilux

@@ -1,0 +1,79 @@
+#include "pipeline/radiance_map.h"
+
+#include <gtest/gtest.h>
+
+#include <numbers>
+
+#include "core/error.h"
+
+namespace omnilux {
+namespace {
+
+constexpr float kSampleTol = 1e-5f;  // bilinear weights in double, values stored as float
+
+RadianceMap small_map() {
+  RadianceMap map;
+  FisheyeIntrinsics in;
+  in.width = 64;
+  in.height = 64;
+  in.cx = 32;
+  in.cy = 32;
+  in.f_px = 20;
+  map.fev1.emplace(in, CameraPose::from_config({0.5, 0, 0}, {0, 0, 0}));
+  map.fev2.emplace(in, CameraPose::from_config({-0.5, 0, 0}, {0, 0, 0}));
+  map.fev1_radiance.create(64, 64, CV_32FC3);
+  for (int y = 0; y < 64; ++y) {
+    for (int x = 0; x < 64; ++x) map.fev1_radiance.at<cv::Vec3f>(y, x) = cv::Vec3f(float(y), float(x), 1.0f);  // B=y, G=x, R=1
+  }
+  map.fev1_mask = cv::Mat(64, 64, CV_8U, cv::Scalar(255));
+  return map;
+}
+
+TEST(RadianceMap, EnvironmentLookupIsFev1InThatDirection) {
+  RadianceMap map = small_map();
+  // Straight up from C1: the image centre (32, 32).
+  auto v = map.environment_radiance({0, 0, 1});
+  ASSERT_TRUE(v);
+  EXPECT_NEAR((*v - Eigen::Vector3f(1, 32, 32)).norm(), 0, kSampleTol);
+  // 0.5 rad towards +x: 10 px right of the centre, x = 42.
+  v = map.environment_radiance({std::sin(0.5), 0, std::cos(0.5)});
+  ASSERT_TRUE(v);
+  EXPECT_NEAR((*v)[1], 42.0f, kSampleTol);
+  // The texture of a point is the lookup from C1, not from the origin.
+  v = map.radiance_at({0.5, 0, 3});
+  ASSERT_TRUE(v);
+  EXPECT_NEAR((*v)[1], 32.0f, kSampleTol);
+}
+
+TEST(RadianceMap, MaskedAndOutsideDirectionsHaveNoRadiance) {
+  RadianceMap map = small_map();
+  map.fev1_mask.setTo(0);
+  EXPECT_FALSE(map.environment_radiance({0, 0, 1}));
+  map = small_map();
+  EXPECT_FALSE(map.environment_radiance({0, 0, -1}));  // straight down: no azimuth
+  // Half the neighbours masked: the valid ones carry the sample.
+  map.fev1_mask.at<uchar>(32, 33) = 0;
+  const auto v = sample_rgb(map.fev1_radiance, map.fev1_mask, {32.5, 32.0});
+  ASSERT_TRUE(v);
+  EXPECT_NEAR((*v)[1], 32.0f, kSampleTol);
+}
+
+TEST(RadianceMap, ConsistencyCheckNamesTheField) {
+  RadianceMap map = small_map();
+  map.vertices = {{0, 0, 1}, {1, 0, 1}, {0, 1, 1}};
+  map.vertex_radiance_rgb.assign(3, Eigen::Vector3f::Zero());
+  map.triangles = {{0, 1, 3}};
+  map.triangle_confidence = {1};
+  map.triangle_source = {TriangleSource::kStereo};
+  try {
+    map.check_consistent();
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("triangles[0]"), std::string::npos);
+  }
+  map.triangles = {{0, 1, 2}};
+  EXPECT_NO_THROW(map.check_consistent());
+}
+
+}  // namespace
+}  // namespace omnilux
