@@ -1,6 +1,9 @@
 omnilux_library(render
   SOURCES
+    embree_scene.cpp
     object_options.cpp
     render_options.cpp
   PUBLIC_LINKS
-    omnilux::pipeline)
+    omnilux::pipeline
+  PRIVATE_LINKS
+    embree)
