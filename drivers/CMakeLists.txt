@@ -1,6 +1,11 @@
 omnilux_library(drivers
   SOURCES
+    builtin_backends.cpp
+    camera.cpp
     camera_options.cpp
+    camera_registry.cpp
+    frame_queue.cpp
     pixel_format.cpp
+    stream_config.cpp
   PUBLIC_LINKS
     omnilux::core)

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/problem.h"
@@ -12,6 +13,10 @@ namespace omnilux {
 
 enum class CameraRole { kViewport, kFisheye };
 enum class DriverKind { kReplay, kSim, kV4l2, kAravis, kLibcamera };
+
+// The config names: "replay", "sim", "v4l2", "aravis", "libcamera".
+std::string_view driver_kind_name(DriverKind kind);
+std::string_view camera_role_name(CameraRole role);
 
 // Where a fisheye capture is taken: the paper's C1 and C2.
 struct CapturePosition {

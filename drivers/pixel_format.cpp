@@ -2,6 +2,8 @@
 
 #include <array>
 
+#include <opencv2/core.hpp>
+
 namespace omnilux {
 namespace {
 
@@ -59,5 +61,10 @@ const std::vector<std::string>& pixel_format_names() {
 int pixel_format_bit_depth(PixelFormat format) { return info(format).bit_depth; }
 int pixel_format_channels(PixelFormat format) { return info(format).channels; }
 bool pixel_format_is_bayer(PixelFormat format) { return info(format).bayer; }
+
+int pixel_format_cv_type(PixelFormat format) {
+  const FormatInfo& f = info(format);
+  return CV_MAKETYPE(f.bit_depth == 16 ? CV_16U : CV_8U, f.channels);
+}
 
 }  // namespace omnilux

@@ -34,4 +34,9 @@ int pixel_format_bit_depth(PixelFormat format);
 int pixel_format_channels(PixelFormat format);
 bool pixel_format_is_bayer(PixelFormat format);
 
+// The OpenCV type of an image in this format's native layout, one cv::Mat element per
+// pixel: CV_8UC1 (mono8, bayer*8), CV_16UC1 (mono16, bayer*16), CV_8UC3 (rgb8 in R,G,B
+// order; bgr8 in B,G,R order), CV_8UC2 (yuyv: Y0 U, Y1 V, two bytes per pixel).
+int pixel_format_cv_type(PixelFormat format);
+
 }  // namespace omnilux

@@ -13,6 +13,7 @@ function(omnilux_test name)
 endfunction()
 
 add_subdirectory(core)
+add_subdirectory(drivers)
 add_subdirectory(config)
 add_subdirectory(bench)
 add_subdirectory(daemon)

@@ -1,0 +1,219 @@
+// The camera interface every backend implements, after libcamera's PipelineHandler: the
+// public operations are non-virtual and do the bookkeeping (state machine, frame queue,
+// frame checks, exposure tagging, bracket settling); each backend overrides the
+// protected *_device() hooks.
+//
+// States: closed -> open() -> opened -> configure() -> configured -> start() ->
+// streaming; stop() returns to configured, close() to closed from any state.
+//
+// Threads.
+// - The controlling thread (the one capture thread that owns the camera, DESIGN §5)
+//   calls every public operation; they are not safe to call concurrently with each
+//   other. Every hook except acquire_frame_device() runs on it.
+// - The acquisition thread, owned by Camera and running between start() and stop(),
+//   calls acquire_frame_device() in a loop, checks each frame and pushes it into the
+//   bounded queue (drop oldest, counted). set_exposure_device() and set_gain_device()
+//   run on the controlling thread while it streams: backends make them safe against a
+//   concurrent acquire_frame_device().
+// - stats(), state() and name() may be called from any thread.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <stop_token>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/result.h"
+#include "drivers/camera_options.h"
+#include "drivers/frame.h"
+#include "drivers/frame_queue.h"
+#include "drivers/stream_config.h"
+
+namespace omnilux {
+
+enum class CameraState { kClosed, kOpened, kConfigured, kStreaming };
+std::string_view camera_state_name(CameraState state);
+
+// What a backend can do; fixed once the device is open.
+struct CameraCapabilities {
+  // Frames carry the exposure (and gain) the sensor applied, from per-frame metadata.
+  // Without it, frames are tagged with the read-back value once the latency has passed.
+  bool exposure_metadata = false;
+  // Frames after setting the exposure that still carry the old one (sensor pipeline
+  // depth), as libcamera's DelayedControls delay. When the backend cannot say which
+  // frame first carries a new value, Camera assumes it is the (latency + 2)-th after the
+  // last one admitted when it was set: one more than the latency, because the
+  // acquisition thread may hold a frame it has not admitted yet.
+  int exposure_latency_frames = 0;
+  bool gain_control = false;
+  // The backend puts itself at a capture position (replay, sim); for a physical camera
+  // the operator moves it and select_position() only records where it is.
+  bool selects_position = false;
+};
+
+// A control value as the device took it.
+struct AppliedControl {
+  double value = 0;
+  std::optional<std::uint64_t> first_sequence;
+};
+
+struct BracketOptions {
+  // Longest wait for any one frame.
+  std::chrono::milliseconds frame_timeout{2000};
+  // Frames past the latency that may still carry the old exposure before the bracket
+  // fails; they are discarded, never merged.
+  int max_settle_frames = 8;
+};
+
+// Counters since the camera was created; read from any thread.
+struct CameraStats {
+  std::uint64_t delivered = 0;      // frames the acquisition thread queued
+  std::uint64_t dropped = 0;        // queued frames overwritten by newer ones (slow consumer)
+  std::uint64_t lost = 0;           // gaps in the device's sequence numbers
+  std::uint64_t invalid = 0;        // frames rejected by the checks (size, format, sequence)
+  std::uint64_t discarded = 0;      // bracket frames taken before the exposure took effect
+};
+
+class Camera {
+ public:
+  explicit Camera(CameraOptions options);
+  virtual ~Camera();  // stops and closes; derived destructors must call shutdown() first
+  Camera(const Camera&) = delete;
+  Camera& operator=(const Camera&) = delete;
+
+  const std::string& name() const { return options_.name; }
+  const CameraOptions& options() const { return options_; }
+  CameraState state() const { return state_.load(); }
+  // "camera 'fisheye' (replay /data/lab)": how errors and logs name the device.
+  std::string describe() const;
+
+  Status open();
+  // Negotiation without side effects; the camera must be open.
+  ConfigCheck validate(const StreamConfig& requested) const;
+  // Validates, refuses Invalid (kUnsupported naming the reason), applies Valid or Adjusted
+  // (logged) and leaves the camera configured. Allowed when opened or configured.
+  Status configure(const StreamConfig& requested);
+  // open() then configure() with the stream the options ask for.
+  Status open_and_configure();
+  const StreamConfig& configuration() const { return configured_; }
+  CameraCapabilities capabilities() const { return capabilities_; }
+
+  Status start();
+  void stop();   // no-op unless streaming
+  void close();  // stops first; no-op when closed
+
+  // The oldest queued frame (streaming only). Errors: kTimeout when none comes within
+  // `timeout`; kInvalidFrame for a frame that failed its checks (the stream goes on);
+  // kDisconnected or another code once the device failed (every later call too).
+  Result<Frame> next_frame(std::chrono::milliseconds timeout);
+
+  // Sets the streaming exposure / gain (configured or streaming). The device may round
+  // them; frames report what was applied.
+  Status set_exposure(double exposure_us);
+  Status set_gain(double gain);
+
+  // One frame per exposure, in order, each tagged with the exposure actually applied.
+  // Frames taken before a requested exposure took effect (within the latency, or still
+  // reporting the old value in their metadata) are discarded, never merged. Exposures
+  // must be positive and strictly increasing. When configured, streams just for the
+  // bracket; when streaming, the stream goes on and its exposure is restored after.
+  Result<std::vector<Frame>> capture_bracket(const std::vector<double>& exposures_us,
+                                             const BracketOptions& bracket = {});
+
+  // Moves to (sim, replay) or records (physical cameras) a capture position of the
+  // options, "C1" or "C2". Camera must be open.
+  Status select_position(const std::string& tag);
+  const CapturePosition* position() const;
+
+  CameraStats stats() const;
+  // Frames the queue holds before it drops the oldest; at least 1.
+  static constexpr std::size_t kDefaultQueueFrames = 4;
+  void set_queue_capacity(std::size_t frames) { queue_.set_capacity(frames); }
+
+ protected:
+  // ---- hooks, one set per backend -----------------------------------------------------
+  virtual Status open_device() = 0;
+  virtual void close_device() {}
+  // Fills defaults (0 width/height) and adjusts to what the device will really do;
+  // returns a failure with the reason when it cannot deliver anything close.
+  virtual Status validate_device(StreamConfig& config) const = 0;
+  // Applies a validated configuration, including its exposure and gain.
+  virtual Status configure_device(const StreamConfig& config) = 0;
+  virtual Status start_device() = 0;
+  virtual void stop_device() = 0;
+  // Acquisition thread. Blocks until the next frame, a failure, or `stop` is requested;
+  // on stop it returns promptly (within about 100 ms) with kCancelled. kTimeout means
+  // "no frame yet" and is retried; kInvalidFrame is passed to the consumer and the stream
+  // goes on; any other failure ends the stream. The frame needs image, pixel_format,
+  // width, height and sequence; the rest is filled in when left 0.
+  virtual Result<Frame> acquire_frame_device(const std::stop_token& stop) = 0;
+  // Sets the exposure (µs) or gain and returns what the device accepted (read back) and,
+  // when the backend knows it, the sequence number of the first frame taken with it.
+  virtual Result<AppliedControl> set_exposure_device(double exposure_us) = 0;
+  virtual Result<AppliedControl> set_gain_device(double gain);  // default: unsupported control
+  virtual Status select_position_device(const CapturePosition& position);  // default: accepted
+  // "replay /data/lab": the backend and its device, for describe().
+  virtual std::string device_description() const;
+  // Called once after open_device() succeeded.
+  virtual CameraCapabilities query_capabilities() const = 0;
+
+  // ---- helpers for backends -----------------------------------------------------------
+  // A failure whose message starts with describe().
+  Failure device_error(ErrorCode code, const std::string& what) const;
+  // With backpressure the acquisition thread waits for queue room instead of dropping
+  // (a replay served as fast as it is asked for).
+  void set_backpressure(bool on) { queue_.set_backpressure(on); }
+  // Derived destructors call this so no hook runs on a half-destroyed object.
+  void shutdown();
+
+ private:
+  // The exposure and gain in effect from a frame on, as DelayedControls keeps them.
+  struct ControlEpoch {
+    std::uint64_t id = 0;
+    // The first device sequence number it applies to; until the stream's first frame
+    // arrives (not anchored), the number of frames after that first one.
+    std::uint64_t first_sequence = 0;
+    bool anchored = false;
+    double requested_exposure_us = 0;
+    double exposure_us = 0;
+    double gain = 0;
+  };
+
+  Status require_state(std::initializer_list<CameraState> allowed, std::string_view operation) const;
+  // Prefixes describe() unless the message already names this camera.
+  Failure named(Failure failure) const;
+  // Sets the exposure on the device and records the epoch from which frames carry it.
+  Result<ControlEpoch> apply_exposure(double requested_us);
+  // Records a new epoch (epochs_mutex_ held): from the backend's exact sequence, or
+  // conservatively after the frames that may be in flight.
+  void push_epoch(ControlEpoch epoch, std::optional<std::uint64_t> exact_first_sequence);
+  // The first sequence of epoch `id`, once anchored.
+  std::optional<std::uint64_t> epoch_start(std::uint64_t id) const;
+  void acquisition_loop(const std::stop_token& stop);
+  // Checks a frame from the device and fills what it left out; acquisition thread.
+  Result<Frame> admit(Result<Frame> acquired);
+  Result<Frame> take_bracket_frame(const ControlEpoch& epoch, const BracketOptions& bracket);
+
+  const CameraOptions options_;
+  std::atomic<CameraState> state_{CameraState::kClosed};
+  CameraCapabilities capabilities_;
+  StreamConfig configured_;
+  std::optional<std::size_t> position_index_;
+  FrameQueue queue_{kDefaultQueueFrames};
+  std::jthread acquisition_;
+
+  mutable std::mutex epochs_mutex_;  // guards the three below
+  std::vector<ControlEpoch> epochs_;  // ordered by first_sequence, never empty once configured
+  std::optional<std::uint64_t> last_sequence_;  // of the last frame admitted in this stream
+  std::uint64_t next_epoch_id_ = 0;
+
+  std::atomic<std::uint64_t> delivered_{0}, lost_{0}, invalid_{0}, discarded_{0};
+};
+
+}  // namespace omnilux
