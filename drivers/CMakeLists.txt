@@ -4,8 +4,11 @@ omnilux_library(drivers
     camera.cpp
     camera_options.cpp
     camera_registry.cpp
+    frame_png.cpp
     frame_queue.cpp
     pixel_format.cpp
+    recording.cpp
+    recording_writer.cpp
     stream_config.cpp
   PUBLIC_LINKS
-    omnilux::core)
+    omnilux::core nlohmann_json::nlohmann_json)

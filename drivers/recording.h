@@ -1,0 +1,133 @@
+// Recordings: what `omnilux sim` and `omnilux record` write and the replay driver reads
+// (DESIGN §6). A folder with a versioned manifest.json, one lossless PNG per frame in the
+// frame's native layout, and optional ground truth under truth/. The schema is in the
+// README ("Recordings"); kRecordingVersion is the one this build reads and writes.
+//
+// The reader trusts nothing: every field, every path and every image is checked, and
+// the first problem is returned as one line naming the file and the field.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "core/result.h"
+#include "drivers/camera_options.h"
+#include "drivers/pixel_format.h"
+
+namespace omnilux {
+
+inline constexpr int kRecordingVersion = 1;
+inline constexpr const char* kRecordingFormat = "omnilux-recording";
+inline constexpr const char* kManifestFile = "manifest.json";
+
+// What a frame is for. Viewport cameras record `viewport` frames (the live background)
+// and one `calibration` frame (the board on the table); fisheye cameras record one
+// bracket of `bracket` frames per capture position.
+enum class FrameRole { kViewport, kCalibration, kBracket };
+std::string_view frame_role_name(FrameRole role);
+std::optional<FrameRole> parse_frame_role(std::string_view name);
+
+struct RecordedCamera {
+  std::string name;
+  CameraRole role = CameraRole::kViewport;
+  PixelFormat pixel_format = PixelFormat::kRgb8;
+  int width = 0;
+  int height = 0;
+  double frame_rate_hz = 30.0;
+  std::vector<CapturePosition> positions;  // fisheye only: tags and poses of C1, C2
+
+  bool operator==(const RecordedCamera&) const = default;
+  const CapturePosition* find_position(const std::string& tag) const;
+};
+
+struct RecordedFrame {
+  std::string camera;
+  FrameRole role = FrameRole::kViewport;
+  std::string position;  // bracket frames: the capture position tag; otherwise empty
+  double requested_exposure_us = 0;
+  double exposure_us = 0;  // applied; bracket frames > 0, others 0 when unknown
+  double gain = 0;         // applied; 0 when unknown
+  // Nanoseconds on the recording's clock, whose origin is the start of the recording;
+  // non-decreasing within each camera's frames of one role (and position).
+  std::int64_t timestamp_ns = 0;
+  std::uint64_t sequence = 0;  // the device's frame counter; increasing likewise
+  PixelFormat pixel_format = PixelFormat::kRgb8;
+  int width = 0;
+  int height = 0;
+  std::string file;  // relative to the recording folder, "frames/viewport/viewport_0000.png"
+
+  bool operator==(const RecordedFrame&) const = default;
+};
+
+// A file of ground truth: listed so that nothing in the folder goes unaccounted for;
+// its content is for whoever knows it (the simulator, its tests), not for the reader.
+struct TruthFile {
+  std::string file;  // relative, under truth/
+  std::string description;
+
+  bool operator==(const TruthFile&) const = default;
+};
+
+struct RecordingManifest {
+  int version = kRecordingVersion;
+  std::string created_by;  // "omnilux record 0.1.0"
+  // Free-form facts about where the recording came from (scene file, seed, config):
+  // an object, kept as written.
+  nlohmann::json source = nlohmann::json::object();
+  std::vector<RecordedCamera> cameras;
+  std::vector<RecordedFrame> frames;
+  std::vector<TruthFile> truth;
+
+  bool operator==(const RecordingManifest&) const = default;
+
+  const RecordedCamera* find_camera(const std::string& name) const;
+  // Indices into frames, in manifest order.
+  std::vector<std::size_t> frames_of(const std::string& camera, FrameRole role,
+                                     const std::string& position = "") const;
+};
+
+// The manifest as JSON, and back. from_json checks structure and types only (unknown
+// or missing keys, wrong types); its failure message is "FIELD: what is wrong".
+nlohmann::json manifest_to_json(const RecordingManifest& manifest);
+Result<RecordingManifest> manifest_from_json(const nlohmann::json& json);
+
+// The rules a manifest obeys, beyond its types: names, roles, positions, sizes and
+// formats against the camera, exposures positive and increasing within a bracket,
+// sequence and time order, file paths relative, inside the folder, unique, and .png
+// for frames, under truth/ for truth. Failure message: "FIELD: what is wrong".
+Status validate_manifest(const RecordingManifest& manifest);
+
+struct ReadOptions {
+  // Decode every image and check it against its frame. Off, only the files' presence and
+  // paths are checked, and load_image() reports a bad image when it is read.
+  bool verify_images = true;
+};
+
+class Recording {
+ public:
+  // Reads and validates DIR/manifest.json and the files it lists. Failures: kNotFound
+  // when DIR or its manifest is missing, kInvalidInput for anything malformed, with
+  // "PATH: FIELD: what is wrong" or "PATH: what is wrong" naming the offending file.
+  static Result<Recording> open(const std::filesystem::path& dir, const ReadOptions& options = {});
+
+  const std::filesystem::path& dir() const { return dir_; }
+  const RecordingManifest& manifest() const { return manifest_; }
+
+  // Decodes a frame's image into its native layout (see pixel_format_cv_type) and
+  // checks it; kInvalidInput naming the file when it is truncated, corrupt or does not
+  // match the manifest. Safe to call from several threads.
+  Result<cv::Mat> load_image(const RecordedFrame& frame) const;
+  std::filesystem::path path_of(const std::string& relative_file) const { return dir_ / relative_file; }
+
+ private:
+  std::filesystem::path dir_;
+  RecordingManifest manifest_;
+};
+
+}  // namespace omnilux
