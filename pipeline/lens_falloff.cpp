@@ -76,8 +76,9 @@ LensFalloff LensFalloff::from_options(const MapOptions& options, const FisheyeIn
   throw Error(ErrorCode::kInternal, "unknown falloff model");
 }
 
-cv::Mat LensFalloff::response_map(const FisheyeCamera& camera) const {
-  const cv::Mat theta = camera.theta_map();
+cv::Mat LensFalloff::response_map(const FisheyeCamera& camera) const { return response_from_theta(camera.theta_map()); }
+
+cv::Mat LensFalloff::response_from_theta(const cv::Mat& theta) const {
   if (model_ == FalloffModel::kFlatField) {
     cv::Mat response = flat_.clone();
     response.setTo(cv::Scalar::all(0), theta == std::numeric_limits<float>::infinity());
@@ -110,7 +111,7 @@ MaskedImage LensFalloff::compensate(const cv::Mat& image, const FisheyeCamera& c
     throw Error(ErrorCode::kInvalidArgument, "falloff compensation: colour flat field on a grey image");
   }
   const cv::Mat theta = camera.theta_map();
-  const cv::Mat response = response_map(camera);
+  const cv::Mat response = response_from_theta(theta);
   const int channels = image.channels();
   const int response_channels = response.channels();
   MaskedImage out{cv::Mat::zeros(image.size(), image.type()), cv::Mat::zeros(image.size(), CV_8U)};

@@ -55,6 +55,8 @@ class LensFalloff {
  private:
   LensFalloff(FalloffModel model, cv::Mat flat) : model_(model), flat_(std::move(flat)) {}
 
+  cv::Mat response_from_theta(const cv::Mat& theta) const;
+
   FalloffModel model_;
   cv::Mat flat_;  // normalised flat field (kFlatField only)
 };

@@ -1,7 +1,11 @@
 omnilux_test(omnilux_pipeline_tests
   SOURCES
+    delaunay_test.cpp
     fisheye_camera_test.cpp
     lens_falloff_test.cpp
+    map_builder_test.cpp
     radiance_map_test.cpp
+    stereo_test.cpp
+    synthetic_room.cpp
     tsai_camera_test.cpp
   LINKS omnilux::pipeline)

@@ -1,0 +1,53 @@
+// Features of an HDR fisheye image (the paper's Section III-A): Tomasi–Kanade corners
+// of its log-radiance, refined to subpixel, plus the centroids and corners of bright
+// blobs (lamps, windows), the direct light sources that matter most.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "pipeline/map_options.h"
+
+namespace omnilux {
+
+enum class FeatureKind {
+  kCorner,        // Tomasi–Kanade corner of the log-radiance
+  kBlobCentroid,  // radiance-weighted centroid of a bright blob
+  kBlobCorner,    // corner of a bright blob's outline
+};
+
+// Side of the square patch of log-luminance that describes a feature's appearance.
+inline constexpr int kPatchSide = 7;
+
+struct Feature {
+  Eigen::Vector2d pixel;  // subpixel position
+  FeatureKind kind = FeatureKind::kCorner;
+  float log_radiance = 0;  // mean natural log of the luminance over the patch
+  // The patch's log-luminance around `pixel` (bilinear, 1 px apart, row by row), minus its
+  // mean, scaled to unit norm (all zero on a flat patch): a dot product of two is their
+  // normalised cross-correlation.
+  std::array<float, kPatchSide * kPatchSide> patch{};
+};
+
+// Normalised cross-correlation of two features' patches, in [-1, 1]; 0 if either is flat.
+float patch_ncc(const Feature& a, const Feature& b);
+
+// A blob is "bright" when its luminance exceeds this many times the median of the
+// image: lamps and daylit windows are one to three orders of magnitude above the walls.
+inline constexpr double kBrightBlobContrast = 10.0;
+
+// `radiance` is an HDR image (CV_32FC3 B, G, R, or CV_32FC1), `mask` (CV_8UC1, may be
+// empty: all valid) marks trusted pixels. Corners closer than feature_min_distance_px to a
+// blob corner are dropped in its favour. Deterministic. Throws omnilux::Error
+// (kInvalidArgument) on a wrong image type.
+std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mask, const MapOptions& options);
+
+// Natural log of the luminance (Rec. 709 weights) plus a floor of a hundredth of the
+// median luminance, so that noise in the dark does not turn into strong log edges.
+// Masked pixels get the floor's log.
+cv::Mat log_luminance(const cv::Mat& radiance, const cv::Mat& mask);
+
+}  // namespace omnilux

@@ -1,0 +1,24 @@
+// The radiance of the map's mesh (the paper's Section III-B) and its self-check: each
+// vertex takes the compensated FEV1 radiance where FEV1 sees it; each triangle is then
+// reprojected into the compensated FEV2, and the photometric residual between the two
+// views becomes the triangle's confidence. A wrong triangle (a bad match, a surface
+// bridging a depth step, an occlusion) shows other things to FEV2.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/fisheye_camera.h"
+#include "pipeline/radiance_map.h"
+
+namespace omnilux {
+
+// Relative photometric residual |Y1 − Y2| / (max(Y1, Y2) + floor) at which confidence
+// reaches 0 (linear from 1 at no residual); half the radiance wrong is no confidence.
+inline constexpr double kZeroConfidenceResidual = 0.5;
+
+// Fills map.vertex_radiance_rgb from map.fev1_radiance and map.triangle_confidence
+// (and stats.mean_confidence) from the FEV2 image. `fev2_radiance`: compensated
+// CV_32FC3 (B, G, R) with its mask. Triangles FEV2 does not see get confidence 0.
+void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map);
+
+}  // namespace omnilux

@@ -1,0 +1,227 @@
+#include "pipeline/stereo.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <optional>
+
+#include <Eigen/Geometry>
+
+namespace omnilux {
+namespace {
+
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+// Two features of one surface seen from two places a few decimetres apart differ in
+// radiance by far less than a factor 4 (non-Lambertian glints aside).
+constexpr double kMaxLogRadianceDiff = 1.3862943611198906;  // log(4)
+// Patches of one surface point seen from two places a few decimetres apart correlate
+// well; a checker corner of the other phase, or another thing, does not.
+constexpr float kMinPatchNcc = 0.6f;
+// A rule decides only when its best is clearly better than the runner-up: the best
+// score at most this fraction of the second's.
+constexpr double kDecisiveRatio = 0.7;
+
+struct Candidate {
+  int j = -1;
+  double residual_rad = 0;  // worse of the two angular residuals of the midpoint
+  ClosestApproach ca;
+};
+
+bool kinds_compatible(FeatureKind a, FeatureKind b) {
+  return (a == FeatureKind::kBlobCentroid) == (b == FeatureKind::kBlobCentroid);
+}
+
+// Index into `c` of the smallest score, if it is decisive against the runner-up.
+template <class Score>
+std::optional<std::size_t> decisive_min(const std::vector<Candidate>& c, Score score) {
+  std::size_t best = 0;
+  double b1 = std::numeric_limits<double>::infinity();
+  double b2 = b1;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    const double v = score(c[k]);
+    if (v < b1) {
+      b2 = b1;
+      b1 = v;
+      best = k;
+    } else if (v < b2) {
+      b2 = v;
+    }
+  }
+  if (b1 <= kDecisiveRatio * b2) return best;
+  return std::nullopt;
+}
+
+}  // namespace
+
+ClosestApproach closest_approach(const Ray& l1, const Ray& l2) {
+  ClosestApproach out;
+  const Eigen::Vector3d& v1 = l1.direction;
+  const Eigen::Vector3d& v2 = l2.direction;
+  const Eigen::Vector3d w = l2.origin - l1.origin;  // C2 − C1
+  // |v1 × v2|² directly, not 1 − (v1·v2)², which cancels catastrophically near parallel.
+  out.sin2 = v1.cross(v2).squaredNorm();
+  if (out.sin2 < kParallelSin2) {
+    out.parallel = true;
+    out.distance = (w - w.dot(v1) * v1).norm();  // distance of C2 from the line L1
+    out.midpoint = 0.5 * (l1.origin + l2.origin);
+    return out;
+  }
+  const double a = v1.dot(v2);
+  const double b1 = w.dot(v1);
+  const double b2 = w.dot(v2);
+  out.t = (b1 - a * b2) / out.sin2;  // Eq. 5
+  out.s = (a * b1 - b2) / out.sin2;  // Eq. 6
+  const Eigen::Vector3d p1 = l1.at(out.t);
+  const Eigen::Vector3d p2 = l2.at(out.s);
+  out.distance = (p1 - p2).norm();
+  out.midpoint = 0.5 * (p1 + p2);
+  return out;
+}
+
+std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, const FisheyeCamera& cam1,
+                                               const std::vector<Feature>& f2, const FisheyeCamera& cam2,
+                                               const MapOptions& options, MapBuildStats& stats) {
+  const double tol = options.stereo_angle_tol_deg * kRadPerDeg;
+  const double min_parallax = options.min_parallax_deg * kRadPerDeg;
+  auto rays_of = [](const std::vector<Feature>& f, const FisheyeCamera& cam) {
+    std::vector<std::optional<Ray>> rays;
+    rays.reserve(f.size());
+    for (const auto& feature : f) rays.push_back(cam.ray(feature.pixel));
+    return rays;
+  };
+  const auto rays1 = rays_of(f1, cam1);
+  const auto rays2 = rays_of(f2, cam2);
+
+  // Candidates within the angular tolerance, in front of both cameras.
+  std::vector<std::vector<Candidate>> cand1(f1.size());
+  std::vector<std::vector<int>> cand2(f2.size());  // FEV1 indices per FEV2 feature
+  std::vector<char> behind1(f1.size(), 0);
+  for (std::size_t i = 0; i < f1.size(); ++i) {
+    if (!rays1[i]) continue;
+    for (std::size_t j = 0; j < f2.size(); ++j) {
+      if (!rays2[j] || !kinds_compatible(f1[i].kind, f2[j].kind)) continue;
+      if (std::abs(f1[i].log_radiance - f2[j].log_radiance) > kMaxLogRadianceDiff) continue;
+      if (patch_ncc(f1[i], f2[j]) < kMinPatchNcc) continue;
+      const ClosestApproach ca = closest_approach(*rays1[i], *rays2[j]);
+      double residual = 0;
+      if (ca.parallel) {
+        // Consistent with a point at infinity: the angle between the rays, split.
+        residual = 0.5 * std::atan2(std::sqrt(ca.sin2), rays1[i]->direction.dot(rays2[j]->direction));
+        if (!(rays1[i]->direction.dot(rays2[j]->direction) > 0)) continue;  // anti-parallel: never
+      } else {
+        if (!(ca.t > 0 && ca.s > 0)) {
+          // In front of neither or one camera only: a point behind a camera.
+          const double half = 0.5 * ca.distance;
+          if (half <= std::tan(tol) * std::max(std::abs(ca.t), std::abs(ca.s))) behind1[i] = 1;
+          continue;
+        }
+        const double half = 0.5 * ca.distance;
+        residual = std::max(std::atan2(half, ca.t), std::atan2(half, ca.s));
+      }
+      if (residual > tol) continue;
+      cand1[i].push_back({static_cast<int>(j), residual, ca});
+      cand2[j].push_back(static_cast<int>(i));
+    }
+  }
+  for (const auto& c : cand1) stats.candidate_pairs += static_cast<int>(c.size());
+
+  // Per FEV2 feature, the FEV1 feature whose ray comes closest (for mutual best).
+  std::vector<int> best_of2(f2.size(), -1);
+  {
+    std::vector<double> best_res(f2.size(), std::numeric_limits<double>::infinity());
+    for (std::size_t i = 0; i < f1.size(); ++i) {
+      for (const auto& c : cand1[i]) {
+        if (c.residual_rad < best_res[c.j]) {
+          best_res[c.j] = c.residual_rad;
+          best_of2[c.j] = static_cast<int>(i);
+        }
+      }
+    }
+  }
+
+  struct Choice {
+    Candidate c;
+    MatchRule rule;
+  };
+  std::vector<std::optional<Choice>> choice(f1.size());
+  for (std::size_t i = 0; i < f1.size(); ++i) {
+    const auto& c = cand1[i];
+    if (c.empty()) {
+      if (behind1[i]) ++stats.rejected_behind;
+      continue;
+    }
+    if (c.size() == 1 && cand2[c[0].j].size() == 1) {
+      choice[i] = Choice{c[0], MatchRule::kUnique};
+      continue;
+    }
+    if (c.size() > 1) {
+      if (auto k = decisive_min(c, [&](const Candidate& x) { return (f2[x.j].pixel - f1[i].pixel).norm(); })) {
+        choice[i] = Choice{c[*k], MatchRule::kNearestPixel};
+        continue;
+      }
+    }
+    // Mutual best: i's closest ray is j and j's closest ray is i.
+    const auto best = std::min_element(c.begin(), c.end(), [](const Candidate& a, const Candidate& b) {
+      return a.residual_rad < b.residual_rad;
+    });
+    if (best_of2[best->j] == static_cast<int>(i)) {
+      choice[i] = Choice{*best, MatchRule::kMutualBest};
+      continue;
+    }
+    if (c.size() > 1) {
+      // Dissimilarity: the patches' correlation distance plus their brightness difference.
+      if (auto k = decisive_min(c, [&](const Candidate& x) {
+            return (1.0 - patch_ncc(f1[i], f2[x.j])) + std::abs(f2[x.j].log_radiance - f1[i].log_radiance);
+          })) {
+        choice[i] = Choice{c[*k], MatchRule::kRadiance};
+        continue;
+      }
+    }
+    ++stats.rejected_ambiguous;
+  }
+
+  // One FEV1 feature per FEV2 feature: the closest ray keeps it.
+  std::vector<int> owner(f2.size(), -1);
+  for (std::size_t i = 0; i < f1.size(); ++i) {
+    if (!choice[i]) continue;
+    int& o = owner[choice[i]->c.j];
+    if (o < 0 || choice[i]->c.residual_rad < choice[o]->c.residual_rad) o = static_cast<int>(i);
+  }
+
+  std::vector<StereoPoint> points;
+  for (std::size_t i = 0; i < f1.size(); ++i) {
+    if (!choice[i]) continue;
+    if (owner[choice[i]->c.j] != static_cast<int>(i)) {
+      ++stats.rejected_ambiguous;
+      continue;
+    }
+    const Candidate& c = choice[i]->c;
+    const Ray& r1 = *rays1[i];
+    const Ray& r2 = *rays2[c.j];
+    const double parallax = std::atan2(std::sqrt(c.ca.sin2), r1.direction.dot(r2.direction));
+    if (c.ca.parallel || parallax < min_parallax) {
+      ++stats.rejected_parallel;
+      continue;
+    }
+    switch (choice[i]->rule) {
+      case MatchRule::kUnique: ++stats.matched_unique; break;
+      case MatchRule::kNearestPixel: ++stats.matched_by_nearest_pixel; break;
+      case MatchRule::kMutualBest: ++stats.matched_by_mutual_best; break;
+      case MatchRule::kRadiance: ++stats.matched_by_radiance; break;
+    }
+    StereoPoint p;
+    p.feature1 = static_cast<int>(i);
+    p.feature2 = c.j;
+    p.point = c.ca.midpoint;
+    p.parallax_rad = parallax;
+    p.ray_distance_m = c.ca.distance;
+    p.range1_m = c.ca.t;
+    p.range2_m = c.ca.s;
+    p.rule = choice[i]->rule;
+    points.push_back(p);
+  }
+  return points;
+}
+
+}  // namespace omnilux

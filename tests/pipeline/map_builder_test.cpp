@@ -1,0 +1,119 @@
+#include "pipeline/map_builder.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+#include "synthetic_room.h"
+
+namespace omnilux {
+namespace {
+
+using testing::SyntheticRoom;
+
+struct Rig {
+  SyntheticRoom room;
+  FisheyeCamera cam1{FisheyeIntrinsics::equidistant(512, 512, 185), CameraPose::from_config({0.25, 0.05, 0}, {0, 0, 0})};
+  FisheyeCamera cam2{FisheyeIntrinsics::equidistant(512, 512, 185), CameraPose::from_config({-0.25, -0.05, 0}, {0, 0, 0})};
+};
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const auto k = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
+void expect_all_finite(const RadianceMap& map) {
+  for (const auto& v : map.vertices) ASSERT_TRUE(v.allFinite());
+  for (const auto& r : map.vertex_radiance_rgb) ASSERT_TRUE(r.allFinite());
+  for (float c : map.triangle_confidence) ASSERT_TRUE(c >= 0 && c <= 1);
+  EXPECT_TRUE(std::isfinite(map.stats.mean_confidence));
+  EXPECT_NO_THROW(map.check_consistent());
+}
+
+TEST(MapBuilder, SyntheticRoomIsReconstructed) {
+  const Rig rig;
+  const LensFalloff falloff = LensFalloff::sato1999();
+  // 1% noise: more than a merged HDR bracket has on lit walls.
+  constexpr double kNoise = 0.01;
+  const FisheyeCapture c1{rig.room.render(rig.cam1, falloff, kNoise, 1), rig.cam1};
+  const FisheyeCapture c2{rig.room.render(rig.cam2, falloff, kNoise, 2), rig.cam2};
+  MapOptions options;
+  options.feature_count = 600;
+  MapBuildTrace trace;
+  const RadianceMap map = build_radiance_map(c1, c2, options, falloff, &trace);
+  expect_all_finite(map);
+  const auto& s = map.stats;
+  EXPECT_GT(s.features_fev1, 200);
+  EXPECT_GT(s.points, 150);
+  EXPECT_GT(s.triangles_band, 0);
+  EXPECT_GT(s.triangles_ground, 0);
+  EXPECT_EQ(s.stage_ms.size(), 5u);
+
+  // Stereo vertices lie on the room's surface: relative to their range from C1.
+  std::vector<double> rel;
+  const Eigen::Vector3d c1_pos = rig.cam1.pose().position_m;
+  for (std::size_t t = 0; t < map.triangles.size(); ++t) {
+    if (map.triangle_source[t] != TriangleSource::kStereo) continue;
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d& v = map.vertices[map.triangles[t][k]];
+      rel.push_back(rig.room.surface_distance(v) / (v - c1_pos).norm());
+    }
+  }
+  // The goal for lamp corners and room size is 1–2 %: the median point must be well
+  // inside it, and nineteen in twenty within it.
+  EXPECT_LT(percentile(rel, 0.5), 0.003);
+  EXPECT_LT(percentile(rel, 0.95), 0.02);
+
+  // Every lamp corner is a vertex within 1% of its distance.
+  for (const auto& corner : rig.room.lamp_corners()) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& v : map.vertices) best = std::min(best, (v - corner).norm());
+    EXPECT_LT(best / (corner - c1_pos).norm(), 0.01) << corner.transpose();
+  }
+
+  // The texture is the room's radiance (the falloff undone) where FEV1 sees it, and the
+  // two views agree on it.
+  EXPECT_GT(s.mean_confidence, 0.8);
+  const Eigen::Vector3d up(0.1, 0.1, 1.0);
+  const auto seen = map.environment_radiance(up);
+  ASSERT_TRUE(seen);
+  const Ray r{c1_pos, up.normalized()};
+  const cv::Vec3f truth = rig.room.radiance_at(r.at(rig.room.hit_distance(r)));
+  // 1% noise, bilinear sampling across a checker edge at worst: a tenth.
+  EXPECT_NEAR((*seen)[1], truth[1], 0.1 * truth[1]);
+}
+
+TEST(MapBuilder, FeaturelessImagesDegradeToGroundAndEnvironment) {
+  const Rig rig;
+  cv::Mat flat(512, 512, CV_32FC3, cv::Scalar::all(0.5));
+  const FisheyeCapture c1{flat, rig.cam1};
+  const FisheyeCapture c2{flat.clone(), rig.cam2};
+  const RadianceMap map = build_radiance_map(c1, c2, MapOptions{}, LensFalloff::none());
+  expect_all_finite(map);
+  EXPECT_EQ(map.stats.points, 0);
+  EXPECT_FALSE(map.stats.warnings.empty());
+  EXPECT_GT(map.stats.triangles_ground, 0);
+  EXPECT_TRUE(map.environment_radiance({0, 0, 1}));
+}
+
+TEST(MapBuilder, BlackAndNonFiniteImagesNeverGiveNaN) {
+  const Rig rig;
+  cv::Mat black(512, 512, CV_32FC3, cv::Scalar::all(0));
+  cv::Mat broken = rig.room.render(rig.cam2, LensFalloff::sato1999(), 0, 0);
+  broken(cv::Rect(100, 100, 200, 200)).setTo(cv::Scalar::all(std::nan("")));
+  const RadianceMap map = build_radiance_map({black, rig.cam1}, {broken, rig.cam2}, MapOptions{}, LensFalloff::sato1999());
+  expect_all_finite(map);
+}
+
+TEST(MapBuilder, RejectsImagesThatDoNotFitTheirCamera) {
+  const Rig rig;
+  cv::Mat small(100, 100, CV_32FC3, cv::Scalar::all(1));
+  EXPECT_THROW(build_radiance_map({small, rig.cam1}, {small, rig.cam2}, MapOptions{}, LensFalloff::none()), Error);
+}
+
+}  // namespace
+}  // namespace omnilux
