@@ -41,6 +41,32 @@ const Schema<CapturePosition>& position_schema() {
 }
 
 bool is_fisheye(const CameraOptions& c) { return c.role == CameraRole::kFisheye; }
+bool is_replay(const CameraOptions& c) { return c.driver == DriverKind::kReplay; }
+
+const Schema<ReplayOptions>& replay_schema() {
+  static const Schema<ReplayOptions> s = [] {
+    Schema<ReplayOptions> s;
+    s.value(&ReplayOptions::loop, "loop", "Start the viewport frames over at the end of the recording.");
+    s.value(&ReplayOptions::paced, "paced", "Serve frames at the recorded rate; false: as fast as they are asked for.");
+    return s;
+  }();
+  return s;
+}
+
+const Schema<FaultOptions>& fault_schema() {
+  static const Schema<FaultOptions> s = [] {
+    Schema<FaultOptions> s;
+    s.value(&FaultOptions::drop_frame, "drop_frame", "Frame (sequence number from 0) never delivered; -1: none.");
+    s.value(&FaultOptions::corrupt_frame, "corrupt_frame", "Frame delivered one row short (a truncated transfer); -1: none.");
+    s.value(&FaultOptions::disconnect_frame, "disconnect_frame", "Frame at which the device vanishes; -1: none.");
+    s.value(&FaultOptions::delay_frame, "delay_frame", "Frame delivered delay_ms late; -1: none.");
+    s.value(&FaultOptions::delay_ms, "delay_ms", "Delay of delay_frame in milliseconds.");
+    s.value(&FaultOptions::exposure_lag_frames, "exposure_lag_frames",
+            "Frames after an exposure change still taken with the old exposure.");
+    return s;
+  }();
+  return s;
+}
 
 const Schema<CameraOptions>& camera_schema() {
   static const Schema<CameraOptions> s = [] {
@@ -76,6 +102,10 @@ const Schema<CameraOptions>& camera_schema() {
     s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::intrinsics_file, "intrinsics_file",
             "Calibration JSON of this camera; empty: calibrate from the board at start.");
+    s.table(&CameraOptions::replay, "replay", replay_schema(), "How the replay driver serves its recording.");
+    s.only_if(is_replay, "driver = \"replay\"");
+    s.table(&CameraOptions::faults, "faults", fault_schema(), "Faults the replay driver injects (tests, drills).");
+    s.only_if(is_replay, "driver = \"replay\"");
     return s;
   }();
   return s;

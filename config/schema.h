@@ -318,8 +318,10 @@ class Schema {
     fields_.back().applies_note = note;
     auto doc = fields_.back().document;
     fields_.back().document = [doc, note](const std::string& prefix, std::vector<DocRow>& rows) {
+      const std::size_t first = rows.size();
       doc(prefix, rows);
-      rows.back().doc += " Only when " + note + ".";
+      // A table documents one row per key: the condition holds for each of them.
+      for (std::size_t i = first; i < rows.size(); ++i) rows[i].doc += " Only when " + note + ".";
     };
     return *this;
   }
@@ -356,7 +358,7 @@ class Schema {
       if (f.kind == Kind::kValue && (!f.applies || f.applies(in))) e.assign(f.key, f.literal(in));
     }
     for (const Field& f : fields_) {
-      if (f.kind != Kind::kValue) f.write_nested(in, join_path(toml_path, f.key), e);
+      if (f.kind != Kind::kValue && (!f.applies || f.applies(in))) f.write_nested(in, join_path(toml_path, f.key), e);
     }
   }
 

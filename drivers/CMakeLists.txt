@@ -9,6 +9,7 @@ omnilux_library(drivers
     pixel_format.cpp
     recording.cpp
     recording_writer.cpp
+    replay_camera.cpp
     stream_config.cpp
   PUBLIC_LINKS
     omnilux::core nlohmann_json::nlohmann_json)

@@ -55,6 +55,18 @@ Problems CameraOptions::validate() const {
     }
   }
 
+  const FaultOptions& f = faults;
+  for (auto [value, field] : {std::pair{f.drop_frame, "faults.drop_frame"}, {f.corrupt_frame, "faults.corrupt_frame"},
+                              {f.disconnect_frame, "faults.disconnect_frame"}, {f.delay_frame, "faults.delay_frame"}}) {
+    if (value < -1) problem(field, "must be a frame number (from 0), or -1 for none");
+  }
+  if (!(f.delay_ms >= 0) || !std::isfinite(f.delay_ms)) problem("faults.delay_ms", "must be a non-negative time");
+  if (f.delay_frame >= 0 && f.delay_ms == 0) problem("faults.delay_ms", "set the delay of faults.delay_frame");
+  if (f.exposure_lag_frames < 0) problem("faults.exposure_lag_frames", "must not be negative");
+  if (driver != DriverKind::kReplay && (f.any() || replay != ReplayOptions{})) {
+    problem(f.any() ? "faults" : "replay", "only the replay driver has these");
+  }
+
   if (role == CameraRole::kFisheye) {
     if (exposures_us.empty()) problem("exposures_us", "a fisheye camera needs a bracket of exposures");
     if (positions.empty()) problem("positions", "a fisheye camera needs at least one capture position (C1, C2)");

@@ -29,6 +29,27 @@ struct CapturePosition {
   bool operator==(const CapturePosition&) const = default;
 };
 
+// How the replay driver serves its recording.
+struct ReplayOptions {
+  bool loop = false;   // start the viewport frames over at the end of the recording
+  bool paced = true;   // at the recorded rate; false: as fast as they are asked for
+  bool operator==(const ReplayOptions&) const = default;
+};
+
+// Faults the replay driver injects, for tests and drills. Frames are counted by their
+// sequence number within a stream, from 0; -1 disables a fault.
+struct FaultOptions {
+  int drop_frame = -1;           // never delivered: a gap in the sequence numbers
+  int corrupt_frame = -1;        // delivered one row short, as a truncated transfer
+  int disconnect_frame = -1;     // the device vanishes instead of delivering it
+  int delay_frame = -1;          // delivered delay_ms late
+  double delay_ms = 0;
+  int exposure_lag_frames = 0;   // frames after an exposure change still taken with the old one
+
+  bool operator==(const FaultOptions&) const = default;
+  bool any() const { return *this != FaultOptions{}; }
+};
+
 struct CameraOptions {
   std::string name;
   CameraRole role = CameraRole::kViewport;
@@ -45,6 +66,8 @@ struct CameraOptions {
   double frame_rate_hz = 30.0;
   std::vector<CapturePosition> positions;  // fisheye only
   std::string intrinsics_file;             // calibration JSON; empty: calibrate at start
+  ReplayOptions replay;                    // replay only
+  FaultOptions faults;                     // replay only
 
   bool operator==(const CameraOptions&) const = default;
 

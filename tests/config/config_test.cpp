@@ -176,6 +176,28 @@ TEST(Config, KeyThatDoesNotApplyToTheRole) {
   EXPECT_EQ(d->message, "only applies when role = \"fisheye\"");
 }
 
+TEST(Config, ReplayAndFaultTablesOfAReplayCamera) {
+  const std::string text = std::string(kValidRig) +
+                           "\n[cameras.replay]\nloop = true\n\n[cameras.faults]\ndelay_frame = 4\ndelay_ms = 250.0\n";
+  const ConfigLoad load = parse_config(text, "rig.toml");
+  ASSERT_TRUE(load.ok()) << load.report();
+  const CameraOptions& fisheye = load.config->cameras[1];
+  EXPECT_TRUE(fisheye.replay.loop);
+  EXPECT_EQ(fisheye.faults.delay_frame, 4);
+  EXPECT_EQ(fisheye.faults.delay_ms, 250.0);
+  EXPECT_EQ(load.config->cameras[0].faults, FaultOptions{});
+
+  const ConfigLoad no_delay = parse_config(replace_line(text, 31, "delay_ms = 0.0"), "rig.toml");
+  const auto* d = find_diagnostic(no_delay, "cameras[1].faults.delay_ms");
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->message, "set the delay of faults.delay_frame");
+
+  const ConfigLoad on_sim = parse_config(replace_line(text, 14, "driver = \"sim\""), "rig.toml");
+  d = find_diagnostic(on_sim, "cameras[1].faults");
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->message, "only applies when driver = \"replay\"");
+}
+
 TEST(Config, ReportsEveryProblemAtOnce) {
   std::string text = replace_line(kValidRig, 9, "devise = \"rec\"");
   text = replace_line(text, 16, "exposures_us = \"fast\"");
