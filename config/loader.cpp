@@ -124,7 +124,10 @@ const Schema<BoardOptions>& board_schema() {
     s.value(&BoardOptions::pitch_m, "pitch_m", "Centre-to-centre spacing in metres.");
     s.value(&BoardOptions::dot_diameter_m, "dot_diameter_m", "Dot diameter in metres (circle grids).");
     s.choice(&BoardOptions::marker, "marker", {{"none", BoardMarker::kNone}, {"corner", BoardMarker::kCorner}},
-             "How the board's orientation is fixed: by convention, or by a larger dot at row 0, column 0.");
+             "How the board's orientation is fixed: by convention (+x the grid direction nearest the image's "
+             "right), or by a larger dot at row 0, column 0.");
+    s.value(&BoardOptions::marker_diameter_m, "marker_diameter_m",
+            "Diameter of the corner marker dot in metres (marker = \"corner\").");
     s.value(&BoardOptions::albedo, "albedo", "Diffuse reflectance of the board's white, for the photometric link.");
     return s;
   }();

@@ -1,6 +1,8 @@
 omnilux_library(pipeline
   SOURCES
+    board_layout.cpp
     board_options.cpp
+    calibration_report.cpp
     delaunay.cpp
     features.cpp
     fisheye_camera.cpp
@@ -11,6 +13,11 @@ omnilux_library(pipeline
     radiance_map.cpp
     radiance_texture.cpp
     stereo.cpp
+    synthetic_board.cpp
+    tsai_calibration.cpp
     tsai_camera.cpp
+    willson_files.cpp
   PUBLIC_LINKS
-    omnilux::core nlohmann_json::nlohmann_json)
+    omnilux::core nlohmann_json::nlohmann_json
+  PRIVATE_LINKS
+    Ceres::ceres)

@@ -19,6 +19,13 @@ Problems BoardOptions::validate() const {
   if (marker == BoardMarker::kCorner && pattern != BoardPattern::kSymmetricCircles) {
     problems.push_back({"marker", "a corner marker only applies to symmetric circle grids"});
   }
+  if (marker == BoardMarker::kCorner && pattern == BoardPattern::kSymmetricCircles) {
+    if (!(marker_diameter_m > dot_diameter_m) || !std::isfinite(marker_diameter_m)) {
+      problems.push_back({"marker_diameter_m", "must be larger than dot_diameter_m"});
+    } else if (marker_diameter_m >= pitch_m) {
+      problems.push_back({"marker_diameter_m", "must be smaller than pitch_m, or the marker touches its neighbours"});
+    }
+  }
   if (!(albedo > 0 && albedo <= 1)) problems.push_back({"albedo", "must be in (0, 1]"});
   return problems;
 }

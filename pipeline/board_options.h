@@ -10,7 +10,7 @@ enum class BoardPattern { kSymmetricCircles, kAsymmetricCircles, kChessboard };
 // How the 4-fold ambiguity of a square symmetric grid is resolved.
 enum class BoardMarker {
   kNone,    // by convention: the image-space ordering rule of the detector
-  kCorner,  // a larger dot at row 0, column 0 fixes the orientation
+  kCorner,  // a larger dot (marker_diameter_m) at row 0, column 0 fixes the orientation
 };
 
 struct BoardOptions {
@@ -20,6 +20,7 @@ struct BoardOptions {
   double pitch_m = 0.025;          // centre-to-centre spacing
   double dot_diameter_m = 0.0125;  // circles only
   BoardMarker marker = BoardMarker::kNone;
+  double marker_diameter_m = 0.019;  // the corner marker's diameter (marker = "corner")
   double albedo = 0.8;             // diffuse reflectance of the board's white, for the photometric link
 
   bool operator==(const BoardOptions&) const = default;

@@ -7,5 +7,6 @@ omnilux_test(omnilux_pipeline_tests
     radiance_map_test.cpp
     stereo_test.cpp
     synthetic_room.cpp
+    tsai_calibration_test.cpp
     tsai_camera_test.cpp
-  LINKS omnilux::pipeline)
+  LINKS omnilux::pipeline Ceres::ceres)

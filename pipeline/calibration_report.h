@@ -1,0 +1,84 @@
+// How good a Tsai calibration is: reprojection and object-space errors, Weng's
+// normalised calibration error, the conditioning of f, and a verdict.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
+
+#include "core/problem.h"
+#include "pipeline/calibration_point.h"
+#include "pipeline/tsai_camera.h"
+
+namespace omnilux {
+
+// The space a calibration's least-squares cost is measured in.
+enum class TsaiCost {
+  kImagePixels,        // distorted frame-buffer pixels, where the dots are measured
+  kUndistortedSensor,  // Willson's release: undistorted sensor plane, sensor units
+};
+
+// Sum of squared residuals of `camera` on `points` in the given space.
+double tsai_cost(const TsaiCamera& camera, const CalibrationPoints& points, TsaiCost cost);
+
+enum class CalibrationVerdict {
+  kOk,
+  kWeak,            // usable, but one of the thresholds below is not met
+  kIllConditioned,  // not to be trusted: f is not determined, or the model does not fit
+};
+std::string_view verdict_name(CalibrationVerdict verdict);  // "ok", "weak", "ill-conditioned"
+
+// Thresholds of the verdict.
+struct CalibrationQualityOptions {
+  double min_tilt_deg = 1.0;    // coplanar: below this f and Tz are inseparable
+  double weak_tilt_deg = 30.0;  // coplanar: Willson's FAQ recommends 30° or more
+  double ill_f_rel_uncertainty = 0.1;
+  double weak_f_rel_uncertainty = 0.01;
+  // f's uncertainty is propagated from max(residual noise, this): noise-free points
+  // must not make an ill-posed geometry look certain.
+  double noise_floor_px = 0.05;
+  double weak_rms_px = 1.0;
+  double ill_rms_px = 5.0;  // the model does not fit: correspondences wrong or out of order
+  int weak_point_count = 11;  // Willson: the full optimisation needs at least 11 points
+
+  bool operator==(const CalibrationQualityOptions&) const = default;
+  Problems validate() const;
+};
+
+// Which intrinsic parameters the calibration estimated (pose, f and κ1 always).
+struct EstimatedParameters {
+  bool centre = true;
+  bool sx = false;
+};
+
+struct CalibrationReport {
+  int point_count = 0;
+  bool coplanar = true;
+  double rms_px = 0, mean_px = 0, max_px = 0;  // distorted image plane
+  double object_rms = 0, object_max = 0;       // closest approach of rays to points, world units
+  double nce_mean = 0, nce_stddev = 0;         // Weng et al. 1992, as in Willson's release
+  double tilt_deg = 0;  // angle between the board and the image plane (coplanar data)
+  double noise_px = 0;  // residual noise per coordinate, sqrt(cost / (2n - parameters))
+  double f_rel_uncertainty = 0;  // one sigma, from the Jacobian at the optimum
+  double kappa1_sigma = 0, cx_sigma_px = 0, cy_sigma_px = 0, tz_rel_uncertainty = 0;
+  double cost_image_px2 = 0;  // the two costs of tsai_cost, at this camera
+  double cost_sensor = 0;
+  int iterations = 0;  // of the optimiser, when the report comes from a calibration
+  std::vector<Eigen::Vector2d> residuals_px;  // projected minus measured, per point
+  std::vector<double> object_errors;          // per point, world units
+  CalibrationVerdict verdict = CalibrationVerdict::kOk;
+  std::string reason;  // what decided the verdict
+};
+
+// Everything but `iterations`, from the camera and the points it was calibrated on.
+CalibrationReport evaluate_calibration(const TsaiCamera& camera, const CalibrationPoints& points,
+                                       const EstimatedParameters& estimated,
+                                       const CalibrationQualityOptions& options = {});
+
+// The report's keys: rms_px and verdict at the top, the rest beside them.
+nlohmann::json calibration_report_to_json(const CalibrationReport& report);
+
+}  // namespace omnilux

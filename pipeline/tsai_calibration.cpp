@@ -1,0 +1,405 @@
+#include "pipeline/tsai_calibration.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <optional>
+#include <variant>
+
+#include <Eigen/QR>
+#include <Eigen/SVD>
+#include <ceres/tiny_solver.h>
+#include <ceres/tiny_solver_autodiff_function.h>
+#include <fmt/format.h>
+
+#include "core/error.h"
+#include "core/log.h"
+#include "pipeline/tsai_residuals.h"
+
+namespace omnilux {
+namespace {
+
+using namespace tsai_detail;
+
+double rad_to_deg(double rad) { return rad * 180.0 / std::numbers::pi; }
+
+[[noreturn]] void reject(const std::string& reason) { throw Error(ErrorCode::kInvalidInput, "Tsai calibration: " + reason); }
+
+// Least squares M a = b through a column-scaled pivoting QR; nullopt when M is rank
+// deficient.
+std::optional<Eigen::VectorXd> least_squares(const Eigen::MatrixXd& M, const Eigen::VectorXd& b) {
+  Eigen::VectorXd norms = M.colwise().norm().transpose();
+  if ((norms.array() == 0).any()) return std::nullopt;
+  const Eigen::MatrixXd Ms = M * norms.cwiseInverse().asDiagonal();
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(Ms);
+  // Unit columns: a pivot below this relative size means dependent columns.
+  constexpr double kRankThreshold = 1e-10;
+  qr.setThreshold(kRankThreshold);
+  if (qr.rank() < M.cols()) return std::nullopt;
+  return Eigen::VectorXd(qr.solve(b).cwiseQuotient(norms));
+}
+
+Eigen::Matrix3d nearest_rotation(const Eigen::Matrix3d& M) {
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  return svd.matrixU() * D * svd.matrixV().transpose();
+}
+
+// The linear stages' result: a pose and f, with κ1 = 0.
+struct LinearStart {
+  Eigen::Matrix3d R;
+  Eigen::Vector3d T;
+  double f = 0;
+  double sx = 1;
+};
+
+// Why the linear stage could not give f (the board is too close to fronto-parallel).
+struct Inseparable {
+  double tilt_deg;
+};
+
+// Sensor-plane coordinates Xd, Yd of the measured pixels (Willson's cc_compute_Xd_Yd).
+std::vector<Eigen::Vector2d> distorted_sensor(const CalibrationPoints& points, const TsaiIntrinsics& k, double sx) {
+  std::vector<Eigen::Vector2d> d;
+  d.reserve(points.size());
+  for (const CalibrationPoint& p : points) d.emplace_back(k.dpx * (p.pixel.x() - k.cx) / sx, k.dpy * (p.pixel.y() - k.cy));
+  return d;
+}
+
+size_t farthest_from_centre(const std::vector<Eigen::Vector2d>& d) {
+  size_t far = 0;
+  for (size_t i = 1; i < d.size(); ++i) {
+    if (d[i].squaredNorm() > d[far].squaredNorm()) far = i;
+  }
+  return far;
+}
+
+// f and Tz with κ1 = 0 from R, Tx, Ty: Yd (r4 x + r5 y + r6 z + Ty) f⁻¹... linear in f, Tz.
+std::optional<Eigen::Vector2d> approximate_f_and_tz(const CalibrationPoints& points,
+                                                    const std::vector<Eigen::Vector2d>& d, const Eigen::Matrix3d& R,
+                                                    double Ty) {
+  const int n = static_cast<int>(points.size());
+  Eigen::MatrixXd M(n, 2);
+  Eigen::VectorXd b(n);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d& w = points[i].world;
+    M(i, 0) = R.row(1).dot(w) + Ty;
+    M(i, 1) = -d[i].y();
+    b(i) = R.row(2).dot(w) * d[i].y();
+  }
+  const auto a = least_squares(M, b);
+  if (!a) return std::nullopt;
+  return Eigen::Vector2d((*a)[0], (*a)[1]);
+}
+
+// Tsai's coplanar linear stage (Willson's cc_compute_U, _Tx_and_Ty, _R, _approximate_f_and_Tz).
+std::variant<LinearStart, Inseparable> coplanar_start(const CalibrationPoints& points, const TsaiIntrinsics& k,
+                                                      const TsaiCalibrationOptions& options) {
+  const std::vector<Eigen::Vector2d> d = distorted_sensor(points, k, k.sx);
+  const int n = static_cast<int>(points.size());
+  Eigen::MatrixXd M(n, 5);
+  Eigen::VectorXd b(n);
+  for (int i = 0; i < n; ++i) {
+    const double x = points[i].world.x(), y = points[i].world.y();
+    M.row(i) << d[i].y() * x, d[i].y() * y, d[i].y(), -d[i].x() * x, -d[i].x() * y;
+    b(i) = d[i].x();
+  }
+  const auto U = least_squares(M, b);
+  if (!U) reject("the points are degenerate (collinear, or all at one image point): the linear stage has no solution");
+  const double r1p = (*U)[0], r2p = (*U)[1], r4p = (*U)[3], r5p = (*U)[4];
+  // Ty² is the smaller root of det² t² - Sr t + 1 = 0; written as 2 / (Sr + sqrt(...))
+  // it needs none of Willson's special cases for det -> 0.
+  const double Sr = r1p * r1p + r2p * r2p + r4p * r4p + r5p * r5p;
+  const double det = r1p * r5p - r4p * r2p;
+  const double ty2 = 2.0 / (Sr + std::sqrt(std::max(0.0, Sr * Sr - 4.0 * det * det)));  // Sr > 0: U has rank 5
+
+  const size_t far = farthest_from_centre(d);
+  double Ty = std::sqrt(ty2);
+  {
+    const Eigen::Vector3d& w = points[far].world;
+    const double xc = (r1p * w.x() + r2p * w.y() + (*U)[2]) * Ty;
+    const double yc = (r4p * w.x() + r5p * w.y()) * Ty + Ty;
+    if (std::signbit(xc) != std::signbit(d[far].x()) || std::signbit(yc) != std::signbit(d[far].y())) Ty = -Ty;
+  }
+  const double r1 = r1p * Ty, r2 = r2p * Ty, Tx = (*U)[2] * Ty, r4 = r4p * Ty, r5 = r5p * Ty;
+  const double r3 = std::sqrt(std::max(0.0, 1.0 - r1 * r1 - r2 * r2));
+  double r6 = std::sqrt(std::max(0.0, 1.0 - r4 * r4 - r5 * r5));
+  if (!std::signbit(r1 * r4 + r2 * r5)) r6 = -r6;
+  Eigen::Matrix3d R;
+  R << r1, r2, r3, r4, r5, r6, r2 * r6 - r3 * r5, r3 * r4 - r1 * r6, r1 * r5 - r2 * r4;
+
+  const double tilt_deg = rad_to_deg(std::acos(std::clamp(std::abs(R(2, 2)), 0.0, 1.0)));
+  if (tilt_deg < options.quality.min_tilt_deg) return Inseparable{tilt_deg};
+  auto ftz = approximate_f_and_tz(points, d, R, Ty);
+  if (!ftz) return Inseparable{tilt_deg};
+  if ((*ftz)[0] < 0) {
+    // The other solution of the orthonormal completion (r3, r6 have their signs swapped).
+    R(0, 2) = -R(0, 2);
+    R(1, 2) = -R(1, 2);
+    R(2, 0) = -R(2, 0);
+    R(2, 1) = -R(2, 1);
+    ftz = approximate_f_and_tz(points, d, R, Ty);
+    if (!ftz) return Inseparable{tilt_deg};
+    if ((*ftz)[0] < 0) {
+      if (tilt_deg < options.quality.weak_tilt_deg) return Inseparable{tilt_deg};
+      reject("f comes out negative for both orientations: the world points are mirrored with respect to the "
+             "image (a left-handed world frame?)");
+    }
+  }
+  LinearStart start;
+  start.R = nearest_rotation(R);
+  start.T = {Tx, Ty, (*ftz)[1]};
+  start.f = (*ftz)[0];
+  start.sx = k.sx;
+  return start;
+}
+
+// Tsai's non-coplanar linear stage (Willson's ncc_compute_U, _Tx_and_Ty, _sx, _better_R, ...).
+LinearStart noncoplanar_start(const CalibrationPoints& points, const TsaiIntrinsics& k) {
+  std::vector<Eigen::Vector2d> d = distorted_sensor(points, k, k.sx);
+  const int n = static_cast<int>(points.size());
+  Eigen::MatrixXd M(n, 7);
+  Eigen::VectorXd b(n);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d& w = points[i].world;
+    M.row(i) << d[i].y() * w.x(), d[i].y() * w.y(), d[i].y() * w.z(), d[i].y(), -d[i].x() * w.x(),
+        -d[i].x() * w.y(), -d[i].x() * w.z();
+    b(i) = d[i].x();
+  }
+  const auto U = least_squares(M, b);
+  if (!U) reject("the points lie in one plane (or a line): use coplanar calibration with the plane at z = 0");
+  const Eigen::Vector3d u1 = U->head<3>(), u2 = U->tail<3>();
+  const double ty2 = 1.0 / u2.squaredNorm();  // u2 != 0: U has full rank
+  const size_t far = farthest_from_centre(d);
+  double Ty = std::sqrt(ty2);
+  {
+    const Eigen::Vector3d& w = points[far].world;
+    const double xc = (u1.dot(w) + (*U)[3]) * Ty;
+    const double yc = u2.dot(w) * Ty + Ty;
+    if (std::signbit(xc) != std::signbit(d[far].x()) || std::signbit(yc) != std::signbit(d[far].y())) Ty = -Ty;
+  }
+  // |u1| |Ty| = sx / sx_initial, since Xd was computed with the initial sx.
+  const double sx_ratio = u1.norm() * std::abs(Ty);
+  Eigen::Matrix3d R;
+  R.row(0) = (u1 * Ty / sx_ratio).transpose();
+  R.row(1) = (u2 * Ty).transpose();
+  R.row(2) = R.row(0).cross(R.row(1));
+  LinearStart start;
+  start.R = nearest_rotation(R);
+  start.sx = k.sx * sx_ratio;
+  d = distorted_sensor(points, k, start.sx);
+  const auto ftz = approximate_f_and_tz(points, d, start.R, Ty);
+  if (!ftz) reject("the approximate f and Tz have no solution: the points are degenerate");
+  if ((*ftz)[0] < 0) {
+    reject("f comes out negative: the world points are mirrored with respect to the image (a left-handed world "
+           "frame?)");
+  }
+  start.T = {(*U)[3] * Ty / sx_ratio, Ty, (*ftz)[1]};
+  start.f = (*ftz)[0];
+  return start;
+}
+
+// One Levenberg–Marquardt stage over the parameters `free`; returns its iterations.
+template <int N>
+int optimise(const CalibrationPoints& points, const TsaiIntrinsics& constants, Params& p, const std::array<int, N>& free,
+             const Params& scale_of, TsaiCost cost, int max_iterations) {
+  std::array<double, N> scale;
+  for (int i = 0; i < N; ++i) scale[i] = scale_of[free[i]];
+  using Functor = Residuals<N>;
+  const Functor functor(points, constants, p, free, scale, cost);
+  ceres::TinySolverAutoDiffFunction<Functor, Eigen::Dynamic, N> function(functor);
+  Eigen::Matrix<double, N, 1> x;
+  for (int i = 0; i < N; ++i) x[i] = p[free[i]] / scale[i];
+  ceres::TinySolver<decltype(function)> solver;
+  solver.options.max_num_iterations = max_iterations;
+  // The parameters are of order one: stop when a step changes them by rounding only,
+  // or the scaled gradient vanishes. The cost change test is absolute in TinySolver,
+  // so it is set relative to the starting cost.
+  Eigen::VectorXd r0(functor.NumResiduals());
+  functor(x.data(), r0.data());
+  solver.options.parameter_tolerance = 1e-14;
+  solver.options.gradient_tolerance = 1e-15;
+  solver.options.function_tolerance = 1e-20 * r0.squaredNorm();
+  solver.options.cost_threshold = 0;
+  const auto& summary = solver.Solve(function, &x);
+  for (int i = 0; i < N; ++i) p[free[i]] = x[i] * scale[i];
+  return summary.iterations;
+}
+
+
+bool is_coplanar(const CalibrationPoints& points) {
+  return std::all_of(points.begin(), points.end(), [](const CalibrationPoint& p) { return p.world.z() == 0; });
+}
+
+void check_input(const CalibrationPoints& points, const TsaiIntrinsics& initial, const TsaiCalibrationOptions& options) {
+  if (const Problems problems = options.validate(); !problems.empty()) {
+    throw Error(ErrorCode::kInvalidArgument, "Tsai calibration options: " + problems.front().field + ": " +
+                                                 problems.front().message);
+  }
+  if (const Problems problems = initial.validate(); !problems.empty()) {
+    throw Error(ErrorCode::kInvalidArgument,
+                "Tsai calibration: camera constants: " + problems.front().field + ": " + problems.front().message);
+  }
+  for (const CalibrationPoint& p : points) {
+    if (!p.world.allFinite() || !p.pixel.allFinite()) reject("a point has a coordinate that is not a finite number");
+  }
+  const bool coplanar = is_coplanar(points);
+  // Willson's minimum counts: 5 (coplanar) or 7 points for the linear stage, 11 for the
+  // full optimisation.
+  const size_t needed = options.stages == TsaiStages::kBasic ? (coplanar ? 5 : 7) : 11;
+  if (points.size() < needed) {
+    reject(fmt::format("{} points; {} calibration needs at least {}", points.size(),
+                       coplanar ? "coplanar" : "non-coplanar", needed));
+  }
+}
+
+TsaiCalibration inseparable_result(size_t point_count, double tilt_deg, const TsaiCalibrationOptions& options) {
+  TsaiCalibration result;
+  result.report.point_count = static_cast<int>(point_count);
+  result.report.coplanar = true;
+  result.report.tilt_deg = tilt_deg;
+  result.report.verdict = CalibrationVerdict::kIllConditioned;
+  result.report.reason =
+      fmt::format("the board is {:.2f}° from parallel to the image plane: f and Tz are inseparable (tilt it by {:.0f}° "
+                  "or more)",
+                  tilt_deg, options.quality.weak_tilt_deg);
+  return result;
+}
+
+// The Levenberg–Marquardt stages from `camera`, a camera of the world shifted by
+// `offset` (`shifted` are the points in that frame): all of them (f, Tz and κ1 first)
+// after the linear stage, or only the last one of `options.stages` for a refinement.
+TsaiCalibration optimise_stages(const CalibrationPoints& points, const CalibrationPoints& shifted,
+                                const Eigen::Vector3d& offset, const TsaiCamera& camera, bool coplanar,
+                                const TsaiCalibrationOptions& options, bool every_stage) {
+  const double start_tilt_deg = rad_to_deg(std::acos(std::clamp(std::abs(camera.R(2, 2)), 0.0, 1.0)));
+  const TsaiIntrinsics& constants = camera.intrinsics;
+  Params p = params_from_camera(camera);
+
+  // Units that make every parameter of order one for the optimiser.
+  double max_rd2 = 0;
+  for (const Eigen::Vector2d& d : distorted_sensor(points, constants, constants.sx)) {
+    max_rd2 = std::max(max_rd2, d.squaredNorm());
+  }
+  const double distance = std::max(std::abs(camera.T.z()), camera.T.norm());
+  Params scale{};
+  scale.fill(1.0);
+  scale[kTx] = scale[kTy] = scale[kTz] = distance > 0 ? distance : 1.0;
+  scale[kF] = constants.f;
+  scale[kKappa1] = max_rd2 > 0 ? 1.0 / max_rd2 : 1.0;
+  scale[kCx] = std::max(1.0, static_cast<double>(std::max(constants.width, constants.height)));
+  scale[kCy] = scale[kCx];
+
+  const TsaiStages last = options.stages;
+  auto runs = [&](TsaiStages stage) { return last == stage || (every_stage && last > stage); };
+  int iterations = 0;
+  if (runs(TsaiStages::kBasic)) {
+    iterations += optimise<3>(shifted, constants, p, {kTz, kF, kKappa1}, scale, options.cost, options.max_iterations);
+  }
+  if (runs(TsaiStages::kNoCentre)) {
+    if (coplanar) {
+      iterations += optimise<8>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1}, scale, options.cost,
+                                options.max_iterations);
+    } else {
+      iterations += optimise<9>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx}, scale,
+                                options.cost, options.max_iterations);
+    }
+  }
+  if (runs(TsaiStages::kFull)) {
+    if (coplanar) {
+      iterations += optimise<10>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy}, scale,
+                                 options.cost, options.max_iterations);
+    } else {
+      iterations += optimise<11>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx, kCx, kCy},
+                                 scale, options.cost, options.max_iterations);
+    }
+  }
+
+  TsaiCamera result_camera = camera_from_params(p, constants);
+  result_camera.T -= result_camera.R * offset;  // x_c = R (x_w - o) + T'
+  bool collapsed = !(result_camera.intrinsics.f > 0);
+  for (const CalibrationPoint& point : points) {
+    if (!((result_camera.R * point.world + result_camera.T).z() > 0)) collapsed = true;
+  }
+  if (collapsed) {
+    // Along the flat f/Tz valley of a nearly fronto-parallel board the optimum can run
+    // off to f -> 0 (orthographic); elsewhere a collapse means the points are wrong.
+    if (coplanar && start_tilt_deg < options.quality.weak_tilt_deg) {
+      return inseparable_result(points.size(), start_tilt_deg, options);
+    }
+    reject("the optimisation ended with f <= 0 or points behind the camera: the correspondences are inconsistent");
+  }
+  if (coplanar && options.camera_side == PlaneSide::kAbove && !(result_camera.centre().z() > 0)) {
+    reject("the camera comes out below the board plane (z < 0): the board or the world points are mirrored "
+           "(a left-handed world frame?)");
+  }
+  EstimatedParameters estimated;
+  estimated.centre = last == TsaiStages::kFull;
+  estimated.sx = !coplanar && last != TsaiStages::kBasic;
+  TsaiCalibration result;
+  result.report = evaluate_calibration(result_camera, points, estimated, options.quality);
+  result.report.iterations = iterations;
+  result.camera = result_camera;
+  module_logger("pipeline")->debug("Tsai calibration: {} points, f {:.6g}, kappa1 {:.6g}, RMS {:.4f} px, {} ({})",
+                                   points.size(), result_camera.intrinsics.f, result_camera.intrinsics.kappa1,
+                                   result.report.rms_px, verdict_name(result.report.verdict), result.report.reason);
+  return result;
+}
+
+}  // namespace
+
+Problems TsaiCalibrationOptions::validate() const {
+  Problems problems;
+  if (max_iterations < 1) problems.push_back({"max_iterations", "must be at least 1"});
+  append_problems(problems, "quality", quality.validate());
+  return problems;
+}
+
+TsaiCalibration calibrate_tsai(const CalibrationPoints& points, const TsaiIntrinsics& initial,
+                               const TsaiCalibrationOptions& options) {
+  check_input(points, initial, options);
+  const bool coplanar = is_coplanar(points);
+
+  // Tsai's linear stage divides by Ty, the y of the world origin in camera coordinates,
+  // and fails when the origin images near the image's x axis, as the board's centre dot
+  // does when the camera looks at it. Calibrate with the origin moved to the point that
+  // images farthest from that axis (in the board plane for coplanar data), then move it back.
+  const std::vector<Eigen::Vector2d> d0 = distorted_sensor(points, initial, initial.sx);
+  size_t anchor = 0;
+  for (size_t i = 1; i < points.size(); ++i) {
+    if (std::abs(d0[i].y()) > std::abs(d0[anchor].y())) anchor = i;
+  }
+  const Eigen::Vector3d offset = points[anchor].world;
+  CalibrationPoints shifted = points;
+  for (CalibrationPoint& p : shifted) p.world -= offset;
+
+  LinearStart start;
+  if (coplanar) {
+    auto linear = coplanar_start(shifted, initial, options);
+    if (const auto* inseparable = std::get_if<Inseparable>(&linear)) {
+      return inseparable_result(points.size(), inseparable->tilt_deg, options);
+    }
+    start = std::get<LinearStart>(linear);
+  } else {
+    start = noncoplanar_start(shifted, initial);
+  }
+
+  TsaiCamera camera;
+  camera.intrinsics = initial;
+  camera.intrinsics.f = start.f;
+  camera.intrinsics.kappa1 = 0;
+  camera.intrinsics.sx = start.sx;
+  camera.R = start.R;
+  camera.T = start.T;
+  return optimise_stages(points, shifted, offset, camera, coplanar, options, /*every_stage=*/true);
+}
+
+TsaiCalibration refine_tsai(const CalibrationPoints& points, const TsaiCamera& start,
+                            const TsaiCalibrationOptions& options) {
+  check_input(points, start.intrinsics, options);
+  const bool coplanar = is_coplanar(points);
+  return optimise_stages(points, points, Eigen::Vector3d::Zero(), start, coplanar, options, /*every_stage=*/false);
+}
+
+}  // namespace omnilux

@@ -1,0 +1,69 @@
+// Tsai's calibration (Tsai 1987), coplanar and non-coplanar, as in Willson's reference
+// implementation: the linear solution for the rotation/translation ratios, the sign of
+// Ty, R, an approximate f and Tz, Levenberg–Marquardt on f, Tz and κ1, then on every
+// parameter, and last on the image centre too.
+#pragma once
+
+#include <optional>
+
+#include "core/problem.h"
+#include "pipeline/calibration_point.h"
+#include "pipeline/calibration_report.h"
+#include "pipeline/tsai_camera.h"
+
+namespace omnilux {
+
+enum class TsaiStages {
+  kBasic,     // Tsai's algorithm: the linear stage, then f, Tz and κ1
+  kNoCentre,  // then every parameter but the image centre (sx too for 3D targets)
+  kFull,      // then the image centre as well (Willson's *_fo programs)
+};
+
+// Which side of a coplanar target's plane the camera may be on. Coplanar points cannot
+// tell a mirrored (left-handed) world frame from a camera on the plane's far side.
+enum class PlaneSide {
+  kAny,    // either (Willson's data has the camera at z < 0)
+  kAbove,  // z > 0: omnilux's board frame, z up from the table; otherwise the board is mirrored
+};
+
+struct TsaiCalibrationOptions {
+  TsaiStages stages = TsaiStages::kFull;
+  // The space of the least-squares cost. Pixels (the default) is where the dots are
+  // measured, so it is the maximum-likelihood fit under image noise; Willson's release
+  // minimises in the undistorted sensor plane, which avoids the cubic.
+  TsaiCost cost = TsaiCost::kImagePixels;
+  int max_iterations = 200;  // per Levenberg–Marquardt stage
+  PlaneSide camera_side = PlaneSide::kAny;  // coplanar points only
+  CalibrationQualityOptions quality;
+
+  bool operator==(const TsaiCalibrationOptions&) const = default;
+  Problems validate() const;
+};
+
+struct TsaiCalibration {
+  // Absent when the board is so nearly parallel to the image plane that Tsai's linear
+  // f/Tz step has no solution; the report says so.
+  std::optional<TsaiCamera> camera;
+  CalibrationReport report;
+};
+
+// Calibrates from world ↔ pixel correspondences. Points all with z = 0 use the coplanar
+// algorithm (sx stays at its initial value), others the non-coplanar one. `initial`
+// gives the sensor constants (dx, dy, dpx, dpy, ncx, nfx), the image size, sx and the
+// image centre to start from; its f and κ1 are ignored.
+//
+// Throws omnilux::Error (kInvalidInput) with the reason when the points cannot be
+// calibrated: too few, degenerate (collinear, or coplanar data off z = 0 for the
+// coplanar algorithm, or coplanar for the non-coplanar one), or mirrored (a left-handed
+// world frame, a camera on the wrong side of the plane for `camera_side`, or points that
+// image behind the camera).
+TsaiCalibration calibrate_tsai(const CalibrationPoints& points, const TsaiIntrinsics& initial,
+                               const TsaiCalibrationOptions& options = {});
+
+// Runs the last stage of `options.stages` from `start` (its constants and image size
+// stay): a recalibration from a previous camera, or a check that a published solution
+// is a minimum. Throws like calibrate_tsai.
+TsaiCalibration refine_tsai(const CalibrationPoints& points, const TsaiCamera& start,
+                            const TsaiCalibrationOptions& options = {});
+
+}  // namespace omnilux

@@ -1,0 +1,137 @@
+// The residuals of Tsai calibration, templated for Ceres' automatic differentiation.
+// Private to pipeline/: tsai_calibration.cpp optimises them, calibration_report.cpp
+// takes their Jacobian at the optimum for the parameter uncertainties.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include <ceres/jet.h>
+#include <ceres/rotation.h>
+
+#include "pipeline/calibration_point.h"
+#include "pipeline/calibration_report.h"
+#include "pipeline/tsai_camera.h"
+
+namespace omnilux::tsai_detail {
+
+// The full parameter vector, in the order the optimiser sees it.
+enum Param { kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy, kSx, kParamCount };
+using Params = std::array<double, kParamCount>;
+
+
+inline Params params_from_camera(const TsaiCamera& camera) {
+  Params p{};
+  const Eigen::Matrix3d R = camera.R;  // column-major, as ceres' rotation functions want
+  ceres::RotationMatrixToAngleAxis(R.data(), &p[kRx]);
+  for (int i = 0; i < 3; ++i) p[kTx + i] = camera.T[i];
+  const TsaiIntrinsics& k = camera.intrinsics;
+  p[kF] = k.f;
+  p[kKappa1] = k.kappa1;
+  p[kCx] = k.cx;
+  p[kCy] = k.cy;
+  p[kSx] = k.sx;
+  return p;
+}
+
+// The camera of `p`, with the constants (sensor, image size) of `constants`.
+inline TsaiCamera camera_from_params(const Params& p, const TsaiIntrinsics& constants) {
+  TsaiCamera camera;
+  camera.intrinsics = constants;
+  ceres::AngleAxisToRotationMatrix(&p[kRx], camera.R.data());
+  camera.T = {p[kTx], p[kTy], p[kTz]};
+  camera.intrinsics.f = p[kF];
+  camera.intrinsics.kappa1 = p[kKappa1];
+  camera.intrinsics.cx = p[kCx];
+  camera.intrinsics.cy = p[kCy];
+  camera.intrinsics.sx = p[kSx];
+  return camera;
+}
+
+inline double scalar_part(double v) { return v; }
+template <typename T, int N>
+double scalar_part(const ceres::Jet<T, N>& v) {
+  return v.a;
+}
+
+// distorted_radius_ratio for any scalar: the root is found in double, then one Newton
+// step in T carries the implicit-function derivative dg/ds = -g³ / (3 s g² + 1).
+template <typename T>
+T distortion_ratio(const T& s) {
+  using std::sqrt;
+  bool clamped = false;
+  const double g0 = distorted_radius_ratio(scalar_part(s), &clamped);
+  if (clamped) return T(1.0) / sqrt(T(-3.0) * s);
+  return T(g0) - (s * (g0 * g0 * g0) + T(g0 - 1.0)) / (T(3.0 * g0 * g0) * s + T(1.0));
+}
+
+// Residual vector of every point for a subset of the parameters: `free` lists the
+// indices of the optimised ones, the others stay at `base`; x[i] is parameter free[i]
+// in units of scale[i], so that the optimiser sees numbers of order one. Shaped for
+// ceres::TinySolverAutoDiffFunction.
+template <int N>
+class Residuals {
+ public:
+  using Scalar = double;
+  enum { NUM_RESIDUALS = Eigen::Dynamic, NUM_PARAMETERS = N };
+
+  Residuals(const CalibrationPoints& points, const TsaiIntrinsics& constants, const Params& base,
+            const std::array<int, N>& free, const std::array<double, N>& scale, TsaiCost space)
+      : points_(points), constants_(constants), base_(base), free_(free), scale_(scale), space_(space) {}
+
+  int NumResiduals() const { return 2 * static_cast<int>(points_.size()); }
+
+  template <typename T>
+  bool operator()(const T* x, T* residuals) const {
+    std::array<T, kParamCount> p;
+    for (int i = 0; i < kParamCount; ++i) p[i] = T(base_[i]);
+    for (int i = 0; i < N; ++i) p[free_[i]] = x[i] * scale_[i];
+    const T& f = p[kF];
+    const T& kappa1 = p[kKappa1];
+    const T& cx = p[kCx];
+    const T& cy = p[kCy];
+    const T& sx = p[kSx];
+    // A trial step that puts a point behind the camera costs so much that the
+    // optimiser rejects it.
+    constexpr double kBehindCamera = 1e10;
+    for (size_t i = 0; i < points_.size(); ++i) {
+      const T world[3] = {T(points_[i].world.x()), T(points_[i].world.y()), T(points_[i].world.z())};
+      T c[3];
+      ceres::AngleAxisRotatePoint(&p[kRx], world, c);
+      c[0] += p[kTx];
+      c[1] += p[kTy];
+      c[2] += p[kTz];
+      T* r = residuals + 2 * i;
+      if (!(scalar_part(c[2]) > 0)) {
+        r[0] = r[1] = T(kBehindCamera);
+        continue;
+      }
+      const T xu = f * c[0] / c[2];
+      const T yu = f * c[1] / c[2];
+      const double u = points_[i].pixel.x(), v = points_[i].pixel.y();
+      if (space_ == TsaiCost::kImagePixels) {
+        const T g = distortion_ratio(kappa1 * (xu * xu + yu * yu));
+        r[0] = xu * g * sx / constants_.dpx + cx - u;
+        r[1] = yu * g / constants_.dpy + cy - v;
+      } else {
+        const T xd = constants_.dpx * (u - cx) / sx;
+        const T yd = constants_.dpy * (v - cy);
+        const T factor = T(1.0) + kappa1 * (xd * xd + yd * yd);
+        r[0] = xu - xd * factor;
+        r[1] = yu - yd * factor;
+      }
+    }
+    return true;
+  }
+
+ private:
+  const CalibrationPoints& points_;
+  const TsaiIntrinsics& constants_;
+  Params base_;
+  std::array<int, N> free_;
+  std::array<double, N> scale_;
+  TsaiCost space_;
+};
+
+}  // namespace omnilux::tsai_detail
