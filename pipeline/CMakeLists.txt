@@ -6,12 +6,19 @@ omnilux_library(pipeline
     delaunay.cpp
     features.cpp
     fisheye_camera.cpp
+    hdr_bracket.cpp
+    hdr_cfa.cpp
+    hdr_merge.cpp
+    hdr_options.cpp
+    hdr_synthetic.cpp
     lens_falloff.cpp
     map_builder.cpp
     map_options.cpp
     mesh.cpp
     radiance_map.cpp
     radiance_texture.cpp
+    response_curve.cpp
+    response_recovery.cpp
     stereo.cpp
     synthetic_board.cpp
     tsai_calibration.cpp

@@ -5,6 +5,7 @@ omnilux_test(omnilux_pipeline_tests
     lens_falloff_test.cpp
     map_builder_test.cpp
     radiance_map_test.cpp
+    response_recovery_test.cpp
     stereo_test.cpp
     synthetic_room.cpp
     tsai_calibration_test.cpp

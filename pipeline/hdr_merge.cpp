@@ -1,0 +1,222 @@
+#include "pipeline/hdr_merge.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "pipeline/hdr_cfa.h"
+
+namespace omnilux {
+namespace {
+
+// What one band of rows needs; shared read-only by the threads.
+struct Job {
+  std::vector<const cv::Mat*> frames;  // sorted by exposure
+  std::vector<float> inv_dt;           // 1 / Δt in 1/s, per frame
+  const float* table = nullptr;        // [channel][level]: weight, weight · X
+  const float* exposure = nullptr;     // X[channel][level]
+  int levels = 0;
+  float black = 0;
+  float saturation = 0;
+  int colour[2][2] = {{0, 0}, {0, 0}};  // CFA colour per site parity
+};
+
+// 1 / Δt (1/s) beyond which merged values could overflow a float.
+constexpr double kMaxInverseExposure = 1e30;
+
+struct Counts {
+  std::size_t clipped = 0;
+  std::size_t dark = 0;
+};
+
+// The value and flags of a channel without any weighted sample (see hdr_merge.h).
+template <class T>
+float fallback(const Job& job, const T* const* rows, int index, int channel, std::uint8_t& flags) {
+  const int n = static_cast<int>(job.frames.size());
+  const float* x = job.exposure + std::size_t(channel) * job.levels;
+  auto level = [&](int j) { return std::min<int>(rows[j][index], job.levels - 1); };
+  if (rows[0][index] >= job.saturation) {
+    flags |= kHdrClipped;
+    return x[level(0)] * job.inv_dt[0];
+  }
+  if (rows[n - 1][index] <= job.black) {
+    flags |= kHdrDark;
+    return x[level(n - 1)] * job.inv_dt[n - 1];
+  }
+  // A gap in the bracket: black in the shorter frames, saturated in the longer ones.
+  // The shortest saturated frame gives the tightest lower bound.
+  flags |= kHdrClipped | kHdrDark;
+  int j = 0;
+  while (j < n - 1 && rows[j][index] < job.saturation) ++j;
+  return x[level(j)] * job.inv_dt[j];
+}
+
+// Merges rows [y0, y1). Channels: NC = 3 colour, NC = 1 mono (channel 0) or, with
+// `raw`, a CFA mosaic whose channel follows the site.
+template <class T, int NC, bool raw>
+Counts merge_rows(const Job& job, int y0, int y1, cv::Mat& out, cv::Mat& mask) {
+  const int n = static_cast<int>(job.frames.size());
+  const int cols = job.frames[0]->cols;
+  const int last = job.levels - 1;
+  std::vector<const T*> rows(n);
+  Counts counts;
+  for (int y = y0; y < y1; ++y) {
+    for (int j = 0; j < n; ++j) rows[j] = job.frames[j]->ptr<T>(y);
+    float* o = out.ptr<float>(y);
+    std::uint8_t* m = mask.ptr<std::uint8_t>(y);
+    for (int x = 0; x < cols; ++x) {
+      std::uint8_t flags = 0;
+      float value[NC];
+      for (int c = 0; c < NC; ++c) {
+        const int index = x * NC + c;
+        const int channel = raw ? job.colour[y & 1][x & 1] : c;
+        const float* t = job.table + 2 * std::size_t(channel) * job.levels;
+        float sum_w = 0;
+        float sum = 0;
+        for (int j = 0; j < n; ++j) {
+          const float* e = t + 2 * std::min<int>(rows[j][index], last);
+          sum_w += e[0];
+          sum += e[1] * job.inv_dt[j];
+        }
+        value[c] = sum_w > 0 ? sum / sum_w : fallback(job, rows.data(), index, channel, flags);
+      }
+      if constexpr (NC == 3 || raw) {
+        for (int c = 0; c < NC; ++c) o[x * NC + c] = value[c];
+      } else {
+        o[3 * x] = o[3 * x + 1] = o[3 * x + 2] = value[0];  // mono: grey
+      }
+      m[x] = flags;
+      counts.clipped += (flags & kHdrClipped) != 0;
+      counts.dark += (flags & kHdrDark) != 0;
+    }
+  }
+  return counts;
+}
+
+using RowsFn = Counts (*)(const Job&, int, int, cv::Mat&, cv::Mat&);
+
+RowsFn pick_kernel(int depth, int channels, bool raw) {
+  if (depth == CV_8U) {
+    if (raw) return merge_rows<std::uint8_t, 1, true>;
+    return channels == 3 ? merge_rows<std::uint8_t, 3, false> : merge_rows<std::uint8_t, 1, false>;
+  }
+  if (raw) return merge_rows<std::uint16_t, 1, true>;
+  return channels == 3 ? merge_rows<std::uint16_t, 3, false> : merge_rows<std::uint16_t, 1, false>;
+}
+
+}  // namespace
+
+HdrMerger::HdrMerger(ResponseCurve curve, const HdrOptions& options)
+    : curve_(std::move(curve)), cfa_(options.cfa), threads_(options.threads) {
+  const SensorLevels& lv = curve_.levels();
+  levels_ = lv.max_value() + 2;  // the extra entry stands for values beyond bit_depth: saturated
+  exposure_.resize(std::size_t(curve_.channels()) * levels_);
+  table_.resize(2 * exposure_.size());
+  for (int c = 0; c < curve_.channels(); ++c) {
+    for (int z = 0; z < levels_; ++z) {
+      const double zz = z;
+      const double x = curve_.exposure(c, zz);
+      const double w = z > lv.max_value() ? 0.0 : hat_weight(zz, lv);
+      const std::size_t i = std::size_t(c) * levels_ + z;
+      table_[2 * i] = float(w);
+      table_[2 * i + 1] = float(w * x);
+      exposure_[i] = float(x);
+    }
+  }
+}
+
+HdrImage HdrMerger::merge(const std::vector<BracketFrame>& frames) const {
+  const std::vector<BracketFrame> sorted = sorted_bracket(frames);
+  const cv::Mat& first = sorted[0].image;
+  const bool raw = cfa_ != CfaPattern::kNone;
+  const int bits = container_bits(first);
+  if (curve_.levels().bit_depth > bits) {
+    throw Error(ErrorCode::kInvalidInput, "the response is for " + std::to_string(curve_.levels().bit_depth) +
+                                              "-bit data but the frames are " + std::to_string(bits) + "-bit");
+  }
+  if (raw && first.channels() != 1) {
+    throw Error(ErrorCode::kInvalidInput, "cfa is set but the frames have " + std::to_string(first.channels()) +
+                                              " channels, not one");
+  }
+  const int needed = raw ? 3 : first.channels();
+  if (curve_.channels() != needed) {
+    throw Error(ErrorCode::kInvalidInput, "the response has " + std::to_string(curve_.channels()) +
+                                              " channels but the frames need " + std::to_string(needed));
+  }
+  if (raw && (first.rows < 2 || first.cols < 2)) {
+    throw Error(ErrorCode::kInvalidInput, "a CFA mosaic needs at least 2 x 2 pixels");
+  }
+
+  Job job;
+  for (const BracketFrame& f : sorted) {
+    job.frames.push_back(&f.image);
+    const double inv = 1e6 / f.exposure_us;
+    if (!(inv <= kMaxInverseExposure)) {
+      throw Error(ErrorCode::kInvalidInput, f.name + ": exposure_us " + std::to_string(f.exposure_us) + " is too short");
+    }
+    job.inv_dt.push_back(float(inv));
+  }
+  job.table = table_.data();
+  job.exposure = exposure_.data();
+  job.levels = levels_;
+  job.black = float(curve_.levels().black_level);
+  job.saturation = float(curve_.levels().saturation_level);
+  if (raw) {
+    for (int y = 0; y < 2; ++y) {
+      for (int x = 0; x < 2; ++x) job.colour[y][x] = cfa_colour(cfa_, y, x);
+    }
+  }
+
+  HdrImage result;
+  cv::Mat out(first.size(), raw ? CV_32FC1 : CV_32FC3);
+  result.mask.create(first.size(), CV_8UC1);
+  const RowsFn kernel = pick_kernel(first.depth(), first.channels(), raw);
+
+  const int rows = first.rows;
+  int threads = threads_ > 0 ? threads_ : static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
+  threads = std::clamp(threads, 1, std::max(1, rows));
+  std::vector<Counts> counts(threads);
+  {
+    std::vector<std::jthread> workers;
+    auto band = [&](int t) {
+      const int y0 = static_cast<int>(std::int64_t(rows) * t / threads);
+      const int y1 = static_cast<int>(std::int64_t(rows) * (t + 1) / threads);
+      counts[t] = kernel(job, y0, y1, out, result.mask);
+    };
+    for (int t = 1; t < threads; ++t) workers.emplace_back(band, t);
+    band(0);
+  }
+  for (const Counts& c : counts) {
+    result.clipped_pixels += c.clipped;
+    result.dark_pixels += c.dark;
+  }
+
+  if (raw) {
+    result.radiance = demosaic_bilinear(out, cfa_);
+    // An interpolated pixel inherits the flags of the sites it was made from, bit by bit
+    // (a dilation is a max, not an or).
+    cv::Mat combined = cv::Mat::zeros(result.mask.size(), CV_8UC1);
+    for (const std::uint8_t bit : {std::uint8_t{kHdrClipped}, std::uint8_t{kHdrDark}}) {
+      cv::Mat plane = (result.mask & bit);
+      cv::dilate(plane, plane, cv::Mat::ones(3, 3, CV_8U));
+      combined |= plane;
+    }
+    result.mask = combined;
+    result.clipped_pixels = static_cast<std::size_t>(cv::countNonZero(result.mask & kHdrClipped));
+    result.dark_pixels = static_cast<std::size_t>(cv::countNonZero(result.mask & kHdrDark));
+  } else {
+    result.radiance = out;
+  }
+  return result;
+}
+
+HdrImage merge_bracket(const std::vector<BracketFrame>& frames, const ResponseCurve& curve,
+                       const HdrOptions& options) {
+  return HdrMerger(curve, options).merge(frames);
+}
+
+}  // namespace omnilux
