@@ -112,6 +112,7 @@ RowsFn pick_kernel(int depth, int channels, bool raw) {
 
 HdrMerger::HdrMerger(ResponseCurve curve, const HdrOptions& options)
     : curve_(std::move(curve)), cfa_(options.cfa), threads_(options.threads) {
+  const bool snr = options.merge_weight == MergeWeight::kSnr;
   const SensorLevels& lv = curve_.levels();
   levels_ = lv.max_value() + 2;  // the extra entry stands for values beyond bit_depth: saturated
   exposure_.resize(std::size_t(curve_.channels()) * levels_);
@@ -120,7 +121,7 @@ HdrMerger::HdrMerger(ResponseCurve curve, const HdrOptions& options)
     for (int z = 0; z < levels_; ++z) {
       const double zz = z;
       const double x = curve_.exposure(c, zz);
-      const double w = z > lv.max_value() ? 0.0 : hat_weight(zz, lv);
+      const double w = z > lv.max_value() ? 0.0 : hat_weight(zz, lv) * (snr ? x : 1.0);
       const std::size_t i = std::size_t(c) * levels_ + z;
       table_[2 * i] = float(w);
       table_[2 * i + 1] = float(w * x);

@@ -1,5 +1,7 @@
 // The HDR merge: a weighted mean, in the linear radiance domain, of every frame's
-// relative exposure X(z) / Δt with the response's hat weight (Debevec & Malik, Eq. 6).
+// relative exposure X(z) / Δt (Debevec & Malik, Eq. 6), weighted by the hat times X(z)
+// by default (MergeWeight::kSnr: longer exposures of a pixel have more signal, so less
+// relative shot noise), or by the hat alone.
 //
 // One fused pass per pixel over all frames with lookup tables (weight and weight·X per
 // level and channel): no temporary image per frame; rows are split over threads.
@@ -36,7 +38,7 @@ struct HdrImage {
 
 class HdrMerger {
  public:
-  // Uses options.cfa and options.threads. The curve's channels must match the frames
+  // Uses options.cfa, options.merge_weight and options.threads. The curve's channels must match the frames
   // (3 for colour or CFA frames, 1 for mono frames).
   HdrMerger(ResponseCurve curve, const HdrOptions& options);
 

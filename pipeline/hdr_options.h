@@ -14,6 +14,13 @@ enum class ResponseMode {
   kFile,     // a curve saved earlier (omnilux hdr --save-response)
 };
 
+// Weight of a sample in the merge. Both are zero at and below black and at and above
+// saturation.
+enum class MergeWeight {
+  kSnr,  // hat(z) · X(z): for one pixel X ∝ Δt, the inverse variance of shot-noise-limited samples
+  kHat,  // hat(z): Debevec & Malik's merge weight
+};
+
 // Colour filter array of raw frames, named by the colours of the first two pixels of
 // the first row (as the bayer_* pixel formats are). kNone: frames are mono or colour.
 enum class CfaPattern { kNone, kRg, kGb, kGr, kBg };
@@ -35,6 +42,7 @@ struct HdrOptions {
   double black_level = 0;
   double saturation_level = 0;
   CfaPattern cfa = CfaPattern::kNone;
+  MergeWeight merge_weight = MergeWeight::kSnr;
   int threads = 0;  // merge threads; 0: all cores
   // Bracket planning (hdrgen's rule): steps at most max_step_stops apart; the longest
   // exposure puts the darkest pixel of the region at least plan_dark_fraction of the
