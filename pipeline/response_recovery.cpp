@@ -25,6 +25,10 @@ constexpr int kMaxKnots = 256;
 // range that is taken for noise and removed; a larger one means the exposure times do
 // not belong to the frames.
 constexpr double kMaxMonotonicFall = 0.1;
+// A sample whose residual exceeds this many times the median one, and the floor (ln
+// units: 5 %, well above the noise of a clean bracket), does not fit the model.
+constexpr double kOutlierFactor = 3.0;
+constexpr double kOutlierFloor = 0.05;
 // Knots count as well exposed for that check where the hat weight is at least this.
 constexpr double kWellExposedWeight = 0.25;
 
@@ -128,6 +132,7 @@ std::vector<cv::Point> select_samples_t(const std::vector<cv::Mat>& images, int 
 
 struct ChannelSolution {
   std::vector<double> g;
+  std::vector<double> sample_residual;  // weighted RMS residual of each sample's rows
   double monotonic_fix = 0;
   double rms_residual = 0;
 };
@@ -154,9 +159,11 @@ void make_non_decreasing(std::vector<double>& g) {
   }
 }
 
-// z[i][j]: sample i in frame j. Returns g at `knots` knots over [0, max_value].
-ChannelSolution solve_channel(const std::vector<std::vector<double>>& z, const std::vector<double>& ln_dt,
-                              const SensorLevels& levels, int knots, double lambda) {
+// z[i][j]: sample i in frame j; samples with use[i] false are left out. Returns g at
+// `knots` knots over [0, max_value].
+ChannelSolution solve_channel(const std::vector<std::vector<double>>& z, const std::vector<char>& use,
+                              const std::vector<double>& ln_dt, const SensorLevels& levels, int knots,
+                              double lambda) {
   const int n = static_cast<int>(z.size());
   const double to_knot = double(knots - 1) / levels.max_value();
   Eigen::MatrixXd a_gg = Eigen::MatrixXd::Zero(knots, knots);
@@ -167,6 +174,7 @@ ChannelSolution solve_channel(const std::vector<std::vector<double>>& z, const s
 
   // Row w·((1-t)·g_k + t·g_{k+1} - e_i) = w·ln Δt_j, accumulated into the normal equations.
   for (int i = 0; i < n; ++i) {
+    if (!use[i]) continue;
     for (std::size_t j = 0; j < ln_dt.size(); ++j) {
       const double w = hat_weight(z[i][j], levels);
       if (w <= 0) continue;
@@ -220,8 +228,11 @@ ChannelSolution solve_channel(const std::vector<std::vector<double>>& z, const s
 
   ChannelSolution out;
   out.g.assign(g.data(), g.data() + knots);
+  out.sample_residual.assign(n, 0.0);
   double sum_sq = 0, sum_w = 0;
   for (int i = 0; i < n; ++i) {
+    if (!use[i]) continue;
+    double sample_sq = 0, sample_w = 0;
     for (std::size_t j = 0; j < ln_dt.size(); ++j) {
       const double w = hat_weight(z[i][j], levels);
       if (w <= 0) continue;
@@ -229,9 +240,12 @@ ChannelSolution solve_channel(const std::vector<std::vector<double>>& z, const s
       const int k = std::min(static_cast<int>(u), knots - 2);
       const double t = u - k;
       const double r = (1 - t) * g(k) + t * g(k + 1) - e(i) - ln_dt[j];
-      sum_sq += w * w * r * r;
-      sum_w += w * w;
+      sample_sq += w * w * r * r;
+      sample_w += w * w;
     }
+    out.sample_residual[i] = sample_w > 0 ? std::sqrt(sample_sq / sample_w) : 0.0;
+    sum_sq += sample_sq;
+    sum_w += sample_w;
   }
   out.rms_residual = sum_w > 0 ? std::sqrt(sum_sq / sum_w) : 0.0;
 
@@ -308,7 +322,24 @@ ResponseCurve recover_response(const std::vector<BracketFrame>& frames, const Hd
                                       : double(im.ptr<std::uint16_t>(points[i].y)[points[i].x * channels + c]);
       }
     }
-    ChannelSolution s = solve_channel(z, ln_dt, levels, knots, options.lambda);
+    // Least squares trusts every sample; a real bracket has some that break the model
+    // (motion, flicker, blooming, hot pixels). Solve, drop the samples that disagree
+    // with the curve far beyond the typical residual, solve again.
+    std::vector<char> use(points.size(), 1);
+    ChannelSolution s = solve_channel(z, use, ln_dt, levels, knots, options.lambda);
+    std::vector<double> sorted_residual = s.sample_residual;
+    std::nth_element(sorted_residual.begin(), sorted_residual.begin() + sorted_residual.size() / 2,
+                     sorted_residual.end());
+    const double limit =
+        std::max(kOutlierFactor * sorted_residual[sorted_residual.size() / 2], kOutlierFloor);
+    int dropped = 0;
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      if (s.sample_residual[i] > limit) {
+        use[i] = 0;
+        ++dropped;
+      }
+    }
+    if (dropped > 0) s = solve_channel(z, use, ln_dt, levels, knots, options.lambda);
     if (s.monotonic_fix > kMaxMonotonicFall) {
       throw Error(ErrorCode::kInvalidInput,
                   std::string("the recovered response of the ") + channel_label(channels, c) +
@@ -319,6 +350,7 @@ ResponseCurve recover_response(const std::vector<BracketFrame>& frames, const Hd
     }
     g[c] = std::move(s.g);
     r.samples = static_cast<int>(points.size());
+    r.outliers.push_back(dropped);
     r.monotonic_fix.push_back(s.monotonic_fix);
     r.rms_residual.push_back(s.rms_residual);
   }

@@ -5,7 +5,9 @@
 // and solved with the log exposures of the sampled pixels in one weighted linear
 // least-squares problem: data rows w(z)·(g(z) - ln E_i - ln Δt_j), smoothness rows
 // λ·w(z)·g''(z), and g(mid-range) = 0. The pixels' unknowns are eliminated (their
-// block of the normal equations is diagonal), leaving a knots x knots system.
+// block of the normal equations is diagonal), leaving a knots x knots system. Samples
+// far off the first solution (motion, flicker, hot pixels) are dropped and the system
+// solved again.
 #pragma once
 
 #include <vector>
@@ -24,6 +26,7 @@ struct RecoveryReport {
   // the weighted RMS residual of the data rows (ln units).
   std::vector<double> monotonic_fix;
   std::vector<double> rms_residual;
+  std::vector<int> outliers;  // samples left out per channel: far off the first solution
 };
 
 // Recovers the response from `frames` (any order; at least two different exposures),
