@@ -2,6 +2,7 @@ omnilux_library(pipeline
   SOURCES
     board_layout.cpp
     board_options.cpp
+    bracket_planner.cpp
     calibration_report.cpp
     delaunay.cpp
     features.cpp

@@ -2,6 +2,7 @@ omnilux_test(omnilux_pipeline_tests
   SOURCES
     delaunay_test.cpp
     fisheye_camera_test.cpp
+    hdr_bracket_planner_test.cpp
     hdr_memorial_test.cpp
     hdr_merge_test.cpp
     lens_falloff_test.cpp

@@ -1,0 +1,47 @@
+// Bracket planning from one metering frame (hdrgen's rule): exposures at most
+// max_step_stops apart such that the longest has no black pixel in the region of
+// interest and the shortest no saturated one, within the camera's limits.
+//
+// "No black pixel" means the darkest pixel reaches plan_dark_fraction of the way from
+// black to saturation, "no saturated one" that the brightest stays below
+// plan_bright_fraction (Ward's hdrgen advice: about 20 and 200 of 255). A metering
+// frame only bounds what it clips: saturated (or black) pixels give a lower (upper)
+// bound on radiance, the plan extends max_step_stops past it and says that end is
+// unknown, so the caller meters again at that exposure and plans again.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "pipeline/hdr_options.h"
+#include "pipeline/response_curve.h"
+
+namespace omnilux {
+
+struct ExposureLimits {
+  double min_exposure_us = 10;
+  double max_exposure_us = 1e6;
+  int max_frames = 16;
+
+  bool operator==(const ExposureLimits&) const = default;
+};
+
+struct BracketPlan {
+  std::vector<double> exposures_us;  // increasing
+  bool short_end_unknown = false;    // the metering frame saturates in the region: meter again at the shortest
+  bool long_end_unknown = false;     // the metering frame is black in the region: meter again at the longest
+  bool short_end_limited = false;    // the camera's shortest exposure still saturates the brightest pixel
+  bool long_end_limited = false;     // the camera's longest exposure still leaves the darkest pixel black
+  bool frames_limited = false;       // max_frames forced steps wider than max_step_stops
+};
+
+// `metering`: a frame as the merge takes it (8/16-bit, mono, colour, or a CFA mosaic with
+// options.cfa) taken with `metering_exposure_us`; `roi`: CV_8UC1, non-zero inside, or
+// empty for the whole frame. Uses options.max_step_stops, plan_dark_fraction,
+// plan_bright_fraction and cfa. Throws Error(kInvalidInput) on a frame the curve does
+// not fit, an empty region, or a non-positive exposure; kInvalidArgument on bad limits.
+BracketPlan plan_bracket(const cv::Mat& metering, double metering_exposure_us, const ResponseCurve& curve,
+                         const HdrOptions& options, const ExposureLimits& limits, const cv::Mat& roi = cv::Mat());
+
+}  // namespace omnilux

@@ -1,0 +1,146 @@
+#include "pipeline/bracket_planner.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "core/error.h"
+#include "pipeline/hdr_synthetic.h"
+
+namespace omnilux {
+namespace {
+
+// Step sizes are compared in stops up to rounding of the geometric series.
+constexpr double kStopTol = 1e-9;
+
+SyntheticCamera noiseless_linear() {
+  SyntheticCamera camera;
+  camera.response = SyntheticResponseKind::kLinear;
+  camera.read_noise_e = 0;
+  camera.full_well_e = 1e12;  // shot noise negligible: the plan's rule is checked exactly
+  camera.bit_depth = 16;      // one metering frame spans the test scenes
+  return camera;
+}
+
+ResponseCurve linear_curve() { return ResponseCurve::linear(SensorLevels{16, 0, 65535}, 3); }
+
+// The hdrgen rule on the frames the plan asks for.
+// The plan can only be as exact as the metering frame: its darkest and brightest
+// samples are rounded to ±0.5 DN, which `meter` gives as relative slack.
+void expect_rule_holds(const cv::Mat& radiance, const BracketPlan& plan, const SyntheticCamera& camera,
+                       const HdrOptions& options, const cv::Mat& meter) {
+  double meter_lo = 0, meter_hi = 0;
+  cv::minMaxLoc(meter.reshape(1), &meter_lo, &meter_hi);
+  const double slack_lo = 0.5 / std::max(meter_lo, 0.5);
+  const double slack_hi = 0.5 / std::max(meter_hi, 0.5);
+  ASSERT_FALSE(plan.exposures_us.empty());
+  for (std::size_t k = 1; k < plan.exposures_us.size(); ++k) {
+    EXPECT_GT(plan.exposures_us[k], plan.exposures_us[k - 1]);
+    EXPECT_LE(std::log2(plan.exposures_us[k] / plan.exposures_us[k - 1]), options.max_step_stops + kStopTol);
+  }
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(shoot_frame(radiance, plan.exposures_us.front(), camera, 1).reshape(1), nullptr, &hi);
+  cv::minMaxLoc(shoot_frame(radiance, plan.exposures_us.back(), camera, 2).reshape(1), &lo, nullptr);
+  EXPECT_LE(hi, std::ceil(options.plan_bright_fraction * camera.max_value() * (1 + slack_hi)))
+      << "the shortest frame saturates";
+  EXPECT_GE(lo, std::floor(options.plan_dark_fraction * camera.max_value() * (1 - slack_lo)))
+      << "the longest frame has black pixels";
+}
+
+TEST(BracketPlanner, FollowsHdrgensRule) {
+  const SyntheticCamera camera = noiseless_linear();
+  const cv::Mat radiance = synthetic_radiance(120, 90, 3.0, 1.0, 1);
+  // A metering frame in which nothing clips: the brightest (at most 1000) at s <= 0.9.
+  const double metering_us = 900;
+  const cv::Mat meter = shoot_frame(radiance, metering_us, camera, 3);
+  const HdrOptions options;
+  const BracketPlan plan = plan_bracket(meter, metering_us, linear_curve(), options, ExposureLimits{});
+  EXPECT_FALSE(plan.short_end_unknown || plan.long_end_unknown || plan.short_end_limited || plan.long_end_limited);
+  expect_rule_holds(radiance, plan, camera, options, meter);
+}
+
+TEST(BracketPlanner, ClippedMeteringConvergesByMeteringAgain) {
+  const SyntheticCamera camera = noiseless_linear();
+  const cv::Mat radiance = synthetic_radiance(120, 90, 3.0, 1.0, 2);
+  const HdrOptions options;
+  double metering_us = 20000;  // saturates the bright part, blackens nothing
+  BracketPlan plan = plan_bracket(shoot_frame(radiance, metering_us, camera, 4), metering_us, linear_curve(), options,
+                                  ExposureLimits{});
+  EXPECT_TRUE(plan.short_end_unknown);
+  int rounds = 0;
+  cv::Mat meter;
+  while (plan.short_end_unknown && rounds++ < 10) {
+    metering_us = plan.exposures_us.front();
+    meter = shoot_frame(radiance, metering_us, camera, 5);
+    plan = plan_bracket(meter, metering_us, linear_curve(), options, ExposureLimits{});
+  }
+  EXPECT_FALSE(plan.short_end_unknown);
+  EXPECT_LE(rounds, 5);
+  expect_rule_holds(radiance, plan, camera, options, meter);
+}
+
+TEST(BracketPlanner, BlackMeteringSaysTheLongEndIsUnknown) {
+  const SyntheticCamera camera = noiseless_linear();
+  const cv::Mat radiance = synthetic_radiance(60, 40, 3.0, 1.0, 3);
+  const BracketPlan plan =
+      plan_bracket(shoot_frame(radiance, 1, camera, 6), 1, linear_curve(), HdrOptions{}, ExposureLimits{0.5, 1e6, 16});
+  EXPECT_TRUE(plan.long_end_unknown);
+  EXPECT_GT(plan.exposures_us.back(), 1.0);
+}
+
+TEST(BracketPlanner, StaysWithinTheCameraAndSaysSo) {
+  const SyntheticCamera camera = noiseless_linear();
+  const cv::Mat radiance = synthetic_radiance(60, 40, 5.0, 1.0, 4);  // five decades: more than the limits allow
+  const double metering_us = 2000;
+  const ExposureLimits limits{500, 50000, 16};
+  const BracketPlan plan =
+      plan_bracket(shoot_frame(radiance, metering_us, camera, 7), metering_us, linear_curve(), HdrOptions{}, limits);
+  EXPECT_GE(plan.exposures_us.front(), limits.min_exposure_us);
+  EXPECT_LE(plan.exposures_us.back(), limits.max_exposure_us);
+  EXPECT_TRUE(plan.short_end_limited || plan.short_end_unknown);
+  EXPECT_TRUE(plan.long_end_limited);
+
+  const BracketPlan few = plan_bracket(shoot_frame(radiance, metering_us, camera, 7), metering_us, linear_curve(),
+                                       HdrOptions{}, ExposureLimits{500, 50000, 2});
+  EXPECT_EQ(few.exposures_us.size(), 2U);
+  EXPECT_TRUE(few.frames_limited);
+}
+
+TEST(BracketPlanner, NarrowSceneNeedsOneFrame) {
+  const SyntheticCamera camera = noiseless_linear();
+  const cv::Mat radiance = synthetic_radiance(60, 40, 0.3, 100.0, 5);  // a factor of two
+  const double metering_us = 1000;
+  const cv::Mat meter = shoot_frame(radiance, metering_us, camera, 8);
+  const BracketPlan plan = plan_bracket(meter, metering_us, linear_curve(), HdrOptions{}, ExposureLimits{});
+  ASSERT_EQ(plan.exposures_us.size(), 1U);
+  expect_rule_holds(radiance, plan, camera, HdrOptions{}, meter);
+}
+
+TEST(BracketPlanner, OnlyTheRegionOfInterestCounts) {
+  const SyntheticCamera camera = noiseless_linear();
+  cv::Mat radiance(40, 80, CV_32FC3, cv::Scalar::all(100));
+  radiance(cv::Rect(60, 0, 20, 40)).setTo(cv::Scalar::all(1e5));  // a lamp outside the region
+  cv::Mat roi(40, 80, CV_8UC1, cv::Scalar(0));
+  roi(cv::Rect(0, 0, 50, 40)).setTo(255);
+  const double metering_us = 1000;
+  const cv::Mat meter = shoot_frame(radiance, metering_us, camera, 9);
+  const BracketPlan inside = plan_bracket(meter, metering_us, linear_curve(), HdrOptions{}, ExposureLimits{}, roi);
+  const BracketPlan whole = plan_bracket(meter, metering_us, linear_curve(), HdrOptions{}, ExposureLimits{});
+  EXPECT_FALSE(inside.short_end_unknown);
+  EXPECT_TRUE(whole.short_end_unknown);
+  EXPECT_GT(inside.exposures_us.front(), 10 * whole.exposures_us.front());
+}
+
+TEST(BracketPlanner, BadInputsAreErrors) {
+  const cv::Mat frame(4, 4, CV_16UC3, cv::Scalar::all(100));
+  const ResponseCurve curve = linear_curve();
+  EXPECT_THROW(plan_bracket(frame, 0, curve, HdrOptions{}, ExposureLimits{}), Error);
+  EXPECT_THROW(plan_bracket(frame, 1000, curve, HdrOptions{}, ExposureLimits{100, 10, 4}), Error);
+  EXPECT_THROW(plan_bracket(cv::Mat(4, 4, CV_16UC1), 1000, curve, HdrOptions{}, ExposureLimits{}), Error);
+  EXPECT_THROW(plan_bracket(frame, 1000, curve, HdrOptions{}, ExposureLimits{}, cv::Mat(4, 4, CV_8UC1, cv::Scalar(0))),
+               Error);
+}
+
+}  // namespace
+}  // namespace omnilux
