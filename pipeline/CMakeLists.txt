@@ -11,6 +11,7 @@ omnilux_library(pipeline
     hdr_cfa.cpp
     hdr_merge.cpp
     hdr_options.cpp
+    hdr_preview.cpp
     hdr_synthetic.cpp
     lens_falloff.cpp
     map_builder.cpp

@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "hdr_test_support.h"
+#include "pipeline/hdr_preview.h"
 #include "pipeline/hdr_synthetic.h"
 #include "pipeline/response_recovery.h"
 
@@ -254,6 +255,24 @@ TEST(HdrMerge, TwelveBitValuesAboveTheirRangeCountAsSaturated) {
   EXPECT_EQ(hdr.mask.at<std::uint8_t>(0, 0), kHdrClipped);
   EXPECT_FLOAT_EQ(hdr.radiance.at<cv::Vec3f>(0, 0)[0], float(curve.exposure(0, 4095) / 1e-3));
   EXPECT_EQ(hdr.mask.at<std::uint8_t>(1, 1), 0);
+}
+
+TEST(HdrPreview, TonemapsToEightBitsAndKeepsBlackBlack) {
+  const Scene s = make_scene(SyntheticCamera{}, 15);
+  const HdrImage hdr = merge_bracket(s.frames, true_curve(s.camera, 3), HdrOptions{});
+  const cv::Mat preview = tonemap_preview(hdr.radiance);
+  ASSERT_EQ(preview.type(), CV_8UC3);
+  ASSERT_EQ(preview.size(), hdr.radiance.size());
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(preview.reshape(1), &lo, &hi);
+  EXPECT_GT(hi - lo, 100) << "the preview uses the 8-bit range";
+  const cv::Mat black = tonemap_preview(cv::Mat(4, 4, CV_32FC3, cv::Scalar::all(0)));
+  EXPECT_EQ(cv::countNonZero(black.reshape(1)), 0);
+  cv::Mat half_black(4, 4, CV_32FC3, cv::Scalar::all(0));
+  half_black.row(0).setTo(cv::Scalar::all(5));
+  const cv::Mat mixed = tonemap_preview(half_black);
+  EXPECT_EQ(cv::countNonZero(mixed.rowRange(1, 4).reshape(1)), 0);
+  EXPECT_GT(cv::countNonZero(mixed.row(0).reshape(1)), 0);
 }
 
 TEST(HdrMerge, BadBracketsAreClearErrors) {
