@@ -16,8 +16,10 @@ omnilux_library(pipeline
     lens_falloff.cpp
     map_builder.cpp
     map_options.cpp
+    map_synthetic.cpp
     mesh.cpp
     radiance_map.cpp
+    radiance_map_io.cpp
     radiance_texture.cpp
     response_curve.cpp
     response_recovery.cpp

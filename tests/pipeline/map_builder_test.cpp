@@ -6,12 +6,10 @@
 #include <cmath>
 
 #include "core/error.h"
-#include "synthetic_room.h"
+#include "pipeline/map_synthetic.h"
 
 namespace omnilux {
 namespace {
-
-using testing::SyntheticRoom;
 
 struct Rig {
   SyntheticRoom room;

@@ -1,6 +1,7 @@
-// A synthetic room for the map's tests: an axis-aligned box with checkered walls and a
-// rectangular ceiling lamp, rendered exactly into a fisheye camera (supersampled), with
-// the truth (the room's surface) for checking what the map builds.
+// A synthetic room for the map's tests and benchmark: an axis-aligned box with checkered
+// walls (a periodic texture: the hard case of stereo matching) and a rectangular
+// ceiling lamp, rendered exactly into a fisheye camera (supersampled), with the truth
+// (the room's surface) to check what the map builds against.
 #pragma once
 
 #include <optional>
@@ -12,9 +13,12 @@
 #include "pipeline/fisheye_camera.h"
 #include "pipeline/lens_falloff.h"
 
-namespace omnilux::testing {
+namespace omnilux {
 
 struct SyntheticRoom {
+  // Supersampling per pixel side: edges land at subpixel positions.
+  int supersample = 3;
+
   Eigen::Vector3d min_m{-2.0, -1.6, -0.72};  // floor corner
   Eigen::Vector3d max_m{2.2, 1.5, 1.9};       // ceiling corner
   double cell_m = 0.25;                        // checker pitch
@@ -35,4 +39,4 @@ struct SyntheticRoom {
   cv::Mat render(const FisheyeCamera& camera, const LensFalloff& falloff, double noise_rel, unsigned seed) const;
 };
 
-}  // namespace omnilux::testing
+}  // namespace omnilux

@@ -1,11 +1,11 @@
-#include "synthetic_room.h"
+#include "pipeline/map_synthetic.h"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
 
-namespace omnilux::testing {
+namespace omnilux {
 
 double SyntheticRoom::hit_distance(const Ray& ray) const {
   double best = std::numeric_limits<double>::infinity();
@@ -53,14 +53,14 @@ cv::Mat SyntheticRoom::render(const FisheyeCamera& camera, const LensFalloff& fa
                               unsigned seed) const {
   const auto& in = camera.intrinsics();
   cv::Mat image(in.height, in.width, CV_32FC3, cv::Scalar::all(0));
-  constexpr int kSuper = 3;  // 3 × 3 samples per pixel: edges land at subpixel positions
+  const int super = std::max(1, supersample);
   for (int y = 0; y < in.height; ++y) {
     for (int x = 0; x < in.width; ++x) {
       cv::Vec3f sum(0, 0, 0);
       int n = 0;
-      for (int sy = 0; sy < kSuper; ++sy) {
-        for (int sx = 0; sx < kSuper; ++sx) {
-          const Eigen::Vector2d px(x + (sx + 0.5) / kSuper - 0.5, y + (sy + 0.5) / kSuper - 0.5);
+      for (int sy = 0; sy < super; ++sy) {
+        for (int sx = 0; sx < super; ++sx) {
+          const Eigen::Vector2d px(x + (sx + 0.5) / super - 0.5, y + (sy + 0.5) / super - 0.5);
           const auto ray = camera.ray(px);
           if (!ray) continue;
           const double t = hit_distance(*ray);
@@ -69,7 +69,7 @@ cv::Mat SyntheticRoom::render(const FisheyeCamera& camera, const LensFalloff& fa
           ++n;
         }
       }
-      if (n > 0) image.at<cv::Vec3f>(y, x) = sum / static_cast<float>(kSuper * kSuper);
+      if (n > 0) image.at<cv::Vec3f>(y, x) = sum / static_cast<float>(super * super);
     }
   }
   const cv::Mat response = falloff.response_map(camera);
@@ -87,4 +87,4 @@ cv::Mat SyntheticRoom::render(const FisheyeCamera& camera, const LensFalloff& fa
   return image;
 }
 
-}  // namespace omnilux::testing
+}  // namespace omnilux

@@ -1,0 +1,339 @@
+#include "pipeline/radiance_map_io.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <Eigen/LU>
+#include <nlohmann/json.hpp>
+
+#include "core/exr_io.h"
+#include "core/rotation.h"
+
+namespace omnilux {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+constexpr const char* kMeshFile = "mesh.ply";
+constexpr const char* kFev1File = "fev1.exr";
+constexpr const char* kJsonFile = "map.json";
+// The preview colours map this percentile of the vertex luminance to white (lamps clip).
+constexpr double kPreviewWhitePercentile = 0.95;
+
+// The PLY layout this module writes and reads, exactly.
+constexpr const char* kVertexProperties[] = {"float x",          "float y",          "float z",
+                                             "uchar red",        "uchar green",      "uchar blue",
+                                             "float radiance_r", "float radiance_g", "float radiance_b"};
+constexpr const char* kFaceProperties[] = {"list uchar int vertex_indices", "float confidence", "uchar source"};
+
+const char* source_name(TriangleSource s) {
+  switch (s) {
+    case TriangleSource::kStereo: return "stereo";
+    case TriangleSource::kBand: return "band";
+    case TriangleSource::kGround: return "ground";
+  }
+  return "stereo";
+}
+
+template <class T>
+void put(std::ostream& out, T v) {
+  out.write(reinterpret_cast<const char*>(&v), sizeof v);  // the machine is little-endian (x86-64, arm64)
+}
+template <class T>
+bool get(std::istream& in, T& v) {
+  return static_cast<bool>(in.read(reinterpret_cast<char*>(&v), sizeof v));
+}
+
+Status write_ply(const fs::path& path, const RadianceMap& map) {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) return fail(ErrorCode::kIo, path.string() + ": cannot write");
+  out << "ply\nformat binary_little_endian 1.0\ncomment omnilux radiance map: world frame, metres\n";
+  out << "element vertex " << map.vertices.size() << "\n";
+  for (const char* p : kVertexProperties) out << "property " << p << "\n";
+  out << "element face " << map.triangles.size() << "\n";
+  for (const char* p : kFaceProperties) out << "property " << p << "\n";
+  out << "end_header\n";
+  std::vector<double> lum;
+  for (const auto& r : map.vertex_radiance_rgb) lum.push_back(0.2126 * r[0] + 0.7152 * r[1] + 0.0722 * r[2]);
+  double white = 1;
+  if (!lum.empty()) {
+    std::vector<double> sorted = lum;
+    const auto k = static_cast<std::size_t>(kPreviewWhitePercentile * static_cast<double>(sorted.size() - 1));
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(k), sorted.end());
+    if (sorted[k] > 0) white = sorted[k];
+  }
+  for (std::size_t i = 0; i < map.vertices.size(); ++i) {
+    for (int k = 0; k < 3; ++k) put(out, static_cast<float>(map.vertices[i][k]));
+    for (int k = 0; k < 3; ++k) {
+      const double v = std::pow(std::clamp(map.vertex_radiance_rgb[i][k] / white, 0.0, 1.0), 1 / 2.2);
+      put(out, static_cast<std::uint8_t>(std::lround(255 * v)));
+    }
+    for (int k = 0; k < 3; ++k) put(out, map.vertex_radiance_rgb[i][k]);
+  }
+  for (std::size_t t = 0; t < map.triangles.size(); ++t) {
+    put(out, static_cast<std::uint8_t>(3));
+    for (int k = 0; k < 3; ++k) put(out, static_cast<std::int32_t>(map.triangles[t][k]));
+    put(out, map.triangle_confidence[t]);
+    put(out, static_cast<std::uint8_t>(map.triangle_source[t]));
+  }
+  if (!out) return fail(ErrorCode::kIo, path.string() + ": write failed");
+  return {};
+}
+
+Status read_ply(const fs::path& path, RadianceMap& map) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return fail(ErrorCode::kNotFound, path.string() + ": cannot open");
+  auto bad = [&](const std::string& what) { return fail(ErrorCode::kInvalidInput, path.string() + ": " + what); };
+  std::string line;
+  std::vector<std::string> header;
+  while (std::getline(in, line)) {
+    if (line == "end_header") break;
+    if (line.rfind("comment", 0) == 0) continue;
+    header.push_back(line);
+  }
+  if (line != "end_header") return bad("no end_header");
+  std::size_t nv = 0, nf = 0;
+  std::vector<std::string> expected = {"ply", "format binary_little_endian 1.0"};
+  if (header.size() != 2 + 1 + std::size(kVertexProperties) + 1 + std::size(kFaceProperties)) {
+    return bad("header: not an omnilux radiance map mesh");
+  }
+  std::size_t h = 0;
+  for (const auto& e : expected) {
+    if (header[h++] != e) return bad("header: expected '" + e + "', got '" + header[h - 1] + "'");
+  }
+  if (std::sscanf(header[h++].c_str(), "element vertex %zu", &nv) != 1) return bad("header: element vertex");
+  for (const char* p : kVertexProperties) {
+    if (header[h++] != std::string("property ") + p) return bad("header: expected property " + std::string(p));
+  }
+  if (std::sscanf(header[h++].c_str(), "element face %zu", &nf) != 1) return bad("header: element face");
+  for (const char* p : kFaceProperties) {
+    if (header[h++] != std::string("property ") + p) return bad("header: expected property " + std::string(p));
+  }
+  map.vertices.resize(nv);
+  map.vertex_radiance_rgb.resize(nv);
+  for (std::size_t i = 0; i < nv; ++i) {
+    float xyz[3];
+    std::uint8_t rgb8[3];
+    for (float& v : xyz) get(in, v);
+    for (auto& v : rgb8) get(in, v);
+    for (int k = 0; k < 3; ++k) get(in, map.vertex_radiance_rgb[i][k]);
+    if (!in) return bad("truncated at vertex " + std::to_string(i));
+    map.vertices[i] = Eigen::Vector3d(xyz[0], xyz[1], xyz[2]);
+  }
+  map.triangles.resize(nf);
+  map.triangle_confidence.resize(nf);
+  map.triangle_source.resize(nf);
+  for (std::size_t t = 0; t < nf; ++t) {
+    std::uint8_t n = 0;
+    std::uint8_t source = 0;
+    get(in, n);
+    if (in && n != 3) return bad("face " + std::to_string(t) + ": not a triangle");
+    for (int k = 0; k < 3; ++k) get(in, map.triangles[t][k]);
+    get(in, map.triangle_confidence[t]);
+    get(in, source);
+    if (!in) return bad("truncated at face " + std::to_string(t));
+    if (source > static_cast<std::uint8_t>(TriangleSource::kGround)) return bad("face " + std::to_string(t) + ": source");
+    map.triangle_source[t] = static_cast<TriangleSource>(source);
+  }
+  return {};
+}
+
+json stats_to_json(const MapBuildStats& s) {
+  json stages = json::object();
+  for (const auto& [name, ms] : s.stage_ms) stages[name] = ms;
+  return {{"features_fev1", s.features_fev1},
+          {"features_fev2", s.features_fev2},
+          {"blob_points_fev1", s.blob_points_fev1},
+          {"blob_points_fev2", s.blob_points_fev2},
+          {"candidate_pairs", s.candidate_pairs},
+          {"matched_unique", s.matched_unique},
+          {"matched_by_nearest_pixel", s.matched_by_nearest_pixel},
+          {"matched_by_mutual_best", s.matched_by_mutual_best},
+          {"matched_by_radiance", s.matched_by_radiance},
+          {"rejected_ambiguous", s.rejected_ambiguous},
+          {"rejected_parallel", s.rejected_parallel},
+          {"rejected_behind", s.rejected_behind},
+          {"points", s.points},
+          {"spikes_removed", s.spikes_removed},
+          {"triangles_stereo", s.triangles_stereo},
+          {"triangles_band", s.triangles_band},
+          {"triangles_ground", s.triangles_ground},
+          {"mean_confidence", s.mean_confidence},
+          {"stage_ms", stages},
+          {"warnings", s.warnings}};
+}
+
+MapBuildStats stats_from_json(const json& j) {
+  MapBuildStats s;
+  auto i = [&](const char* key, int& v) { v = j.value(key, 0); };
+  i("features_fev1", s.features_fev1);
+  i("features_fev2", s.features_fev2);
+  i("blob_points_fev1", s.blob_points_fev1);
+  i("blob_points_fev2", s.blob_points_fev2);
+  i("candidate_pairs", s.candidate_pairs);
+  i("matched_unique", s.matched_unique);
+  i("matched_by_nearest_pixel", s.matched_by_nearest_pixel);
+  i("matched_by_mutual_best", s.matched_by_mutual_best);
+  i("matched_by_radiance", s.matched_by_radiance);
+  i("rejected_ambiguous", s.rejected_ambiguous);
+  i("rejected_parallel", s.rejected_parallel);
+  i("rejected_behind", s.rejected_behind);
+  i("points", s.points);
+  i("spikes_removed", s.spikes_removed);
+  i("triangles_stereo", s.triangles_stereo);
+  i("triangles_band", s.triangles_band);
+  i("triangles_ground", s.triangles_ground);
+  s.mean_confidence = j.value("mean_confidence", 0.0);
+  if (j.contains("stage_ms") && j["stage_ms"].is_object()) {
+    for (const auto& [k, v] : j["stage_ms"].items()) s.stage_ms.emplace_back(k, v.get<double>());
+  }
+  if (j.contains("warnings")) s.warnings = j["warnings"].get<std::vector<std::string>>();
+  return s;
+}
+
+}  // namespace
+
+json fisheye_camera_to_json(const FisheyeCamera& camera) {
+  const auto& in = camera.intrinsics();
+  const auto& pose = camera.pose();
+  const auto euler = euler_deg_from_rotation(pose.world_from_camera);
+  json r = json::array();
+  for (int i = 0; i < 3; ++i) r.push_back({pose.world_from_camera(i, 0), pose.world_from_camera(i, 1), pose.world_from_camera(i, 2)});
+  return {{"model", "equidistant"},
+          {"width", in.width},
+          {"height", in.height},
+          {"f_px", in.f_px},
+          {"cx", in.cx},
+          {"cy", in.cy},
+          {"distortion", in.distortion},
+          {"position_m", {pose.position_m.x(), pose.position_m.y(), pose.position_m.z()}},
+          {"rotation_deg", {euler[0], euler[1], euler[2]}},
+          {"world_from_camera", r}};
+}
+
+Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string& source) {
+  try {
+    if (j.value("model", std::string()) != "equidistant") {
+      return fail(ErrorCode::kInvalidInput, source + ": model: expected \"equidistant\"");
+    }
+    FisheyeIntrinsics in;
+    in.width = j.at("width").get<int>();
+    in.height = j.at("height").get<int>();
+    in.f_px = j.at("f_px").get<double>();
+    in.cx = j.at("cx").get<double>();
+    in.cy = j.at("cy").get<double>();
+    in.distortion = j.value("distortion", std::vector<double>{});
+    const Problems problems = in.validate();
+    if (!problems.empty()) {
+      return fail(ErrorCode::kInvalidInput, source + ": " + problems.front().field + ": " + problems.front().message);
+    }
+    CameraPose pose;
+    const auto p = j.at("position_m").get<std::array<double, 3>>();
+    pose.position_m = Eigen::Vector3d(p[0], p[1], p[2]);
+    if (j.contains("world_from_camera")) {
+      const auto r = j.at("world_from_camera").get<std::array<std::array<double, 3>, 3>>();
+      for (int a = 0; a < 3; ++a) {
+        for (int b = 0; b < 3; ++b) pose.world_from_camera(a, b) = r[a][b];
+      }
+      constexpr double kOrthonormalTol = 1e-6;  // a rotation written with full precision
+      if ((pose.world_from_camera * pose.world_from_camera.transpose() - Eigen::Matrix3d::Identity()).norm() > kOrthonormalTol ||
+          pose.world_from_camera.determinant() < 0) {
+        return fail(ErrorCode::kInvalidInput, source + ": world_from_camera: not a rotation");
+      }
+    } else {
+      pose.world_from_camera = rotation_from_euler_deg(j.at("rotation_deg").get<std::array<double, 3>>());
+    }
+    return FisheyeCamera(in, pose);
+  } catch (const json::exception& e) {
+    return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
+  }
+}
+
+Status save_radiance_map(const fs::path& dir, const RadianceMap& map) {
+  try {
+    map.check_consistent();
+  } catch (const Error& e) {
+    return fail(ErrorCode::kInvalidArgument, e.what());
+  }
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return fail(ErrorCode::kIo, dir.string() + ": cannot create: " + ec.message());
+  if (auto s = write_ply(dir / kMeshFile, map); !s) return s;
+  if (!map.fev1_radiance.empty()) {
+    ExrImage exr;
+    exr.bgr = map.fev1_radiance;
+    cv::Mat mask;
+    map.fev1_mask.convertTo(mask, CV_32F, 1.0 / 255);
+    exr.planes.push_back({"mask", mask});
+    if (auto s = write_exr(dir / kFev1File, exr); !s) return s;
+  }
+  json j = {{"format", "omnilux radiance map"},
+            {"version", kRadianceMapFormatVersion},
+            {"mesh", kMeshFile},
+            {"fev1_radiance", map.fev1_radiance.empty() ? "" : kFev1File},
+            {"ground_height_m", map.ground_height_m},
+            {"triangle_sources", {source_name(TriangleSource::kStereo), source_name(TriangleSource::kBand), source_name(TriangleSource::kGround)}},
+            {"stats", stats_to_json(map.stats)}};
+  if (map.fev1) j["fev1"] = fisheye_camera_to_json(*map.fev1);
+  if (map.fev2) j["fev2"] = fisheye_camera_to_json(*map.fev2);
+  const fs::path path = dir / kJsonFile;
+  std::ofstream out(path);
+  out << j.dump(2) << "\n";
+  if (!out) return fail(ErrorCode::kIo, path.string() + ": write failed");
+  return {};
+}
+
+Result<RadianceMap> load_radiance_map(const fs::path& dir) {
+  const fs::path json_path = dir / kJsonFile;
+  std::ifstream in(json_path);
+  if (!in) return fail(ErrorCode::kNotFound, json_path.string() + ": cannot open");
+  json j;
+  try {
+    j = json::parse(in);
+  } catch (const json::exception& e) {
+    return fail(ErrorCode::kInvalidInput, json_path.string() + ": " + e.what());
+  }
+  const std::string source = json_path.string();
+  if (j.value("version", 0) != kRadianceMapFormatVersion) {
+    return fail(ErrorCode::kInvalidInput, source + ": version: expected " + std::to_string(kRadianceMapFormatVersion));
+  }
+  RadianceMap map;
+  try {
+    map.ground_height_m = j.at("ground_height_m").get<double>();
+    map.stats = stats_from_json(j.value("stats", json::object()));
+  } catch (const json::exception& e) {
+    return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
+  }
+  for (const char* key : {"fev1", "fev2"}) {
+    if (!j.contains(key)) continue;
+    auto camera = fisheye_camera_from_json(j[key], source + ": " + key);
+    if (!camera) return camera.error();
+    (std::string(key) == "fev1" ? map.fev1 : map.fev2) = *camera;
+  }
+  if (auto s = read_ply(dir / j.value("mesh", std::string(kMeshFile)), map); !s) return s.error();
+  const std::string fev1_file = j.value("fev1_radiance", std::string());
+  if (!fev1_file.empty()) {
+    auto exr = read_exr(dir / fev1_file);
+    if (!exr) return exr.error();
+    map.fev1_radiance = exr->bgr;
+    const ExrPlane* mask = exr->plane("mask");
+    if (!mask) return fail(ErrorCode::kInvalidInput, (dir / fev1_file).string() + ": no mask plane");
+    cv::Mat m;
+    mask->values.convertTo(m, CV_8U, 255);
+    map.fev1_mask = m;
+  }
+  try {
+    map.check_consistent();
+  } catch (const Error& e) {
+    return fail(ErrorCode::kInvalidInput, dir.string() + ": " + e.what());
+  }
+  return map;
+}
+
+}  // namespace omnilux
