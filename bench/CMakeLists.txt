@@ -2,6 +2,7 @@
 omnilux_library(bench
   SOURCES
     bench.cpp
+    map_bench.cpp
     stages.cpp
   PUBLIC_LINKS
     omnilux::config nlohmann_json::nlohmann_json)

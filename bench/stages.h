@@ -5,4 +5,7 @@
 
 namespace omnilux::bench {
 
+// The radiance-map build per stage, with its accuracy on a synthetic room.
+Report run_map_bench(const Options& options);
+
 }  // namespace omnilux::bench
