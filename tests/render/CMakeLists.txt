@@ -1,3 +1,10 @@
 omnilux_test(omnilux_render_tests
-  SOURCES embree_scene_test.cpp
+  SOURCES
+    compositor_test.cpp
+    embree_scene_test.cpp
+    environment_map_test.cpp
+    geodesic_dome_test.cpp
+    object_mesh_test.cpp
+    spherical_harmonics_test.cpp
+    torrance_sparrow_test.cpp
   LINKS omnilux::render)
