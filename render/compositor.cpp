@@ -1,0 +1,131 @@
+#include "render/compositor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/error.h"
+
+namespace omnilux {
+
+Compositor::Compositor(const Layers& layers, ResponseLut response)
+    : size_(layers.size()), bounds_(layers.bounds), response_(std::move(response)), layers_(layers) {
+  layers.check();
+  shadow_table_.resize(256 * 256);
+  for (int q = 0; q < 256; ++q) {
+    const float ratio = static_cast<float>(q) / 255.f;
+    for (int code = 0; code < 256; ++code) {
+      shadow_table_[q * 256 + code] =
+          q == 255 ? static_cast<std::uint8_t>(code) : response_.encode(ratio * response_.to_linear(static_cast<std::uint8_t>(code)));
+    }
+  }
+  ratio_code_.assign(static_cast<std::size_t>(bounds_.area()) * 3, 255);
+  const int frame_step = size_.width * 3;
+  for (int y = 0; y < bounds_.height; ++y) {
+    const float* c = layers.coverage.ptr<float>(bounds_.y + y) + bounds_.x;
+    const cv::Vec3f* s = layers.shadow_ratio.ptr<cv::Vec3f>(bounds_.y + y) + bounds_.x;
+    const cv::Vec3f* r = layers.object_radiance.ptr<cv::Vec3f>(bounds_.y + y) + bounds_.x;
+    for (int x = 0; x < bounds_.width; ++x) {
+      const float coverage = std::clamp(c[x], 0.f, 1.f);
+      std::uint8_t* q = &ratio_code_[(static_cast<std::size_t>(y) * bounds_.width + x) * 3];
+      if (coverage > 0) {
+        blend_offset_.push_back(static_cast<std::uint32_t>((bounds_.y + y) * frame_step + (bounds_.x + x) * 3));
+        for (int k = 0; k < 3; ++k) {
+          // Layers are B, G, R; photometric_scale is R, G, B.
+          const float ratio = std::clamp(s[x][k], 0.f, 1.f);
+          blend_a_.push_back((1 - coverage) * ratio);
+          blend_b_.push_back(coverage * layers.photometric_scale[2 - k] * std::max(0.f, r[x][k]));
+        }
+        continue;  // q stays 255: the shadow pass leaves covered pixels as they are
+      }
+      for (int k = 0; k < 3; ++k) {
+        q[k] = static_cast<std::uint8_t>(std::lround(std::clamp(s[x][k], 0.f, 1.f) * 255.f));
+      }
+    }
+  }
+}
+
+void Compositor::composite(const cv::Mat& frame, cv::Mat& out) const {
+  if (frame.type() != CV_8UC3 || frame.size() != size_) {
+    throw Error(ErrorCode::kInvalidArgument, "Compositor: the frame must be CV_8UC3 of " + std::to_string(size_.width) +
+                                                 " x " + std::to_string(size_.height) + " pixels");
+  }
+  if (!frame.isContinuous()) {
+    throw Error(ErrorCode::kInvalidArgument, "Compositor: the frame must be continuous");
+  }
+  if (out.data != frame.data) {
+    out.create(size_, CV_8UC3);
+    // Rows above and below the bounds, then each row's parts left and right of them.
+    const std::size_t row_bytes = static_cast<std::size_t>(size_.width) * 3;
+    std::memcpy(out.data, frame.data, row_bytes * bounds_.y);
+    const int below = bounds_.y + bounds_.height;
+    std::memcpy(out.data + row_bytes * below, frame.data + row_bytes * below, row_bytes * (size_.height - below));
+    for (int y = bounds_.y; y < below; ++y) {
+      const std::uint8_t* in_row = frame.ptr<std::uint8_t>(y);
+      std::uint8_t* out_row = out.ptr<std::uint8_t>(y);
+      std::memcpy(out_row, in_row, static_cast<std::size_t>(bounds_.x) * 3);
+      const std::size_t right = static_cast<std::size_t>(bounds_.x + bounds_.width) * 3;
+      std::memcpy(out_row + right, in_row + right, row_bytes - right);
+    }
+  }
+  // Shadow pass over the bounds: one table lookup per channel.
+  const std::uint8_t* table = shadow_table_.data();
+  const std::size_t span = static_cast<std::size_t>(bounds_.width) * 3;
+  for (int y = 0; y < bounds_.height; ++y) {
+    const std::uint8_t* in = frame.ptr<std::uint8_t>(bounds_.y + y) + bounds_.x * 3;
+    std::uint8_t* o = out.ptr<std::uint8_t>(bounds_.y + y) + bounds_.x * 3;
+    const std::uint8_t* q = ratio_code_.data() + y * span;
+    for (std::size_t i = 0; i < span; ++i) o[i] = table[(static_cast<unsigned>(q[i]) << 8) | in[i]];
+  }
+  // Blend pass over the covered pixels (unchanged by the shadow pass, so `out` still
+  // holds the frame's codes there, in place or not).
+  const std::array<float, 256>& lin = response_.to_linear_table();
+  std::uint8_t* o = out.data;
+  const std::size_t n = blend_offset_.size();
+  constexpr std::size_t kChunk = 256;
+  float linear[kChunk * 3];
+  for (std::size_t start = 0; start < n; start += kChunk) {
+    const std::size_t m = std::min(kChunk, n - start);
+    for (std::size_t i = 0; i < m; ++i) {
+      const std::uint8_t* p = o + blend_offset_[start + i];
+      linear[3 * i] = lin[p[0]];
+      linear[3 * i + 1] = lin[p[1]];
+      linear[3 * i + 2] = lin[p[2]];
+    }
+    const float* a = blend_a_.data() + 3 * start;
+    const float* b = blend_b_.data() + 3 * start;
+    for (std::size_t i = 0; i < 3 * m; ++i) linear[i] = a[i] * linear[i] + b[i];  // vectorised
+    for (std::size_t i = 0; i < m; ++i) {
+      std::uint8_t* p = o + blend_offset_[start + i];
+      p[0] = response_.encode(linear[3 * i]);
+      p[1] = response_.encode(linear[3 * i + 1]);
+      p[2] = response_.encode(linear[3 * i + 2]);
+    }
+  }
+}
+
+cv::Mat Compositor::composite_linear(const cv::Mat& frame) const {
+  if (frame.type() != CV_8UC3 || frame.size() != size_) {
+    throw Error(ErrorCode::kInvalidArgument, "Compositor: the frame must be CV_8UC3 of the layers' size");
+  }
+  cv::Mat out(size_, CV_32FC3);
+  const std::array<float, 256>& lin = response_.to_linear_table();
+  const cv::Vec3f scale(layers_.photometric_scale[2], layers_.photometric_scale[1], layers_.photometric_scale[0]);
+  for (int y = 0; y < size_.height; ++y) {
+    const cv::Vec3b* in = frame.ptr<cv::Vec3b>(y);
+    cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
+    const float* c = layers_.coverage.ptr<float>(y);
+    const cv::Vec3f* s = layers_.shadow_ratio.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* r = layers_.object_radiance.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < size_.width; ++x) {
+      const float coverage = std::clamp(c[x], 0.f, 1.f);
+      for (int k = 0; k < 3; ++k) {
+        o[x][k] = (1 - coverage) * std::clamp(s[x][k], 0.f, 1.f) * lin[in[x][k]] +
+                  coverage * scale[k] * std::max(0.f, r[x][k]);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace omnilux
