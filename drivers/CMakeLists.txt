@@ -13,3 +13,11 @@ omnilux_library(drivers
     stream_config.cpp
   PUBLIC_LINKS
     omnilux::core nlohmann_json::nlohmann_json)
+
+# Hardware backends, each built when its OMNILUX_WITH_* option is on.
+if(OMNILUX_HAVE_V4L2)
+  target_sources(omnilux_drivers PRIVATE
+    v4l2/device_io.cpp
+    v4l2/v4l2_camera.cpp
+    v4l2/v4l2_format.cpp)
+endif()

@@ -1,3 +1,10 @@
 omnilux_test(omnilux_drivers_tests
   SOURCES camera_test.cpp frame_queue_test.cpp recording_test.cpp replay_camera_test.cpp
   LINKS omnilux::drivers)
+
+if(OMNILUX_HAVE_V4L2)
+  target_sources(omnilux_drivers_tests PRIVATE
+    v4l2_camera_test.cpp
+    v4l2_device_test.cpp
+    v4l2_emulator.cpp)
+endif()
