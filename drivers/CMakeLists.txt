@@ -21,3 +21,9 @@ if(OMNILUX_HAVE_V4L2)
     v4l2/v4l2_camera.cpp
     v4l2/v4l2_format.cpp)
 endif()
+if(OMNILUX_HAVE_ARAVIS)
+  target_sources(omnilux_drivers PRIVATE
+    aravis/aravis_camera.cpp
+    aravis/aravis_fake.cpp)
+  target_link_libraries(omnilux_drivers PRIVATE PkgConfig::ARAVIS)
+endif()

@@ -8,3 +8,7 @@ if(OMNILUX_HAVE_V4L2)
     v4l2_device_test.cpp
     v4l2_emulator.cpp)
 endif()
+
+if(OMNILUX_HAVE_ARAVIS)
+  target_sources(omnilux_drivers_tests PRIVATE aravis_camera_test.cpp)
+endif()
