@@ -1,5 +1,6 @@
 omnilux_library(core
   SOURCES
+    atomic_file.cpp
     error.cpp
     exr_io.cpp
     log.cpp

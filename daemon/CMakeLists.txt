@@ -1,10 +1,27 @@
+# Two libraries: the runtime (threads, state, outputs, HTTP, systemd), which the daemon
+# benchmark measures and so sits below bench/, and the CLI above bench/.
+omnilux_library(runtime
+  SOURCES
+    runtime/composite_slot.cpp
+    runtime/control_server.cpp
+    runtime/error_log.cpp
+    runtime/latency_stats.cpp
+    runtime/light_meter.cpp
+    runtime/prometheus.cpp
+    runtime/service_notifier.cpp
+    runtime/state_store.cpp
+  PUBLIC_LINKS
+    omnilux::config nlohmann_json::nlohmann_json
+  PRIVATE_LINKS
+    PkgConfig::HTTPLIB PkgConfig::SYSTEMD)
+
 omnilux_library(daemon
   SOURCES
     cli.cpp
     commands/bench.cpp
     commands/check_config.cpp
   PUBLIC_LINKS
-    omnilux::bench
+    omnilux::bench omnilux::runtime
   PRIVATE_LINKS
     CLI11::CLI11)
 

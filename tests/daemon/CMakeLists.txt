@@ -1,3 +1,10 @@
 omnilux_test(omnilux_daemon_tests
-  SOURCES cli_test.cpp
-  LINKS omnilux::daemon)
+  SOURCES
+    cli_test.cpp
+    control_server_test.cpp
+    latency_stats_test.cpp
+    light_meter_test.cpp
+    prometheus_test.cpp
+    service_notifier_test.cpp
+    state_store_test.cpp
+  LINKS omnilux::daemon PkgConfig::HTTPLIB)
