@@ -5,6 +5,7 @@ omnilux_library(runtime
     runtime/composite_slot.cpp
     runtime/control_server.cpp
     runtime/error_log.cpp
+    runtime/frame_convert.cpp
     runtime/latency_stats.cpp
     runtime/light_meter.cpp
     runtime/prometheus.cpp

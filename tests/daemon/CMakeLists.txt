@@ -2,6 +2,7 @@ omnilux_test(omnilux_daemon_tests
   SOURCES
     cli_test.cpp
     control_server_test.cpp
+    frame_convert_test.cpp
     latency_stats_test.cpp
     light_meter_test.cpp
     prometheus_test.cpp

@@ -54,23 +54,24 @@ TEST(FrameConvert, EveryBayerPatternRecoversTheColour) {
 }
 
 TEST(FrameConvert, RgbMonoAndYuyv) {
-  auto rgb = to_bgr8(cv::Mat(4, 4, CV_8UC3, cv::Scalar(kBgr[2], kBgr[1], kBgr[0])), PixelFormat::kRgb8);
+  auto rgb = to_bgr8(cv::Mat(8, 8, CV_8UC3, cv::Scalar(kBgr[2], kBgr[1], kBgr[0])), PixelFormat::kRgb8);
   ASSERT_TRUE(rgb.ok());
-  expect_centre_is(rgb->rows == 4 ? cv::Mat(*rgb) : cv::Mat(), kBgr);
+  expect_centre_is(*rgb, kBgr);
 
   auto mono16 = to_bgr8(cv::Mat(8, 8, CV_16UC1, cv::Scalar(100 * 256)), PixelFormat::kMono16);
   ASSERT_TRUE(mono16.ok());
   expect_centre_is(*mono16, cv::Vec3b(100, 100, 100));
 
-  // Grey in YUYV: U = V = 128, so B = G = R = Y.
+  // Grey in YUYV: U = V = 128, so B = G = R = 1.164 (Y - 16) in BT.601's video range.
   cv::Mat yuyv(8, 8, CV_8UC2, cv::Scalar(90, 128));
   auto grey = to_bgr8(yuyv, PixelFormat::kYuyv);
   ASSERT_TRUE(grey.ok());
   const cv::Vec3b g = grey->at<cv::Vec3b>(4, 4);
-  constexpr int kBt601RangeTol = 1;  // rounding of the BT.601 conversion
-  EXPECT_NEAR(g[0], 90, kBt601RangeTol);
-  EXPECT_NEAR(g[1], 90, kBt601RangeTol);
-  EXPECT_NEAR(g[2], 90, kBt601RangeTol);
+  const double expected = 255.0 / 219.0 * (90 - 16);
+  constexpr double kFixedPointTol = 1.0;  // OpenCV's fixed-point conversion rounds
+  EXPECT_NEAR(g[0], expected, kFixedPointTol);
+  EXPECT_NEAR(g[1], expected, kFixedPointTol);
+  EXPECT_NEAR(g[2], expected, kFixedPointTol);
 }
 
 TEST(FrameConvert, AMismatchedImageIsAnInvalidFrame) {
