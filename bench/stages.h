@@ -5,9 +5,9 @@
 
 namespace omnilux::bench {
 
-// The radiance-map build per stage, with its accuracy on a synthetic room.
 // bench/composite_bench.cpp: the live compositor against memcpy.
 Report run_composite_bench(const Options& options);
+// The radiance-map build per stage, with its accuracy on a synthetic room.
 Report run_map_bench(const Options& options);
 
 }  // namespace omnilux::bench

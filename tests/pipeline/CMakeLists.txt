@@ -13,7 +13,6 @@ omnilux_test(omnilux_pipeline_tests
     response_curve_test.cpp
     response_recovery_test.cpp
     stereo_test.cpp
-    synthetic_room.cpp
     tsai_calibration_test.cpp
     tsai_camera_test.cpp
   LINKS omnilux::pipeline Ceres::ceres)
