@@ -147,18 +147,21 @@ TEST_F(ReplayCameraTest, PacedViewportKeepsTheRecordedRate) {
   o.replay.loop = true;
   auto camera = open(o);
   ASSERT_TRUE(camera);
+  // Frames are due on the recorded schedule counted from start(); a frame is stamped when
+  // it is served, so the first one may be stamped late (its image is loaded) while the
+  // seventh is still due six periods after start: measure from start(), not frame 0.
+  const std::int64_t started_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
   ASSERT_TRUE(camera->start().ok());
   // Seven frames at 30 Hz span six periods; a replay cannot be early, only late.
   constexpr auto kSixPeriods = std::chrono::nanoseconds(6 * 33'333'333);
-  Result<Frame> first = camera->next_frame(kFrameTimeout);
-  ASSERT_TRUE(first.ok());
-  std::int64_t last_ns = first->timestamp_ns;
-  for (int i = 1; i < 7; ++i) {
+  std::int64_t last_ns = 0;
+  for (int i = 0; i < 7; ++i) {
     Result<Frame> f = camera->next_frame(kFrameTimeout);
     ASSERT_TRUE(f.ok()) << f.error().message;
     last_ns = f->timestamp_ns;
   }
-  EXPECT_GE(last_ns - first->timestamp_ns, kSixPeriods.count());
+  EXPECT_GE(last_ns - started_ns, kSixPeriods.count());
 }
 
 TEST_F(ReplayCameraTest, DropFaultLeavesAGap) {
