@@ -134,6 +134,40 @@ const Schema<BoardOptions>& board_schema() {
   return s;
 }
 
+const Schema<HdrOptions>& hdr_schema() {
+  static const Schema<HdrOptions> s = [] {
+    Schema<HdrOptions> s;
+    s.choice(&HdrOptions::response, "response",
+             {{"recover", ResponseMode::kRecover}, {"linear", ResponseMode::kLinear}, {"file", ResponseMode::kFile}},
+             "Camera response: recovered from each bracket (Debevec & Malik), linear (black and saturation levels "
+             "only), or a saved curve.");
+    s.value(&HdrOptions::response_file, "response_file", "Response curve JSON (omnilux hdr --save-response).");
+    s.only_if([](const HdrOptions& o) { return o.response == ResponseMode::kFile; }, "response = \"file\"");
+    s.value(&HdrOptions::lambda, "lambda", "Smoothness weight λ of the response recovery.");
+    s.value(&HdrOptions::samples, "samples",
+            "Pixel locations sampled for recovery (at least; raised to determine every level).");
+    s.value(&HdrOptions::bit_depth, "bit_depth",
+            "Significant bits of the samples, LSB-aligned (12 for 12-bit data in 16-bit images); 0: the image's.");
+    s.value(&HdrOptions::black_level, "black_level", "Digital number at and below which a sample is black.");
+    s.value(&HdrOptions::saturation_level, "saturation_level",
+            "Digital number at and above which a sample is saturated; 0: the largest value of bit_depth.");
+    s.choice(&HdrOptions::cfa, "cfa",
+             {{"none", CfaPattern::kNone}, {"rg", CfaPattern::kRg}, {"gb", CfaPattern::kGb}, {"gr", CfaPattern::kGr},
+              {"bg", CfaPattern::kBg}},
+             "Bayer pattern of raw frames (first two pixels of the first row): merged per site, then demosaiced.");
+    s.choice(&HdrOptions::merge_weight, "merge_weight", {{"snr", MergeWeight::kSnr}, {"hat", MergeWeight::kHat}},
+             "Merge weight: hat × exposure (shot-noise optimal) or Debevec & Malik's hat.");
+    s.value(&HdrOptions::threads, "threads", "Merge threads; 0: all cores.");
+    s.value(&HdrOptions::max_step_stops, "max_step_stops", "Bracket planning: largest step between exposures, stops.");
+    s.value(&HdrOptions::plan_dark_fraction, "plan_dark_fraction",
+            "Bracket planning: the darkest pixel of the longest exposure reaches this fraction of the range.");
+    s.value(&HdrOptions::plan_bright_fraction, "plan_bright_fraction",
+            "Bracket planning: the brightest pixel of the shortest exposure stays below this fraction of the range.");
+    return s;
+  }();
+  return s;
+}
+
 const Schema<MapOptions>& map_schema() {
   static const Schema<MapOptions> s = [] {
     Schema<MapOptions> s;
@@ -238,6 +272,7 @@ const Schema<RigConfig>& rig_schema() {
     s.table(&RigConfig::daemon, "daemon", daemon_schema(), "The daemon.");
     s.table_array(&RigConfig::cameras, "cameras", camera_schema(), "The rig's cameras ([[cameras]]).");
     s.table(&RigConfig::board, "board", board_schema(), "The calibration board.");
+    s.table(&RigConfig::hdr, "hdr", hdr_schema(), "Response recovery, HDR merge and bracket planning.");
     s.table(&RigConfig::map, "map", map_schema(), "The radiance-map build.");
     s.table_array(&RigConfig::objects, "objects", object_schema(), "Virtual objects ([[objects]]).");
     s.table(&RigConfig::render, "render", render_schema(), "The renderer.");

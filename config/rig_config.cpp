@@ -73,6 +73,7 @@ Problems RigConfig::validate() const {
   Problems problems;
   append_problems(problems, "daemon", daemon.validate());
   append_problems(problems, "board", board.validate());
+  append_problems(problems, "hdr", hdr.validate());
   append_problems(problems, "map", map.validate());
   append_problems(problems, "render", render.validate());
 

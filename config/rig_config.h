@@ -12,6 +12,7 @@
 #include "core/result.h"
 #include "drivers/camera_options.h"
 #include "pipeline/board_options.h"
+#include "pipeline/hdr_options.h"
 #include "pipeline/map_options.h"
 #include "render/object_options.h"
 #include "render/render_options.h"
@@ -58,6 +59,7 @@ struct RigConfig {
   DaemonOptions daemon;
   std::vector<CameraOptions> cameras;
   BoardOptions board;
+  HdrOptions hdr;
   MapOptions map;
   std::vector<ObjectOptions> objects;
   RenderOptions render;
