@@ -3,6 +3,7 @@ omnilux_library(bench
   SOURCES
     bench.cpp
     composite_bench.cpp
+    hdr_bench.cpp
     map_bench.cpp
     stages.cpp
   PUBLIC_LINKS

@@ -5,6 +5,8 @@ namespace omnilux::bench {
 const std::vector<Stage>& stages() {
   static const std::vector<Stage> table = {
       {"composite", "live compositor per frame against memcpy, 1280x960 and 1920x1080", run_composite_bench},
+      {"hdr", "Response recovery and HDR merge against OpenCV's CalibrateDebevec/MergeDebevec and Robertson",
+       run_hdr_bench},
       {"map", "Radiance map build: time per stage, match precision/recall, lamp-corner, room-size and table-irradiance errors", run_map_bench},
   };
   return table;

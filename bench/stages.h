@@ -7,6 +7,8 @@ namespace omnilux::bench {
 
 // bench/composite_bench.cpp: the live compositor against memcpy.
 Report run_composite_bench(const Options& options);
+// Response recovery and HDR merge against OpenCV's photo module (bench/hdr_bench.cpp).
+Report run_hdr_bench(const Options& options);
 // The radiance-map build per stage, with its accuracy on a synthetic room.
 Report run_map_bench(const Options& options);
 

@@ -21,6 +21,7 @@ omnilux_library(daemon
     cli.cpp
     commands/bench.cpp
     commands/check_config.cpp
+    commands/hdr.cpp
   PUBLIC_LINKS
     omnilux::bench omnilux::runtime
   PRIVATE_LINKS

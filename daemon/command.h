@@ -35,5 +35,6 @@ const std::vector<CommandInfo>& command_table();
 // The factories of the commands that exist, one per file in daemon/commands/.
 std::unique_ptr<Command> make_bench_command();
 std::unique_ptr<Command> make_check_config_command();
+std::unique_ptr<Command> make_hdr_command();
 
 }  // namespace omnilux

@@ -3,6 +3,7 @@ omnilux_test(omnilux_daemon_tests
     cli_test.cpp
     control_server_test.cpp
     frame_convert_test.cpp
+    hdr_cli_test.cpp
     latency_stats_test.cpp
     light_meter_test.cpp
     prometheus_test.cpp

@@ -8,30 +8,15 @@
 #include <vector>
 
 #include "daemon/command.h"
+#include "tests/daemon/cli_run.h"
 
 namespace omnilux {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct CliRun {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-CliRun run(std::vector<std::string> args) {
-  args.insert(args.begin(), "omnilux");
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  CliRun r;
-  testing::internal::CaptureStdout();
-  testing::internal::CaptureStderr();
-  r.status = run_cli(static_cast<int>(argv.size()), argv.data());
-  r.out = testing::internal::GetCapturedStdout();
-  r.err = testing::internal::GetCapturedStderr();
-  return r;
-}
+using testing_cli::CliRun;
+using testing_cli::run;
 
 const std::string kExample = std::string(OMNILUX_SOURCE_DIR) + "/config/examples/lab-replay.toml";
 
