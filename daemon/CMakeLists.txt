@@ -9,6 +9,7 @@ omnilux_library(runtime
     runtime/latency_stats.cpp
     runtime/light_meter.cpp
     runtime/prometheus.cpp
+    runtime/recorded_bracket.cpp
     runtime/service_notifier.cpp
     runtime/state_store.cpp
   PUBLIC_LINKS
@@ -22,6 +23,7 @@ omnilux_library(daemon
     commands/bench.cpp
     commands/check_config.cpp
     commands/hdr.cpp
+    commands/map.cpp
   PUBLIC_LINKS
     omnilux::bench omnilux::runtime
   PRIVATE_LINKS

@@ -22,7 +22,7 @@ const std::vector<CommandInfo>& command_table() {
       {"calibrate", "Calibrate the viewport camera from a board image or from point correspondences (Tsai).",
        nullptr},
       {"hdr", "Recover the response curve and merge a shutter bracket into an HDR image.", make_hdr_command},
-      {"map", "Build the radiance map from the two HDR fisheye images of a recording.", nullptr},
+      {"map", "Build the radiance map from the two HDR fisheye images of a recording.", make_map_command},
       {"composite", "Composite the virtual objects into a recorded viewport frame.", nullptr},
       {"probe", "Render the radiance map as an equirectangular environment map seen from a point.", nullptr},
       {"bench", "Run a speed-against-error benchmark of one stage.", make_bench_command},

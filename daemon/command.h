@@ -36,5 +36,6 @@ const std::vector<CommandInfo>& command_table();
 std::unique_ptr<Command> make_bench_command();
 std::unique_ptr<Command> make_check_config_command();
 std::unique_ptr<Command> make_hdr_command();
+std::unique_ptr<Command> make_map_command();
 
 }  // namespace omnilux

@@ -15,6 +15,7 @@ omnilux_library(pipeline
     hdr_synthetic.cpp
     lens_falloff.cpp
     map_builder.cpp
+    map_debug.cpp
     map_options.cpp
     map_synthetic.cpp
     mesh.cpp

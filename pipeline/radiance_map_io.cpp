@@ -217,9 +217,9 @@ json fisheye_camera_to_json(const FisheyeCamera& camera) {
           {"world_from_camera", r}};
 }
 
-Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string& source) {
+Result<FisheyeIntrinsics> fisheye_intrinsics_from_json(const json& j, const std::string& source) {
   try {
-    if (j.value("model", std::string()) != "equidistant") {
+    if (j.value("model", std::string("equidistant")).rfind("equidistant", 0) != 0) {
       return fail(ErrorCode::kInvalidInput, source + ": model: expected \"equidistant\"");
     }
     FisheyeIntrinsics in;
@@ -233,6 +233,17 @@ Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string&
     if (!problems.empty()) {
       return fail(ErrorCode::kInvalidInput, source + ": " + problems.front().field + ": " + problems.front().message);
     }
+    return in;
+  } catch (const json::exception& e) {
+    return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
+  }
+}
+
+Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string& source) {
+  if (!j.contains("model")) return fail(ErrorCode::kInvalidInput, source + ": model: missing");
+  Result<FisheyeIntrinsics> in = fisheye_intrinsics_from_json(j, source);
+  if (!in) return in.error();
+  try {
     CameraPose pose;
     const auto p = j.at("position_m").get<std::array<double, 3>>();
     pose.position_m = Eigen::Vector3d(p[0], p[1], p[2]);
@@ -249,7 +260,7 @@ Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string&
     } else {
       pose.world_from_camera = rotation_from_euler_deg(j.at("rotation_deg").get<std::array<double, 3>>());
     }
-    return FisheyeCamera(in, pose);
+    return FisheyeCamera(*in, pose);
   } catch (const json::exception& e) {
     return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
   }

@@ -28,6 +28,10 @@ Status save_radiance_map(const std::filesystem::path& dir, const RadianceMap& ma
 Result<RadianceMap> load_radiance_map(const std::filesystem::path& dir);
 
 nlohmann::json fisheye_camera_to_json(const FisheyeCamera& camera);
+// The intrinsics part of that object (width, height, f_px, cx, cy, distortion; "model",
+// when present, must be equidistant): also the form of a fisheye calibration file and of
+// the simulator's truth. `source` names the file for messages.
+Result<FisheyeIntrinsics> fisheye_intrinsics_from_json(const nlohmann::json& json, const std::string& source);
 // `source` names the file for messages.
 Result<FisheyeCamera> fisheye_camera_from_json(const nlohmann::json& json, const std::string& source);
 

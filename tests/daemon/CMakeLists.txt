@@ -6,6 +6,7 @@ omnilux_test(omnilux_daemon_tests
     hdr_cli_test.cpp
     latency_stats_test.cpp
     light_meter_test.cpp
+    map_cli_test.cpp
     prometheus_test.cpp
     service_notifier_test.cpp
     state_store_test.cpp

@@ -1,0 +1,66 @@
+#include "daemon/runtime/recorded_bracket.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "pipeline/response_recovery.h"
+
+namespace omnilux {
+
+std::optional<CfaPattern> cfa_of(PixelFormat format) {
+  switch (format) {
+    case PixelFormat::kBayerRg8:
+    case PixelFormat::kBayerRg16: return CfaPattern::kRg;
+    case PixelFormat::kBayerGb8:
+    case PixelFormat::kBayerGb16: return CfaPattern::kGb;
+    case PixelFormat::kBayerGr8:
+    case PixelFormat::kBayerGr16: return CfaPattern::kGr;
+    case PixelFormat::kBayerBg8:
+    case PixelFormat::kBayerBg16: return CfaPattern::kBg;
+    default: return std::nullopt;
+  }
+}
+
+Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const std::string& camera,
+                                              const std::string& position) {
+  const RecordingManifest& m = recording.manifest();
+  const std::string where = recording.path_of(kManifestFile).string() + ": ";
+  const RecordedCamera* cam = m.find_camera(camera);
+  if (cam == nullptr) return fail(ErrorCode::kInvalidInput, where + "cameras: no camera named '" + camera + "'");
+  const std::vector<std::size_t> indices = m.frames_of(camera, FrameRole::kBracket, position);
+  if (indices.empty()) {
+    return fail(ErrorCode::kInvalidInput,
+                where + "frames: no bracket of camera '" + camera + "' at position '" + position + "'");
+  }
+  if (cam->pixel_format == PixelFormat::kYuyv) {
+    return fail(ErrorCode::kUnsupported, where + "cameras." + camera + ".pixel_format: yuyv brackets cannot be merged");
+  }
+  RecordedBracket out;
+  out.cfa = cfa_of(cam->pixel_format).value_or(CfaPattern::kNone);
+  const double reference_gain = m.frames[indices.front()].gain;
+  for (std::size_t i : indices) {
+    const RecordedFrame& f = m.frames[i];
+    Result<cv::Mat> image = recording.load_image(f);
+    if (!image.ok()) return image.error();
+    cv::Mat bgr = *image;
+    if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(*image, bgr, cv::COLOR_RGB2BGR);
+    double exposure_us = f.exposure_us;
+    if (reference_gain > 0 && f.gain > 0) exposure_us *= f.gain / reference_gain;
+    out.frames.push_back({bgr, exposure_us, f.file});
+  }
+  return out;
+}
+
+ResponseCurve response_for(const std::vector<BracketFrame>& frames, const HdrOptions& options) {
+  if (frames.empty()) throw Error(ErrorCode::kInvalidInput, "an empty bracket has no response");
+  switch (options.response) {
+    case ResponseMode::kFile: return load_response(options.response_file).value();
+    case ResponseMode::kRecover: return recover_response(frames, options);
+    case ResponseMode::kLinear: break;
+  }
+  const cv::Mat& first = frames.front().image;
+  const int channels = options.cfa != CfaPattern::kNone ? 3 : first.channels();
+  return ResponseCurve::linear(resolve_levels(options, container_bits(first)), channels);
+}
+
+}  // namespace omnilux

@@ -1,0 +1,42 @@
+// A recording's shutter bracket as HDR merge input, and the response it is merged with.
+//
+// Frames keep their native depth (a 16-bit bracket is merged at 16 bits): colour as
+// B, G, R, Bayer frames as their mosaic with the pattern the pixel format names.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/result.h"
+#include "drivers/pixel_format.h"
+#include "drivers/recording.h"
+#include "pipeline/hdr_bracket.h"
+#include "pipeline/hdr_options.h"
+#include "pipeline/response_curve.h"
+
+namespace omnilux {
+
+// The CFA of a Bayer pixel format; nullopt for the others.
+std::optional<CfaPattern> cfa_of(PixelFormat format);
+
+struct RecordedBracket {
+  std::vector<BracketFrame> frames;  // in manifest order
+  CfaPattern cfa = CfaPattern::kNone;
+};
+
+// The bracket of `camera` at capture position `position`. Each frame's exposure is the
+// applied one (exposure_us), scaled by its applied gain relative to the first frame's
+// when gains are known. Fails with kInvalidInput naming the manifest when there is no
+// such bracket, kUnsupported for YUYV (its chroma is subsampled: not a merge input),
+// and with the reader's message when an image is bad.
+Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const std::string& camera,
+                                              const std::string& position);
+
+// The response `options` ask for: linear from the sensor levels, recovered from
+// `frames` (Debevec & Malik), or read from options.response_file. Channels: 3 for colour
+// and CFA frames, 1 for mono. Throws omnilux::Error (kInvalidInput) as recovery and
+// the file reader fail.
+ResponseCurve response_for(const std::vector<BracketFrame>& frames, const HdrOptions& options);
+
+}  // namespace omnilux
