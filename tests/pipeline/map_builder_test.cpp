@@ -107,6 +107,54 @@ TEST(MapBuilder, BlackAndNonFiniteImagesNeverGiveNaN) {
   expect_all_finite(map);
 }
 
+TEST(MapBuilder, SaturatedImagesNeverGiveNaN) {
+  const Rig rig;
+  // A merge whose every pixel clipped: one value everywhere, near the float range, which
+  // the falloff compensation would overflow to infinity at the rim.
+  cv::Mat clipped(512, 512, CV_32FC3, cv::Scalar::all(1e38));
+  const RadianceMap flat = build_radiance_map({clipped, rig.cam1}, {clipped.clone(), rig.cam2}, MapOptions{},
+                                              LensFalloff::sato1999());
+  expect_all_finite(flat);
+  EXPECT_EQ(flat.stats.points, 0);
+  // A room whose walls clipped at the dark cells' level: plateaus, one bright blob
+  // covering most of the image, edges only where the dark cells are.
+  cv::Mat room1 = rig.room.render(rig.cam1, LensFalloff::sato1999(), 0, 0);
+  cv::Mat room2 = rig.room.render(rig.cam2, LensFalloff::sato1999(), 0, 0);
+  cv::min(room1, 0.1, room1);
+  cv::min(room2, 0.1, room2);
+  const RadianceMap map = build_radiance_map({room1, rig.cam1}, {room2, rig.cam2}, MapOptions{}, LensFalloff::sato1999());
+  expect_all_finite(map);
+}
+
+TEST(MapBuilder, ZeroBaselineGivesParallelRaysAndNoPoints) {
+  const Rig rig;
+  // Both captures at C1: every pair of rays through the same point is parallel.
+  const cv::Mat image = rig.room.render(rig.cam1, LensFalloff::sato1999(), 0.01, 3);
+  const cv::Mat image2 = rig.room.render(rig.cam1, LensFalloff::sato1999(), 0.01, 4);
+  const RadianceMap map = build_radiance_map({image, rig.cam1}, {image2, rig.cam1}, MapOptions{}, LensFalloff::sato1999());
+  expect_all_finite(map);
+  EXPECT_EQ(map.stats.points, 0);
+  EXPECT_GT(map.stats.rejected_parallel, 0);
+  EXPECT_FALSE(map.stats.warnings.empty());
+  EXPECT_GT(map.stats.triangles_ground, 0);
+}
+
+TEST(MapBuilder, BaselineAlongTheAxisTriangulatesOnlyOffTheAxis) {
+  const Rig rig;
+  // C2 straight above C1: rays near the zenith are nearly parallel to the baseline, so
+  // points there must be rejected, not placed at absurd distances.
+  const FisheyeCamera above(rig.cam1.intrinsics(), CameraPose::from_config({0.25, 0.05, 0.4}, {0, 0, 0}));
+  const cv::Mat i1 = rig.room.render(rig.cam1, LensFalloff::sato1999(), 0.005, 5);
+  const cv::Mat i2 = rig.room.render(above, LensFalloff::sato1999(), 0.005, 6);
+  const RadianceMap map = build_radiance_map({i1, rig.cam1}, {i2, above}, MapOptions{}, LensFalloff::sato1999());
+  expect_all_finite(map);
+  // Every vertex stays within the room (with a margin for the band and the ground).
+  constexpr double kRoomMargin = 1.0;  // metres: the ground closure reaches a little past the walls
+  for (const auto& v : map.vertices) {
+    EXPECT_LT((v - rig.cam1.pose().position_m).norm(), (rig.room.max_m - rig.room.min_m).norm() + kRoomMargin);
+  }
+}
+
 TEST(MapBuilder, RejectsImagesThatDoNotFitTheirCamera) {
   const Rig rig;
   cv::Mat small(100, 100, CV_32FC3, cv::Scalar::all(1));
