@@ -16,6 +16,7 @@
 #include "core/exr_io.h"
 #include "core/log.h"
 #include "daemon/command.h"
+#include "daemon/runtime/recorded_bracket.h"
 #include "drivers/recording.h"
 #include "pipeline/bracket_planner.h"
 #include "pipeline/hdr_bracket.h"
@@ -28,29 +29,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Applied exposures that differ from the requested ones by more than this are worth a
-// note: the merge uses the applied ones either way.
-constexpr double kExposureMismatchNote = 0.01;
-
 struct LoadedBracket {
   std::vector<BracketFrame> frames;
   std::optional<CfaPattern> cfa;  // from a recording's Bayer pixel format
   std::string description;
 };
-
-std::optional<CfaPattern> cfa_of(PixelFormat format) {
-  switch (format) {
-    case PixelFormat::kBayerRg8:
-    case PixelFormat::kBayerRg16: return CfaPattern::kRg;
-    case PixelFormat::kBayerGb8:
-    case PixelFormat::kBayerGb16: return CfaPattern::kGb;
-    case PixelFormat::kBayerGr8:
-    case PixelFormat::kBayerGr16: return CfaPattern::kGr;
-    case PixelFormat::kBayerBg8:
-    case PixelFormat::kBayerBg16: return CfaPattern::kBg;
-    default: return std::nullopt;
-  }
-}
 
 // A recording's bracket as merge input: each frame's applied exposure (the manifest's
 // exposure_us, scaled by its applied gain relative to the first frame's when gains are
@@ -71,8 +54,6 @@ Result<LoadedBracket> load_recording_bracket(const fs::path& dir, std::string ca
     }
     camera = *with_brackets.begin();
   }
-  const RecordedCamera* cam = m.find_camera(camera);
-  if (cam == nullptr) return fail(ErrorCode::kInvalidInput, where + "cameras: no camera named '" + camera + "'");
   if (position.empty()) {
     std::set<std::string> positions;
     for (const RecordedFrame& f : m.frames) {
@@ -85,33 +66,12 @@ Result<LoadedBracket> load_recording_bracket(const fs::path& dir, std::string ca
     }
     position = *positions.begin();
   }
-  const std::vector<std::size_t> indices = m.frames_of(camera, FrameRole::kBracket, position);
-  if (indices.empty()) {
-    return fail(ErrorCode::kInvalidInput, where + "no bracket of camera '" + camera + "' at position '" + position + "'");
-  }
-  if (cam->pixel_format == PixelFormat::kYuyv) {
-    return fail(ErrorCode::kUnsupported, where + "camera '" + camera + "': yuyv brackets cannot be merged");
-  }
-
+  Result<RecordedBracket> bracket = load_recorded_bracket(*recording, camera, position);
+  if (!bracket.ok()) return bracket.error();
   LoadedBracket out;
-  out.cfa = cfa_of(cam->pixel_format);
+  if (bracket->cfa != CfaPattern::kNone) out.cfa = bracket->cfa;
   out.description = "recording " + dir.string() + ", camera " + camera + ", position " + position;
-  const double reference_gain = m.frames[indices.front()].gain;
-  for (std::size_t i : indices) {
-    const RecordedFrame& f = m.frames[i];
-    Result<cv::Mat> image = recording->load_image(f);
-    if (!image.ok()) return image.error();
-    cv::Mat bgr = *image;
-    if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(*image, bgr, cv::COLOR_RGB2BGR);
-    double exposure_us = f.exposure_us;
-    if (reference_gain > 0 && f.gain > 0) exposure_us *= f.gain / reference_gain;
-    if (f.requested_exposure_us > 0 &&
-        std::abs(f.exposure_us / f.requested_exposure_us - 1) > kExposureMismatchNote) {
-      module_logger("daemon")->info("{}: applied exposure {} µs, requested {} µs: merging with the applied one",
-                                    f.file, f.exposure_us, f.requested_exposure_us);
-    }
-    out.frames.push_back({bgr, exposure_us, f.file});
-  }
+  out.frames = std::move(bracket->frames);
   return out;
 }
 

@@ -58,8 +58,7 @@ class MapCommand : public Command {
         ->check(CLI::Range(1.0, 360.0));
     app.add_option("--response", response_,
                    "Camera response for the HDR merge: linear, recover (Debevec & Malik, from the C1 bracket) "
-                   "or a response JSON written by omnilux hdr")
-        ->default_str("linear");
+                   "or a response JSON written by omnilux hdr (default: the config's [hdr], else linear)");
     app.add_flag("--no-debug", no_debug_, "Do not write the debug PNGs");
     app.footer(
         "Writes OUT/mesh.ply, OUT/fev1.exr, OUT/map.json and the debug images debug_features_fev1.png, "
@@ -98,14 +97,30 @@ class MapCommand : public Command {
 
     // HDR merge of both brackets, with one response (the camera's) for both.
     const Clock::time_point merge_start = Clock::now();
+    // The config's [hdr] (with paths relative to it), else a linear sensor; --response wins.
     HdrOptions hdr_options;
-    if (response_ == "recover") {
-      hdr_options.response = ResponseMode::kRecover;
-    } else if (response_ != "linear") {
-      hdr_options.response = ResponseMode::kFile;
-      hdr_options.response_file = response_;
-    } else {
-      hdr_options.response = ResponseMode::kLinear;
+    hdr_options.response = ResponseMode::kLinear;
+    if (config) {
+      hdr_options = config->hdr;
+      if (!hdr_options.response_file.empty()) {
+        hdr_options.response_file = resolve_config_path(config_file_, hdr_options.response_file).string();
+      }
+    }
+    if (response_) {
+      hdr_options.response_file.clear();
+      if (*response_ == "recover") {
+        hdr_options.response = ResponseMode::kRecover;
+      } else if (*response_ == "linear") {
+        hdr_options.response = ResponseMode::kLinear;
+      } else {
+        hdr_options.response = ResponseMode::kFile;
+        hdr_options.response_file = *response_;
+      }
+    }
+    switch (hdr_options.response) {
+      case ResponseMode::kRecover: response_source_ = "recovered from the C1 bracket"; break;
+      case ResponseMode::kLinear: response_source_ = "linear"; break;
+      case ResponseMode::kFile: response_source_ = "from " + hdr_options.response_file; break;
     }
     std::optional<FisheyeCapture> captures[2];
     std::size_t clipped[2] = {0, 0}, dark[2] = {0, 0};
@@ -148,7 +163,7 @@ class MapCommand : public Command {
     const MapBuildStats& s = map.stats;
     std::printf("recording  %s: camera %s, %dx%d, intrinsics from %s, response %s\n", recording_dir_.c_str(),
                 camera.name.c_str(), intrinsics.width, intrinsics.height, intrinsics_source_.c_str(),
-                response_.c_str());
+                response_source_.c_str());
     std::printf("%-10s %8.1f ms\n", "read", read_ms);
     std::printf("%-10s %8.1f ms  (clipped pixels %zu / %zu, dark %zu / %zu)\n", "merge", merge_ms, clipped[0],
                 clipped[1], dark[0], dark[1]);
@@ -236,8 +251,8 @@ class MapCommand : public Command {
   }
 
   std::string recording_dir_, out_dir_, config_file_, camera_, intrinsics_file_;
-  std::string response_ = "linear";
-  std::string intrinsics_source_;
+  std::optional<std::string> response_;
+  std::string intrinsics_source_, response_source_;
   double fov_deg_ = 180;
   bool no_debug_ = false;
 };

@@ -1,11 +1,21 @@
 #include "daemon/runtime/recorded_bracket.h"
 
+#include <cmath>
+
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/log.h"
 #include "pipeline/response_recovery.h"
 
 namespace omnilux {
+namespace {
+
+// Applied exposures that differ from the requested ones by more than this are worth a
+// note: the merge uses the applied ones either way.
+constexpr double kExposureMismatchNote = 0.01;
+
+}  // namespace
 
 std::optional<CfaPattern> cfa_of(PixelFormat format) {
   switch (format) {
@@ -46,6 +56,11 @@ Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const 
     if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(*image, bgr, cv::COLOR_RGB2BGR);
     double exposure_us = f.exposure_us;
     if (reference_gain > 0 && f.gain > 0) exposure_us *= f.gain / reference_gain;
+    if (f.requested_exposure_us > 0 &&
+        std::abs(f.exposure_us / f.requested_exposure_us - 1) > kExposureMismatchNote) {
+      module_logger("daemon")->info("{}: applied exposure {} µs, requested {} µs: merging with the applied one",
+                                    f.file, f.exposure_us, f.requested_exposure_us);
+    }
     out.frames.push_back({bgr, exposure_us, f.file});
   }
   return out;

@@ -13,10 +13,10 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "daemon/cli.h"
 #include "drivers/recording_writer.h"
 #include "pipeline/map_synthetic.h"
 #include "pipeline/radiance_map_io.h"
+#include "tests/daemon/cli_run.h"
 #include "tests/drivers/recording_fixture.h"
 
 namespace omnilux {
@@ -25,24 +25,8 @@ namespace {
 namespace fs = std::filesystem;
 using omnilux::testing::TempDir;
 
-struct CliRun {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-CliRun run(std::vector<std::string> args) {
-  args.insert(args.begin(), "omnilux");
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  CliRun r;
-  ::testing::internal::CaptureStdout();
-  ::testing::internal::CaptureStderr();
-  r.status = run_cli(static_cast<int>(argv.size()), argv.data());
-  r.out = ::testing::internal::GetCapturedStdout();
-  r.err = ::testing::internal::GetCapturedStderr();
-  return r;
-}
+using testing_cli::CliRun;
+using testing_cli::run;
 
 constexpr int kSize = 384;        // small enough to render quickly, enough for a few hundred points
 constexpr double kFovDeg = 185;   // the synthetic lens: what the test passes as --fov-deg
