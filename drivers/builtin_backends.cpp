@@ -6,6 +6,9 @@
 #if OMNILUX_WITH_ARAVIS
 #include "drivers/aravis/aravis_camera.h"
 #endif
+#if OMNILUX_WITH_LIBCAMERA
+#include "drivers/libcamera/libcamera_camera.h"
+#endif
 #if OMNILUX_WITH_V4L2
 #include "drivers/v4l2/v4l2_camera.h"
 #endif
@@ -20,6 +23,11 @@ std::vector<std::pair<DriverKind, CameraFactory>> builtin_backends() {
 #if OMNILUX_WITH_ARAVIS
   backends.emplace_back(DriverKind::kAravis, [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> {
     return make_aravis_camera(options);
+  });
+#endif
+#if OMNILUX_WITH_LIBCAMERA
+  backends.emplace_back(DriverKind::kLibcamera, [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> {
+    return make_libcamera_camera(options);
   });
 #endif
 #if OMNILUX_WITH_V4L2

@@ -11,13 +11,11 @@ namespace omnilux {
 namespace {
 
 // A device reports the exposure it applied in its own units (sensor lines, 1 µs steps),
-// so read-back and per-frame metadata of the same setting may differ by rounding. 0.1 %
-// is far above that rounding and far below the spacing of any useful bracket (a third
-// of a stop is 26 %).
-constexpr double kExposureMatchRel = 1e-3;
-
-bool exposure_matches(double reported_us, double applied_us) {
-  return std::abs(reported_us - applied_us) <= kExposureMatchRel * applied_us;
+// so read-back and per-frame metadata of the same setting may differ by rounding; the
+// backend's CameraCapabilities::exposure_match_rel (0.1 % by default: far above that
+// rounding and far below the spacing of any useful bracket, a third of a stop is 26 %).
+bool exposure_matches(double reported_us, double applied_us, double match_rel) {
+  return std::abs(reported_us - applied_us) <= match_rel * applied_us;
 }
 
 std::shared_ptr<spdlog::logger> logger() { return module_logger("drivers"); }
@@ -372,7 +370,7 @@ Result<Frame> Camera::take_bracket_frame(const ControlEpoch& epoch, const Bracke
       ++discarded_;  // exposed before the new exposure could take effect
       continue;
     }
-    if (!exposure_matches(frame->exposure_us, epoch.exposure_us)) {
+    if (!exposure_matches(frame->exposure_us, epoch.exposure_us, capabilities_.exposure_match_rel)) {
       ++discarded_;
       if (++settling > bracket.max_settle_frames) {
         return device_error(ErrorCode::kInvalidFrame,

@@ -51,6 +51,11 @@ struct CameraCapabilities {
   // last one admitted when it was set: one more than the latency, because the
   // acquisition thread may hold a frame it has not admitted yet.
   int exposure_latency_frames = 0;
+  // How far a frame's reported exposure may be from the value the backend applied and
+  // still count as taken with it (relative). The default covers rounding between
+  // read-back and metadata; a backend whose metadata is the first word on how the
+  // sensor rounds (libcamera: whole lines) widens it, staying well below a bracket step.
+  double exposure_match_rel = 1e-3;
   bool gain_control = false;
   // The backend puts itself at a capture position (replay, sim); for a physical camera
   // the operator moves it and select_position() only records where it is.

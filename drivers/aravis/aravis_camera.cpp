@@ -24,6 +24,8 @@ using Clock = std::chrono::steady_clock;
 // Read-back values of one setting differ only by float rounding in the GenICam
 // converters; a real change of exposure is orders of magnitude larger.
 constexpr double kExposureReadbackRel = 1e-6;
+// How long opening a GigE Vision camera that does not answer takes Aravis to give up.
+constexpr auto kConnectTimeout = std::chrono::milliseconds(3000);
 
 std::shared_ptr<spdlog::logger> logger() { return module_logger("drivers"); }
 
@@ -95,7 +97,12 @@ using CameraPtr = std::unique_ptr<ArvCamera, GObjectDeleter<ArvCamera>>;
 using StreamPtr = std::unique_ptr<ArvStream, GObjectDeleter<ArvStream>>;
 using ChunkParserPtr = std::unique_ptr<ArvChunkParser, GObjectDeleter<ArvChunkParser>>;
 
-std::vector<std::string> dup_strings(const char** strings, guint n) {
+// The camera's pixel formats by GenICam name.
+std::vector<std::string> pixel_format_names(ArvCamera* camera) {
+  GError* error = nullptr;
+  guint n = 0;
+  const char** strings = arv_camera_dup_available_pixel_formats_as_strings(camera, &n, &error);
+  if (error) g_error_free(error);
   std::vector<std::string> out;
   for (guint i = 0; strings && i < n; ++i) out.emplace_back(strings[i]);
   g_free(strings);
@@ -137,6 +144,28 @@ CameraFacts query_facts(ArvCamera* camera) {
   return f;
 }
 
+// Opens `device` (empty: the first device Aravis finds).
+Result<CameraPtr> connect(const std::string& device) {
+  GErrorHolder e;
+  CameraPtr camera;
+  if (device.rfind("Fake_", 0) == 0 && device.size() > 5) {
+    // Aravis's in-process simulated camera, made directly: no interface is searched.
+    ArvDevice* fake = arv_fake_device_new(device.substr(5).c_str(), e.out());
+    if (fake) {
+      camera.reset(arv_camera_new_with_device(fake, e.out()));
+      g_object_unref(fake);
+    }
+  } else {
+    camera.reset(arv_camera_new(device.empty() ? nullptr : device.c_str(), e.out()));
+  }
+  if (!camera) {
+    return fail(ErrorCode::kNotFound, device.empty() ? "no Aravis camera found: " + e.message()
+                                                     : "cannot open Aravis device '" + device + "': " + e.message());
+  }
+  return camera;
+}
+
+
 class AravisCamera final : public Camera {
  public:
   AravisCamera(CameraOptions options, AravisOptions aravis) : Camera(std::move(options)), aravis_(aravis) {}
@@ -161,11 +190,16 @@ class AravisCamera final : public Camera {
     model_ = model ? model : "";
     facts_ = query_facts(camera_.get());
     triggered_ = aravis_.use_software_trigger && facts_.software_trigger;
+    control_lost_ = false;
+    connection_failed_ = false;
     return {};
   }
 
   void close_device() override {
     std::lock_guard lock(device_mutex_);
+    if (camera_ && lost_handler_) g_signal_handler_disconnect(arv_camera_get_device(camera_.get()), lost_handler_);
+    lost_handler_ = 0;
+    chunk_parser_.reset();
     camera_.reset();
   }
 
@@ -194,8 +228,7 @@ class AravisCamera final : public Camera {
     for (guint i = 0; i < n; ++i) available = available || static_cast<ArvPixelFormat>(formats[i]) == wanted;
     g_free(formats);
     if (!available) {
-      std::vector<std::string> names =
-          dup_strings(arv_camera_dup_available_pixel_formats_as_strings(cam, &n, e.out()), n);
+      const std::vector<std::string> names = pixel_format_names(cam);
       return fail(ErrorCode::kUnsupported, fmt::format("pixel format {} is not offered (the camera has {})",
                                                        pixel_format_name(config.pixel_format), join(names, ", ")));
     }
@@ -263,16 +296,28 @@ class AravisCamera final : public Camera {
   }
 
   Result<Frame> acquire_frame_device(const std::stop_token& stop) override {
-    if (control_lost_.load()) return reconnect(stop);
-    Result<Frame> frame = acquire_once();
-    if (!frame.ok() && frame.error().code == ErrorCode::kDisconnected) return reconnect(stop);
-    return frame;
+    if (!control_lost_.load()) {
+      Result<Frame> frame = acquire_once();
+      if (frame.ok() || frame.error().code != ErrorCode::kDisconnected) return frame;
+      control_lost_ = true;
+    }
+    if (!loss_reported_) {
+      // First the consumer learns of the gap (a bracket in flight fails), then the
+      // backend reconnects; controls wait for it meanwhile.
+      loss_reported_ = true;
+      std::lock_guard lock(device_mutex_);
+      reconnecting_ = true;
+      return fail(ErrorCode::kInvalidFrame, "control channel lost; reconnecting, frames in between are missing");
+    }
+    Result<Frame> reconnected = reconnect(stop);
+    if (!reconnected.ok() && reconnected.error().code == ErrorCode::kTimeout) loss_reported_ = false;
+    return reconnected;
   }
 
   Result<AppliedControl> set_exposure_device(double exposure_us) override {
     std::unique_lock lock(device_mutex_);
+    if (Status s = wait_connected(lock); !s) return s.error();
     if (Status s = wait_no_frame_in_flight(lock); !s) return s.error();
-    if (!camera_) return fail(ErrorCode::kDisconnected, "control channel lost; reconnecting");
     GErrorHolder e;
     arv_camera_set_exposure_time(camera_.get(), exposure_us, e.out());
     if (e) return lost_if(arv_failure(e, fmt::format("setting the exposure to {} us", exposure_us)));
@@ -290,8 +335,8 @@ class AravisCamera final : public Camera {
 
   Result<AppliedControl> set_gain_device(double gain) override {
     std::unique_lock lock(device_mutex_);
+    if (Status s = wait_connected(lock); !s) return s.error();
     if (Status s = wait_no_frame_in_flight(lock); !s) return s.error();
-    if (!camera_) return fail(ErrorCode::kDisconnected, "control channel lost; reconnecting");
     if (!facts_.gain) return fail(ErrorCode::kUnsupported, "unsupported control: gain");
     GErrorHolder e;
     arv_camera_set_gain(camera_.get(), gain_to_device(gain, facts_.gain_db), e.out());
@@ -348,27 +393,6 @@ class AravisCamera final : public Camera {
   Failure lost_if(Failure f) {
     if (f.code == ErrorCode::kDisconnected) control_lost_ = true;
     return f;
-  }
-
-  // Opens `device` (empty: the first device Aravis finds).
-  static Result<CameraPtr> connect(const std::string& device) {
-    GErrorHolder e;
-    CameraPtr camera;
-    if (device.rfind("Fake_", 0) == 0 && device.size() > 5) {
-      // Aravis's in-process simulated camera, made directly: no interface is searched.
-      ArvDevice* fake = arv_fake_device_new(device.substr(5).c_str(), e.out());
-      if (fake) {
-        camera.reset(arv_camera_new_with_device(fake, e.out()));
-        g_object_unref(fake);
-      }
-    } else {
-      camera.reset(arv_camera_new(device.empty() ? nullptr : device.c_str(), e.out()));
-    }
-    if (!camera) {
-      return fail(ErrorCode::kNotFound, device.empty() ? "no Aravis camera found: " + e.message()
-                                                       : "cannot open Aravis device '" + device + "': " + e.message());
-    }
-    return camera;
   }
 
   static void on_control_lost(ArvDevice*, gpointer self) {
@@ -474,6 +498,24 @@ class AravisCamera final : public Camera {
     in_flight_changed_.notify_all();
   }
 
+  // Controlling thread, device_mutex_ held through `lock`: while the acquisition thread
+  // reconnects, controls wait for it (as long as its attempts can take) instead of failing.
+  Status wait_connected(std::unique_lock<std::mutex>& lock) {
+    auto budget = std::chrono::milliseconds(0);
+    auto backoff = aravis_.reconnect_backoff;
+    for (int i = 0; i < aravis_.reconnect_attempts; ++i, backoff *= 2) budget += backoff + kConnectTimeout;
+    const auto deadline = Clock::now() + budget;
+    // Only the acquisition thread reconnects: without a stream nobody will.
+    const bool streaming = state() == CameraState::kStreaming;
+    while (streaming && !connection_failed_ && (reconnecting_ || control_lost_.load() || !camera_)) {
+      if (in_flight_changed_.wait_until(lock, deadline) == std::cv_status::timeout) break;
+    }
+    if (connection_failed_ || !camera_ || control_lost_.load()) {
+      return fail(ErrorCode::kDisconnected, "control channel lost and not reconnected");
+    }
+    return {};
+  }
+
   // Controlling thread, device_mutex_ held through `lock`: a triggered frame in flight was
   // exposed with the current value; changing it now would make its tag a guess.
   Status wait_no_frame_in_flight(std::unique_lock<std::mutex>& lock) {
@@ -562,7 +604,18 @@ class AravisCamera final : public Camera {
     std::uint64_t sequence = 0;
     {
       std::lock_guard lock(device_mutex_);
-      sequence = extend_sequence(arv_buffer_get_frame_id(buffer));
+      const std::uint64_t id = arv_buffer_get_frame_id(buffer);
+      if (next_sequence_ && id < last_frame_id_ && !(last_frame_id_ <= 0xffff && last_frame_id_ - id > 0x8000)) {
+        // Frame ids start again: the camera restarted and forgot its configuration.
+        if (triggered_) {
+          in_flight_ = false;
+          in_flight_changed_.notify_all();
+        }
+        return lost_if(fail(ErrorCode::kDisconnected,
+                            fmt::format("control channel lost: the camera restarted (frame id {} after {})", id,
+                                        last_frame_id_)));
+      }
+      sequence = extend_sequence(id);
       last_popped_sequence_ = sequence;
       consecutive_lost_ = 0;
       last_frame_ = Clock::now();
@@ -632,6 +685,8 @@ class AravisCamera final : public Camera {
   Result<Frame> reconnect(const std::stop_token& stop) {
     {
       std::lock_guard lock(device_mutex_);
+      if (connection_failed_) return fail(ErrorCode::kDisconnected, "control channel lost and not reconnected");
+      reconnecting_ = true;
       stop_stream();
       if (camera_ && lost_handler_) g_signal_handler_disconnect(arv_camera_get_device(camera_.get()), lost_handler_);
       lost_handler_ = 0;
@@ -646,7 +701,10 @@ class AravisCamera final : public Camera {
     for (int attempt = 1; attempt <= aravis_.reconnect_attempts; ++attempt) {
       const auto wake = Clock::now() + backoff;
       while (Clock::now() < wake) {
-        if (stop.stop_requested()) return fail(ErrorCode::kCancelled, "stopped");
+        if (stop.stop_requested()) {
+          end_reconnect(false);
+          return fail(ErrorCode::kCancelled, "stopped");
+        }
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
       }
       backoff *= 2;
@@ -666,14 +724,22 @@ class AravisCamera final : public Camera {
         continue;
       }
       control_lost_ = false;
+      reconnecting_ = false;
+      in_flight_changed_.notify_all();
       ++reconnects_;
       logger()->info("{}: reconnected after {} attempt(s)", describe(), attempt);
-      return fail(ErrorCode::kInvalidFrame,
-                  fmt::format("control channel lost; reconnected after {} attempt(s), frames in between are missing",
-                              attempt));
+      return fail(ErrorCode::kTimeout, "reconnected; no frame yet");
     }
+    end_reconnect(true);
     return fail(ErrorCode::kDisconnected, fmt::format("control channel lost; {} reconnection attempts failed: {}",
                                                       aravis_.reconnect_attempts, last_error));
+  }
+
+  void end_reconnect(bool failed) {
+    std::lock_guard lock(device_mutex_);
+    reconnecting_ = false;
+    connection_failed_ = failed;
+    in_flight_changed_.notify_all();
   }
 
   const AravisOptions aravis_;
@@ -691,6 +757,7 @@ class AravisCamera final : public Camera {
   guint payload_ = 0;
   double exposure_us_ = 0, gain_ = 1;
   bool in_flight_ = false, trigger_wanted_ = false;
+  bool reconnecting_ = false, connection_failed_ = false;
   Clock::time_point triggered_at_, last_frame_;
   double tag_exposure_us_ = 0, tag_gain_ = 0;
   int consecutive_lost_ = 0;
@@ -702,6 +769,7 @@ class AravisCamera final : public Camera {
   std::uint64_t sequence_base_ = 0, last_frame_id_ = 0;
 
   std::atomic<bool> control_lost_{false};
+  bool loss_reported_ = false;  // acquisition thread
   std::atomic<std::uint64_t> lost_buffers_{0}, triggers_{0}, reconnects_{0};
 };
 
@@ -718,44 +786,64 @@ Problems AravisOptions::validate() const {
   return p;
 }
 
+namespace {
+
+// Fills what an open camera tells about itself.
+void describe_open_camera(ArvCamera* cam, AravisDeviceInfo& info) {
+  GErrorHolder e;
+  info.pixel_formats = pixel_format_names(cam);
+  arv_camera_get_exposure_time_bounds(cam, &info.exposure_min_us, &info.exposure_max_us, e.out());
+  const CameraFacts facts = query_facts(cam);
+  info.software_trigger = facts.software_trigger;
+  if (facts.gain) {
+    double lo = 0, hi = 0;
+    arv_camera_get_gain_bounds(cam, &lo, &hi, e.out());
+    if (!e) {
+      info.has_gain = true;
+      info.gain_min = gain_from_device(lo, facts.gain_db);
+      info.gain_max = gain_from_device(hi, facts.gain_db);
+    }
+  }
+}
+
+std::string string_or_empty(const char* s) { return s ? std::string(s) : std::string(); }
+
+}  // namespace
+
 std::vector<AravisDeviceInfo> list_aravis_devices() {
   std::vector<AravisDeviceInfo> devices;
   arv_update_device_list();
   const unsigned n = arv_get_n_devices();
   for (unsigned i = 0; i < n; ++i) {
     AravisDeviceInfo info;
-    auto str = [](const char* s) { return s ? std::string(s) : std::string(); };
-    info.id = str(arv_get_device_id(i));
-    info.vendor = str(arv_get_device_vendor(i));
-    info.model = str(arv_get_device_model(i));
-    info.serial = str(arv_get_device_serial_nbr(i));
-    info.protocol = str(arv_get_device_protocol(i));
-    info.address = str(arv_get_device_address(i));
+    info.id = string_or_empty(arv_get_device_id(i));
+    info.vendor = string_or_empty(arv_get_device_vendor(i));
+    info.model = string_or_empty(arv_get_device_model(i));
+    info.serial = string_or_empty(arv_get_device_serial_nbr(i));
+    info.protocol = string_or_empty(arv_get_device_protocol(i));
+    info.address = string_or_empty(arv_get_device_address(i));
     GErrorHolder e;
     CameraPtr camera(arv_camera_new(info.id.c_str(), e.out()));
-    if (!camera) {
-      info.error = e.message();
-      devices.push_back(std::move(info));
-      continue;
-    }
-    ArvCamera* cam = camera.get();
-    guint count = 0;
-    info.pixel_formats = dup_strings(arv_camera_dup_available_pixel_formats_as_strings(cam, &count, e.out()), count);
-    arv_camera_get_exposure_time_bounds(cam, &info.exposure_min_us, &info.exposure_max_us, e.out());
-    const CameraFacts facts = query_facts(cam);
-    info.software_trigger = facts.software_trigger;
-    if (facts.gain) {
-      double lo = 0, hi = 0;
-      arv_camera_get_gain_bounds(cam, &lo, &hi, e.out());
-      if (!e) {
-        info.has_gain = true;
-        info.gain_min = gain_from_device(lo, facts.gain_db);
-        info.gain_max = gain_from_device(hi, facts.gain_db);
-      }
-    }
+    if (camera) describe_open_camera(camera.get(), info);
+    else info.error = e.message();
     devices.push_back(std::move(info));
   }
   return devices;
+}
+
+Result<AravisDeviceInfo> query_aravis_device(const std::string& id) {
+  Result<CameraPtr> camera = connect(id);
+  if (!camera.ok()) return camera.error();
+  ArvCamera* cam = camera->get();
+  AravisDeviceInfo info;
+  GErrorHolder e;
+  info.id = id;
+  info.vendor = string_or_empty(arv_camera_get_vendor_name(cam, e.out()));
+  info.model = string_or_empty(arv_camera_get_model_name(cam, e.out()));
+  info.serial = string_or_empty(arv_camera_get_device_serial_number(cam, e.out()));
+  info.protocol = arv_camera_is_gv_device(cam) ? "GigEVision" : arv_camera_is_uv_device(cam) ? "USB3Vision" : "Fake";
+  describe_open_camera(cam, info);
+  return info;
 }
 
 std::unique_ptr<Camera> make_aravis_camera(const CameraOptions& options, const AravisOptions& aravis) {

@@ -58,7 +58,11 @@ struct AravisDeviceInfo {
   std::string error;  // set when the device was seen but could not be opened
 };
 
+// Every device Aravis discovers. GigE Vision discovery broadcasts on every network
+// interface.
 std::vector<AravisDeviceInfo> list_aravis_devices();
+// One device by id or address, without discovery.
+Result<AravisDeviceInfo> query_aravis_device(const std::string& id);
 
 // An unopened Aravis camera; `options.device` is an Aravis device id or an IP address
 // (opened without discovery); empty: the first device found. "Fake_1" is Aravis's

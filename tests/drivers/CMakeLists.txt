@@ -12,3 +12,7 @@ endif()
 if(OMNILUX_HAVE_ARAVIS)
   target_sources(omnilux_drivers_tests PRIVATE aravis_camera_test.cpp)
 endif()
+
+if(OMNILUX_HAVE_LIBCAMERA)
+  target_sources(omnilux_drivers_tests PRIVATE libcamera_device_test.cpp)
+endif()

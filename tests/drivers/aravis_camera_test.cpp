@@ -254,8 +254,14 @@ TEST(AravisGv, DisconnectMidBracketFailsAndTheCameraReconnects) {
   outage.join();
   ASSERT_FALSE(frames.ok());
   EXPECT_THAT(frames.error().message, HasSubstr("control channel lost"));
-  // The stream goes on once reconnected, with the configuration applied again.
+  // The stream goes on once reconnected, with the configuration applied again. The one
+  // bracket that meets the gap left in the frame queue fails too, never a later one.
+  constexpr int kBracketsThatMayMeetTheGap = 1;
   Result<std::vector<Frame>> again = camera->capture_bracket({500, 2000}, b);
+  for (int i = 0; i < kBracketsThatMayMeetTheGap && !again.ok(); ++i) {
+    EXPECT_THAT(again.error().message, HasSubstr("control channel lost"));
+    again = camera->capture_bracket({500, 2000}, b);
+  }
   ASSERT_TRUE(again.ok()) << again.error().message;
   EXPECT_EQ(scene_mismatches((*again)[1]), 0);
   EXPECT_EQ(aravis_transport_stats(*camera).reconnects, 1u);
