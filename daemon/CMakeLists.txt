@@ -21,9 +21,12 @@ omnilux_library(daemon
   SOURCES
     cli.cpp
     commands/bench.cpp
+    commands/cameras.cpp
     commands/check_config.cpp
     commands/hdr.cpp
     commands/map.cpp
+    commands/record.cpp
+    progress_bar.cpp
   PUBLIC_LINKS
     omnilux::bench omnilux::runtime
   PRIVATE_LINKS

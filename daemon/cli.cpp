@@ -17,8 +17,9 @@ const std::vector<CommandInfo>& command_table() {
   static const std::vector<CommandInfo> table = {
       {"run", "Run the daemon: live capture, background map rebuilds, live composite.", nullptr},
       {"sim", "Render a recording of the simulated lab rig, with ground truth.", nullptr},
+      {"cameras", "List the cameras each backend sees, with their exposure and gain ranges.", make_cameras_command},
       {"record", "Record viewport frames, a calibration frame and fisheye brackets from the configured cameras.",
-       nullptr},
+       make_record_command},
       {"calibrate", "Calibrate the viewport camera from a board image or from point correspondences (Tsai).",
        nullptr},
       {"hdr", "Recover the response curve and merge a shutter bracket into an HDR image.", make_hdr_command},

@@ -34,8 +34,10 @@ const std::vector<CommandInfo>& command_table();
 
 // The factories of the commands that exist, one per file in daemon/commands/.
 std::unique_ptr<Command> make_bench_command();
+std::unique_ptr<Command> make_cameras_command();
 std::unique_ptr<Command> make_check_config_command();
 std::unique_ptr<Command> make_hdr_command();
 std::unique_ptr<Command> make_map_command();
+std::unique_ptr<Command> make_record_command();
 
 }  // namespace omnilux

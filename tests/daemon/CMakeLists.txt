@@ -1,5 +1,6 @@
 omnilux_test(omnilux_daemon_tests
   SOURCES
+    cameras_command_test.cpp
     cli_test.cpp
     control_server_test.cpp
     frame_convert_test.cpp
@@ -8,6 +9,7 @@ omnilux_test(omnilux_daemon_tests
     light_meter_test.cpp
     map_cli_test.cpp
     prometheus_test.cpp
+    record_command_test.cpp
     service_notifier_test.cpp
     state_store_test.cpp
   LINKS omnilux::daemon PkgConfig::HTTPLIB)
