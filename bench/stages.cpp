@@ -1,9 +1,14 @@
 #include "bench/stages.h"
 
+#include "omnilux/build_config.h"
+
 namespace omnilux::bench {
 
 const std::vector<Stage>& stages() {
   static const std::vector<Stage> table = {
+#if OMNILUX_WITH_ARAVIS
+      {"capture", "time per shutter bracket through Aravis's fake cameras, with packet loss", run_capture_bench},
+#endif
       {"composite", "live compositor per frame against memcpy, 1280x960 and 1920x1080", run_composite_bench},
       {"hdr", "Response recovery and HDR merge against OpenCV's CalibrateDebevec/MergeDebevec and Robertson",
        run_hdr_bench},

@@ -5,6 +5,8 @@
 
 namespace omnilux::bench {
 
+// Time per shutter bracket through the Aravis backend on Aravis's fake cameras.
+Report run_capture_bench(const Options& options);
 // bench/composite_bench.cpp: the live compositor against memcpy.
 Report run_composite_bench(const Options& options);
 // Response recovery and HDR merge against OpenCV's photo module (bench/hdr_bench.cpp).
