@@ -1,5 +1,5 @@
 omnilux_test(omnilux_drivers_tests
-  SOURCES camera_test.cpp frame_queue_test.cpp recording_test.cpp replay_camera_test.cpp
+  SOURCES bracket_faults_test.cpp camera_test.cpp frame_queue_test.cpp recording_test.cpp replay_camera_test.cpp
   LINKS omnilux::drivers)
 
 if(OMNILUX_HAVE_V4L2)
