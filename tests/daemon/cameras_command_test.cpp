@@ -5,34 +5,18 @@
 #include <string>
 #include <vector>
 
-#include "daemon/cli.h"
 #include "omnilux/build_config.h"
+#include "tests/daemon/cli_run.h"
 
 namespace omnilux {
 namespace {
 
-struct CliRun {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-CliRun run_omnilux(std::vector<std::string> args) {
-  args.insert(args.begin(), "omnilux");
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  CliRun r;
-  testing::internal::CaptureStdout();
-  testing::internal::CaptureStderr();
-  r.status = run_cli(static_cast<int>(argv.size()), argv.data());
-  r.out = testing::internal::GetCapturedStdout();
-  r.err = testing::internal::GetCapturedStderr();
-  return r;
-}
+using testing_cli::CliRun;
+using testing_cli::run;
 
 TEST(CamerasCommand, ListsTheAravisSimulatedCameraWithItsRanges) {
   if (!OMNILUX_WITH_ARAVIS) GTEST_SKIP() << "built without Aravis";
-  const CliRun r = run_omnilux({"cameras", "--driver", "aravis", "--aravis-device", "Fake_1"});
+  const CliRun r = run({"cameras", "--driver", "aravis", "--aravis-device", "Fake_1"});
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("aravis: 1 device(s) asked for"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("Fake_1  Aravis Fake (serial 1, Fake)"), std::string::npos) << r.out;
@@ -41,13 +25,13 @@ TEST(CamerasCommand, ListsTheAravisSimulatedCameraWithItsRanges) {
 }
 
 TEST(CamerasCommand, V4l2ListsWhatIsThere) {
-  const CliRun r = run_omnilux({"cameras", "--driver", "v4l2"});
+  const CliRun r = run({"cameras", "--driver", "v4l2"});
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(r.out.rfind("v4l2: ", 0), 0u) << r.out;
 }
 
 TEST(CamerasCommand, UnknownDriverIsBadUsage) {
-  const CliRun r = run_omnilux({"cameras", "--driver", "firewire"});
+  const CliRun r = run({"cameras", "--driver", "firewire"});
   EXPECT_EQ(r.status, 2);
 }
 

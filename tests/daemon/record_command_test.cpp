@@ -11,10 +11,10 @@
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
 
-#include "daemon/cli.h"
 #include "daemon/progress_bar.h"
 #include "drivers/recording.h"
 #include "omnilux/build_config.h"
+#include "tests/daemon/cli_run.h"
 #include "tests/drivers/recording_fixture.h"
 
 namespace omnilux {
@@ -25,24 +25,8 @@ using ::testing::Not;
 using omnilux::testing::RecordingSpec;
 using omnilux::testing::TempDir;
 
-struct CliRun {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-CliRun run_omnilux(std::vector<std::string> args) {
-  args.insert(args.begin(), "omnilux");
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  CliRun r;
-  ::testing::internal::CaptureStdout();
-  ::testing::internal::CaptureStderr();
-  r.status = run_cli(static_cast<int>(argv.size()), argv.data());
-  r.out = ::testing::internal::GetCapturedStdout();
-  r.err = ::testing::internal::GetCapturedStderr();
-  return r;
-}
+using testing_cli::CliRun;
+using testing_cli::run;
 
 void write_file(const std::filesystem::path& path, const std::string& text) {
   std::filesystem::create_directories(path.parent_path());
@@ -96,7 +80,7 @@ TEST(RecordCommand, RecordingAReplayReadsBackFrameForFrame) {
   write_file(tmp.path() / "rig.toml", replay_rig("source"));
   const auto out_dir = tmp.path() / "out";
 
-  const CliRun r = run_omnilux({"record", "--config", (tmp.path() / "rig.toml").string(), "--out", out_dir.string(),
+  const CliRun r = run({"record", "--config", (tmp.path() / "rig.toml").string(), "--out", out_dir.string(),
                                 "--viewport-frames", "3"});
   ASSERT_EQ(r.status, 0) << r.err;
   // Not a terminal: no progress bar.
@@ -146,7 +130,7 @@ TEST(RecordCommand, BadConfigIsOneLineAndExit2) {
   write_file(tmp.path() / "rig.toml", "[[cameras]]\nname = \"v\"\nrole = \"viewport\"\ndriver = \"replay\"\n"
                                       "devise = \"x\"\nwidth = -3\n");
   const CliRun r =
-      run_omnilux({"record", "--config", (tmp.path() / "rig.toml").string(), "--out", (tmp.path() / "out").string()});
+      run({"record", "--config", (tmp.path() / "rig.toml").string(), "--out", (tmp.path() / "out").string()});
   EXPECT_EQ(r.status, 2);
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   EXPECT_THAT(r.err, HasSubstr("rig.toml:"));
@@ -155,7 +139,7 @@ TEST(RecordCommand, BadConfigIsOneLineAndExit2) {
 
 TEST(RecordCommand, MissingConfigIsExit2) {
   TempDir tmp("record-no-config");
-  const CliRun r = run_omnilux(
+  const CliRun r = run(
       {"record", "--config", (tmp.path() / "nope.toml").string(), "--out", (tmp.path() / "out").string()});
   EXPECT_EQ(r.status, 2);
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
@@ -166,7 +150,7 @@ TEST(RecordCommand, RefusesAFolderThatHoldsSomething) {
   omnilux::testing::write_recording(tmp.path() / "source");
   write_file(tmp.path() / "rig.toml", replay_rig("source"));
   write_file(tmp.path() / "out" / "keep.txt", "mine");
-  const CliRun r = run_omnilux({"record", "--config", (tmp.path() / "rig.toml").string(), "--out",
+  const CliRun r = run({"record", "--config", (tmp.path() / "rig.toml").string(), "--out",
                                 (tmp.path() / "out").string(), "--viewport-frames", "1"});
   EXPECT_EQ(r.status, 2) << r.err;
   EXPECT_THAT(r.err, HasSubstr("out"));
@@ -179,7 +163,7 @@ TEST(RecordCommand, ARecordingThatEndsIsARuntimeFailure) {
   rig.replace(rig.find("loop = true"), 11, "loop = false");
   write_file(tmp.path() / "rig.toml", rig);
   // 3 recorded viewport frames, 5 asked for (and a calibration frame).
-  const CliRun r = run_omnilux({"record", "--config", (tmp.path() / "rig.toml").string(), "--out",
+  const CliRun r = run({"record", "--config", (tmp.path() / "rig.toml").string(), "--out",
                                 (tmp.path() / "out").string(), "--viewport-frames", "5"});
   EXPECT_EQ(r.status, 1);
   EXPECT_THAT(r.err, HasSubstr("the recording ended after 3 frames"));
@@ -191,7 +175,7 @@ TEST(RecordCommand, DisconnectMidBracketLeavesNoFinishedRecording) {
   omnilux::testing::write_recording(tmp.path() / "source");
   // Frame 1 of the fisheye's stream: the bracket at C1 has one frame when it vanishes.
   write_file(tmp.path() / "rig.toml", replay_rig("source", "[cameras.faults]\ndisconnect_frame = 1\n"));
-  const CliRun r = run_omnilux({"record", "--config", (tmp.path() / "rig.toml").string(), "--out",
+  const CliRun r = run({"record", "--config", (tmp.path() / "rig.toml").string(), "--out",
                                 (tmp.path() / "out").string(), "--viewport-frames", "1"});
   EXPECT_EQ(r.status, 1) << r.err;
   EXPECT_THAT(r.err, HasSubstr("camera 'fisheye'"));
@@ -232,7 +216,7 @@ exposures_us = [500.0, 2000.0, 8000.0]
 )",
                                                   kPositions));
   const auto out_dir = tmp.path() / "out";
-  const CliRun r = run_omnilux({"record", "--config", (tmp.path() / "rig.toml").string(), "--out", out_dir.string(),
+  const CliRun r = run({"record", "--config", (tmp.path() / "rig.toml").string(), "--out", out_dir.string(),
                                 "--viewport-frames", "2"});
   ASSERT_EQ(r.status, 0) << r.err;
   Result<Recording> rec = Recording::open(out_dir);
@@ -251,7 +235,7 @@ exposures_us = [500.0, 2000.0, 8000.0]
   }
   // And the recording replays, bracket for bracket.
   write_file(tmp.path() / "replay.toml", replay_rig("out", "", "500.0, 2000.0, 8000.0"));
-  const CliRun again = run_omnilux({"record", "--config", (tmp.path() / "replay.toml").string(), "--out",
+  const CliRun again = run({"record", "--config", (tmp.path() / "replay.toml").string(), "--out",
                                     (tmp.path() / "again").string(), "--viewport-frames", "2"});
   ASSERT_EQ(again.status, 0) << again.err;
   Result<Recording> copy = Recording::open(tmp.path() / "again");
