@@ -1,5 +1,7 @@
 omnilux_library(pipeline
   SOURCES
+    board_calibration.cpp
+    board_detection.cpp
     board_layout.cpp
     board_options.cpp
     bracket_planner.cpp
