@@ -2,6 +2,7 @@
 omnilux_library(bench
   SOURCES
     bench.cpp
+    calib_bench.cpp
     $<$<BOOL:${OMNILUX_HAVE_ARAVIS}>:capture_bench.cpp>
     composite_bench.cpp
     hdr_bench.cpp

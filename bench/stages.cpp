@@ -6,6 +6,8 @@ namespace omnilux::bench {
 
 const std::vector<Stage>& stages() {
   static const std::vector<Stage> table = {
+      {"calib", "Single-view coplanar calibration: Tsai against OpenCV calibrateCamera (fixed and free principal point)",
+       run_calib_bench},
 #if OMNILUX_WITH_ARAVIS
       {"capture", "time per shutter bracket through Aravis's fake cameras, with packet loss", run_capture_bench},
 #endif

@@ -5,6 +5,8 @@
 
 namespace omnilux::bench {
 
+// Single-view Tsai calibration against OpenCV's calibrateCamera (bench/calib_bench.cpp).
+Report run_calib_bench(const Options& options);
 // Time per shutter bracket through the Aravis backend on Aravis's fake cameras.
 Report run_capture_bench(const Options& options);
 // bench/composite_bench.cpp: the live compositor against memcpy.

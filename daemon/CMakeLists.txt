@@ -21,6 +21,7 @@ omnilux_library(daemon
   SOURCES
     cli.cpp
     commands/bench.cpp
+    commands/calibrate.cpp
     commands/cameras.cpp
     commands/check_config.cpp
     commands/hdr.cpp

@@ -21,7 +21,7 @@ const std::vector<CommandInfo>& command_table() {
       {"record", "Record viewport frames, a calibration frame and fisheye brackets from the configured cameras.",
        make_record_command},
       {"calibrate", "Calibrate the viewport camera from a board image or from point correspondences (Tsai).",
-       nullptr},
+       make_calibrate_command},
       {"hdr", "Recover the response curve and merge a shutter bracket into an HDR image.", make_hdr_command},
       {"map", "Build the radiance map from the two HDR fisheye images of a recording.", make_map_command},
       {"composite", "Composite the virtual objects into a recorded viewport frame.", nullptr},

@@ -34,6 +34,7 @@ const std::vector<CommandInfo>& command_table();
 
 // The factories of the commands that exist, one per file in daemon/commands/.
 std::unique_ptr<Command> make_bench_command();
+std::unique_ptr<Command> make_calibrate_command();
 std::unique_ptr<Command> make_cameras_command();
 std::unique_ptr<Command> make_check_config_command();
 std::unique_ptr<Command> make_hdr_command();

@@ -1,5 +1,6 @@
 omnilux_test(omnilux_daemon_tests
   SOURCES
+    calibrate_cli_test.cpp
     cameras_command_test.cpp
     cli_test.cpp
     control_server_test.cpp

@@ -1,0 +1,91 @@
+// omnilux calibrate from the command line: Willson's points, a rendered board image,
+// and bad input.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "tests/daemon/cli_run.h"
+#include "pipeline/synthetic_board.h"
+
+namespace omnilux {
+namespace {
+
+namespace fs = std::filesystem;
+
+using testing_cli::CliRun;
+using testing_cli::run;
+
+nlohmann::json read_json(const fs::path& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+class CalibrateCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("omnilux-calibrate-cli-" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST_F(CalibrateCli, WillsonPointsWithHisCameraConstants) {
+  const char* root = std::getenv("OMNILUX_TEST_DATA");
+  if (root == nullptr) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
+  const std::string points = std::string(root) + "/tsai-willson/cc_cd.dat";
+  const fs::path out = dir_ / "viewport.json";
+  const CliRun r = run({"calibrate", "--points", points, "--sensor", "ncx=576,nfx=576,dx=0.023,dy=0.023,cx=288,cy=192",
+                        "--out", out.string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = read_json(out);
+  for (const char* key : {"f", "kappa1", "cx", "cy", "sx", "R", "T", "rms_px", "verdict"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  // cc_cpcc.dat: Willson's full optimisation; the image-plane cost lands within 1 % of his f.
+  constexpr double kWillsonFRel = 0.01;
+  EXPECT_NEAR(j["f"].get<double>(), 257.13342658, kWillsonFRel * 257.13342658);
+  EXPECT_EQ(j["R"].size(), 3U);
+}
+
+TEST_F(CalibrateCli, BoardImageWithOverlay) {
+  const TsaiCamera truth = board_viewing_camera(45, 0.45, 1400.0, 1280, 960, -4e-8, 12.0);  // κ1 fixes the centre
+  const fs::path image = dir_ / "board.png", out = dir_ / "viewport.json", overlay = dir_ / "overlay.png";
+  ASSERT_TRUE(cv::imwrite(image.string(), render_board_image(truth, BoardOptions{})));
+  const CliRun r = run({"calibrate", "--image", image.string(), "--board", "9x9:0.025", "--out", out.string(),
+                        "--overlay", overlay.string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = read_json(out);
+  // Noise-free rendering: f to a fraction of a percent.
+  constexpr double kRenderedFRel = 0.005;
+  EXPECT_NEAR(j["f"].get<double>(), 1400.0, kRenderedFRel * 1400.0);
+  EXPECT_EQ(j["verdict"], "ok");
+  EXPECT_EQ(j["board"]["orientation"], "convention");
+  EXPECT_TRUE(j["centre_bias_px"]["corrected"].get<bool>());
+  const cv::Mat drawn = cv::imread(overlay.string());
+  EXPECT_EQ(drawn.size(), cv::Size(1280, 960));
+}
+
+TEST_F(CalibrateCli, BadInputExitsTwoWithOneLine) {
+  const fs::path blank = dir_ / "blank.png";
+  ASSERT_TRUE(cv::imwrite(blank.string(), cv::Mat(480, 640, CV_8UC1, cv::Scalar(200))));
+  const CliRun none = run({"calibrate", "--image", blank.string(), "--out", (dir_ / "v.json").string()});
+  EXPECT_EQ(none.status, 2);
+  EXPECT_NE(none.err.find("found 0 dots"), std::string::npos) << none.err;
+  EXPECT_EQ(none.err.find('\n'), none.err.size() - 1) << none.err;
+  EXPECT_FALSE(fs::exists(dir_ / "v.json"));
+  EXPECT_EQ(run({"calibrate", "--points", "x.dat", "--sensor", "ncx=1", "--out", "v.json"}).status, 2);
+  EXPECT_EQ(run({"calibrate", "--image", blank.string(), "--board", "9by9", "--out", "v.json"}).status, 2);
+  EXPECT_EQ(run({"calibrate", "--out", "v.json"}).status, 2);
+}
+
+}  // namespace
+}  // namespace omnilux
