@@ -601,6 +601,8 @@ class AravisCamera final : public Camera {
 
   Result<Frame> convert(ArvBuffer* buffer) {
     double tag_exposure = 0, tag_gain = 0;
+    std::optional<double> readback_us;
+    std::optional<Failure> readback_error;
     std::uint64_t sequence = 0;
     {
       std::lock_guard lock(device_mutex_);
@@ -620,12 +622,22 @@ class AravisCamera final : public Camera {
       consecutive_lost_ = 0;
       last_frame_ = Clock::now();
       if (triggered_) {
-        in_flight_ = false;
         tag_exposure = tag_exposure_us_;
         tag_gain = tag_gain_;
+        // The exposure must still be what was set when the frame was triggered: a camera
+        // that reverted or ignored the change would otherwise pass as bracketed. Read it
+        // back before the frame stops being in flight, since from then on the next
+        // exposure of the bracket may be written.
+        if (camera_) {
+          GErrorHolder e;
+          readback_us = arv_camera_get_exposure_time(camera_.get(), e.out());
+          if (e) readback_error = lost_if(arv_failure(e, "reading the exposure back"));
+        }
+        in_flight_ = false;
         in_flight_changed_.notify_all();
       }
     }
+    if (readback_error) return *readback_error;
     const int width = arv_buffer_get_image_width(buffer);
     const int height = arv_buffer_get_image_height(buffer);
     const ArvPixelFormat format = arv_buffer_get_image_pixel_format(buffer);
@@ -657,19 +669,12 @@ class AravisCamera final : public Camera {
     frame.height = height;
     frame.sequence = sequence;
     if (triggered_) {
-      // The exposure must still be what was set when the frame was triggered: a camera
-      // that reverted or ignored the change would otherwise pass as bracketed.
-      std::lock_guard lock(device_mutex_);
-      if (camera_) {
-        GErrorHolder e;
-        const double now_us = arv_camera_get_exposure_time(camera_.get(), e.out());
-        if (e) return lost_if(arv_failure(e, "reading the exposure back"));
-        if (std::abs(now_us - tag_exposure) > kExposureReadbackRel * tag_exposure) {
-          exposure_us_ = now_us;
-          return fail(ErrorCode::kInvalidFrame,
-                      fmt::format("exposure not applied in frame {}: set {} us, the camera reports {} us", sequence,
-                                  tag_exposure, now_us));
-        }
+      if (readback_us && std::abs(*readback_us - tag_exposure) > kExposureReadbackRel * tag_exposure) {
+        std::lock_guard lock(device_mutex_);
+        exposure_us_ = *readback_us;
+        return fail(ErrorCode::kInvalidFrame,
+                    fmt::format("exposure not applied in frame {}: set {} us, the camera reports {} us", sequence,
+                                tag_exposure, *readback_us));
       }
       frame.exposure_us = tag_exposure;
       frame.gain = tag_gain;
