@@ -1,0 +1,460 @@
+#include "sim/scene_options.h"
+
+#include <cmath>
+#include <set>
+
+#include "core/error.h"
+#include "sim/board_print.h"
+#include "sim/frame_format.h"
+
+namespace omnilux {
+namespace {
+
+class Checker {
+ public:
+  explicit Checker(Problems& problems) : problems_(problems) {}
+
+  void problem(std::string field, std::string message) { problems_.push_back({std::move(field), std::move(message)}); }
+
+  template <class Array>
+  bool finite(const std::string& field, const Array& values) {
+    for (double v : values) {
+      if (!std::isfinite(v)) {
+        problem(field, "must be finite");
+        return false;
+      }
+    }
+    return true;
+  }
+  void positive(const std::string& field, double v) {
+    if (!(v > 0) || !std::isfinite(v)) problem(field, "must be positive");
+  }
+  template <class Array>
+  void all_positive(const std::string& field, const Array& values) {
+    for (double v : values) {
+      if (!(v > 0) || !std::isfinite(v)) {
+        problem(field, "every element must be positive");
+        return;
+      }
+    }
+  }
+  template <class Array>
+  void non_negative(const std::string& field, const Array& values) {
+    for (double v : values) {
+      if (!(v >= 0) || !std::isfinite(v)) {
+        problem(field, "every element must be finite and non-negative");
+        return;
+      }
+    }
+  }
+  void unit_interval(const std::string& field, const Rgb& values) {
+    for (double v : values) {
+      if (!(v >= 0 && v <= 1)) {
+        problem(field, "every element must be in [0, 1]");
+        return;
+      }
+    }
+  }
+  void in_range(const std::string& field, double v, double lo, double hi) {
+    if (!(v >= lo && v <= hi)) {
+      problem(field, "must be in [" + format(lo) + ", " + format(hi) + "]");
+    }
+  }
+  void int_range(const std::string& field, int v, int lo, int hi) {
+    if (v < lo || v > hi) problem(field, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  }
+  void nested(const std::string& prefix, const Problems& inner) { append_problems(problems_, prefix, inner); }
+
+  static std::string format(double v) {
+    std::string s = std::to_string(v);
+    while (s.size() > 1 && s.back() == '0') s.pop_back();
+    if (!s.empty() && s.back() == '.') s.pop_back();
+    return s;
+  }
+
+ private:
+  Problems& problems_;
+};
+
+bool valid_name(const std::string& name) {
+  if (name.empty()) return false;
+  for (unsigned char c : name) {
+    if (!(std::isalnum(c) || c == '_' || c == '-')) return false;
+  }
+  return true;
+}
+
+// Inside the box [lo, lo + size] with a tolerance for things flush with a wall.
+bool inside(const std::array<double, 3>& p, const std::array<double, 3>& lo, const std::array<double, 3>& size) {
+  constexpr double kFlush = 1e-9;
+  for (int i = 0; i < 3; ++i) {
+    if (p[i] < lo[i] - kFlush || p[i] > lo[i] + size[i] + kFlush) return false;
+  }
+  return true;
+}
+
+// The checks both cameras share.
+void check_camera(Checker& c, const std::string& name, PixelFormat format, double frame_rate_hz,
+                  const SensorOptions& sensor) {
+  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  c.positive("frame_rate_hz", frame_rate_hz);
+  if (!sensor_supports(sensor.bit_depth, format)) {
+    c.problem("pixel_format", std::string(pixel_format_name(format)) + " needs a sensor deeper than 8 bits");
+  }
+}
+
+}  // namespace
+
+Problems RoomOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  c.finite("min_m", min_m);
+  c.all_positive("size_m", size_m);
+  c.unit_interval("wall_albedo", wall_albedo);
+  c.unit_interval("ceiling_albedo", ceiling_albedo);
+  c.unit_interval("floor_albedo", floor_albedo);
+  c.int_range("posters", posters, 0, 64);
+  return problems;
+}
+
+Problems LampOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  c.finite("center_m", center_m);
+  c.all_positive("size_m", size_m);
+  c.finite("rotation_deg", rotation_deg);
+  c.non_negative("radiance", radiance);
+  if (!(housing_margin_m >= 0 && housing_margin_m < 1)) c.problem("housing_margin_m", "must be in [0, 1) metres");
+  return problems;
+}
+
+Problems WindowOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  c.finite("center_m", center_m);
+  c.all_positive("size_m", size_m);
+  c.finite("rotation_deg", rotation_deg);
+  c.non_negative("radiance", radiance);
+  c.int_range("pane_columns", pane_columns, 1, 16);
+  c.int_range("pane_rows", pane_rows, 1, 16);
+  if (!(mullion_m >= 0)) {
+    c.problem("mullion_m", "must be non-negative");
+  } else if (mullion_m * (pane_columns + 1) >= size_m[0] || mullion_m * (pane_rows + 1) >= size_m[1]) {
+    c.problem("mullion_m", "the mullions leave no glass");
+  }
+  return problems;
+}
+
+Problems TableOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  c.finite("center_m", center_m);
+  c.all_positive("size_m", size_m);
+  c.positive("thickness_m", thickness_m);
+  c.unit_interval("albedo", albedo);
+  return problems;
+}
+
+Problems SimBoardOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  c.nested("", board.validate());
+  if (!(margin_m >= 0) || !std::isfinite(margin_m)) c.problem("margin_m", "must be non-negative");
+  c.in_range("dot_albedo", dot_albedo, 0, 1);
+  if (dot_albedo >= board.albedo) c.problem("dot_albedo", "must be darker than the board's white (albedo)");
+  if (!(marker_scale >= 1 && marker_scale < 3)) c.problem("marker_scale", "must be in [1, 3)");
+  if (board.marker == BoardMarker::kCorner && board.dot_diameter_m * marker_scale >= board.pitch_m) {
+    c.problem("marker_scale", "the marker dot would touch its neighbours");
+  }
+  return problems;
+}
+
+Problems BoxOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  c.finite("center_m", center_m);
+  c.all_positive("size_m", size_m);
+  if (!std::isfinite(yaw_deg)) c.problem("yaw_deg", "must be finite");
+  c.unit_interval("albedo", albedo);
+  return problems;
+}
+
+const std::vector<std::pair<std::string, ResponseCurve>>& response_curve_names() {
+  static const std::vector<std::pair<std::string, ResponseCurve>> names = {
+      {"srgb", ResponseCurve::kSrgb},
+      {"gamma", ResponseCurve::kGamma},
+      {"s_curve", ResponseCurve::kSCurve},
+      {"linear", ResponseCurve::kLinear},
+  };
+  return names;
+}
+
+std::string response_curve_name(ResponseCurve curve) {
+  for (const auto& [name, value] : response_curve_names()) {
+    if (value == curve) return name;
+  }
+  return "?";
+}
+
+Problems ResponseOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  if (curve == ResponseCurve::kGamma || curve == ResponseCurve::kSCurve) c.in_range("gamma", gamma, 0.2, 5);
+  // Below 1 the S-curve stays strictly increasing, so the response can be recovered.
+  if (curve == ResponseCurve::kSCurve && !(s_strength >= 0 && s_strength < 1)) {
+    c.problem("s_strength", "must be in [0, 1)");
+  }
+  if (!(black_level >= 0 && black_level < 0.5)) c.problem("black_level", "must be in [0, 0.5)");
+  return problems;
+}
+
+Problems SensorOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  c.nested("", response.validate());  // flat in [viewport] / [fisheye]
+  if (bit_depth != 8 && bit_depth != 12 && bit_depth != 16) c.problem("bit_depth", "must be 8, 12 or 16");
+  c.positive("sensitivity", sensitivity);
+  c.positive("full_well_e", full_well_e);
+  if (!(read_noise_e >= 0) || !std::isfinite(read_noise_e)) c.problem("read_noise_e", "must be non-negative");
+  return problems;
+}
+
+Problems ViewportSimOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  check_camera(c, name, pixel_format, frame_rate_hz, sensor);
+  c.int_range("width", width, 8, 16384);
+  c.int_range("height", height, 8, 16384);
+  c.positive("focal_mm", focal_mm);
+  if (!std::isfinite(kappa1_per_mm2)) c.problem("kappa1_per_mm2", "must be finite");
+  c.positive("sx", sx);
+  c.all_positive("pixel_size_mm", pixel_size_mm);
+  c.finite("center_offset_px", center_offset_px);
+  c.finite("position_m", position_m);
+  c.finite("look_at_m", look_at_m);
+  const double dx = look_at_m[0] - position_m[0];
+  const double dy = look_at_m[1] - position_m[1];
+  const double dz = look_at_m[2] - position_m[2];
+  if (dx * dx + dy * dy < 1e-12 * (1 + dz * dz)) {
+    c.problem("look_at_m", "must not be straight above or below position_m (the image's up is undefined)");
+  }
+  c.positive("exposure_us", exposure_us);
+  c.positive("gain", gain);
+  c.int_range("supersampling", supersampling, 1, 16);
+  c.int_range("calibration_supersampling", calibration_supersampling, 1, 32);
+  c.nested("", sensor.validate());
+  // Tsai's κ1 maps undistorted radius r_u to distorted r_d with r_u = r_d(1 + κ1 r_d²),
+  // which is monotonic out to the image corner only when 1 + 3κ1 r_d² > 0.
+  const double half_w = 0.5 * width * pixel_size_mm[0] / sx + std::abs(center_offset_px[0]) * pixel_size_mm[0];
+  const double half_h = 0.5 * height * pixel_size_mm[1] + std::abs(center_offset_px[1]) * pixel_size_mm[1];
+  if (1 + 3 * kappa1_per_mm2 * (half_w * half_w + half_h * half_h) <= 0) {
+    c.problem("kappa1_per_mm2", "folds the image over itself before the corners (1 + 3κ1r² <= 0)");
+  }
+  return problems;
+}
+
+Problems FisheyeSimOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  check_camera(c, name, pixel_format, frame_rate_hz, sensor);
+  c.int_range("width", width, 8, 16384);
+  c.int_range("height", height, 8, 16384);
+  c.in_range("fov_deg", fov_deg, 60, 270);
+  c.finite("center_offset_px", center_offset_px);
+  c.finite("distortion", distortion);
+  if (c.finite("vignetting", vignetting)) {
+    // The vignetting factor must stay positive over the image circle, or the truth
+    // would ask for a division by zero where nothing is dark.
+    for (int i = 0; i <= 100; ++i) {
+      const double rho2 = (i / 100.0) * (i / 100.0);
+      double v = 1, p = 1;
+      for (double a : vignetting) {
+        p *= rho2;
+        v += a * p;
+      }
+      if (!(v > 0.01)) {
+        c.problem("vignetting", "the factor falls to 1% or below inside the image circle");
+        break;
+      }
+    }
+  }
+  if (positions.empty()) c.problem("positions", "at least one capture position (C1, C2) is needed");
+  std::set<std::string> tags;
+  for (std::size_t i = 0; i < positions.size(); ++i) {
+    const std::string field = "positions[" + std::to_string(i) + "]";
+    if (positions[i].tag != "C1" && positions[i].tag != "C2") {
+      c.problem(field + ".tag", "must be \"C1\" or \"C2\"");
+    } else if (!tags.insert(positions[i].tag).second) {
+      c.problem(field + ".tag", "position " + positions[i].tag + " is given twice");
+    }
+    c.finite(field + ".position_m", positions[i].position_m);
+    c.finite(field + ".rotation_deg", positions[i].rotation_deg);
+  }
+  if (exposures_us.empty()) c.problem("exposures_us", "a bracket needs at least one exposure");
+  for (std::size_t i = 0; i < exposures_us.size(); ++i) {
+    if (!(exposures_us[i] > 0) || !std::isfinite(exposures_us[i])) {
+      c.problem("exposures_us", "every exposure must be positive");
+      break;
+    }
+    if (i > 0 && !(exposures_us[i] > exposures_us[i - 1])) {
+      c.problem("exposures_us", "must be strictly increasing");
+      break;
+    }
+  }
+  c.positive("gain", gain);
+  c.int_range("supersampling", supersampling, 1, 16);
+  c.nested("", sensor.validate());
+  return problems;
+}
+
+Problems LightingOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  c.int_range("bounces", bounces, 1, 8);
+  c.int_range("emitter_samples", emitter_samples, 1, 64);
+  c.int_range("hemisphere_samples", hemisphere_samples, 1, 64);
+  c.int_range("table_hemisphere_samples", table_hemisphere_samples, 1, 128);
+  c.in_range("cell_m", cell_m, 0.005, 2);
+  c.in_range("table_cell_m", table_cell_m, 0.002, 0.5);
+  c.in_range("texel_m", texel_m, 0.001, 0.1);
+  return problems;
+}
+
+Problems SceneOptions::validate() const {
+  Problems problems;
+  Checker c(problems);
+  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  if (seed < 0) c.problem("seed", "must be non-negative");
+  c.int_range("frames", frames, 1, 10000);
+  c.nested("room", room.validate());
+  c.non_negative("sky.radiance", sky.radiance);
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < lamps.size(); ++i) {
+    const std::string field = "lamps[" + std::to_string(i) + "]";
+    c.nested(field, lamps[i].validate());
+    if (!inside(lamps[i].center_m, room.min_m, room.size_m)) c.problem(field + ".center_m", "is outside the room");
+    if (!names.insert(lamps[i].name).second) c.problem(field + ".name", "\"" + lamps[i].name + "\" is used twice");
+  }
+  for (std::size_t i = 0; i < windows.size(); ++i) {
+    const std::string field = "windows[" + std::to_string(i) + "]";
+    c.nested(field, windows[i].validate());
+    if (!inside(windows[i].center_m, room.min_m, room.size_m)) c.problem(field + ".center_m", "is outside the room");
+    if (!names.insert(windows[i].name).second) {
+      c.problem(field + ".name", "\"" + windows[i].name + "\" is used twice");
+    }
+  }
+  c.nested("table", table.validate());
+  c.nested("board", board.validate());
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const std::string field = "objects[" + std::to_string(i) + "]";
+    c.nested(field, objects[i].validate());
+    if (!names.insert(objects[i].name).second) c.problem(field + ".name", "\"" + objects[i].name + "\" is used twice");
+  }
+  c.nested("viewport", viewport.validate());
+  c.nested("fisheye", fisheye.validate());
+  c.nested("lighting", lighting.validate());
+  if (!problems.empty()) return problems;
+
+  // Checks across sections, on values already known to be sane.
+  const double tx0 = table.center_m[0] - table.size_m[0] / 2, tx1 = table.center_m[0] + table.size_m[0] / 2;
+  const double ty0 = table.center_m[1] - table.size_m[1] / 2, ty1 = table.center_m[1] + table.size_m[1] / 2;
+  if (tx0 <= room.min_m[0] || ty0 <= room.min_m[1] || tx1 >= room.min_m[0] + room.size_m[0] ||
+      ty1 >= room.min_m[1] + room.size_m[1]) {
+    c.problem("table.center_m", "the table must stand inside the room");
+  }
+  if (!(room.min_m[2] < -table.thickness_m)) {
+    c.problem("room.min_m", "the floor (z) must lie below the table (its top is z = 0)");
+  }
+  if (!(room.min_m[2] + room.size_m[2] > 0.5)) c.problem("room.size_m", "the ceiling must be above the table top");
+  const Eigen::Vector2d card = BoardPrint(board).half_size();
+  const double half_x = card.x(), half_y = card.y();
+  if (-half_x < tx0 || half_x > tx1 || -half_y < ty0 || half_y > ty1) {
+    c.problem("board", "the board (centred on the world origin) does not fit on the table");
+  }
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const BoxOptions& o = objects[i];
+    const double r = 0.5 * std::hypot(o.size_m[0], o.size_m[1]);
+    const std::string field = "objects[" + std::to_string(i) + "].center_m";
+    if (o.center_m[0] - r < tx0 || o.center_m[0] + r > tx1 || o.center_m[1] - r < ty0 || o.center_m[1] + r > ty1) {
+      c.problem(field, "the object must stand on the table");
+    }
+    if (std::abs(o.center_m[0]) < half_x + r && std::abs(o.center_m[1]) < half_y + r) {
+      c.problem(field, "the object would stand on the calibration board");
+    }
+  }
+  for (std::size_t i = 0; i < fisheye.positions.size(); ++i) {
+    const CapturePosition& p = fisheye.positions[i];
+    const std::string field = "fisheye.positions[" + std::to_string(i) + "].position_m";
+    if (!(p.position_m[2] > 0)) c.problem(field, "must be above the table top (z > 0)");
+    if (!inside(p.position_m, room.min_m, room.size_m)) c.problem(field, "is outside the room");
+  }
+  if (!inside(viewport.position_m, room.min_m, room.size_m)) c.problem("viewport.position_m", "is outside the room");
+  if (viewport.name == fisheye.name) c.problem("fisheye.name", "must differ from viewport.name");
+  return problems;
+}
+
+std::vector<LampOptions> SceneOptions::default_lamps() {
+  // Two rows of three strip lamps hung 3 cm below the ceiling (z = 2.28).
+  std::vector<LampOptions> lamps;
+  const double xs[] = {-1.2, 0.4, 2.0};
+  const double ys[] = {-0.45, 1.55};
+  int index = 1;
+  for (double y : ys) {
+    for (double x : xs) {
+      LampOptions lamp;
+      lamp.name = "lamp" + std::to_string(index++);
+      lamp.center_m = {x, y, 2.25};
+      lamps.push_back(lamp);
+    }
+  }
+  return lamps;
+}
+
+std::vector<WindowOptions> SceneOptions::default_windows() {
+  WindowOptions window;
+  window.name = "window";
+  window.center_m = {1.1, 3.1 - 0.005, 1.35};  // in the wall at y = max, facing -y
+  window.rotation_deg = {-90, 0, 0};
+  return {window};
+}
+
+std::vector<BoxOptions> SceneOptions::default_objects() {
+  BoxOptions book;
+  book.name = "book";
+  book.center_m = {-0.5, 0.42};
+  book.size_m = {0.24, 0.17, 0.035};
+  book.yaw_deg = 18;
+  book.albedo = {0.12, 0.2, 0.5};
+  BoxOptions box;
+  box.name = "box";
+  box.center_m = {0.36, 0.34};
+  box.size_m = {0.12, 0.08, 0.10};
+  box.yaw_deg = -25;
+  box.albedo = {0.6, 0.18, 0.12};
+  return {book, box};
+}
+
+SceneOptions scaled_scene(SceneOptions scene, double factor) {
+  if (!(factor > 0) || !std::isfinite(factor)) {
+    throw Error(ErrorCode::kInvalidArgument, "size scale must be positive, not " + std::to_string(factor));
+  }
+  auto scale = [factor](int n) { return std::max(8, static_cast<int>(std::lround(n * factor))); };
+  ViewportSimOptions& v = scene.viewport;
+  const int w = scale(v.width), h = scale(v.height);
+  // Keep the sensor's physical size, so the field of view and the pose stay.
+  v.pixel_size_mm = {v.pixel_size_mm[0] * v.width / w, v.pixel_size_mm[1] * v.height / h};
+  v.center_offset_px = {v.center_offset_px[0] * w / v.width, v.center_offset_px[1] * h / v.height};
+  v.width = w;
+  v.height = h;
+  FisheyeSimOptions& f = scene.fisheye;
+  const int fw = scale(f.width), fh = scale(f.height);
+  f.center_offset_px = {f.center_offset_px[0] * fw / f.width, f.center_offset_px[1] * fh / f.height};
+  f.width = fw;
+  f.height = fh;
+  return scene;
+}
+
+}  // namespace omnilux

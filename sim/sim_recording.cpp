@@ -1,0 +1,103 @@
+#include "sim/sim_recording.h"
+
+#include <cmath>
+
+#include "core/log.h"
+#include "drivers/recording_writer.h"
+#include "sim/sim_truth.h"
+
+namespace omnilux {
+namespace {
+
+constexpr std::int64_t kSecond = 1'000'000'000;
+constexpr std::int64_t kBackgroundStart = 2 * kSecond;  // after the board is lifted off the table
+constexpr std::int64_t kFirstBracket = 3 * kSecond;
+constexpr std::int64_t kMoveTime = 10 * kSecond;        // moving the fisheye from C1 to C2
+
+std::int64_t period_ns(double rate_hz) { return static_cast<std::int64_t>(std::llround(1e9 / rate_hz)); }
+
+Frame make_frame(const std::string& camera, cv::Mat image, PixelFormat format, double exposure_us, double gain,
+                 std::int64_t timestamp_ns, std::uint64_t sequence) {
+  Frame f;
+  f.width = image.cols;
+  f.height = image.rows;
+  f.image = std::move(image);
+  f.pixel_format = format;
+  f.requested_exposure_us = exposure_us;
+  f.exposure_us = exposure_us;  // the simulated sensor applies exactly what it is asked
+  f.gain = gain;
+  f.timestamp_ns = timestamp_ns;
+  f.sequence = sequence;
+  f.camera = camera;
+  return f;
+}
+
+}  // namespace
+
+Result<RecordingManifest> write_sim_recording(const SimRig& rig, const std::filesystem::path& dir,
+                                              const SimRecordingOptions& options) {
+  const SceneOptions& o = rig.options();
+  const ViewportSimOptions& v = o.viewport;
+  const FisheyeSimOptions& f = o.fisheye;
+  Result<RecordingWriter> created = RecordingWriter::create(dir, options.created_by);
+  if (!created) return created.error();
+  RecordingWriter writer = std::move(*created);
+  nlohmann::json source = options.source;
+  source["scene"] = o.name;
+  source["seed"] = o.seed;
+  writer.set_source(source);
+
+  RecordedCamera viewport{v.name, CameraRole::kViewport, v.pixel_format, v.width, v.height, v.frame_rate_hz, {}};
+  RecordedCamera fisheye{f.name, CameraRole::kFisheye, f.pixel_format, f.width, f.height, f.frame_rate_hz,
+                         f.positions};
+  if (Status s = writer.add_camera(viewport); !s) return s.error();
+  if (Status s = writer.add_camera(fisheye); !s) return s.error();
+
+  auto log = module_logger("sim");
+  std::uint64_t sequence = 0;
+  {
+    Frame frame = make_frame(v.name, rig.viewport_frame(0, {v.exposure_us, v.gain}, true, v.pixel_format),
+                             v.pixel_format, v.exposure_us, v.gain, 0, sequence++);
+    if (auto added = writer.add_frame(frame, FrameRole::kCalibration); !added) return added.error();
+  }
+  const int frames = options.frames > 0 ? options.frames : o.frames;
+  for (int i = 0; i < frames; ++i) {
+    Frame frame = make_frame(v.name,
+                             rig.viewport_frame(static_cast<std::uint64_t>(i) + 1, {v.exposure_us, v.gain}, false,
+                                                v.pixel_format),
+                             v.pixel_format, v.exposure_us, v.gain, kBackgroundStart + i * period_ns(v.frame_rate_hz),
+                             sequence++);
+    if (auto added = writer.add_frame(frame, FrameRole::kViewport); !added) return added.error();
+  }
+  log->info("viewport: calibration frame and {} background frames", frames);
+
+  std::int64_t t = kFirstBracket;
+  std::uint64_t fisheye_sequence = 0;
+  for (const std::string& tag : rig.position_tags()) {
+    for (std::size_t k = 0; k < f.exposures_us.size(); ++k) {
+      const double exposure = f.exposures_us[k];
+      Frame frame = make_frame(f.name, rig.fisheye_frame(tag, k, {exposure, f.gain}, f.pixel_format), f.pixel_format,
+                               exposure, f.gain, t, fisheye_sequence++);
+      if (auto added = writer.add_frame(frame, FrameRole::kBracket, tag); !added) return added.error();
+      t += std::max(static_cast<std::int64_t>(std::llround(exposure * 1e3)), period_ns(f.frame_rate_hz));
+    }
+    log->info("fisheye: bracket of {} exposures at {}", f.exposures_us.size(), tag);
+    t += kMoveTime;
+  }
+
+  if (Status s = writer.add_truth_json("truth.json", sim_truth_json(rig),
+                                       "cameras, poses, sensors, emitters and their corners, board, table, room");
+      !s) {
+    return s.error();
+  }
+  for (const TruthImage& image : sim_truth_images(rig)) {
+    if (Status s = writer.add_truth_exr(image.name, image.image, image.description); !s) return s.error();
+  }
+  for (const TruthBytes& extra : options.extra_truth) {
+    if (Status s = writer.add_truth_bytes(extra.name, extra.bytes, extra.description); !s) return s.error();
+  }
+  if (Status s = writer.finish(); !s) return s.error();
+  return writer.manifest();
+}
+
+}  // namespace omnilux
