@@ -7,6 +7,41 @@
 #include "core/log.h"
 
 namespace omnilux {
+
+namespace config {
+
+const Schema<CapturePosition>& capture_position_schema() {
+  static const Schema<CapturePosition> s = [] {
+    Schema<CapturePosition> s;
+    s.word(&CapturePosition::tag, "tag", {"C1", "C2"}, "Which of the paper's two capture positions this is.");
+    s.required();
+    s.value(&CapturePosition::position_m, "position_m", "Projection centre in the world (board) frame, metres.");
+    s.required();
+    s.value(&CapturePosition::rotation_deg, "rotation_deg",
+            "Orientation R = Rz(z)·Ry(y)·Rx(x) in degrees; zero looks straight up (+z).");
+    return s;
+  }();
+  return s;
+}
+
+std::vector<std::pair<std::string, PixelFormat>> pixel_format_choices() {
+  std::vector<std::pair<std::string, PixelFormat>> formats;
+  for (const std::string& name : pixel_format_names()) formats.emplace_back(name, *parse_pixel_format(name));
+  return formats;
+}
+
+std::vector<std::pair<std::string, BoardPattern>> board_pattern_choices() {
+  return {{"symmetric_circles", BoardPattern::kSymmetricCircles},
+          {"asymmetric_circles", BoardPattern::kAsymmetricCircles},
+          {"chessboard", BoardPattern::kChessboard}};
+}
+
+std::vector<std::pair<std::string, BoardMarker>> board_marker_choices() {
+  return {{"none", BoardMarker::kNone}, {"corner", BoardMarker::kCorner}};
+}
+
+}  // namespace config
+
 namespace {
 
 using config::Schema;
@@ -21,20 +56,6 @@ const Schema<DaemonOptions>& daemon_schema() {
             "Control API address HOST:PORT (status, metrics, rebuild); empty disables it.");
     s.value(&DaemonOptions::http_token, "http_token",
             "Bearer token the control API requires; mandatory on a non-loopback address.");
-    return s;
-  }();
-  return s;
-}
-
-const Schema<CapturePosition>& position_schema() {
-  static const Schema<CapturePosition> s = [] {
-    Schema<CapturePosition> s;
-    s.word(&CapturePosition::tag, "tag", {"C1", "C2"}, "Which of the paper's two capture positions this is.");
-    s.required();
-    s.value(&CapturePosition::position_m, "position_m", "Projection centre in the world (board) frame, metres.");
-    s.required();
-    s.value(&CapturePosition::rotation_deg, "rotation_deg",
-            "Orientation R = Rz(z)·Ry(y)·Rx(x) in degrees; zero looks straight up (+z).");
     return s;
   }();
   return s;
@@ -87,9 +108,8 @@ const Schema<CameraOptions>& camera_schema() {
     s.value(&CameraOptions::device, "device",
             "Recording folder (replay), scene file (sim), device node (v4l2), device id (aravis, libcamera); "
             "empty: the first found.");
-    std::vector<std::pair<std::string, PixelFormat>> formats;
-    for (const std::string& name : pixel_format_names()) formats.emplace_back(name, *parse_pixel_format(name));
-    s.choice(&CameraOptions::pixel_format, "pixel_format", formats, "Pixel format to negotiate.");
+    s.choice(&CameraOptions::pixel_format, "pixel_format", config::pixel_format_choices(),
+             "Pixel format to negotiate.");
     s.value(&CameraOptions::width, "width", "Image width in pixels; 0: the driver's default.");
     s.value(&CameraOptions::height, "height", "Image height in pixels; 0: the driver's default.");
     s.value(&CameraOptions::exposure_us, "exposure_us", "Streaming exposure in µs; 0: leave the camera's setting.");
@@ -97,7 +117,7 @@ const Schema<CameraOptions>& camera_schema() {
     s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::gain, "gain", "Linear analogue gain.");
     s.value(&CameraOptions::frame_rate_hz, "frame_rate_hz", "Frame rate to request.");
-    s.table_array(&CameraOptions::positions, "positions", position_schema(),
+    s.table_array(&CameraOptions::positions, "positions", config::capture_position_schema(),
                   "Capture positions of a fisheye camera ([[cameras.positions]]).");
     s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::intrinsics_file, "intrinsics_file",
@@ -115,15 +135,13 @@ const Schema<BoardOptions>& board_schema() {
   static const Schema<BoardOptions> s = [] {
     Schema<BoardOptions> s;
     s.choice(&BoardOptions::pattern, "pattern",
-             {{"symmetric_circles", BoardPattern::kSymmetricCircles},
-              {"asymmetric_circles", BoardPattern::kAsymmetricCircles},
-              {"chessboard", BoardPattern::kChessboard}},
+             config::board_pattern_choices(),
              "Calibration target on the table.");
     s.value(&BoardOptions::rows, "rows", "Dots (or inner corners) per column.");
     s.value(&BoardOptions::cols, "cols", "Dots (or inner corners) per row.");
     s.value(&BoardOptions::pitch_m, "pitch_m", "Centre-to-centre spacing in metres.");
     s.value(&BoardOptions::dot_diameter_m, "dot_diameter_m", "Dot diameter in metres (circle grids).");
-    s.choice(&BoardOptions::marker, "marker", {{"none", BoardMarker::kNone}, {"corner", BoardMarker::kCorner}},
+    s.choice(&BoardOptions::marker, "marker", config::board_marker_choices(),
              "How the board's orientation is fixed: by convention (+x the grid direction nearest the image's "
              "right), or by a larger dot at row 0, column 0.");
     s.value(&BoardOptions::marker_diameter_m, "marker_diameter_m",

@@ -13,6 +13,14 @@
 
 namespace omnilux {
 
+namespace config {
+// Pieces of the rig schema that the scene schema (config/scene_loader.h) shares.
+const Schema<CapturePosition>& capture_position_schema();
+std::vector<std::pair<std::string, PixelFormat>> pixel_format_choices();
+std::vector<std::pair<std::string, BoardPattern>> board_pattern_choices();
+std::vector<std::pair<std::string, BoardMarker>> board_marker_choices();
+}  // namespace config
+
 struct ConfigLoad {
   std::optional<RigConfig> config;        // set when there is no diagnostic
   std::vector<config::Diagnostic> diagnostics;  // every problem, in file order
