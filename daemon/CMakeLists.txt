@@ -27,6 +27,7 @@ omnilux_library(daemon
     commands/hdr.cpp
     commands/map.cpp
     commands/record.cpp
+    commands/sim.cpp
     progress_bar.cpp
   PUBLIC_LINKS
     omnilux::bench omnilux::runtime

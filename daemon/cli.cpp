@@ -6,6 +6,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "config/sim_backend.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "daemon/command.h"
@@ -16,7 +17,7 @@ namespace omnilux {
 const std::vector<CommandInfo>& command_table() {
   static const std::vector<CommandInfo> table = {
       {"run", "Run the daemon: live capture, background map rebuilds, live composite.", nullptr},
-      {"sim", "Render a recording of the simulated lab rig, with ground truth.", nullptr},
+      {"sim", "Render a recording of the simulated lab rig, with ground truth.", make_sim_command},
       {"cameras", "List the cameras each backend sees, with their exposure and gain ranges.", make_cameras_command},
       {"record", "Record viewport frames, a calibration frame and fisheye brackets from the configured cameras.",
        make_record_command},
@@ -79,6 +80,7 @@ int run_cli(int argc, char** argv) {
   }
 
   init_logging(*parse_log_level(log_level));
+  register_sim_backend();  // drivers/ cannot see sim/: every subcommand gets `driver = "sim"` here
   for (auto& [sub, command] : commands) {
     if (!sub->parsed()) continue;
     try {

@@ -40,5 +40,6 @@ std::unique_ptr<Command> make_check_config_command();
 std::unique_ptr<Command> make_hdr_command();
 std::unique_ptr<Command> make_map_command();
 std::unique_ptr<Command> make_record_command();
+std::unique_ptr<Command> make_sim_command();
 
 }  // namespace omnilux

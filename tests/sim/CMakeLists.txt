@@ -1,0 +1,7 @@
+omnilux_test(omnilux_sim_tests
+  SOURCES
+    projection_test.cpp
+    scene_files_test.cpp
+    sim_camera_test.cpp
+    sim_recording_test.cpp
+  LINKS omnilux::sim omnilux::config)
