@@ -2,11 +2,20 @@ omnilux_library(render
   SOURCES
     compositor.cpp
     embree_scene.cpp
+    environment_field.cpp
     environment_map.cpp
     geodesic_dome.cpp
+    layer_renderer.cpp
     layers.cpp
+    light_integrator.cpp
+    map_radiance_field.cpp
+    method_choice.cpp
     object_mesh.cpp
     object_options.cpp
+    object_scene.cpp
+    photometric_link.cpp
+    probe.cpp
+    radiance_field.cpp
     render_options.cpp
     response_lut.cpp
     spherical_harmonics.cpp

@@ -4,6 +4,7 @@ omnilux_test(omnilux_render_tests
     embree_scene_test.cpp
     environment_map_test.cpp
     geodesic_dome_test.cpp
+    light_integrator_test.cpp
     object_mesh_test.cpp
     spherical_harmonics_test.cpp
     torrance_sparrow_test.cpp

@@ -1,0 +1,59 @@
+// Renders the layers (render/layers.h) for the viewport camera: per pixel, a ray through
+// the calibrated Tsai camera either hits a virtual object (shaded by Eq. 15) or the
+// table plane z = 0 (whose shadow ratio is E2/E1, Eqs. 16–17).
+//
+// Edges are antialiased: a pixel whose neighbours disagree about what the centre ray
+// hits (which object, or none) is resampled with edge_samples rays over its area, so
+// coverage is fractional there and rims do not fringe. The shadow ratio is computed as
+// 1 - blocked / E1: the blocked part traces only the dome nodes inside the objects'
+// bounding cones, and E1, which the objects do not change and which varies slowly over
+// the table, is traced on a grid of every kE1GridStep-th pixel and interpolated.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "pipeline/radiance_map.h"
+#include "pipeline/tsai_camera.h"
+#include "render/layers.h"
+#include "render/light_integrator.h"
+#include "render/method_choice.h"
+#include "render/render_options.h"
+
+namespace omnilux {
+
+// E1 is traced at every kE1GridStep-th pixel in x and y and interpolated bilinearly.
+inline constexpr int kE1GridStep = 8;
+// Below this fraction of the largest E1 over the table, the shadow ratio is 1: E1 → 0
+// (a table point that sees no light) has no shadow to cast.
+inline constexpr double kMinRelativeE1 = 1e-6;
+
+struct RenderStats {
+  std::size_t rays = 0;            // field and shadow rays traced
+  std::size_t object_pixels = 0;   // pixels with coverage > 0
+  std::size_t edge_pixels = 0;     // resampled for antialiasing
+  double seconds = 0;
+};
+
+// Renders the layers of `objects` lit by `integrator`'s field for `viewport`
+// (whose intrinsics give the image size). photometric_scale is left at 1; the bounds
+// are set. Runs options.threads threads (0: all cores) and returns when done.
+Layers render_layers(const LightIntegrator& integrator, const ObjectScene& objects, const TsaiCamera& viewport,
+                     const RenderOptions& options, RenderStats* stats = nullptr);
+
+// The ratio of Eq. 17 per channel with its guard: 1 where e1 is at or below `floor`.
+Eigen::Vector3d shadow_ratio(const Eigen::Vector3d& e1, const Eigen::Vector3d& blocked, double floor);
+
+// The viewport's layers from a radiance map: the daemon's and `omnilux composite`'s
+// entry point. Builds the map's radiance field and the objects' scene, picks the methods
+// by the error budget (render/method_choice.h), and renders. Throws omnilux::Error
+// (kInvalidArgument) for invalid options, as the steps it calls do for bad input.
+struct ViewportRender {
+  Layers layers;
+  RenderStats stats;
+  MethodChoice choice;
+};
+ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewport,
+                               std::vector<VirtualObject> objects, const RenderOptions& options);
+
+}  // namespace omnilux

@@ -1,0 +1,453 @@
+#include "render/light_integrator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "core/error.h"
+
+namespace omnilux {
+namespace {
+
+bool is_matte(const Material& m) { return m.ks == std::array<double, 3>{0, 0, 0}; }
+
+// The per-channel weight of irradiance: cos θ.
+struct CosineWeight {
+  const Eigen::Vector3d& n;
+  Eigen::Vector3d operator()(const Eigen::Vector3d& l) const { return Eigen::Vector3d::Constant(std::max(0.0, n.dot(l))); }
+};
+
+}  // namespace
+
+std::string_view method_name(IrradianceMethod method) {
+  switch (method) {
+    case IrradianceMethod::kUniformDome: return "uniform-dome";
+    case IrradianceMethod::kImportance: return "importance";
+    case IrradianceMethod::kDistantEnvironment: return "distant-env";
+    case IrradianceMethod::kSh9: return "sh9";
+  }
+  return "?";
+}
+
+LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
+                                 std::vector<IrradianceMethod> methods)
+    : field_(field), objects_(objects), dome_(dome_frequency), methods_(std::move(methods)) {
+  if (methods_.size() != objects_.objects().size()) {
+    throw Error(ErrorCode::kInvalidArgument, "LightIntegrator: one method per object");
+  }
+  std::optional<GeodesicDome> bright_dome;
+  if (std::find(methods_.begin(), methods_.end(), IrradianceMethod::kImportance) != methods_.end()) {
+    bright_dome.emplace(kImportanceBrightFrequency);
+    dim_dome_.emplace(kImportanceDimFrequency);
+    lobe_dome_.emplace(kImportanceLobeFrequency);
+  }
+  centre_.resize(methods_.size());
+  std::vector<Ray> rays(dome_.size());
+  std::vector<FieldHit> hits(dome_.size());
+  for (std::size_t k = 0; k < methods_.size(); ++k) {
+    if (methods_[k] == IrradianceMethod::kSh9 && !is_matte(objects_.objects()[k].material)) {
+      throw Error(ErrorCode::kInvalidArgument, "LightIntegrator: SH9 shading is for matte objects (ks = 0), not '" +
+                                                   objects_.objects()[k].name + "'");
+    }
+    const Eigen::Vector3d c = objects_.bounds(k).centre;
+    for (std::size_t i = 0; i < dome_.size(); ++i) rays[i] = Ray{c, dome_.directions()[i]};
+    Centre& centre = centre_[k];
+    centre.radiance.resize(dome_.size());
+    // The field from the centre sees through the object itself: the field holds only
+    // the real room.
+    field_.trace(rays, hits, centre.radiance);
+    for (std::size_t i = 0; i < dome_.size(); ++i) {
+      centre.sh9.accumulate(dome_.directions()[i], centre.radiance[i].cast<double>(), dome_.solid_angles()[i]);
+    }
+    if (methods_[k] != IrradianceMethod::kImportance) continue;
+
+    // The view from the centre on the bright dome: the bright patches.
+    const GeodesicDome& fine = *bright_dome;
+    std::vector<Ray> fine_rays(fine.size());
+    std::vector<FieldHit> fine_hits(fine.size());
+    std::vector<Eigen::Vector3f> fine_radiance(fine.size());
+    for (std::size_t i = 0; i < fine.size(); ++i) fine_rays[i] = Ray{c, fine.directions()[i]};
+    field_.trace(fine_rays, fine_hits, fine_radiance);
+    double mean = 0;
+    for (std::size_t i = 0; i < fine.size(); ++i) mean += fine_radiance[i].maxCoeff() * fine.solid_angles()[i];
+    mean /= 4 * std::numbers::pi;
+    centre.bright_threshold =
+        mean > 0 ? static_cast<float>(kBrightFactor * mean) : std::numeric_limits<float>::infinity();
+    const GeodesicDome& lobe = *lobe_dome_;
+    for (std::size_t i = 0; i < fine.size(); ++i) {
+      if (!(fine_radiance[i].maxCoeff() > centre.bright_threshold)) continue;
+      BrightPatch b;
+      b.radiance = fine_radiance[i].cast<double>();
+      b.direction = fine.directions()[i];
+      const FieldHit& h = fine_hits[i];
+      if (h.distant() || !std::isfinite(h.distance)) {
+        b.size = fine.solid_angles()[i];
+      } else {
+        b.point = h.point.cast<double>();
+        b.normal = h.normal.cast<double>();
+        const double cos_c = std::max(std::abs(b.normal.dot(b.direction)), kMinPatchCos);
+        b.size = fine.solid_angles()[i] * static_cast<double>(h.distance) * h.distance / cos_c;
+      }
+      double best = -2;
+      for (std::size_t j = 0; j < lobe.size(); ++j) {
+        const double d = lobe.directions()[j].dot(b.direction);
+        if (d > best) best = d, b.cluster = static_cast<std::uint32_t>(j);
+      }
+      centre.bright.push_back(b);
+    }
+    // The dim rest on the dim dome.
+    const GeodesicDome& dim = *dim_dome_;
+    std::vector<Ray> dim_rays(dim.size());
+    std::vector<FieldHit> dim_hits(dim.size());
+    std::vector<Eigen::Vector3f> dim_radiance(dim.size());
+    for (std::size_t i = 0; i < dim.size(); ++i) dim_rays[i] = Ray{c, dim.directions()[i]};
+    field_.trace(dim_rays, dim_hits, dim_radiance);
+    centre.fine_dim.resize(dim.size());
+    for (std::size_t i = 0; i < dim.size(); ++i) {
+      centre.fine_dim[i] =
+          dim_radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : dim_radiance[i];
+    }
+    centre.coarse_dim.resize(dome_.size());
+    for (std::size_t i = 0; i < dome_.size(); ++i) {
+      centre.coarse_dim[i] =
+          centre.radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : centre.radiance[i];
+    }
+  }
+}
+
+void LightIntegrator::trace_nodes(const GeodesicDome& dome, const Eigen::Vector3d& p,
+                                  const std::vector<std::uint32_t>& nodes, bool shadowed,
+                                  std::vector<Eigen::Vector3f>& radiance, std::vector<std::uint8_t>& blocked,
+                                  std::size_t* rays) const {
+  thread_local std::vector<Ray> ray_buffer;
+  thread_local std::vector<FieldHit> hit_buffer;
+  thread_local std::vector<float> t_far;
+  ray_buffer.resize(nodes.size());
+  hit_buffer.resize(nodes.size());
+  radiance.resize(nodes.size());
+  blocked.assign(nodes.size(), 0);
+  for (std::size_t i = 0; i < nodes.size(); ++i) ray_buffer[i] = Ray{p, dome.directions()[nodes[i]]};
+  field_.trace(ray_buffer, hit_buffer, radiance);
+  if (rays) *rays += nodes.size();
+  if (!shadowed || objects_.empty()) return;
+  t_far.resize(nodes.size());
+  for (std::size_t i = 0; i < nodes.size(); ++i) t_far[i] = hit_buffer[i].distance;
+  objects_.occluded(ray_buffer, 0.0, t_far, blocked);
+  if (rays) *rays += nodes.size();
+}
+
+std::vector<LightIntegrator::Cone> LightIntegrator::object_cones(const Eigen::Vector3d& origin, double margin,
+                                                                 std::optional<std::size_t> on_object) const {
+  std::vector<Cone> cones;
+  for (std::size_t k = 0; k < objects_.objects().size(); ++k) {
+    if (on_object == k && objects_.convex(k)) continue;
+    const BoundingSphere& s = objects_.bounds(k);
+    const Eigen::Vector3d to = s.centre - origin;
+    const double d = to.norm();
+    if (d <= s.radius) {
+      cones.push_back({Eigen::Vector3d::UnitZ(), -1.0});  // inside the sphere: every direction may be blocked
+      continue;
+    }
+    const double half = std::asin(s.radius / d) + margin;
+    cones.push_back({to / d, half >= std::numbers::pi ? -1.0 : std::cos(half)});
+  }
+  return cones;
+}
+
+Eigen::Vector3d LightIntegrator::irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
+                                            std::size_t* rays) const {
+  const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
+  thread_local std::vector<Eigen::Vector3f> radiance;
+  thread_local std::vector<std::uint8_t> blocked;
+  trace_nodes(dome_, p + kRayOffsetM * n, nodes, shadowed, radiance, blocked, rays);
+  Eigen::Vector3d e = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (blocked[i]) continue;
+    e += radiance[i].cast<double>() * (dome_.directions()[nodes[i]].dot(n) * dome_.solid_angles()[nodes[i]]);
+  }
+  return e;
+}
+
+template <class Weight>
+Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surface, const Eigen::Vector3d& p,
+                                                const Eigen::Vector3d& n, bool shadowed, bool blocked_only,
+                                                const Weight& weight, const std::optional<Cone>& skip,
+                                                std::size_t* rays) const {
+  const Centre& centre = centre_[object];
+  const GeodesicDome& fine = *dim_dome_;
+  const Eigen::Vector3d origin = p + kRayOffsetM * n;
+  const bool shadows = (shadowed || blocked_only) && !objects_.empty();
+  const std::vector<Cone> cones =
+      shadows ? object_cones(origin, dome_.mean_spacing_rad(), on_surface ? std::optional(object) : std::nullopt)
+              : std::vector<Cone>{};
+  auto in_cones = [&](const Eigen::Vector3d& d) {
+    return std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(d); });
+  };
+  auto skipped = [&](const Eigen::Vector3d& d) { return skip && skip->contains(d); };
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+
+  // 1. The bright patches, reprojected to p; one shadow ray per cluster of patches
+  // where an object may block them (towards the cluster's first patch).
+  thread_local std::vector<Ray> shadow_rays;
+  thread_local std::vector<float> shadow_far;
+  thread_local std::vector<Eigen::Vector3d> shadow_value;
+  thread_local std::vector<std::uint8_t> occluded;
+  thread_local std::vector<int> slot_of_cluster;
+  shadow_rays.clear();
+  shadow_far.clear();
+  shadow_value.clear();
+  slot_of_cluster.assign(lobe_dome_->size(), -1);
+  for (const BrightPatch& b : centre.bright) {
+    Eigen::Vector3d l;
+    double omega, distance;
+    if (b.normal.isZero()) {
+      l = b.direction;
+      omega = b.size;
+      distance = std::numeric_limits<double>::infinity();
+    } else {
+      const Eigen::Vector3d to = b.point - origin;
+      distance = to.norm();
+      if (!(distance > 0)) continue;
+      l = to / distance;
+      omega = b.size * std::max(std::abs(b.normal.dot(l)), kMinPatchCos) / (distance * distance);
+    }
+    if (l.dot(n) <= 0 || skipped(l)) continue;
+    const Eigen::Vector3d value = weight(l).cwiseProduct(b.radiance) * omega;
+    if (shadows && in_cones(l)) {
+      int& slot = slot_of_cluster[b.cluster];
+      if (slot < 0) {
+        slot = static_cast<int>(shadow_rays.size());
+        shadow_rays.push_back(Ray{origin, l});
+        shadow_far.push_back(static_cast<float>(distance));
+        shadow_value.push_back(Eigen::Vector3d::Zero());
+      }
+      shadow_value[slot] += value;
+    } else if (!blocked_only) {
+      sum += value;
+    }
+  }
+  if (!shadow_rays.empty()) {
+    occluded.resize(shadow_rays.size());
+    objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
+    if (rays) *rays += shadow_rays.size();
+    for (std::size_t i = 0; i < shadow_rays.size(); ++i) {
+      if (occluded[i] == blocked_only) sum += shadow_value[i];  // blocked ones, or the visible ones
+    }
+  }
+
+  // 2. The dim rest from the centre, on the fine dome (no ray).
+  if (!blocked_only) {
+    for (std::size_t i = 0; i < fine.size(); ++i) {
+      const Eigen::Vector3d& d = fine.directions()[i];
+      if (d.dot(n) <= 0 || skipped(d) || centre.fine_dim[i].isZero()) continue;
+      sum += weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
+    }
+  }
+
+  // 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)), and
+  // what the objects block of it.
+  thread_local std::vector<std::uint32_t> nodes;
+  nodes.clear();
+  for (std::size_t i = 0; i < dome_.size(); ++i) {
+    const Eigen::Vector3d& d = dome_.directions()[i];
+    if (d.dot(n) <= 0 || skipped(d)) continue;
+    if (blocked_only && !in_cones(d)) continue;
+    nodes.push_back(static_cast<std::uint32_t>(i));
+  }
+  if (nodes.empty()) return sum;
+  thread_local std::vector<Ray> node_rays;
+  thread_local std::vector<FieldHit> node_hits;
+  thread_local std::vector<Eigen::Vector3f> node_radiance;
+  node_rays.resize(nodes.size());
+  node_hits.resize(nodes.size());
+  node_radiance.resize(nodes.size());
+  for (std::size_t i = 0; i < nodes.size(); ++i) node_rays[i] = Ray{origin, dome_.directions()[nodes[i]]};
+  field_.trace(node_rays, node_hits, node_radiance);
+  if (rays) *rays += nodes.size();
+  // Shadow rays for the nodes inside the objects' cones.
+  occluded.assign(nodes.size(), 0);
+  if (shadows) {
+    shadow_rays.clear();
+    shadow_far.clear();
+    thread_local std::vector<std::size_t> which;
+    which.clear();
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      if (!in_cones(node_rays[i].direction)) continue;
+      shadow_rays.push_back(node_rays[i]);
+      shadow_far.push_back(node_hits[i].distance);
+      which.push_back(i);
+    }
+    thread_local std::vector<std::uint8_t> hit;
+    hit.resize(shadow_rays.size());
+    if (!shadow_rays.empty()) objects_.occluded(shadow_rays, 0.0, shadow_far, hit);
+    if (rays) *rays += shadow_rays.size();
+    for (std::size_t j = 0; j < which.size(); ++j) occluded[which[j]] = hit[j];
+  }
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    const std::uint32_t node = nodes[i];
+    const Eigen::Vector3d& d = dome_.directions()[node];
+    const Eigen::Vector3d dim_p = node_radiance[i].maxCoeff() > centre.bright_threshold
+                                      ? Eigen::Vector3d::Zero().eval()
+                                      : node_radiance[i].cast<double>().eval();
+    const double omega = dome_.solid_angles()[node];
+    if (blocked_only) {
+      if (occluded[i]) sum += weight(d).cwiseProduct(dim_p) * omega;
+    } else {
+      const Eigen::Vector3d seen = occluded[i] ? Eigen::Vector3d::Zero().eval() : dim_p;
+      sum += weight(d).cwiseProduct(seen - centre.coarse_dim[node].cast<double>()) * omega;
+    }
+  }
+  return sum;
+}
+
+Eigen::Vector3d LightIntegrator::irradiance_by_method(std::size_t object, const Eigen::Vector3d& p,
+                                                      const Eigen::Vector3d& n, bool shadowed,
+                                                      std::size_t* rays) const {
+  switch (methods_[object]) {
+    case IrradianceMethod::kUniformDome: return irradiance(p, n, shadowed, rays);
+    case IrradianceMethod::kImportance:
+      return importance_sum(object, true, p, n, shadowed, false, CosineWeight{n}, std::nullopt, rays);
+    case IrradianceMethod::kSh9: return centre_[object].sh9.irradiance(n).cwiseMax(0.0);
+    case IrradianceMethod::kDistantEnvironment: break;
+  }
+  const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
+  thread_local std::vector<Ray> ray_buffer;
+  thread_local std::vector<float> t_far;
+  thread_local std::vector<std::uint8_t> blocked;
+  const Eigen::Vector3d origin = p + kRayOffsetM * n;
+  blocked.assign(nodes.size(), 0);
+  if (shadowed && !objects_.empty()) {
+    ray_buffer.resize(nodes.size());
+    t_far.assign(nodes.size(), std::numeric_limits<float>::infinity());
+    for (std::size_t i = 0; i < nodes.size(); ++i) ray_buffer[i] = Ray{origin, dome_.directions()[nodes[i]]};
+    objects_.occluded(ray_buffer, 0.0, t_far, blocked);
+    if (rays) *rays += nodes.size();
+  }
+  Eigen::Vector3d e = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (blocked[i]) continue;
+    const Eigen::Vector3d& d = dome_.directions()[nodes[i]];
+    e += centre_[object].radiance[nodes[i]].cast<double>() * (d.dot(n) * dome_.solid_angles()[nodes[i]]);
+  }
+  return e;
+}
+
+Eigen::Vector3d LightIntegrator::blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                                    std::size_t* rays) const {
+  if (objects_.empty()) return Eigen::Vector3d::Zero();
+  // Nodes within an object's bounding cone (widened by the spacing of the dome so no
+  // node whose cell reaches the object is missed).
+  const Eigen::Vector3d origin = p + kRayOffsetM * n;
+  const std::vector<Cone> cones = object_cones(origin, dome_.mean_spacing_rad());
+  thread_local std::vector<std::uint32_t> nodes;
+  nodes.clear();
+  for (std::size_t i = 0; i < dome_.size(); ++i) {
+    const Eigen::Vector3d& dir = dome_.directions()[i];
+    if (dir.dot(n) <= 0) continue;
+    if (std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(dir); })) {
+      nodes.push_back(static_cast<std::uint32_t>(i));
+    }
+  }
+  if (nodes.empty()) return Eigen::Vector3d::Zero();
+  thread_local std::vector<Eigen::Vector3f> radiance;
+  thread_local std::vector<std::uint8_t> blocked;
+  trace_nodes(dome_, origin, nodes, true, radiance, blocked, rays);
+  Eigen::Vector3d e = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (!blocked[i]) continue;
+    e += radiance[i].cast<double>() * (dome_.directions()[nodes[i]].dot(n) * dome_.solid_angles()[nodes[i]]);
+  }
+  return e;
+}
+
+Eigen::Vector3d LightIntegrator::table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                                  std::size_t* rays) const {
+  return irradiance(p, n, false, rays);
+}
+
+Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays) const {
+  const TorranceSparrow& model = objects_.model(hit.object);
+  const Eigen::Vector3d& n = hit.normal;
+  const IrradianceMethod method = methods_[hit.object];
+  const Eigen::Vector3d origin = hit.point + kRayOffsetM * n;
+  auto weight = [&](const Eigen::Vector3d& l) { return model.weight(n, v, l); };
+  if (method == IrradianceMethod::kSh9) {
+    const Eigen::Vector3d kd(model.material().kd[0], model.material().kd[1], model.material().kd[2]);
+    return kd.cwiseProduct(centre_[hit.object].sh9.irradiance(n)).cwiseMax(0.0) / std::numbers::pi;
+  }
+  thread_local std::vector<Eigen::Vector3f> radiance;
+  thread_local std::vector<std::uint8_t> blocked;
+  if (method == IrradianceMethod::kImportance) {
+    Eigen::Vector3d out = Eigen::Vector3d::Zero();
+    std::optional<Cone> lobe;
+    const double radius = model.lobe_radius_rad(kLobeFraction);
+    if (!is_matte(model.material()) && radius <= kMaxTracedLobeRad && n.dot(v) > 0) {
+      // The specular lobe about the mirror direction, traced at the point on the fine dome.
+      const Eigen::Vector3d mirror = 2 * n.dot(v) * n - v;
+      lobe = Cone{mirror, std::cos(radius)};
+      const GeodesicDome& fine = *lobe_dome_;
+      thread_local std::vector<std::uint32_t> lobe_nodes;
+      lobe_nodes.clear();
+      for (std::size_t i = 0; i < fine.size(); ++i) {
+        const Eigen::Vector3d& d = fine.directions()[i];
+        if (d.dot(n) > 0 && lobe->contains(d)) lobe_nodes.push_back(static_cast<std::uint32_t>(i));
+      }
+      trace_nodes(fine, origin, lobe_nodes, true, radiance, blocked, rays);
+      for (std::size_t i = 0; i < lobe_nodes.size(); ++i) {
+        if (blocked[i]) continue;
+        const Eigen::Vector3d& l = fine.directions()[lobe_nodes[i]];
+        out += weight(l).cwiseProduct(radiance[i].cast<double>()) * fine.solid_angles()[lobe_nodes[i]];
+      }
+    }
+    return out + importance_sum(hit.object, true, hit.point, n, true, false, weight, lobe, rays);
+  }
+  const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
+  if (method == IrradianceMethod::kUniformDome) {
+    trace_nodes(dome_, origin, nodes, true, radiance, blocked, rays);
+  } else {
+    // Distant environment: the centre's radiance, the point's own shadow rays.
+    thread_local std::vector<Ray> ray_buffer;
+    thread_local std::vector<float> t_far;
+    ray_buffer.resize(nodes.size());
+    t_far.assign(nodes.size(), std::numeric_limits<float>::infinity());
+    radiance.resize(nodes.size());
+    blocked.resize(nodes.size());
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      ray_buffer[i] = Ray{origin, dome_.directions()[nodes[i]]};
+      radiance[i] = centre_[hit.object].radiance[nodes[i]];
+    }
+    objects_.occluded(ray_buffer, 0.0, t_far, blocked);
+    if (rays) *rays += nodes.size();
+  }
+  Eigen::Vector3d out = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (blocked[i]) continue;
+    const Eigen::Vector3d& l = dome_.directions()[nodes[i]];
+    out += weight(l).cwiseProduct(radiance[i].cast<double>()) * dome_.solid_angles()[nodes[i]];
+  }
+  return out;
+}
+
+double LightIntegrator::distant_environment_error(std::size_t object) const {
+  const BoundingSphere& s = objects_.bounds(object);
+  double worst = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int sign : {-1, 1}) {
+      Eigen::Vector3d n = Eigen::Vector3d::Zero();
+      n[axis] = sign;
+      const Eigen::Vector3d p = s.centre + s.radius * n;
+      const Eigen::Vector3d near = irradiance(p, n, false);
+      Eigen::Vector3d far = Eigen::Vector3d::Zero();
+      for (std::size_t i = 0; i < dome_.size(); ++i) {
+        const double c = dome_.directions()[i].dot(n);
+        if (c > 0) far += centre_radiance(object)[i].cast<double>() * (c * dome_.solid_angles()[i]);
+      }
+      const double scale = near.maxCoeff();
+      if (scale > 0) worst = std::max(worst, (far - near).cwiseAbs().maxCoeff() / scale);
+    }
+  }
+  return worst;
+}
+
+}  // namespace omnilux

@@ -1,0 +1,173 @@
+// The sums of the paper's Section IV over the nodes of a geodesic dome:
+//
+//   irradiance (Eq. 14)   E(p, n)   = Σ_i L(p, d_i) · S_i · cos θi · ω_i
+//   shading    (Eq. 15)   L_r(p, v) = Σ_i f(n, v, d_i) · L(p, d_i) · S_i · ω_i
+//
+// over the dome nodes d_i above the surface (d_i · n > 0), where L(p, d) is what the
+// radiance field sends to p from direction d (near field: it depends on p) and S_i
+// is 1 unless a virtual object blocks the node.
+//
+// Methods, per object:
+//   kUniformDome         the paper: one field ray and one shadow ray per node, at p
+//   kImportance          the light split in two by brightness, as seen from the object's
+//                        centre c:
+//                        - bright surface patches (lamps, windows: radiance above
+//                          kBrightFactor times the mean), found on a ν = 64 dome, become
+//                          small area lights at their 3D position, reprojected to p
+//                          exactly (direction, solid angle by distance and patch
+//                          orientation): no field ray; shadow rays only where an object
+//                          may block them, one per cluster of patches (ν = 32 cells);
+//                        - the dim rest is a ν = 16 sum from c (no ray) corrected for
+//                          the parallax by the coarse dome at p (a control variate:
+//                          + Σ_coarse (L_dim(p, d) - L_dim(c, d)) cos θ ω);
+//                        - for shiny materials, the specular lobe about the mirror
+//                          direction is traced at p on a ν = 32 dome.
+//                        A convex object casts no shadow on its own surface: points on it
+//                        trace shadow rays only towards the other objects.
+//   kDistantEnvironment  L(p, d) ≈ L(c, d): the field is traced once per node from c;
+//                        per point only shadow rays. Its error grows with the parallax,
+//                        the object's size against its distance to the map
+//                        (distant_environment_error estimates it).
+//   kSh9                 for matte objects: the irradiance of the nine SH coefficients
+//                        of L(c, ·) (Ramamoorthi & Hanrahan), no ray per point and no
+//                        self-shadowing (exact only for convex objects).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "render/geodesic_dome.h"
+#include "render/object_scene.h"
+#include "render/radiance_field.h"
+#include "render/spherical_harmonics.h"
+
+namespace omnilux {
+
+enum class IrradianceMethod { kUniformDome, kImportance, kDistantEnvironment, kSh9 };
+
+std::string_view method_name(IrradianceMethod method);
+
+// Rays start this far off the surface along its normal (metres): well above float
+// round-off at room scale (1e-7 m at 3 m), well below any feature of an object.
+inline constexpr double kRayOffsetM = 1e-4;
+// kImportance: the dome the bright patches are found on (40962 nodes, 0.017 rad
+// apart, as fine as the converged reference), the dome of the dim rest seen from the
+// centre (smooth light), and the dome of the specular lobe and of the shadow clusters.
+inline constexpr int kImportanceBrightFrequency = 64;
+inline constexpr int kImportanceDimFrequency = 16;
+inline constexpr int kImportanceLobeFrequency = 32;
+// kImportance: a node is bright when its largest channel exceeds this many times the
+// mean over the sphere: lamps are tens to thousands of times the walls.
+inline constexpr double kBrightFactor = 4.0;
+// kImportance: the specular lobe is traced out to where its weight falls to this
+// fraction of its peak, when that cone is at most kMaxTracedLobeRad wide (a rough lobe
+// is as smooth as the dim light, and the fine sum from the centre covers it).
+inline constexpr double kLobeFraction = 1e-2;
+inline constexpr double kMaxTracedLobeRad = 0.5;
+// A bright patch seen at grazing incidence from the centre has an unstable area
+// (1 / cos): the cosine is not taken below this.
+inline constexpr double kMinPatchCos = 0.05;
+
+class LightIntegrator {
+ public:
+  // `field` and `objects` must outlive the integrator. The environment seen from each
+  // object's centre (for the distant methods, importance and the error estimates) is
+  // traced here, once per object. Throws omnilux::Error (kInvalidArgument) for kSh9 on
+  // an object with a specular part, or a method count that is not the object count.
+  LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
+                  std::vector<IrradianceMethod> methods);
+
+  const GeodesicDome& dome() const { return dome_; }
+  IrradianceMethod method(std::size_t object) const { return methods_[object]; }
+
+  // Eq. 14 at p with unit normal n, by the uniform dome, from the field traced at p;
+  // with the objects' shadows when `shadowed`. Adds the rays it traced to *rays.
+  Eigen::Vector3d irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
+                             std::size_t* rays = nullptr) const;
+  // Eq. 14 at a point of (or near) object k by that object's method.
+  Eigen::Vector3d irradiance_by_method(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                       bool shadowed, std::size_t* rays = nullptr) const;
+  // The part of E1 the objects block: Σ over the nodes above n that an object occludes.
+  // Only directions inside an object's bounding cone are traced. E2 = E1 - blocked. By
+  // the uniform dome whatever the objects' methods: the importance estimate's shadow on
+  // the table (coarse for the dim light, clustered for the bright) was measured 0.07
+  // off the converged ratio in a penumbra, too far for a shadow.
+  Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                     std::size_t* rays = nullptr) const;
+  // E1 for the shadow ratio: irradiance() unshadowed (the uniform dome, as the blocked
+  // part, so that the two agree).
+  Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                   std::size_t* rays = nullptr) const;
+  // Eq. 15 at an object's surface point seen from direction v (unit, towards the
+  // viewer), by the object's method.
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr) const;
+
+  // The relative error of kDistantEnvironment for an object: the largest relative
+  // difference of its irradiance against the near-field sum at six points on its
+  // bounding sphere (±x, ±y, ±z), normals pointing out. The parallax, measured where it
+  // is largest.
+  double distant_environment_error(std::size_t object) const;
+
+  // The environment seen from an object's centre, per dome node (R, G, B), and its SH9.
+  const std::vector<Eigen::Vector3f>& centre_radiance(std::size_t object) const { return centre_[object].radiance; }
+  const Sh9& centre_sh9(std::size_t object) const { return centre_[object].sh9; }
+  // kImportance: how many bright patches the object's centre sees.
+  std::size_t bright_patch_count(std::size_t object) const { return centre_[object].bright.size(); }
+
+ private:
+  struct BrightPatch {
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();   // on the field's surface
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // unit; zero for the distant environment
+    Eigen::Vector3d direction = Eigen::Vector3d::Zero();  // from the centre (distant patches)
+    Eigen::Vector3d radiance = Eigen::Vector3d::Zero();
+    double size = 0;  // area (m²) of a surface patch, solid angle of a distant one
+    std::uint32_t cluster = 0;  // shadow cluster (node of the lobe dome nearest its direction)
+  };
+  struct Centre {
+    std::vector<Eigen::Vector3f> radiance;  // per dome node
+    Sh9 sh9;
+    // kImportance
+    float bright_threshold = 0;
+    std::vector<Eigen::Vector3f> fine_dim;    // per node of the dim dome; zero where bright
+    std::vector<Eigen::Vector3f> coarse_dim;  // per dome node; zero where bright
+    std::vector<BrightPatch> bright;
+  };
+  struct Cone {
+    Eigen::Vector3d axis;
+    double cos_half;  // -1: every direction
+    bool contains(const Eigen::Vector3d& d) const { return d.dot(axis) >= cos_half; }
+  };
+
+  // Near-field radiance at p for the given nodes, with the objects' occlusion.
+  void trace_nodes(const GeodesicDome& dome, const Eigen::Vector3d& p, const std::vector<std::uint32_t>& nodes,
+                   bool shadowed, std::vector<Eigen::Vector3f>& radiance, std::vector<std::uint8_t>& blocked,
+                   std::size_t* rays) const;
+  // The objects' bounding cones seen from `origin`, widened by `margin` radians.
+  // A convex `on_object` (the point lies on its surface) casts no cone.
+  std::vector<Cone> object_cones(const Eigen::Vector3d& origin, double margin,
+                                 std::optional<std::size_t> on_object = std::nullopt) const;
+
+  // kImportance: Σ weight(l) · L · S · ω over every direction outside `skip`, with
+  // weight(l) the per-channel factor (cos θ for irradiance); `blocked_only` sums only
+  // what the objects block (the blocked part of a table point); `on_surface`: p lies
+  // on the object's surface (not on the table near it).
+  template <class Weight>
+  Eigen::Vector3d importance_sum(std::size_t object, bool on_surface, const Eigen::Vector3d& p,
+                                 const Eigen::Vector3d& n, bool shadowed, bool blocked_only, const Weight& weight,
+                                 const std::optional<Cone>& skip, std::size_t* rays) const;
+
+  const RadianceField& field_;
+  const ObjectScene& objects_;
+  GeodesicDome dome_;
+  // When an object uses kImportance: the dim and the lobe domes.
+  std::optional<GeodesicDome> dim_dome_;
+  std::optional<GeodesicDome> lobe_dome_;
+  std::vector<IrradianceMethod> methods_;
+  std::vector<Centre> centre_;
+};
+
+}  // namespace omnilux

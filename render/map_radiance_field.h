@@ -1,0 +1,48 @@
+// The measured radiance map as a radiance field: rays are cast with Embree against the
+// map's mesh (stereo, band and ground triangles); a hit takes the map's texture there
+// (FEV1's compensated radiance in the direction from C1, the paper's Section III-B),
+// or the mesh's vertex radiance where FEV1 has no valid pixel; a ray that leaves the
+// mesh takes FEV1's radiance in its own direction (the distant-environment fallback).
+//
+// Optionally the table top, which the fisheye looking up never sees, is a rectangle
+// of z = 0 whose radiance is given (from the viewport's image of it, through the
+// photometric link): what the underside of an object on the table sees.
+#pragma once
+
+#include <memory>
+#include <optional>
+
+#include "pipeline/radiance_map.h"
+#include "render/radiance_field.h"
+
+namespace omnilux {
+
+struct TablePatch {
+  Eigen::Vector2d min_m = Eigen::Vector2d::Zero();  // world x, y extent of the rectangle at z = 0
+  Eigen::Vector2d max_m = Eigen::Vector2d::Zero();
+  Eigen::Vector3f radiance = Eigen::Vector3f::Zero();  // uniform, R, G, B
+};
+
+class MapRadianceField : public RadianceField {
+ public:
+  // Keeps a reference to `map`, which must outlive the field. Throws omnilux::Error
+  // (kInvalidInput) when the map is inconsistent.
+  explicit MapRadianceField(const RadianceMap& map, std::optional<TablePatch> table = std::nullopt);
+  ~MapRadianceField() override;
+
+  const RadianceMap& map() const { return map_; }
+
+  void intersect(std::span<const Ray> rays, std::span<FieldHit> hits) const override;
+  void radiance(std::span<const FieldHit> hits, std::span<Eigen::Vector3f> radiance) const override;
+
+  // The hit's primitive is the map's triangle index, or table_primitive() for the table.
+  std::uint32_t table_primitive() const { return static_cast<std::uint32_t>(map_.triangles.size()); }
+
+ private:
+  struct Impl;
+  const RadianceMap& map_;
+  std::optional<TablePatch> table_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace omnilux

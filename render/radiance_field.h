@@ -1,0 +1,47 @@
+// What a point in the room sees: the radiance arriving along a ray, from the first
+// surface it meets, or from the distant environment when it meets none. The renderer
+// shades virtual objects from any field: the measured radiance map (render/
+// map_radiance_field.h), a distant environment map, or the simulated lab's true scene.
+//
+// Tracing is split in two so that the geometry can be cached: intersect() finds where
+// each ray ends, radiance() looks up what leaves there. When only the radiance changes
+// (a lamp switched off, the same mesh), cached hits are re-lit without tracing again.
+// Both are const and thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <span>
+
+#include <Eigen/Core>
+
+#include "core/ray.h"
+
+namespace omnilux {
+
+struct FieldHit {
+  static constexpr std::uint32_t kDistant = std::numeric_limits<std::uint32_t>::max();
+
+  Eigen::Vector3f direction = Eigen::Vector3f::UnitZ();  // of the ray, unit
+  Eigen::Vector3f point = Eigen::Vector3f::Zero();      // where it ends (distant: origin + direction)
+  float distance = std::numeric_limits<float>::infinity();  // metres; infinite for the distant environment
+  Eigen::Vector3f normal = Eigen::Vector3f::Zero();      // unit geometric normal there; zero when distant
+  std::uint32_t primitive = kDistant;                    // the field's own surface element
+  float u = 0, v = 0;                                    // barycentrics on it
+
+  bool distant() const { return primitive == kDistant; }
+};
+
+class RadianceField {
+ public:
+  virtual ~RadianceField() = default;
+
+  virtual void intersect(std::span<const Ray> rays, std::span<FieldHit> hits) const = 0;
+  // Linear RGB radiance leaving each hit towards the ray's origin.
+  virtual void radiance(std::span<const FieldHit> hits, std::span<Eigen::Vector3f> radiance) const = 0;
+
+  // intersect() then radiance().
+  void trace(std::span<const Ray> rays, std::span<FieldHit> hits, std::span<Eigen::Vector3f> radiance) const;
+};
+
+}  // namespace omnilux

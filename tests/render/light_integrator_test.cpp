@@ -1,0 +1,353 @@
+#include "render/light_integrator.h"
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "render/environment_field.h"
+#include "render/layer_renderer.h"
+#include "render/map_radiance_field.h"
+#include "render/method_choice.h"
+#include "render/photometric_link.h"
+#include "render/probe.h"
+
+namespace omnilux {
+namespace {
+
+// A constant sky over the upper hemisphere, black below: a lat-long map.
+EnvironmentMap sky(float radiance, int width = 64) {
+  cv::Mat m(width / 2, width, CV_32FC3, cv::Scalar(0, 0, 0));
+  m.rowRange(0, width / 4).setTo(cv::Scalar(radiance, radiance, radiance));
+  return EnvironmentMap(m);
+}
+
+EnvironmentMap uniform(float radiance) { return EnvironmentMap(cv::Mat(16, 32, CV_32FC3, cv::Scalar::all(radiance))); }
+
+VirtualObject sphere(const Eigen::Vector3d& centre, double radius, const Material& material) {
+  return {"ball", transformed(make_sphere(), radius, Eigen::Matrix3d::Identity(), centre), material};
+}
+
+// A closed box room [-2, 2] × [-2, 2] × [-1, 2] with every wall of radiance L: a radiance
+// map with vertex radiance only (no FEV1).
+RadianceMap box_map(float radiance) {
+  RadianceMap map;
+  TriangleMesh cube = transformed(make_cube(), 1.0, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  for (auto& v : cube.vertices) {
+    v = Eigen::Vector3d(2 * v.x(), 2 * v.y(), 0.5 + 1.5 * v.z());
+  }
+  map.vertices = cube.vertices;
+  // Wound inwards: the room is seen from inside.
+  for (const auto& t : cube.triangles) map.triangles.emplace_back(t[0], t[2], t[1]);
+  map.vertex_radiance_rgb.assign(map.vertices.size(), Eigen::Vector3f::Constant(radiance));
+  map.triangle_confidence.assign(map.triangles.size(), 1.f);
+  map.triangle_source.assign(map.triangles.size(), TriangleSource::kStereo);
+  map.ground_height_m = -1;
+  return map;
+}
+
+// The ν = 14 dome's cosine-weighted sum over a hemisphere is within 0.3% of π
+// (GeodesicDome tests); a uniform field gives exactly that sum.
+constexpr double kDomeQuadrature = 0.005;
+
+TEST(LightIntegrator, UniformFieldGivesPiL) {
+  const EnvironmentField field(uniform(2.f));
+  const ObjectScene none({});
+  const LightIntegrator integrator(field, none, 14, {});
+  for (const Eigen::Vector3d& n : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0.6, 0, -0.8)}) {
+    const Eigen::Vector3d e = integrator.irradiance(Eigen::Vector3d(0.1, 0.2, 0.3), n, true);
+    EXPECT_NEAR(e.x() / (2 * std::numbers::pi), 1.0, kDomeQuadrature);
+  }
+}
+
+TEST(LightIntegrator, NearFieldBoxRoomIsUniformInsideAndDependsOnThePoint) {
+  const RadianceMap map = box_map(1.f);
+  const MapRadianceField field(map);
+  const ObjectScene none({});
+  const LightIntegrator integrator(field, none, 14, {});
+  // A closed room of uniform radiance: E = πL at every point and normal.
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1.5, -1.2, 1.6)}) {
+    EXPECT_NEAR(integrator.irradiance(p, Eigen::Vector3d::UnitZ(), false).x() / std::numbers::pi, 1.0, kDomeQuadrature);
+  }
+  // Brighten the ceiling's corner vertex at (2, 2, 2): a point near it sees more of it
+  // than a point far from it (the near field).
+  RadianceMap bright = box_map(1.f);
+  for (std::size_t i = 0; i < bright.vertices.size(); ++i) {
+    if ((bright.vertices[i] - Eigen::Vector3d(2, 2, 2)).norm() < 1e-9) bright.vertex_radiance_rgb[i] *= 50.f;
+  }
+  const MapRadianceField bright_field(bright);
+  const LightIntegrator bright_integrator(bright_field, none, 14, {});
+  const double near = bright_integrator.irradiance({1.5, 1.5, 1.5}, Eigen::Vector3d::UnitX(), false).x();
+  const double far = bright_integrator.irradiance({-1.5, -1.5, 1.5}, Eigen::Vector3d::UnitX(), false).x();
+  EXPECT_GT(near, 1.2 * far);
+}
+
+TEST(LightIntegrator, MatteSphereReflectsKdTimesL) {
+  const EnvironmentField field(uniform(1.f));
+  const ObjectScene scene({sphere({0, 0, 0.5}, 0.1, matte_material())});
+  const LightIntegrator integrator(field, scene, 14, {IrradianceMethod::kUniformDome});
+  const auto hit = scene.intersect(Ray{Eigen::Vector3d(0, -2, 0.5), Eigen::Vector3d::UnitY()});
+  ASSERT_TRUE(hit);
+  // Convex: no node above the tangent plane is blocked, up to facets near the horizon
+  // of the tessellated sphere (a chord sag of 5e-4 of the radius).
+  EXPECT_NEAR(integrator.shade(*hit, -Eigen::Vector3d::UnitY()).x(), 0.8, 0.8 * 0.01);
+}
+
+TEST(LightIntegrator, ShadowUnderASphereMatchesTheConeClosedForm) {
+  // A sphere of radius r at height h above the table, a uniform sky: at the point below
+  // it, the sphere blocks the cone of half-angle asin(r/h) about the normal, whose
+  // projected solid angle is π sin² — so E2/E1 = 1 - (r/h)².
+  const EnvironmentField field(sky(1.f, 256));
+  const double r = 0.1, h = 0.25;
+  const ObjectScene scene({sphere({0, 0, h}, r, matte_material())});
+  const LightIntegrator integrator(field, scene, 32, {IrradianceMethod::kUniformDome});
+  const Eigen::Vector3d p(0, 0, 0), n = Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d e1 = integrator.irradiance(p, n, false);
+  const Eigen::Vector3d e2 = integrator.irradiance(p, n, true);
+  const Eigen::Vector3d blocked = integrator.blocked_irradiance(p, n);
+  // The ν = 32 dome resolves the cone's rim to its spacing (0.038 rad at a rim of
+  // half-angle 0.41): about 2% of the blocked part.
+  const double expected = 1 - (r / h) * (r / h);
+  EXPECT_NEAR(e2.x() / e1.x(), expected, 0.02 * (1 - expected));
+  // The cone-culled blocked sum is the same sum as E1 - E2.
+  EXPECT_NEAR(blocked.x(), e1.x() - e2.x(), 1e-9 * e1.x());
+  EXPECT_NEAR(shadow_ratio(e1, blocked, 0).x(), e2.x() / e1.x(), 1e-9);
+}
+
+TEST(LightIntegrator, ShadowRatioGuardsVanishingE1) {
+  const Eigen::Vector3d ratio = shadow_ratio(Eigen::Vector3d(0, 1e-12, 2), Eigen::Vector3d(0, 1e-12, 1), 1e-9);
+  EXPECT_EQ(ratio.x(), 1.0);  // E1 = 0: no light, no shadow
+  EXPECT_EQ(ratio.y(), 1.0);  // below the floor
+  EXPECT_EQ(ratio.z(), 0.5);
+  EXPECT_EQ(shadow_ratio(Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(2, -1, 0.5), 0), Eigen::Vector3d(0, 1, 0.5));
+}
+
+TEST(LightIntegrator, DistantMethodsAgreeForADistantField) {
+  // An environment map is distant by definition: the centre's view is every point's,
+  // so the distant method equals the near-field sum and its error estimate vanishes.
+  // SH9 of a smooth sky is within R&H's bound (9% at worst, about 1% for a sky).
+  const EnvironmentField field(sky(1.f, 256));
+  const Material matte = matte_material();
+  const ObjectScene scene({sphere({0, 0, 0.5}, 0.1, matte)});
+  const LightIntegrator uniform_dome(field, scene, 14, {IrradianceMethod::kUniformDome});
+  const LightIntegrator distant(field, scene, 14, {IrradianceMethod::kDistantEnvironment});
+  const LightIntegrator sh9(field, scene, 14, {IrradianceMethod::kSh9});
+  EXPECT_LT(distant.distant_environment_error(0), 1e-9);
+  for (const Eigen::Vector3d& d : {Eigen::Vector3d(0, -1, 0), Eigen::Vector3d(0, -1, -0.5).normalized()}) {
+    const auto hit = scene.intersect(Ray{Eigen::Vector3d(0, 0, 0.5) - 2 * d, d});
+    ASSERT_TRUE(hit);
+    const double reference = uniform_dome.shade(*hit, -d).x();
+    EXPECT_NEAR(distant.shade(*hit, -d).x(), reference, 1e-6 * reference);
+    EXPECT_NEAR(sh9.shade(*hit, -d).x(), reference, 0.09 * reference);
+  }
+  EXPECT_THROW(LightIntegrator(field, ObjectScene({sphere({0, 0, 0.5}, 0.1, shiny_metal_material())}), 4,
+                               {IrradianceMethod::kSh9}),
+               Error);
+}
+
+TEST(LightIntegrator, DistantErrorGrowsWithTheObjectAgainstItsDistance) {
+  RadianceMap map = box_map(1.f);
+  for (std::size_t i = 0; i < map.vertices.size(); ++i) {
+    if (map.vertices[i].z() > 1.9) map.vertex_radiance_rgb[i] *= 20.f;  // a bright ceiling
+  }
+  const MapRadianceField field(map);
+  const ObjectScene small({sphere({0, 0, 0.5}, 0.05, matte_material())});
+  const ObjectScene large({sphere({0, 0, 0.5}, 0.8, matte_material())});
+  const LightIntegrator a(field, small, 10, {IrradianceMethod::kDistantEnvironment});
+  const LightIntegrator b(field, large, 10, {IrradianceMethod::kDistantEnvironment});
+  EXPECT_LT(a.distant_environment_error(0), b.distant_environment_error(0));
+  EXPECT_LT(a.distant_environment_error(0), 0.05);
+}
+
+// The box room with a lamp: a 0.6 m square panel 5 cm below the ceiling, facing down,
+// `lamp` times as bright as the walls.
+RadianceMap lamp_room(float lamp) {
+  RadianceMap map = box_map(1.f);
+  const int base = static_cast<int>(map.vertices.size());
+  for (const auto& [x, y] : {std::pair{-0.3, -0.3}, std::pair{0.3, -0.3}, std::pair{0.3, 0.3}, std::pair{-0.3, 0.3}}) {
+    map.vertices.emplace_back(x + 0.4, y, 1.95);
+    map.vertex_radiance_rgb.push_back(Eigen::Vector3f::Constant(lamp));
+  }
+  // Counter-clockwise seen from below: the normal points down, into the room.
+  map.triangles.emplace_back(base, base + 2, base + 1);
+  map.triangles.emplace_back(base, base + 3, base + 2);
+  map.triangle_confidence.resize(map.triangles.size(), 1.f);
+  map.triangle_source.resize(map.triangles.size(), TriangleSource::kStereo);
+  return map;
+}
+
+TEST(LightIntegrator, ImportanceMatchesTheConvergedDomeWithFewerRays) {
+  const RadianceMap map = lamp_room(200.f);
+  const MapRadianceField field(map);
+  const ObjectScene scene({sphere({0, 0, 0.3}, 0.1, matte_material()), sphere({0.25, 0.1, 0.2}, 0.05, matte_material())});
+  const std::vector<IrradianceMethod> uniform(2, IrradianceMethod::kUniformDome);
+  const LightIntegrator reference(field, scene, 48, uniform);
+  const LightIntegrator importance(field, scene, 4, std::vector<IrradianceMethod>(2, IrradianceMethod::kImportance));
+  const LightIntegrator paper(field, scene, 14, uniform);
+  EXPECT_GT(importance.bright_patch_count(0), 10u);
+  double worst = 0;
+  std::size_t importance_rays = 0, paper_rays = 0;
+  int points = 0;
+  for (const Eigen::Vector3d& d : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0.6, 0.8, 0),
+                                   Eigen::Vector3d(0.5, 0.5, 0.7).normalized(), Eigen::Vector3d(-0.3, 0.2, 0.93).normalized()}) {
+    const Eigen::Vector3d p = Eigen::Vector3d(0, 0, 0.3) + 0.1 * d;
+    const Eigen::Vector3d truth = reference.irradiance(p, d, true);
+    const Eigen::Vector3d e = importance.irradiance_by_method(0, p, d, true, &importance_rays);
+    paper.irradiance(p, d, true, &paper_rays);
+    worst = std::max(worst, std::abs(e.x() - truth.x()) / truth.x());
+    ++points;
+  }
+  // The ν = 48 reference itself resolves the lamp's outline to about 0.3% (its spacing
+  // against the panel's angular size); importance adds the coarse dome's error on the
+  // dim walls' parallax correction.
+  constexpr double kImportanceTolerance = 0.02;
+  EXPECT_LT(worst, kImportanceTolerance);
+  EXPECT_LT(importance_rays * 4, paper_rays);
+}
+
+TEST(MethodChoice, NoBudgetKeepsThePaperAndABudgetPicksTheCheapest) {
+  const EnvironmentField field(uniform(1.f));
+  // Far apart: neither shadows the other, so SH9 (which has no shadows) is exact too.
+  const ObjectScene scene({sphere({0, 0, 0.5}, 0.1, matte_material()), sphere({50, 0, 0.5}, 0.1, shiny_metal_material())});
+  RenderOptions options;
+  options.dome_frequency = 10;
+  const MethodChoice paper = choose_methods(field, scene, options);
+  EXPECT_EQ(paper.dome_frequency, 10);
+  EXPECT_EQ(paper.methods, std::vector<IrradianceMethod>(2, IrradianceMethod::kUniformDome));
+  // A uniform environment: SH9 is exact for the matte sphere, the distant environment
+  // for both (only their shadows on each other cost rays).
+  options.irradiance_rel_error = 0.02;
+  const MethodChoice budget = choose_methods(field, scene, options);
+  EXPECT_TRUE(budget.met);
+  EXPECT_EQ(budget.methods[0], IrradianceMethod::kSh9);
+  EXPECT_EQ(budget.methods[1], IrradianceMethod::kDistantEnvironment);
+  EXPECT_LE(budget.estimated_rel_error[0], 0.02);
+  EXPECT_LE(budget.estimated_rel_error[1], 0.02);
+  EXPECT_FALSE(budget.summary.empty());
+}
+
+TEST(PhotometricLink, BoardWhiteOverItsIrradianceGivesTheScale) {
+  const TsaiCamera camera = look_at_camera({0, -0.5, 0.5}, {0, 0, 0}, {0, 0, 1}, 300, 320, 240);
+  const ResponseLut srgb = ResponseLut::srgb();
+  cv::Mat frame(240, 320, CV_8UC3, cv::Scalar(30, 30, 30));
+  // The board's outline in the image, white (B, G, R codes) with a few dark dots.
+  std::vector<cv::Point> outline;
+  for (const auto& [sx, sy] : {std::pair{-1, -1}, std::pair{1, -1}, std::pair{1, 1}, std::pair{-1, 1}}) {
+    const Eigen::Vector2d px = camera.project(Eigen::Vector3d(0.1 * sx, 0.1 * sy, 0));
+    outline.emplace_back(static_cast<int>(px.x()), static_cast<int>(px.y()));
+  }
+  cv::fillConvexPoly(frame, outline, cv::Scalar(180, 200, 220));
+  const Eigen::Vector2d centre = camera.project(Eigen::Vector3d::Zero());
+  cv::circle(frame, cv::Point(static_cast<int>(centre.x()), static_cast<int>(centre.y())), 6, cv::Scalar(10, 10, 10), -1);
+  const Eigen::Vector3d e(2, 3, 4);
+  const Result<PhotometricLink> link = photometric_link_from_board(frame, srgb, camera, {0.1, 0.1}, 0.8, e);
+  ASSERT_TRUE(link.ok()) << link.error().message;
+  EXPECT_GT(link->pixels, 1000);
+  EXPECT_FLOAT_EQ(link->scale[0], static_cast<float>(srgb.to_linear(220) / (0.8 * 2 / std::numbers::pi)));
+  EXPECT_FLOAT_EQ(link->scale[2], static_cast<float>(srgb.to_linear(180) / (0.8 * 4 / std::numbers::pi)));
+  // A board outside the image, or no light on it, is bad input.
+  EXPECT_FALSE(photometric_link_from_board(frame, srgb, camera, {0.1, 0.1}, 0.8, Eigen::Vector3d::Zero()).ok());
+  const TsaiCamera away = look_at_camera({0, -0.5, 0.5}, {0, -1.5, 0.5}, {0, 0, 1}, 300, 320, 240);
+  EXPECT_FALSE(photometric_link_from_board(frame, srgb, away, {0.1, 0.1}, 0.8, e).ok());
+}
+
+TEST(Probe, BoxRoomProbeSeesTheWallsAndRoundTrips) {
+  const RadianceMap map = box_map(3.f);
+  const MapRadianceField field(map);
+  const Eigen::Vector3d at(0.5, -0.5, 0.2);
+  const ExrImage probe = render_probe(field, at, {.width = 64, .samples_per_axis = 2});
+  ASSERT_EQ(probe.bgr.size(), cv::Size(64, 32));
+  const ExrPlane* distance = probe.plane("distance_m");
+  ASSERT_NE(distance, nullptr);
+  double min_value, max_value;
+  cv::minMaxLoc(probe.bgr.reshape(1), &min_value, &max_value);
+  EXPECT_FLOAT_EQ(static_cast<float>(min_value), 3.f);
+  EXPECT_FLOAT_EQ(static_cast<float>(max_value), 3.f);
+  // The top row looks (almost) straight up at the ceiling, 1.8 m above: the pixel's
+  // rays lean by at most 1/32 of π.
+  EXPECT_NEAR(distance->values.at<float>(0, 10), 1.8, 1.8 * (1 / std::cos(std::numbers::pi / 32) - 1) + 1e-4);
+  // SH9 of the probe: a uniform environment.
+  const Sh9 sh = EnvironmentMap(probe.bgr).sh9();
+  EXPECT_NEAR(sh.coefficients[0].x(), 3 * std::sqrt(4 * std::numbers::pi), 1e-4);
+  // EXR round trip.
+  const auto file = std::filesystem::temp_directory_path() / "omnilux_probe_test.exr";
+  ASSERT_TRUE(write_exr(file, probe).ok());
+  const Result<ExrImage> back = read_exr(file);
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(cv::norm(back->bgr, probe.bgr, cv::NORM_INF), 0);
+  ASSERT_NE(back->plane("distance_m"), nullptr);
+  EXPECT_EQ(cv::norm(back->plane("distance_m")->values, distance->values, cv::NORM_INF), 0);
+  std::filesystem::remove(file);
+}
+
+TEST(Probe, MatchesTheEnvironmentItWasRenderedFrom) {
+  cv::Mat m(32, 64, CV_32FC3);
+  for (int r = 0; r < 32; ++r)
+    for (int c = 0; c < 64; ++c) m.at<cv::Vec3f>(r, c) = cv::Vec3f(0.1f * r, 0.05f * c, 1.f);
+  const EnvironmentField field{EnvironmentMap(m)};
+  const ExrImage probe = render_probe(field, Eigen::Vector3d(1, 2, 3), {.width = 64, .samples_per_axis = 1});
+  // One ray per pixel through its centre: the bilinear lookup at a pixel centre is the
+  // pixel (columns wrap).
+  EXPECT_LT(cv::norm(probe.bgr, m, cv::NORM_INF), 1e-5);
+}
+
+TEST(RenderLayers, SphereOnTheTableCoversItsDiscAndCastsAShadow) {
+  const EnvironmentField field(sky(1.f, 128));
+  const double radius = 0.05;
+  const ObjectScene scene({sphere({0, 0, radius}, radius, matte_material())});
+  const LightIntegrator integrator(field, scene, 8, {IrradianceMethod::kUniformDome});
+  const TsaiCamera camera = look_at_camera({0, -0.6, 0.4}, {0, 0, 0.03}, {0, 0, 1}, 200, 120, 90);
+  RenderOptions options;
+  options.edge_samples = 4;
+  options.threads = 2;
+  RenderStats stats;
+  const Layers layers = render_layers(integrator, scene, camera, options, &stats);
+  layers.check();
+  EXPECT_GT(stats.object_pixels, 0u);
+  EXPECT_GT(stats.edge_pixels, 0u);
+  // Coverage sums to the sphere's projected area: a disc of angular radius
+  // asin(r / d) seen from distance d, ≈ π (f r / d)² pixels (the disc is near the
+  // image centre, so the pinhole's stretch off-axis is small).
+  const double d = (Eigen::Vector3d(0, -0.6, 0.4) - Eigen::Vector3d(0, 0, radius)).norm();
+  const double expected = std::numbers::pi * std::pow(200 * std::tan(std::asin(radius / d)), 2);
+  EXPECT_NEAR(cv::sum(layers.coverage)[0], expected, 0.05 * expected);
+  // Fractional coverage exists only on the rim.
+  int partial = 0;
+  for (int y = 0; y < layers.coverage.rows; ++y)
+    for (int x = 0; x < layers.coverage.cols; ++x) {
+      const float c = layers.coverage.at<float>(y, x);
+      partial += c > 0 && c < 1;
+    }
+  EXPECT_GT(partial, 0);
+  EXPECT_LT(partial, static_cast<int>(stats.edge_pixels) + 1);
+  // The contact point under the sphere is in deep shadow; a far corner of the table is not.
+  // Beside the foot, 0.06 m from the sphere's axis: the sphere fills a cone of
+  // half-angle asin(0.05 / 0.078) = 40° at 40° elevation, about a quarter of the sky's
+  // projected solid angle; a far corner of the table is not shadowed.
+  const Eigen::Vector2d beside = camera.project(Eigen::Vector3d(0.06, 0, 0));
+  const cv::Vec3f deep = layers.shadow_ratio.at<cv::Vec3f>(static_cast<int>(std::lround(beside.y())),
+                                                            static_cast<int>(std::lround(beside.x())));
+  EXPECT_LT(deep[1], 0.85f);
+  EXPECT_GT(deep[1], 0.5f);
+  EXPECT_GT(layers.shadow_ratio.at<cv::Vec3f>(layers.shadow_ratio.rows - 1, 0)[1], 0.97f);
+  EXPECT_FALSE(layers.bounds.empty());
+}
+
+TEST(RenderLayers, DarkRoomCastsNoShadow) {
+  const EnvironmentField field(uniform(0.f));
+  const ObjectScene scene({sphere({0, 0, 0.05}, 0.05, matte_material())});
+  const LightIntegrator integrator(field, scene, 4, {IrradianceMethod::kUniformDome});
+  const TsaiCamera camera = look_at_camera({0, -0.6, 0.4}, {0, 0, 0.03}, {0, 0, 1}, 100, 60, 45);
+  const Layers layers = render_layers(integrator, scene, camera, RenderOptions{});
+  for (int y = 0; y < layers.shadow_ratio.rows; ++y)
+    for (int x = 0; x < layers.shadow_ratio.cols; ++x) {
+      const cv::Vec3f s = layers.shadow_ratio.at<cv::Vec3f>(y, x);
+      ASSERT_TRUE(std::isfinite(s[0]) && s[0] == 1.f) << x << " " << y;
+    }
+}
+
+}  // namespace
+}  // namespace omnilux
