@@ -24,8 +24,10 @@ omnilux_library(daemon
     commands/calibrate.cpp
     commands/cameras.cpp
     commands/check_config.cpp
+    commands/composite.cpp
     commands/hdr.cpp
     commands/map.cpp
+    commands/probe.cpp
     commands/record.cpp
     commands/sim.cpp
     progress_bar.cpp

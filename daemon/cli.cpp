@@ -25,8 +25,8 @@ const std::vector<CommandInfo>& command_table() {
        make_calibrate_command},
       {"hdr", "Recover the response curve and merge a shutter bracket into an HDR image.", make_hdr_command},
       {"map", "Build the radiance map from the two HDR fisheye images of a recording.", make_map_command},
-      {"composite", "Composite the virtual objects into a recorded viewport frame.", nullptr},
-      {"probe", "Render the radiance map as an equirectangular environment map seen from a point.", nullptr},
+      {"composite", "Composite the virtual objects into a recorded viewport frame.", make_composite_command},
+      {"probe", "Render the radiance map as an equirectangular environment map seen from a point.", make_probe_command},
       {"bench", "Run a speed-against-error benchmark of one stage.", make_bench_command},
       {"check-config", "Validate a config file and print the effective configuration.", make_check_config_command},
   };

@@ -37,8 +37,10 @@ std::unique_ptr<Command> make_bench_command();
 std::unique_ptr<Command> make_calibrate_command();
 std::unique_ptr<Command> make_cameras_command();
 std::unique_ptr<Command> make_check_config_command();
+std::unique_ptr<Command> make_composite_command();
 std::unique_ptr<Command> make_hdr_command();
 std::unique_ptr<Command> make_map_command();
+std::unique_ptr<Command> make_probe_command();
 std::unique_ptr<Command> make_record_command();
 std::unique_ptr<Command> make_sim_command();
 

@@ -1,0 +1,162 @@
+// omnilux composite: the virtual objects of a config, shaded by a radiance map and
+// casting their shadows, composited into one recorded viewport frame, offline.
+#include <cstdio>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "config/loader.h"
+#include "core/error.h"
+#include "daemon/command.h"
+#include "daemon/runtime/frame_convert.h"
+#include "drivers/recording.h"
+#include "pipeline/radiance_map_io.h"
+#include "render/compositor.h"
+#include "render/layer_renderer.h"
+#include "render/object_mesh.h"
+#include "render/photometric_link.h"
+
+namespace omnilux {
+namespace {
+
+int failed(const Failure& f) {
+  std::fprintf(stderr, "omnilux composite: %s\n", f.message.c_str());
+  return exit_status(f.code);
+}
+
+class CompositeCommand : public Command {
+ public:
+  void configure(CLI::App& app) override {
+    app.add_option("--recording", recording_dir_, "Recording folder with viewport frames")->required();
+    app.add_option("--map", map_dir_, "radiance_map/ folder (omnilux map --out)")->required();
+    app.add_option("--config", config_file_, "Rig config: [[objects]], [render], [board], the viewport camera")
+        ->required();
+    app.add_option("--out", out_, "Composite to write (PNG)")->required();
+    app.add_option("--frame", frame_index_, "Index of the viewport frame in the recording")->check(CLI::NonNegativeNumber);
+    app.add_option("--camera", camera_file_,
+                   "Viewport calibration JSON (omnilux calibrate); default: the viewport camera's intrinsics_file");
+    app.add_option("--layers", layers_file_, "Also write the layers as EXR (object radiance, coverage, shadow ratio)");
+    app.add_option("--response", response_, "Viewport response: srgb, linear or a gamma such as 2.2")
+        ->default_val("srgb");
+    app.add_option("--photometric-scale", fixed_scale_,
+                   "Viewport linear value per unit of map radiance; 0: derive it from the board (default)")
+        ->default_val(0.0);
+  }
+
+  int run() override {
+    const Result<RigConfig> config = load_config(config_file_);
+    if (!config.ok()) return failed(config.error());
+    const CameraOptions* viewport_options = nullptr;
+    for (const CameraOptions& c : config->cameras) {
+      if (c.role == CameraRole::kViewport) viewport_options = &c;
+    }
+    std::string camera_file = camera_file_;
+    if (camera_file.empty() && viewport_options && !viewport_options->intrinsics_file.empty()) {
+      camera_file = resolve_config_path(config_file_, viewport_options->intrinsics_file).string();
+    }
+    if (camera_file.empty()) {
+      std::fprintf(stderr,
+                   "omnilux composite: %s: cameras[].intrinsics_file: the viewport camera has no calibration; give "
+                   "--camera (omnilux calibrate writes one)\n",
+                   config_file_.c_str());
+      return 2;
+    }
+    const Result<TsaiCamera> camera = load_tsai_camera(camera_file);
+    if (!camera.ok()) return failed(camera.error());
+
+    const ResponseLut response = parse_response();
+    const Result<Recording> recording = Recording::open(recording_dir_);
+    if (!recording.ok()) return failed(recording.error());
+    const RecordedFrame* frame_info = nullptr;
+    for (const RecordedCamera& c : recording->manifest().cameras) {
+      if (c.role != CameraRole::kViewport) continue;
+      const auto frames = recording->manifest().frames_of(c.name, FrameRole::kViewport);
+      if (frame_index_ < frames.size()) frame_info = &recording->manifest().frames[frames[frame_index_]];
+      break;
+    }
+    if (!frame_info) {
+      std::fprintf(stderr, "omnilux composite: %s: manifest.json: no viewport frame %zu\n", recording_dir_.c_str(),
+                   frame_index_);
+      return 2;
+    }
+    const Result<cv::Mat> native = recording->load_image(*frame_info);
+    if (!native.ok()) return failed(native.error());
+    const Result<cv::Mat> frame = to_bgr8(*native, frame_info->pixel_format);
+    if (!frame.ok()) return failed(frame.error());
+    TsaiCamera viewport = *camera;
+    if (viewport.intrinsics.width == 0) {
+      viewport.intrinsics.width = frame->cols;
+      viewport.intrinsics.height = frame->rows;
+    }
+    if (viewport.intrinsics.width != frame->cols || viewport.intrinsics.height != frame->rows) {
+      std::fprintf(stderr, "omnilux composite: %s: image_size %dx%d, but the frame is %dx%d\n", camera_file.c_str(),
+                   viewport.intrinsics.width, viewport.intrinsics.height, frame->cols, frame->rows);
+      return 2;
+    }
+
+    const Result<RadianceMap> map = load_radiance_map(map_dir_);
+    if (!map.ok()) return failed(map.error());
+    std::vector<VirtualObject> objects =
+        build_objects(config->objects, std::filesystem::path(config_file_).parent_path());
+    ViewportRender render = render_viewport(*map, viewport, std::move(objects), config->render);
+
+    if (fixed_scale_ > 0) {
+      render.layers.photometric_scale.fill(static_cast<float>(fixed_scale_));
+    } else {
+      const BoardOptions& board = config->board;
+      const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
+      const Result<PhotometricLink> link = photometric_link_from_board(
+          *frame, response, viewport, half, board.albedo, map_table_irradiance(*map, Eigen::Vector3d::Zero()));
+      if (!link.ok()) return failed(link.error());
+      render.layers.photometric_scale = link->scale;
+      std::printf("photometric link: board white %.4g %.4g %.4g (linear) over %d pixels, E %.4g %.4g %.4g -> scale "
+                  "%.4g %.4g %.4g\n",
+                  link->board_linear.x(), link->board_linear.y(), link->board_linear.z(), link->pixels,
+                  link->board_irradiance.x(), link->board_irradiance.y(), link->board_irradiance.z(), link->scale[0],
+                  link->scale[1], link->scale[2]);
+    }
+    const Compositor compositor(render.layers, response);
+    cv::Mat out;
+    compositor.composite(*frame, out);
+    if (!cv::imwrite(out_, out)) {
+      std::fprintf(stderr, "omnilux composite: %s: cannot write the composite\n", out_.c_str());
+      return 1;
+    }
+    if (!layers_file_.empty()) {
+      if (const Status saved = save_layers(layers_file_, render.layers); !saved.ok()) return failed(saved.error());
+    }
+    std::printf("%s: %dx%d, %zu object pixels, %zu edge pixels, %zu rays, %.2f s (%s)\n", out_.c_str(), out.cols,
+                out.rows, render.stats.object_pixels, render.stats.edge_pixels, render.stats.rays,
+                render.stats.seconds, render.choice.summary.c_str());
+    return 0;
+  }
+
+ private:
+  ResponseLut parse_response() const {
+    if (response_ == "srgb") return ResponseLut::srgb();
+    if (response_ == "linear") return ResponseLut::linear();
+    try {
+      std::size_t used = 0;
+      const double gamma = std::stod(response_, &used);
+      if (used == response_.size() && gamma > 0) return ResponseLut::gamma(gamma);
+    } catch (const std::exception&) {
+    }
+    throw Error(ErrorCode::kInvalidArgument, "--response: '" + response_ + "' is not srgb, linear or a gamma > 0");
+  }
+
+  std::string recording_dir_;
+  std::string map_dir_;
+  std::string config_file_;
+  std::string out_;
+  std::size_t frame_index_ = 0;
+  std::string camera_file_;
+  std::string layers_file_;
+  std::string response_ = "srgb";
+  double fixed_scale_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> make_composite_command() { return std::make_unique<CompositeCommand>(); }
+
+}  // namespace omnilux
