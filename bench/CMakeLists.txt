@@ -7,6 +7,7 @@ omnilux_library(bench
     composite_bench.cpp
     hdr_bench.cpp
     map_bench.cpp
+    render_bench.cpp
     stages.cpp
   PUBLIC_LINKS
     omnilux::config nlohmann_json::nlohmann_json)

@@ -15,6 +15,7 @@ const std::vector<Stage>& stages() {
       {"hdr", "Response recovery and HDR merge against OpenCV's CalibrateDebevec/MergeDebevec and Robertson",
        run_hdr_bench},
       {"map", "Radiance map build: time per stage, match precision/recall, lamp-corner, room-size and table-irradiance errors", run_map_bench},
+      {"render", "Irradiance, shading and table shadows per method (uniform dome, importance, distant-env, sh9, budget) against a nu=64 dome", run_render_bench},
   };
   return table;
 }

@@ -15,5 +15,7 @@ Report run_composite_bench(const Options& options);
 Report run_hdr_bench(const Options& options);
 // The radiance-map build per stage, with its accuracy on a synthetic room.
 Report run_map_bench(const Options& options);
+// bench/render_bench.cpp: irradiance, shading and shadows by method against a converged dome.
+Report run_render_bench(const Options& options);
 
 }  // namespace omnilux::bench

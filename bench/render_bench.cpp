@@ -1,0 +1,302 @@
+// omnilux bench render: irradiance, shading and table shadows by every method of the
+// light integrator against a converged reference (the near-field uniform dome at
+// ν = 64), with the rays each traced and the time it took.
+//
+// The scene: the synthetic room of pipeline/map_synthetic.h (checkered walls, one
+// ceiling lamp 80 times the white walls) as a radiance map (its faces tessellated at
+// kBenchMapCellM with the room's radiance at the vertices), the table top at z = 0 and
+// three of the paper's test objects on it: a matte sphere, a shiny metal sphere and a
+// rough metal dodecahedron. Points: on every object's surface (irradiance with self-
+// and mutual shadowing, and Eq. 15 shading towards a viewport camera) and on the table
+// around them (the shadow ratio E2/E1 of Eq. 17).
+//
+// Rows: uniform-dome for ν in {4, 6, 8, 10, 14, 16, 32}; importance, distant-env and
+// sh9 at several coarse ν; budget (render.irradiance_rel_error = 0.01, the methods the
+// budget picks). Irradiance does not depend on the material, so the sh9 row's
+// irradiance is that of every object's points; its shading only the matte object's.
+// No sim truth is used (no sim scene in this build): psnr_* are not reported.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numbers>
+
+#include "bench/stages.h"
+#include "pipeline/map_synthetic.h"
+#include "pipeline/radiance_map.h"
+#include "render/layer_renderer.h"
+#include "render/map_radiance_field.h"
+#include "render/method_choice.h"
+
+namespace omnilux::bench {
+namespace {
+
+// The map's grid: fine against the 0.25 m checker and the 0.8 × 0.35 m lamp.
+constexpr double kBenchMapCellM = 0.05;
+constexpr int kReferenceFrequency = 64;
+
+RadianceMap synthetic_map(const SyntheticRoom& room) {
+  RadianceMap map;
+  const Eigen::Vector3d lo = room.min_m, hi = room.max_m;
+  // Each face as a grid; triangles wound counter-clockwise seen from inside.
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int side = 0; side < 2; ++side) {
+      const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+      const int na = std::max(1, static_cast<int>(std::ceil((hi[a] - lo[a]) / kBenchMapCellM)));
+      const int nb = std::max(1, static_cast<int>(std::ceil((hi[b] - lo[b]) / kBenchMapCellM)));
+      const int base = static_cast<int>(map.vertices.size());
+      for (int j = 0; j <= nb; ++j) {
+        for (int i = 0; i <= na; ++i) {
+          Eigen::Vector3d p;
+          p[axis] = side ? hi[axis] : lo[axis];
+          p[a] = lo[a] + (hi[a] - lo[a]) * i / na;
+          p[b] = lo[b] + (hi[b] - lo[b]) * j / nb;
+          map.vertices.push_back(p);
+          const cv::Vec3f bgr = room.radiance_at(p);
+          map.vertex_radiance_rgb.emplace_back(bgr[2], bgr[1], bgr[0]);
+        }
+      }
+      for (int j = 0; j < nb; ++j) {
+        for (int i = 0; i < na; ++i) {
+          const int v00 = base + j * (na + 1) + i, v10 = v00 + 1, v01 = v00 + na + 1, v11 = v01 + 1;
+          // (a, b, axis) is right-handed: the grid's normal is +axis; inside the room it
+          // must point to +axis on the low face and -axis on the high one.
+          if (side == 0) {
+            map.triangles.emplace_back(v00, v10, v11);
+            map.triangles.emplace_back(v00, v11, v01);
+          } else {
+            map.triangles.emplace_back(v00, v11, v10);
+            map.triangles.emplace_back(v00, v01, v11);
+          }
+        }
+      }
+    }
+  }
+  map.triangle_confidence.assign(map.triangles.size(), 1.f);
+  map.triangle_source.assign(map.triangles.size(), TriangleSource::kStereo);
+  map.ground_height_m = lo.z();
+  return map;
+}
+
+std::vector<VirtualObject> bench_objects(bool all_matte) {
+  std::vector<ObjectOptions> options(3);
+  options[0] = {.name = "matte-sphere", .primitive = Primitive::kSphere, .position_m = {0, 0, 0.05}, .scale_m = 0.05,
+                .material = matte_material()};
+  options[1] = {.name = "shiny-sphere", .primitive = Primitive::kSphere, .position_m = {0.13, 0.04, 0.04},
+                .scale_m = 0.04, .material = shiny_metal_material()};
+  options[2] = {.name = "rough-dodecahedron", .primitive = Primitive::kDodecahedron,
+                .position_m = {-0.12, 0.06, 0.045}, .rotation_deg = {0, 0, 20}, .scale_m = 0.045,
+                .material = rough_metal_material()};
+  if (all_matte) {
+    for (auto& o : options) o.material = matte_material();
+  }
+  return build_objects(options);
+}
+
+struct SurfacePoint {
+  ObjectHit hit;
+  Eigen::Vector3d view;  // towards the viewport camera
+};
+
+const Eigen::Vector3d kCamera(0.0, -0.6, 0.4);
+
+std::vector<SurfacePoint> surface_points(const ObjectScene& scene, int per_object) {
+  std::vector<SurfacePoint> points;
+  const double golden = std::numbers::pi * (3 - std::sqrt(5.0));
+  for (std::size_t k = 0; k < scene.objects().size(); ++k) {
+    const BoundingSphere& s = scene.bounds(k);
+    for (int i = 0; i < per_object; ++i) {
+      const double z = 1 - 2 * (i + 0.5) / per_object, r = std::sqrt(1 - z * z);
+      const Eigen::Vector3d d(r * std::cos(golden * i), r * std::sin(golden * i), z);
+      const auto hit = scene.intersect(Ray{s.centre + 3 * s.radius * d, -d});
+      if (!hit || hit->object != k || hit->point.z() < 1e-3) continue;  // the foot, on the table
+      const Eigen::Vector3d view = (kCamera - hit->point).normalized();
+      points.push_back({*hit, view});
+    }
+  }
+  return points;
+}
+
+std::vector<Eigen::Vector3d> table_points(const ObjectScene& scene, int per_object) {
+  std::vector<Eigen::Vector3d> points;
+  for (std::size_t k = 0; k < scene.objects().size(); ++k) {
+    const BoundingSphere& s = scene.bounds(k);
+    for (int i = 0; i < per_object; ++i) {
+      const double angle = 2 * std::numbers::pi * i / per_object * 3.7;
+      const double rho = s.radius * (1.05 + 3.0 * (i + 0.5) / per_object);
+      const Eigen::Vector3d p(s.centre.x() + rho * std::cos(angle), s.centre.y() + rho * std::sin(angle), 0);
+      bool inside = false;  // not under an object's foot
+      for (std::size_t j = 0; j < scene.objects().size(); ++j) {
+        inside |= (p - Eigen::Vector3d(scene.bounds(j).centre.x(), scene.bounds(j).centre.y(), 0)).norm() <
+                  0.9 * scene.bounds(j).radius;
+      }
+      if (!inside) points.push_back(p);
+    }
+  }
+  return points;
+}
+
+double rel(const Eigen::Vector3d& e, const Eigen::Vector3d& ref) {
+  const double s = ref.maxCoeff();
+  return s > 0 ? (e - ref).cwiseAbs().maxCoeff() / s : 0;
+}
+
+struct Truth {
+  std::vector<Eigen::Vector3d> irradiance, shading;
+  std::vector<Eigen::Vector3d> ratio;
+};
+
+struct Measured {
+  double time_ms = 0;
+  double rays_per_point = 0;
+  double irradiance_rel_mean = 0, irradiance_rel_max = 0;
+  double shading_rel_mean = 0;
+  double shadow_ratio_mae = -1;  // < 0: not measured
+  double shading_time_ms = 0;
+  double table_time_ms = 0;
+};
+
+Measured evaluate(const LightIntegrator& integrator, const std::vector<SurfacePoint>& points,
+                  const std::vector<Eigen::Vector3d>& table, const Truth& truth, int repeats, bool with_table,
+                  const std::vector<bool>& shade_mask) {
+  Measured m;
+  std::vector<Eigen::Vector3d> e(points.size());
+  std::size_t rays = 0;
+  m.time_ms = median_time_ms(repeats, [&] {
+    rays = 0;
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      e[i] = integrator.irradiance_by_method(points[i].hit.object, points[i].hit.point, points[i].hit.normal, true, &rays);
+    }
+  });
+  m.rays_per_point = static_cast<double>(rays) / points.size();
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const double r = rel(e[i], truth.irradiance[i]);
+    m.irradiance_rel_mean += r / points.size();
+    m.irradiance_rel_max = std::max(m.irradiance_rel_max, r);
+  }
+  std::vector<Eigen::Vector3d> s(points.size());
+  m.shading_time_ms = median_time_ms(std::max(1, repeats / 2), [&] {
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      if (shade_mask[i]) s[i] = integrator.shade(points[i].hit, points[i].view);
+    }
+  });
+  int shaded = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (!shade_mask[i]) continue;
+    m.shading_rel_mean += rel(s[i], truth.shading[i]);
+    ++shaded;
+  }
+  if (shaded) m.shading_rel_mean /= shaded;
+  if (with_table) {
+    std::vector<Eigen::Vector3d> ratio(table.size());
+    m.table_time_ms = median_time_ms(std::max(1, repeats / 2), [&] {
+      for (std::size_t i = 0; i < table.size(); ++i) {
+        const Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+        ratio[i] = shadow_ratio(integrator.table_irradiance(table[i], n), integrator.blocked_irradiance(table[i], n), 0);
+      }
+    });
+    m.shadow_ratio_mae = 0;
+    for (std::size_t i = 0; i < table.size(); ++i) {
+      m.shadow_ratio_mae += (ratio[i] - truth.ratio[i]).cwiseAbs().mean() / table.size();
+    }
+  }
+  return m;
+}
+
+Row make_row(const std::string& method, nlohmann::json params, const Measured& m) {
+  params["rays_per_point"] = m.rays_per_point;
+  params["shading_time_ms"] = m.shading_time_ms;
+  nlohmann::json error = {{"irradiance_rel_mean", m.irradiance_rel_mean},
+                          {"irradiance_rel_max", m.irradiance_rel_max},
+                          {"shading_rel_mean", m.shading_rel_mean}};
+  if (m.shadow_ratio_mae >= 0) {
+    error["shadow_ratio_mae"] = m.shadow_ratio_mae;
+    params["table_time_ms"] = m.table_time_ms;
+  }
+  return {method, params, m.time_ms, error};
+}
+
+}  // namespace
+
+Report run_render_bench(const Options& options) {
+  Report report("render");
+  report.set_plot_error("irradiance_rel_mean");
+  const int repeats = options.repeats > 0 ? options.repeats : (options.quick ? 1 : 3);
+  const SyntheticRoom room;
+  const RadianceMap map = synthetic_map(room);
+  const MapRadianceField field(map);
+  const ObjectScene scene(bench_objects(false));
+  const ObjectScene matte_scene(bench_objects(true));
+  const std::vector<SurfacePoint> points = surface_points(scene, options.quick ? 16 : 48);
+  const std::vector<Eigen::Vector3d> table = table_points(scene, options.quick ? 8 : 24);
+  std::vector<bool> shade_all(points.size(), true), shade_matte(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    shade_all[i] = points[i].hit.normal.dot(points[i].view) > 0.1;  // seen by the camera
+    shade_matte[i] = shade_all[i] && points[i].hit.object == 0;
+  }
+
+  const std::size_t count = scene.objects().size();
+  Truth truth;
+  {
+    const LightIntegrator reference(field, scene, kReferenceFrequency,
+                                    std::vector<IrradianceMethod>(count, IrradianceMethod::kUniformDome));
+    for (const SurfacePoint& p : points) {
+      truth.irradiance.push_back(reference.irradiance(p.hit.point, p.hit.normal, true));
+      truth.shading.push_back(reference.shade(p.hit, p.view));
+    }
+    for (const Eigen::Vector3d& p : table) {
+      const Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+      truth.ratio.push_back(shadow_ratio(reference.irradiance(p, n, false), reference.blocked_irradiance(p, n), 0));
+    }
+  }
+  const nlohmann::json common = {{"points", points.size()}, {"table_points", table.size()},
+                                 {"reference_nu", kReferenceFrequency}};
+  auto params_for = [&](int nu) {
+    nlohmann::json p = common;
+    p["nu"] = nu;
+    p["dome_nodes"] = GeodesicDome::node_count(nu);
+    return p;
+  };
+  auto run = [&](IrradianceMethod method, int nu) {
+    const bool sh9 = method == IrradianceMethod::kSh9;
+    const ObjectScene& s = sh9 ? matte_scene : scene;
+    const LightIntegrator integrator(field, s, nu, std::vector<IrradianceMethod>(count, method));
+    const bool table_too = method == IrradianceMethod::kUniformDome || method == IrradianceMethod::kImportance;
+    const Measured m = evaluate(integrator, points, table, truth, repeats, table_too, sh9 ? shade_matte : shade_all);
+    nlohmann::json params = params_for(nu);
+    if (method == IrradianceMethod::kImportance) {
+      std::size_t bright = 0;
+      for (std::size_t k = 0; k < count; ++k) bright += integrator.bright_patch_count(k);
+      params["bright_nu"] = kImportanceBrightFrequency;
+      params["dim_nu"] = kImportanceDimFrequency;
+      params["bright_patches_per_object"] = static_cast<double>(bright) / count;
+    }
+    if (sh9) params["shading_points"] = "matte object only";
+    report.add(make_row(std::string(method_name(method)), params, m));
+  };
+  const std::vector<int> uniform_nus = options.quick ? std::vector<int>{4, 8, 14} : std::vector<int>{4, 6, 8, 10, 14, 16, 32};
+  for (int nu : uniform_nus) run(IrradianceMethod::kUniformDome, nu);
+  for (int nu : options.quick ? std::vector<int>{3} : std::vector<int>{2, 3, 4, 6}) run(IrradianceMethod::kImportance, nu);
+  for (int nu : options.quick ? std::vector<int>{8} : std::vector<int>{6, 14, 32}) run(IrradianceMethod::kDistantEnvironment, nu);
+  for (int nu : options.quick ? std::vector<int>{8} : std::vector<int>{8, 32}) run(IrradianceMethod::kSh9, nu);
+
+  // The budget: what choose_methods picks for 1%, evaluated the same way.
+  RenderOptions render;
+  render.irradiance_rel_error = 0.01;
+  const auto start = std::chrono::steady_clock::now();
+  const MethodChoice choice = choose_methods(field, scene, render);
+  const double choice_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const LightIntegrator chosen(field, scene, choice.dome_frequency, choice.methods);
+  const Measured m = evaluate(chosen, points, table, truth, repeats, true, shade_all);
+  nlohmann::json params = params_for(choice.dome_frequency);
+  params["irradiance_rel_error_budget"] = render.irradiance_rel_error;
+  params["choice_ms"] = choice_ms;
+  params["budget_met"] = choice.met;
+  for (std::size_t k = 0; k < count; ++k) {
+    params["methods"][scene.objects()[k].name] = method_name(choice.methods[k]);
+    params["estimated_rel_error"][scene.objects()[k].name] = choice.estimated_rel_error[k];
+  }
+  report.add(make_row("budget", params, m));
+  return report;
+}
+
+}  // namespace omnilux::bench
