@@ -78,14 +78,23 @@ RadianceMap synthetic_map(const SyntheticRoom& room) {
 }
 
 std::vector<VirtualObject> bench_objects(bool all_matte) {
-  std::vector<ObjectOptions> options(3);
-  options[0] = {.name = "matte-sphere", .primitive = Primitive::kSphere, .position_m = {0, 0, 0.05}, .scale_m = 0.05,
-                .material = matte_material()};
-  options[1] = {.name = "shiny-sphere", .primitive = Primitive::kSphere, .position_m = {0.13, 0.04, 0.04},
-                .scale_m = 0.04, .material = shiny_metal_material()};
-  options[2] = {.name = "rough-dodecahedron", .primitive = Primitive::kDodecahedron,
-                .position_m = {-0.12, 0.06, 0.045}, .rotation_deg = {0, 0, 20}, .scale_m = 0.045,
-                .material = rough_metal_material()};
+  const auto object = [](std::string name, Primitive primitive, std::array<double, 3> position_m,
+                          std::array<double, 3> rotation_deg, double scale_m, Material material) {
+    ObjectOptions o;
+    o.name = std::move(name);
+    o.primitive = primitive;
+    o.position_m = position_m;
+    o.rotation_deg = rotation_deg;
+    o.scale_m = scale_m;
+    o.material = material;
+    return o;
+  };
+  std::vector<ObjectOptions> options = {
+      object("matte-sphere", Primitive::kSphere, {0, 0, 0.05}, {0, 0, 0}, 0.05, matte_material()),
+      object("shiny-sphere", Primitive::kSphere, {0.13, 0.04, 0.04}, {0, 0, 0}, 0.04, shiny_metal_material()),
+      object("rough-dodecahedron", Primitive::kDodecahedron, {-0.12, 0.06, 0.045}, {0, 0, 20}, 0.045,
+             rough_metal_material()),
+  };
   if (all_matte) {
     for (auto& o : options) o.material = matte_material();
   }

@@ -137,8 +137,8 @@ class LightIntegrator {
     std::vector<BrightPatch> bright;
   };
   struct Cone {
-    Eigen::Vector3d axis;
-    double cos_half;  // -1: every direction
+    Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
+    double cos_half = -1;  // -1: every direction
     bool contains(const Eigen::Vector3d& d) const { return d.dot(axis) >= cos_half; }
   };
 
