@@ -3,7 +3,9 @@
 function(omnilux_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
   if(OMNILUX_WERROR)
-    target_compile_options(${target} PRIVATE -Werror)
+    # GCC 12's -Wmaybe-uninitialized misfires on std::optional and Eigen expressions
+    # inlined across headers; it stays a warning, every other warning is an error.
+    target_compile_options(${target} PRIVATE -Werror -Wno-error=maybe-uninitialized)
   endif()
   if(OMNILUX_SANITIZE)
     list(JOIN OMNILUX_SANITIZE "," _san)
