@@ -8,6 +8,7 @@ omnilux_library(bench
     hdr_bench.cpp
     map_bench.cpp
     render_bench.cpp
+    sim_bench.cpp
     stages.cpp
   PUBLIC_LINKS
     omnilux::config nlohmann_json::nlohmann_json)

@@ -16,6 +16,7 @@ const std::vector<Stage>& stages() {
        run_hdr_bench},
       {"map", "Radiance map build: time per stage, match precision/recall, lamp-corner, room-size and table-irradiance errors", run_map_bench},
       {"render", "Irradiance, shading and table shadows per method (uniform dome, importance, distant-env, sh9, budget) against a nu=64 dome", run_render_bench},
+      {"sim", "Simulated rig: render time per frame for each camera kind, supersampling against a reference", run_sim_bench},
   };
   return table;
 }

@@ -18,4 +18,7 @@ Report run_map_bench(const Options& options);
 // bench/render_bench.cpp: irradiance, shading and shadows by method against a converged dome.
 Report run_render_bench(const Options& options);
 
+// bench/sim_bench.cpp: the simulator per camera kind, supersampling against a reference.
+Report run_sim_bench(const Options& options);
+
 }  // namespace omnilux::bench

@@ -1,0 +1,104 @@
+// omnilux bench sim: the simulator's cost per frame for each camera kind (viewport
+// background, viewport calibration frame, fisheye) on the default lab or --scene, and
+// what the n × n supersampling buys: each row's error is the mean relative difference
+// of its radiance image from a reference rendered with many more rays per pixel, in the
+// same run. The light bake (once per scene) and the sensor (once per live frame, from
+// the cached radiance) are rows of their own.
+#include <chrono>
+#include <cmath>
+#include <numbers>
+
+#include "bench/stages.h"
+#include "config/scene_loader.h"
+#include "sim/image_renderer.h"
+#include "sim/rig_cameras.h"
+#include "sim/sim_rig.h"
+
+namespace omnilux::bench {
+namespace {
+
+// Mean over pixels of |a - ref| / (ref + floor), green channel; the floor keeps black
+// pixels (outside the fisheye's circle) from dividing by zero.
+double mean_relative_error(const cv::Mat& a, const cv::Mat& ref) {
+  constexpr double kFloor = 1e-3;
+  double sum = 0;
+  for (int y = 0; y < ref.rows; ++y) {
+    for (int x = 0; x < ref.cols; ++x) {
+      const double r = ref.at<cv::Vec3f>(y, x)[1];
+      sum += std::abs(a.at<cv::Vec3f>(y, x)[1] - r) / (r + kFloor);
+    }
+  }
+  return sum / static_cast<double>(ref.total());
+}
+
+struct Kind {
+  std::string name;
+  int width = 0;
+  int height = 0;
+  bool board = false;
+  PixelRayFunction ray_of;
+};
+
+}  // namespace
+
+Report run_sim_bench(const Options& options) {
+  Report report("sim");
+  report.set_plot_error("mean_rel_error");
+  const int repeats = options.repeats > 0 ? options.repeats : (options.quick ? 1 : 3);
+  SceneOptions scene = options.scene_file.empty() ? builtin_lab_scene() : load_scene(options.scene_file).value();
+  if (options.quick) scene = scaled_scene(std::move(scene), 0.25);
+
+  // Once: building the scene (paint and bake) is what every run pays first.
+  const auto t0 = std::chrono::steady_clock::now();
+  auto rig = std::make_unique<SimRig>(scene);
+  const double build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const BakeStats& bake = rig->scene().bake_stats();
+  report.add({"scene-build", {{"scene", scene.name}, {"panels", rig->scene().panels().size()}}, build_ms, {}});
+  report.add({"light-bake", {{"scene", scene.name}, {"cells", bake.cells}, {"rays", bake.rays}}, bake.seconds * 1e3, {}});
+
+  const TsaiCamera& viewport = rig->viewport_camera();
+  const std::string tag = rig->position_tags().front();
+  const FisheyeCamera& fisheye = rig->fisheye_camera(tag);
+  const double half_fov = scene.fisheye.fov_deg * std::numbers::pi / 360;
+  auto viewport_ray = [&viewport](const Eigen::Vector2d& px) -> std::optional<Ray> {
+    return viewport.ray_through_pixel(px);
+  };
+  auto fisheye_ray = [&fisheye, half_fov](const Eigen::Vector2d& px) -> std::optional<Ray> {
+    const std::optional<double> theta = fisheye.theta_of_pixel(px);
+    if (!theta || *theta > half_fov) return std::nullopt;
+    return fisheye.ray(px);
+  };
+  const std::vector<Kind> kinds = {
+      {"viewport", scene.viewport.width, scene.viewport.height, false, viewport_ray},
+      {"calibration", scene.viewport.width, scene.viewport.height, true, viewport_ray},
+      {"fisheye", scene.fisheye.width, scene.fisheye.height, false, fisheye_ray},
+  };
+  const int reference_ss = options.quick ? 6 : 8;
+  for (const Kind& kind : kinds) {
+    RadianceRenderOptions r{kind.width, kind.height, reference_ss, kind.board, 99};
+    const cv::Mat reference = render_radiance(rig->scene(), kind.ray_of, r);
+    for (int ss : {1, 2, 4}) {
+      r.supersampling = ss;
+      r.seed = 1;
+      cv::Mat image;
+      const Timing t = time_runs(repeats, [&] { image = render_radiance(rig->scene(), kind.ray_of, r); });
+      report.add({kind.name + "-radiance",
+                  {{"width", kind.width}, {"height", kind.height}, {"supersampling", ss}, {"reference", reference_ss}},
+                  t.median_ms,
+                  {{"mean_rel_error", mean_relative_error(image, reference)}}});
+    }
+  }
+
+  // The sensor on a cached radiance image: the cost of every live frame of the sim backend.
+  const Timing vp = time_runs(repeats * 5, [&] {
+    (void)rig->viewport_frame(1, {scene.viewport.exposure_us, scene.viewport.gain}, false, scene.viewport.pixel_format);
+  });
+  report.add({"viewport-sensor", {{"width", scene.viewport.width}, {"height", scene.viewport.height}}, vp.median_ms, {}});
+  const Timing fe = time_runs(repeats * 5, [&] {
+    (void)rig->fisheye_frame(tag, 1, {scene.fisheye.exposures_us.front(), scene.fisheye.gain}, scene.fisheye.pixel_format);
+  });
+  report.add({"fisheye-sensor", {{"width", scene.fisheye.width}, {"height", scene.fisheye.height}}, fe.median_ms, {}});
+  return report;
+}
+
+}  // namespace omnilux::bench
