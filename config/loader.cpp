@@ -385,4 +385,23 @@ std::filesystem::path resolve_config_path(const std::filesystem::path& config_fi
   return (config_file.parent_path() / p).lexically_normal();
 }
 
+RigConfig with_resolved_paths(const RigConfig& config, const std::filesystem::path& config_file) {
+  const std::filesystem::path file = std::filesystem::absolute(config_file);
+  auto resolve = [&](std::string& value) {
+    if (!value.empty()) value = resolve_config_path(file, value).string();
+  };
+  RigConfig out = config;
+  resolve(out.daemon.state_dir);
+  for (CameraOptions& c : out.cameras) {
+    if (c.driver == DriverKind::kReplay || c.driver == DriverKind::kSim) resolve(c.device);
+    resolve(c.intrinsics_file);
+  }
+  resolve(out.map.flat_field_file);
+  for (ObjectOptions& o : out.objects) resolve(o.mesh_file);
+  for (OutputOptions& o : out.outputs) {
+    if (o.kind == OutputKind::kFiles) resolve(o.dir);
+  }
+  return out;
+}
+
 }  // namespace omnilux

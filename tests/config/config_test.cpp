@@ -276,5 +276,29 @@ TEST(Config, RelativePathsResolveAgainstTheConfigFolder) {
   EXPECT_EQ(resolve_config_path("config/examples/a.toml", "../../build/r"), fs::path("build/r"));
 }
 
+TEST(Config, WithResolvedPathsMakesFilePathsAbsoluteAndLeavesDeviceNamesAlone) {
+  const ConfigLoad load = parse_config(std::string(kValidRig) + R"(
+[[outputs]]
+kind = "files"
+dir = "out"
+
+[[outputs]]
+kind = "http"
+)", "rig.toml");
+  ASSERT_TRUE(load.ok()) << load.report();
+  RigConfig cfg = *load.config;
+  cfg.cameras[0].intrinsics_file = "viewport.json";
+  cfg.cameras[1].driver = DriverKind::kAravis;
+  cfg.cameras[1].device = "Basler-1234";  // a device id, not a path
+  const RigConfig r = with_resolved_paths(cfg, "/etc/omnilux/rig.toml");
+  EXPECT_EQ(r.daemon.state_dir, "/tmp/omnilux");  // absolute already
+  EXPECT_EQ(r.cameras[0].device, "/etc/omnilux/rec");
+  EXPECT_EQ(r.cameras[0].intrinsics_file, "/etc/omnilux/viewport.json");
+  EXPECT_EQ(r.cameras[1].device, "Basler-1234");
+  EXPECT_EQ(r.outputs[0].dir, "/etc/omnilux/out");
+  EXPECT_EQ(r.outputs[1].dir, cfg.outputs[1].dir);  // not a files output: untouched
+  EXPECT_TRUE(fs::path(with_resolved_paths(cfg, "rig.toml").cameras[0].device).is_absolute());
+}
+
 }  // namespace
 }  // namespace omnilux
