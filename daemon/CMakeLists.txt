@@ -2,20 +2,32 @@
 # benchmark measures and so sits below bench/, and the CLI above bench/.
 omnilux_library(runtime
   SOURCES
+    runtime/camera_worker.cpp
     runtime/composite_slot.cpp
+    runtime/compositor.cpp
     runtime/control_server.cpp
+    runtime/daemon.cpp
     runtime/error_log.cpp
+    runtime/files_output.cpp
     runtime/frame_convert.cpp
     runtime/latency_stats.cpp
     runtime/light_meter.cpp
+    runtime/map_builder.cpp
+    runtime/map_slot.cpp
     runtime/prometheus.cpp
     runtime/recorded_bracket.cpp
+    runtime/sato_pipeline.cpp
+    runtime/service.cpp
     runtime/service_notifier.cpp
     runtime/state_store.cpp
+    runtime/window_output.cpp
   PUBLIC_LINKS
     omnilux::config nlohmann_json::nlohmann_json
   PRIVATE_LINKS
     PkgConfig::HTTPLIB PkgConfig::SYSTEMD)
+if(OMNILUX_HAVE_GLFW)
+  target_link_libraries(omnilux_runtime PRIVATE glfw OpenGL::GL)
+endif()
 
 omnilux_library(daemon
   SOURCES
@@ -29,6 +41,7 @@ omnilux_library(daemon
     commands/map.cpp
     commands/probe.cpp
     commands/record.cpp
+    commands/run.cpp
     commands/sim.cpp
     progress_bar.cpp
   PUBLIC_LINKS

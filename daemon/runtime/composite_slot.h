@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -21,6 +22,8 @@ struct Composite {
   std::int64_t done_ns = 0;        // when the composite was ready (steady clock)
   bool with_layers = false;        // false: the live frame shown as is (no map yet)
   std::uint64_t map_generation = 0;  // which published map state was applied; 0 none
+  // 8-bit code -> linear value of the viewport (256 entries), for linear outputs; null: sRGB.
+  std::shared_ptr<const std::vector<float>> linear_lut;
 };
 
 class CompositeSlot {

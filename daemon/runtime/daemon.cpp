@@ -1,0 +1,695 @@
+#include "daemon/runtime/daemon.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <future>
+
+#include <fmt/format.h>
+
+#include "core/log.h"
+#include "daemon/runtime/frame_convert.h"
+#include "daemon/runtime/light_meter.h"
+#include "daemon/runtime/prometheus.h"
+#include "omnilux/build_config.h"
+
+namespace omnilux {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::shared_ptr<spdlog::logger> logger() {
+  static const auto log = module_logger("daemon");
+  return log;
+}
+
+// How often a wait on another thread's answer checks for shutdown.
+constexpr std::chrono::milliseconds kStopPoll{50};
+
+template <class T>
+Result<T> await(std::future<Result<T>>& future, const std::stop_token& stop) {
+  while (future.wait_for(kStopPoll) != std::future_status::ready) {
+    if (stop.stop_requested()) return fail(ErrorCode::kCancelled, "stopped");
+  }
+  return future.get();
+}
+
+const OutputOptions* find_output(const RigConfig& config, OutputKind kind) {
+  for (const OutputOptions& o : config.outputs) {
+    if (o.kind == kind) return &o;
+  }
+  return nullptr;
+}
+
+nlohmann::json optional_number(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); }
+
+nlohmann::json record_json(const RebuildRecord& r) {
+  return {{"kind", r.kind},
+          {"trigger", r.trigger},
+          {"started_unix_ms", r.started_unix_ms},
+          {"duration_s", r.duration_s},
+          {"ok", r.ok},
+          {"error", r.error},
+          {"generation", r.generation},
+          {"saved_generation", r.saved_generation},
+          {"statistics", r.summary}};
+}
+
+// What the map depends on besides the objects and the render options: a change means a
+// full build, the others only a re-render.
+bool map_inputs_differ(const RigConfig& a, const RigConfig& b) {
+  if (!(a.board == b.board) || !(a.map == b.map)) return true;
+  auto camera_inputs = [](const RigConfig& c) {
+    std::vector<CameraOptions> cams = c.cameras;
+    for (CameraOptions& o : cams) o.exposure_us = o.gain = o.frame_rate_hz = 0;  // live-only settings
+    return cams;
+  };
+  return camera_inputs(a) != camera_inputs(b);
+}
+
+}  // namespace
+
+Daemon::Daemon(RigConfig config, RuntimeOptions options, RuntimeDependencies dependencies)
+    : options_(std::move(options)),
+      dependencies_(std::move(dependencies)),
+      config_(std::move(config)),
+      viewport_queue_(std::max<std::size_t>(options_.viewport_queue_frames, 1)) {
+  if (!dependencies_.make_camera) dependencies_.make_camera = omnilux::make_camera;
+  config_loaded_unix_ms_ = unix_now_ms();
+}
+
+Daemon::~Daemon() { stop(); }
+
+RigConfig Daemon::config() const {
+  std::lock_guard lock(config_mutex_);
+  return config_;
+}
+
+MapBuilderOptions Daemon::builder_options(const RigConfig& config) const {
+  MapBuilderOptions o;
+  o.rebuild_interval_s = config.map.rebuild_interval_s;
+  o.light_change_threshold = config.map.light_change_threshold;
+  o.metering_interval = options_.metering_interval;
+  return o;
+}
+
+std::shared_ptr<CameraWorker> Daemon::make_worker(const CameraOptions& options) {
+  CameraWorker::FrameHandler on_frame;
+  if (options.role == CameraRole::kViewport) {
+    on_frame = [this](Frame&& frame) {
+      // The builder reads the newest frame; the pixels are shared, never written.
+      latest_viewport_.store(std::make_shared<const Frame>(frame));
+      viewport_queue_.push(std::move(frame));
+    };
+  }
+  return std::make_shared<CameraWorker>(options, dependencies_.make_camera, options_.camera, std::move(on_frame),
+                                        errors_);
+}
+
+std::vector<std::shared_ptr<CameraWorker>> Daemon::workers() const {
+  std::lock_guard lock(workers_mutex_);
+  std::vector<std::shared_ptr<CameraWorker>> out;
+  for (const auto& [name, worker] : workers_) out.push_back(worker);
+  return out;
+}
+
+std::vector<CameraWorkerStatus> Daemon::camera_status() const {
+  std::vector<CameraWorkerStatus> out;
+  for (const auto& w : workers()) out.push_back(w->status());
+  return out;
+}
+
+void Daemon::load_state(MapPipeline& pipeline) {
+  struct Loaded {
+    std::shared_ptr<const MapState> state;
+    std::int64_t saved_unix_ms = 0;
+  };
+  std::vector<std::string> rejected;
+  auto loaded = load_newest<Loaded>(
+      *store_,
+      [&](const StateGeneration& g) -> Result<Loaded> {
+        Result<std::shared_ptr<const MapState>> state = pipeline.load(g.dir);
+        if (!state) return state.error();
+        return Loaded{std::move(state).value(), g.saved_unix_ms};
+      },
+      &rejected);
+  for (const std::string& why : rejected) errors_.report("state", "saved state not used: " + why, true);
+  if (!loaded) {
+    if (loaded.error().code == ErrorCode::kNotFound) {
+      logger()->info("no saved state in {}: the first map comes from the start-up build", store_->dir().string());
+    } else {
+      errors_.report("state", loaded.error().message, true);
+    }
+    return;
+  }
+  const auto published = maps_.publish(loaded->state, "loaded", "startup", loaded->saved_unix_ms);
+  logger()->info("saved state loaded: map generation {} (saved {} s ago)", published->generation,
+                 (unix_now_ms() - loaded->saved_unix_ms) / 1000);
+}
+
+Status Daemon::start_http(const RigConfig& config) {
+  if (config.daemon.http_listen.empty()) return {};
+  const auto hp = parse_host_port(config.daemon.http_listen);
+  if (!hp) return fail(ErrorCode::kInvalidInput, "daemon.http_listen: not HOST:PORT: " + config.daemon.http_listen);
+  ControlServerOptions o;
+  o.host = hp->host;
+  o.port = options_.http_port >= 0 ? options_.http_port : hp->port;
+  o.token = config.daemon.http_token;
+  if (const OutputOptions* http = find_output(config, OutputKind::kHttp)) {
+    o.images = true;
+    o.stream_fps = http->stream_fps;
+    o.jpeg_quality = http->jpeg_quality;
+  }
+  Result<std::unique_ptr<ControlServer>> server = ControlServer::start(o, *this);
+  if (!server) return server.error();
+  std::lock_guard lock(outputs_mutex_);
+  http_ = std::move(server).value();
+  return {};
+}
+
+void Daemon::build_outputs(const RigConfig& config, const RigConfig* previous) {
+  std::vector<std::shared_ptr<FilesOutput>> next;
+  std::vector<std::shared_ptr<FilesOutput>> retired;
+  {
+    std::lock_guard lock(outputs_mutex_);
+    std::vector<std::shared_ptr<FilesOutput>> old = files_;
+    for (const OutputOptions& o : config.outputs) {
+      if (o.kind != OutputKind::kFiles) continue;
+      // An output whose options did not change keeps running (and counting).
+      auto same = std::find_if(old.begin(), old.end(), [&](const auto& f) { return f && f->options() == o; });
+      if (previous && same != old.end()) {
+        next.push_back(*same);
+        *same = nullptr;
+      } else {
+        next.push_back(std::make_shared<FilesOutput>(o, o.dir, errors_));
+        logger()->info("files output: every {} composites to {} as {}", o.every_n, o.dir,
+                       o.format == ImageFileFormat::kExr ? "EXR" : "PNG");
+      }
+    }
+    for (auto& f : old) {
+      if (f) retired.push_back(f);
+    }
+    files_ = next;
+  }
+  std::vector<std::shared_ptr<CompositeSink>> sinks(next.begin(), next.end());
+  compositor_->set_sinks(std::move(sinks));
+  for (auto& f : retired) f->finish(nullptr);
+}
+
+Status Daemon::start() {
+  if (started_.exchange(true)) return fail(ErrorCode::kInternal, "the daemon is already started");
+  started_at_ = Clock::now();
+  const RigConfig config = this->config();
+  if (!dependencies_.make_pipeline) return fail(ErrorCode::kInternal, "no map pipeline factory");
+  Result<std::unique_ptr<MapPipeline>> made = dependencies_.make_pipeline(config, options_.config_file);
+  if (!made) return made.error();
+  std::shared_ptr<MapPipeline> pipeline = std::move(made).value();
+
+  store_ = std::make_shared<StateStore>(StateStore::choose_dir(config.daemon.state_dir));
+  if (Status s = store_->prepare(); !s) return s;
+  logger()->info("state folder {}", store_->dir().string());
+  if (options_.load_state) load_state(*pipeline);
+
+  compositor_ = std::make_unique<Compositor>(viewport_queue_, maps_, composites_, notifier_, errors_,
+                                             CompositorOptions{options_.max_frames, std::chrono::milliseconds(100)});
+  compositor_->set_on_finished([this] { finish(0); });
+  builder_ = std::make_unique<MapBuilder>(static_cast<CaptureRig&>(*this), maps_, errors_, notifier_, builder_options(config));
+  builder_->set_pipeline(pipeline);
+  builder_->set_store(store_);
+  if (options_.max_frames > 0) {
+    // A bounded run cannot go on without a map: report and end it.
+    builder_->set_on_failure([this](const RebuildRecord&) {
+      if (!maps_.current()) finish(1);
+    });
+  }
+  build_outputs(config, nullptr);
+
+  if (Status s = start_http(config); !s) return s;
+
+  {
+    std::lock_guard lock(workers_mutex_);
+    for (const CameraOptions& c : config.cameras) workers_[c.name] = make_worker(c);
+  }
+  for (const auto& w : workers()) w->start();
+  compositor_->start();
+  builder_->start();
+  if (options_.startup_rebuild) builder_->request(MapBuilder::Job::kBuild, "startup");
+  notifier_.status("starting: waiting for the first frame");
+  return {};
+}
+
+void Daemon::finish(int status) {
+  {
+    std::lock_guard lock(finished_mutex_);
+    if (finished_.load()) return;
+    exit_status_ = status;
+    finished_ = true;
+  }
+  finished_cv_.notify_all();
+}
+
+bool Daemon::wait_finished(std::chrono::milliseconds timeout) const {
+  std::unique_lock lock(finished_mutex_);
+  return finished_cv_.wait_for(lock, timeout, [&] { return finished_.load(); });
+}
+
+bool Daemon::stop(std::chrono::milliseconds budget) {
+  if (!started_.load() || stopped_.exchange(true)) return true;
+  const auto deadline = Clock::now() + budget;
+  notifier_.stopping();
+  logger()->info("stopping");
+
+  // Ask every thread first, so that they wind down together, then join in order.
+  if (builder_) builder_->request_stop();
+  const auto cameras = workers();
+  for (const auto& w : cameras) w->request_stop();
+  if (compositor_) compositor_->request_stop();
+  composites_.close();
+  {
+    std::unique_ptr<ControlServer> http;
+    {
+      std::lock_guard lock(outputs_mutex_);
+      http = std::move(http_);
+    }
+    if (http) http->stop();
+  }
+
+  bool in_time = true;
+  auto leave_behind = [&](auto& owner, const char* what) {
+    in_time = false;
+    logger()->error("{} did not stop within {} ms; leaving it behind", what, budget.count());
+    owner.release();  // destroying it would wait for the thread
+  };
+  if (compositor_ && !compositor_->join_until(deadline)) leave_behind(compositor_, "the compositor");
+  std::vector<std::shared_ptr<FilesOutput>> files;
+  {
+    std::lock_guard lock(outputs_mutex_);
+    files = files_;
+  }
+  const auto last = composites_.latest();
+  for (auto& f : files) f->finish(last);
+  for (const auto& w : cameras) {
+    if (!w->join_until(deadline)) {
+      in_time = false;
+      logger()->error("camera '{}' did not stop within {} ms; leaving it behind", w->options().name, budget.count());
+      new std::shared_ptr<CameraWorker>(w);  // keeps it alive for good: destroying it would wait
+    }
+  }
+  if (builder_ && !builder_->join_until(deadline)) leave_behind(builder_, "the map builder");
+  {
+    std::lock_guard lock(workers_mutex_);
+    if (in_time) workers_.clear();
+  }
+  logger()->info("stopped");
+  return in_time;
+}
+
+int Daemon::http_port() const {
+  std::lock_guard lock(outputs_mutex_);
+  return http_ ? http_->port() : 0;
+}
+
+void Daemon::reload_failed(const std::string& why) {
+  {
+    std::lock_guard lock(config_mutex_);
+    ++reloads_failed_;
+    last_reload_error_ = why;
+  }
+  errors_.report("config", "reload refused, the running configuration stays: " + why);
+}
+
+Status Daemon::reload(const RigConfig& next) {
+  if (!started_.load() || stopped_.load()) return fail(ErrorCode::kRuntime, "the daemon is not running");
+  const RigConfig old = config();
+  if (next == old) {
+    logger()->info("reload: the configuration did not change");
+    std::lock_guard lock(config_mutex_);
+    ++reloads_ok_;
+    return {};
+  }
+  notifier_.reloading();
+  const bool map_inputs = map_inputs_differ(old, next);
+  const bool rendering = !(old.objects == next.objects) || !(old.render == next.render);
+
+  // Everything that can fail comes first, so a failure changes nothing.
+  std::shared_ptr<MapPipeline> pipeline;
+  if (map_inputs || rendering) {
+    Result<std::unique_ptr<MapPipeline>> made = dependencies_.make_pipeline(next, options_.config_file);
+    if (!made) {
+      reload_failed(made.error().message);
+      notifier_.reloaded(status_line());
+      return made.error();
+    }
+    pipeline = std::move(made).value();
+  }
+
+  if (next.daemon.log_level != old.daemon.log_level) {
+    if (auto level = parse_log_level(next.daemon.log_level)) spdlog::set_level(*level);
+  }
+  if (next.daemon.state_dir != old.daemon.state_dir) {
+    auto store = std::make_shared<StateStore>(StateStore::choose_dir(next.daemon.state_dir));
+    if (Status s = store->prepare(); !s) {
+      errors_.report("state", s.error().message + "; keeping " + store_->dir().string());
+    } else {
+      store_ = store;
+      builder_->set_store(store);
+    }
+  }
+
+  // Cameras: restart only those whose options changed; the viewport queue stays, so
+  // the compositor shows the last frame until the new camera delivers.
+  std::vector<std::string> restarted;
+  {
+    std::vector<std::shared_ptr<CameraWorker>> retired;
+    std::vector<std::shared_ptr<CameraWorker>> fresh;
+    {
+      std::lock_guard lock(workers_mutex_);
+      for (auto it = workers_.begin(); it != workers_.end();) {
+        if (!next.find_camera(it->first) || !(*next.find_camera(it->first) == it->second->options())) {
+          retired.push_back(it->second);
+          it = workers_.erase(it);
+        } else {
+          ++it;
+        }
+      }
+      for (const CameraOptions& c : next.cameras) {
+        if (workers_.count(c.name)) continue;
+        auto worker = make_worker(c);
+        workers_[c.name] = worker;
+        fresh.push_back(worker);
+        restarted.push_back(c.name);
+      }
+    }
+    for (auto& w : retired) w->request_stop();
+    for (auto& w : retired) w->join();
+    for (auto& w : fresh) w->start();
+  }
+
+  // Outputs.
+  build_outputs(next, &old);
+  const OutputOptions* old_http = find_output(old, OutputKind::kHttp);
+  const OutputOptions* new_http = find_output(next, OutputKind::kHttp);
+  const bool http_changed = old.daemon.http_listen != next.daemon.http_listen ||
+                            old.daemon.http_token != next.daemon.http_token || (old_http == nullptr) != (new_http == nullptr) ||
+                            (old_http && new_http && !(*old_http == *new_http));
+  if (http_changed) {
+    std::unique_ptr<ControlServer> previous;
+    {
+      std::lock_guard lock(outputs_mutex_);
+      previous = std::move(http_);
+    }
+    if (previous) previous->stop();
+    if (Status s = start_http(next); !s) {
+      errors_.report("control API", s.error().message + "; trying the previous address again");
+      if (Status back = start_http(old); !back) errors_.report("control API", back.error().message);
+    }
+  }
+
+  {
+    std::lock_guard lock(config_mutex_);
+    config_ = next;
+    config_loaded_unix_ms_ = unix_now_ms();
+    ++reloads_ok_;
+  }
+  builder_->set_options(builder_options(next));
+  if (pipeline) {
+    builder_->set_pipeline(pipeline);
+    builder_->request(map_inputs ? MapBuilder::Job::kBuild : MapBuilder::Job::kRerender, "config");
+  }
+  logger()->info("configuration reloaded: {} camera(s) restarted{}{}{}", restarted.size(),
+                 restarted.empty() ? "" : " (" + fmt::format("{}", fmt::join(restarted, ", ")) + ")",
+                 http_changed ? ", control API restarted" : "",
+                 pipeline ? (map_inputs ? ", map rebuild queued" : ", map re-render queued") : "");
+  notifier_.reloaded(status_line());
+  return {};
+}
+
+// ---- CaptureRig ---------------------------------------------------------------------
+
+Result<std::vector<FisheyeBracket>> Daemon::capture(const std::stop_token& stop, const ProgressFn& progress) {
+  struct Planned {
+    std::string tag;
+    std::shared_ptr<CameraWorker> worker;
+    CapturePosition position;
+  };
+  std::vector<Planned> plan;
+  for (const auto& w : workers()) {
+    if (w->options().role != CameraRole::kFisheye) continue;
+    for (const CapturePosition& p : w->options().positions) plan.push_back({p.tag, w, p});
+  }
+  std::sort(plan.begin(), plan.end(), [](const Planned& a, const Planned& b) { return a.tag < b.tag; });
+  if (plan.size() < 2) {
+    return fail(ErrorCode::kInvalidInput, "the map needs fisheye captures at C1 and C2; the rig has " +
+                                              std::to_string(plan.size()));
+  }
+  std::vector<FisheyeBracket> captures;
+  for (std::size_t i = 0; i < plan.size(); ++i) {
+    const Planned& p = plan[i];
+    progress("capturing the bracket at " + p.tag + " (camera " + p.worker->options().name + ")",
+             static_cast<double>(i) / static_cast<double>(plan.size()));
+    auto future = p.worker->capture_bracket(p.tag);
+    Result<std::vector<Frame>> frames = await(future, stop);
+    if (!frames) {
+      return fail(frames.error().code, "bracket at " + p.tag + ": " + frames.error().message);
+    }
+    captures.push_back({p.worker->options().name, p.position, std::move(frames).value()});
+  }
+  progress("brackets captured", 1.0);
+  return captures;
+}
+
+std::optional<double> Daemon::meter(const std::stop_token& stop) {
+  for (const auto& w : workers()) {
+    const CameraOptions& o = w->options();
+    if (o.role != CameraRole::kFisheye || o.exposures_us.empty()) continue;
+    const double exposure_us = o.exposures_us[o.exposures_us.size() / 2];
+    auto future = w->metering_frame(exposure_us);
+    Result<Frame> frame = await(future, stop);
+    if (!frame) {
+      logger()->debug("no metering frame: {}", frame.error().message);
+      return std::nullopt;
+    }
+    Result<cv::Mat> bgr = to_bgr8(frame->image, frame->pixel_format);
+    if (!bgr) return std::nullopt;
+    return mean_log_radiance(*bgr, frame->exposure_us > 0 ? frame->exposure_us : exposure_us,
+                             frame->gain > 0 ? frame->gain : 1.0);
+  }
+  return std::nullopt;
+}
+
+std::shared_ptr<const Frame> Daemon::viewport_frame() { return latest_viewport_.load(); }
+
+// ---- ControlHandler -----------------------------------------------------------------
+
+nlohmann::json Daemon::request_rebuild() { return builder_->request(MapBuilder::Job::kBuild, "request"); }
+
+Result<std::vector<std::string>> Daemon::save_composite() {
+  const auto latest = composites_.latest();
+  if (!latest) return fail(ErrorCode::kNotFound, "no composite yet");
+  std::vector<std::shared_ptr<FilesOutput>> files;
+  {
+    std::lock_guard lock(outputs_mutex_);
+    files = files_;
+  }
+  if (files.empty()) return fail(ErrorCode::kNotFound, "no [[outputs]] kind = \"files\" is configured");
+  std::vector<std::string> written;
+  for (auto& f : files) {
+    Result<std::string> r = f->write(*latest);
+    if (!r) return r.error();
+    written.push_back(*r);
+  }
+  return written;
+}
+
+std::string Daemon::status_line() const {
+  const auto map = maps_.current();
+  const CompositorStatus c = compositor_ ? compositor_->status() : CompositorStatus{};
+  std::string cams;
+  for (const auto& s : camera_status()) {
+    if (s.link != CameraLink::kLive || s.stale) cams += fmt::format(", camera {} {}", s.name, s.stale && s.link == CameraLink::kLive ? "stale" : camera_link_name(s.link));
+  }
+  return fmt::format("{}: {:.1f} fps, latency p50 {:.0f} ms, {}{}",
+                     c.composites == 0 ? "starting" : "live", c.latency.fps, 1000 * c.latency.p50_s,
+                     map ? fmt::format("map generation {}", map->generation) : std::string("no map yet"), cams);
+}
+
+nlohmann::json Daemon::status() {
+  const RigConfig config = this->config();
+  const auto now_ms = unix_now_ms();
+  nlohmann::json out;
+  out["service"] = "omnilux";
+  out["version"] = OMNILUX_VERSION;
+  out["pid"] = static_cast<int>(::getpid());
+  out["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_at_).count();
+  {
+    std::lock_guard lock(config_mutex_);
+    out["config"] = {{"file", options_.config_file.string()},
+                     {"loaded_unix_ms", config_loaded_unix_ms_},
+                     {"reloads_ok", reloads_ok_},
+                     {"reloads_failed", reloads_failed_},
+                     {"last_reload_error", last_reload_error_}};
+  }
+  out["state_dir"] = store_ ? store_->dir().string() : "";
+
+  nlohmann::json cameras = nlohmann::json::array();
+  std::uint64_t camera_drops = 0;
+  bool stale = false;
+  for (const CameraWorkerStatus& s : camera_status()) {
+    camera_drops += s.counters.dropped;
+    stale = stale || s.stale;
+    cameras.push_back({{"name", s.name},
+                       {"role", s.role == CameraRole::kViewport ? "viewport" : "fisheye"},
+                       {"driver", std::string(driver_kind_name(s.driver))},
+                       {"link", std::string(camera_link_name(s.link))},
+                       {"stale", s.stale},
+                       {"last_frame_age_s", s.last_frame_age_s < 0 ? nlohmann::json() : nlohmann::json(s.last_frame_age_s)},
+                       {"frames", s.frames},
+                       {"invalid", s.invalid + s.counters.invalid},
+                       {"dropped", s.counters.dropped},
+                       {"lost", s.counters.lost},
+                       {"discarded", s.counters.discarded},
+                       {"reconnects", s.reconnects},
+                       {"position", s.position},
+                       {"last_error", s.last_error}});
+  }
+  out["cameras"] = cameras;
+
+  const CompositorStatus c = compositor_->status();
+  out["compositor"] = {{"composites", c.composites},
+                       {"with_layers", c.with_layers},
+                       {"failed", c.failed},
+                       {"unusable", c.unusable},
+                       {"recomposited", c.recomposited},
+                       {"fps", c.latency.fps},
+                       {"latency_ms", {{"p50", 1000 * c.latency.p50_s}, {"p99", 1000 * c.latency.p99_s}, {"max", 1000 * c.latency.max_s}}},
+                       {"finished", c.finished}};
+  std::uint64_t files_skipped = 0;
+  nlohmann::json outputs = nlohmann::json::array();
+  {
+    std::lock_guard lock(outputs_mutex_);
+    for (const auto& f : files_) {
+      const FilesOutputStatus s = f->status();
+      files_skipped += s.skipped;
+      outputs.push_back({{"kind", "files"}, {"dir", s.dir}, {"written", s.written}, {"skipped", s.skipped}, {"failed", s.failed}, {"last_file", s.last_file}});
+    }
+    if (http_) {
+      outputs.push_back({{"kind", "http"},
+                         {"address", http_->options().host + ":" + std::to_string(http_->port())},
+                         {"images", http_->options().images}});
+    }
+  }
+  for (const OutputOptions& o : config.outputs) {
+    if (o.kind == OutputKind::kWindow) outputs.push_back({{"kind", "window"}, {"monitor", o.monitor}, {"fullscreen", o.fullscreen}});
+  }
+  out["outputs"] = outputs;
+  out["drops"] = {{"compositor_queue", c.input_dropped}, {"cameras", camera_drops}, {"files", files_skipped}};
+
+  const auto map = maps_.current();
+  if (map) {
+    out["map"] = {{"generation", map->generation},
+                  {"origin", map->origin},
+                  {"trigger", map->trigger},
+                  {"built_unix_ms", map->built_unix_ms},
+                  {"age_s", 1e-3 * static_cast<double>(now_ms - map->built_unix_ms)},
+                  {"summary", map->summary}};
+  } else {
+    out["map"] = nullptr;
+  }
+
+  const MapBuilderStatus b = builder_->status();
+  out["rebuild"] = {{"running", b.running},
+                    {"kind", b.kind},
+                    {"trigger", b.trigger},
+                    {"phase", b.phase},
+                    {"progress", b.fraction},
+                    {"elapsed_s", b.elapsed_s},
+                    {"queued", b.queued},
+                    {"builds_ok", b.builds_ok},
+                    {"builds_failed", b.builds_failed},
+                    {"last", b.last ? record_json(*b.last) : nlohmann::json()},
+                    {"last_ok", b.last_ok ? record_json(*b.last_ok) : nlohmann::json()},
+                    {"light", {{"baseline", optional_number(b.light_baseline)},
+                               {"last", optional_number(b.light_last)},
+                               {"threshold", config.map.light_change_threshold}}},
+                    {"interval_s", config.map.rebuild_interval_s}};
+
+  nlohmann::json errors = nlohmann::json::array();
+  for (const ErrorEntry& e : errors_.recent()) {
+    errors.push_back({{"unix_ms", e.unix_ms}, {"component", e.component}, {"message", e.message}});
+  }
+  out["errors"] = {{"total", errors_.total()}, {"recent", errors}};
+  out["state"] = c.composites == 0 ? "starting" : (stale || !map) ? "degraded" : "live";
+  return out;
+}
+
+std::string Daemon::metrics() {
+  PrometheusWriter w;
+  w.gauge("up", "1 while the daemon runs.", 1);
+  w.gauge("uptime_seconds", "Seconds since the daemon started.",
+          std::chrono::duration<double>(Clock::now() - started_at_).count());
+
+  const std::vector<CameraWorkerStatus> cams = camera_status();
+  auto per_camera = [&](const std::string& name, const std::string& type, const std::string& help, auto value) {
+    w.family(name, type, help);
+    for (const CameraWorkerStatus& s : cams) w.sample(static_cast<double>(value(s)), {{"camera", s.name}});
+  };
+  per_camera("camera_frames_total", "counter", "Frames the camera's thread handed on or captured.",
+             [](const CameraWorkerStatus& s) { return s.frames; });
+  per_camera("camera_dropped_frames_total", "counter", "Frames the driver's queue dropped (slow consumer).",
+             [](const CameraWorkerStatus& s) { return s.counters.dropped; });
+  per_camera("camera_lost_frames_total", "counter", "Gaps in the device's frame sequence.",
+             [](const CameraWorkerStatus& s) { return s.counters.lost; });
+  per_camera("camera_invalid_frames_total", "counter", "Frames rejected by the driver's checks.",
+             [](const CameraWorkerStatus& s) { return s.invalid + s.counters.invalid; });
+  per_camera("camera_reconnects_total", "counter", "Times the camera was opened again after a failure.",
+             [](const CameraWorkerStatus& s) { return s.reconnects; });
+  per_camera("camera_connected", "gauge", "1 when the camera is open and working.",
+             [](const CameraWorkerStatus& s) { return s.link == CameraLink::kLive ? 1 : 0; });
+  per_camera("camera_stale", "gauge", "1 when the viewport camera has sent no recent frame.",
+             [](const CameraWorkerStatus& s) { return s.stale ? 1 : 0; });
+
+  const CompositorStatus c = compositor_->status();
+  w.counter("composites_total", "Frames composited and shown.", static_cast<double>(c.composites));
+  w.counter("composites_with_map_total", "Frames composited with the virtual objects.", static_cast<double>(c.with_layers));
+  w.counter("compositor_dropped_frames_total", "Viewport frames dropped because the compositor lagged.",
+            static_cast<double>(c.input_dropped));
+  w.counter("compositor_failures_total", "Frames the map state failed to composite.", static_cast<double>(c.failed));
+  w.gauge("composite_fps", "Composites per second over the recent window.", c.latency.fps);
+  const LatencyHistogram h = compositor_->latency().histogram();
+  w.histogram("frame_latency_seconds", "Latency from frame capture to composite out.", kLatencyBucketsS, h.cumulative,
+              h.count, h.sum_s);
+  w.gauge("frame_latency_p50_seconds", "Median latency over the recent window.", c.latency.p50_s);
+  w.gauge("frame_latency_p99_seconds", "99th percentile latency over the recent window.", c.latency.p99_s);
+
+  const auto map = maps_.current();
+  w.gauge("map_generation", "Generation of the map in use; 0 none.", map ? static_cast<double>(map->generation) : 0);
+  w.gauge("map_age_seconds", "Age of the map in use; -1 none.",
+          map ? 1e-3 * static_cast<double>(unix_now_ms() - map->built_unix_ms) : -1);
+  const MapBuilderStatus b = builder_->status();
+  w.family("map_builds_total", "counter", "Map builds and re-renders that ended, by result.");
+  w.sample(static_cast<double>(b.builds_ok), {{"result", "ok"}});
+  w.sample(static_cast<double>(b.builds_failed), {{"result", "failed"}});
+  w.gauge("map_build_running", "1 while a map build runs.", b.running ? 1 : 0);
+  w.gauge("map_build_progress", "Fraction of the running build done.", b.fraction);
+  w.gauge("map_last_build_seconds", "Wall time of the last successful build; 0 none.",
+          b.last_ok ? b.last_ok->duration_s : 0);
+
+  {
+    std::lock_guard lock(outputs_mutex_);
+    w.family("output_files_written_total", "counter", "Composites written by a files output.");
+    for (const auto& f : files_) w.sample(static_cast<double>(f->status().written), {{"dir", f->status().dir}});
+    w.family("output_files_skipped_total", "counter", "Composites a files output skipped while busy.");
+    for (const auto& f : files_) w.sample(static_cast<double>(f->status().skipped), {{"dir", f->status().dir}});
+  }
+  {
+    std::lock_guard lock(config_mutex_);
+    w.family("config_reloads_total", "counter", "Configuration reloads, by result.");
+    w.sample(static_cast<double>(reloads_ok_), {{"result", "ok"}});
+    w.sample(static_cast<double>(reloads_failed_), {{"result", "failed"}});
+  }
+  w.counter("errors_total", "Errors reported since start.", static_cast<double>(errors_.total()));
+  return w.text();
+}
+
+}  // namespace omnilux

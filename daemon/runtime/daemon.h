@@ -1,0 +1,167 @@
+// The running appliance: the threads of DESIGN §5 assembled from one RigConfig, the
+// persisted state, the outputs and the control API, with reload and bounded shutdown.
+//
+//   camera workers ──viewport frames──► FrameQueue (drop oldest) ──► Compositor ──► outputs
+//        ▲ brackets, metering                                          ▲ MapSlot (atomic swap)
+//        └──────────────────────────── MapBuilder ─── MapPipeline ─────┘ ──► StateStore
+//
+// Threads: the caller's (start, stop, reload, the window), one per camera, the
+// compositor, the map builder, the files writers and the HTTP server's pool. Public
+// methods may be called from any thread unless they say otherwise.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "config/rig_config.h"
+#include "daemon/runtime/camera_worker.h"
+#include "daemon/runtime/composite_slot.h"
+#include "daemon/runtime/compositor.h"
+#include "daemon/runtime/control_server.h"
+#include "daemon/runtime/error_log.h"
+#include "daemon/runtime/files_output.h"
+#include "daemon/runtime/map_builder.h"
+#include "daemon/runtime/map_pipeline.h"
+#include "daemon/runtime/map_slot.h"
+#include "daemon/runtime/service_notifier.h"
+#include "daemon/runtime/state_store.h"
+#include "drivers/camera_registry.h"
+#include "drivers/frame_queue.h"
+
+namespace omnilux {
+
+struct RuntimeOptions {
+  std::filesystem::path config_file;  // for /status and relative paths
+  // Stop after this many frames composited with the map; 0: run until stopped.
+  std::uint64_t max_frames = 0;
+  bool startup_rebuild = true;
+  bool load_state = true;  // start from the persisted state when there is one
+  std::chrono::milliseconds metering_interval{2000};
+  CameraWorkerOptions camera;
+  std::size_t viewport_queue_frames = 2;
+  // Overrides [daemon] http_listen's port (tests use 0: any free port); -1 keeps it.
+  int http_port = -1;
+};
+
+struct RuntimeDependencies {
+  CameraFactory make_camera = omnilux::make_camera;
+  PipelineFactory make_pipeline;  // required
+};
+
+class Daemon final : public ControlHandler, private CaptureRig {
+ public:
+  // `config` is validated and has its paths resolved (with_resolved_paths).
+  Daemon(RigConfig config, RuntimeOptions options, RuntimeDependencies dependencies);
+  ~Daemon() override;  // stop() with the default budget
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  // Loads the persisted state, starts the threads, the outputs and the control API, and
+  // asks for the start-up rebuild. Fails (and starts nothing) when the pipeline cannot
+  // be built for the config, the state folder cannot be made, or the control API cannot
+  // listen.
+  Status start();
+
+  // Stops everything within `budget`. False when some thread was still running at the
+  // deadline: it is left behind, and the process must exit without unwinding (_exit).
+  bool stop(std::chrono::milliseconds budget = std::chrono::milliseconds(2000));
+
+  // Applies a new validated, resolved config: restarts only the cameras and outputs
+  // whose options changed, re-renders or rebuilds the map when what it depends on
+  // changed. On failure (the new pipeline cannot be built) nothing changes.
+  Status reload(const RigConfig& config);
+
+  // Records a reload that failed before it reached reload() (the file did not parse or
+  // validate); the running config stays.
+  void reload_failed(const std::string& why);
+
+  RigConfig config() const;
+
+  // True once the run is over by itself: max_frames reached, or (with max_frames) a
+  // rebuild failed while there is no map. exit_status() is then 0 or 1.
+  bool finished() const { return finished_.load(); }
+  int exit_status() const { return exit_status_.load(); }
+  // Waits until finished() or `timeout`; returns finished().
+  bool wait_finished(std::chrono::milliseconds timeout) const;
+
+  int http_port() const;
+  const MapSlot& maps() const { return maps_; }
+  ErrorLog& errors() { return errors_; }
+  ServiceNotifier& notifier() { return notifier_; }
+  const Compositor& compositor() const { return *compositor_; }
+  MapBuilderStatus builder_status() const { return builder_->status(); }
+  std::vector<CameraWorkerStatus> camera_status() const;
+
+  // ControlHandler (HTTP threads).
+  nlohmann::json status() override;
+  std::string metrics() override;
+  nlohmann::json request_rebuild() override;
+  Result<std::vector<std::string>> save_composite() override;
+  const CompositeSlot& composites() override { return composites_; }
+
+  // A one-line summary for systemd's STATUS= and the log.
+  std::string status_line() const;
+
+ private:
+  // CaptureRig (map builder thread).
+  Result<std::vector<FisheyeBracket>> capture(const std::stop_token& stop, const ProgressFn& progress) override;
+  std::optional<double> meter(const std::stop_token& stop) override;
+  std::shared_ptr<const Frame> viewport_frame() override;
+
+  std::shared_ptr<CameraWorker> make_worker(const CameraOptions& options);
+  std::vector<std::shared_ptr<CameraWorker>> workers() const;
+  Status start_http(const RigConfig& config);
+  void build_outputs(const RigConfig& config, const RigConfig* previous);
+  MapBuilderOptions builder_options(const RigConfig& config) const;
+  void load_state(MapPipeline& pipeline);
+  void finish(int status);
+
+  RuntimeOptions options_;
+  RuntimeDependencies dependencies_;
+
+  mutable std::mutex config_mutex_;
+  RigConfig config_;
+
+  ErrorLog errors_;
+  ServiceNotifier notifier_;
+  MapSlot maps_;
+  CompositeSlot composites_;
+  FrameQueue viewport_queue_;
+  std::atomic<std::shared_ptr<const Frame>> latest_viewport_;
+
+  mutable std::mutex workers_mutex_;
+  std::map<std::string, std::shared_ptr<CameraWorker>> workers_;
+
+  std::shared_ptr<StateStore> store_;
+  std::unique_ptr<Compositor> compositor_;
+  std::unique_ptr<MapBuilder> builder_;
+
+  mutable std::mutex outputs_mutex_;
+  std::vector<std::shared_ptr<FilesOutput>> files_;
+  std::unique_ptr<ControlServer> http_;
+
+  std::atomic<bool> started_{false};
+  std::atomic<bool> stopped_{false};
+  std::atomic<bool> finished_{false};
+  std::atomic<int> exit_status_{0};
+  mutable std::mutex finished_mutex_;
+  mutable std::condition_variable finished_cv_;
+
+  std::chrono::steady_clock::time_point started_at_;
+  std::int64_t config_loaded_unix_ms_ = 0;
+  std::uint64_t reloads_ok_ = 0;       // config_mutex_
+  std::uint64_t reloads_failed_ = 0;   // config_mutex_
+  std::string last_reload_error_;      // config_mutex_
+};
+
+}  // namespace omnilux

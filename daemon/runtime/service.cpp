@@ -1,0 +1,149 @@
+#include "daemon/runtime/service.h"
+
+#include <signal.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+
+#include "config/loader.h"
+#include "core/log.h"
+#include "daemon/runtime/daemon.h"
+#include "daemon/runtime/window_output.h"
+
+namespace omnilux {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::shared_ptr<spdlog::logger> logger() {
+  static const auto log = module_logger("daemon");
+  return log;
+}
+
+sigset_t handled_signals() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGHUP);
+  return set;
+}
+
+// The next handled signal within `timeout`, or 0.
+int wait_signal(const sigset_t& set, std::chrono::milliseconds timeout) {
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(timeout.count() / 1000);
+  ts.tv_nsec = static_cast<long>((timeout.count() % 1000) * 1'000'000);
+  const int sig = sigtimedwait(&set, nullptr, &ts);
+  return sig > 0 ? sig : 0;
+}
+
+const OutputOptions* window_options(const RigConfig& config) {
+  for (const OutputOptions& o : config.outputs) {
+    if (o.kind == OutputKind::kWindow) return &o;
+  }
+  return nullptr;
+}
+
+std::unique_ptr<WindowOutput> open_window(const RigConfig& config, ErrorLog& errors) {
+  const OutputOptions* o = window_options(config);
+  if (!o) return nullptr;
+  Result<std::unique_ptr<WindowOutput>> window = WindowOutput::open(*o);
+  if (!window) {
+    errors.report("output window", window.error().message + "; running without it");
+    return nullptr;
+  }
+  return std::move(window).value();
+}
+
+}  // namespace
+
+int serve(const ServeOptions& options) {
+  // Before any thread exists, so that every thread inherits the mask and only
+  // sigtimedwait() below sees these signals.
+  const sigset_t signals = handled_signals();
+  if (pthread_sigmask(SIG_BLOCK, &signals, nullptr) != 0) {
+    std::fprintf(stderr, "omnilux run: cannot block signals\n");
+    return 1;
+  }
+
+  const ConfigLoad load = load_config_file(options.config_file);
+  if (!load.ok()) {
+    std::cerr << load.report();
+    return 2;
+  }
+  if (options.config_log_level) {
+    if (auto level = parse_log_level(load.config->daemon.log_level)) spdlog::set_level(*level);
+  }
+
+  RuntimeOptions runtime;
+  runtime.config_file = std::filesystem::absolute(options.config_file);
+  runtime.max_frames = options.max_frames;
+  RuntimeDependencies dependencies;
+  dependencies.make_pipeline = options.make_pipeline;
+  Daemon daemon(with_resolved_paths(*load.config, options.config_file), runtime, dependencies);
+  if (Status s = daemon.start(); !s) {
+    std::fprintf(stderr, "omnilux run: %s\n", s.error().message.c_str());
+    daemon.stop(options.stop_budget);
+    return exit_status(s.error().code);
+  }
+  logger()->info("running with {}{}", options.config_file.string(),
+                 options.max_frames ? " until " + std::to_string(options.max_frames) + " frames are composited" : "");
+
+  std::unique_ptr<WindowOutput> window = open_window(daemon.config(), daemon.errors());
+  int status = 0;
+  auto next_status_line = Clock::now();
+  for (;;) {
+    const int sig = wait_signal(signals, window ? std::chrono::milliseconds(10) : std::chrono::milliseconds(100));
+    if (sig == SIGTERM || sig == SIGINT) {
+      logger()->info("{} received", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+      break;
+    }
+    if (sig == SIGHUP) {
+      logger()->info("SIGHUP received: reloading {}", options.config_file.string());
+      const ConfigLoad next = load_config_file(options.config_file);
+      if (!next.ok()) {
+        std::string report = next.report();
+        if (!report.empty() && report.back() == '\n') report.pop_back();
+        daemon.reload_failed(report);
+      } else {
+        const RigConfig before = daemon.config();
+        if (daemon.reload(with_resolved_paths(*next.config, options.config_file))) {
+          const OutputOptions* was = window_options(before);
+          const OutputOptions* now = window_options(daemon.config());
+          if ((was == nullptr) != (now == nullptr) || (was && now && !(*was == *now))) {
+            window.reset();
+            window = open_window(daemon.config(), daemon.errors());
+          }
+        }
+      }
+    }
+    if (daemon.finished()) {
+      status = daemon.exit_status();
+      break;
+    }
+    if (window && !window->update(daemon.composites().latest())) {
+      logger()->info("the window was closed; the daemon goes on without it");
+      window.reset();
+    }
+    if (Clock::now() >= next_status_line) {
+      next_status_line = Clock::now() + std::chrono::seconds(10);
+      daemon.notifier().status(daemon.status_line());
+    }
+  }
+
+  window.reset();
+  const bool in_time = daemon.stop(options.stop_budget);
+  if (!in_time) {
+    // A thread is stuck in a driver or library call: leave without unwinding it.
+    spdlog::shutdown();
+    std::fflush(nullptr);
+    std::_Exit(status);
+  }
+  return status;
+}
+
+}  // namespace omnilux
