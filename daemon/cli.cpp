@@ -16,7 +16,7 @@ namespace omnilux {
 
 const std::vector<CommandInfo>& command_table() {
   static const std::vector<CommandInfo> table = {
-      {"run", "Run the daemon: live capture, background map rebuilds, live composite.", nullptr},
+      {"run", "Run the daemon: live capture, background map rebuilds, live composite.", make_run_command},
       {"sim", "Render a recording of the simulated lab rig, with ground truth.", make_sim_command},
       {"cameras", "List the cameras each backend sees, with their exposure and gain ranges.", make_cameras_command},
       {"record", "Record viewport frames, a calibration frame and fisheye brackets from the configured cameras.",

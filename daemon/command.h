@@ -42,6 +42,7 @@ std::unique_ptr<Command> make_hdr_command();
 std::unique_ptr<Command> make_map_command();
 std::unique_ptr<Command> make_probe_command();
 std::unique_ptr<Command> make_record_command();
+std::unique_ptr<Command> make_run_command();
 std::unique_ptr<Command> make_sim_command();
 
 }  // namespace omnilux
