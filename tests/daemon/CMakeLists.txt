@@ -3,14 +3,22 @@ omnilux_test(omnilux_daemon_tests
     calibrate_cli_test.cpp
     cameras_command_test.cpp
     cli_test.cpp
+    compositor_test.cpp
     control_server_test.cpp
+    daemon_test.cpp
     frame_convert_test.cpp
     hdr_cli_test.cpp
     latency_stats_test.cpp
     light_meter_test.cpp
+    map_builder_test.cpp
     map_cli_test.cpp
     prometheus_test.cpp
     record_command_test.cpp
+    run_process_test.cpp
     service_notifier_test.cpp
     state_store_test.cpp
   LINKS omnilux::daemon PkgConfig::HTTPLIB)
+target_include_directories(omnilux_daemon_tests PRIVATE ${PROJECT_SOURCE_DIR})
+# The process tests run the binary itself.
+add_dependencies(omnilux_daemon_tests omnilux)
+target_compile_definitions(omnilux_daemon_tests PRIVATE OMNILUX_BINARY="$<TARGET_FILE:omnilux>")

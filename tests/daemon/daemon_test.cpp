@@ -1,0 +1,278 @@
+// The assembled runtime (daemon/runtime/daemon.h) on the replay backend with a fake map
+// pipeline: start-up build, outputs, persistence, failures, reconnects, the control API,
+// reload and bounded shutdown.
+#include "daemon/runtime/daemon.h"
+
+#include <chrono>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include "tests/daemon/runtime_fakes.h"
+
+namespace omnilux {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using testing::eventually;
+using testing::FakeControl;
+
+// The shutdown budget of the service (SIGTERM must end the process within 2 s).
+constexpr auto kStopBudget = 2000ms;
+
+class DaemonTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    work_ = fs::temp_directory_path() /
+            ("omnilux-daemon-test-" + std::to_string(::getpid()) + "-" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(work_);
+    fs::create_directories(work_);
+    recording_ = work_ / "recording";
+    testing::write_test_recording(recording_);
+    control_ = std::make_shared<FakeControl>();
+  }
+  void TearDown() override { fs::remove_all(work_); }
+
+  std::unique_ptr<Daemon> make(const RigConfig& rig, RuntimeOptions options = {}) {
+    options.http_port = 0;
+    options.metering_interval = 100ms;
+    options.camera.backoff_initial = 50ms;
+    options.camera.backoff_max = 200ms;
+    RuntimeDependencies deps;
+    deps.make_pipeline = testing::fake_factory(control_);
+    return std::make_unique<Daemon>(rig, options, deps);
+  }
+
+  RigConfig rig() const { return testing::test_rig(recording_, work_); }
+
+  fs::path work_;
+  fs::path recording_;
+  std::shared_ptr<FakeControl> control_;
+};
+
+int marker_of(const Composite& c) { return c.image.at<cv::Vec3b>(0, 0)[0]; }
+
+TEST_F(DaemonTest, RunsToMaxFramesWithTheStartupMapAndWritesOutputsAndState) {
+  RuntimeOptions o;
+  o.max_frames = 12;
+  auto daemon = make(rig(), o);
+  ASSERT_TRUE(daemon->start());
+  ASSERT_TRUE(daemon->wait_finished(10s));
+  EXPECT_EQ(daemon->exit_status(), 0);
+
+  const auto map = daemon->maps().current();
+  ASSERT_TRUE(map);
+  EXPECT_EQ(map->origin, "build");
+  EXPECT_EQ(map->trigger, "startup");
+  EXPECT_EQ(control_->captures_seen.load(), 2);  // C1 and C2
+  EXPECT_EQ(control_->bracket_frames_seen.load(), 4);
+  const auto last = daemon->composites().latest();
+  ASSERT_TRUE(last);
+  EXPECT_TRUE(last->with_layers);
+  EXPECT_EQ(marker_of(*last), 101);
+  EXPECT_EQ(last->image.at<cv::Vec3b>(20, 20)[0], 100);  // outside the marker: the live frame
+  EXPECT_GE(daemon->compositor().status().with_layers, 12U);
+
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
+
+  int pngs = 0;
+  for (const auto& e : fs::directory_iterator(work_ / "out")) pngs += e.path().extension() == ".png";
+  EXPECT_GE(pngs, 1);
+  StateStore store(work_ / "state");
+  ASSERT_EQ(store.generations().size(), 1U);
+  EXPECT_TRUE(fs::exists(store.generations()[0].dir / "fake_state.json"));
+}
+
+TEST_F(DaemonTest, StartsFromTheSavedStateBeforeTheStartupBuildEnds) {
+  {
+    RuntimeOptions o;
+    o.max_frames = 3;
+    auto first = make(rig(), o);
+    ASSERT_TRUE(first->start());
+    ASSERT_TRUE(first->wait_finished(10s));
+  }
+  control_->build_ms = 3000;  // the start-up build of the second run is slow
+  auto second = make(rig());
+  ASSERT_TRUE(second->start());
+  ASSERT_TRUE(eventually([&] {
+    const auto c = second->composites().latest();
+    return c && c->with_layers;
+  }));
+  EXPECT_EQ(marker_of(*second->composites().latest()), 101);
+  EXPECT_EQ(second->maps().current()->origin, "loaded");
+  EXPECT_TRUE(second->builder_status().running);  // the live composite did not wait for it
+  EXPECT_TRUE(second->stop(kStopBudget));          // and a running build does not hold the exit up
+}
+
+TEST_F(DaemonTest, AFailedRebuildKeepsTheLastGoodMapAndIsReported) {
+  auto daemon = make(rig());
+  ASSERT_TRUE(daemon->start());
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok == 1; }));
+  control_->fail = true;
+  daemon->request_rebuild();
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_failed == 1; }));
+  EXPECT_EQ(daemon->maps().current()->generation, 1U);
+  const nlohmann::json status = daemon->status();
+  EXPECT_EQ(status["rebuild"]["last"]["ok"], false);
+  EXPECT_EQ(status["rebuild"]["last"]["trigger"], "request");
+  EXPECT_NE(status["rebuild"]["last"]["error"].get<std::string>().find("on purpose"), std::string::npos);
+  EXPECT_GE(status["errors"]["total"].get<int>(), 1);
+  // The live composite goes on with the kept map.
+  const auto before = daemon->composites().latest()->index;
+  ASSERT_TRUE(eventually([&] { return daemon->composites().latest()->index > before + 3; }));
+  EXPECT_EQ(marker_of(*daemon->composites().latest()), 101);
+
+  control_->throw_ = true;  // an exception is a failure too, not a crash
+  daemon->request_rebuild();
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_failed == 2; }));
+  EXPECT_EQ(daemon->maps().current()->generation, 1U);
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
+TEST_F(DaemonTest, ABoundedRunWithoutAnyMapEndsWithStatus1) {
+  control_->fail = true;
+  RuntimeOptions o;
+  o.max_frames = 5;
+  auto daemon = make(rig(), o);
+  ASSERT_TRUE(daemon->start());
+  ASSERT_TRUE(daemon->wait_finished(10s));
+  EXPECT_EQ(daemon->exit_status(), 1);
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
+TEST_F(DaemonTest, ADisconnectedViewportIsRetriedWhileTheLastFrameShowsAsStale) {
+  RigConfig r = rig();
+  r.cameras[0].faults.disconnect_frame = 8;  // every stream vanishes at its 9th frame
+  RuntimeOptions o;
+  o.camera.stale_after = 100ms;
+  auto daemon = make(r, o);
+  ASSERT_TRUE(daemon->start());
+  bool seen_stale = false;
+  ASSERT_TRUE(eventually([&] {
+    for (const CameraWorkerStatus& s : daemon->camera_status()) {
+      if (s.name == "viewport" && s.stale && s.link == CameraLink::kReconnecting) seen_stale = true;
+    }
+    const nlohmann::json status = daemon->status();
+    return seen_stale && status["cameras"][1]["reconnects"].get<int>() >= 2;
+  }));
+  // Composites went on being served (the last frame) and the process is fine.
+  EXPECT_TRUE(daemon->composites().latest());
+  EXPECT_GE(daemon->errors().total(), 1U);
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
+TEST_F(DaemonTest, ControlApiAnswersWithTheTokenAndRefusesWithout) {
+  RigConfig r = rig();
+  r.daemon.http_token = "s3cret";
+  auto daemon = make(r);
+  ASSERT_TRUE(daemon->start());
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok == 1; }));
+  httplib::Client client("127.0.0.1", daemon->http_port());
+
+  auto refused = client.Get("/status");
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 401);
+  EXPECT_EQ(client.Post("/rebuild")->status, 401);
+
+  const httplib::Headers auth = {{"Authorization", "Bearer s3cret"}};
+  auto status = client.Get("/status", auth);
+  ASSERT_TRUE(status);
+  ASSERT_EQ(status->status, 200);
+  const nlohmann::json j = nlohmann::json::parse(status->body);
+  EXPECT_EQ(j["cameras"].size(), 2U);
+  EXPECT_EQ(j["map"]["generation"], 1);
+  EXPECT_TRUE(j["compositor"]["latency_ms"].contains("p99"));
+  EXPECT_TRUE(j["drops"].contains("compositor_queue"));
+
+  auto metrics = client.Get("/metrics", auth);
+  ASSERT_TRUE(metrics);
+  EXPECT_NE(metrics->body.find("omnilux_composites_total"), std::string::npos);
+  EXPECT_NE(metrics->body.find("omnilux_frame_latency_seconds_bucket"), std::string::npos);
+  EXPECT_NE(metrics->body.find("omnilux_camera_connected{camera=\"viewport\"} 1"), std::string::npos);
+
+  auto snapshot = client.Get("/snapshot.png", auth);
+  ASSERT_TRUE(snapshot);
+  EXPECT_EQ(snapshot->status, 200);
+  EXPECT_EQ(snapshot->body.substr(1, 3), "PNG");
+
+  auto rebuild = client.Post("/rebuild", auth, "", "text/plain");
+  ASSERT_TRUE(rebuild);
+  EXPECT_EQ(rebuild->status, 202);
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok == 2; }));
+  EXPECT_EQ(daemon->maps().current()->trigger, "request");
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
+TEST_F(DaemonTest, ReloadRestartsOnlyWhatChangedAndKeepsTheConfigOnFailure) {
+  auto daemon = make(rig());
+  ASSERT_TRUE(daemon->start());
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok == 1; }));
+  auto viewport_frames = [&] {
+    for (const CameraWorkerStatus& s : daemon->camera_status()) {
+      if (s.name == "viewport") return s.frames;
+    }
+    return std::uint64_t{0};
+  };
+  ASSERT_TRUE(eventually([&] { return viewport_frames() >= 10; }));
+
+  // Objects changed: a re-render, no camera restarted.
+  RigConfig next = rig();
+  next.objects.push_back(ObjectOptions{});
+  next.objects.back().name = "ball";
+  const std::uint64_t before = viewport_frames();
+  ASSERT_TRUE(daemon->reload(next));
+  ASSERT_TRUE(eventually([&] { return daemon->maps().current()->generation == 2; }));
+  EXPECT_EQ(daemon->maps().current()->origin, "rerender");
+  EXPECT_EQ(control_->rerenders.load(), 1);
+  EXPECT_EQ(control_->builds.load(), 1);
+  EXPECT_GE(viewport_frames(), before);  // the same worker, still counting
+
+  // The viewport's options changed: that camera alone restarts (its count starts over).
+  next.cameras[0].exposure_us = 5000;
+  ASSERT_TRUE(daemon->reload(next));
+  EXPECT_LT(viewport_frames(), before);
+  EXPECT_EQ(daemon->config().cameras[0].exposure_us, 5000);
+
+  // A pipeline that cannot be made for the new config: nothing changes.
+  const RigConfig running = daemon->config();
+  RigConfig unbuildable = next;
+  unbuildable.objects.back().name = testing::kUnbuildableObject;
+  EXPECT_FALSE(daemon->reload(unbuildable));
+  EXPECT_EQ(daemon->config(), running);
+  // A file that does not parse never reaches reload(): recorded, the config stays.
+  daemon->reload_failed("rig.toml:3:1: cameras[0].name: required");
+  EXPECT_EQ(daemon->config(), running);
+  const nlohmann::json status = daemon->status();
+  EXPECT_EQ(status["config"]["reloads_failed"], 2);
+  EXPECT_NE(status["config"]["last_reload_error"].get<std::string>().find("cameras[0].name"), std::string::npos);
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
+TEST_F(DaemonTest, AFilesOutputChangeOnReloadTakesEffect) {
+  auto daemon = make(rig());
+  ASSERT_TRUE(daemon->start());
+  RigConfig next = rig();
+  next.outputs[0].dir = (work_ / "out2").string();
+  next.outputs[0].every_n = 1;
+  ASSERT_TRUE(daemon->reload(next));
+  ASSERT_TRUE(eventually([&] { return fs::exists(work_ / "out2") && !fs::is_empty(work_ / "out2"); }));
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
+TEST_F(DaemonTest, StopIsBoundedWhileABuildRunsAndCamerasStream) {
+  control_->build_ms = 30000;
+  auto daemon = make(rig());
+  ASSERT_TRUE(daemon->start());
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().running; }));
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
+}
+
+}  // namespace
+}  // namespace omnilux

@@ -1,0 +1,201 @@
+// `omnilux run` as a process: the control API answers, SIGHUP with a broken config keeps
+// the running one, SIGHUP with a good one applies it, SIGTERM exits 0 within 2 s. The
+// rig is a small replay recording (tests/daemon/runtime_fakes.h) with the real map
+// pipeline of the binary.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/daemon/runtime_fakes.h"
+
+extern char** environ;
+
+namespace omnilux {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using testing::eventually;
+
+// SIGTERM must end the service within 2 s (DESIGN, the unit's TimeoutStopSec is larger).
+constexpr auto kStopBudget = 2000ms;
+
+// A port nothing listens on now: bound to port 0 and closed again.
+int free_port() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = 0;
+  socklen_t length = sizeof(addr);
+  int port = 0;
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0 &&
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &length) == 0) {
+    port = ntohs(addr.sin_port);
+  }
+  ::close(fd);
+  return port;
+}
+
+std::string rig_toml(const fs::path& recording, const fs::path& work, int port, int every_n) {
+  return "[daemon]\nstate_dir = \"" + (work / "state").string() + "\"\nhttp_listen = \"127.0.0.1:" +
+         std::to_string(port) +
+         "\"\nlog_level = \"info\"\n\n"
+         "[[cameras]]\nname = \"viewport\"\nrole = \"viewport\"\ndriver = \"replay\"\ndevice = \"" +
+         recording.string() + "\"\nwidth = 64\nheight = 48\n[cameras.replay]\nloop = true\n\n" +
+         "[[cameras]]\nname = \"fisheye\"\nrole = \"fisheye\"\ndriver = \"replay\"\ndevice = \"" +
+         recording.string() +
+         "\"\nwidth = 32\nheight = 32\nexposures_us = [1000.0, 4000.0]\n"
+         "[[cameras.positions]]\ntag = \"C1\"\nposition_m = [-0.25, 0.3, 0.05]\n"
+         "[[cameras.positions]]\ntag = \"C2\"\nposition_m = [0.25, 0.3, 0.05]\n\n"
+         "[[outputs]]\nkind = \"files\"\ndir = \"out\"\nevery_n = " +
+         std::to_string(every_n) + "\n\n[[outputs]]\nkind = \"http\"\n";
+}
+
+class Process {
+ public:
+  Process(const std::vector<std::string>& args, const fs::path& log) {
+    std::vector<char*> argv;
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    ok_ = posix_spawn(&pid_, argv[0], &actions, nullptr, argv.data(), environ) == 0;
+    posix_spawn_file_actions_destroy(&actions);
+  }
+  ~Process() {
+    if (running()) {
+      ::kill(pid_, SIGKILL);
+      wait_exit(5s);
+    }
+  }
+  bool ok() const { return ok_; }
+  bool running() const { return ok_ && !status_; }
+  void signal(int sig) const { ::kill(pid_, sig); }
+  // The exit status once it exits within `timeout`.
+  std::optional<int> wait_exit(std::chrono::milliseconds timeout) {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (!status_) {
+      int raw = 0;
+      const pid_t r = ::waitpid(pid_, &raw, WNOHANG);
+      if (r == pid_) {
+        status_ = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+        break;
+      }
+      if (std::chrono::steady_clock::now() >= until) break;
+      std::this_thread::sleep_for(5ms);
+    }
+    return status_;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  bool ok_ = false;
+  std::optional<int> status_;
+};
+
+std::string read_all(const fs::path& p) {
+  std::ifstream in(p);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+
+class RunProcessTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    work_ = fs::temp_directory_path() / ("omnilux-run-test-" + std::to_string(::getpid()));
+    fs::remove_all(work_);
+    fs::create_directories(work_);
+    testing::write_test_recording(work_ / "recording");
+    port_ = free_port();
+    config_ = work_ / "rig.toml";
+    std::ofstream(config_) << rig_toml(work_ / "recording", work_, port_, 5);
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(work_);
+  }
+
+  std::optional<nlohmann::json> status() const {
+    httplib::Client client("127.0.0.1", port_);
+    client.set_connection_timeout(1s);
+    auto r = client.Get("/status");
+    if (!r || r->status != 200) return std::nullopt;
+    return nlohmann::json::parse(r->body);
+  }
+
+  fs::path work_;
+  fs::path config_;
+  int port_ = 0;
+};
+
+TEST_F(RunProcessTest, AnswersReloadsAndStopsOnSignals) {
+  Process daemon({OMNILUX_BINARY, "run", "--config", config_.string()}, work_ / "run.log");
+  ASSERT_TRUE(daemon.ok());
+  ASSERT_TRUE(eventually([&] {
+    auto s = status();
+    return s && (*s)["compositor"]["composites"].get<int>() > 0;
+  })) << read_all(work_ / "run.log");
+
+  httplib::Client client("127.0.0.1", port_);
+  auto metrics = client.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_EQ(metrics->status, 200);
+  EXPECT_NE(metrics->body.find("omnilux_up 1"), std::string::npos);
+
+  // A broken config: the daemon logs it, keeps running with the old one.
+  std::ofstream(config_) << "[daemon]\nhttp_listen = 42\n[[cameras]]\nnme = \"x\"\n";
+  daemon.signal(SIGHUP);
+  ASSERT_TRUE(eventually([&] {
+    auto s = status();
+    return s && (*s)["config"]["reloads_failed"] == 1;
+  })) << read_all(work_ / "run.log");
+  EXPECT_TRUE(daemon.running());
+  auto s = status();
+  ASSERT_TRUE(s);
+  EXPECT_NE((*s)["config"]["last_reload_error"].get<std::string>().find("rig.toml"), std::string::npos);
+  EXPECT_EQ((*s)["cameras"].size(), 2U);
+
+  // A good config again: applied.
+  std::ofstream(config_) << rig_toml(work_ / "recording", work_, port_, 1);
+  daemon.signal(SIGHUP);
+  ASSERT_TRUE(eventually([&] {
+    auto st = status();
+    return st && (*st)["config"]["reloads_ok"] == 1;
+  })) << read_all(work_ / "run.log");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  daemon.signal(SIGTERM);
+  const std::optional<int> exit = daemon.wait_exit(kStopBudget);
+  ASSERT_TRUE(exit) << "still running " << kStopBudget.count() << " ms after SIGTERM\n" << read_all(work_ / "run.log");
+  EXPECT_EQ(*exit, 0) << read_all(work_ / "run.log");
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
+  EXPECT_FALSE(fs::is_empty(work_ / "out"));  // relative to the config file's folder
+}
+
+TEST_F(RunProcessTest, ABadConfigExitsWithStatus2) {
+  std::ofstream(config_) << "[daemon]\nhttp_listen = 42\n";
+  Process daemon({OMNILUX_BINARY, "run", "--config", config_.string()}, work_ / "run.log");
+  ASSERT_TRUE(daemon.ok());
+  const std::optional<int> exit = daemon.wait_exit(10s);
+  ASSERT_TRUE(exit);
+  EXPECT_EQ(*exit, 2);
+  EXPECT_NE(read_all(work_ / "run.log").find("daemon.http_listen"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace omnilux

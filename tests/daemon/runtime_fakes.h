@@ -1,0 +1,228 @@
+// Fakes for the daemon runtime's tests: a MapPipeline whose states paint a marker into
+// the live frame, and a small replay recording (a viewport and a fisheye with brackets
+// at C1 and C2) written with the real RecordingWriter, served by the real replay backend.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "config/rig_config.h"
+#include "daemon/runtime/map_pipeline.h"
+#include "drivers/recording_writer.h"
+
+namespace omnilux::testing {
+
+// The marker a fake state paints: its value in the top-left corner square.
+inline constexpr int kMarkerSize = 8;
+
+class FakeState final : public MapState {
+ public:
+  explicit FakeState(int value) : value_(value) {}
+  int value() const { return value_; }
+
+  Status composite(cv::Mat& frame) const override {
+    frame(cv::Rect(0, 0, kMarkerSize, kMarkerSize)).setTo(cv::Scalar::all(value_));
+    return {};
+  }
+  Status save(const std::filesystem::path& dir) const override {
+    std::ofstream(dir / "fake_state.json") << nlohmann::json{{"value", value_}}.dump();
+    return {};
+  }
+  nlohmann::json summary() const override { return {{"value", value_}}; }
+
+ private:
+  int value_;
+};
+
+// What a test steers and observes of its FakePipeline (shared, as the daemon owns the pipeline).
+struct FakeControl {
+  std::atomic<int> builds{0};          // build() calls
+  std::atomic<int> rerenders{0};
+  std::atomic<int> next_value{101};    // the value of the next built state
+  std::atomic<bool> fail{false};       // build() fails
+  std::atomic<bool> throw_{false};     // build() throws
+  std::atomic<int> build_ms{0};        // how long build() takes (stops early on a stop request)
+  std::atomic<int> captures_seen{0};   // captures of the last build
+  std::atomic<int> bracket_frames_seen{0};
+};
+
+class FakePipeline final : public MapPipeline {
+ public:
+  explicit FakePipeline(std::shared_ptr<FakeControl> control) : c_(std::move(control)) {}
+
+  Result<std::shared_ptr<const MapState>> build(const BuildInput& input, const MapState*, const ProgressFn& progress,
+                                                const std::stop_token& stop) override {
+    ++c_->builds;
+    c_->captures_seen = static_cast<int>(input.captures.size());
+    int frames = 0;
+    for (const FisheyeBracket& capture : input.captures) frames += static_cast<int>(capture.bracket.size());
+    c_->bracket_frames_seen = frames;
+    progress("fake build", 0.5);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(c_->build_ms.load());
+    while (std::chrono::steady_clock::now() < until) {
+      if (stop.stop_requested()) return fail(ErrorCode::kCancelled, "stopped");
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    if (c_->throw_) throw std::runtime_error("fake pipeline exploded");
+    if (c_->fail) return fail(ErrorCode::kRuntime, "fake build failed on purpose");
+    return std::shared_ptr<const MapState>(std::make_shared<FakeState>(c_->next_value++));
+  }
+
+  Result<std::shared_ptr<const MapState>> rerender(const MapState& previous, const ProgressFn&,
+                                                   const std::stop_token&) override {
+    ++c_->rerenders;
+    const auto* fake = dynamic_cast<const FakeState*>(&previous);
+    if (!fake) return fail(ErrorCode::kUnsupported, "not a fake state");
+    return std::shared_ptr<const MapState>(std::make_shared<FakeState>(fake->value() + 1));
+  }
+
+  Result<std::shared_ptr<const MapState>> load(const std::filesystem::path& dir) override {
+    std::ifstream in(dir / "fake_state.json");
+    if (!in) return fail(ErrorCode::kInvalidInput, (dir / "fake_state.json").string() + ": missing");
+    const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+    if (!j.is_object() || !j.contains("value")) {
+      return fail(ErrorCode::kInvalidInput, (dir / "fake_state.json").string() + ": no value");
+    }
+    return std::shared_ptr<const MapState>(std::make_shared<FakeState>(j["value"].get<int>()));
+  }
+
+ private:
+  std::shared_ptr<FakeControl> c_;
+};
+
+// An object of this name makes the factory refuse the config.
+inline constexpr const char* kUnbuildableObject = "unbuildable";
+
+inline PipelineFactory fake_factory(std::shared_ptr<FakeControl> control) {
+  return [control](const RigConfig& config, const std::filesystem::path&) -> Result<std::unique_ptr<MapPipeline>> {
+    for (const ObjectOptions& o : config.objects) {
+      if (o.name == kUnbuildableObject) return fail(ErrorCode::kInvalidInput, "objects[].name: cannot build this");
+    }
+    return std::unique_ptr<MapPipeline>(new FakePipeline(control));
+  };
+}
+
+inline constexpr int kViewportWidth = 64;
+inline constexpr int kViewportHeight = 48;
+inline constexpr int kViewportFrames = 30;
+inline constexpr int kFisheyeSize = 32;
+inline const std::vector<double> kBracketUs = {1000.0, 4000.0};
+
+inline CapturePosition position(const std::string& tag, double x) {
+  CapturePosition p;
+  p.tag = tag;
+  p.position_m = {x, 0.3, 0.05};
+  return p;
+}
+
+// A recording with `kViewportFrames` viewport frames at 30 Hz (grey 100 with the frame
+// number in pixel (47, 63)) and a fisheye bracket at C1 and C2.
+inline void write_test_recording(const std::filesystem::path& dir) {
+  auto writer = RecordingWriter::create(dir, "omnilux runtime tests");
+  ASSERT_TRUE(writer.ok()) << writer.error().message;
+  RecordedCamera viewport;
+  viewport.name = "viewport";
+  viewport.role = CameraRole::kViewport;
+  viewport.width = kViewportWidth;
+  viewport.height = kViewportHeight;
+  ASSERT_TRUE(writer->add_camera(viewport));
+  RecordedCamera fisheye;
+  fisheye.name = "fisheye";
+  fisheye.role = CameraRole::kFisheye;
+  fisheye.width = kFisheyeSize;
+  fisheye.height = kFisheyeSize;
+  fisheye.positions = {position("C1", -0.25), position("C2", 0.25)};
+  ASSERT_TRUE(writer->add_camera(fisheye));
+
+  std::uint64_t sequence = 0;
+  for (int i = 0; i < kViewportFrames; ++i) {
+    Frame f;
+    f.image = cv::Mat(kViewportHeight, kViewportWidth, CV_8UC3, cv::Scalar::all(100));
+    f.image.at<cv::Vec3b>(kViewportHeight - 1, kViewportWidth - 1) = cv::Vec3b(i, i, i);
+    f.pixel_format = PixelFormat::kRgb8;
+    f.width = kViewportWidth;
+    f.height = kViewportHeight;
+    f.timestamp_ns = static_cast<std::int64_t>(i) * 33'333'333;
+    f.sequence = sequence++;
+    f.camera = "viewport";
+    auto added = writer->add_frame(f, FrameRole::kViewport);
+    ASSERT_TRUE(added.ok()) << added.error().message;
+  }
+  for (const char* tag : {"C1", "C2"}) {
+    for (double e : kBracketUs) {
+      Frame f;
+      f.image = cv::Mat(kFisheyeSize, kFisheyeSize, CV_8UC3, cv::Scalar::all(std::min(250.0, e / 20)));
+      f.pixel_format = PixelFormat::kRgb8;
+      f.width = kFisheyeSize;
+      f.height = kFisheyeSize;
+      f.requested_exposure_us = e;
+      f.exposure_us = e;
+      f.gain = 1;
+      f.timestamp_ns = static_cast<std::int64_t>(sequence) * 33'333'333;
+      f.sequence = sequence++;
+      f.camera = "fisheye";
+      auto added = writer->add_frame(f, FrameRole::kBracket, tag);
+      ASSERT_TRUE(added.ok()) << added.error().message;
+    }
+  }
+  ASSERT_TRUE(writer->finish());
+}
+
+// A rig on that recording: a looping, paced viewport; the fisheye at C1 and C2; a files
+// output every 5th composite; the control API with images on loopback.
+inline RigConfig test_rig(const std::filesystem::path& recording, const std::filesystem::path& work) {
+  RigConfig rig;
+  rig.daemon.state_dir = (work / "state").string();
+  rig.daemon.http_listen = "127.0.0.1:8480";  // tests override the port with 0
+  CameraOptions viewport;
+  viewport.name = "viewport";
+  viewport.role = CameraRole::kViewport;
+  viewport.driver = DriverKind::kReplay;
+  viewport.device = recording.string();
+  viewport.width = kViewportWidth;
+  viewport.height = kViewportHeight;
+  viewport.replay.loop = true;
+  rig.cameras.push_back(viewport);
+  CameraOptions fisheye;
+  fisheye.name = "fisheye";
+  fisheye.role = CameraRole::kFisheye;
+  fisheye.driver = DriverKind::kReplay;
+  fisheye.device = recording.string();
+  fisheye.width = kFisheyeSize;
+  fisheye.height = kFisheyeSize;
+  fisheye.exposures_us = kBracketUs;
+  fisheye.positions = {position("C1", -0.25), position("C2", 0.25)};
+  rig.cameras.push_back(fisheye);
+  OutputOptions files;
+  files.kind = OutputKind::kFiles;
+  files.dir = (work / "out").string();
+  files.every_n = 5;
+  rig.outputs.push_back(files);
+  OutputOptions http;
+  http.kind = OutputKind::kHttp;
+  http.stream_fps = 30;
+  rig.outputs.push_back(http);
+  return rig;
+}
+
+// Polls `done` every 10 ms for up to `timeout`.
+template <class Pred>
+bool eventually(Pred done, std::chrono::milliseconds timeout = std::chrono::milliseconds(10000)) {
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < until) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return done();
+}
+
+}  // namespace omnilux::testing
