@@ -4,7 +4,6 @@ omnilux_library(runtime
   SOURCES
     runtime/camera_worker.cpp
     runtime/composite_slot.cpp
-    runtime/compositor.cpp
     runtime/control_server.cpp
     runtime/daemon.cpp
     runtime/error_log.cpp
@@ -12,6 +11,7 @@ omnilux_library(runtime
     runtime/frame_convert.cpp
     runtime/latency_stats.cpp
     runtime/light_meter.cpp
+    runtime/live_compositor.cpp
     runtime/map_builder.cpp
     runtime/map_slot.cpp
     runtime/prometheus.cpp

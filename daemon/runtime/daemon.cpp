@@ -211,8 +211,8 @@ Status Daemon::start() {
   logger()->info("state folder {}", store_->dir().string());
   if (options_.load_state) load_state(*pipeline);
 
-  compositor_ = std::make_unique<Compositor>(viewport_queue_, maps_, composites_, notifier_, errors_,
-                                             CompositorOptions{options_.max_frames, std::chrono::milliseconds(100)});
+  compositor_ = std::make_unique<LiveCompositor>(viewport_queue_, maps_, composites_, notifier_, errors_,
+                                             LiveCompositorOptions{options_.max_frames, std::chrono::milliseconds(100)});
   compositor_->set_on_finished([this] { finish(0); });
   builder_ = std::make_unique<MapBuilder>(static_cast<CaptureRig&>(*this), maps_, errors_, notifier_, builder_options(config));
   builder_->set_pipeline(pipeline);
@@ -504,7 +504,7 @@ Result<std::vector<std::string>> Daemon::save_composite() {
 
 std::string Daemon::status_line() const {
   const auto map = maps_.current();
-  const CompositorStatus c = compositor_ ? compositor_->status() : CompositorStatus{};
+  const LiveCompositorStatus c = compositor_ ? compositor_->status() : LiveCompositorStatus{};
   std::string cams;
   for (const auto& s : camera_status()) {
     if (s.link != CameraLink::kLive || s.stale) cams += fmt::format(", camera {} {}", s.name, s.stale && s.link == CameraLink::kLive ? "stale" : camera_link_name(s.link));
@@ -555,7 +555,7 @@ nlohmann::json Daemon::status() {
   }
   out["cameras"] = cameras;
 
-  const CompositorStatus c = compositor_->status();
+  const LiveCompositorStatus c = compositor_->status();
   out["compositor"] = {{"composites", c.composites},
                        {"with_layers", c.with_layers},
                        {"failed", c.failed},
@@ -649,7 +649,7 @@ std::string Daemon::metrics() {
   per_camera("camera_stale", "gauge", "1 when the viewport camera has sent no recent frame.",
              [](const CameraWorkerStatus& s) { return s.stale ? 1 : 0; });
 
-  const CompositorStatus c = compositor_->status();
+  const LiveCompositorStatus c = compositor_->status();
   w.counter("composites_total", "Frames composited and shown.", static_cast<double>(c.composites));
   w.counter("composites_with_map_total", "Frames composited with the virtual objects.", static_cast<double>(c.with_layers));
   w.counter("compositor_dropped_frames_total", "Viewport frames dropped because the compositor lagged.",

@@ -1,7 +1,7 @@
 // The running appliance: the threads of DESIGN §5 assembled from one RigConfig, the
 // persisted state, the outputs and the control API, with reload and bounded shutdown.
 //
-//   camera workers ──viewport frames──► FrameQueue (drop oldest) ──► Compositor ──► outputs
+//   camera workers ──viewport frames──► FrameQueue (drop oldest) ──► LiveCompositor ──► outputs
 //        ▲ brackets, metering                                          ▲ MapSlot (atomic swap)
 //        └──────────────────────────── MapBuilder ─── MapPipeline ─────┘ ──► StateStore
 //
@@ -26,7 +26,7 @@
 #include "config/rig_config.h"
 #include "daemon/runtime/camera_worker.h"
 #include "daemon/runtime/composite_slot.h"
-#include "daemon/runtime/compositor.h"
+#include "daemon/runtime/live_compositor.h"
 #include "daemon/runtime/control_server.h"
 #include "daemon/runtime/error_log.h"
 #include "daemon/runtime/files_output.h"
@@ -98,7 +98,7 @@ class Daemon final : public ControlHandler, private CaptureRig {
   const MapSlot& maps() const { return maps_; }
   ErrorLog& errors() { return errors_; }
   ServiceNotifier& notifier() { return notifier_; }
-  const Compositor& compositor() const { return *compositor_; }
+  const LiveCompositor& compositor() const { return *compositor_; }
   MapBuilderStatus builder_status() const { return builder_->status(); }
   std::vector<CameraWorkerStatus> camera_status() const;
 
@@ -143,7 +143,7 @@ class Daemon final : public ControlHandler, private CaptureRig {
   std::map<std::string, std::shared_ptr<CameraWorker>> workers_;
 
   std::shared_ptr<StateStore> store_;
-  std::unique_ptr<Compositor> compositor_;
+  std::unique_ptr<LiveCompositor> compositor_;
   std::unique_ptr<MapBuilder> builder_;
 
   mutable std::mutex outputs_mutex_;

@@ -17,7 +17,7 @@
 
 #include "config/rig_config.h"
 #include "core/result.h"
-#include "daemon/runtime/compositor.h"
+#include "daemon/runtime/live_compositor.h"
 #include "daemon/runtime/error_log.h"
 
 namespace omnilux {

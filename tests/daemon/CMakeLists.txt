@@ -3,13 +3,13 @@ omnilux_test(omnilux_daemon_tests
     calibrate_cli_test.cpp
     cameras_command_test.cpp
     cli_test.cpp
-    compositor_test.cpp
     control_server_test.cpp
     daemon_test.cpp
     frame_convert_test.cpp
     hdr_cli_test.cpp
     latency_stats_test.cpp
     light_meter_test.cpp
+    live_compositor_test.cpp
     map_builder_test.cpp
     map_cli_test.cpp
     prometheus_test.cpp

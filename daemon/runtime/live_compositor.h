@@ -29,19 +29,19 @@ namespace omnilux {
 class CompositeSink {
  public:
   virtual ~CompositeSink() = default;
-  // Compositor thread, every composite. Must not block: heavy work (encoding, writing)
+  // LiveCompositor thread, every composite. Must not block: heavy work (encoding, writing)
   // goes to a thread of the sink's own.
   virtual void consume(const std::shared_ptr<const Composite>& composite) = 0;
 };
 
-struct CompositorOptions {
+struct LiveCompositorOptions {
   // Stop after this many composites with layers applied; 0: run until stopped.
   std::uint64_t max_frames = 0;
   // Longest wait for a frame per turn; bounds watchdog pings and stop latency.
   std::chrono::milliseconds poll{100};
 };
 
-struct CompositorStatus {
+struct LiveCompositorStatus {
   std::uint64_t composites = 0;   // every frame shown
   std::uint64_t with_layers = 0;  // of which with the virtual objects
   std::uint64_t failed = 0;       // frames the map state could not composite (shown as is)
@@ -52,11 +52,11 @@ struct CompositorStatus {
   bool finished = false;  // max_frames reached
 };
 
-class Compositor {
+class LiveCompositor {
  public:
-  Compositor(FrameQueue& input, const MapSlot& maps, CompositeSlot& output, ServiceNotifier& notifier,
-             ErrorLog& errors, CompositorOptions options);
-  ~Compositor();
+  LiveCompositor(FrameQueue& input, const MapSlot& maps, CompositeSlot& output, ServiceNotifier& notifier,
+             ErrorLog& errors, LiveCompositorOptions options);
+  ~LiveCompositor();
 
   // Any thread: the sinks of the next composites.
   void set_sinks(std::vector<std::shared_ptr<CompositeSink>> sinks);
@@ -69,7 +69,7 @@ class Compositor {
   // Joins if the thread ends by `deadline`; false if it is still running.
   bool join_until(std::chrono::steady_clock::time_point deadline) { return thread_.join_until(deadline); }
 
-  CompositorStatus status() const;
+  LiveCompositorStatus status() const;
   const LatencyStats& latency() const { return latency_; }
 
  private:
@@ -83,13 +83,13 @@ class Compositor {
   CompositeSlot& output_;
   ServiceNotifier& notifier_;
   ErrorLog& errors_;
-  const CompositorOptions options_;
+  const LiveCompositorOptions options_;
   LatencyStats latency_;
 
   std::atomic<std::shared_ptr<const std::vector<std::shared_ptr<CompositeSink>>>> sinks_;
   std::function<void()> on_finished_;
 
-  // Compositor thread only.
+  // LiveCompositor thread only.
   cv::Mat last_raw_;
   std::uint64_t last_sequence_ = 0;
   std::int64_t last_frame_ns_ = 0;
@@ -97,7 +97,7 @@ class Compositor {
   std::uint64_t index_ = 0;
 
   mutable std::mutex mutex_;
-  CompositorStatus status_;
+  LiveCompositorStatus status_;
 
   WorkerThread thread_;
 };

@@ -1,6 +1,6 @@
 // The live path: the compositor's bounded input, its use of the published map, and the
 // files output.
-#include "daemon/runtime/compositor.h"
+#include "daemon/runtime/live_compositor.h"
 
 #include <chrono>
 #include <filesystem>
@@ -55,17 +55,17 @@ class FailingState final : public MapState {
 };
 
 struct Live {
-  explicit Live(std::size_t capacity, CompositorOptions options = {})
+  explicit Live(std::size_t capacity, LiveCompositorOptions options = {})
       : queue(capacity), compositor(queue, maps, slot, notifier, errors, options) {}
   FrameQueue queue;
   MapSlot maps;
   CompositeSlot slot;
   ServiceNotifier notifier;
   ErrorLog errors;
-  Compositor compositor;
+  LiveCompositor compositor;
 };
 
-TEST(Compositor, DropsTheOldestFramesWhenItLagsAndCountsThem) {
+TEST(LiveCompositor, DropsTheOldestFramesWhenItLagsAndCountsThem) {
   Live live(2);
   live.maps.publish(std::make_shared<SlowState>(), "build", "test", 0);
   live.compositor.start();
@@ -76,14 +76,14 @@ TEST(Compositor, DropsTheOldestFramesWhenItLagsAndCountsThem) {
   }
   ASSERT_TRUE(eventually([&] { return live.queue.size() == 0; }));
   std::this_thread::sleep_for(50ms);
-  const CompositorStatus s = live.compositor.status();
+  const LiveCompositorStatus s = live.compositor.status();
   EXPECT_GT(s.input_dropped, 0U);
   EXPECT_EQ(s.composites + s.input_dropped, static_cast<std::uint64_t>(kFrames));
   // The newest frame is always the one shown last.
   EXPECT_EQ(live.slot.latest()->frame_sequence, static_cast<std::uint64_t>(kFrames - 1));
 }
 
-TEST(Compositor, AppliesTheCurrentMapAndRecompositesTheLastFrameForANewOne) {
+TEST(LiveCompositor, AppliesTheCurrentMapAndRecompositesTheLastFrameForANewOne) {
   Live live(2);
   live.compositor.start();
   live.queue.push(grey_frame(1));
@@ -97,7 +97,7 @@ TEST(Compositor, AppliesTheCurrentMapAndRecompositesTheLastFrameForANewOne) {
   EXPECT_EQ(live.compositor.status().recomposited, 1U);
 }
 
-TEST(Compositor, AStateThatFailsShowsTheUntouchedLiveFrame) {
+TEST(LiveCompositor, AStateThatFailsShowsTheUntouchedLiveFrame) {
   Live live(2);
   live.maps.publish(std::make_shared<FailingState>(), "build", "test", 0);
   live.compositor.start();
@@ -109,8 +109,8 @@ TEST(Compositor, AStateThatFailsShowsTheUntouchedLiveFrame) {
   EXPECT_EQ(live.errors.total(), 1U);
 }
 
-TEST(Compositor, StopsAfterMaxFramesWithTheMap) {
-  CompositorOptions o;
+TEST(LiveCompositor, StopsAfterMaxFramesWithTheMap) {
+  LiveCompositorOptions o;
   o.max_frames = 3;
   Live live(8, o);
   bool finished = false;

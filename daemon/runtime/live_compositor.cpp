@@ -1,4 +1,4 @@
-#include "daemon/runtime/compositor.h"
+#include "daemon/runtime/live_compositor.h"
 
 #include "core/log.h"
 #include "daemon/runtime/frame_convert.h"
@@ -17,38 +17,38 @@ bool worth_reporting(std::uint64_t count) { return count == 1 || count % 100 == 
 
 }  // namespace
 
-Compositor::Compositor(FrameQueue& input, const MapSlot& maps, CompositeSlot& output, ServiceNotifier& notifier,
-                       ErrorLog& errors, CompositorOptions options)
+LiveCompositor::LiveCompositor(FrameQueue& input, const MapSlot& maps, CompositeSlot& output, ServiceNotifier& notifier,
+                       ErrorLog& errors, LiveCompositorOptions options)
     : input_(input), maps_(maps), output_(output), notifier_(notifier), errors_(errors), options_(options) {
   sinks_.store(std::make_shared<const std::vector<std::shared_ptr<CompositeSink>>>());
 }
 
-Compositor::~Compositor() {
+LiveCompositor::~LiveCompositor() {
   request_stop();
   join();
 }
 
-void Compositor::set_sinks(std::vector<std::shared_ptr<CompositeSink>> sinks) {
+void LiveCompositor::set_sinks(std::vector<std::shared_ptr<CompositeSink>> sinks) {
   sinks_.store(std::make_shared<const std::vector<std::shared_ptr<CompositeSink>>>(std::move(sinks)));
 }
 
-void Compositor::set_on_finished(std::function<void()> on_finished) { on_finished_ = std::move(on_finished); }
+void LiveCompositor::set_on_finished(std::function<void()> on_finished) { on_finished_ = std::move(on_finished); }
 
-void Compositor::start() {
+void LiveCompositor::start() {
   if (thread_.running()) return;
   thread_.start([this](const std::stop_token& stop) { run(stop); });
 }
 
-void Compositor::request_stop() {
+void LiveCompositor::request_stop() {
   thread_.request_stop();
 }
 
-void Compositor::join() {
+void LiveCompositor::join() {
   thread_.join();
 }
 
-CompositorStatus Compositor::status() const {
-  CompositorStatus s;
+LiveCompositorStatus LiveCompositor::status() const {
+  LiveCompositorStatus s;
   {
     std::lock_guard lock(mutex_);
     s = status_;
@@ -58,7 +58,7 @@ CompositorStatus Compositor::status() const {
   return s;
 }
 
-bool Compositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64_t frame_ns,
+bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64_t frame_ns,
                       const std::shared_ptr<const PublishedMap>& map) {
   auto composite = std::make_shared<Composite>();
   composite->image = raw.clone();
@@ -102,7 +102,7 @@ bool Compositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64_t f
   return shared->with_layers;
 }
 
-void Compositor::run(const std::stop_token& stop) {
+void LiveCompositor::run(const std::stop_token& stop) {
   std::uint64_t with_layers = 0;
   while (!stop.stop_requested()) {
     notifier_.watchdog();
