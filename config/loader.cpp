@@ -397,6 +397,7 @@ RigConfig with_resolved_paths(const RigConfig& config, const std::filesystem::pa
     resolve(c.intrinsics_file);
   }
   resolve(out.map.flat_field_file);
+  resolve(out.hdr.response_file);
   for (ObjectOptions& o : out.objects) resolve(o.mesh_file);
   for (OutputOptions& o : out.outputs) {
     if (o.kind == OutputKind::kFiles) resolve(o.dir);

@@ -52,7 +52,7 @@ std::filesystem::path resolve_config_path(const std::filesystem::path& config_fi
 
 // The config with every file path in it made absolute against the config file's folder:
 // daemon.state_dir, cameras[].device of replay and sim cameras (the other backends name
-// devices, not files), cameras[].intrinsics_file, map.flat_field_file,
+// devices, not files), cameras[].intrinsics_file, map.flat_field_file, hdr.response_file,
 // objects[].mesh_file and outputs[].dir.
 RigConfig with_resolved_paths(const RigConfig& config, const std::filesystem::path& config_file);
 
