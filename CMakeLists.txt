@@ -44,5 +44,6 @@ if(BUILD_TESTING)
 endif()
 
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+include(OmniluxPackaging)
 
 omnilux_print_summary()

@@ -1,0 +1,24 @@
+# The service's files (`cmake --install`) and the Debian package (CPack):
+#   /usr/bin/omnilux, /lib/systemd/system/omnilux.service (under the install prefix),
+#   sysusers.d and tmpfiles.d snippets, /etc/omnilux/omnilux.toml (the V4L2 example rig).
+install(FILES systemd/omnilux.service DESTINATION lib/systemd/system)
+install(FILES systemd/omnilux.sysusers DESTINATION lib/sysusers.d RENAME omnilux.conf)
+install(FILES systemd/omnilux.tmpfiles DESTINATION lib/tmpfiles.d RENAME omnilux.conf)
+install(FILES config/examples/lab-v4l2.toml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/omnilux RENAME omnilux.toml)
+install(DIRECTORY config/examples/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples FILES_MATCHING PATTERN "*.toml")
+
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME omnilux)
+set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "${PROJECT_DESCRIPTION}")
+set(CPACK_PACKAGE_CONTACT "omnilux maintainers <maintainers@omnilux.invalid>")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)  # omnilux_<version>_amd64.deb
+set(CPACK_DEBIAN_PACKAGE_SECTION video)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "systemd")
+# The config is the operator's: dpkg keeps local edits on upgrade.
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
+    "${PROJECT_SOURCE_DIR}/systemd/debian/conffiles;${PROJECT_SOURCE_DIR}/systemd/debian/postinst;${PROJECT_SOURCE_DIR}/systemd/debian/prerm;${PROJECT_SOURCE_DIR}/systemd/debian/postrm")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+include(CPack)
