@@ -1,6 +1,9 @@
 #include "drivers/aravis/aravis_fake.h"
 
+#include <algorithm>
+#include <atomic>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <thread>
 
@@ -9,6 +12,8 @@
 #include <unistd.h>
 
 #include <arv.h>
+
+#include "core/log.h"
 
 namespace omnilux {
 namespace {
@@ -29,6 +34,57 @@ bool to_pixel_format(ArvPixelFormat arv, PixelFormat* out) {
 }  // namespace
 
 void enable_aravis_fake_interface() { arv_enable_interface("Fake"); }
+
+AravisFakeFill aravis_fill_from_images(AravisFakeRender render) {
+  auto warned = std::make_shared<std::atomic<bool>>(false);
+  return [render = std::move(render), warned](const AravisFakeFrame& f) {
+    const cv::Mat image = render(f);
+    const int type = pixel_format_cv_type(f.pixel_format);
+    if (image.rows == f.height && image.cols == f.width && image.type() == type && image.isContinuous() &&
+        image.total() * image.elemSize() == f.bytes) {
+      std::memcpy(f.data, image.data, f.bytes);
+      return;
+    }
+    std::memset(f.data, 0, f.bytes);
+    if (!warned->exchange(true)) {
+      module_logger("aravis")->error("fake camera fill: an image of {}x{} (type {}) for a {}x{} {} frame", image.cols,
+                                     image.rows, image.type(), f.width, f.height, pixel_format_name(f.pixel_format));
+    }
+  };
+}
+
+CameraOptions aravis_fake_fisheye_options(const std::string& device, int width, int height, double frame_rate_hz) {
+  CameraOptions o;
+  o.name = "fisheye";
+  o.role = CameraRole::kFisheye;
+  o.driver = DriverKind::kAravis;
+  o.device = device;
+  o.pixel_format = PixelFormat::kMono8;
+  o.width = width;
+  o.height = height;
+  o.exposure_us = 1000;
+  o.frame_rate_hz = frame_rate_hz;
+  return o;
+}
+
+int aravis_ramp_pixel(int x, int y, std::uint64_t frame_id, double exposure_us, double gain) {
+  const double scale = 1.0 + gain + std::log10(exposure_us / 10000.0);
+  const double v = static_cast<double>((x + frame_id + y) % 255) * scale;
+  return static_cast<int>(std::clamp(v, 0.0, 255.0));
+}
+
+std::uint64_t aravis_fake_frame_id(std::uint64_t sequence) { return (sequence - 1) % 65535 + 1; }
+
+int aravis_ramp_mismatches(const Frame& f) {
+  const std::uint64_t id = aravis_fake_frame_id(f.sequence);
+  int mismatches = 0;
+  for (int y = 0; y < f.height; ++y) {
+    for (int x = 0; x < f.width; ++x) {
+      mismatches += f.image.at<unsigned char>(y, x) != aravis_ramp_pixel(x, y, id, f.exposure_us, f.gain);
+    }
+  }
+  return mismatches;
+}
 
 // The lock file that serialises fake GigE Vision servers on this machine.
 constexpr const char* kPortLock = "/tmp/omnilux-aravis-gv-fake.lock";

@@ -12,7 +12,11 @@
 #include <mutex>
 #include <string>
 
+#include <opencv2/core/mat.hpp>
+
 #include "core/result.h"
+#include "drivers/camera_options.h"
+#include "drivers/frame.h"
 #include "drivers/pixel_format.h"
 
 namespace omnilux {
@@ -32,6 +36,27 @@ struct AravisFakeFrame {
 };
 // Fills `frame.data`; runs on the fake camera's thread.
 using AravisFakeFill = std::function<void(const AravisFakeFrame& frame)>;
+
+// A fill that serves images: `render` returns the frame the sensor records for what it
+// is asked to expose, in the pixel format's native layout (pixel_format_cv_type) at the
+// frame's size. An image that does not fit is an error logged once per fill, and the
+// frame goes out black.
+using AravisFakeRender = std::function<cv::Mat(const AravisFakeFrame& frame)>;
+AravisFakeFill aravis_fill_from_images(AravisFakeRender render);
+
+// A fisheye camera of the Aravis backend at `device`, as tests and benchmarks open the
+// fakes: mono8, streaming at 1 ms.
+CameraOptions aravis_fake_fisheye_options(const std::string& device, int width, int height,
+                                          double frame_rate_hz = 25);
+
+// Aravis's diagonal ramp (arvfakecamera.c), the frames of the fakes without a fill:
+// ((x + frame_id + y) mod 255) · scale, scale = 1 + gain + log10(exposure / 10 ms),
+// truncated to [0, 255]; frame_id is the device's 16-bit counter (1 to 65535) behind
+// the backend's extended sequence number.
+int aravis_ramp_pixel(int x, int y, std::uint64_t frame_id, double exposure_us, double gain);
+std::uint64_t aravis_fake_frame_id(std::uint64_t sequence);
+// Pixels of a mono8 frame that differ from the ramp at the frame's own tags.
+int aravis_ramp_mismatches(const Frame& frame);
 
 // One per machine at a time: it binds the GigE Vision control port (3956) of 127.0.0.1,
 // so start() first takes a lock file that processes running fake servers share, waiting

@@ -26,17 +26,7 @@ using namespace std::chrono_literals;
 constexpr auto kFrameTimeout = 3000ms;
 
 CameraOptions fisheye(const std::string& device, int width, int height) {
-  CameraOptions o;
-  o.name = "fisheye";
-  o.role = CameraRole::kFisheye;
-  o.driver = DriverKind::kAravis;
-  o.device = device;
-  o.pixel_format = PixelFormat::kMono8;
-  o.width = width;
-  o.height = height;
-  o.exposure_us = 1000;
-  o.frame_rate_hz = 25;
-  return o;
+  return aravis_fake_fisheye_options(device, width, height);
 }
 
 BracketOptions bracket_options() {
@@ -44,17 +34,6 @@ BracketOptions bracket_options() {
   b.frame_timeout = kFrameTimeout;
   return b;
 }
-
-// Aravis's diagonal ramp (arvfakecamera.c): ((x + frame_id + y) mod 255) · scale, scale =
-// 1 + gain + log10(exposure / 10 ms), truncated to [0, 255].
-int ramp_pixel(int x, int y, std::uint64_t frame_id, double exposure_us, double gain) {
-  const double scale = 1.0 + gain + std::log10(exposure_us / 10000.0);
-  const double v = static_cast<double>((x + frame_id + y) % 255) * scale;
-  return static_cast<int>(std::clamp(v, 0.0, 255.0));
-}
-
-// The device's 16-bit frame id (1 to 65535) behind an extended sequence number.
-std::uint64_t frame_id(std::uint64_t sequence) { return (sequence - 1) % 65535 + 1; }
 
 TEST(AravisFake, BracketFramesMatchTheRampAtTheirExposure) {
   auto camera = make_aravis_camera(fisheye(kAravisFakeDeviceId, 64, 48));
@@ -70,13 +49,7 @@ TEST(AravisFake, BracketFramesMatchTheRampAtTheirExposure) {
   for (std::size_t i = 0; i < exposures.size(); ++i) {
     const Frame& f = (*frames)[i];
     EXPECT_DOUBLE_EQ(f.exposure_us, exposures[i]);
-    int mismatches = 0;
-    for (int y = 0; y < f.height; ++y) {
-      for (int x = 0; x < f.width; ++x) {
-        mismatches += f.image.at<unsigned char>(y, x) != ramp_pixel(x, y, frame_id(f.sequence), f.exposure_us, f.gain);
-      }
-    }
-    EXPECT_EQ(mismatches, 0) << "frame " << f.sequence << " at " << exposures[i] << " us";
+    EXPECT_EQ(aravis_ramp_mismatches(f), 0) << "frame " << f.sequence << " at " << exposures[i] << " us";
   }
   // One triggered frame per exposure: consecutive device frames. A machine that stalls
   // the test for a frame period lets an idle trigger in between, at most one per exposure;
