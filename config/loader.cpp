@@ -1,9 +1,5 @@
 #include "config/loader.h"
 
-#include <algorithm>
-#include <fstream>
-#include <sstream>
-
 #include "core/log.h"
 
 namespace omnilux {
@@ -302,60 +298,23 @@ const Schema<RigConfig>& rig_schema() {
 
 }  // namespace
 
-std::string ConfigLoad::report() const {
-  std::string out;
-  for (const auto& d : diagnostics) out += d.format() + "\n";
-  return out;
-}
+std::string ConfigLoad::report() const { return config::format_diagnostics(diagnostics); }
 
 ConfigLoad parse_config(std::string_view text, const std::string& file_name) {
   ConfigLoad load;
-  toml::table root;
-  try {
-    root = toml::parse(text, file_name);
-  } catch (const toml::parse_error& e) {
-    load.diagnostics.push_back(
-        {file_name, config::location_of(e.source()), "", "TOML syntax error: " + std::string(e.description())});
-    return load;
-  }
-  config::Reader reader(file_name);
-  reader.remember("", {1, 1});
-  RigConfig cfg;
-  rig_schema().read_table(cfg, root, "", reader);
-  std::vector<config::Diagnostic> diagnostics = reader.diagnostics();
-  // Range and consistency checks only make sense on well-typed values.
-  if (diagnostics.empty()) {
-    for (const Problem& p : cfg.validate()) {
-      diagnostics.push_back({file_name, reader.locate(p.field), p.field, p.message});
-    }
-  }
-  std::stable_sort(diagnostics.begin(), diagnostics.end(), [](const auto& a, const auto& b) {
-    return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
-  });
-  load.diagnostics = std::move(diagnostics);
-  if (load.diagnostics.empty()) load.config = std::move(cfg);
+  load.config = config::read_document(rig_schema(), text, file_name, load.diagnostics);
   return load;
 }
 
 ConfigLoad load_config_file(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) {
-    ConfigLoad load;
-    load.diagnostics.push_back({file.string(), {0, 0}, "", "cannot read the file"});
-    return load;
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parse_config(text.str(), file.string());
+  ConfigLoad load;
+  std::optional<std::string> text = config::read_text_file(file, "file", load.diagnostics);
+  return text ? parse_config(*text, file.string()) : load;
 }
 
 Result<RigConfig> load_config(const std::filesystem::path& file) {
   ConfigLoad load = load_config_file(file);
-  if (!load.ok()) {
-    std::string report = load.report();
-    if (!report.empty() && report.back() == '\n') report.pop_back();
-    return fail(ErrorCode::kInvalidInput, report);
-  }
+  if (!load.ok()) return config::diagnostics_failure(load.diagnostics);
   return std::move(*load.config);
 }
 
@@ -371,13 +330,7 @@ std::vector<config::DocRow> config_reference() {
   return rows;
 }
 
-std::string config_reference_markdown() {
-  std::string out = "| key | type | default | meaning |\n|---|---|---|---|\n";
-  for (const auto& row : config_reference()) {
-    out += "| `" + row.key + "` | " + row.type + " | `" + row.default_value + "` | " + row.doc + " |\n";
-  }
-  return out;
-}
+std::string config_reference_markdown() { return config::reference_markdown(config_reference()); }
 
 std::filesystem::path resolve_config_path(const std::filesystem::path& config_file, const std::string& value) {
   const std::filesystem::path p(value);

@@ -1,9 +1,5 @@
 #include "config/scene_loader.h"
 
-#include <algorithm>
-#include <fstream>
-#include <sstream>
-
 #include "config/loader.h"
 #include "core/error.h"
 #include "omnilux/default_scene.h"
@@ -247,50 +243,18 @@ const Schema<SceneOptions>& scene_schema() {
 
 }  // namespace
 
-std::string SceneLoad::report() const {
-  std::string out;
-  for (const auto& d : diagnostics) out += d.format() + "\n";
-  return out;
-}
+std::string SceneLoad::report() const { return config::format_diagnostics(diagnostics); }
 
 SceneLoad parse_scene(std::string_view text, const std::string& file_name) {
   SceneLoad load;
-  toml::table root;
-  try {
-    root = toml::parse(text, file_name);
-  } catch (const toml::parse_error& e) {
-    load.diagnostics.push_back(
-        {file_name, config::location_of(e.source()), "", "TOML syntax error: " + std::string(e.description())});
-    return load;
-  }
-  config::Reader reader(file_name);
-  reader.remember("", {1, 1});
-  SceneOptions scene;
-  scene_schema().read_table(scene, root, "", reader);
-  std::vector<config::Diagnostic> diagnostics = reader.diagnostics();
-  if (diagnostics.empty()) {
-    for (const Problem& p : scene.validate()) {
-      diagnostics.push_back({file_name, reader.locate(p.field), p.field, p.message});
-    }
-  }
-  std::stable_sort(diagnostics.begin(), diagnostics.end(), [](const auto& a, const auto& b) {
-    return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
-  });
-  load.diagnostics = std::move(diagnostics);
-  if (load.diagnostics.empty()) load.scene = std::move(scene);
+  load.scene = config::read_document(scene_schema(), text, file_name, load.diagnostics);
   return load;
 }
 
 SceneLoad load_scene_file(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) {
-    SceneLoad load;
-    load.diagnostics.push_back({file.string(), {0, 0}, "", "cannot read the scene file"});
-    return load;
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parse_scene(text.str(), file.string());
+  SceneLoad load;
+  std::optional<std::string> text = config::read_text_file(file, "scene file", load.diagnostics);
+  return text ? parse_scene(*text, file.string()) : load;
 }
 
 Result<SceneOptions> load_scene(const std::filesystem::path& file) {
@@ -299,11 +263,7 @@ Result<SceneOptions> load_scene(const std::filesystem::path& file) {
     return fail(ErrorCode::kNotFound, file.string() + ": no such scene file");
   }
   SceneLoad load = load_scene_file(file);
-  if (!load.ok()) {
-    std::string report = load.report();
-    if (!report.empty() && report.back() == '\n') report.pop_back();
-    return fail(ErrorCode::kInvalidInput, report);
-  }
+  if (!load.ok()) return config::diagnostics_failure(load.diagnostics);
   return std::move(*load.scene);
 }
 
@@ -332,12 +292,6 @@ std::vector<config::DocRow> scene_reference() {
   return rows;
 }
 
-std::string scene_reference_markdown() {
-  std::string out = "| key | type | default | meaning |\n|---|---|---|---|\n";
-  for (const auto& row : scene_reference()) {
-    out += "| `" + row.key + "` | " + row.type + " | `" + row.default_value + "` | " + row.doc + " |\n";
-  }
-  return out;
-}
+std::string scene_reference_markdown() { return config::reference_markdown(scene_reference()); }
 
 }  // namespace omnilux

@@ -2,7 +2,9 @@
 
 #include <charconv>
 #include <cmath>
+#include <fstream>
 #include <limits>
+#include <sstream>
 
 namespace omnilux::config {
 
@@ -166,6 +168,59 @@ std::string write_numbers(const double* values, std::size_t count) {
     out += toml_number_literal(values[i]);
   }
   return out + "]";
+}
+
+std::string format_diagnostics(const std::vector<Diagnostic>& diagnostics) {
+  std::string out;
+  for (const Diagnostic& d : diagnostics) out += d.format() + "\n";
+  return out;
+}
+
+Failure diagnostics_failure(const std::vector<Diagnostic>& diagnostics) {
+  std::string report = format_diagnostics(diagnostics);
+  if (!report.empty()) report.pop_back();
+  return fail(ErrorCode::kInvalidInput, std::move(report));
+}
+
+std::optional<std::string> read_text_file(const std::filesystem::path& file, const std::string& what,
+                                          std::vector<Diagnostic>& diagnostics) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) {
+    diagnostics.push_back({file.string(), {0, 0}, "", "cannot read the " + what});
+    return std::nullopt;
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  return std::move(text).str();
+}
+
+std::optional<toml::table> parse_toml(std::string_view text, const std::string& file_name,
+                                      std::vector<Diagnostic>& diagnostics) {
+  try {
+    return toml::parse(text, file_name);
+  } catch (const toml::parse_error& e) {
+    diagnostics.push_back({file_name, location_of(e.source()), "", "TOML syntax error: " + std::string(e.description())});
+    return std::nullopt;
+  }
+}
+
+void report_problems(const Reader& reader, const Problems& problems, std::vector<Diagnostic>& diagnostics) {
+  for (const Problem& p : problems) diagnostics.push_back({reader.file(), reader.locate(p.field), p.field, p.message});
+}
+
+void sort_in_file_order(std::vector<Diagnostic>& diagnostics, std::size_t first) {
+  std::stable_sort(diagnostics.begin() + static_cast<std::ptrdiff_t>(first), diagnostics.end(),
+                   [](const Diagnostic& a, const Diagnostic& b) {
+                     return std::pair(a.where.line, a.where.column) < std::pair(b.where.line, b.where.column);
+                   });
+}
+
+std::string reference_markdown(const std::vector<DocRow>& rows) {
+  std::string out = "| key | type | default | meaning |\n|---|---|---|---|\n";
+  for (const DocRow& row : rows) {
+    out += "| `" + row.key + "` | " + row.type + " | `" + row.default_value + "` | " + row.doc + " |\n";
+  }
+  return out;
 }
 
 }  // namespace omnilux::config

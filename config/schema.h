@@ -4,20 +4,25 @@
 // file position of every key, type errors and did-you-mean for unknown keys), the
 // writer of the effective configuration, and the rows of the config reference. The
 // modules' structs stay free of TOML; range and consistency checks stay in their
-// validate().
+// validate(). read_document() is the whole read of a file: rig configs and scene files
+// both go through it.
 #pragma once
 
 #include <algorithm>
 #include <array>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
 #include <toml++/toml.h>
 
+#include "core/problem.h"
+#include "core/result.h"
 #include "core/strings.h"
 
 namespace omnilux::config {
@@ -382,5 +387,48 @@ class Schema {
 
   std::vector<Field> fields_;
 };
+
+// One line per diagnostic, each ending in a newline.
+std::string format_diagnostics(const std::vector<Diagnostic>& diagnostics);
+// kInvalidInput with every diagnostic, one per line: a failed load as a Result.
+Failure diagnostics_failure(const std::vector<Diagnostic>& diagnostics);
+
+// The whole file; when it cannot be read, nullopt and one diagnostic "cannot read the
+// `what`".
+std::optional<std::string> read_text_file(const std::filesystem::path& file, const std::string& what,
+                                          std::vector<Diagnostic>& diagnostics);
+
+// The steps of read_document() that do not depend on T.
+std::optional<toml::table> parse_toml(std::string_view text, const std::string& file_name,
+                                      std::vector<Diagnostic>& diagnostics);
+void report_problems(const Reader& reader, const Problems& problems, std::vector<Diagnostic>& diagnostics);
+// Stable sort by line and column of diagnostics[first..].
+void sort_in_file_order(std::vector<Diagnostic>& diagnostics, std::size_t first);
+
+// Parses TOML text and reads it through `schema` into a T that starts from T{} (keys the
+// text leaves out keep T's defaults). Syntax and type errors, unknown and missing keys,
+// then, on well-typed values only, T::validate()'s problems at their keys' positions:
+// every one is appended to `diagnostics`, those of this document in file order. The
+// value when there were none.
+template <class T>
+std::optional<T> read_document(const Schema<T>& schema, std::string_view text, const std::string& file_name,
+                               std::vector<Diagnostic>& diagnostics) {
+  const std::size_t first = diagnostics.size();
+  std::optional<toml::table> root = parse_toml(text, file_name, diagnostics);
+  if (!root) return std::nullopt;
+  Reader reader(file_name);
+  reader.remember("", {1, 1});
+  T value{};
+  schema.read_table(value, *root, "", reader);
+  diagnostics.insert(diagnostics.end(), reader.diagnostics().begin(), reader.diagnostics().end());
+  // Range and consistency checks only make sense on well-typed values.
+  if (diagnostics.size() == first) report_problems(reader, value.validate(), diagnostics);
+  sort_in_file_order(diagnostics, first);
+  if (diagnostics.size() != first) return std::nullopt;
+  return value;
+}
+
+// The reference rows as the README's Markdown table.
+std::string reference_markdown(const std::vector<DocRow>& rows);
 
 }  // namespace omnilux::config
