@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <set>
+#include <tuple>
 
 #include "core/error.h"
 #include "sim/board_print.h"
@@ -15,6 +16,13 @@ class Checker {
   explicit Checker(Problems& problems) : problems_(problems) {}
 
   void problem(std::string field, std::string message) { problems_.push_back({std::move(field), std::move(message)}); }
+
+  // Names that recordings, logs and the scene's lists use: one word.
+  void word(const std::string& field, const std::string& name) {
+    bool ok = !name.empty();
+    for (unsigned char ch : name) ok = ok && (std::isalnum(ch) || ch == '_' || ch == '-');
+    if (!ok) problem(field, "must be a non-empty word of letters, digits, '_' or '-'");
+  }
 
   template <class Array>
   bool finite(const std::string& field, const Array& values) {
@@ -76,14 +84,6 @@ class Checker {
   Problems& problems_;
 };
 
-bool valid_name(const std::string& name) {
-  if (name.empty()) return false;
-  for (unsigned char c : name) {
-    if (!(std::isalnum(c) || c == '_' || c == '-')) return false;
-  }
-  return true;
-}
-
 // Inside the box [lo, lo + size] with a tolerance for things flush with a wall.
 bool inside(const std::array<double, 3>& p, const std::array<double, 3>& lo, const std::array<double, 3>& size) {
   constexpr double kFlush = 1e-9;
@@ -96,10 +96,35 @@ bool inside(const std::array<double, 3>& p, const std::array<double, 3>& lo, con
 // The checks both cameras share.
 void check_camera(Checker& c, const std::string& name, PixelFormat format, double frame_rate_hz,
                   const SensorOptions& sensor) {
-  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  c.word("name", name);
   c.positive("frame_rate_hz", frame_rate_hz);
   if (!sensor_supports(sensor.bit_depth, format)) {
     c.problem("pixel_format", std::string(pixel_format_name(format)) + " needs a sensor deeper than 8 bits");
+  }
+}
+
+// The checks lamps and windows share: a named rectangle posed in the room that emits.
+template <class Emitter>
+void check_emitter(Checker& c, const Emitter& e) {
+  c.word("name", e.name);
+  c.finite("center_m", e.center_m);
+  c.all_positive("size_m", e.size_m);
+  c.finite("rotation_deg", e.rotation_deg);
+  c.non_negative("radiance", e.radiance);
+}
+
+// A list of the scene's named things ([[lamps]], [[windows]], [[objects]]): each valid,
+// lamps and windows inside the room, every name unique across the lists.
+template <class Item>
+void check_list(Checker& c, const std::string& list, const std::vector<Item>& items, const RoomOptions& room,
+                std::set<std::string>& names) {
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const std::string field = list + "[" + std::to_string(i) + "]";
+    c.nested(field, items[i].validate());
+    if constexpr (std::tuple_size_v<decltype(Item::center_m)> == 3) {
+      if (!inside(items[i].center_m, room.min_m, room.size_m)) c.problem(field + ".center_m", "is outside the room");
+    }
+    if (!names.insert(items[i].name).second) c.problem(field + ".name", "\"" + items[i].name + "\" is used twice");
   }
 }
 
@@ -120,11 +145,7 @@ Problems RoomOptions::validate() const {
 Problems LampOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
-  c.finite("center_m", center_m);
-  c.all_positive("size_m", size_m);
-  c.finite("rotation_deg", rotation_deg);
-  c.non_negative("radiance", radiance);
+  check_emitter(c, *this);
   if (!(housing_margin_m >= 0 && housing_margin_m < 1)) c.problem("housing_margin_m", "must be in [0, 1) metres");
   return problems;
 }
@@ -132,11 +153,7 @@ Problems LampOptions::validate() const {
 Problems WindowOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
-  c.finite("center_m", center_m);
-  c.all_positive("size_m", size_m);
-  c.finite("rotation_deg", rotation_deg);
-  c.non_negative("radiance", radiance);
+  check_emitter(c, *this);
   c.int_range("pane_columns", pane_columns, 1, 16);
   c.int_range("pane_rows", pane_rows, 1, 16);
   if (!(mullion_m >= 0)) {
@@ -174,7 +191,7 @@ Problems SimBoardOptions::validate() const {
 Problems BoxOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  c.word("name", name);
   c.finite("center_m", center_m);
   c.all_positive("size_m", size_m);
   if (!std::isfinite(yaw_deg)) c.problem("yaw_deg", "must be finite");
@@ -326,33 +343,17 @@ Problems LightingOptions::validate() const {
 Problems SceneOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  if (!valid_name(name)) c.problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
+  c.word("name", name);
   if (seed < 0) c.problem("seed", "must be non-negative");
   c.int_range("frames", frames, 1, 10000);
   c.nested("room", room.validate());
   c.non_negative("sky.radiance", sky.radiance);
   std::set<std::string> names;
-  for (std::size_t i = 0; i < lamps.size(); ++i) {
-    const std::string field = "lamps[" + std::to_string(i) + "]";
-    c.nested(field, lamps[i].validate());
-    if (!inside(lamps[i].center_m, room.min_m, room.size_m)) c.problem(field + ".center_m", "is outside the room");
-    if (!names.insert(lamps[i].name).second) c.problem(field + ".name", "\"" + lamps[i].name + "\" is used twice");
-  }
-  for (std::size_t i = 0; i < windows.size(); ++i) {
-    const std::string field = "windows[" + std::to_string(i) + "]";
-    c.nested(field, windows[i].validate());
-    if (!inside(windows[i].center_m, room.min_m, room.size_m)) c.problem(field + ".center_m", "is outside the room");
-    if (!names.insert(windows[i].name).second) {
-      c.problem(field + ".name", "\"" + windows[i].name + "\" is used twice");
-    }
-  }
+  check_list(c, "lamps", lamps, room, names);
+  check_list(c, "windows", windows, room, names);
   c.nested("table", table.validate());
   c.nested("board", board.validate());
-  for (std::size_t i = 0; i < objects.size(); ++i) {
-    const std::string field = "objects[" + std::to_string(i) + "]";
-    c.nested(field, objects[i].validate());
-    if (!names.insert(objects[i].name).second) c.problem(field + ".name", "\"" + objects[i].name + "\" is used twice");
-  }
+  check_list(c, "objects", objects, room, names);
   c.nested("viewport", viewport.validate());
   c.nested("fisheye", fisheye.validate());
   c.nested("lighting", lighting.validate());
