@@ -2,13 +2,17 @@
 // in-process fake camera and on its GigE Vision fake camera over loopback at several
 // packet-loss ratios, against a free-running peer that tags frames by latency instead of
 // triggering them. Errors: frames lost on the way (per bracket) and bracket frames whose
-// pixels say another exposure than their tag.
+// pixels say another exposure than their tag. Last, the simulated lab's fisheye served by
+// the GigE Vision fake: its bracket through the backend, merged, against the sim's true
+// radiance.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
 #include <fmt/format.h>
 
 #include "bench/stages.h"
+#include "config/sim_aravis.h"
 #include "core/error.h"
 #include "drivers/aravis/aravis_camera.h"
 #include "drivers/aravis/aravis_fake.h"
@@ -28,17 +32,7 @@ std::vector<double> bracket_exposures(int n) {
 }
 
 CameraOptions fisheye(const std::string& device, double frame_rate_hz) {
-  CameraOptions o;
-  o.name = "fisheye";
-  o.role = CameraRole::kFisheye;
-  o.driver = DriverKind::kAravis;
-  o.device = device;
-  o.pixel_format = PixelFormat::kMono8;
-  o.width = kWidth;
-  o.height = kHeight;
-  o.exposure_us = 1000;
-  o.frame_rate_hz = frame_rate_hz;
-  return o;
+  return aravis_fake_fisheye_options(device, kWidth, kHeight, frame_rate_hz);
 }
 
 // The GigE Vision fake writes the exposure it used into the first four bytes of each
@@ -58,19 +52,6 @@ double embedded_truth_us(const Frame& f) {
   std::uint32_t truth = 0;
   std::memcpy(&truth, f.image.ptr(0), sizeof truth);
   return truth;
-}
-
-// Aravis's diagonal ramp (arvfakecamera.c), the in-process fake's frames.
-bool matches_ramp(const Frame& f) {
-  const std::uint64_t id = (f.sequence - 1) % 65535 + 1;
-  const double scale = 1.0 + f.gain + std::log10(f.exposure_us / 10000.0);
-  for (int y = 0; y < f.height; ++y) {
-    for (int x = 0; x < f.width; ++x) {
-      const int expected = static_cast<int>(std::clamp(static_cast<double>((x + id + y) % 255) * scale, 0.0, 255.0));
-      if (f.image.at<unsigned char>(y, x) != expected) return false;
-    }
-  }
-  return true;
 }
 
 struct Tally {
@@ -101,7 +82,7 @@ Row measure(const std::string& method, nlohmann::json params, Camera& camera, in
     }
     for (const Frame& f : *frames) {
       ++tally.frames;
-      const bool ok = ramp ? matches_ramp(f) : std::abs(embedded_truth_us(f) - f.exposure_us) <= 0.5;
+      const bool ok = ramp ? aravis_ramp_mismatches(f) == 0 : std::abs(embedded_truth_us(f) - f.exposure_us) <= 0.5;
       tally.mismatched += !ok;
     }
   });
@@ -130,6 +111,63 @@ Row measure(const std::string& method, nlohmann::json params, Camera& camera, in
 
 Failure setup_failure(const std::string& what, const Failure& f) {
   return fail(f.code, "bench capture: " + what + ": " + f.message);
+}
+
+// The lab's fisheye bracket through the GigE Vision fake, each bracket merged with the
+// sim's own response; the errors are the worst over the brackets (the warm-up's too).
+// Time per bracket includes the fake camera's rendering of each frame from the rig's
+// radiance, which is rendered once, before.
+Row measure_sim(AravisGvFakeServer& server, double scale, int repeats) {
+  const SimFisheyeSource sim(scale);
+  sim.serve(server);
+  CameraOptions options = aravis_fake_fisheye_options(server.device_id(), sim.width(), sim.height(), kTriggerHz);
+  options.pixel_format = sim.pixel_format();
+  options.gain = sim.gain();
+  AravisOptions aravis;
+  aravis.trigger_timeout = std::chrono::milliseconds(200);
+  auto camera = make_aravis_camera(options, aravis);
+  if (Status s = camera->open_and_configure(); !s) setup_failure("the simulated lab", s.error()).raise();
+  BracketOptions bracket;
+  bracket.frame_timeout = std::chrono::milliseconds(3000);
+  int failed = 0;
+  std::string last_error;
+  std::vector<std::vector<Frame>> brackets;
+  const Timing t = time_runs(repeats, [&] {
+    Result<std::vector<Frame>> frames = camera->capture_bracket(sim.exposures_us(), bracket);
+    if (!frames.ok()) {
+      ++failed;
+      last_error = frames.error().message;
+      return;
+    }
+    brackets.push_back(std::move(frames).value());
+  });
+  camera->close();
+  server.set_fill({});
+  // Merged after the timing: the row times the capture alone.
+  HdrErrorStats worst;
+  for (const std::vector<Frame>& frames : brackets) {
+    const HdrErrorStats e = sim.merge_error(frames);
+    worst.median = std::max(worst.median, e.median);
+    worst.p99 = std::max(worst.p99, e.p99);
+    worst.max = std::max(worst.max, e.max);
+    worst.measured_fraction = e.measured_fraction;
+  }
+  Row row;
+  row.method = "aravis-gv-sim";
+  row.params = {{"loss", 0.0},
+                {"trigger_hz", kTriggerHz},
+                {"frame", fmt::format("{}x{} {}", sim.width(), sim.height(), pixel_format_name(sim.pixel_format()))},
+                {"exposures", sim.exposures_us().size()},
+                {"scene", "lab.toml (built in), noiseless"}};
+  row.time_ms = t.median_ms;
+  row.error["hdr_rel_error_median"] = worst.median;
+  row.error["hdr_rel_error_p99"] = worst.p99;
+  row.error["hdr_rel_error_max"] = worst.max;
+  row.error["measured_fraction"] = worst.measured_fraction;
+  row.error["frame_periods"] = t.median_ms * kTriggerHz / 1000.0;
+  row.error["brackets_failed"] = failed;
+  if (!last_error.empty()) row.error["last_failure"] = last_error;
+  return row;
 }
 
 }  // namespace
@@ -178,6 +216,11 @@ Report run_capture_bench(const Options& options) {
     }
     (*server)->set_packet_loss(0);
     camera->close();
+  }
+
+  // The simulated lab through the GigE Vision fake, merged against its truth.
+  for (double scale : options.quick ? std::vector<double>{1.0 / 16} : std::vector<double>{1.0 / 16, 1.0 / 8}) {
+    report.add(measure_sim(**server, scale, repeats));
   }
   return report;
 }

@@ -12,6 +12,9 @@ omnilux_library(config
     sim_backend.cpp
   PUBLIC_LINKS
     omnilux::drivers omnilux::render omnilux::sim tomlplusplus::tomlplusplus)
+if(OMNILUX_HAVE_ARAVIS)
+  target_sources(omnilux_config PRIVATE sim_aravis.cpp sim_aravis_merge.cpp)
+endif()
 
 install(DIRECTORY examples/ DESTINATION ${CMAKE_INSTALL_DATADIR}/omnilux/examples FILES_MATCHING PATTERN "*.toml")
 install(DIRECTORY scenes/ DESTINATION ${CMAKE_INSTALL_DATADIR}/omnilux/scenes FILES_MATCHING PATTERN "*.toml")
