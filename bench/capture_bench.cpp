@@ -127,6 +127,9 @@ Row measure_sim(AravisGvFakeServer& server, double scale, int repeats) {
   aravis.trigger_timeout = std::chrono::milliseconds(200);
   auto camera = make_aravis_camera(options, aravis);
   if (Status s = camera->open_and_configure(); !s) setup_failure("the simulated lab", s.error()).raise();
+  // Streaming before the timing, as the other GigE Vision rows: the row times brackets,
+  // not the stream's start.
+  if (Status s = camera->start(); !s) setup_failure("the simulated lab", s.error()).raise();
   BracketOptions bracket;
   bracket.frame_timeout = std::chrono::milliseconds(3000);
   int failed = 0;
