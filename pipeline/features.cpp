@@ -57,6 +57,25 @@ float median_of(const cv::Mat& y, const cv::Mat& mask) {
   return *mid;
 }
 
+// log_luminance with the luminance and its median at hand.
+cv::Mat log_of_luminance(const cv::Mat& y, const cv::Mat& mask, float median) {
+  // A black or empty image still gets a finite log: the floor never goes to zero.
+  constexpr float kAbsoluteFloor = 1e-12f;
+  const float floor = std::max(static_cast<float>(kLogFloorRelMedian) * median, kAbsoluteFloor);
+  cv::Mat out(y.size(), CV_32F);
+  for (int r = 0; r < y.rows; ++r) {
+    const auto* v = y.ptr<float>(r);
+    const auto* m = mask.ptr<uchar>(r);
+    auto* o = out.ptr<float>(r);
+    for (int c = 0; c < y.cols; ++c) {
+      const float value = (m[c] && std::isfinite(v[c])) ? std::max(v[c], 0.0f) : 0.0f;
+      o[c] = value + floor;
+    }
+  }
+  cv::log(out, out);  // vectorised, unlike std::log per pixel
+  return out;
+}
+
 float bilinear(const cv::Mat& img, double x, double y) {
   x = std::clamp(x, 0.0, img.cols - 1.0);
   y = std::clamp(y, 0.0, img.rows - 1.0);
@@ -100,25 +119,18 @@ float patch_ncc(const Feature& a, const Feature& b) {
 
 cv::Mat log_luminance(const cv::Mat& radiance, const cv::Mat& mask_in) {
   const cv::Mat mask = mask_in.empty() ? cv::Mat(radiance.size(), CV_8U, cv::Scalar(255)) : mask_in;
-  cv::Mat y = luminance(radiance);
-  const float median = median_of(y, mask);
-  // A black or empty image still gets a finite log: the floor never goes to zero.
-  constexpr float kAbsoluteFloor = 1e-12f;
-  const float floor = std::max(static_cast<float>(kLogFloorRelMedian) * median, kAbsoluteFloor);
-  cv::Mat out(y.size(), CV_32F);
-  for (int r = 0; r < y.rows; ++r) {
-    const auto* v = y.ptr<float>(r);
-    const auto* m = mask.ptr<uchar>(r);
-    auto* o = out.ptr<float>(r);
-    for (int c = 0; c < y.cols; ++c) {
-      const float value = (m[c] && std::isfinite(v[c])) ? std::max(v[c], 0.0f) : 0.0f;
-      o[c] = std::log(value + floor);
-    }
-  }
-  return out;
+  const cv::Mat y = luminance(radiance);
+  return log_of_luminance(y, mask, median_of(y, mask));
 }
 
-std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mask_in, const MapOptions& options) {
+cv::Mat feature_search_mask(const cv::Mat& mask) {
+  cv::Mat inner;
+  cv::erode(mask, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * kMaskMarginPx + 1, 2 * kMaskMarginPx + 1}));
+  return inner;
+}
+
+std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mask_in, const MapOptions& options,
+                                     const cv::Mat& search_mask) {
   if (radiance.depth() != CV_32F || (radiance.channels() != 1 && radiance.channels() != 3)) {
     throw Error(ErrorCode::kInvalidArgument, "features: expected a CV_32FC1 or CV_32FC3 radiance image");
   }
@@ -126,16 +138,18 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
   if (mask.size() != radiance.size() || mask.type() != CV_8UC1) {
     throw Error(ErrorCode::kInvalidArgument, "features: mask must be CV_8UC1 of the image's size");
   }
-  const cv::Mat log_y = log_luminance(radiance, mask);
-  cv::Mat inner;
-  cv::erode(mask, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * kMaskMarginPx + 1, 2 * kMaskMarginPx + 1}));
+  if (!search_mask.empty() && (search_mask.size() != radiance.size() || search_mask.type() != CV_8UC1)) {
+    throw Error(ErrorCode::kInvalidArgument, "features: search mask must be CV_8UC1 of the image's size");
+  }
+  const cv::Mat y = luminance(radiance);
+  const float median = median_of(y, mask);
+  const cv::Mat log_y = log_of_luminance(y, mask, median);
+  const cv::Mat inner = search_mask.empty() ? feature_search_mask(mask) : search_mask;
   const cv::TermCriteria subpix(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, kSubPixIterations, kSubPixEpsilonPx);
   const cv::Size subpix_window(kSubPixHalfWindow, kSubPixHalfWindow);
 
   std::vector<Feature> features;
   // Bright blobs: connected regions well above the median luminance.
-  const cv::Mat y = luminance(radiance);
-  const float median = median_of(y, mask);
   if (median > 0) {
     cv::Mat bright = (y > median * kBrightBlobContrast) & inner;
     cv::Mat labels, stats, centroids;

@@ -39,11 +39,17 @@ float patch_ncc(const Feature& a, const Feature& b);
 // image: lamps and daylit windows are one to three orders of magnitude above the walls.
 inline constexpr double kBrightBlobContrast = 10.0;
 
+// Where features are looked for within `mask` (CV_8UC1): the mask eroded so that the
+// edge of the masked rim (a strong, curved log edge) is never inside a corner window.
+cv::Mat feature_search_mask(const cv::Mat& mask);
+
 // `radiance` is an HDR image (CV_32FC3 B, G, R, or CV_32FC1), `mask` (CV_8UC1, may be
 // empty: all valid) marks trusted pixels. Corners closer than feature_min_distance_px to a
-// blob corner are dropped in its favour. Deterministic. Throws omnilux::Error
-// (kInvalidArgument) on a wrong image type.
-std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mask, const MapOptions& options);
+// blob corner are dropped in its favour. `search_mask`: feature_search_mask(mask) when the
+// caller keeps it (a lens's mask is the same for every image); empty: computed here.
+// Deterministic. Throws omnilux::Error (kInvalidArgument) on a wrong image type.
+std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mask, const MapOptions& options,
+                                     const cv::Mat& search_mask = {});
 
 // Natural log of the luminance (Rec. 709 weights) plus a floor of a hundredth of the
 // median luminance, so that noise in the dark does not turn into strong log edges.

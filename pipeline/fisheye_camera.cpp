@@ -5,6 +5,8 @@
 #include <numbers>
 #include <string>
 
+#include <opencv2/core/utility.hpp>
+
 #include "core/error.h"
 #include "core/rotation.h"
 
@@ -173,13 +175,16 @@ std::optional<Ray> FisheyeCamera::ray(const Eigen::Vector2d& pixel) const {
 cv::Mat FisheyeCamera::theta_map() const {
   cv::Mat theta(intrinsics_.height, intrinsics_.width, CV_32F);
   const float outside = std::numeric_limits<float>::infinity();
-  for (int y = 0; y < theta.rows; ++y) {
-    auto* row = theta.ptr<float>(y);
-    for (int x = 0; x < theta.cols; ++x) {
-      const auto t = theta_of_pixel(Eigen::Vector2d(x, y));
-      row[x] = t ? static_cast<float>(*t) : outside;
+  // Rows are independent: on every core (a Newton inversion per pixel with distortion).
+  cv::parallel_for_(cv::Range(0, theta.rows), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y) {
+      auto* row = theta.ptr<float>(y);
+      for (int x = 0; x < theta.cols; ++x) {
+        const auto t = theta_of_pixel(Eigen::Vector2d(x, y));
+        row[x] = t ? static_cast<float>(*t) : outside;
+      }
     }
-  }
+  });
   return theta;
 }
 

@@ -4,6 +4,7 @@
 #include <numbers>
 #include <string>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -85,48 +86,68 @@ cv::Mat LensFalloff::response_from_theta(const cv::Mat& theta) const {
     return response;
   }
   cv::Mat response(theta.size(), CV_32F);
-  for (int y = 0; y < theta.rows; ++y) {
-    const auto* t = theta.ptr<float>(y);
-    auto* out = response.ptr<float>(y);
-    for (int x = 0; x < theta.cols; ++x) {
-      if (!std::isfinite(t[x])) {
-        out[x] = 0;
-      } else {
-        out[x] = model_ == FalloffModel::kNone ? 1.0f : static_cast<float>(sato1999_falloff(t[x]));
+  cv::parallel_for_(cv::Range(0, theta.rows), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y) {
+      const auto* t = theta.ptr<float>(y);
+      auto* out = response.ptr<float>(y);
+      for (int x = 0; x < theta.cols; ++x) {
+        if (!std::isfinite(t[x])) {
+          out[x] = 0;
+        } else {
+          out[x] = model_ == FalloffModel::kNone ? 1.0f : static_cast<float>(sato1999_falloff(t[x]));
+        }
       }
     }
-  }
+  });
   return response;
 }
 
 MaskedImage LensFalloff::compensate(const cv::Mat& image, const FisheyeCamera& camera, double theta_max_rad) const {
-  const auto& in = camera.intrinsics();
-  if (image.depth() != CV_32F || (image.channels() != 1 && image.channels() != 3)) {
-    throw Error(ErrorCode::kInvalidArgument, "falloff compensation: expected a CV_32FC1 or CV_32FC3 image");
-  }
-  if (image.cols != in.width || image.rows != in.height) {
-    throw Error(ErrorCode::kInvalidArgument, "falloff compensation: image size differs from the fisheye model");
-  }
-  if (model_ == FalloffModel::kFlatField && image.channels() != flat_.channels() && flat_.channels() != 1) {
-    throw Error(ErrorCode::kInvalidArgument, "falloff compensation: colour flat field on a grey image");
+  return FalloffTable(*this, camera, theta_max_rad).compensate(image);
+}
+
+FalloffTable::FalloffTable(const LensFalloff& falloff, const FisheyeCamera& camera, double theta_max_rad)
+    : intrinsics_(camera.intrinsics()), theta_max_rad_(theta_max_rad) {
+  if (falloff.model_ == FalloffModel::kFlatField && falloff.flat_.size() != cv::Size(intrinsics_.width, intrinsics_.height)) {
+    throw Error(ErrorCode::kInvalidArgument, "falloff compensation: flat field size differs from the fisheye model");
   }
   const cv::Mat theta = camera.theta_map();
-  const cv::Mat response = response_from_theta(theta);
-  const int channels = image.channels();
-  const int response_channels = response.channels();
-  MaskedImage out{cv::Mat::zeros(image.size(), image.type()), cv::Mat::zeros(image.size(), CV_8U)};
-  for (int y = 0; y < image.rows; ++y) {
-    const auto* src = image.ptr<float>(y);
+  response_ = falloff.response_from_theta(theta);
+  mask_ = cv::Mat::zeros(theta.size(), CV_8U);
+  const int response_channels = response_.channels();
+  for (int y = 0; y < theta.rows; ++y) {
     const auto* t = theta.ptr<float>(y);
-    const auto* r = response.ptr<float>(y);
-    auto* dst = out.image.ptr<float>(y);
-    auto* m = out.mask.ptr<uchar>(y);
-    for (int x = 0; x < image.cols; ++x) {
+    const auto* r = response_.ptr<float>(y);
+    auto* m = mask_.ptr<uchar>(y);
+    for (int x = 0; x < theta.cols; ++x) {
       if (!(t[x] <= theta_max_rad)) continue;
       bool valid = true;
       for (int c = 0; c < response_channels; ++c) valid &= r[x * response_channels + c] >= kMinFalloffFactor;
-      if (!valid) continue;
-      m[x] = 255;
+      if (valid) m[x] = 255;
+    }
+  }
+}
+
+MaskedImage FalloffTable::compensate(const cv::Mat& image) const {
+  if (image.depth() != CV_32F || (image.channels() != 1 && image.channels() != 3)) {
+    throw Error(ErrorCode::kInvalidArgument, "falloff compensation: expected a CV_32FC1 or CV_32FC3 image");
+  }
+  if (image.cols != intrinsics_.width || image.rows != intrinsics_.height) {
+    throw Error(ErrorCode::kInvalidArgument, "falloff compensation: image size differs from the fisheye model");
+  }
+  const int response_channels = response_.channels();
+  if (image.channels() != response_channels && response_channels != 1) {
+    throw Error(ErrorCode::kInvalidArgument, "falloff compensation: colour flat field on a grey image");
+  }
+  const int channels = image.channels();
+  MaskedImage out{cv::Mat::zeros(image.size(), image.type()), mask_.clone()};
+  for (int y = 0; y < image.rows; ++y) {
+    const auto* src = image.ptr<float>(y);
+    const auto* r = response_.ptr<float>(y);
+    const auto* m = mask_.ptr<uchar>(y);
+    auto* dst = out.image.ptr<float>(y);
+    for (int x = 0; x < image.cols; ++x) {
+      if (!m[x]) continue;
       for (int c = 0; c < channels; ++c) {
         dst[x * channels + c] = src[x * channels + c] / r[x * response_channels + (response_channels == 1 ? 0 : c)];
       }

@@ -50,15 +50,42 @@ class LensFalloff {
 
   // image / response at pixels with θ <= theta_max_rad and response >= kMinFalloffFactor;
   // 0 and masked elsewhere. `image` is CV_32FC1 or CV_32FC3 of the camera's size.
+  // Builds a FalloffTable each call: keep one to compensate many images of one lens.
   MaskedImage compensate(const cv::Mat& image, const FisheyeCamera& camera, double theta_max_rad) const;
 
  private:
+  friend class FalloffTable;
   LensFalloff(FalloffModel model, cv::Mat flat) : model_(model), flat_(std::move(flat)) {}
 
   cv::Mat response_from_theta(const cv::Mat& theta) const;
 
   FalloffModel model_;
   cv::Mat flat_;  // normalised flat field (kFlatField only)
+};
+
+// What compensation needs of one lens, computed once: the response and the mask of the
+// pixels it divides (θ <= theta_max_rad and response >= kMinFalloffFactor). Per pixel it
+// costs a θ (a Newton inversion with distortion) and the falloff's transcendentals, far
+// more than the division itself, and depends on the lens only. Immutable once built.
+class FalloffTable {
+ public:
+  // Throws omnilux::Error (kInvalidArgument) for a flat field of another size.
+  FalloffTable(const LensFalloff& falloff, const FisheyeCamera& camera, double theta_max_rad);
+
+  const FisheyeIntrinsics& intrinsics() const { return intrinsics_; }
+  double theta_max_rad() const { return theta_max_rad_; }
+  const cv::Mat& response() const { return response_; }  // as LensFalloff::response_map
+  const cv::Mat& mask() const { return mask_; }          // CV_8UC1, 255 where divided
+
+  // As LensFalloff::compensate, bit for bit. Throws omnilux::Error (kInvalidArgument) on
+  // a wrong image type or size.
+  MaskedImage compensate(const cv::Mat& image) const;
+
+ private:
+  FisheyeIntrinsics intrinsics_;
+  double theta_max_rad_ = 0;
+  cv::Mat response_;
+  cv::Mat mask_;
 };
 
 }  // namespace omnilux

@@ -1,11 +1,14 @@
 // Builds the radiance map from two HDR fisheye images taken at known poses: falloff
 // compensation, features, stereo, mesh, radiance and confidence, timed per stage.
 //
-// Runs on the caller's thread. Throws omnilux::Error (kInvalidArgument) on images that
+// The two images are compensated and searched for features on two threads; the rest runs
+// on the caller's. Throws omnilux::Error (kInvalidArgument) on images that
 // do not fit their cameras; a scene with too little structure still gives a map (a
 // ground plane under the distant environment) with a warning in its stats.
 #pragma once
 
+#include <memory>
+#include <mutex>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -35,6 +38,33 @@ struct MapBuildTrace {
   cv::Mat fev2_mask;
 };
 
+// Builds maps with one lens falloff, keeping what depends only on the lens (a
+// FalloffTable per camera model and θ_max, and the mask features are searched in)
+// across builds: the daemon rebuilds its map many times with the same lenses. The maps
+// are bit for bit those of build_radiance_map. Thread-safe; builds do not wait on each
+// other beyond the table lookup.
+class RadianceMapBuilder {
+ public:
+  explicit RadianceMapBuilder(LensFalloff falloff) : falloff_(std::move(falloff)) {}
+
+  RadianceMap build(const FisheyeCapture& fev1, const FisheyeCapture& fev2, const MapOptions& options,
+                    MapBuildTrace* trace = nullptr);
+
+  // How many lens tables were computed so far (one per camera model and θ_max in use).
+  int tables_built() const;
+
+  struct LensTables;  // a FalloffTable and the feature search mask of its mask
+
+ private:
+  std::shared_ptr<const LensTables> tables_for(const FisheyeCamera& camera, double theta_max_rad);
+
+  LensFalloff falloff_;
+  mutable std::mutex mutex_;
+  std::vector<std::shared_ptr<const LensTables>> tables_;  // most recently used last
+  int tables_built_ = 0;
+};
+
+// A build with a fresh RadianceMapBuilder: for one map of a lens.
 RadianceMap build_radiance_map(const FisheyeCapture& fev1, const FisheyeCapture& fev2, const MapOptions& options,
                                const LensFalloff& falloff, MapBuildTrace* trace = nullptr);
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <numbers>
 
 #include "core/error.h"
@@ -121,6 +122,47 @@ TEST(LensFalloff, FlatFieldRejectsBadImages) {
     EXPECT_EQ(e.code(), ErrorCode::kInvalidInput);
     EXPECT_NE(std::string(e.what()).find("/nonexistent/flat.png"), std::string::npos);
   }
+}
+
+bool bit_identical(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && a.isContinuous() && b.isContinuous() &&
+         std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
+}
+
+// A distorted lens (θ by Newton per pixel) and a colour flat field: the table is built
+// once and compensates several images exactly as the per-call path does.
+TEST(FalloffTable, CompensatesBitForBitAsThePerCallPath) {
+  FisheyeIntrinsics in = small_camera().intrinsics();
+  in.distortion = {-0.02, 0.003};
+  const FisheyeCamera cam(in);
+  cv::Mat flat(65, 65, CV_32FC3);
+  cv::randu(flat, cv::Scalar::all(0.5), cv::Scalar::all(1.5));
+  flat.at<cv::Vec3f>(32, 32) = cv::Vec3f(1, 1, 1);
+  for (const LensFalloff& falloff : {LensFalloff::sato1999(), LensFalloff::none(), LensFalloff::flat_field(flat, in)}) {
+    const double theta_max = 80 * kPi / 180;
+    const FalloffTable table(falloff, cam, theta_max);
+    EXPECT_TRUE(bit_identical(table.response(), falloff.response_map(cam)));
+    cv::RNG rng(7);  // seeded: the images differ per round, the results never
+    for (int round = 0; round < 3; ++round) {
+      cv::Mat image(65, 65, CV_32FC3);
+      rng.fill(image, cv::RNG::UNIFORM, cv::Scalar::all(0), cv::Scalar::all(10));
+      const MaskedImage cached = table.compensate(image);
+      const MaskedImage fresh = falloff.compensate(image, cam, theta_max);
+      EXPECT_TRUE(bit_identical(cached.image, fresh.image)) << round;
+      EXPECT_TRUE(bit_identical(cached.mask, fresh.mask)) << round;
+      EXPECT_TRUE(bit_identical(cached.mask, table.mask())) << round;
+    }
+  }
+}
+
+TEST(FalloffTable, RejectsImagesOfAnotherSizeOrType) {
+  const FalloffTable table(LensFalloff::sato1999(), small_camera(), kPi / 2);
+  EXPECT_THROW(table.compensate(cv::Mat(64, 65, CV_32FC3, cv::Scalar::all(1))), Error);
+  EXPECT_THROW(table.compensate(cv::Mat(65, 65, CV_8UC3, cv::Scalar::all(1))), Error);
+  FisheyeIntrinsics other = small_camera().intrinsics();
+  other.width = other.height = 33;
+  const LensFalloff flat = LensFalloff::flat_field(cv::Mat(65, 65, CV_32F, cv::Scalar(1)), small_camera().intrinsics());
+  EXPECT_THROW(FalloffTable(flat, FisheyeCamera(other), kPi / 2), Error);
 }
 
 }  // namespace

@@ -155,6 +155,61 @@ TEST(MapBuilder, BaselineAlongTheAxisTriangulatesOnlyOffTheAxis) {
   }
 }
 
+void expect_same_map(const RadianceMap& a, const RadianceMap& b) {
+  ASSERT_EQ(a.vertices.size(), b.vertices.size());
+  for (std::size_t i = 0; i < a.vertices.size(); ++i) EXPECT_EQ(a.vertices[i], b.vertices[i]) << i;
+  EXPECT_EQ(a.triangles, b.triangles);
+  EXPECT_EQ(a.vertex_radiance_rgb, b.vertex_radiance_rgb);
+  EXPECT_EQ(a.triangle_confidence, b.triangle_confidence);
+  EXPECT_EQ(cv::norm(a.fev1_radiance, b.fev1_radiance, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(a.fev1_mask, b.fev1_mask, cv::NORM_INF), 0.0);
+}
+
+// The daemon keeps one builder: its lens tables, built on the first map, give later maps
+// bit for bit what a fresh build gives, on other images too.
+TEST(MapBuilder, KeptLensTablesGiveTheMapsOfFreshBuilds) {
+  const Rig rig;
+  const LensFalloff falloff = LensFalloff::sato1999();
+  RadianceMapBuilder builder(falloff);
+  MapOptions options;
+  options.feature_count = 300;
+  for (unsigned seed : {11u, 21u}) {
+    const FisheyeCapture c1{rig.room.render(rig.cam1, falloff, 0.01, seed), rig.cam1};
+    const FisheyeCapture c2{rig.room.render(rig.cam2, falloff, 0.01, seed + 1), rig.cam2};
+    const RadianceMap kept = builder.build(c1, c2, options);
+    const RadianceMap fresh = build_radiance_map(c1, c2, options, falloff);
+    EXPECT_GT(kept.stats.points, 0);
+    expect_same_map(kept, fresh);
+  }
+  // Both cameras share one lens: one table so far; another θ_max needs another.
+  EXPECT_EQ(builder.tables_built(), 1);
+  options.theta_max_deg = 80;
+  const cv::Mat i1 = rig.room.render(rig.cam1, falloff, 0.01, 31);
+  const cv::Mat i2 = rig.room.render(rig.cam2, falloff, 0.01, 32);
+  expect_same_map(builder.build({i1, rig.cam1}, {i2, rig.cam2}, options),
+                  build_radiance_map({i1, rig.cam1}, {i2, rig.cam2}, options, falloff));
+  EXPECT_EQ(builder.tables_built(), 2);
+}
+
+// Non-finite pixels change the mask: the kept search mask must not be used for them.
+TEST(MapBuilder, KeptLensTablesFollowMasksOfBrokenMerges) {
+  const Rig rig;
+  const LensFalloff falloff = LensFalloff::sato1999();
+  RadianceMapBuilder builder(falloff);
+  cv::Mat i1 = rig.room.render(rig.cam1, falloff, 0.01, 41);
+  cv::Mat i2 = rig.room.render(rig.cam2, falloff, 0.01, 42);
+  builder.build({i1, rig.cam1}, {i2, rig.cam2}, MapOptions{});
+  i1(cv::Rect(150, 150, 120, 120)).setTo(cv::Scalar::all(std::numeric_limits<float>::infinity()));
+  MapBuildTrace trace;
+  const RadianceMap kept = builder.build({i1, rig.cam1}, {i2, rig.cam2}, MapOptions{}, &trace);
+  expect_same_map(kept, build_radiance_map({i1, rig.cam1}, {i2, rig.cam2}, MapOptions{}, falloff));
+  // No feature in or next to the broken square.
+  for (const auto& f : trace.features1) {
+    EXPECT_FALSE(cv::Rect(145, 145, 130, 130).contains(cv::Point(static_cast<int>(f.pixel.x()), static_cast<int>(f.pixel.y()))))
+        << f.pixel.transpose();
+  }
+}
+
 TEST(MapBuilder, RejectsImagesThatDoNotFitTheirCamera) {
   const Rig rig;
   cv::Mat small(100, 100, CV_32FC3, cv::Scalar::all(1));
