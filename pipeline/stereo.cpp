@@ -28,9 +28,10 @@ struct Candidate {
   ClosestApproach ca;
 };
 
-bool kinds_compatible(FeatureKind a, FeatureKind b) {
-  return (a == FeatureKind::kBlobCentroid) == (b == FeatureKind::kBlobCentroid);
-}
+// A lamp's corner is a blob corner in both views (a corner near it gives way to it), so
+// it never pairs with a plain corner: one whose ray happens to pass near it, nearly
+// parallel, would win the nearest-pixel rule and put the lamp far beyond the room.
+bool kinds_compatible(FeatureKind a, FeatureKind b) { return a == b; }
 
 // Index into `c` of the smallest score, if it is decisive against the runner-up.
 template <class Score>
@@ -83,6 +84,7 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
                                                const std::vector<Feature>& f2, const FisheyeCamera& cam2,
                                                const MapOptions& options, MapBuildStats& stats) {
   const double tol = options.stereo_angle_tol_deg * kRadPerDeg;
+  const double tan_tol = std::tan(tol);
   const double min_parallax = options.min_parallax_deg * kRadPerDeg;
   auto rays_of = [](const std::vector<Feature>& f, const FisheyeCamera& cam) {
     std::vector<std::optional<Ray>> rays;
@@ -102,24 +104,30 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
     for (std::size_t j = 0; j < f2.size(); ++j) {
       if (!rays2[j] || !kinds_compatible(f1[i].kind, f2[j].kind)) continue;
       if (std::abs(f1[i].log_radiance - f2[j].log_radiance) > kMaxLogRadianceDiff) continue;
-      if (patch_ncc(f1[i], f2[j]) < kMinPatchNcc) continue;
+      // The geometry first: most pairs miss the angular tolerance, and the patches'
+      // correlation costs more than the rays' closest approach.
       const ClosestApproach ca = closest_approach(*rays1[i], *rays2[j]);
       double residual = 0;
       if (ca.parallel) {
         // Consistent with a point at infinity: the angle between the rays, split.
-        residual = 0.5 * std::atan2(std::sqrt(ca.sin2), rays1[i]->direction.dot(rays2[j]->direction));
         if (!(rays1[i]->direction.dot(rays2[j]->direction) > 0)) continue;  // anti-parallel: never
+        residual = 0.5 * std::atan2(std::sqrt(ca.sin2), rays1[i]->direction.dot(rays2[j]->direction));
+        if (residual > tol) continue;
       } else {
+        const double half = 0.5 * ca.distance;
         if (!(ca.t > 0 && ca.s > 0)) {
           // In front of neither or one camera only: a point behind a camera.
-          const double half = 0.5 * ca.distance;
-          if (half <= std::tan(tol) * std::max(std::abs(ca.t), std::abs(ca.s))) behind1[i] = 1;
+          if (half <= tan_tol * std::max(std::abs(ca.t), std::abs(ca.s)) && patch_ncc(f1[i], f2[j]) >= kMinPatchNcc) {
+            behind1[i] = 1;
+          }
           continue;
         }
-        const double half = 0.5 * ca.distance;
+        // atan2(half, min(t, s)) > tol without the arc tangents, for the many that fail.
+        if (half > tan_tol * std::min(ca.t, ca.s)) continue;
         residual = std::max(std::atan2(half, ca.t), std::atan2(half, ca.s));
+        if (residual > tol) continue;
       }
-      if (residual > tol) continue;
+      if (patch_ncc(f1[i], f2[j]) < kMinPatchNcc) continue;
       cand1[i].push_back({static_cast<int>(j), residual, ca});
       cand2[j].push_back(static_cast<int>(i));
     }

@@ -56,7 +56,7 @@ struct StereoPoint {
 // rules of MatchRule in that order, each only when it is decisive. A winner whose rays
 // are nearly parallel (parallax below min_parallax_deg) is not triangulated: it counts
 // as rejected_parallel (the distant environment covers it). Fills the matching
-// counters of `stats`. Pairs of different kinds (a blob centroid and a corner) or of
+// counters of `stats`. Pairs of different kinds (a blob corner and a corner) or of
 // very different radiance never match. Deterministic.
 std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& features1, const FisheyeCamera& camera1,
                                                const std::vector<Feature>& features2, const FisheyeCamera& camera2,
