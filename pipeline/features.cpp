@@ -183,7 +183,11 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
       cv::approxPolyDP(contour, polygon, kBlobPolygonEpsilonRel * cv::arcLength(contour, true), true);
       if (polygon.size() < 3 || static_cast<int>(polygon.size()) > kBlobMaxCorners) continue;
       std::vector<cv::Point2f> corners(polygon.begin(), polygon.end());
-      cv::cornerSubPix(log_y, corners, subpix_window, {-1, -1}, subpix);
+      // Refined on the linear luminance: a pixel straddling the outline averages the
+      // radiance, so the linear edge is symmetric about the true one while the log's
+      // steepest step leans into the dark side by a share of a pixel that depends on
+      // where the edge falls, different in the two views.
+      cv::cornerSubPix(y, corners, subpix_window, {-1, -1}, subpix);
       for (const auto& c : corners) {
         Feature f{{c.x, c.y}, FeatureKind::kBlobCorner};
         describe(log_y, f);
