@@ -1,5 +1,6 @@
 omnilux_test(omnilux_sim_tests
   SOURCES
+    map_hard_cases_test.cpp
     projection_test.cpp
     scene_files_test.cpp
     sim_camera_test.cpp

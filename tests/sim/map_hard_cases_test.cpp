@@ -1,0 +1,75 @@
+// The radiance map of every scene in config/scenes/ (the lab and its hard cases: a lamp
+// at the horizon or along the baseline, a saturated window, a dark room, a featureless
+// ceiling, a strong vignetting, an open courtyard) from its fisheye's ideal captures:
+// each degrades gracefully, to a coarser map with a warning, never to an error or a
+// number that is not one.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "config/scene_loader.h"
+#include "pipeline/map_builder.h"
+#include "sim/sim_rig.h"
+
+namespace omnilux {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kScenes = fs::path(OMNILUX_SOURCE_DIR) / "config" / "scenes";
+// A quarter of the pixels per axis (256² fisheye images): enough structure for a map,
+// a few seconds per scene.
+constexpr double kScale = 0.25;
+// The lab has texture everywhere: even at a quarter size it triangulates well over the
+// builder's few-points warning level.
+constexpr int kLabMinPoints = 60;
+
+RadianceMap map_of(const fs::path& file, RadianceMapBuilder& builder) {
+  SceneOptions scene = scaled_scene(load_scene(file).value(), kScale);
+  // Direct light on a coarse lightmap: the map needs contrast, not a converged bake.
+  scene.lighting = {.bounces = 1, .emitter_samples = 2, .hemisphere_samples = 3, .table_hemisphere_samples = 3,
+                    .cell_m = 0.5, .table_cell_m = 0.2, .texel_m = 0.02};
+  const SimRig rig(scene);
+  auto capture = [&](const std::string& tag) {
+    cv::Mat factor;
+    cv::merge(std::vector<cv::Mat>(3, rig.fisheye_factor(tag)), factor);
+    return FisheyeCapture{rig.fisheye_radiance(tag).mul(factor), rig.fisheye_camera(tag)};
+  };
+  return builder.build(capture("C1"), capture("C2"), MapOptions{});
+}
+
+TEST(MapHardCases, EverySceneGivesAFiniteConsistentMap) {
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(kScenes)) {
+    if (e.path().extension() == ".toml") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  ASSERT_GE(files.size(), 9u);
+  RadianceMapBuilder builder(LensFalloff::sato1999());
+  for (const fs::path& f : files) {
+    SCOPED_TRACE(f.stem().string());
+    RadianceMap map;
+    ASSERT_NO_THROW(map = map_of(f, builder));
+    EXPECT_NO_THROW(map.check_consistent());
+    for (const auto& v : map.vertices) ASSERT_TRUE(v.allFinite());
+    for (const auto& r : map.vertex_radiance_rgb) ASSERT_TRUE(r.allFinite() && r.minCoeff() >= 0);
+    for (float c : map.triangle_confidence) ASSERT_TRUE(c >= 0 && c <= 1);
+    EXPECT_GT(map.stats.triangles_ground, 0);
+    // Overhead is always covered: by the mesh's texture or the distant environment.
+    EXPECT_TRUE(map.environment_radiance({0, 0, 1}));
+    // A map without a stereo point says so.
+    if (map.stats.points == 0) {
+      EXPECT_FALSE(map.stats.warnings.empty());
+    }
+    if (f.stem() == "lab") {
+      EXPECT_GT(map.stats.points, kLabMinPoints);
+    }
+  }
+  // All scenes share the fisheye's lens model except where they change it.
+  EXPECT_LT(builder.tables_built(), static_cast<int>(files.size()));
+}
+
+}  // namespace
+}  // namespace omnilux
