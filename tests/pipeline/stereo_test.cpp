@@ -158,7 +158,10 @@ TEST(MatchAndTriangulate, KindsAndRadiancesGateCandidates) {
   MapBuildStats stats;
   s.f2[0].kind = FeatureKind::kBlobCentroid;
   EXPECT_TRUE(match_and_triangulate(s.f1, s.cam1, s.f2, s.cam2, options, stats).empty());
-  s.f2[0].kind = FeatureKind::kBlobCorner;  // corners of either kind may match
+  s.f2[0].kind = FeatureKind::kBlobCorner;  // a lamp's corner is never a plain corner
+  EXPECT_TRUE(match_and_triangulate(s.f1, s.cam1, s.f2, s.cam2, options, stats).empty());
+  s.f1[0].kind = FeatureKind::kBlobCorner;
+  EXPECT_EQ(match_and_triangulate(s.f1, s.cam1, s.f2, s.cam2, options, stats).size(), 1u);
   s.f2[0].log_radiance = s.f1[0].log_radiance + 3;  // 20 times brighter: not the same surface
   EXPECT_TRUE(match_and_triangulate(s.f1, s.cam1, s.f2, s.cam2, options, stats).empty());
   s.f2[0].log_radiance = s.f1[0].log_radiance + 0.1f;

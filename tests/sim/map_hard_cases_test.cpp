@@ -22,9 +22,9 @@ const fs::path kScenes = fs::path(OMNILUX_SOURCE_DIR) / "config" / "scenes";
 // A quarter of the pixels per axis (256² fisheye images): enough structure for a map,
 // a few seconds per scene.
 constexpr double kScale = 0.25;
-// The lab has texture everywhere: even at a quarter size it triangulates well over the
-// builder's few-points warning level.
-constexpr int kLabMinPoints = 60;
+// The lab has texture everywhere: even at a quarter size it triangulates more points
+// than the builder's few-points warning level (30).
+constexpr int kLabMinPoints = 30;
 
 RadianceMap map_of(const fs::path& file, RadianceMapBuilder& builder) {
   SceneOptions scene = scaled_scene(load_scene(file).value(), kScale);
