@@ -11,6 +11,7 @@ Report run_calib_bench(const Options& options);
 Report run_capture_bench(const Options& options);
 // bench/composite_bench.cpp: the live compositor against memcpy.
 Report run_composite_bench(const Options& options);
+Report run_daemon_bench(const Options& options);
 // Response recovery and HDR merge against OpenCV's photo module (bench/hdr_bench.cpp).
 Report run_hdr_bench(const Options& options);
 // The radiance-map build per stage, with its accuracy on a synthetic room.

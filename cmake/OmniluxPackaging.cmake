@@ -1,7 +1,15 @@
 # The service's files (`cmake --install`) and the Debian package (CPack):
 #   /usr/bin/omnilux, /lib/systemd/system/omnilux.service (under the install prefix),
 #   sysusers.d and tmpfiles.d snippets, /etc/omnilux/omnilux.toml (the V4L2 example rig).
-install(FILES systemd/omnilux.service DESTINATION lib/systemd/system)
+# The unit names the binary where this install puts it (/usr/bin in the package,
+# /usr/local/bin for a default `cmake --install`): rewritten at install time, because
+# CPack installs with its own prefix.
+install(CODE "
+  file(READ \"${PROJECT_SOURCE_DIR}/systemd/omnilux.service\" unit)
+  string(REPLACE \"ExecStart=/usr/bin/omnilux \" \"ExecStart=\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}/omnilux \" unit \"\${unit}\")
+  file(WRITE \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/systemd/system/omnilux.service\" \"\${unit}\")
+  message(STATUS \"Installing: \$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/lib/systemd/system/omnilux.service\")
+")
 install(FILES systemd/omnilux.sysusers DESTINATION lib/sysusers.d RENAME omnilux.conf)
 install(FILES systemd/omnilux.tmpfiles DESTINATION lib/tmpfiles.d RENAME omnilux.conf)
 install(FILES config/examples/lab-v4l2.toml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/omnilux RENAME omnilux.toml)

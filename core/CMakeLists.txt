@@ -3,11 +3,12 @@ omnilux_library(core
     atomic_file.cpp
     error.cpp
     exr_io.cpp
+    json_file.cpp
     log.cpp
     problem.cpp
     rotation.cpp
     strings.cpp
   PUBLIC_LINKS
-    spdlog::spdlog fmt::fmt Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads
+    spdlog::spdlog fmt::fmt Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads nlohmann_json::nlohmann_json
   PRIVATE_LINKS
     PkgConfig::SYSTEMD OpenEXR::OpenEXR)

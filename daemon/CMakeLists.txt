@@ -1,5 +1,5 @@
-# Two libraries: the runtime (threads, state, outputs, HTTP, systemd), which the daemon
-# benchmark measures and so sits below bench/, and the CLI above bench/.
+# Two libraries: the runtime (threads, state, outputs, HTTP, systemd, the map pipeline),
+# which the daemon benchmark measures and so sits below bench/, and the CLI above bench/.
 omnilux_library(runtime
   SOURCES
     runtime/camera_worker.cpp
@@ -16,6 +16,7 @@ omnilux_library(runtime
     runtime/map_slot.cpp
     runtime/prometheus.cpp
     runtime/recorded_bracket.cpp
+    runtime/rig_inputs.cpp
     runtime/sato_pipeline.cpp
     runtime/service.cpp
     runtime/service_notifier.cpp

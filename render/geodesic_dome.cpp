@@ -84,6 +84,24 @@ std::size_t GeodesicDome::node_count(int frequency) {
   return 10 * f * f + 2;
 }
 
+namespace {
+
+template <class Fn>
+void for_each_edge_angle(const std::vector<Eigen::Vector3i>& triangles, const std::vector<Eigen::Vector3d>& d,
+                         Fn&& fn) {
+  // Each interior edge is shared by two triangles; visiting it twice does not change
+  // a minimum, maximum or mean.
+  for (const Eigen::Vector3i& t : triangles) {
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d& p = d[t[k]];
+      const Eigen::Vector3d& q = d[t[(k + 1) % 3]];
+      fn(std::atan2(p.cross(q).norm(), p.dot(q)));
+    }
+  }
+}
+
+}  // namespace
+
 GeodesicDome::GeodesicDome(int frequency) : frequency_(frequency) {
   if (frequency < 1) {
     throw Error(ErrorCode::kInvalidArgument, "GeodesicDome: frequency must be at least 1, got " +
@@ -160,6 +178,15 @@ GeodesicDome::GeodesicDome(int frequency) : frequency_(frequency) {
     const double third = spherical_triangle_area(directions_[t[0]], directions_[t[1]], directions_[t[2]]) / 3.0;
     for (int k = 0; k < 3; ++k) solid_angles_[t[k]] += third;
   }
+
+  // Kept: the light integrator asks for it at every shaded point.
+  double sum = 0;
+  std::size_t count = 0;
+  for_each_edge_angle(triangles_, directions_, [&](double a) {
+    sum += a;
+    ++count;
+  });
+  mean_spacing_rad_ = sum / static_cast<double>(count);
 }
 
 std::vector<std::uint32_t> GeodesicDome::hemisphere(const Eigen::Vector3d& normal) const {
@@ -171,23 +198,6 @@ std::vector<std::uint32_t> GeodesicDome::hemisphere(const Eigen::Vector3d& norma
   return nodes;
 }
 
-namespace {
-
-template <class Fn>
-void for_each_edge_angle(const std::vector<Eigen::Vector3i>& triangles, const std::vector<Eigen::Vector3d>& d,
-                         Fn&& fn) {
-  // Each interior edge is shared by two triangles; visiting it twice does not change
-  // a minimum, maximum or mean.
-  for (const Eigen::Vector3i& t : triangles) {
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d& p = d[t[k]];
-      const Eigen::Vector3d& q = d[t[(k + 1) % 3]];
-      fn(std::atan2(p.cross(q).norm(), p.dot(q)));
-    }
-  }
-}
-
-}  // namespace
 
 double GeodesicDome::spacing_ratio() const {
   double lo = std::numeric_limits<double>::infinity(), hi = 0;
@@ -196,16 +206,6 @@ double GeodesicDome::spacing_ratio() const {
     hi = std::max(hi, a);
   });
   return hi / lo;
-}
-
-double GeodesicDome::mean_spacing_rad() const {
-  double sum = 0;
-  std::size_t count = 0;
-  for_each_edge_angle(triangles_, directions_, [&](double a) {
-    sum += a;
-    ++count;
-  });
-  return sum / static_cast<double>(count);
 }
 
 double GeodesicDome::solid_angle_spread() const {

@@ -40,13 +40,14 @@ class GeodesicDome {
   double spacing_ratio() const;
   double solid_angle_spread() const;
   // Mean angular distance between neighbouring nodes, radians.
-  double mean_spacing_rad() const;
+  double mean_spacing_rad() const { return mean_spacing_rad_; }
 
  private:
   int frequency_;
   std::vector<Eigen::Vector3d> directions_;
   std::vector<double> solid_angles_;
   std::vector<Eigen::Vector3i> triangles_;
+  double mean_spacing_rad_ = 0;
 };
 
 // Solid angle of the spherical triangle with corners at unit vectors a, b, c (Van

@@ -15,8 +15,10 @@
 
 #include "config/loader.h"
 #include "core/error.h"
+#include "core/json_file.h"
 #include "daemon/command.h"
 #include "daemon/runtime/recorded_bracket.h"
+#include "daemon/runtime/rig_inputs.h"
 #include "drivers/recording.h"
 #include "pipeline/hdr_merge.h"
 #include "pipeline/map_builder.h"
@@ -31,16 +33,6 @@ using Clock = std::chrono::steady_clock;
 
 double ms_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
-
-nlohmann::json read_json_file(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(ErrorCode::kNotFound, path.string() + ": cannot be read");
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(ErrorCode::kInvalidInput, path.string() + ": " + e.what());
-  }
 }
 
 class MapCommand : public Command {
@@ -223,18 +215,14 @@ class MapCommand : public Command {
     }
     if (!file.empty()) {
       intrinsics_source_ = file.string();
-      return fisheye_intrinsics_from_json(read_json_file(file), file.string()).value();
+      return fisheye_intrinsics_from_json(read_json_file(file).value(), file.string()).value();
     }
-    for (const TruthFile& t : recording.manifest().truth) {
-      if (t.file != "truth/truth.json") continue;
-      const fs::path path = recording.path_of(t.file);
-      const nlohmann::json truth = read_json_file(path);
-      if (!truth.contains("fisheye") || !truth["fisheye"].contains("intrinsics")) break;
-      if (truth["fisheye"].value("name", camera.name) != camera.name) break;
-      intrinsics_source_ = path.string();
-      return fisheye_intrinsics_from_json(truth["fisheye"]["intrinsics"], path.string() + ": fisheye.intrinsics")
-          .value();
+    Result<RecordedIntrinsics> recorded = recorded_fisheye_intrinsics(recording, camera.name);
+    if (recorded.ok()) {
+      intrinsics_source_ = recorded->source;
+      return recorded->intrinsics;
     }
+    if (recorded.error().code != ErrorCode::kNotFound) throw Error(recorded.error().code, recorded.error().message);
     intrinsics_source_ = "an equidistant lens of " + std::to_string(static_cast<int>(fov_deg_)) + "°";
     return FisheyeIntrinsics::equidistant(camera.width, camera.height, fov_deg_);
   }

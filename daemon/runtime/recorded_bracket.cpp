@@ -31,6 +31,34 @@ std::optional<CfaPattern> cfa_of(PixelFormat format) {
   }
 }
 
+Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, const std::string& where) {
+  if (frames.empty()) return fail(ErrorCode::kInvalidInput, where + ": the bracket has no frames");
+  const PixelFormat format = frames.front().pixel_format;
+  if (format == PixelFormat::kYuyv) {
+    return fail(ErrorCode::kUnsupported, where + ": pixel_format: yuyv brackets cannot be merged");
+  }
+  RecordedBracket out;
+  out.cfa = cfa_of(format).value_or(CfaPattern::kNone);
+  const double reference_gain = frames.front().gain;
+  for (const Frame& f : frames) {
+    const std::string name = where + ": frame " + std::to_string(f.sequence);
+    if (f.pixel_format != format) {
+      return fail(ErrorCode::kInvalidInput, name + ": pixel_format differs from the bracket's first frame");
+    }
+    cv::Mat bgr = f.image;
+    if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(f.image, bgr, cv::COLOR_RGB2BGR);
+    double exposure_us = f.exposure_us;
+    if (reference_gain > 0 && f.gain > 0) exposure_us *= f.gain / reference_gain;
+    if (f.requested_exposure_us > 0 &&
+        std::abs(f.exposure_us / f.requested_exposure_us - 1) > kExposureMismatchNote) {
+      module_logger("daemon")->info("{}: applied exposure {} µs, requested {} µs: merging with the applied one",
+                                    name, f.exposure_us, f.requested_exposure_us);
+    }
+    out.frames.push_back({bgr, exposure_us, name});
+  }
+  return out;
+}
+
 Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const std::string& camera,
                                               const std::string& position) {
   const RecordingManifest& m = recording.manifest();
@@ -45,24 +73,27 @@ Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const 
   if (cam->pixel_format == PixelFormat::kYuyv) {
     return fail(ErrorCode::kUnsupported, where + "cameras." + camera + ".pixel_format: yuyv brackets cannot be merged");
   }
-  RecordedBracket out;
-  out.cfa = cfa_of(cam->pixel_format).value_or(CfaPattern::kNone);
-  const double reference_gain = m.frames[indices.front()].gain;
+  std::vector<Frame> frames;
   for (std::size_t i : indices) {
     const RecordedFrame& f = m.frames[i];
     Result<cv::Mat> image = recording.load_image(f);
     if (!image.ok()) return image.error();
-    cv::Mat bgr = *image;
-    if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(*image, bgr, cv::COLOR_RGB2BGR);
-    double exposure_us = f.exposure_us;
-    if (reference_gain > 0 && f.gain > 0) exposure_us *= f.gain / reference_gain;
-    if (f.requested_exposure_us > 0 &&
-        std::abs(f.exposure_us / f.requested_exposure_us - 1) > kExposureMismatchNote) {
-      module_logger("daemon")->info("{}: applied exposure {} µs, requested {} µs: merging with the applied one",
-                                    f.file, f.exposure_us, f.requested_exposure_us);
-    }
-    out.frames.push_back({bgr, exposure_us, f.file});
+    Frame frame;
+    frame.image = *image;
+    frame.pixel_format = f.pixel_format;
+    frame.width = image->cols;
+    frame.height = image->rows;
+    frame.requested_exposure_us = f.requested_exposure_us;
+    frame.exposure_us = f.exposure_us;
+    frame.gain = f.gain;
+    frame.sequence = f.sequence;
+    frame.camera = camera;
+    frames.push_back(std::move(frame));
   }
+  Result<RecordedBracket> out = bracket_from_frames(frames, where + "cameras." + camera + " at " + position);
+  if (!out.ok()) return out;
+  // Messages name the recorded files.
+  for (std::size_t k = 0; k < indices.size(); ++k) out->frames[k].name = m.frames[indices[k]].file;
   return out;
 }
 

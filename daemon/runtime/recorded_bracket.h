@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/result.h"
+#include "drivers/frame.h"
 #include "drivers/pixel_format.h"
 #include "drivers/recording.h"
 #include "pipeline/hdr_bracket.h"
@@ -24,6 +25,11 @@ struct RecordedBracket {
   std::vector<BracketFrame> frames;  // in manifest order
   CfaPattern cfa = CfaPattern::kNone;
 };
+
+// Frames a camera delivered for one bracket, as merge input (`where` names them in
+// messages). Fails with kUnsupported for YUYV and kInvalidInput for an empty bracket or
+// frames of different formats.
+Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, const std::string& where);
 
 // The bracket of `camera` at capture position `position`. Each frame's exposure is the
 // applied one (exposure_us), scaled by its applied gain relative to the first frame's

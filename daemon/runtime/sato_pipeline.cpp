@@ -1,29 +1,491 @@
 #include "daemon/runtime/sato_pipeline.h"
 
+#include <chrono>
+#include <fstream>
+#include <optional>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/error.h"
+#include "core/json_file.h"
+#include "core/log.h"
+#include "daemon/runtime/frame_convert.h"
+#include "daemon/runtime/recorded_bracket.h"
+#include "daemon/runtime/rig_inputs.h"
+#include "pipeline/board_calibration.h"
+#include "pipeline/calibration_report.h"
+#include "pipeline/hdr_merge.h"
+#include "pipeline/lens_falloff.h"
+#include "pipeline/map_builder.h"
+#include "pipeline/map_debug.h"
+#include "pipeline/radiance_map_io.h"
+#include "render/compositor.h"
+#include "render/layer_renderer.h"
+#include "render/object_mesh.h"
+#include "render/photometric_link.h"
+
 namespace omnilux {
 
 namespace {
 
-// Until the HDR, stereo, mesh and layer stages exist, every build says so: the daemon
-// runs its live path (frames shown as they are) and reports the failed build.
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// Files of a saved state.
+constexpr const char* kCalibrationFile = "calibration.json";
+constexpr const char* kBoardImageFile = "board.png";
+constexpr const char* kMapDir = "radiance_map";
+constexpr const char* kLayersFile = "layers.exr";
+constexpr const char* kSummaryFile = "summary.json";
+constexpr const char* kOverlayFile = "debug_calibration.png";
+
+double ms_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+std::string size_text(int width, int height) { return std::to_string(width) + "x" + std::to_string(height); }
+
+// Everything the compositor needs, and what it was built from. Immutable.
+struct SatoParts {
+  TsaiCamera viewport;
+  nlohmann::json calibration;  // the report, and where the calibration came from
+  cv::Mat board_image;         // the viewport image of the board (photometric link), BGR8; may be empty
+  std::shared_ptr<const RadianceMap> map;
+  MapDebugImages debug;        // empty images for a loaded state
+  cv::Mat calibration_overlay;  // empty unless calibrated from the board in this process
+  Layers layers;
+  std::vector<std::string> object_names;
+  nlohmann::json summary;
+};
+
+class SatoState final : public MapState {
+ public:
+  SatoState(SatoParts parts, const ResponseLut& response)
+      : parts_(std::move(parts)),
+        compositor_(parts_.layers, response),
+        linear_(std::make_shared<std::vector<float>>(response.to_linear_table().begin(),
+                                                     response.to_linear_table().end())) {}
+
+  Status composite(cv::Mat& frame_bgr8) const override {
+    try {
+      compositor_.composite(frame_bgr8, frame_bgr8);
+    } catch (const Error& e) {
+      return fail(e.code(), e.what());
+    }
+    return {};
+  }
+
+  std::shared_ptr<const std::vector<float>> linear_lut() const override { return linear_; }
+
+  Status save(const fs::path& dir) const override {
+    try {
+      const Status calibration = save_tsai_camera((dir / kCalibrationFile).string(), parts_.viewport,
+                                                  parts_.calibration);
+      if (!calibration.ok()) return calibration;
+      if (!parts_.board_image.empty()) write_png(dir / kBoardImageFile, parts_.board_image);
+      const Status map = save_radiance_map(dir / kMapDir, *parts_.map);
+      if (!map.ok()) return map;
+      const std::pair<const char*, const cv::Mat*> debug[] = {{"debug_features_fev1.png", &parts_.debug.features1},
+                                                              {"debug_features_fev2.png", &parts_.debug.features2},
+                                                              {"debug_mesh_fev1.png", &parts_.debug.wireframe},
+                                                              {kOverlayFile, &parts_.calibration_overlay}};
+      for (const auto& [name, image] : debug) {
+        if (!image->empty()) write_png(dir / kMapDir / name, *image);
+      }
+      const Status layers = save_layers(dir / kLayersFile, parts_.layers);
+      if (!layers.ok()) return layers;
+      nlohmann::json summary = parts_.summary;
+      summary["objects"] = parts_.object_names;
+      if (Status s = write_json(dir / kSummaryFile, summary); !s.ok()) return s;
+    } catch (const Error& e) {
+      return fail(e.code(), e.what());
+    }
+    return {};
+  }
+
+  nlohmann::json summary() const override { return parts_.summary; }
+
+  const SatoParts& parts() const { return parts_; }
+
+ private:
+  static void write_png(const fs::path& path, const cv::Mat& image) {
+    if (!cv::imwrite(path.string(), image)) throw Error(ErrorCode::kIo, path.string() + ": cannot be written");
+  }
+  static Status write_json(const fs::path& path, const nlohmann::json& json) {
+    std::ofstream out(path);
+    out << json.dump(2) << '\n';
+    out.close();
+    if (!out) return fail(ErrorCode::kIo, path.string() + ": cannot be written");
+    return {};
+  }
+
+  SatoParts parts_;
+  Compositor compositor_;
+  std::shared_ptr<const std::vector<float>> linear_;
+};
+
+class Cancelled {};
+
 class SatoPipeline final : public MapPipeline {
  public:
-  Result<std::shared_ptr<const MapState>> build(const BuildInput&, const MapState*, const ProgressFn&,
-                                                const std::stop_token&) override {
-    return fail(ErrorCode::kUnsupported, "the radiance-map pipeline is not in this build of omnilux yet");
+  SatoPipeline(RigConfig config, const CameraOptions& viewport, const CameraOptions& fisheye)
+      : config_(std::move(config)), viewport_(viewport), fisheye_(fisheye), response_(ResponseLut::srgb()) {}
+
+  // The parts that depend only on the config, built once: the objects (meshes read
+  // here, so a bad mesh rejects the config), the fisheye lens and its falloff tables,
+  // a response from a file.
+  Status prepare() {
+    try {
+      objects_ = build_objects(config_.objects);
+      for (const ObjectOptions& o : config_.objects) object_names_.push_back(o.name);
+      const Status lens = pick_lens();
+      if (!lens.ok()) return lens;
+      falloff_.emplace(LensFalloff::from_options(config_.map, intrinsics_));
+      if (config_.hdr.response == ResponseMode::kFile) {
+        Result<ResponseCurve> curve = load_response(config_.hdr.response_file);
+        if (!curve.ok()) return curve.error();
+        fixed_curve_ = *curve;
+      }
+    } catch (const Error& e) {
+      return fail(e.code(), e.what());
+    }
+    return {};
   }
-  Result<std::shared_ptr<const MapState>> rerender(const MapState&, const ProgressFn&, const std::stop_token&) override {
-    return fail(ErrorCode::kUnsupported, "the layer renderer is not in this build of omnilux yet");
+
+  Result<std::shared_ptr<const MapState>> build(const BuildInput& input, const MapState* previous,
+                                                const ProgressFn& progress, const std::stop_token& stop) override {
+    try {
+      return build_or_throw(input, dynamic_cast<const SatoState*>(previous), progress, stop);
+    } catch (const Error& e) {
+      return fail(e.code(), e.what());
+    } catch (const Cancelled&) {
+      return fail(ErrorCode::kCancelled, "the map build was cancelled");
+    } catch (const cv::Exception& e) {
+      return fail(ErrorCode::kInternal, std::string("OpenCV: ") + e.what());
+    }
   }
-  Result<std::shared_ptr<const MapState>> load(const std::filesystem::path& dir) override {
-    return fail(ErrorCode::kUnsupported, dir.string() + ": this build of omnilux cannot read saved maps yet");
+
+  Result<std::shared_ptr<const MapState>> rerender(const MapState& previous, const ProgressFn& progress,
+                                                   const std::stop_token& stop) override {
+    const auto* state = dynamic_cast<const SatoState*>(&previous);
+    if (state == nullptr) return fail(ErrorCode::kUnsupported, "the state in use was not built by this pipeline");
+    try {
+      SatoParts parts = state->parts();
+      parts.summary["stage_ms"] = nlohmann::json::object();
+      const std::array<float, 3> scale = parts.layers.photometric_scale;
+      render(parts, progress, stop, 0.0);
+      parts.layers.photometric_scale = scale;
+      parts.summary["layers"]["photometric_scale"] = scale;
+      return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
+    } catch (const Error& e) {
+      return fail(e.code(), e.what());
+    } catch (const Cancelled&) {
+      return fail(ErrorCode::kCancelled, "the re-render was cancelled");
+    }
   }
+
+  Result<std::shared_ptr<const MapState>> load(const fs::path& dir) override {
+    try {
+      SatoParts parts;
+      Result<TsaiCamera> camera = load_tsai_camera((dir / kCalibrationFile).string());
+      if (!camera.ok()) return camera.error();
+      parts.viewport = *camera;
+      if (Status s = check_viewport_size(parts.viewport, (dir / kCalibrationFile).string()); !s.ok()) return s.error();
+      parts.calibration = {{"source", (dir / kCalibrationFile).string()}};
+      if (fs::exists(dir / kBoardImageFile)) parts.board_image = cv::imread((dir / kBoardImageFile).string());
+      Result<RadianceMap> map = load_radiance_map(dir / kMapDir);
+      if (!map.ok()) return map.error();
+      parts.map = std::make_shared<const RadianceMap>(std::move(*map));
+      Result<Layers> layers = load_layers(dir / kLayersFile);
+      if (!layers.ok()) return layers.error();
+      parts.layers = std::move(*layers);
+      if (parts.layers.size() != cv::Size(parts.viewport.intrinsics.width, parts.viewport.intrinsics.height)) {
+        return fail(ErrorCode::kInvalidInput, (dir / kLayersFile).string() + ": layers of " +
+                                                  size_text(parts.layers.size().width, parts.layers.size().height) +
+                                                  " for a viewport of " +
+                                                  size_text(parts.viewport.intrinsics.width,
+                                                            parts.viewport.intrinsics.height));
+      }
+      parts.summary = read_summary(dir / kSummaryFile);
+      parts.object_names = parts.summary.value("objects", std::vector<std::string>{});
+      parts.summary.erase("objects");
+      auto state = std::make_shared<const SatoState>(std::move(parts), response_);
+      // Saved for other objects: the map and calibration still hold, the layers do not.
+      if (state->parts().object_names != object_names_) return rerender(*state, {}, {});
+      return std::shared_ptr<const MapState>(state);
+    } catch (const Error& e) {
+      return fail(e.code(), e.what());
+    }
+  }
+
+ private:
+  Result<std::shared_ptr<const MapState>> build_or_throw(const BuildInput& input, const SatoState* previous,
+                                                         const ProgressFn& progress, const std::stop_token& stop) {
+    const Clock::time_point start = Clock::now();
+    SatoParts parts;
+    nlohmann::json stage_ms = nlohmann::json::object();
+
+    // 1. The viewport's calibration: from the config's file, else kept from the state
+    //    in use, else from the board.
+    report(progress, "calibration", 0.0, stop);
+    Clock::time_point t = Clock::now();
+    calibrate(parts, input, previous);
+    stage_ms["calibration"] = ms_since(t);
+
+    // 2. HDR merge of the brackets at C1 and C2, with one response for both.
+    report(progress, "merge", 0.1, stop);
+    t = Clock::now();
+    if (input.captures.size() != 2) {
+      throw Error(ErrorCode::kInvalidInput, "the map needs brackets at C1 and C2, got " +
+                                                std::to_string(input.captures.size()));
+    }
+    std::optional<FisheyeCapture> captures[2];
+    nlohmann::json merge_stats = nlohmann::json::array();
+    std::optional<ResponseCurve> curve = fixed_curve_;
+    for (int k = 0; k < 2; ++k) {
+      const FisheyeBracket& capture = input.captures[k];
+      const std::string where = "cameras." + capture.camera + " at " + capture.position.tag;
+      RecordedBracket bracket = bracket_from_frames(capture.bracket, where).value();
+      HdrOptions hdr = config_.hdr;
+      hdr.cfa = bracket.cfa;
+      if (!curve) curve = response_for(bracket.frames, hdr);
+      const HdrImage image = merge_bracket(bracket.frames, *curve, hdr);
+      if (image.radiance.cols != intrinsics_.width || image.radiance.rows != intrinsics_.height) {
+        throw Error(ErrorCode::kInvalidInput, where + ": frames of " + size_text(image.radiance.cols, image.radiance.rows) +
+                                                  " but the lens (" + lens_source_ + ") is " +
+                                                  size_text(intrinsics_.width, intrinsics_.height));
+      }
+      merge_stats.push_back({{"position", capture.position.tag},
+                             {"frames", capture.bracket.size()},
+                             {"clipped_pixels", image.clipped_pixels},
+                             {"dark_pixels", image.dark_pixels}});
+      captures[k] = FisheyeCapture{image.radiance, FisheyeCamera(intrinsics_, CameraPose::from_config(
+                                                                                  capture.position.position_m,
+                                                                                  capture.position.rotation_deg))};
+      report(progress, "merge", 0.1 + 0.1 * (k + 1), stop);
+    }
+    stage_ms["merge"] = ms_since(t);
+
+    // 3. Omni-directional stereo, mesh and radiance.
+    report(progress, "map", 0.3, stop);
+    t = Clock::now();
+    MapBuildTrace trace;
+    RadianceMap map = build_radiance_map(*captures[0], *captures[1], config_.map, *falloff_, &trace);
+    if (map.triangles.empty()) throw Error(ErrorCode::kRuntime, "the radiance map has no triangles");
+    parts.debug = draw_map_debug(map, trace);
+    parts.map = std::make_shared<const RadianceMap>(std::move(map));
+    stage_ms["map"] = ms_since(t);
+    for (const auto& [stage, ms] : parts.map->stats.stage_ms) stage_ms["map." + stage] = ms;
+
+    // 4. The layers, and the photometric link from the board.
+    t = Clock::now();
+    render(parts, progress, stop, 0.6);
+    stage_ms["render"] = ms_since(t);
+    t = Clock::now();
+    link_photometry(parts, previous);
+    stage_ms["photometric_link"] = ms_since(t);
+    stage_ms["total"] = ms_since(start);
+
+    const MapBuildStats& s = parts.map->stats;
+    parts.summary["calibration"] = parts.calibration;
+    parts.summary["map"] = {{"lens", lens_source_},
+                            {"merge", merge_stats},
+                            {"features", {s.features_fev1, s.features_fev2}},
+                            {"blob_points", {s.blob_points_fev1, s.blob_points_fev2}},
+                            {"matches",
+                             {{"candidates", s.candidate_pairs},
+                              {"unique", s.matched_unique},
+                              {"nearest_pixel", s.matched_by_nearest_pixel},
+                              {"mutual_best", s.matched_by_mutual_best},
+                              {"radiance", s.matched_by_radiance},
+                              {"rejected_ambiguous", s.rejected_ambiguous},
+                              {"rejected_parallel", s.rejected_parallel},
+                              {"rejected_behind", s.rejected_behind}}},
+                            {"points", s.points},
+                            {"spikes_removed", s.spikes_removed},
+                            {"triangles", {{"stereo", s.triangles_stereo}, {"band", s.triangles_band},
+                                           {"ground", s.triangles_ground}}},
+                            {"mean_confidence", s.mean_confidence},
+                            {"warnings", s.warnings}};
+    parts.summary["stage_ms"] = stage_ms;
+    parts.summary["trigger"] = input.trigger;
+    parts.object_names = object_names_;
+    report(progress, "done", 1.0, stop);
+    return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
+  }
+
+  void calibrate(SatoParts& parts, const BuildInput& input, const SatoState* previous) const {
+    if (!viewport_.intrinsics_file.empty()) {
+      TsaiCamera camera = load_tsai_camera(viewport_.intrinsics_file).value();
+      if (Status s = check_viewport_size(camera, viewport_.intrinsics_file); !s.ok()) {
+        throw Error(s.error().code, s.error().message);
+      }
+      parts.viewport = camera;
+      parts.calibration = {{"source", viewport_.intrinsics_file}};
+      if (previous != nullptr && !previous->parts().board_image.empty()) {
+        parts.board_image = previous->parts().board_image;
+      } else if (input.viewport_frame) {
+        parts.board_image = viewport_bgr(*input.viewport_frame);
+      }
+      return;
+    }
+    // Neither the camera nor the board moves: the calibration in use holds.
+    if (previous != nullptr && check_viewport_size(previous->parts().viewport, "the state in use").ok()) {
+      parts.viewport = previous->parts().viewport;
+      parts.calibration = previous->parts().calibration;
+      parts.board_image = previous->parts().board_image;
+      return;
+    }
+    // The board lies on the table: in the recording's calibration frame when the rig is
+    // replayed, else in the live frame at start-up.
+    std::string source;
+    if (viewport_.driver == DriverKind::kReplay) {
+      const Recording recording = Recording::open(viewport_.device).value();
+      parts.board_image = recorded_calibration_frame(recording, viewport_.name).value();
+      source = recording.path_of(kManifestFile).string() + " (calibration frame)";
+    } else if (input.viewport_frame) {
+      parts.board_image = viewport_bgr(*input.viewport_frame);
+      source = "the live viewport frame " + std::to_string(input.viewport_frame->sequence);
+    } else {
+      throw Error(ErrorCode::kRuntime, "cameras." + viewport_.name +
+                                           ": no viewport frame yet to calibrate from, and no intrinsics_file");
+    }
+    const cv::Mat& image = parts.board_image;
+    TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(1, 1, 1, 1, image.cols, image.rows);
+    initial.cx = 0.5 * (image.cols - 1);
+    initial.cy = 0.5 * (image.rows - 1);
+    BoardCalibration result;
+    try {
+      result = calibrate_board_image(image, config_.board, initial);
+    } catch (const Error& e) {
+      throw Error(e.code(), source + ": board: " + e.what());
+    }
+    const CalibrationReport& r = result.calibration.report;
+    if (!result.calibration.camera || r.verdict == CalibrationVerdict::kIllConditioned) {
+      throw Error(ErrorCode::kInvalidInput, source + ": the calibration is ill-conditioned: " + r.reason);
+    }
+    parts.viewport = *result.calibration.camera;
+    parts.calibration = calibration_report_to_json(r);
+    parts.calibration["source"] = source;
+    parts.calibration_overlay = draw_calibration_overlay(image, result, config_.board);
+    module_logger("daemon")->info("calibrated the viewport from {}: {} dots, RMS {:.3f} px, {}", source,
+                                  r.point_count, r.rms_px, std::string(verdict_name(r.verdict)));
+  }
+
+  void render(SatoParts& parts, const ProgressFn& progress, const std::stop_token& stop, double from) const {
+    report(progress, "render", from, stop);
+    ViewportRender rendered = render_viewport(*parts.map, parts.viewport, objects_, config_.render);
+    parts.layers = std::move(rendered.layers);
+    parts.object_names = object_names_;
+    parts.summary["layers"] = {{"object_pixels", rendered.stats.object_pixels},
+                               {"edge_pixels", rendered.stats.edge_pixels},
+                               {"rays", rendered.stats.rays},
+                               {"seconds", rendered.stats.seconds},
+                               {"method", rendered.choice.summary},
+                               {"budget_met", rendered.choice.met}};
+    report(progress, "render", from + 0.9 * (1 - from), stop);
+  }
+
+  // Scale from map radiance to viewport linear values: the board's white against the
+  // map's irradiance at the board; kept from the state in use when the board is gone.
+  void link_photometry(SatoParts& parts, const SatoState* previous) const {
+    const BoardOptions& board = config_.board;
+    const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
+    Result<PhotometricLink> link = fail(ErrorCode::kNotFound, "no image of the board");
+    if (!parts.board_image.empty()) {
+      link = photometric_link_from_board(parts.board_image, response_, parts.viewport, half, board.albedo,
+                                         map_table_irradiance(*parts.map, Eigen::Vector3d::Zero()));
+    }
+    if (link.ok()) {
+      parts.layers.photometric_scale = link->scale;
+    } else if (previous != nullptr) {
+      module_logger("daemon")->warn("photometric link: {}; keeping the last scale", link.error().message);
+      parts.layers.photometric_scale = previous->parts().layers.photometric_scale;
+    } else {
+      throw Error(link.error().code, "photometric link: " + link.error().message);
+    }
+    parts.summary["layers"]["photometric_scale"] = parts.layers.photometric_scale;
+  }
+
+  Status check_viewport_size(const TsaiCamera& camera, const std::string& source) const {
+    const int w = camera.intrinsics.width, h = camera.intrinsics.height;
+    if ((viewport_.width != 0 && w != viewport_.width) || (viewport_.height != 0 && h != viewport_.height)) {
+      return fail(ErrorCode::kInvalidInput, source + ": calibrated for " + size_text(w, h) + ", but cameras." +
+                                                viewport_.name + " is " + size_text(viewport_.width, viewport_.height));
+    }
+    return {};
+  }
+
+  static cv::Mat viewport_bgr(const Frame& frame) { return to_bgr8(frame.image, frame.pixel_format).value(); }
+
+  static void report(const ProgressFn& progress, const char* phase, double fraction, const std::stop_token& stop) {
+    if (stop.stop_requested()) throw Cancelled();
+    if (progress) progress(phase, fraction);
+  }
+
+  static nlohmann::json read_summary(const fs::path& path) {
+    nlohmann::json json = read_json_file(path).value();
+    if (!json.is_object()) throw Error(ErrorCode::kInvalidInput, path.string() + ": not a JSON object");
+    return json;
+  }
+
+  // The fisheye lens: the camera's intrinsics_file, else (replayed rig) the lens the
+  // recording was made with, else an ideal equidistant 180° lens centred in the frame.
+  Status pick_lens() {
+    if (!fisheye_.intrinsics_file.empty()) {
+      Result<nlohmann::json> json = read_json_file(fisheye_.intrinsics_file);
+      if (!json.ok()) return json.error();
+      Result<FisheyeIntrinsics> k = fisheye_intrinsics_from_json(*json, fisheye_.intrinsics_file);
+      if (!k.ok()) return k.error();
+      intrinsics_ = *k;
+      lens_source_ = fisheye_.intrinsics_file;
+      return {};
+    }
+    if (fisheye_.driver == DriverKind::kReplay) {
+      Result<Recording> recording = Recording::open(fisheye_.device);
+      if (!recording.ok()) return recording.error();
+      Result<RecordedIntrinsics> k = recorded_fisheye_intrinsics(*recording, fisheye_.name);
+      if (k.ok()) {
+        intrinsics_ = k->intrinsics;
+        lens_source_ = k->source;
+        return {};
+      }
+      if (k.error().code != ErrorCode::kNotFound) return k.error();
+    }
+    if (fisheye_.width <= 0 || fisheye_.height <= 0) {
+      return fail(ErrorCode::kInvalidInput, "cameras." + fisheye_.name +
+                                                ": give intrinsics_file, or width and height for an ideal lens");
+    }
+    constexpr double kIdealFovDeg = 180;
+    intrinsics_ = FisheyeIntrinsics::equidistant(fisheye_.width, fisheye_.height, kIdealFovDeg);
+    lens_source_ = "an ideal equidistant 180° lens";
+    return {};
+  }
+
+  RigConfig config_;
+  CameraOptions viewport_, fisheye_;
+  ResponseLut response_;  // the viewport's: sRGB
+  std::vector<VirtualObject> objects_;
+  std::vector<std::string> object_names_;
+  FisheyeIntrinsics intrinsics_;
+  std::string lens_source_;
+  std::optional<LensFalloff> falloff_;
+  std::optional<ResponseCurve> fixed_curve_;
 };
 
 }  // namespace
 
-Result<std::unique_ptr<MapPipeline>> make_sato_pipeline(const RigConfig&, const std::filesystem::path&) {
-  return std::unique_ptr<MapPipeline>(new SatoPipeline());
+Result<std::unique_ptr<MapPipeline>> make_sato_pipeline(const RigConfig& config, const std::filesystem::path&) {
+  const CameraOptions *viewport = nullptr, *fisheye = nullptr;
+  for (const CameraOptions& c : config.cameras) {
+    if (c.role == CameraRole::kViewport && viewport == nullptr) viewport = &c;
+    if (c.role == CameraRole::kFisheye && fisheye == nullptr) fisheye = &c;
+  }
+  if (viewport == nullptr) return fail(ErrorCode::kInvalidInput, "cameras: the map pipeline needs a viewport camera");
+  if (fisheye == nullptr) return fail(ErrorCode::kInvalidInput, "cameras: the map pipeline needs a fisheye camera");
+  auto pipeline = std::make_unique<SatoPipeline>(config, *viewport, *fisheye);
+  if (Status s = pipeline->prepare(); !s.ok()) return s.error();
+  return std::unique_ptr<MapPipeline>(std::move(pipeline));
 }
 
 }  // namespace omnilux

@@ -7,9 +7,13 @@
 #include <cstdlib>
 #include <iostream>
 
+#include <fmt/format.h>
+
 #include "config/loader.h"
+#include "core/atomic_file.h"
 #include "core/log.h"
 #include "daemon/runtime/daemon.h"
+#include "daemon/runtime/state_store.h"
 #include "daemon/runtime/window_output.h"
 
 namespace omnilux {
@@ -57,6 +61,51 @@ std::unique_ptr<WindowOutput> open_window(const RigConfig& config, ErrorLog& err
     return nullptr;
   }
   return std::move(window).value();
+}
+
+// The end of a bounded run (--frames): the last composite written to the files outputs,
+// the status as report.json in the state folder, and a few lines on stdout saying what
+// was done and where everything is.
+void report_bounded_run(Daemon& daemon) {
+  const nlohmann::json status = daemon.status();
+  const std::filesystem::path state_dir = status.value("state_dir", std::string());
+  const std::filesystem::path report = state_dir / "report.json";
+  if (Status s = write_file_atomically(report, status.dump(2) + "\n"); !s) {
+    logger()->error("{}", s.error().message);
+  }
+  std::printf("omnilux run: done\n");
+  const nlohmann::json& c = status["compositor"];
+  std::printf("  composited  %llu frames (%llu with the map) at %.1f fps, latency p50 %.1f ms, p99 %.1f ms; "
+              "dropped %llu\n",
+              c.value("composites", 0ULL), c.value("with_layers", 0ULL), c.value("fps", 0.0),
+              c["latency_ms"].value("p50", 0.0), c["latency_ms"].value("p99", 0.0),
+              status["drops"].value("compositor_queue", 0ULL));
+  const nlohmann::json& map = status["map"];
+  if (map.is_object()) {
+    const nlohmann::json& summary = map["summary"];
+    const nlohmann::json stage_ms = summary.value("stage_ms", nlohmann::json::object());
+    std::string stages;
+    for (const auto& [name, ms] : stage_ms.items()) {
+      if (name.find('.') == std::string::npos && ms.is_number()) stages += fmt::format(" {} {:.0f} ms,", name, ms.get<double>());
+    }
+    if (!stages.empty()) stages.pop_back();
+    std::printf("  map         generation %llu (%s):%s\n", map.value("generation", 0ULL),
+                map.value("origin", std::string()).c_str(), stages.c_str());
+    if (summary.contains("map")) {
+      const nlohmann::json& m = summary["map"];
+      std::printf("              %d points, mean confidence %.3f, %zu warnings\n", m.value("points", 0),
+                  m.value("mean_confidence", 0.0), m.value("warnings", nlohmann::json::array()).size());
+    }
+  }
+  if (Result<std::vector<std::string>> written = daemon.save_composite(); written) {
+    for (const std::string& f : *written) std::printf("  composite   %s\n", f.c_str());
+  } else {
+    std::printf("  composite   not written: %s\n", written.error().message.c_str());
+  }
+  const std::vector<StateGeneration> generations = StateStore(state_dir).generations();
+  if (!generations.empty()) std::printf("  state       %s\n", generations.front().dir.string().c_str());
+  std::printf("  report      %s\n", report.string().c_str());
+  std::fflush(stdout);
 }
 
 }  // namespace
@@ -123,6 +172,7 @@ int serve(const ServeOptions& options) {
     }
     if (daemon.finished()) {
       status = daemon.exit_status();
+      if (status == 0 && options.max_frames > 0) report_bounded_run(daemon);
       break;
     }
     if (window && !window->update(daemon.composites().latest())) {

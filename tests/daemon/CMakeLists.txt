@@ -14,6 +14,7 @@ omnilux_test(omnilux_daemon_tests
     map_cli_test.cpp
     prometheus_test.cpp
     record_command_test.cpp
+    replay_demo_test.cpp
     run_process_test.cpp
     service_notifier_test.cpp
     state_store_test.cpp
@@ -21,4 +22,5 @@ omnilux_test(omnilux_daemon_tests
 target_include_directories(omnilux_daemon_tests PRIVATE ${PROJECT_SOURCE_DIR})
 # The process tests run the binary itself.
 add_dependencies(omnilux_daemon_tests omnilux)
-target_compile_definitions(omnilux_daemon_tests PRIVATE OMNILUX_BINARY="$<TARGET_FILE:omnilux>")
+target_compile_definitions(omnilux_daemon_tests PRIVATE OMNILUX_BINARY="$<TARGET_FILE:omnilux>"
+                                                    OMNILUX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

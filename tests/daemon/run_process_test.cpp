@@ -2,13 +2,7 @@
 // the running one, SIGHUP with a good one applies it, SIGTERM exits 0 within 2 s. The
 // rig is a small replay recording (tests/daemon/runtime_fakes.h) with the real map
 // pipeline of the binary.
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/socket.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
@@ -20,9 +14,8 @@
 #include <httplib.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/daemon/child_process.h"
 #include "tests/daemon/runtime_fakes.h"
-
-extern char** environ;
 
 namespace omnilux {
 namespace {
@@ -30,26 +23,12 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using testing::eventually;
+using testing::free_port;
+using testing::Process;
+using testing::read_all;
 
 // SIGTERM must end the service within 2 s (DESIGN, the unit's TimeoutStopSec is larger).
 constexpr auto kStopBudget = 2000ms;
-
-// A port nothing listens on now: bound to port 0 and closed again.
-int free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  socklen_t length = sizeof(addr);
-  int port = 0;
-  if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0 &&
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &length) == 0) {
-    port = ntohs(addr.sin_port);
-  }
-  ::close(fd);
-  return port;
-}
 
 std::string rig_toml(const fs::path& recording, const fs::path& work, int port, int every_n) {
   return "[daemon]\nstate_dir = \"" + (work / "state").string() + "\"\nhttp_listen = \"127.0.0.1:" +
@@ -64,55 +43,6 @@ std::string rig_toml(const fs::path& recording, const fs::path& work, int port, 
          "[[cameras.positions]]\ntag = \"C2\"\nposition_m = [0.25, 0.3, 0.05]\n\n"
          "[[outputs]]\nkind = \"files\"\ndir = \"out\"\nevery_n = " +
          std::to_string(every_n) + "\n\n[[outputs]]\nkind = \"http\"\n";
-}
-
-class Process {
- public:
-  Process(const std::vector<std::string>& args, const fs::path& log) {
-    std::vector<char*> argv;
-    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&actions, 1, 2);
-    ok_ = posix_spawn(&pid_, argv[0], &actions, nullptr, argv.data(), environ) == 0;
-    posix_spawn_file_actions_destroy(&actions);
-  }
-  ~Process() {
-    if (running()) {
-      ::kill(pid_, SIGKILL);
-      wait_exit(5s);
-    }
-  }
-  bool ok() const { return ok_; }
-  bool running() const { return ok_ && !status_; }
-  void signal(int sig) const { ::kill(pid_, sig); }
-  // The exit status once it exits within `timeout`.
-  std::optional<int> wait_exit(std::chrono::milliseconds timeout) {
-    const auto until = std::chrono::steady_clock::now() + timeout;
-    while (!status_) {
-      int raw = 0;
-      const pid_t r = ::waitpid(pid_, &raw, WNOHANG);
-      if (r == pid_) {
-        status_ = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-        break;
-      }
-      if (std::chrono::steady_clock::now() >= until) break;
-      std::this_thread::sleep_for(5ms);
-    }
-    return status_;
-  }
-
- private:
-  pid_t pid_ = -1;
-  bool ok_ = false;
-  std::optional<int> status_;
-};
-
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p);
-  return {std::istreambuf_iterator<char>(in), {}};
 }
 
 class RunProcessTest : public ::testing::Test {

@@ -1,0 +1,130 @@
+// The main job end to end: `omnilux sim` renders the default lab (at half size, to keep
+// the test short), and `omnilux run --frames N` runs the daemon of
+// config/examples/lab-replay.toml on it as a process — calibration from the board,
+// HDR merge, stereo map, layers, live composite — and leaves its outputs: the
+// composites, the saved state with the radiance map's debug images, and report.json.
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "daemon/runtime/state_store.h"
+#include "tests/daemon/child_process.h"
+#include "tests/daemon/cli_run.h"
+
+namespace omnilux {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using testing::Process;
+using testing::read_all;
+
+// Image sizes of the half-size recording.
+constexpr int kViewportWidth = 640, kViewportHeight = 480, kFisheyeSide = 512;
+// Frames composited with the map before the run ends: a few files outputs' worth.
+constexpr int kFrames = 20;
+// The whole run — start, calibration, a map build and render on a loaded 2-core
+// machine, then the frames — ends well within this.
+constexpr auto kRunTimeout = 300s;
+// The board's dots at half size are about 10 px across: the refined centres reproject
+// within a few tenths of a pixel (the full-size calibration reaches ~0.05 px).
+constexpr double kMaxCalibrationRmsPx = 0.3;
+
+// Replaces `from` in `text` by `to`, every time; fails the test when it is absent, so
+// the example config and this test cannot drift apart silently.
+void replace_all(std::string& text, const std::string& from, const std::string& to) {
+  std::size_t at = text.find(from);
+  ASSERT_NE(at, std::string::npos) << "lab-replay.toml no longer has: " << from;
+  for (; at != std::string::npos; at = text.find(from, at + to.size())) text.replace(at, from.size(), to);
+}
+
+class ReplayDemoTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    work_ = fs::temp_directory_path() / ("omnilux-replay-demo-" + std::to_string(::getpid()));
+    fs::remove_all(work_);
+    fs::create_directories(work_);
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(work_);
+  }
+  fs::path work_;
+};
+
+TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
+  const testing_cli::CliRun sim =
+      testing_cli::run({"sim", "--size", "0.5", "--frames", "4", "--out", (work_ / "recording").string()});
+  ASSERT_EQ(sim.status, 0) << sim.err;
+
+  std::ifstream example(fs::path(OMNILUX_SOURCE_DIR) / "config/examples/lab-replay.toml");
+  std::stringstream text;
+  text << example.rdbuf();
+  std::string config = text.str();
+  replace_all(config, "\"../../build/recordings/lab\"", "\"" + (work_ / "recording").string() + "\"");
+  replace_all(config, "\"../../build/state/lab-replay\"", "\"" + (work_ / "state").string() + "\"");
+  replace_all(config, "\"../../build/out/lab-replay\"", "\"" + (work_ / "out").string() + "\"");
+  replace_all(config, "\"127.0.0.1:8480\"", "\"127.0.0.1:" + std::to_string(testing::free_port()) + "\"");
+  replace_all(config, "every_n = 30", "every_n = 10");
+  replace_all(config, "width = 1280\nheight = 960", "width = " + std::to_string(kViewportWidth) +
+                                                        "\nheight = " + std::to_string(kViewportHeight));
+  replace_all(config, "width = 1024\nheight = 1024", "width = " + std::to_string(kFisheyeSide) +
+                                                         "\nheight = " + std::to_string(kFisheyeSide));
+  if (::testing::Test::HasFatalFailure()) return;
+  const fs::path config_file = work_ / "lab-replay.toml";
+  std::ofstream(config_file) << config;
+
+  Process daemon({OMNILUX_BINARY, "run", "--config", config_file.string(), "--frames", std::to_string(kFrames)},
+                 work_ / "run.log");
+  ASSERT_TRUE(daemon.ok());
+  const std::optional<int> exit = daemon.wait_exit(kRunTimeout);
+  const std::string log = read_all(work_ / "run.log");
+  ASSERT_TRUE(exit) << "still running after " << kRunTimeout.count() << " s\n" << log;
+  ASSERT_EQ(*exit, 0) << log;
+
+  // The report on stdout names the last composite, the state and report.json.
+  EXPECT_NE(log.find("omnilux run: done"), std::string::npos) << log;
+  const nlohmann::json report = nlohmann::json::parse(read_all(work_ / "state" / "report.json"));
+  EXPECT_GE(report["compositor"]["with_layers"].get<int>(), kFrames) << report.dump(2);
+  ASSERT_TRUE(report["map"].is_object()) << report.dump(2);
+  const nlohmann::json& summary = report["map"]["summary"];
+  EXPECT_LT(summary["calibration"]["rms_px"].get<double>(), kMaxCalibrationRmsPx) << summary.dump(2);
+  EXPECT_GT(summary["map"]["points"].get<int>(), 0) << summary.dump(2);
+  EXPECT_GT(summary["layers"]["object_pixels"].get<int>(), 0) << summary.dump(2);
+  for (const float scale : summary["layers"]["photometric_scale"].get<std::vector<float>>()) {
+    EXPECT_GT(scale, 0) << summary.dump(2);
+  }
+
+  // Composites of the viewport's size, differing from the frames where the objects are.
+  std::vector<fs::path> composites;
+  for (const auto& e : fs::directory_iterator(work_ / "out")) composites.push_back(e.path());
+  ASSERT_FALSE(composites.empty());
+  const cv::Mat composite = cv::imread(composites.front().string());
+  EXPECT_EQ(composite.cols, kViewportWidth);
+  EXPECT_EQ(composite.rows, kViewportHeight);
+
+  // The saved state: what a restart loads, and the debug images.
+  const std::vector<StateGeneration> generations = StateStore(work_ / "state").generations();
+  ASSERT_EQ(generations.size(), 1u) << log;
+  const fs::path& state = generations.front().dir;
+  for (const char* file : {"calibration.json", "board.png", "layers.exr", "summary.json", "radiance_map/mesh.ply",
+                           "radiance_map/debug_features_fev1.png", "radiance_map/debug_features_fev2.png",
+                           "radiance_map/debug_mesh_fev1.png", "radiance_map/debug_calibration.png"}) {
+    EXPECT_TRUE(fs::is_regular_file(state / file)) << state / file;
+  }
+
+  // A restart composites from the saved state at once: the bounded run ends without
+  // waiting for its own start-up build.
+  Process again({OMNILUX_BINARY, "run", "--config", config_file.string(), "--frames", "5"}, work_ / "rerun.log");
+  const std::optional<int> again_exit = again.wait_exit(kRunTimeout);
+  ASSERT_TRUE(again_exit) << read_all(work_ / "rerun.log");
+  EXPECT_EQ(*again_exit, 0) << read_all(work_ / "rerun.log");
+  const nlohmann::json rerun = nlohmann::json::parse(read_all(work_ / "state" / "report.json"));
+  EXPECT_EQ(rerun["map"]["origin"], "loaded") << rerun["map"].dump(2);
+}
+
+}  // namespace
+}  // namespace omnilux
