@@ -140,7 +140,8 @@ class SatoPipeline final : public MapPipeline {
       for (const ObjectOptions& o : config_.objects) object_names_.push_back(o.name);
       const Status lens = pick_lens();
       if (!lens.ok()) return lens;
-      falloff_.emplace(LensFalloff::from_options(config_.map, intrinsics_));
+      // Kept for the whole run: the lens tables are built once, not per rebuild.
+      map_builder_.emplace(LensFalloff::from_options(config_.map, intrinsics_));
       if (config_.hdr.response == ResponseMode::kFile) {
         Result<ResponseCurve> curve = load_response(config_.hdr.response_file);
         if (!curve.ok()) return curve.error();
@@ -270,7 +271,7 @@ class SatoPipeline final : public MapPipeline {
     report(progress, "map", 0.3, stop);
     t = Clock::now();
     MapBuildTrace trace;
-    RadianceMap map = build_radiance_map(*captures[0], *captures[1], config_.map, *falloff_, &trace);
+    RadianceMap map = map_builder_->build(*captures[0], *captures[1], config_.map, &trace);
     if (map.triangles.empty()) throw Error(ErrorCode::kRuntime, "the radiance map has no triangles");
     parts.debug = draw_map_debug(map, trace);
     parts.map = std::make_shared<const RadianceMap>(std::move(map));
@@ -469,7 +470,7 @@ class SatoPipeline final : public MapPipeline {
   std::vector<std::string> object_names_;
   FisheyeIntrinsics intrinsics_;
   std::string lens_source_;
-  std::optional<LensFalloff> falloff_;
+  std::optional<RadianceMapBuilder> map_builder_;
   std::optional<ResponseCurve> fixed_curve_;
 };
 

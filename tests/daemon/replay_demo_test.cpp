@@ -27,6 +27,7 @@ using testing::read_all;
 constexpr int kViewportWidth = 640, kViewportHeight = 480, kFisheyeSide = 512;
 // Frames composited with the map before the run ends: a few files outputs' worth.
 constexpr int kFrames = 20;
+constexpr int kDomeFrequency = 8;
 // The whole run — start, calibration, a map build and render on a loaded 2-core
 // machine, then the frames — ends well within this.
 constexpr auto kRunTimeout = 300s;
@@ -69,6 +70,8 @@ TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
   replace_all(config, "\"../../build/out/lab-replay\"", "\"" + (work_ / "out").string() + "\"");
   replace_all(config, "\"127.0.0.1:8480\"", "\"127.0.0.1:" + std::to_string(testing::free_port()) + "\"");
   replace_all(config, "every_n = 30", "every_n = 10");
+  // A coarser dome than the paper's: the layers of the test take seconds, not a minute.
+  replace_all(config, "dome_frequency = 14", "dome_frequency = " + std::to_string(kDomeFrequency));
   replace_all(config, "width = 1280\nheight = 960", "width = " + std::to_string(kViewportWidth) +
                                                         "\nheight = " + std::to_string(kViewportHeight));
   replace_all(config, "width = 1024\nheight = 1024", "width = " + std::to_string(kFisheyeSide) +
