@@ -97,6 +97,12 @@ LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double s
   Daemon daemon(config, runtime, dependencies);
   check(daemon.start());
   if (load_state && !daemon.maps().current()) throw Error(ErrorCode::kRuntime, "bench daemon: the saved map did not load");
+  // Opening a recording reads it whole: time from the first composite on.
+  const auto first_by = std::chrono::steady_clock::now() + 120s;
+  while (daemon.compositor().status().composites == 0) {
+    if (std::chrono::steady_clock::now() > first_by) throw Error(ErrorCode::kRuntime, "bench daemon: no frame composited");
+    std::this_thread::sleep_for(20ms);
+  }
   std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
   const LiveCompositorStatus status = daemon.compositor().status();
   daemon.stop();
