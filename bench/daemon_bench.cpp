@@ -39,26 +39,23 @@ RigConfig replay_rig(const SceneOptions& scene, const fs::path& recording, const
   config.daemon.http_listen.clear();
   config.daemon.log_level = "warn";
 
-  CameraOptions viewport;
-  viewport.name = scene.viewport.name;
-  viewport.role = CameraRole::kViewport;
-  viewport.driver = DriverKind::kReplay;
-  viewport.device = recording.string();
-  viewport.pixel_format = scene.viewport.pixel_format;
-  viewport.width = scene.viewport.width;
-  viewport.height = scene.viewport.height;
+  // A camera of the recording, as the simulator named and sized it.
+  auto replayed = [&](const auto& sim, CameraRole role) {
+    CameraOptions c;
+    c.name = sim.name;
+    c.role = role;
+    c.driver = DriverKind::kReplay;
+    c.device = recording.string();
+    c.pixel_format = sim.pixel_format;
+    c.width = sim.width;
+    c.height = sim.height;
+    return c;
+  };
+  CameraOptions viewport = replayed(scene.viewport, CameraRole::kViewport);
   viewport.frame_rate_hz = kLiveFps;
   viewport.replay.loop = true;
   config.cameras.push_back(viewport);
-
-  CameraOptions fisheye;
-  fisheye.name = scene.fisheye.name;
-  fisheye.role = CameraRole::kFisheye;
-  fisheye.driver = DriverKind::kReplay;
-  fisheye.device = recording.string();
-  fisheye.pixel_format = scene.fisheye.pixel_format;
-  fisheye.width = scene.fisheye.width;
-  fisheye.height = scene.fisheye.height;
+  CameraOptions fisheye = replayed(scene.fisheye, CameraRole::kFisheye);
   fisheye.exposures_us = scene.fisheye.exposures_us;
   fisheye.positions = scene.fisheye.positions;
   config.cameras.push_back(fisheye);
