@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <thread>
 
 #include <fmt/format.h>
 
@@ -67,6 +68,14 @@ std::unique_ptr<WindowOutput> open_window(const RigConfig& config, ErrorLog& err
 // the status as report.json in the state folder, and a few lines on stdout saying what
 // was done and where everything is.
 void report_bounded_run(Daemon& daemon) {
+  // A built map is saved after it is published: give the save time to end, so that the
+  // report names the state it left.
+  constexpr auto kSaveWait = std::chrono::seconds(20);
+  for (const auto until = Clock::now() + kSaveWait; Clock::now() < until;) {
+    const MapBuilderStatus b = daemon.builder_status();
+    if (!b.last_ok || b.last_ok->saved_generation != 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
   const nlohmann::json status = daemon.status();
   const std::filesystem::path state_dir = status.value("state_dir", std::string());
   const std::filesystem::path report = state_dir / "report.json";

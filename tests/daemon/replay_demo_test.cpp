@@ -90,6 +90,7 @@ TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
 
   // The report on stdout names the last composite, the state and report.json.
   EXPECT_NE(log.find("omnilux run: done"), std::string::npos) << log;
+  EXPECT_NE(log.find("  state       " + (work_ / "state" / "generations").string()), std::string::npos) << log;
   const nlohmann::json report = nlohmann::json::parse(read_all(work_ / "state" / "report.json"));
   EXPECT_GE(report["compositor"]["with_layers"].get<int>(), kFrames) << report.dump(2);
   ASSERT_TRUE(report["map"].is_object()) << report.dump(2);
