@@ -1,11 +1,11 @@
 #include "daemon/runtime/sato_pipeline.h"
 
 #include <chrono>
-#include <fstream>
 #include <optional>
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/json_file.h"
 #include "core/log.h"
@@ -96,7 +96,7 @@ class SatoState final : public MapState {
       if (!layers.ok()) return layers;
       nlohmann::json summary = parts_.summary;
       summary["objects"] = parts_.object_names;
-      if (Status s = write_json(dir / kSummaryFile, summary); !s.ok()) return s;
+      if (Status s = write_file_atomically(dir / kSummaryFile, summary.dump(2) + "\n"); !s.ok()) return s;
     } catch (const Error& e) {
       return fail(e.code(), e.what());
     }
@@ -111,14 +111,6 @@ class SatoState final : public MapState {
   static void write_png(const fs::path& path, const cv::Mat& image) {
     if (!cv::imwrite(path.string(), image)) throw Error(ErrorCode::kIo, path.string() + ": cannot be written");
   }
-  static Status write_json(const fs::path& path, const nlohmann::json& json) {
-    std::ofstream out(path);
-    out << json.dump(2) << '\n';
-    out.close();
-    if (!out) return fail(ErrorCode::kIo, path.string() + ": cannot be written");
-    return {};
-  }
-
   SatoParts parts_;
   Compositor compositor_;
   std::shared_ptr<const std::vector<float>> linear_;

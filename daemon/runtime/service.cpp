@@ -71,9 +71,11 @@ void report_bounded_run(Daemon& daemon) {
   // A built map is saved after it is published: give the save time to end, so that the
   // report names the state it left.
   constexpr auto kSaveWait = std::chrono::seconds(20);
-  for (const auto until = Clock::now() + kSaveWait; Clock::now() < until;) {
+  // The builder's record of a build is written once its save has ended.
+  const auto published = daemon.maps().current();
+  for (const auto until = Clock::now() + kSaveWait; published && published->origin != "loaded" && Clock::now() < until;) {
     const MapBuilderStatus b = daemon.builder_status();
-    if (!b.last_ok || b.last_ok->saved_generation != 0) break;
+    if (b.last_ok && b.last_ok->generation >= published->generation) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   const nlohmann::json status = daemon.status();
