@@ -293,7 +293,10 @@ TEST(V4l2Camera, ABracketWithACorruptFrameFails) {
   CameraOptions o = viewport(PixelFormat::kMono8, 320, 240);
   Rig rig = make_rig({}, o);
   ASSERT_TRUE(rig.camera->open_and_configure().ok());
-  for (std::uint64_t s = 3; s < 12; ++s) rig.device->short_frame_at(s);
+  // Every frame from the fourth on, for the 8 s that the 500 Hz device streams them: a
+  // slow run (sanitizers, a loaded machine) drops frames and must still meet a short one.
+  constexpr std::uint64_t kShortFramesEnd = 4096;
+  for (std::uint64_t s = 3; s < kShortFramesEnd; ++s) rig.device->short_frame_at(s);
   Result<std::vector<Frame>> frames = rig.camera->capture_bracket({200, 800, 3200});
   ASSERT_FALSE(frames.ok());
   EXPECT_EQ(frames.error().code, ErrorCode::kInvalidFrame);
