@@ -1,5 +1,6 @@
 omnilux_library(render
   SOURCES
+    composite_metrics.cpp
     compositor.cpp
     embree_scene.cpp
     environment_field.cpp

@@ -44,7 +44,7 @@ void parallel_rows(int rows, int threads, Fn&& fn) {
 
 }  // namespace
 
-Layers render_layers(const LightIntegrator& integrator, const ObjectScene& objects, const TsaiCamera& viewport,
+Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects, const TsaiCamera& viewport,
                      const RenderOptions& options, RenderStats* stats) {
   const auto start = std::chrono::steady_clock::now();
   const int width = viewport.intrinsics.width, height = viewport.intrinsics.height;

@@ -35,10 +35,11 @@ struct RenderStats {
   double seconds = 0;
 };
 
-// Renders the layers of `objects` lit by `integrator`'s field for `viewport`
-// (whose intrinsics give the image size). photometric_scale is left at 1; the bounds
-// are set. Runs options.threads threads (0: all cores) and returns when done.
-Layers render_layers(const LightIntegrator& integrator, const ObjectScene& objects, const TsaiCamera& viewport,
+// Renders the layers of `objects` lit by `lighting` (a LightIntegrator over a radiance
+// field, or the simulator's truth) for `viewport`, whose intrinsics give the image
+// size. photometric_scale is left at 1; the bounds are set. Runs options.threads
+// threads (0: all cores) and returns when done.
+Layers render_layers(const LayerLighting& lighting, const ObjectScene& objects, const TsaiCamera& viewport,
                      const RenderOptions& options, RenderStats* stats = nullptr);
 
 // The ratio of Eq. 17 per channel with its guard: 1 where e1 is at or below `floor`.

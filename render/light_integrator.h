@@ -41,6 +41,7 @@
 #include <Eigen/Core>
 
 #include "render/geodesic_dome.h"
+#include "render/layer_lighting.h"
 #include "render/object_scene.h"
 #include "render/radiance_field.h"
 #include "render/spherical_harmonics.h"
@@ -72,7 +73,7 @@ inline constexpr double kMaxTracedLobeRad = 0.5;
 // (1 / cos): the cosine is not taken below this.
 inline constexpr double kMinPatchCos = 0.05;
 
-class LightIntegrator {
+class LightIntegrator : public LayerLighting {
  public:
   // `field` and `objects` must outlive the integrator. The environment seen from each
   // object's centre (for the distant methods, importance and the error estimates) is
@@ -97,14 +98,14 @@ class LightIntegrator {
   // the table (coarse for the dim light, clustered for the bright) was measured 0.07
   // off the converged ratio in a penumbra, too far for a shadow.
   Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                     std::size_t* rays = nullptr) const;
+                                     std::size_t* rays = nullptr) const override;
   // E1 for the shadow ratio: irradiance() unshadowed (the uniform dome, as the blocked
   // part, so that the two agree).
   Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                   std::size_t* rays = nullptr) const;
+                                   std::size_t* rays = nullptr) const override;
   // Eq. 15 at an object's surface point seen from direction v (unit, towards the
   // viewer), by the object's method.
-  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr) const;
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr) const override;
 
   // The relative error of kDistantEnvironment for an object: the largest relative
   // difference of its irradiance against the near-field sum at six points on its

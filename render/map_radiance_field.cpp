@@ -34,31 +34,9 @@ MapRadianceField::MapRadianceField(const RadianceMap& map, std::optional<TablePa
 MapRadianceField::~MapRadianceField() = default;
 
 void MapRadianceField::intersect(std::span<const Ray> rays, std::span<FieldHit> hits) const {
-  constexpr std::size_t kChunk = 256;
-  std::vector<TraceRay> trace(std::min(kChunk, rays.size()));
-  std::vector<RayHit> found(trace.size());
-  for (std::size_t start = 0; start < rays.size(); start += kChunk) {
-    const std::size_t n = std::min(kChunk, rays.size() - start);
-    for (std::size_t i = 0; i < n; ++i) trace[i] = TraceRay::from(rays[start + i]);
-    impl_->scene.intersect(std::span(trace.data(), n), std::span(found.data(), n));
-    for (std::size_t i = 0; i < n; ++i) {
-      const Ray& ray = rays[start + i];
-      const RayHit& h = found[i];
-      FieldHit& out = hits[start + i];
-      out = FieldHit{};
-      out.direction = ray.direction.cast<float>();
-      if (!h.hit()) {
-        out.point = (ray.origin + ray.direction).cast<float>();
-        continue;
-      }
-      out.distance = h.t;
-      out.point = (ray.origin + static_cast<double>(h.t) * ray.direction).cast<float>();
-      out.normal = h.normal.normalized();
-      out.u = h.u;
-      out.v = h.v;
-      out.primitive = h.geometry_id == impl_->mesh_id ? h.primitive_id : table_primitive();
-    }
-  }
+  intersect_embree(impl_->scene, rays, hits, [this](const RayHit& h) {
+    return h.geometry_id == impl_->mesh_id ? h.primitive_id : table_primitive();
+  });
 }
 
 void MapRadianceField::radiance(std::span<const FieldHit> hits, std::span<Eigen::Vector3f> radiance) const {

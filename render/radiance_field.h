@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <span>
 
@@ -43,5 +44,13 @@ class RadianceField {
   // intersect() then radiance().
   void trace(std::span<const Ray> rays, std::span<FieldHit> hits, std::span<Eigen::Vector3f> radiance) const;
 };
+
+class EmbreeScene;
+struct RayHit;
+
+// intersect() of a field whose surfaces are an Embree scene: each hit's primitive is
+// primitive_of(the Embree hit); a ray that meets nothing is distant.
+void intersect_embree(const EmbreeScene& scene, std::span<const Ray> rays, std::span<FieldHit> hits,
+                      const std::function<std::uint32_t(const RayHit&)>& primitive_of);
 
 }  // namespace omnilux

@@ -1,5 +1,6 @@
 omnilux_test(omnilux_render_tests
   SOURCES
+    composite_metrics_test.cpp
     compositor_test.cpp
     embree_scene_test.cpp
     environment_map_test.cpp
