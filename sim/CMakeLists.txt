@@ -12,9 +12,11 @@ omnilux_library(sim
     sensor.cpp
     sim_camera.cpp
     sim_recording.cpp
+    sim_radiance_field.cpp
     sim_rig.cpp
     sim_scene.cpp
     sim_truth.cpp
     textures.cpp
+    truth_lighting.cpp
   PUBLIC_LINKS
     omnilux::drivers omnilux::render)

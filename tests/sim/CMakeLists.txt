@@ -5,4 +5,5 @@ omnilux_test(omnilux_sim_tests
     scene_files_test.cpp
     sim_camera_test.cpp
     sim_recording_test.cpp
+    truth_lighting_test.cpp
   LINKS omnilux::sim omnilux::config)

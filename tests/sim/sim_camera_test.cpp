@@ -13,6 +13,7 @@
 #include "config/sim_backend.h"
 #include "drivers/camera_registry.h"
 #include "sim/sim_camera.h"
+#include "tests/sim/tiny_lab.h"
 
 namespace omnilux {
 namespace {
@@ -21,14 +22,7 @@ namespace fs = std::filesystem;
 
 constexpr std::chrono::milliseconds kFrameTimeout{20000};  // a first frame renders the scene
 
-SceneOptions tiny_lab() {
-  SceneOptions o = scaled_scene(SceneOptions{}, 0.125);
-  o.lighting.cell_m = 0.3;
-  o.lighting.hemisphere_samples = 4;
-  o.lighting.table_hemisphere_samples = 4;
-  o.lighting.table_cell_m = 0.1;
-  return o;
-}
+using testing::tiny_lab;
 
 CameraOptions fisheye_options() {
   CameraOptions c;
