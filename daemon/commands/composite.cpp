@@ -1,20 +1,30 @@
 // omnilux composite: the virtual objects of a config, shaded by a radiance map and
-// casting their shadows, composited into one recorded viewport frame, offline.
+// casting their shadows, composited into one recorded viewport frame, offline; the
+// photometric link is taken from the recording's calibration frame (the board on the
+// table) when it has one, else from the frame itself. With --truth (a simulated
+// recording) or --truth-scene, the same frame is also composited with the layers of the
+// scene's true light, and the composite is measured against it
+// (render/composite_metrics.h).
 #include <cstdio>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "config/loader.h"
+#include "config/scene_loader.h"
 #include "core/error.h"
 #include "daemon/command.h"
 #include "daemon/runtime/frame_convert.h"
 #include "drivers/recording.h"
 #include "pipeline/radiance_map_io.h"
+#include "render/composite_metrics.h"
 #include "render/compositor.h"
 #include "render/layer_renderer.h"
 #include "render/object_mesh.h"
 #include "render/photometric_link.h"
+#include "sim/rig_cameras.h"
+#include "sim/truth_lighting.h"
 
 namespace omnilux {
 namespace {
@@ -41,11 +51,30 @@ class CompositeCommand : public Command {
     app.add_option("--photometric-scale", fixed_scale_,
                    "Viewport linear value per unit of map radiance; 0: derive it from the board (default)")
         ->default_val(0.0);
+    app.add_flag("--truth", truth_,
+                 "Measure the composite against the truth of a simulated recording (its truth/scene.toml)");
+    app.add_option("--truth-scene", truth_scene_,
+                   "Measure the composite against the true light of this sim scene file (implies --truth)");
+    app.add_option("--truth-out", truth_out_, "Also write the truth composite (PNG); needs --truth or --truth-scene");
+    app.footer(
+        "With --truth or --truth-scene the frame is also composited with the layers rendered from the scene's "
+        "true light, from its own viewport camera, with its true photometric scale, and the composite is compared "
+        "with it: psnr_object_db over the pixels the objects cover, psnr_shadow_db over the table pixels the true "
+        "shadow darkens by more than 2 %, shadow_ratio_mae where either shadow does.");
   }
 
   int run() override {
+    if (!truth_out_.empty() && !truth_ && truth_scene_.empty()) {
+      std::fprintf(stderr, "omnilux composite: --truth-out needs --truth or --truth-scene\n");
+      return 2;
+    }
     const Result<RigConfig> config = load_config(config_file_);
     if (!config.ok()) return failed(config.error());
+    // The truth scene is read before the render, so that a bad one fails at once.
+    std::optional<SceneOptions> truth_scene;
+    if (truth_ || !truth_scene_.empty()) {
+      if (const int status = load_truth_scene(truth_scene); status != 0) return status;
+    }
     const CameraOptions* viewport_options = nullptr;
     for (const CameraOptions& c : config->cameras) {
       if (c.role == CameraRole::kViewport) viewport_options = &c;
@@ -68,10 +97,13 @@ class CompositeCommand : public Command {
     const Result<Recording> recording = Recording::open(recording_dir_);
     if (!recording.ok()) return failed(recording.error());
     const RecordedFrame* frame_info = nullptr;
+    const RecordedFrame* board_info = nullptr;  // the board on the table, for the photometric link
     for (const RecordedCamera& c : recording->manifest().cameras) {
       if (c.role != CameraRole::kViewport) continue;
       const auto frames = recording->manifest().frames_of(c.name, FrameRole::kViewport);
       if (frame_index_ < frames.size()) frame_info = &recording->manifest().frames[frames[frame_index_]];
+      const auto calibration = recording->manifest().frames_of(c.name, FrameRole::kCalibration);
+      if (!calibration.empty()) board_info = &recording->manifest().frames[calibration.front()];
       break;
     }
     if (!frame_info) {
@@ -105,12 +137,23 @@ class CompositeCommand : public Command {
     } else {
       const BoardOptions& board = config->board;
       const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
+      // The recording's calibration frame when it has one (the board is lifted off the
+      // table for the others), else the frame itself.
+      cv::Mat board_frame = *frame;
+      if (board_info) {
+        const Result<cv::Mat> native_board = recording->load_image(*board_info);
+        if (!native_board.ok()) return failed(native_board.error());
+        const Result<cv::Mat> bgr = to_bgr8(*native_board, board_info->pixel_format);
+        if (!bgr.ok()) return failed(bgr.error());
+        board_frame = *bgr;
+      }
       const Result<PhotometricLink> link = photometric_link_from_board(
-          *frame, response, viewport, half, board.albedo, map_table_irradiance(*map, Eigen::Vector3d::Zero()));
+          board_frame, response, viewport, half, board.albedo, map_table_irradiance(*map, Eigen::Vector3d::Zero()));
       if (!link.ok()) return failed(link.error());
       render.layers.photometric_scale = link->scale;
-      std::printf("photometric link: board white %.4g %.4g %.4g (linear) over %d pixels, E %.4g %.4g %.4g -> scale "
-                  "%.4g %.4g %.4g\n",
+      std::printf("photometric link (%s): board white %.4g %.4g %.4g (linear) over %d pixels, E %.4g %.4g %.4g -> "
+                  "scale %.4g %.4g %.4g\n",
+                  board_info ? "calibration frame" : "this frame",
                   link->board_linear.x(), link->board_linear.y(), link->board_linear.z(), link->pixels,
                   link->board_irradiance.x(), link->board_irradiance.y(), link->board_irradiance.z(), link->scale[0],
                   link->scale[1], link->scale[2]);
@@ -128,10 +171,61 @@ class CompositeCommand : public Command {
     std::printf("%s: %dx%d, %zu object pixels, %zu edge pixels, %zu rays, %.2f s (%s)\n", out_.c_str(), out.cols,
                 out.rows, render.stats.object_pixels, render.stats.edge_pixels, render.stats.rays,
                 render.stats.seconds, render.choice.summary.c_str());
+    if (truth_scene) return compare_with_truth(*truth_scene, *config, *frame, response, render.layers, out);
     return 0;
   }
 
  private:
+  // The scene of --truth-scene, or the recording's truth/scene.toml for --truth.
+  std::filesystem::path truth_scene_file() const {
+    return truth_scene_.empty() ? std::filesystem::path(recording_dir_) / "truth" / "scene.toml"
+                                : std::filesystem::path(truth_scene_);
+  }
+
+  int load_truth_scene(std::optional<SceneOptions>& scene) const {
+    const std::filesystem::path file = truth_scene_file();
+    if (truth_scene_.empty() && !std::filesystem::exists(file)) {
+      std::fprintf(stderr, "omnilux composite: %s: no truth scene (not a simulated recording?); give --truth-scene\n",
+                   file.c_str());
+      return 2;
+    }
+    SceneLoad load = load_scene_file(file);
+    if (!load.ok()) {
+      std::fputs(load.report().c_str(), stderr);
+      return 2;
+    }
+    scene = std::move(*load.scene);
+    return 0;
+  }
+
+  // The same frame composited under the scene's true light, and the metrics against it.
+  int compare_with_truth(const SceneOptions& options, const RigConfig& config, const cv::Mat& frame,
+                         const ResponseLut& response, const Layers& tested, const cv::Mat& composite) const {
+    const std::filesystem::path scene_file = truth_scene_file();
+    const TsaiCamera viewport = sim_viewport_camera(options.viewport);
+    if (viewport.intrinsics.width != frame.cols || viewport.intrinsics.height != frame.rows) {
+      std::fprintf(stderr, "omnilux composite: %s: viewport.width, height: %dx%d, but the frame is %dx%d\n",
+                   scene_file.c_str(), viewport.intrinsics.width, viewport.intrinsics.height, frame.cols, frame.rows);
+      return 2;
+    }
+    const SimScene scene(options);
+    const TruthRender truth =
+        render_truth_layers(scene, viewport, build_objects(config.objects, std::filesystem::path(config_file_).parent_path()),
+                            config.render);
+    cv::Mat truth_composite;
+    Compositor(truth.layers, response).composite(frame, truth_composite);
+    if (!truth_out_.empty() && !cv::imwrite(truth_out_, truth_composite)) {
+      std::fprintf(stderr, "omnilux composite: %s: cannot write the truth composite\n", truth_out_.c_str());
+      return 1;
+    }
+    const CompositeMetrics m = compare_composites(truth.layers, truth_composite, tested, composite);
+    std::printf("truth %s: %zu object pixels, %.2f s; psnr_object_db %.2f (%zu pixels), psnr_shadow_db %.2f (%zu "
+                "pixels), shadow_ratio_mae %.4f (%zu pixels)\n",
+                scene_file.c_str(), truth.stats.object_pixels, truth.stats.seconds, m.psnr_object_db, m.object_pixels,
+                m.psnr_shadow_db, m.shadow_pixels, m.shadow_ratio_mae, m.ratio_pixels);
+    return 0;
+  }
+
   ResponseLut parse_response() const {
     if (response_ == "srgb") return ResponseLut::srgb();
     if (response_ == "linear") return ResponseLut::linear();
@@ -153,6 +247,9 @@ class CompositeCommand : public Command {
   std::string layers_file_;
   std::string response_ = "srgb";
   double fixed_scale_ = 0;
+  bool truth_ = false;
+  std::string truth_scene_;
+  std::string truth_out_;
 };
 
 }  // namespace
