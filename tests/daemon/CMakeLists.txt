@@ -3,6 +3,7 @@ omnilux_test(omnilux_daemon_tests
     calibrate_cli_test.cpp
     cameras_command_test.cpp
     cli_test.cpp
+    composite_probe_cli_test.cpp
     control_server_test.cpp
     daemon_test.cpp
     frame_convert_test.cpp
