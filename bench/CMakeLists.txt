@@ -2,6 +2,7 @@
 omnilux_library(bench
   SOURCES
     bench.cpp
+    bracket_map.cpp
     calib_bench.cpp
     $<$<BOOL:${OMNILUX_HAVE_ARAVIS}>:capture_bench.cpp>
     composite_bench.cpp

@@ -14,18 +14,35 @@
 // sh9 at several coarse ν; budget (render.irradiance_rel_error = 0.01, the methods the
 // budget picks). Irradiance does not depend on the material, so the sh9 row's
 // irradiance is that of every object's points; its shading only the matte object's.
-// No sim truth is used (no sim scene in this build): psnr_* are not reported.
+//
+// Then the same objects on the simulated lab (--scene, the default lab when absent),
+// against the truth (sim/truth_lighting.h): the radiance map is built by the pipeline
+// from the sim rig's fisheye brackets at C1 and C2 (Debevec–Malik response, HDR merge,
+// map builder), the layers are rendered from it for the rig's true viewport camera (the
+// calibration's error is bench calib's) and composited into a background frame with the
+// photometric scale of the board link, and each composite is compared with the truth
+// composite of the same frame: psnr_object_db, psnr_shadow_db, shadow_ratio_mae
+// (render/composite_metrics.h). Rows that take the true scale or the true radiance field
+// instead split the error into the photometric link, the map and the dome.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numbers>
 
+#include "bench/bracket_map.h"
 #include "bench/stages.h"
+#include "config/scene_loader.h"
 #include "pipeline/map_synthetic.h"
 #include "pipeline/radiance_map.h"
+#include "render/composite_metrics.h"
+#include "render/compositor.h"
 #include "render/layer_renderer.h"
 #include "render/map_radiance_field.h"
 #include "render/method_choice.h"
+#include "render/photometric_link.h"
+#include "sim/sim_radiance_field.h"
+#include "sim/sim_rig.h"
+#include "sim/truth_lighting.h"
 
 namespace omnilux::bench {
 namespace {
@@ -224,6 +241,117 @@ Row make_row(const std::string& method, nlohmann::json params, const Measured& m
   return {method, params, m.time_ms, error};
 }
 
+// The sim rig's images per side, against the scene's: the viewport at 640 x 480 keeps a
+// truth render of the three objects within a minute on two cores.
+constexpr double kSimScale = 0.5;
+constexpr double kSimQuickScale = 0.25;
+
+// The radiance map the pipeline builds from the rig's brackets at C1 and C2.
+RadianceMap sim_map(const SimRig& rig) {
+  const FisheyeSimOptions& f = rig.options().fisheye;
+  std::vector<BracketFrame> brackets[2];
+  const char* tags[2] = {"C1", "C2"};
+  for (int t = 0; t < 2; ++t) {
+    for (std::size_t k = 0; k < f.exposures_us.size(); ++k) {
+      brackets[t].push_back({rig.fisheye_frame(tags[t], k, {f.exposures_us[k], f.gain}, PixelFormat::kBgr8),
+                             f.exposures_us[k], std::string(tags[t]) + "/" + std::to_string(k)});
+    }
+  }
+  MapOptions options;
+  options.ground_height_m = rig.options().room.min_m[2];  // the floor
+  return map_from_brackets(brackets[0], rig.fisheye_camera(tags[0]), brackets[1], rig.fisheye_camera(tags[1]),
+                           options);
+}
+
+void add_sim_truth_rows(Report& report, const Options& options) {
+  SceneOptions scene = options.scene_file.empty() ? builtin_lab_scene() : load_scene(options.scene_file).value();
+  scene = scaled_scene(std::move(scene), options.quick ? kSimQuickScale : kSimScale);
+  const SimRig rig(scene);
+  const TsaiCamera& viewport = rig.viewport_camera();
+  const ViewportSimOptions& v = scene.viewport;
+  const ResponseLut response = ResponseLut::srgb();
+  const cv::Mat frame = rig.viewport_frame(1, {v.exposure_us, v.gain}, false, PixelFormat::kBgr8);
+  RenderOptions render;
+
+  const auto map_start = std::chrono::steady_clock::now();
+  const RadianceMap map = sim_map(rig);
+  const double map_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - map_start).count();
+  const BoardOptions& board = scene.board.board;
+  const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
+  const PhotometricLink link =
+      photometric_link_from_board(rig.viewport_frame(0, {v.exposure_us, v.gain}, true, PixelFormat::kBgr8), response,
+                                  viewport, half, board.albedo, map_table_irradiance(map, Eigen::Vector3d::Zero()))
+          .value();
+
+  const TruthRender truth = render_truth_layers(rig.scene(), viewport, bench_objects(false), render);
+  cv::Mat truth_composite;
+  Compositor(truth.layers, response).composite(frame, truth_composite);
+  const nlohmann::json common = {{"scene", scene.name}, {"viewport_px", std::to_string(v.width) + "x" + std::to_string(v.height)}};
+  {
+    nlohmann::json params = common;
+    params["emitter_samples"] = TruthLighting(rig.scene(), ObjectScene(bench_objects(false))).emitter_samples();
+    params["reflected_nu"] = TruthOptions{}.reflected_frequency;
+    params["object_pixels"] = truth.stats.object_pixels;
+    report.add({"sim-truth", params, truth.stats.seconds * 1e3, nlohmann::json::object()});
+    nlohmann::json map_params = common;
+    map_params["points"] = map.stats.points;
+    report.add({"sim-map-build", map_params, map_ms, nlohmann::json::object()});
+  }
+  const std::array<float, 3> true_scale = sim_viewport_scale(scene);
+
+  // One row: layers from `lighting`, composited with `scale`, measured against the truth.
+  auto measure = [&](const std::string& method, nlohmann::json params, const LayerLighting& lighting,
+                     const ObjectScene& objects, const std::array<float, 3>& scale) {
+    RenderStats stats;
+    Layers layers = render_layers(lighting, objects, viewport, render, &stats);
+    layers.photometric_scale = scale;
+    cv::Mat composite;
+    Compositor(layers, response).composite(frame, composite);
+    const CompositeMetrics m = compare_composites(truth.layers, truth_composite, layers, composite);
+    params.update(common);
+    params["object_pixels"] = m.object_pixels;
+    params["shadow_pixels"] = m.shadow_pixels;
+    params["rays"] = stats.rays;
+    report.add({method, params, stats.seconds * 1e3,
+                {{"psnr_object_db", m.psnr_object_db},
+                 {"psnr_shadow_db", m.psnr_shadow_db},
+                 {"shadow_ratio_mae", m.shadow_ratio_mae}}});
+  };
+  const ObjectScene objects(bench_objects(false));
+  const std::size_t count = objects.objects().size();
+  const MapRadianceField map_field(map);
+  auto map_rows = [&](IrradianceMethod method, int nu, bool link_scale) {
+    const LightIntegrator integrator(map_field, objects, nu, std::vector<IrradianceMethod>(count, method));
+    nlohmann::json params = {{"nu", nu}, {"scale", link_scale ? "board link" : "true"}};
+    measure("sim-map/" + std::string(method_name(method)), params, integrator, objects,
+            link_scale ? link.scale : true_scale);
+  };
+  for (int nu : options.quick ? std::vector<int>{14} : std::vector<int>{8, 14, 32}) {
+    map_rows(IrradianceMethod::kUniformDome, nu, true);
+  }
+  map_rows(IrradianceMethod::kUniformDome, 14, false);
+  map_rows(IrradianceMethod::kImportance, 3, true);
+  {
+    RenderOptions budget;
+    budget.irradiance_rel_error = 0.01;
+    const MethodChoice choice = choose_methods(map_field, objects, budget);
+    const LightIntegrator integrator(map_field, objects, choice.dome_frequency, choice.methods);
+    measure("sim-map/budget", {{"nu", choice.dome_frequency}, {"scale", "board link"}, {"methods", choice.summary}},
+            integrator, objects, link.scale);
+  }
+  // The true field through the same integrator: what the dome alone costs.
+  const SimRadianceField true_field(rig.scene());
+  for (int nu : options.quick ? std::vector<int>{14} : std::vector<int>{14, 32}) {
+    const LightIntegrator integrator(true_field, objects, nu,
+                                     std::vector<IrradianceMethod>(count, IrradianceMethod::kUniformDome));
+    measure("sim-field/uniform-dome", {{"nu", nu}, {"scale", "true"}}, integrator, objects, true_scale);
+  }
+  const double link_over_true = link.scale[1] / true_scale[1];
+  nlohmann::json link_params = common;
+  link_params["board_pixels"] = link.pixels;
+  report.add({"sim-photometric-link", link_params, 0.0, {{"scale_rel_error_g", link_over_true - 1}}});
+}
+
 }  // namespace
 
 Report run_render_bench(const Options& options) {
@@ -305,6 +433,7 @@ Report run_render_bench(const Options& options) {
     params["estimated_rel_error"][scene.objects()[k].name] = choice.estimated_rel_error[k];
   }
   report.add(make_row("budget", params, m));
+  add_sim_truth_rows(report, options);
   return report;
 }
 

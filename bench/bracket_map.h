@@ -1,0 +1,21 @@
+// The radiance map the pipeline builds from two fisheye brackets, for benchmarks on the
+// simulated rig: the response recovered from C1's bracket (Debevec & Malik, as
+// omnilux map --response recover does), both brackets merged with it, the map builder
+// with the paper's lens falloff. Apart from the sim's headers: sim/ and pipeline/ both
+// name a type ResponseCurve.
+#pragma once
+
+#include <vector>
+
+#include "pipeline/fisheye_camera.h"
+#include "pipeline/hdr_bracket.h"
+#include "pipeline/map_options.h"
+#include "pipeline/radiance_map.h"
+
+namespace omnilux::bench {
+
+RadianceMap map_from_brackets(const std::vector<BracketFrame>& c1, const FisheyeCamera& camera1,
+                              const std::vector<BracketFrame>& c2, const FisheyeCamera& camera2,
+                              const MapOptions& options);
+
+}  // namespace omnilux::bench
