@@ -1,5 +1,5 @@
 // `omnilux composite` and `omnilux probe` end to end on a small simulated recording of
-// the lab (omnilux sim at 3/8 size: a 480 x 360 viewport, 384 x 384 fisheye brackets),
+// the lab (omnilux sim at 1/4 size: a 320 x 240 viewport, 256 x 256 fisheye brackets),
 // its radiance map (omnilux map), the sim's true viewport camera and a config with two
 // objects: what they write, the truth metrics, and one-line errors for bad input.
 #include <gtest/gtest.h>
@@ -30,7 +30,9 @@ using omnilux::testing::TempDir;
 using testing_cli::CliRun;
 using testing_cli::run;
 
-constexpr const char* kSize = "0.375";
+// A quarter of the lab's image sizes: enough fisheye pixels (256 x 256) for a map, a
+// viewport (320 x 240) whose truth render stays short.
+constexpr const char* kSize = "0.25";
 
 std::string config_text(const fs::path& recording, const fs::path& camera, int dome_frequency) {
   const SceneOptions scene = scaled_scene(builtin_lab_scene(), std::stod(kSize));
@@ -88,7 +90,7 @@ TEST_F(CompositeProbeCli, CompositesAFrameAndMeasuresItAgainstTheTruth) {
   const cv::Mat composite = cv::imread(out.string()), truth_composite = cv::imread(truth.string());
   ASSERT_FALSE(composite.empty());
   ASSERT_FALSE(truth_composite.empty());
-  EXPECT_EQ(composite.size(), cv::Size(480, 360));
+  EXPECT_EQ(composite.size(), cv::Size(320, 240));
   EXPECT_EQ(truth_composite.size(), composite.size());
   EXPECT_TRUE(fs::exists(layers));
   EXPECT_NE(r.out.find("photometric link (calibration frame): board white"), std::string::npos) << r.out;
