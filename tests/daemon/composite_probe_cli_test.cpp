@@ -41,7 +41,8 @@ std::string config_text(const fs::path& recording, const fs::path& camera, int d
     << "\"\nwidth = " << scene.viewport.width << "\nheight = " << scene.viewport.height << "\nintrinsics_file = \""
     << camera.string() << "\"\n\n"
     << "[[cameras]]\nname = \"fisheye\"\nrole = \"fisheye\"\ndriver = \"replay\"\ndevice = \"" << recording.string()
-    << "\"\nwidth = " << scene.fisheye.width << "\nheight = " << scene.fisheye.height << "\n\n"
+    << "\"\nwidth = " << scene.fisheye.width << "\nheight = " << scene.fisheye.height
+    << "\nexposures_us = [250.0, 1000.0, 4000.0, 16000.0, 64000.0]\n\n"
     << "[[cameras.positions]]\ntag = \"C1\"\nposition_m = [-0.25, 0.30, 0.05]\n\n"
     << "[[cameras.positions]]\ntag = \"C2\"\nposition_m = [0.25, 0.30, 0.05]\n\n"
     << "[[objects]]\nname = \"shiny-sphere\"\nprimitive = \"sphere\"\nposition_m = [-0.06, 0.0, 0.04]\n"
@@ -108,10 +109,10 @@ TEST_F(CompositeProbeCli, CompositesAFrameAndMeasuresItAgainstTheTruth) {
   EXPECT_GT(psnr_object, kResemblesTheTruthDb) << r.out;
   EXPECT_GT(psnr_shadow, kResemblesTheTruthDb) << r.out;
   // The two composites are of one frame: they differ only about the objects and their
-  // shadows, a small part of the image.
+  // soft shadows (six strip lamps: about a sixth of this view).
   cv::Mat diff;
   cv::absdiff(composite, truth_composite, diff);
-  constexpr double kObjectsAndShadowsFraction = 0.1;
+  constexpr double kObjectsAndShadowsFraction = 0.3;
   EXPECT_LT(cv::countNonZero(diff.reshape(1)), kObjectsAndShadowsFraction * static_cast<double>(diff.total() * 3));
 }
 
