@@ -350,13 +350,32 @@ Eigen::Vector3d LightIntegrator::blocked_irradiance(const Eigen::Vector3d& p, co
     }
   }
   if (nodes.empty()) return Eigen::Vector3d::Zero();
-  thread_local std::vector<Eigen::Vector3f> radiance;
+  // The objects first, to any distance: most of the table sees no object along any
+  // node, and only the nodes an object blocks need the map's radiance. Those are then
+  // tested again up to the map's surface (an object behind the map hides nothing).
+  thread_local std::vector<Ray> node_rays;
+  thread_local std::vector<float> t_far;
   thread_local std::vector<std::uint8_t> blocked;
-  trace_nodes(dome_, origin, nodes, true, radiance, blocked, rays);
-  Eigen::Vector3d e = Eigen::Vector3d::Zero();
+  node_rays.resize(nodes.size());
+  for (std::size_t i = 0; i < nodes.size(); ++i) node_rays[i] = Ray{origin, dome_.directions()[nodes[i]]};
+  t_far.assign(nodes.size(), std::numeric_limits<float>::infinity());
+  blocked.resize(nodes.size());
+  objects_.occluded(node_rays, 0.0, t_far, blocked);
+  if (rays) *rays += nodes.size();
+  thread_local std::vector<std::uint32_t> blocked_nodes;
+  thread_local std::vector<Eigen::Vector3f> radiance;
+  thread_local std::vector<std::uint8_t> still_blocked;
+  blocked_nodes.clear();
   for (std::size_t i = 0; i < nodes.size(); ++i) {
-    if (!blocked[i]) continue;
-    e += radiance[i].cast<double>() * (dome_.directions()[nodes[i]].dot(n) * dome_.solid_angles()[nodes[i]]);
+    if (blocked[i]) blocked_nodes.push_back(nodes[i]);
+  }
+  if (blocked_nodes.empty()) return Eigen::Vector3d::Zero();
+  trace_nodes(dome_, origin, blocked_nodes, true, radiance, still_blocked, rays);
+  Eigen::Vector3d e = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < blocked_nodes.size(); ++i) {
+    if (!still_blocked[i]) continue;
+    const std::uint32_t node = blocked_nodes[i];
+    e += radiance[i].cast<double>() * (dome_.directions()[node].dot(n) * dome_.solid_angles()[node]);
   }
   return e;
 }
