@@ -319,7 +319,11 @@ void add_sim_truth_rows(Report& report, const Options& options) {
   };
   const ObjectScene objects(bench_objects(false));
   const std::size_t count = objects.objects().size();
-  const MapRadianceField map_field(map);
+  // The objects' undersides see the table in the frame, through the link.
+  const TableOptions& t = scene.table;
+  const std::array<double, 4> table_extent = {t.center_m[0] - t.size_m[0] / 2, t.center_m[1] - t.size_m[1] / 2,
+                                              t.center_m[0] + t.size_m[0] / 2, t.center_m[1] + t.size_m[1] / 2};
+  const MapRadianceField map_field(map, table_patch_from_frame(frame, response, link.scale, viewport, table_extent));
   auto map_rows = [&](IrradianceMethod method, int nu, bool link_scale) {
     const LightIntegrator integrator(map_field, objects, nu, std::vector<IrradianceMethod>(count, method));
     nlohmann::json params = {{"nu", nu}, {"scale", link_scale ? "board link" : "true"}};

@@ -244,6 +244,9 @@ const Schema<RenderOptions>& render_schema() {
             "Error budget: the cheapest method meeting it is chosen; 0 uses dome_frequency as is.");
     s.value(&RenderOptions::edge_samples, "edge_samples", "Rays per viewport pixel on object edges.");
     s.value(&RenderOptions::threads, "threads", "Render threads; 0: all cores.");
+    s.value(&RenderOptions::table_extent_m, "table_extent_m",
+            "The table top [xmin, ymin, xmax, ymax] in the board's frame, metres, as the objects' undersides see it "
+            "(from the viewport's frame); all 0: unbounded.");
     return s;
   }();
   return s;

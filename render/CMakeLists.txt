@@ -20,6 +20,7 @@ omnilux_library(render
     render_options.cpp
     response_lut.cpp
     spherical_harmonics.cpp
+    table_patch.cpp
     torrance_sparrow.cpp
   PUBLIC_LINKS
     omnilux::pipeline nlohmann_json::nlohmann_json

@@ -45,13 +45,14 @@ void parallel_rows(int rows, int threads, Fn&& fn) {
 }  // namespace
 
 Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects, const TsaiCamera& viewport,
-                     const RenderOptions& options, RenderStats* stats) {
+                     const RenderOptions& options, RenderStats* stats, const std::optional<cv::Rect>& region) {
   const auto start = std::chrono::steady_clock::now();
   const int width = viewport.intrinsics.width, height = viewport.intrinsics.height;
   if (width <= 0 || height <= 0) {
     throw Error(ErrorCode::kInvalidArgument, "render_layers: the viewport camera has no image size");
   }
   const int threads = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+  const cv::Rect shaded = region ? (*region & cv::Rect(0, 0, width, height)) : cv::Rect(0, 0, width, height);
   Layers layers = Layers::empty({width, height});
   std::atomic<std::size_t> rays{0}, object_pixels{0}, edge_pixels{0};
 
@@ -75,9 +76,14 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
     if (!(t > 0)) return std::nullopt;
     return ray.at(t);
   };
-  parallel_rows(gh, threads, [&](int gy) {
+  // The grid nodes around the shaded region (bilinear interpolation reads the cell's
+  // four corners).
+  const int gx_begin = shaded.x / kE1GridStep, gx_end = std::min(gw, (shaded.x + shaded.width) / kE1GridStep + 2);
+  const int gy_begin = shaded.y / kE1GridStep, gy_end = std::min(gh, (shaded.y + shaded.height) / kE1GridStep + 2);
+  parallel_rows(std::max(0, gy_end - gy_begin), threads, [&](int row) {
+    const int gy = gy_begin + row;
     std::size_t local = 0;
-    for (int gx = 0; gx < gw; ++gx) {
+    for (int gx = gx_begin; gx < gx_end; ++gx) {
       const Ray ray = viewport.ray_through_pixel({gx * kE1GridStep, gy * kE1GridStep});
       if (auto p = table_point(ray)) {
         e1_grid[static_cast<std::size_t>(gy) * gw + gx] = integrator.table_irradiance(*p, Eigen::Vector3d::UnitZ(), &local);
@@ -100,12 +106,13 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   // Pass 2: shade. The samples of a pixel: its centre, or an n × n stratified grid on
   // edges (n² >= edge_samples).
   const int n_edge = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(options.edge_samples))));
-  parallel_rows(height, threads, [&](int y) {
+  parallel_rows(shaded.height, threads, [&](int row) {
+    const int y = shaded.y + row;
     std::size_t local_rays = 0, local_objects = 0, local_edges = 0;
     cv::Vec3f* radiance_row = layers.object_radiance.ptr<cv::Vec3f>(y);
     float* coverage_row = layers.coverage.ptr<float>(y);
     cv::Vec3f* ratio_row = layers.shadow_ratio.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < width; ++x) {
+    for (int x = shaded.x; x < shaded.x + shaded.width; ++x) {
       const int centre_id = id.at<int>(y, x);
       bool edge = false;
       for (const auto& [dx, dy] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}}) {
@@ -158,13 +165,14 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
 }
 
 ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewport,
-                               std::vector<VirtualObject> objects, const RenderOptions& options) {
+                               std::vector<VirtualObject> objects, const RenderOptions& options,
+                               const std::optional<TablePatch>& table) {
   const Problems problems = options.validate();
   if (!problems.empty()) {
     throw Error(ErrorCode::kInvalidArgument, "render_viewport: render." + problems.front().field + ": " +
                                                  problems.front().message);
   }
-  const MapRadianceField field(map);
+  const MapRadianceField field(map, table);
   const ObjectScene scene(std::move(objects));
   ViewportRender out;
   out.choice = choose_methods(field, scene, options);

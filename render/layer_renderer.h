@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "pipeline/radiance_map.h"
@@ -19,6 +20,7 @@
 #include "render/light_integrator.h"
 #include "render/method_choice.h"
 #include "render/render_options.h"
+#include "render/table_patch.h"
 
 namespace omnilux {
 
@@ -38,9 +40,12 @@ struct RenderStats {
 // Renders the layers of `objects` lit by `lighting` (a LightIntegrator over a radiance
 // field, or the simulator's truth) for `viewport`, whose intrinsics give the image
 // size. photometric_scale is left at 1; the bounds are set. Runs options.threads
-// threads (0: all cores) and returns when done.
+// threads (0: all cores) and returns when done. With `region`, only its pixels are
+// shaded (the others keep no object and a ratio of 1): for a reference rendered where
+// another render found something.
 Layers render_layers(const LayerLighting& lighting, const ObjectScene& objects, const TsaiCamera& viewport,
-                     const RenderOptions& options, RenderStats* stats = nullptr);
+                     const RenderOptions& options, RenderStats* stats = nullptr,
+                     const std::optional<cv::Rect>& region = std::nullopt);
 
 // The ratio of Eq. 17 per channel with its guard: 1 where e1 is at or below `floor`.
 Eigen::Vector3d shadow_ratio(const Eigen::Vector3d& e1, const Eigen::Vector3d& blocked, double floor);
@@ -54,7 +59,10 @@ struct ViewportRender {
   RenderStats stats;
   MethodChoice choice;
 };
+// `table`: the table top the objects' undersides see (render/table_patch.h); without
+// it, they see what the map holds below the horizon.
 ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewport,
-                               std::vector<VirtualObject> objects, const RenderOptions& options);
+                               std::vector<VirtualObject> objects, const RenderOptions& options,
+                               const std::optional<TablePatch>& table = std::nullopt);
 
 }  // namespace omnilux

@@ -47,7 +47,7 @@ void MapRadianceField::radiance(std::span<const FieldHit> hits, std::span<Eigen:
       continue;
     }
     if (h.primitive == table_primitive()) {
-      radiance[i] = table_->radiance;
+      radiance[i] = table_->radiance_at(h.point.cast<double>());
       continue;
     }
     if (auto texture = map_.radiance_at(h.point.cast<double>())) {

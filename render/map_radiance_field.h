@@ -5,8 +5,8 @@
 // mesh takes FEV1's radiance in its own direction (the distant-environment fallback).
 //
 // Optionally the table top, which the fisheye looking up never sees, is a rectangle
-// of z = 0 whose radiance is given (from the viewport's image of it, through the
-// photometric link): what the underside of an object on the table sees.
+// of z = 0 with the radiance of render/table_patch.h (the viewport's image of it,
+// through the photometric link): what the underside of an object on the table sees.
 #pragma once
 
 #include <memory>
@@ -14,14 +14,9 @@
 
 #include "pipeline/radiance_map.h"
 #include "render/radiance_field.h"
+#include "render/table_patch.h"
 
 namespace omnilux {
-
-struct TablePatch {
-  Eigen::Vector2d min_m = Eigen::Vector2d::Zero();  // world x, y extent of the rectangle at z = 0
-  Eigen::Vector2d max_m = Eigen::Vector2d::Zero();
-  Eigen::Vector3f radiance = Eigen::Vector3f::Zero();  // uniform, R, G, B
-};
 
 class MapRadianceField : public RadianceField {
  public:

@@ -12,6 +12,11 @@ Problems RenderOptions::validate() const {
   }
   if (edge_samples < 1 || edge_samples > 64) problems.push_back({"edge_samples", "must be in [1, 64]"});
   if (threads < 0) problems.push_back({"threads", "must be non-negative (0: all cores)"});
+  const auto& e = table_extent_m;
+  const bool unbounded = e[0] == 0 && e[1] == 0 && e[2] == 0 && e[3] == 0;
+  if (!unbounded && !(e[0] < e[2] && e[1] < e[3] && e[0] <= 0 && e[2] >= 0 && e[1] <= 0 && e[3] >= 0)) {
+    problems.push_back({"table_extent_m", "must be [xmin, ymin, xmax, ymax] around the board's origin, or all 0"});
+  }
   return problems;
 }
 

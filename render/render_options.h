@@ -1,6 +1,8 @@
 // Options of the superimposition renderer: [render] in the config.
 #pragma once
 
+#include <array>
+
 #include "core/problem.h"
 
 namespace omnilux {
@@ -14,6 +16,9 @@ struct RenderOptions {
   double irradiance_rel_error = 0;
   int edge_samples = 4;  // rays per viewport pixel on object edges (antialiasing)
   int threads = 0;       // worker threads for rendering; 0: all cores
+  // The table top {xmin, ymin, xmax, ymax} in the board's frame (metres): what the
+  // objects' undersides see (render/table_patch.h). All zero: unbounded.
+  std::array<double, 4> table_extent_m = {0, 0, 0, 0};
 
   bool operator==(const RenderOptions&) const = default;
 

@@ -208,7 +208,8 @@ std::array<float, 3> sim_viewport_scale(const SceneOptions& scene) {
 }
 
 TruthRender render_truth_layers(const SimScene& scene, const TsaiCamera& viewport, std::vector<VirtualObject> objects,
-                                const RenderOptions& options, const TruthOptions& truth) {
+                                const RenderOptions& options, const TruthOptions& truth,
+                                const std::optional<cv::Rect>& region) {
   if (const Problems problems = options.validate(); !problems.empty()) {
     throw Error(ErrorCode::kInvalidArgument, "render_truth_layers: render." + problems.front().field + ": " +
                                                  problems.front().message);
@@ -216,7 +217,7 @@ TruthRender render_truth_layers(const SimScene& scene, const TsaiCamera& viewpor
   const ObjectScene object_scene(std::move(objects));
   const TruthLighting lighting(scene, object_scene, truth);
   TruthRender out;
-  out.layers = render_layers(lighting, object_scene, viewport, options, &out.stats);
+  out.layers = render_layers(lighting, object_scene, viewport, options, &out.stats, region);
   out.layers.photometric_scale = sim_viewport_scale(scene.options());
   return out;
 }

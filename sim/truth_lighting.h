@@ -19,6 +19,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <vector>
 
 #include "pipeline/tsai_camera.h"
@@ -88,12 +89,14 @@ class TruthLighting : public LayerLighting {
 std::array<float, 3> sim_viewport_scale(const SceneOptions& scene);
 
 // The layers of `objects` for `viewport` under the scene's true light, with the true
-// photometric scale. Throws omnilux::Error (kInvalidArgument) for invalid options.
+// photometric scale; only the pixels of `region` when given (render_layers). Throws
+// omnilux::Error (kInvalidArgument) for invalid options.
 struct TruthRender {
   Layers layers;
   RenderStats stats;
 };
 TruthRender render_truth_layers(const SimScene& scene, const TsaiCamera& viewport, std::vector<VirtualObject> objects,
-                                const RenderOptions& options, const TruthOptions& truth = {});
+                                const RenderOptions& options, const TruthOptions& truth = {},
+                                const std::optional<cv::Rect>& region = std::nullopt);
 
 }  // namespace omnilux

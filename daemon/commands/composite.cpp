@@ -5,6 +5,7 @@
 // recording) or --truth-scene, the same frame is also composited with the layers of the
 // scene's true light, and the composite is measured against it
 // (render/composite_metrics.h).
+#include <array>
 #include <cstdio>
 #include <optional>
 
@@ -130,10 +131,9 @@ class CompositeCommand : public Command {
     if (!map.ok()) return failed(map.error());
     std::vector<VirtualObject> objects =
         build_objects(config->objects, std::filesystem::path(config_file_).parent_path());
-    ViewportRender render = render_viewport(*map, viewport, std::move(objects), config->render);
-
+    std::array<float, 3> scale{};
     if (fixed_scale_ > 0) {
-      render.layers.photometric_scale.fill(static_cast<float>(fixed_scale_));
+      scale.fill(static_cast<float>(fixed_scale_));
     } else {
       const BoardOptions& board = config->board;
       const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
@@ -150,7 +150,7 @@ class CompositeCommand : public Command {
       const Result<PhotometricLink> link = photometric_link_from_board(
           board_frame, response, viewport, half, board.albedo, map_table_irradiance(*map, Eigen::Vector3d::Zero()));
       if (!link.ok()) return failed(link.error());
-      render.layers.photometric_scale = link->scale;
+      scale = link->scale;
       std::printf("photometric link (%s): board white %.4g %.4g %.4g (linear) over %d pixels, E %.4g %.4g %.4g -> "
                   "scale %.4g %.4g %.4g\n",
                   board_info ? "calibration frame" : "this frame",
@@ -158,6 +158,11 @@ class CompositeCommand : public Command {
                   link->board_irradiance.x(), link->board_irradiance.y(), link->board_irradiance.z(), link->scale[0],
                   link->scale[1], link->scale[2]);
     }
+    // The objects' undersides see the table as this frame shows it.
+    const TablePatch table =
+        table_patch_from_frame(*frame, response, scale, viewport, config->render.table_extent_m);
+    ViewportRender render = render_viewport(*map, viewport, std::move(objects), config->render, table);
+    render.layers.photometric_scale = scale;
     const Compositor compositor(render.layers, response);
     cv::Mat out;
     compositor.composite(*frame, out);

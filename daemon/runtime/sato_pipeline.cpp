@@ -50,6 +50,7 @@ struct SatoParts {
   TsaiCamera viewport;
   nlohmann::json calibration;  // the report, and where the calibration came from
   cv::Mat board_image;         // the viewport image of the board (photometric link), BGR8; may be empty
+  cv::Mat table_image;         // the viewport frame the objects' undersides see the table in, BGR8; may be empty
   std::shared_ptr<const RadianceMap> map;
   MapDebugImages debug;        // empty images for a loaded state
   cv::Mat calibration_overlay;  // empty unless calibrated from the board in this process
@@ -165,10 +166,7 @@ class SatoPipeline final : public MapPipeline {
     try {
       SatoParts parts = state->parts();
       parts.summary["stage_ms"] = nlohmann::json::object();
-      const std::array<float, 3> scale = parts.layers.photometric_scale;
       render(parts, progress, stop, 0.0);
-      parts.layers.photometric_scale = scale;
-      parts.summary["layers"]["photometric_scale"] = scale;
       return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
     } catch (const Error& e) {
       return fail(e.code(), e.what());
@@ -270,13 +268,15 @@ class SatoPipeline final : public MapPipeline {
     stage_ms["map"] = ms_since(t);
     for (const auto& [stage, ms] : parts.map->stats.stage_ms) stage_ms["map." + stage] = ms;
 
-    // 4. The layers, and the photometric link from the board.
-    t = Clock::now();
-    render(parts, progress, stop, 0.6);
-    stage_ms["render"] = ms_since(t);
+    // 4. The photometric link from the board, then the layers (the objects' undersides
+    // see the table in the live frame, through the link).
     t = Clock::now();
     link_photometry(parts, previous);
     stage_ms["photometric_link"] = ms_since(t);
+    if (input.viewport_frame) parts.table_image = viewport_bgr(*input.viewport_frame);
+    t = Clock::now();
+    render(parts, progress, stop, 0.6);
+    stage_ms["render"] = ms_since(t);
     stage_ms["total"] = ms_since(start);
 
     const MapBuildStats& s = parts.map->stats;
@@ -367,15 +367,25 @@ class SatoPipeline final : public MapPipeline {
 
   void render(SatoParts& parts, const ProgressFn& progress, const std::stop_token& stop, double from) const {
     report(progress, "render", from, stop);
-    ViewportRender rendered = render_viewport(*parts.map, parts.viewport, objects_, config_.render);
+    // The scale of the layers in use: set by link_photometry, or the state's.
+    const std::array<float, 3> scale = parts.layers.photometric_scale;
+    const cv::Mat& table_frame = parts.table_image.empty() ? parts.board_image : parts.table_image;
+    std::optional<TablePatch> table;
+    if (!table_frame.empty()) {
+      table = table_patch_from_frame(table_frame, response_, scale, parts.viewport, config_.render.table_extent_m);
+    }
+    ViewportRender rendered = render_viewport(*parts.map, parts.viewport, objects_, config_.render, table);
     parts.layers = std::move(rendered.layers);
+    parts.layers.photometric_scale = scale;
     parts.object_names = object_names_;
     parts.summary["layers"] = {{"object_pixels", rendered.stats.object_pixels},
                                {"edge_pixels", rendered.stats.edge_pixels},
                                {"rays", rendered.stats.rays},
                                {"seconds", rendered.stats.seconds},
                                {"method", rendered.choice.summary},
-                               {"budget_met", rendered.choice.met}};
+                               {"budget_met", rendered.choice.met},
+                               {"photometric_scale", scale},
+                               {"table", table ? "the viewport's frame" : "none"}};
     report(progress, "render", from + 0.9 * (1 - from), stop);
   }
 
@@ -397,7 +407,6 @@ class SatoPipeline final : public MapPipeline {
     } else {
       throw Error(link.error().code, "photometric link: " + link.error().message);
     }
-    parts.summary["layers"]["photometric_scale"] = parts.layers.photometric_scale;
   }
 
   Status check_viewport_size(const TsaiCamera& camera, const std::string& source) const {

@@ -3,6 +3,7 @@
 // config/examples/lab-replay.toml on it as a process — calibration from the board,
 // HDR merge, stereo map, layers, live composite — and leaves its outputs: the
 // composites, the saved state with the radiance map's debug images, and report.json.
+// The daemon's layers composite a recorded frame close to the sim's truth.
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -11,7 +12,16 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "config/loader.h"
+#include "config/scene_loader.h"
+#include "daemon/runtime/frame_convert.h"
 #include "daemon/runtime/state_store.h"
+#include "drivers/recording.h"
+#include "render/composite_metrics.h"
+#include "render/compositor.h"
+#include "render/object_mesh.h"
+#include "sim/rig_cameras.h"
+#include "sim/truth_lighting.h"
 #include "tests/daemon/child_process.h"
 #include "tests/daemon/cli_run.h"
 
@@ -34,6 +44,22 @@ constexpr auto kRunTimeout = 300s;
 // The board's dots at half size are about 10 px across: the refined centres reproject
 // within a few tenths of a pixel (the full-size calibration reaches ~0.05 px).
 constexpr double kMaxCalibrationRmsPx = 0.3;
+// The daemon's composite against the truth's, on the test's coarse dome (ν = 8: the
+// lamps, 2.5 cm tubes, fall between its nodes and their shadows come out in steps):
+// measured 19.0 dB over the objects, 28.7 dB over the shadows and a ratio MAE of 0.065
+// (ν = 32 reaches 24.8 dB, 48.6 dB and 0.007 at a quarter size). The floors catch a
+// lost table, scale or calibration (the objects drop to 13 dB without the table under
+// them), not the coarse dome's aliasing.
+constexpr double kMinObjectPsnrDb = 16.0;
+constexpr double kMinShadowPsnrDb = 25.0;
+constexpr double kMaxShadowRatioMae = 0.09;
+// The truth's dome of reflected light: the walls' light is smooth and a few hundredths
+// of the lamps', so ν = 16 (not the reference 32) changes the truth by far less than the
+// floors' margins, at a quarter of the rays.
+constexpr int kTruthReflectedFrequency = 16;
+// The truth is rendered where the daemon's layers are not empty, grown by this much on
+// every side (pixels): the true soft shadow reaches past the coarse one.
+constexpr int kTruthMarginPx = 48;
 
 // Replaces `from` in `text` by `to`, every time; fails the test when it is absent, so
 // the example config and this test cannot drift apart silently.
@@ -119,6 +145,44 @@ TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
                            "radiance_map/debug_mesh_fev1.png", "radiance_map/debug_calibration.png"}) {
     EXPECT_TRUE(fs::is_regular_file(state / file)) << state / file;
   }
+
+  // The saved layers composite the recording's first viewport frame close to the truth:
+  // the objects lit by the scene's true light, from its true camera, at its true scale.
+  const ConfigLoad loaded = load_config_file(config_file);
+  ASSERT_TRUE(loaded.ok()) << loaded.report();
+  const Result<Layers> layers = load_layers(state / "layers.exr");
+  ASSERT_TRUE(layers.ok()) << layers.error().message;
+  const Result<Recording> recording = Recording::open(work_ / "recording");
+  ASSERT_TRUE(recording.ok()) << recording.error().message;
+  const RecordedCamera& viewport_camera = recording->manifest().cameras.front();
+  const auto viewport_frames = recording->manifest().frames_of(viewport_camera.name, FrameRole::kViewport);
+  ASSERT_FALSE(viewport_frames.empty());
+  const RecordedFrame& first = recording->manifest().frames[viewport_frames.front()];
+  const Result<cv::Mat> native = recording->load_image(first);
+  ASSERT_TRUE(native.ok()) << native.error().message;
+  const cv::Mat frame = to_bgr8(*native, first.pixel_format).value();
+  SceneLoad scene = load_scene_file(work_ / "recording" / "truth" / "scene.toml");
+  ASSERT_TRUE(scene.ok()) << scene.report();
+  cv::Rect region = layers->bounds;
+  region.x -= kTruthMarginPx;
+  region.y -= kTruthMarginPx;
+  region.width += 2 * kTruthMarginPx;
+  region.height += 2 * kTruthMarginPx;
+  TruthOptions truth_options;
+  truth_options.reflected_frequency = kTruthReflectedFrequency;
+  const TruthRender truth = render_truth_layers(SimScene(*scene.scene), sim_viewport_camera(scene.scene->viewport),
+                                                build_objects(loaded.config->objects, work_), loaded.config->render,
+                                                truth_options, region);
+  const ResponseLut response = ResponseLut::srgb();
+  cv::Mat tested_composite, truth_composite;
+  Compositor(*layers, response).composite(frame, tested_composite);
+  Compositor(truth.layers, response).composite(frame, truth_composite);
+  const CompositeMetrics m = compare_composites(truth.layers, truth_composite, *layers, tested_composite);
+  EXPECT_GT(m.psnr_object_db, kMinObjectPsnrDb) << m.object_pixels << " object pixels";
+  EXPECT_GT(m.psnr_shadow_db, kMinShadowPsnrDb) << m.shadow_pixels << " shadow pixels";
+  EXPECT_LT(m.shadow_ratio_mae, kMaxShadowRatioMae) << m.ratio_pixels << " pixels";
+  std::printf("against the truth: psnr_object_db %.2f (%zu px), psnr_shadow_db %.2f (%zu px), shadow_ratio_mae %.4f\n",
+              m.psnr_object_db, m.object_pixels, m.psnr_shadow_db, m.shadow_pixels, m.shadow_ratio_mae);
 
   // A restart composites from the saved state at once: the bounded run ends without
   // waiting for its own start-up build.

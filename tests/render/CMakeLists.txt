@@ -8,5 +8,6 @@ omnilux_test(omnilux_render_tests
     light_integrator_test.cpp
     object_mesh_test.cpp
     spherical_harmonics_test.cpp
+    table_patch_test.cpp
     torrance_sparrow_test.cpp
   LINKS omnilux::render)
