@@ -102,11 +102,12 @@ TEST_F(CompositeProbeCli, CompositesAFrameAndMeasuresItAgainstTheTruth) {
   const std::size_t shadow_at = r.out.find("psnr_shadow_db ");
   ASSERT_NE(shadow_at, std::string::npos) << r.out;
   const double psnr_shadow = std::stod(r.out.substr(shadow_at + 15));
-  // Floors under what this quarter-size lab on a nu = 8 dome measures (objects 13.6 dB,
-  // dominated by the mirror sphere's reflections of the coarse map; shadows 33.4 dB),
-  // well above what a wrong photometric scale, a missing object or a misplaced shadow
-  // gives. The renderer's goal (35 dB) is measured by omnilux bench render.
-  constexpr double kObjectFloorDb = 10;
+  // Floors under what this quarter-size lab on a nu = 8 dome measures (objects 19 dB,
+  // dominated by the mirror sphere's reflections of the lamps; 13 dB when its underside
+  // missed the table; shadows 33 dB), well above what a wrong photometric scale, a
+  // missing object or a misplaced shadow gives. The renderer's goal (35 dB) is measured
+  // by omnilux bench render.
+  constexpr double kObjectFloorDb = 15;
   constexpr double kShadowFloorDb = 25;
   EXPECT_GT(psnr_object, kObjectFloorDb) << r.out;
   EXPECT_GT(psnr_shadow, kShadowFloorDb) << r.out;
