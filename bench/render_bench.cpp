@@ -324,17 +324,17 @@ void add_sim_truth_rows(Report& report, const Options& options) {
   const std::array<double, 4> table_extent = {t.center_m[0] - t.size_m[0] / 2, t.center_m[1] - t.size_m[1] / 2,
                                               t.center_m[0] + t.size_m[0] / 2, t.center_m[1] + t.size_m[1] / 2};
   const MapRadianceField map_field(map, table_patch_from_frame(frame, response, link.scale, viewport, table_extent));
-  auto map_rows = [&](IrradianceMethod method, int nu, bool link_scale) {
+  // The map's radiance is in the recovered response's relative units (anchored at
+  // mid-range): only the board link relates it to the viewport, so every map row uses it.
+  auto map_rows = [&](IrradianceMethod method, int nu) {
     const LightIntegrator integrator(map_field, objects, nu, std::vector<IrradianceMethod>(count, method));
-    nlohmann::json params = {{"nu", nu}, {"scale", link_scale ? "board link" : "true"}};
-    measure("sim-map/" + std::string(method_name(method)), params, integrator, objects,
-            link_scale ? link.scale : true_scale);
+    measure("sim-map/" + std::string(method_name(method)), {{"nu", nu}, {"scale", "board link"}}, integrator, objects,
+            link.scale);
   };
-  for (int nu : options.quick ? std::vector<int>{14} : std::vector<int>{8, 14, 32}) {
-    map_rows(IrradianceMethod::kUniformDome, nu, true);
+  for (int nu : options.quick ? std::vector<int>{14} : std::vector<int>{8, 14, 20, 32}) {
+    map_rows(IrradianceMethod::kUniformDome, nu);
   }
-  map_rows(IrradianceMethod::kUniformDome, 14, false);
-  map_rows(IrradianceMethod::kImportance, 3, true);
+  map_rows(IrradianceMethod::kImportance, 3);
   {
     RenderOptions budget;
     budget.irradiance_rel_error = 0.01;
@@ -350,10 +350,6 @@ void add_sim_truth_rows(Report& report, const Options& options) {
                                      std::vector<IrradianceMethod>(count, IrradianceMethod::kUniformDome));
     measure("sim-field/uniform-dome", {{"nu", nu}, {"scale", "true"}}, integrator, objects, true_scale);
   }
-  const double link_over_true = link.scale[1] / true_scale[1];
-  nlohmann::json link_params = common;
-  link_params["board_pixels"] = link.pixels;
-  report.add({"sim-photometric-link", link_params, 0.0, {{"scale_rel_error_g", link_over_true - 1}}});
 }
 
 }  // namespace

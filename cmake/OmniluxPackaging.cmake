@@ -12,7 +12,17 @@ install(CODE "
 ")
 install(FILES systemd/omnilux.sysusers DESTINATION lib/sysusers.d RENAME omnilux.conf)
 install(FILES systemd/omnilux.tmpfiles DESTINATION lib/tmpfiles.d RENAME omnilux.conf)
-install(FILES config/examples/lab-v4l2.toml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/omnilux RENAME omnilux.toml)
+# The config goes to /etc under the /usr prefix (the package) and to PREFIX/etc under
+# any other (GNUInstallDirs' rule), decided at install time for the same reason
+# (file(INSTALL) puts DESTDIR in front itself).
+install(CODE "
+  set(etc \"\${CMAKE_INSTALL_PREFIX}/etc\")
+  if(CMAKE_INSTALL_PREFIX STREQUAL \"/usr\")
+    set(etc /etc)
+  endif()
+  file(INSTALL \"${PROJECT_SOURCE_DIR}/config/examples/lab-v4l2.toml\" DESTINATION \"\${etc}/omnilux\"
+       RENAME omnilux.toml)
+")
 install(DIRECTORY config/examples/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples FILES_MATCHING PATTERN "*.toml")
 
 set(CPACK_GENERATOR DEB)

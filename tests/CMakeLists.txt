@@ -20,3 +20,8 @@ add_subdirectory(daemon)
 add_subdirectory(pipeline)
 add_subdirectory(render)
 add_subdirectory(sim)
+
+# The installed layout of the service (the package's and a local install's).
+add_test(NAME Install.TheServiceFilesLandWhereTheUnitLooks
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/install-test
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)

@@ -124,17 +124,9 @@ class MapCommand : public Command {
         throw Error(ErrorCode::kInvalidInput,
                     manifest_path + ": cameras." + camera.name + ".positions: no position tagged " + tags[k]);
       }
-      RecordedBracket bracket = load_recorded_bracket(*recording, camera.name, tags[k]).value();
-      hdr_options.cfa = bracket.cfa;
-      if (!curve) curve = response_for(bracket.frames, hdr_options);
-      const HdrImage hdr = merge_bracket(bracket.frames, *curve, hdr_options);
-      if (hdr.radiance.cols != intrinsics.width || hdr.radiance.rows != intrinsics.height) {
-        throw Error(ErrorCode::kInvalidInput, manifest_path + ": cameras." + camera.name + ": frames of " +
-                                                  std::to_string(hdr.radiance.cols) + "x" +
-                                                  std::to_string(hdr.radiance.rows) + " but the intrinsics are " +
-                                                  std::to_string(intrinsics.width) + "x" +
-                                                  std::to_string(intrinsics.height));
-      }
+      const RecordedBracket bracket = load_recorded_bracket(*recording, camera.name, tags[k]).value();
+      const HdrImage hdr = merge_position(bracket, hdr_options, curve, {intrinsics.width, intrinsics.height},
+                                          intrinsics_source_, manifest_path + ": cameras." + camera.name);
       clipped[k] = hdr.clipped_pixels;
       dark[k] = hdr.dark_pixels;
       captures[k] = FisheyeCapture{

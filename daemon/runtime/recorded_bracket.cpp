@@ -109,4 +109,17 @@ ResponseCurve response_for(const std::vector<BracketFrame>& frames, const HdrOpt
   return ResponseCurve::linear(resolve_levels(options, container_bits(first)), channels);
 }
 
+HdrImage merge_position(const RecordedBracket& bracket, HdrOptions options, std::optional<ResponseCurve>& curve,
+                        const cv::Size& lens, const std::string& lens_source, const std::string& where) {
+  options.cfa = bracket.cfa;
+  if (!curve) curve = response_for(bracket.frames, options);
+  HdrImage image = merge_bracket(bracket.frames, *curve, options);
+  if (image.radiance.size() != lens) {
+    auto text = [](const cv::Size& s) { return std::to_string(s.width) + "x" + std::to_string(s.height); };
+    throw Error(ErrorCode::kInvalidInput, where + ": frames of " + text(image.radiance.size()) + " but the lens (" +
+                                              lens_source + ") is " + text(lens));
+  }
+  return image;
+}
+
 }  // namespace omnilux

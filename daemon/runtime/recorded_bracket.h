@@ -13,6 +13,7 @@
 #include "drivers/pixel_format.h"
 #include "drivers/recording.h"
 #include "pipeline/hdr_bracket.h"
+#include "pipeline/hdr_merge.h"
 #include "pipeline/hdr_options.h"
 #include "pipeline/response_curve.h"
 
@@ -44,5 +45,13 @@ Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const 
 // and CFA frames, 1 for mono. Throws omnilux::Error (kInvalidInput) as recovery and
 // the file reader fail.
 ResponseCurve response_for(const std::vector<BracketFrame>& frames, const HdrOptions& options);
+
+// The HDR image of one capture position: `bracket` merged with `curve`, which is first
+// taken from response_for(bracket) when empty (one camera took both positions' brackets,
+// so the first one's response serves the second). The image must be of the lens's size
+// (`lens`, named `lens_source` in the message). Throws omnilux::Error (kInvalidInput)
+// naming `where` for a size mismatch, as response_for does.
+HdrImage merge_position(const RecordedBracket& bracket, HdrOptions options, std::optional<ResponseCurve>& curve,
+                        const cv::Size& lens, const std::string& lens_source, const std::string& where);
 
 }  // namespace omnilux

@@ -236,16 +236,9 @@ class SatoPipeline final : public MapPipeline {
     for (int k = 0; k < 2; ++k) {
       const FisheyeBracket& capture = input.captures[k];
       const std::string where = "cameras." + capture.camera + " at " + capture.position.tag;
-      RecordedBracket bracket = bracket_from_frames(capture.bracket, where).value();
-      HdrOptions hdr = config_.hdr;
-      hdr.cfa = bracket.cfa;
-      if (!curve) curve = response_for(bracket.frames, hdr);
-      const HdrImage image = merge_bracket(bracket.frames, *curve, hdr);
-      if (image.radiance.cols != intrinsics_.width || image.radiance.rows != intrinsics_.height) {
-        throw Error(ErrorCode::kInvalidInput, where + ": frames of " + size_text(image.radiance.cols, image.radiance.rows) +
-                                                  " but the lens (" + lens_source_ + ") is " +
-                                                  size_text(intrinsics_.width, intrinsics_.height));
-      }
+      const RecordedBracket bracket = bracket_from_frames(capture.bracket, where).value();
+      const HdrImage image = merge_position(bracket, config_.hdr, curve, {intrinsics_.width, intrinsics_.height},
+                                            lens_source_, where);
       merge_stats.push_back({{"position", capture.position.tag},
                              {"frames", capture.bracket.size()},
                              {"clipped_pixels", image.clipped_pixels},
