@@ -75,26 +75,46 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
     centre.bright_threshold =
         mean > 0 ? static_cast<float>(kBrightFactor * mean) : std::numeric_limits<float>::infinity();
     const GeodesicDome& lobe = *lobe_dome_;
-    for (std::size_t i = 0; i < fine.size(); ++i) {
-      if (!(fine_radiance[i].maxCoeff() > centre.bright_threshold)) continue;
-      BrightPatch b;
-      b.radiance = fine_radiance[i].cast<double>();
-      b.direction = fine.directions()[i];
-      const FieldHit& h = fine_hits[i];
-      if (h.distant() || !std::isfinite(h.distance)) {
-        b.size = fine.solid_angles()[i];
-      } else {
-        b.point = h.point.cast<double>();
-        b.normal = h.normal.cast<double>();
-        const double cos_c = std::max(std::abs(b.normal.dot(b.direction)), kMinPatchCos);
-        b.size = fine.solid_angles()[i] * static_cast<double>(h.distance) * h.distance / cos_c;
-      }
+    auto add_patch = [&](BrightPatch b) {
       double best = -2;
       for (std::size_t j = 0; j < lobe.size(); ++j) {
         const double d = lobe.directions()[j].dot(b.direction);
         if (d > best) best = d, b.cluster = static_cast<std::uint32_t>(j);
       }
       centre.bright.push_back(b);
+    };
+    if (const auto measured = field_.bright_patches(centre.bright_threshold)) {
+      // The field's own bright patches (the map: FEV1's pixels), flux as measured.
+      for (const SurfacePatch& s : *measured) {
+        BrightPatch b;
+        b.radiance = s.radiance;
+        b.size = s.size;
+        if (s.normal.isZero()) {
+          b.direction = s.direction;
+        } else {
+          b.point = s.point;
+          b.normal = s.normal;
+          b.direction = (s.point - c).normalized();
+        }
+        add_patch(b);
+      }
+    } else {
+      for (std::size_t i = 0; i < fine.size(); ++i) {
+        if (!(fine_radiance[i].maxCoeff() > centre.bright_threshold)) continue;
+        BrightPatch b;
+        b.radiance = fine_radiance[i].cast<double>();
+        b.direction = fine.directions()[i];
+        const FieldHit& h = fine_hits[i];
+        if (h.distant() || !std::isfinite(h.distance)) {
+          b.size = fine.solid_angles()[i];
+        } else {
+          b.point = h.point.cast<double>();
+          b.normal = h.normal.cast<double>();
+          const double cos_c = std::max(std::abs(b.normal.dot(b.direction)), kMinPatchCos);
+          b.size = fine.solid_angles()[i] * static_cast<double>(h.distance) * h.distance / cos_c;
+        }
+        add_patch(b);
+      }
     }
     // The dim rest on the dim dome.
     const GeodesicDome& dim = *dim_dome_;

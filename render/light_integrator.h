@@ -12,7 +12,9 @@
 //   kImportance          the light split in two by brightness, as seen from the object's
 //                        centre c:
 //                        - bright surface patches (lamps, windows: radiance above
-//                          kBrightFactor times the mean), found on a ν = 64 dome, become
+//                          kBrightFactor times the mean) — the field's own where it
+//                          has them (the map: FEV1's pixels, which carry a thin lamp's
+//                          flux exactly), else found on a ν = 64 dome — become
 //                          small area lights at their 3D position, reprojected to p
 //                          exactly (direction, solid angle by distance and patch
 //                          orientation): no field ray; shadow rays only where an object
@@ -69,9 +71,6 @@ inline constexpr double kBrightFactor = 4.0;
 // is as smooth as the dim light, and the fine sum from the centre covers it).
 inline constexpr double kLobeFraction = 1e-2;
 inline constexpr double kMaxTracedLobeRad = 0.5;
-// A bright patch seen at grazing incidence from the centre has an unstable area
-// (1 / cos): the cosine is not taken below this.
-inline constexpr double kMinPatchCos = 0.05;
 
 class LightIntegrator : public LayerLighting {
  public:

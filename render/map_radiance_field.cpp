@@ -1,6 +1,10 @@
 #include "render/map_radiance_field.h"
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
+
+#include <Eigen/Geometry>
 
 #include "render/embree_scene.h"
 
@@ -58,6 +62,102 @@ void MapRadianceField::radiance(std::span<const FieldHit> hits, std::span<Eigen:
     radiance[i] = (1 - h.u - h.v) * map_.vertex_radiance_rgb[t[0]] + h.u * map_.vertex_radiance_rgb[t[1]] +
                   h.v * map_.vertex_radiance_rgb[t[2]];
   }
+}
+
+std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float threshold) const {
+  if (!map_.fev1 || map_.fev1_radiance.empty()) return std::nullopt;
+  const FisheyeCamera& camera = *map_.fev1;
+  const cv::Mat& image = map_.fev1_radiance;
+  const cv::Mat& mask = map_.fev1_mask;
+  const Eigen::Matrix3d& R = camera.pose().world_from_camera;
+  const Eigen::Vector3d c1 = camera.pose().position_m;
+  auto direction = [&](double x, double y) -> std::optional<Eigen::Vector3d> {
+    const auto d = camera.unproject({x, y});
+    if (!d) return std::nullopt;
+    return R * *d;
+  };
+  // One pooled patch per block: flux-weighted radiance, area-weighted point and normal.
+  struct Pool {
+    Eigen::Vector3d flux = Eigen::Vector3d::Zero();  // Σ L · size
+    Eigen::Vector3d point = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::Zero();
+    double size = 0;
+  };
+  const int block = std::max(1, kBrightPatchBlockPx * image.cols / 256);
+  std::vector<Ray> rays;
+  std::vector<Eigen::Vector3d> radiances;
+  std::vector<double> solid_angles;
+  std::vector<std::size_t> pool_of;
+  std::vector<Pool> surface_pools, distant_pools;
+  std::vector<int> surface_index, distant_index;  // per block, -1: none yet
+  const int bw = (image.cols + block - 1) / block, bh = (image.rows + block - 1) / block;
+  std::vector<std::size_t> block_of;
+  for (int y = 0; y < image.rows; ++y) {
+    const cv::Vec3f* row = image.ptr<cv::Vec3f>(y);
+    const std::uint8_t* valid = mask.ptr<std::uint8_t>(y);
+    for (int x = 0; x < image.cols; ++x) {
+      const cv::Vec3f& v = row[x];
+      if (!valid[x] || !(std::max({v[0], v[1], v[2]}) > threshold)) continue;
+      const auto d = direction(x, y);
+      const auto dx0 = direction(x - 0.5, y), dx1 = direction(x + 0.5, y);
+      const auto dy0 = direction(x, y - 0.5), dy1 = direction(x, y + 0.5);
+      if (!d || !dx0 || !dx1 || !dy0 || !dy1) continue;
+      // The pixel's solid angle: the parallelogram its edges span on the unit sphere.
+      const Eigen::Vector3d across = *dx1 - *dx0, down = *dy1 - *dy0;
+      const double omega = across.cross(down).norm();
+      if (!(omega > 0)) continue;
+      rays.push_back(Ray{c1, d->normalized()});
+      radiances.emplace_back(v[2], v[1], v[0]);
+      solid_angles.push_back(omega);
+      block_of.push_back(static_cast<std::size_t>(y / block) * bw + x / block);
+    }
+  }
+  std::vector<FieldHit> hits(rays.size());
+  intersect(rays, hits);
+  surface_index.assign(static_cast<std::size_t>(bw) * bh, -1);
+  distant_index.assign(static_cast<std::size_t>(bw) * bh, -1);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    const FieldHit& h = hits[i];
+    const bool distant = h.distant() || !std::isfinite(h.distance);
+    std::vector<Pool>& pools = distant ? distant_pools : surface_pools;
+    int& index = (distant ? distant_index : surface_index)[block_of[i]];
+    if (index < 0) {
+      index = static_cast<int>(pools.size());
+      pools.emplace_back();
+    }
+    Pool& pool = pools[static_cast<std::size_t>(index)];
+    double size = solid_angles[i];
+    if (!distant) {
+      const Eigen::Vector3d normal = h.normal.cast<double>();
+      // The area the pixel covers on the surface.
+      const double cos_view = std::max(std::abs(normal.dot(rays[i].direction)), kMinPatchCos);
+      size *= static_cast<double>(h.distance) * h.distance / cos_view;
+      pool.point += size * h.point.cast<double>();
+      pool.normal += size * (normal.dot(rays[i].direction) > 0 ? -normal : normal);
+    } else {
+      pool.direction += size * rays[i].direction;
+    }
+    pool.flux += size * radiances[i];
+    pool.size += size;
+  }
+  std::vector<SurfacePatch> patches;
+  patches.reserve(surface_pools.size() + distant_pools.size());
+  for (const Pool& pool : surface_pools) {
+    SurfacePatch p;
+    p.point = pool.point / pool.size;
+    p.normal = pool.normal.normalized();
+    p.direction = (p.point - c1).normalized();
+    p.radiance = pool.flux / pool.size;
+    p.size = pool.size;
+    patches.push_back(p);
+  }
+  for (const Pool& pool : distant_pools) {
+    SurfacePatch p;
+    p.direction = pool.direction.normalized();
+    p.radiance = pool.flux / pool.size;
+    p.size = pool.size;
+    patches.push_back(p);
+  }
+  return patches;
 }
 
 }  // namespace omnilux

@@ -18,6 +18,9 @@
 
 namespace omnilux {
 
+// Bright pixels are pooled in square blocks of this many pixels per 256 of FEV1's width.
+inline constexpr int kBrightPatchBlockPx = 1;
+
 class MapRadianceField : public RadianceField {
  public:
   // Keeps a reference to `map`, which must outlive the field. Throws omnilux::Error
@@ -29,6 +32,13 @@ class MapRadianceField : public RadianceField {
 
   void intersect(std::span<const Ray> rays, std::span<FieldHit> hits) const override;
   void radiance(std::span<const FieldHit> hits, std::span<Eigen::Vector3f> radiance) const override;
+  // FEV1's pixels above the threshold, each traced from C1 to the mesh: a patch of the
+  // area the pixel's solid angle covers there, so the patches carry the flux FEV1
+  // measured however thin the source (a 2.5 cm tube lamp is a few pixels across and
+  // falls between the nodes of any practical dome). Pixels are pooled in blocks of
+  // kBrightPatchBlockPx (scaled to FEV1's width over 256) to bound the count; nullopt
+  // when the map has no FEV1 image.
+  std::optional<std::vector<SurfacePatch>> bright_patches(float threshold) const override;
 
   // The hit's primitive is the map's triangle index, or table_primitive() for the table.
   std::uint32_t table_primitive() const { return static_cast<std::uint32_t>(map_.triangles.size()); }

@@ -12,7 +12,9 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <span>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -33,9 +35,27 @@ struct FieldHit {
   bool distant() const { return primitive == kDistant; }
 };
 
+// A bright patch seen at grazing incidence has an unstable area (1 / cos): the cosine
+// is not taken below this.
+inline constexpr double kMinPatchCos = 0.05;
+
+// A piece of a field's bright surface (a lamp, a window) as a small area light.
+struct SurfacePatch {
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();      // on the surface
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();     // unit; zero for the distant environment
+  Eigen::Vector3d direction = Eigen::Vector3d::Zero();  // towards a distant patch
+  Eigen::Vector3d radiance = Eigen::Vector3d::Zero();   // R, G, B
+  double size = 0;  // area (m²) of a surface patch, solid angle (sr) of a distant one
+};
+
 class RadianceField {
  public:
   virtual ~RadianceField() = default;
+
+  // The parts of the field brighter than `threshold` (in some channel) as patches that
+  // carry the flux as it was measured (the radiance map: FEV1's own pixels), or nullopt
+  // when the field was not measured so and its bright parts are found by sampling it.
+  virtual std::optional<std::vector<SurfacePatch>> bright_patches(float /*threshold*/) const { return std::nullopt; }
 
   virtual void intersect(std::span<const Ray> rays, std::span<FieldHit> hits) const = 0;
   // Linear RGB radiance leaving each hit towards the ray's origin.

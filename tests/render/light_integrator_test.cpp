@@ -1,9 +1,11 @@
 #include "render/light_integrator.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <numbers>
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -347,6 +349,84 @@ TEST(RenderLayers, DarkRoomCastsNoShadow) {
       const cv::Vec3f s = layers.shadow_ratio.at<cv::Vec3f>(y, x);
       ASSERT_TRUE(std::isfinite(s[0]) && s[0] == 1.f) << x << " " << y;
     }
+}
+
+
+namespace strip_lamp {
+
+// The box room's ceiling (z = 2) with a tube lamp: a strip 1 m long and 4 cm wide
+// (1.2° seen from the table, thinner than the ν = 64 dome's spacing), as a fisheye at
+// C1 looking up records it: 256² pixels over 180°, each the mean of 4 × 4 samples.
+constexpr float kLampRadiance = 500.f;
+constexpr double kHalfLength = 0.5, kHalfWidth = 0.02, kCeiling = 2.0;
+const Eigen::Vector3d kC1(0, 0, 0.05);
+
+float ceiling_radiance(const Eigen::Vector3d& origin, const Eigen::Vector3d& d) {
+  if (!(d.z() > 0)) return 1.f;
+  const Eigen::Vector3d p = origin + (kCeiling - origin.z()) / d.z() * d;
+  return std::abs(p.x()) < kHalfLength && std::abs(p.y()) < kHalfWidth ? kLampRadiance : 1.f;
+}
+
+RadianceMap map_with_fev1() {
+  RadianceMap map = box_map(1.f);
+  constexpr int kSide = 256, kSub = 4;
+  FisheyeCamera camera(FisheyeIntrinsics::equidistant(kSide, kSide, 180), CameraPose{Eigen::Matrix3d::Identity(), kC1});
+  map.fev1_radiance.create(kSide, kSide, CV_32FC3);
+  map.fev1_mask.create(kSide, kSide, CV_8UC1);
+  for (int y = 0; y < kSide; ++y) {
+    for (int x = 0; x < kSide; ++x) {
+      double sum = 0;
+      int n = 0;
+      for (int sy = 0; sy < kSub; ++sy) {
+        for (int sx = 0; sx < kSub; ++sx) {
+          const auto d = camera.unproject({x - 0.5 + (sx + 0.5) / kSub, y - 0.5 + (sy + 0.5) / kSub});
+          if (!d) continue;
+          sum += ceiling_radiance(kC1, *d);
+          ++n;
+        }
+      }
+      const float v = n > 0 ? static_cast<float>(sum / n) : 0.f;
+      map.fev1_radiance.at<cv::Vec3f>(y, x) = cv::Vec3f(v, v, v);
+      map.fev1_mask.at<std::uint8_t>(y, x) = n == kSub * kSub ? 255 : 0;
+    }
+  }
+  map.fev1 = camera;
+  return map;
+}
+
+}  // namespace strip_lamp
+
+TEST(LightIntegrator, ImportanceTakesAThinLampsFluxFromFev1sPixels) {
+  using namespace strip_lamp;
+  const RadianceMap map = map_with_fev1();
+  const MapRadianceField field(map);
+  const auto patches = field.bright_patches(10.f);
+  ASSERT_TRUE(patches.has_value());
+  ASSERT_FALSE(patches->empty());
+  for (const SurfacePatch& s : *patches) {
+    EXPECT_NEAR(s.point.z(), kCeiling, 1e-3);  // traced from C1 to the ceiling
+    EXPECT_LT(std::abs(s.point.y()), kHalfWidth + 0.02);
+  }
+  const ObjectScene scene({sphere({0.2, 0.1, 0.3}, 0.05, matte_material())});
+  const LightIntegrator importance(field, scene, 4, {IrradianceMethod::kImportance});
+  const LightIntegrator paper(field, scene, 14, {IrradianceMethod::kUniformDome});
+  // The map's own converged irradiance: ν = 128 nodes are 0.55° apart, half the strip.
+  const LightIntegrator reference(field, scene, 128, {IrradianceMethod::kUniformDome});
+  double worst_importance = 0, worst_paper = 0;
+  for (const Eigen::Vector3d& d : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(-0.6, -0.3, 0.74).normalized(),
+                                   Eigen::Vector3d(0.3, -0.5, 0.81).normalized()}) {
+    const Eigen::Vector3d p = Eigen::Vector3d(0.2, 0.1, 0.3) + 0.05 * d;
+    const double truth = reference.irradiance(p, d, false).x();
+    const double e = importance.irradiance_by_method(0, p, d, false).x();
+    worst_importance = std::max(worst_importance, std::abs(e - truth) / truth);
+    worst_paper = std::max(worst_paper, std::abs(paper.irradiance(p, d, false).x() - truth) / truth);
+  }
+  // FEV1's pixels carry the flux the map holds (measured within 0.1 %); the margin is
+  // the ν = 128 reference's own aliasing of a strip two nodes wide.
+  constexpr double kAgainstTheReference = 0.01;
+  EXPECT_LT(worst_importance, kAgainstTheReference);
+  // The paper's dome lands on the strip or misses it: tens of per cent.
+  EXPECT_GT(worst_paper, 10 * kAgainstTheReference);
 }
 
 }  // namespace
