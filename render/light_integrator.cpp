@@ -84,6 +84,7 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
       centre.bright.push_back(b);
     };
     if (const auto measured = field_.bright_patches(centre.bright_threshold)) {
+      if (!table_object_) table_object_ = k;
       // The field's own bright patches (the map: FEV1's pixels), flux as measured.
       for (const SurfacePatch& s : *measured) {
         BrightPatch b;
@@ -353,9 +354,82 @@ Eigen::Vector3d LightIntegrator::irradiance_by_method(std::size_t object, const 
   return e;
 }
 
+Eigen::Vector3d LightIntegrator::table_importance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                                  bool blocked_only, std::size_t* rays) const {
+  const Centre& centre = centre_[*table_object_];
+  const Eigen::Vector3d origin = p + kRayOffsetM * n;
+  const std::vector<Cone> cones = object_cones(origin, dome_.mean_spacing_rad());
+  auto in_cones = [&](const Eigen::Vector3d& d) {
+    return std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(d); });
+  };
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  thread_local std::vector<Ray> shadow_rays;
+  thread_local std::vector<float> shadow_far;
+  thread_local std::vector<Eigen::Vector3d> shadow_value;
+  thread_local std::vector<std::uint8_t> occluded;
+  shadow_rays.clear();
+  shadow_far.clear();
+  shadow_value.clear();
+  // 1. The bright patches, one shadow ray each where an object may block them.
+  for (const BrightPatch& b : centre.bright) {
+    Eigen::Vector3d l;
+    double omega, distance;
+    if (b.normal.isZero()) {
+      l = b.direction;
+      omega = b.size;
+      distance = std::numeric_limits<double>::infinity();
+    } else {
+      const Eigen::Vector3d to = b.point - origin;
+      distance = to.norm();
+      if (!(distance > 0)) continue;
+      l = to / distance;
+      omega = b.size * std::max(std::abs(b.normal.dot(l)), kMinPatchCos) / (distance * distance);
+    }
+    const double cos_theta = l.dot(n);
+    if (cos_theta <= 0) continue;
+    const Eigen::Vector3d value = b.radiance * (cos_theta * omega);
+    if (!blocked_only) {
+      sum += value;  // E1: unshadowed
+    } else if (!objects_.empty() && in_cones(l)) {
+      shadow_rays.push_back(Ray{origin, l});
+      shadow_far.push_back(static_cast<float>(distance));
+      shadow_value.push_back(value);
+    }
+  }
+  if (!shadow_rays.empty()) {
+    occluded.resize(shadow_rays.size());
+    objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
+    if (rays) *rays += shadow_rays.size();
+    for (std::size_t i = 0; i < shadow_rays.size(); ++i) {
+      if (occluded[i]) sum += shadow_value[i];
+    }
+  }
+  // 2. The dim rest on the dome at p (the bright part of it is the patches').
+  thread_local std::vector<std::uint32_t> nodes;
+  nodes.clear();
+  for (std::size_t i = 0; i < dome_.size(); ++i) {
+    const Eigen::Vector3d& d = dome_.directions()[i];
+    if (d.dot(n) <= 0) continue;
+    if (blocked_only && (objects_.empty() || !in_cones(d))) continue;
+    nodes.push_back(static_cast<std::uint32_t>(i));
+  }
+  if (nodes.empty()) return sum;
+  thread_local std::vector<Eigen::Vector3f> radiance;
+  thread_local std::vector<std::uint8_t> blocked;
+  trace_nodes(dome_, origin, nodes, blocked_only, radiance, blocked, rays);
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (blocked_only && !blocked[i]) continue;
+    if (radiance[i].maxCoeff() > centre.bright_threshold) continue;
+    const Eigen::Vector3d& d = dome_.directions()[nodes[i]];
+    sum += radiance[i].cast<double>() * (d.dot(n) * dome_.solid_angles()[nodes[i]]);
+  }
+  return sum;
+}
+
 Eigen::Vector3d LightIntegrator::blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                                     std::size_t* rays) const {
   if (objects_.empty()) return Eigen::Vector3d::Zero();
+  if (table_object_) return table_importance(p, n, true, rays);
   // Nodes within an object's bounding cone (widened by the spacing of the dome so no
   // node whose cell reaches the object is missed).
   const Eigen::Vector3d origin = p + kRayOffsetM * n;
@@ -402,6 +476,7 @@ Eigen::Vector3d LightIntegrator::blocked_irradiance(const Eigen::Vector3d& p, co
 
 Eigen::Vector3d LightIntegrator::table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                                   std::size_t* rays) const {
+  if (table_object_) return table_importance(p, n, false, rays);
   return irradiance(p, n, false, rays);
 }
 

@@ -92,14 +92,16 @@ class LightIntegrator : public LayerLighting {
   Eigen::Vector3d irradiance_by_method(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                        bool shadowed, std::size_t* rays = nullptr) const;
   // The part of E1 the objects block: Σ over the nodes above n that an object occludes.
-  // Only directions inside an object's bounding cone are traced. E2 = E1 - blocked. By
-  // the uniform dome whatever the objects' methods: the importance estimate's shadow on
-  // the table (coarse for the dim light, clustered for the bright) was measured 0.07
-  // off the converged ratio in a penumbra, too far for a shadow.
+  // Only directions inside an object's bounding cone are traced. E2 = E1 - blocked.
+  // When an object uses kImportance and the field gave its bright patches (the map's
+  // FEV1 pixels), the table is lit by importance too: every bright patch with its own
+  // shadow ray where an object may block it (a penumbra is made of them; the objects'
+  // per-cluster rays were measured 0.07 off the converged ratio in one), the dim rest
+  // on the uniform dome at p. Otherwise by the uniform dome.
   Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                      std::size_t* rays = nullptr) const override;
-  // E1 for the shadow ratio: irradiance() unshadowed (the uniform dome, as the blocked
-  // part, so that the two agree).
+  // E1 for the shadow ratio, unshadowed, by the same sum as the blocked part (so that
+  // the two agree): importance or the uniform dome, as blocked_irradiance says.
   Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                    std::size_t* rays = nullptr) const override;
   // Eq. 15 at an object's surface point seen from direction v (unit, towards the
@@ -160,6 +162,11 @@ class LightIntegrator : public LayerLighting {
                                  const Eigen::Vector3d& n, bool shadowed, bool blocked_only, const Weight& weight,
                                  const std::optional<Cone>& skip, std::size_t* rays) const;
 
+  // The table by importance (see blocked_irradiance): the sum over what the objects
+  // block, or E1 unshadowed.
+  Eigen::Vector3d table_importance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool blocked_only,
+                                   std::size_t* rays) const;
+
   const RadianceField& field_;
   const ObjectScene& objects_;
   GeodesicDome dome_;
@@ -168,6 +175,8 @@ class LightIntegrator : public LayerLighting {
   std::optional<GeodesicDome> lobe_dome_;
   std::vector<IrradianceMethod> methods_;
   std::vector<Centre> centre_;
+  // The object whose bright patches light the table by importance, if any.
+  std::optional<std::size_t> table_object_;
 };
 
 }  // namespace omnilux

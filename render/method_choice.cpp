@@ -56,12 +56,19 @@ MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objec
     return choice;
   }
   const double budget = options.irradiance_rel_error;
-  const std::vector<IrradianceMethod> uniform(count, IrradianceMethod::kUniformDome);
-  const LightIntegrator reference(field, objects, kBudgetReferenceFrequency, uniform);
+  // The reference: the uniform dome at the finest frequency, or, when the field holds
+  // its bright parts as measured patches (the map's FEV1 pixels), importance there: a
+  // lamp thinner than the reference dome's spacing would make the dome the one in error.
+  const bool measured_patches = field.bright_patches(std::numeric_limits<float>::infinity()).has_value();
+  const std::vector<IrradianceMethod> reference_methods(
+      count, measured_patches ? IrradianceMethod::kImportance : IrradianceMethod::kUniformDome);
+  const LightIntegrator reference(field, objects, kBudgetReferenceFrequency, reference_methods);
   std::vector<std::array<Eigen::Vector3d, 6>> truth(count);
   for (std::size_t k = 0; k < count; ++k) {
     const auto points = test_points(objects.bounds(k));
-    for (std::size_t i = 0; i < points.size(); ++i) truth[k][i] = reference.irradiance(points[i].p, points[i].n, true);
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      truth[k][i] = reference.irradiance_by_method(k, points[i].p, points[i].n, true);
+    }
   }
 
   const std::array<IrradianceMethod, 4> all = {IrradianceMethod::kSh9, IrradianceMethod::kDistantEnvironment,

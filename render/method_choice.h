@@ -4,8 +4,9 @@
 //
 // Estimates are measured, not modelled: at six points on each object's bounding sphere
 // (normals ±x, ±y, ±z), with the objects' shadows, each method's irradiance against the
-// near-field uniform dome at kBudgetReferenceFrequency (the converged reference):
-// max over the points of max over channels of |E - E_ref| / max(E_ref). The frequencies
+// near-field uniform dome at kBudgetReferenceFrequency (the converged reference; for a
+// field with measured bright patches, the map, importance at that frequency, whose
+// bright part is the measured flux itself): max over the points of max over channels of |E - E_ref| / max(E_ref). The frequencies
 // of kBudgetFrequencies are tried from the coarsest; at the first one where every
 // object has a method within the budget, each object takes the one among them that
 // traced the fewest rays at the test points (SH9 none, the distant environment only
