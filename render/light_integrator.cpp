@@ -137,6 +137,22 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
   }
 }
 
+bool LightIntegrator::BrightPatch::seen_from(const Eigen::Vector3d& origin, Eigen::Vector3d& l, double& omega,
+                                             double& distance) const {
+  if (normal.isZero()) {
+    l = direction;
+    omega = size;
+    distance = std::numeric_limits<double>::infinity();
+    return true;
+  }
+  const Eigen::Vector3d to = point - origin;
+  distance = to.norm();
+  if (!(distance > 0)) return false;
+  l = to / distance;
+  omega = size * std::max(std::abs(normal.dot(l)), kMinPatchCos) / (distance * distance);
+  return true;
+}
+
 void LightIntegrator::trace_nodes(const GeodesicDome& dome, const Eigen::Vector3d& p,
                                   const std::vector<std::uint32_t>& nodes, bool shadowed,
                                   std::vector<Eigen::Vector3f>& radiance, std::vector<std::uint8_t>& blocked,
@@ -222,17 +238,7 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surf
   for (const BrightPatch& b : centre.bright) {
     Eigen::Vector3d l;
     double omega, distance;
-    if (b.normal.isZero()) {
-      l = b.direction;
-      omega = b.size;
-      distance = std::numeric_limits<double>::infinity();
-    } else {
-      const Eigen::Vector3d to = b.point - origin;
-      distance = to.norm();
-      if (!(distance > 0)) continue;
-      l = to / distance;
-      omega = b.size * std::max(std::abs(b.normal.dot(l)), kMinPatchCos) / (distance * distance);
-    }
+    if (!b.seen_from(origin, l, omega, distance)) continue;
     if (l.dot(n) <= 0 || skipped(l)) continue;
     const Eigen::Vector3d value = weight(l).cwiseProduct(b.radiance) * omega;
     if (shadows && in_cones(l)) {
@@ -374,17 +380,7 @@ Eigen::Vector3d LightIntegrator::table_importance(const Eigen::Vector3d& p, cons
   for (const BrightPatch& b : centre.bright) {
     Eigen::Vector3d l;
     double omega, distance;
-    if (b.normal.isZero()) {
-      l = b.direction;
-      omega = b.size;
-      distance = std::numeric_limits<double>::infinity();
-    } else {
-      const Eigen::Vector3d to = b.point - origin;
-      distance = to.norm();
-      if (!(distance > 0)) continue;
-      l = to / distance;
-      omega = b.size * std::max(std::abs(b.normal.dot(l)), kMinPatchCos) / (distance * distance);
-    }
+    if (!b.seen_from(origin, l, omega, distance)) continue;
     const double cos_theta = l.dot(n);
     if (cos_theta <= 0) continue;
     const Eigen::Vector3d value = b.radiance * (cos_theta * omega);

@@ -128,6 +128,10 @@ class LightIntegrator : public LayerLighting {
     Eigen::Vector3d radiance = Eigen::Vector3d::Zero();
     double size = 0;  // area (m²) of a surface patch, solid angle of a distant one
     std::uint32_t cluster = 0;  // shadow cluster (node of the lobe dome nearest its direction)
+
+    // The patch seen from `origin`: unit direction l, solid angle and distance (infinite
+    // for a distant patch). False when it is at the origin.
+    bool seen_from(const Eigen::Vector3d& origin, Eigen::Vector3d& l, double& omega, double& distance) const;
   };
   struct Centre {
     std::vector<Eigen::Vector3f> radiance;  // per dome node
