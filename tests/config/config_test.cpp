@@ -109,6 +109,21 @@ TEST(Config, OutOfRangeNamesKeyAndLine) {
   EXPECT_NE(d->message.find("[1, 128]"), std::string::npos);
 }
 
+TEST(Config, ATableExtentMustEncloseTheBoard) {
+  for (const char* extent : {"[0.8, -0.3, -0.8, 0.6]", "[0.1, 0.1, 0.8, 0.6]"}) {
+    const ConfigLoad load =
+        parse_config(std::string(kValidRig) + "\n[render]\ntable_extent_m = " + extent + "\n", "rig.toml");
+    const auto* d = find_diagnostic(load, "render.table_extent_m");
+    ASSERT_TRUE(d) << extent;
+    EXPECT_NE(d->message.find("around the board's origin"), std::string::npos) << d->message;
+  }
+  for (const char* extent : {"[0.0, 0.0, 0.0, 0.0]", "[-0.8, -0.3, 0.8, 0.6]"}) {
+    const ConfigLoad load =
+        parse_config(std::string(kValidRig) + "\n[render]\ntable_extent_m = " + extent + "\n", "rig.toml");
+    EXPECT_TRUE(load.ok()) << extent << ": " << load.report();
+  }
+}
+
 TEST(Config, UnknownKeySuggestsTheClosest) {
   const ConfigLoad load = parse_config(replace_line(kValidRig, 9, "devise = \"rec\""), "rig.toml");
   const auto* d = find_diagnostic(load, "cameras[0].devise");
