@@ -86,7 +86,6 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
   std::vector<Ray> rays;
   std::vector<Eigen::Vector3d> radiances;
   std::vector<double> solid_angles;
-  std::vector<std::size_t> pool_of;
   std::vector<Pool> surface_pools, distant_pools;
   std::vector<int> surface_index, distant_index;  // per block, -1: none yet
   const int bw = (image.cols + block - 1) / block, bh = (image.rows + block - 1) / block;

@@ -9,6 +9,7 @@
 #include "sim/board_print.h"
 #include "sim/rig_cameras.h"
 #include "sim/sim_rig.h"
+#include "tests/sim/tiny_lab.h"
 
 namespace omnilux {
 namespace {
@@ -76,16 +77,8 @@ TEST(SimProjection, FisheyeModelMatchesEquidistantByHand) {
   }
 }
 
-// A small lab that renders in well under a second: a quarter of the pixels per axis
-// (the field of view stays), a coarse light bake.
-SceneOptions small_lab() {
-  SceneOptions o = scaled_scene(SceneOptions{}, 0.25);
-  o.lighting.cell_m = 0.3;
-  o.lighting.hemisphere_samples = 4;
-  o.lighting.table_hemisphere_samples = 4;
-  o.lighting.table_cell_m = 0.1;
-  return o;
-}
+// A small lab that renders in well under a second: a quarter of the pixels per axis.
+SceneOptions small_lab() { return testing::coarse_lab(0.25); }
 
 float green(const cv::Mat& bgr, const Eigen::Vector2d& px) {
   return bgr.at<cv::Vec3f>(static_cast<int>(std::lround(px.y())), static_cast<int>(std::lround(px.x())))[1];
