@@ -5,6 +5,10 @@
 #include <limits>
 #include <thread>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
@@ -17,6 +21,7 @@ namespace {
 struct Job {
   std::vector<const cv::Mat*> frames;  // sorted by exposure
   std::vector<float> inv_dt;           // 1 / Δt in 1/s, per frame
+  std::vector<float> pair_scale;       // per frame: 1, 1 / Δt, 1, 1 / Δt (two samples' sums)
   const float* table = nullptr;        // [channel][level]: weight, weight · X
   const float* exposure = nullptr;     // X[channel][level]
   int levels = 0;
@@ -55,43 +60,135 @@ float fallback(const Job& job, const T* const* rows, int index, int channel, std
   return x[level(j)] * job.inv_dt[j];
 }
 
+// The frame sums (Σw, Σw·X/Δt) of the samples of one row into sums[2i], sums[2i + 1]:
+// each frame adds a table entry {w, w·X} times {1, 1/Δt}. With SSE2, two samples share a
+// register and a block of samples is summed at once: a single sum would wait on its own
+// previous add for every frame (the add's latency, not the loads, bounds a one-sample
+// loop; 2.3 times slower on a 1280 x 960 x 5 bracket).
+template <class T, int period>
+struct SampleSums {
+  const T* const* rows;      // per frame
+  const float* inv_dt;       // per frame
+  const float* pair_scale;   // per frame, four each
+  int frames;
+  std::size_t last;          // the largest table index
+  const float* const* tables;  // per sample position mod `period`
+
+  const float* at(const float* table, T sample) const {
+    std::size_t z = sample;
+    if constexpr (sizeof(T) > 1) z = std::min(z, last);  // 8-bit samples are always in the table
+    return table + 2 * z;
+  }
+
+  void scalar(int i, float* out) const {
+    const float* t = tables[i % period];
+    float w = 0;
+    float wx = 0;
+    for (int j = 0; j < frames; ++j) {
+      const float* e = at(t, rows[j][i]);
+      w += e[0];
+      wx += e[1] * inv_dt[j];
+    }
+    out[0] = w;
+    out[1] = wx;
+  }
+
+  // Samples [0, count).
+  void run(int count, float* sums) const {
+    int i = 0;
+#if defined(__SSE2__)
+    // Blocks of whole periods (12 samples = 4 colour pixels), so that the k-th sample of
+    // every block has the same table.
+    constexpr int kBlock = period == 3 ? 12 : 8;
+    constexpr int kPairs = kBlock / 2;
+    for (; i + kBlock <= count; i += kBlock) {
+      __m128 acc[kPairs];
+#pragma GCC unroll 8
+      for (int k = 0; k < kPairs; ++k) acc[k] = _mm_setzero_ps();
+      for (int j = 0; j < frames; ++j) {
+        const T* r = rows[j] + i;  // one base register, constant offsets
+        const __m128 scale = _mm_loadu_ps(pair_scale + 4 * j);
+#pragma GCC unroll 8
+        for (int k = 0; k < kPairs; ++k) {
+          const auto* lo = reinterpret_cast<const __m64*>(at(tables[(2 * k) % period], r[2 * k]));
+          const auto* hi = reinterpret_cast<const __m64*>(at(tables[(2 * k + 1) % period], r[2 * k + 1]));
+          const __m128 e = _mm_loadh_pi(_mm_loadl_pi(_mm_setzero_ps(), lo), hi);
+          acc[k] = _mm_add_ps(acc[k], _mm_mul_ps(e, scale));
+        }
+      }
+#pragma GCC unroll 8
+      for (int k = 0; k < kPairs; ++k) _mm_storeu_ps(sums + 2 * (i + 2 * k), acc[k]);
+    }
+#endif
+    for (; i < count; ++i) scalar(i, sums + 2 * i);
+  }
+};
+
 // Merges rows [y0, y1). Channels: NC = 3 colour, NC = 1 mono (channel 0) or, with
-// `raw`, a CFA mosaic whose channel follows the site.
+// `raw`, a CFA mosaic whose channel follows the site. Two passes per row: the frame sums
+// of every sample into a row buffer, then the quotients, with the fallback only for the
+// rare samples that had no weight.
 template <class T, int NC, bool raw>
 Counts merge_rows(const Job& job, int y0, int y1, cv::Mat& out, cv::Mat& mask) {
   const int n = static_cast<int>(job.frames.size());
   const int cols = job.frames[0]->cols;
+  const int samples = cols * NC;
   const int last = job.levels - 1;
   std::vector<const T*> rows(n);
+  std::vector<float> sums(2 * std::size_t(samples));    // per sample: Σw, Σw·X/Δt
+  std::vector<float> grey(NC == 1 && !raw ? cols : 0);  // mono: the value before it is spread to B, G, R
   Counts counts;
   for (int y = y0; y < y1; ++y) {
     for (int j = 0; j < n; ++j) rows[j] = job.frames[j]->ptr<T>(y);
-    float* o = out.ptr<float>(y);
+    // Table per sample position mod NC (colour) or per site parity (CFA).
+    constexpr int kPeriod = NC == 3 ? 3 : (raw ? 2 : 1);
+    const float* tables[kPeriod];
+    for (int k = 0; k < kPeriod; ++k) {
+      const int channel = raw ? job.colour[y & 1][k] : k;
+      tables[k] = job.table + 2 * std::size_t(channel) * job.levels;
+    }
+    const SampleSums<T, kPeriod> frame_sums{rows.data(), job.inv_dt.data(), job.pair_scale.data(), n, std::size_t(last), tables};
+    frame_sums.run(samples, sums.data());
+
+    float* o = (NC == 3 || raw) ? out.ptr<float>(y) : grey.data();
     std::uint8_t* m = mask.ptr<std::uint8_t>(y);
-    for (int x = 0; x < cols; ++x) {
-      std::uint8_t flags = 0;
-      float value[NC];
-      for (int c = 0; c < NC; ++c) {
-        const int index = x * NC + c;
-        const int channel = raw ? job.colour[y & 1][x & 1] : c;
-        const float* t = job.table + 2 * std::size_t(channel) * job.levels;
-        float sum_w = 0;
-        float sum = 0;
-        for (int j = 0; j < n; ++j) {
-          const float* e = t + 2 * std::min<int>(rows[j][index], last);
-          sum_w += e[0];
-          sum += e[1] * job.inv_dt[j];
-        }
-        value[c] = sum_w > 0 ? sum / sum_w : fallback(job, rows.data(), index, channel, flags);
-      }
-      if constexpr (NC == 3 || raw) {
-        for (int c = 0; c < NC; ++c) o[x * NC + c] = value[c];
+    std::fill(m, m + cols, std::uint8_t{0});
+    bool flagged = false;
+    auto quotient = [&](int i) {
+      const float sum_w = sums[2 * std::size_t(i)];
+      if (sum_w > 0) {
+        o[i] = sums[2 * std::size_t(i) + 1] / sum_w;
       } else {
-        o[3 * x] = o[3 * x + 1] = o[3 * x + 2] = value[0];  // mono: grey
+        const int channel = raw ? job.colour[y & 1][i & 1] : (NC == 3 ? i % 3 : 0);
+        o[i] = fallback(job, rows.data(), i, channel, m[i / NC]);
+        flagged = true;
       }
-      m[x] = flags;
-      counts.clipped += (flags & kHdrClipped) != 0;
-      counts.dark += (flags & kHdrDark) != 0;
+    };
+    int i = 0;
+#if defined(__SSE2__)
+    // Four quotients per division; a group with a weightless sample goes the scalar way.
+    for (; i + 4 <= samples; i += 4) {
+      const __m128 lo = _mm_loadu_ps(&sums[2 * std::size_t(i)]);
+      const __m128 hi = _mm_loadu_ps(&sums[2 * std::size_t(i) + 4]);
+      const __m128 sum_w = _mm_shuffle_ps(lo, hi, _MM_SHUFFLE(2, 0, 2, 0));
+      const __m128 sum = _mm_shuffle_ps(lo, hi, _MM_SHUFFLE(3, 1, 3, 1));
+      if (_mm_movemask_ps(_mm_cmpgt_ps(sum_w, _mm_setzero_ps())) == 0xF) {
+        _mm_storeu_ps(o + i, _mm_div_ps(sum, sum_w));
+      } else {
+        for (int k = 0; k < 4; ++k) quotient(i + k);
+      }
+    }
+#endif
+    for (; i < samples; ++i) quotient(i);
+    if constexpr (NC == 1 && !raw) {
+      float* rgb = out.ptr<float>(y);
+      for (int x = 0; x < cols; ++x) rgb[3 * x] = rgb[3 * x + 1] = rgb[3 * x + 2] = grey[x];
+    }
+    if (flagged) {
+      for (int x = 0; x < cols; ++x) {
+        counts.clipped += (m[x] & kHdrClipped) != 0;
+        counts.dark += (m[x] & kHdrDark) != 0;
+      }
     }
   }
   return counts;
@@ -160,6 +257,7 @@ HdrImage HdrMerger::merge(const std::vector<BracketFrame>& frames) const {
       throw Error(ErrorCode::kInvalidInput, f.name + ": exposure_us " + std::to_string(f.exposure_us) + " is too short");
     }
     job.inv_dt.push_back(float(inv));
+    job.pair_scale.insert(job.pair_scale.end(), {1.0F, float(inv), 1.0F, float(inv)});
   }
   job.table = table_.data();
   job.exposure = exposure_.data();

@@ -3,8 +3,9 @@
 // by default (MergeWeight::kSnr: longer exposures of a pixel have more signal, so less
 // relative shot noise), or by the hat alone.
 //
-// One fused pass per pixel over all frames with lookup tables (weight and weight·X per
-// level and channel): no temporary image per frame; rows are split over threads.
+// One fused pass per row over all frames with lookup tables (weight and weight·X per
+// level and channel), blocks of samples summed together in SSE registers, then the
+// quotients four at a time: no temporary image per frame; rows are split over threads.
 // Samples at or below black and at or above saturation have weight zero. A channel with
 // no weighted sample gets a defined value and a flag: saturated in the shortest frame
 // -> the shortest frame's value (a lower bound) and kHdrClipped; otherwise (black in the

@@ -144,6 +144,67 @@ TEST(HdrMerge, ResultDoesNotDependOnThreadsOrOrder) {
   EXPECT_EQ(cv::norm(a.mask, b.mask, cv::NORM_INF), 0.0);
 }
 
+// The fused merge against Eq. 6 written out per sample in double precision: float sums
+// over a few frames agree to about this.
+constexpr double kKernelRelTol = 1e-5;
+
+// Random samples over the whole range (black and saturated included) on a size whose
+// sample count is no multiple of the kernel's blocks, so that block tails and groups
+// with weightless samples are exercised.
+void expect_merge_matches_eq6(int type, const SensorLevels& levels, std::uint32_t seed) {
+  const std::vector<double> exposures_us = {1000, 250, 4000};
+  cv::RNG rng(seed);
+  std::vector<BracketFrame> frames;
+  for (const double t : exposures_us) {
+    cv::Mat image(5, 37, type);
+    rng.fill(image, cv::RNG::UNIFORM, 0, levels.max_value() + 1);
+    frames.push_back({image, t, "frame"});
+  }
+  const int channels = frames[0].image.channels();
+  // A different response per channel, so that a sample merged with another channel's
+  // table is caught.
+  std::vector<std::vector<double>> g(channels, std::vector<double>(256));
+  for (int c = 0; c < channels; ++c) {
+    for (int k = 0; k < 256; ++k) g[c][k] = (1 + 0.25 * c) * std::log((k + 1.0) / 128);
+  }
+  const ResponseCurve curve = ResponseCurve::recovered(levels, g);
+  HdrOptions options;
+  options.threads = 2;
+  const HdrImage hdr = merge_bracket(frames, curve, options);
+  const auto sample = [&](const cv::Mat& m, int y, int i) {
+    return m.depth() == CV_8U ? double(m.ptr<std::uint8_t>(y)[i]) : double(m.ptr<std::uint16_t>(y)[i]);
+  };
+  int weighted = 0;
+  for (int y = 0; y < hdr.radiance.rows; ++y) {
+    for (int i = 0; i < hdr.radiance.cols * channels; ++i) {
+      const int c = i % channels;
+      double sum_w = 0;
+      double sum = 0;
+      for (const BracketFrame& f : frames) {
+        const double z = sample(f.image, y, i);
+        const double x = curve.exposure(c, z);
+        const double w = hat_weight(z, levels) * x;  // the default SNR weight
+        sum_w += w;
+        sum += w * x / (f.exposure_us * 1e-6);
+      }
+      const float got = hdr.radiance.ptr<float>(y)[(i / channels) * 3 + (channels == 3 ? c : 0)];
+      if (sum_w > 0) {
+        EXPECT_NEAR(got, sum / sum_w, kKernelRelTol * sum / sum_w) << "row " << y << " sample " << i;
+        ++weighted;
+      } else {
+        EXPECT_NE(hdr.mask.at<std::uint8_t>(y, i / channels), 0) << "row " << y << " sample " << i;
+      }
+    }
+  }
+  EXPECT_GT(weighted, 0);
+}
+
+TEST(HdrMerge, FusedKernelMatchesEq6PerSample) {
+  expect_merge_matches_eq6(CV_8UC3, SensorLevels{8, 0, 255}, 11);
+  expect_merge_matches_eq6(CV_8UC1, SensorLevels{8, 0, 255}, 12);
+  expect_merge_matches_eq6(CV_16UC3, SensorLevels{12, 64, 4095}, 13);
+}
+
 TEST(HdrMerge, SaturatedEverywhereIsClippedWithTheShortestFramesValue) {
   const std::vector<BracketFrame> frames = {{cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(255)), 4000, "long"},
                                             {cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(255)), 1000, "short"}};
