@@ -22,6 +22,9 @@ constexpr double kFocalPx = 1400, kDistanceM = 0.45, kKappa1 = -4e-8, kAzimuthDe
 // The true image centre is off the middle, as real lenses are: the fixed-centre peer
 // assumes the middle.
 const Eigen::Vector2d kCentreOffset(11.0, -7.0);
+// The omnilux-tsai-centre-prior row's sigma: 1 % of the image width, about the 13 px the
+// true centre is off.
+constexpr double kCentrePriorPx = 0.01 * kWidth;
 
 double median_of(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -63,12 +66,16 @@ struct Errors {
   }
 };
 
-Estimate tsai(const CalibrationPoints& points) {
+Estimate tsai(const CalibrationPoints& points, double centre_prior_px) {
   TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(kWidth, kWidth, 1.0, 1.0, kWidth, kHeight);
   initial.cx = 0.5 * (kWidth - 1);
   initial.cy = 0.5 * (kHeight - 1);
   TsaiCalibrationOptions options;
   options.camera_side = PlaneSide::kAbove;
+  if (centre_prior_px > 0) {
+    options.stages = TsaiStages::kCentrePrior;
+    options.centre_prior_px = centre_prior_px;
+  }
   Estimate e;
   try {
     const TsaiCalibration c = calibrate_tsai(points, initial, options);
@@ -136,7 +143,8 @@ Report run_calib_bench(const Options& options) {
         std::function<Estimate(const CalibrationPoints&)> run;
       };
       const Method methods[] = {
-          {"omnilux-tsai", tsai},
+          {"omnilux-tsai", [](const CalibrationPoints& p) { return tsai(p, 0); }},
+          {"omnilux-tsai-centre-prior", [](const CalibrationPoints& p) { return tsai(p, kCentrePriorPx); }},
           {"opencv-calibrateCamera-fixed-pp", [](const CalibrationPoints& p) { return opencv(p, true); }},
           {"opencv-calibrateCamera", [](const CalibrationPoints& p) { return opencv(p, false); }},
       };

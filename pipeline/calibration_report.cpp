@@ -171,6 +171,7 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
   report.f_rel_uncertainty = sigma_of(tsai_detail::kF) / k.f;
   report.kappa1_sigma = sigma_of(tsai_detail::kKappa1);
   report.cx_sigma_px = sigma_of(tsai_detail::kCx);
+  report.centre_estimated = estimated.centre;
   report.cy_sigma_px = sigma_of(tsai_detail::kCy);
   report.tz_rel_uncertainty = sigma_of(tsai_detail::kTz) / std::abs(camera.T.z());
 
@@ -244,6 +245,8 @@ nlohmann::json calibration_report_to_json(const CalibrationReport& report) {
   r["cost_image_px2"] = number(report.cost_image_px2);
   r["cost_undistorted_sensor"] = number(report.cost_sensor);
   r["iterations"] = report.iterations;
+  r["centre_estimated"] = report.centre_estimated;
+  if (!std::isnan(report.centre_prior_px)) r["centre_prior_px"] = report.centre_prior_px;
   nlohmann::json residuals = nlohmann::json::array();
   for (size_t i = 0; i < report.residuals_px.size(); ++i) {
     residuals.push_back({report.residuals_px[i].x(), report.residuals_px[i].y(), report.object_errors[i]});

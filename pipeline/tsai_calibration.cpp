@@ -21,6 +21,7 @@ namespace {
 
 using namespace tsai_detail;
 
+
 double rad_to_deg(double rad) { return rad * 180.0 / std::numbers::pi; }
 
 [[noreturn]] void reject(const std::string& reason) { throw Error(ErrorCode::kInvalidInput, "Tsai calibration: " + reason); }
@@ -200,14 +201,20 @@ LinearStart noncoplanar_start(const CalibrationPoints& points, const TsaiIntrins
   return start;
 }
 
+// A Gaussian prior on the image centre, as residuals weight · (c - c0).
+struct CentrePrior {
+  double cx0 = 0, cy0 = 0, weight = 0;
+};
+
 // One Levenberg–Marquardt stage over the parameters `free`; returns its iterations.
 template <int N>
 int optimise(const CalibrationPoints& points, const TsaiIntrinsics& constants, Params& p, const std::array<int, N>& free,
-             const Params& scale_of, TsaiCost cost, int max_iterations) {
+             const Params& scale_of, TsaiCost cost, int max_iterations, const CentrePrior* prior = nullptr) {
   std::array<double, N> scale;
   for (int i = 0; i < N; ++i) scale[i] = scale_of[free[i]];
   using Functor = Residuals<N>;
-  const Functor functor(points, constants, p, free, scale, cost);
+  Functor functor(points, constants, p, free, scale, cost);
+  if (prior != nullptr) functor.set_centre_prior(prior->cx0, prior->cy0, prior->weight);
   ceres::TinySolverAutoDiffFunction<Functor, Eigen::Dynamic, N> function(functor);
   Eigen::Matrix<double, N, 1> x;
   for (int i = 0; i < N; ++i) x[i] = p[free[i]] / scale[i];
@@ -292,7 +299,10 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   scale[kCy] = scale[kCx];
 
   const TsaiStages last = options.stages;
-  auto runs = [&](TsaiStages stage) { return last == stage || (every_stage && last > stage); };
+  const bool centre_prior = last == TsaiStages::kCentrePrior;
+  // kCentrePrior runs kFull's stages (or, refining, the full stage alone), then the prior's.
+  const TsaiStages fit = centre_prior ? TsaiStages::kFull : last;
+  auto runs = [&](TsaiStages stage) { return fit == stage || (every_stage && fit > stage); };
   int iterations = 0;
   if (runs(TsaiStages::kBasic)) {
     iterations += optimise<3>(shifted, constants, p, {kTz, kF, kKappa1}, scale, options.cost, options.max_iterations);
@@ -306,14 +316,25 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
                                 options.cost, options.max_iterations);
     }
   }
-  if (runs(TsaiStages::kFull)) {
+  auto full_stage = [&](const CentrePrior* prior) {
     if (coplanar) {
       iterations += optimise<10>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy}, scale,
-                                 options.cost, options.max_iterations);
+                                 options.cost, options.max_iterations, prior);
     } else {
       iterations += optimise<11>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx, kCx, kCy},
-                                 scale, options.cost, options.max_iterations);
+                                 scale, options.cost, options.max_iterations, prior);
     }
+  };
+  if (runs(TsaiStages::kFull)) full_stage(nullptr);
+  double centre_prior_px = NAN;
+  if (centre_prior) {
+    // The prior's weight is the free fit's noise per residual over the prior's sigma:
+    // the maximum a posteriori centre under Gaussian image noise.
+    const int dof = 2 * static_cast<int>(points.size()) - (coplanar ? 10 : 11);
+    const double noise = std::sqrt(tsai_cost(camera_from_params(p, constants), shifted, options.cost) / dof);
+    centre_prior_px = options.centre_prior_px;
+    const CentrePrior prior{constants.cx, constants.cy, noise / centre_prior_px};
+    if (prior.weight > 0 && std::isfinite(prior.weight)) full_stage(&prior);
   }
 
   TsaiCamera result_camera = camera_from_params(p, constants);
@@ -335,11 +356,12 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
            "(a left-handed world frame?)");
   }
   EstimatedParameters estimated;
-  estimated.centre = last == TsaiStages::kFull;
+  estimated.centre = last >= TsaiStages::kFull;
   estimated.sx = !coplanar && last != TsaiStages::kBasic;
   TsaiCalibration result;
   result.report = evaluate_calibration(result_camera, points, estimated, options.quality);
   result.report.iterations = iterations;
+  result.report.centre_prior_px = centre_prior_px;
   result.camera = result_camera;
   module_logger("pipeline")->debug("Tsai calibration: {} points, f {:.6g}, kappa1 {:.6g}, RMS {:.4f} px, {} ({})",
                                    points.size(), result_camera.intrinsics.f, result_camera.intrinsics.kappa1,
@@ -352,6 +374,9 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
 Problems TsaiCalibrationOptions::validate() const {
   Problems problems;
   if (max_iterations < 1) problems.push_back({"max_iterations", "must be at least 1"});
+  if (stages == TsaiStages::kCentrePrior && !(centre_prior_px > 0 && std::isfinite(centre_prior_px))) {
+    problems.push_back({"centre_prior_px", "the centre-prior stage needs a positive sigma in pixels"});
+  }
   append_problems(problems, "quality", quality.validate());
   return problems;
 }

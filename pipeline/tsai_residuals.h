@@ -80,7 +80,16 @@ class Residuals {
             const std::array<int, N>& free, const std::array<double, N>& scale, TsaiCost space)
       : points_(points), constants_(constants), base_(base), free_(free), scale_(scale), space_(space) {}
 
-  int NumResiduals() const { return 2 * static_cast<int>(points_.size()); }
+  // Adds two residuals weight · (cx - cx0), weight · (cy - cy0): a Gaussian prior on the
+  // image centre, with weight = (the cost's noise per residual) / (the prior's sigma).
+  void set_centre_prior(double cx0, double cy0, double weight) {
+    prior_ = true;
+    cx0_ = cx0;
+    cy0_ = cy0;
+    prior_weight_ = weight;
+  }
+
+  int NumResiduals() const { return 2 * static_cast<int>(points_.size()) + (prior_ ? 2 : 0); }
 
   template <typename T>
   bool operator()(const T* x, T* residuals) const {
@@ -122,6 +131,11 @@ class Residuals {
         r[1] = yu - yd * factor;
       }
     }
+    if (prior_) {
+      T* r = residuals + 2 * points_.size();
+      r[0] = prior_weight_ * (cx - cx0_);
+      r[1] = prior_weight_ * (cy - cy0_);
+    }
     return true;
   }
 
@@ -132,6 +146,8 @@ class Residuals {
   std::array<int, N> free_;
   std::array<double, N> scale_;
   TsaiCost space_;
+  bool prior_ = false;
+  double cx0_ = 0, cy0_ = 0, prior_weight_ = 0;
 };
 
 }  // namespace omnilux::tsai_detail

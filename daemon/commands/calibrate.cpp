@@ -102,8 +102,13 @@ class CalibrateCommand : public Command {
                    "Camera constants ncx=..,nfx=..,dx=..,dy=..[,cx=..,cy=..] (default: dx = dy = 1, f in pixels)");
     app.add_option("--image-size", image_size_, "--points: WIDTHxHEIGHT of the image (its middle is the start centre)");
     app.add_option("--overlay", overlay_, "--image: PNG with detected dots, reprojected dots and the world axes");
-    app.add_option("--stages", stages_, "basic (f, Tz, kappa1), no-centre, or full (the image centre too)")
+    app.add_option("--stages", stages_, "basic (f, Tz, kappa1), no-centre, or full (the image centre too); "
+                   "--centre-prior-px adds a last stage")
         ->check(CLI::IsMember({"basic", "no-centre", "full"}));
+    app.add_option("--centre-prior-px", centre_prior_px_,
+                   "After the full stage, hold the image centre near its start with a Gaussian prior of this "
+                   "sigma (px): for a lens whose centre is known that well")
+        ->check(CLI::PositiveNumber);
     app.add_option("--cost", cost_, "pixels (image plane) or sensor (Willson's undistorted sensor plane)")
         ->check(CLI::IsMember({"pixels", "sensor"}));
     app.add_flag("--no-bias-correction", no_bias_correction_,
@@ -122,6 +127,11 @@ class CalibrateCommand : public Command {
     TsaiCalibrationOptions tsai;
     if (stages_ == "basic") tsai.stages = TsaiStages::kBasic;
     if (stages_ == "no-centre") tsai.stages = TsaiStages::kNoCentre;
+    if (stages_ == "full") tsai.stages = TsaiStages::kFull;
+    if (centre_prior_px_ > 0) {
+      tsai.stages = TsaiStages::kCentrePrior;
+      tsai.centre_prior_px = centre_prior_px_;
+    }
     if (cost_ == "sensor") tsai.cost = TsaiCost::kUndistortedSensor;
     try {
       return image_.empty() ? run_points(tsai) : run_image(tsai);
@@ -261,6 +271,7 @@ class CalibrateCommand : public Command {
 
   std::string image_, points_, out_, board_spec_, pattern_, marker_, config_, sensor_, image_size_, overlay_;
   std::string stages_ = "full", cost_ = "pixels";
+  double centre_prior_px_ = 0;
   bool no_bias_correction_ = false, force_ = false;
 };
 

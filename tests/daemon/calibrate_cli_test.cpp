@@ -2,6 +2,7 @@
 // and bad input.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -54,6 +55,32 @@ TEST_F(CalibrateCli, WillsonPointsWithHisCameraConstants) {
   constexpr double kWillsonFRel = 0.01;
   EXPECT_NEAR(j["f"].get<double>(), 257.13342658, kWillsonFRel * 257.13342658);
   EXPECT_EQ(j["R"].size(), 3U);
+}
+
+TEST_F(CalibrateCli, CentrePriorHoldsTheCentreNearItsStart) {
+  const char* root = std::getenv("OMNILUX_TEST_DATA");
+  if (root == nullptr) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
+  const std::string points = std::string(root) + "/tsai-willson/cc_cd.dat";
+  const std::string sensor = "ncx=576,nfx=576,dx=0.023,dy=0.023,cx=288,cy=192";
+  auto calibrate = [&](const std::string& prior_px) {
+    const fs::path out = dir_ / ("prior-" + prior_px + ".json");
+    std::vector<std::string> args = {"calibrate", "--points", points, "--sensor", sensor, "--out", out.string()};
+    if (!prior_px.empty()) args.insert(args.end(), {"--centre-prior-px", prior_px});
+    const CliRun r = run(args);
+    EXPECT_EQ(r.status, 0) << r.err;
+    return read_json(out);
+  };
+  const nlohmann::json free = calibrate(""), loose = calibrate("20"), tight = calibrate("1");
+  EXPECT_FALSE(free["report"].contains("centre_prior_px"));
+  EXPECT_EQ(tight["report"]["centre_prior_px"].get<double>(), 1.0);
+  // Willson's centre is 33 px from the start: the tighter the prior, the nearer the start
+  // the centre, and the worse the fit.
+  auto offset = [](const nlohmann::json& j) {
+    return std::hypot(j["cx"].get<double>() - 288.0, j["cy"].get<double>() - 192.0);
+  };
+  EXPECT_LT(offset(loose), offset(free));
+  EXPECT_LT(offset(tight), offset(loose));
+  EXPECT_GT(tight["rms_px"].get<double>(), free["rms_px"].get<double>());
 }
 
 TEST_F(CalibrateCli, BoardImageWithOverlay) {

@@ -120,6 +120,62 @@ TEST(TsaiCalibration, UncertaintyOfFCoversItsErrorUnderNoise) {
   EXPECT_LT(spread, sigma * 3);
 }
 
+// The centre prior's sigma in these tests: 1 % of the width, about the 13 px the true
+// centre is off the middle.
+constexpr double kCentrePriorPx = 12.8;
+
+TsaiCalibrationOptions centre_prior_options() {
+  TsaiCalibrationOptions options;
+  options.stages = TsaiStages::kCentrePrior;
+  options.centre_prior_px = kCentrePriorPx;
+  return options;
+}
+
+TEST(TsaiCalibration, CentrePriorLeavesNoiseFreePointsExact) {
+  // No residual noise gives the prior no weight: the points alone decide.
+  const TsaiCamera truth = truth_camera(45.0);
+  const CalibrationPoints points = synthetic_points(truth, board_layout(default_board()), 0.0, 1);
+  const TsaiCalibration result = calibrate_tsai(points, pixel_constants(), centre_prior_options());
+  ASSERT_TRUE(result.camera);
+  expect_matches_truth(*result.camera, truth, kExactRelative, "centre prior");
+  EXPECT_EQ(result.report.centre_prior_px, kCentrePriorPx);
+  EXPECT_TRUE(std::isnan(calibrate_tsai(points, pixel_constants()).report.centre_prior_px));
+}
+
+TEST(TsaiCalibration, CentrePriorSteadiesFUnderNoise) {
+  // 1 px noise, 45° tilt, one view: the free centre wanders by tens of pixels and f with
+  // it; a prior of the centre's true spread cuts the median error of f (4 % -> under 1 %
+  // in bench calib).
+  const TsaiCamera truth = truth_camera(45.0);
+  constexpr int kSeeds = 9;
+  std::vector<double> free_errors, prior_errors;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const CalibrationPoints points = synthetic_points(truth, board_layout(default_board()), 1.0, seed);
+    const TsaiCalibration free = calibrate_tsai(points, pixel_constants());
+    const TsaiCalibration prior = calibrate_tsai(points, pixel_constants(), centre_prior_options());
+    ASSERT_TRUE(free.camera && prior.camera);
+    free_errors.push_back(std::abs(free.camera->intrinsics.f / truth.intrinsics.f - 1));
+    prior_errors.push_back(std::abs(prior.camera->intrinsics.f / truth.intrinsics.f - 1));
+  }
+  std::nth_element(free_errors.begin(), free_errors.begin() + kSeeds / 2, free_errors.end());
+  std::nth_element(prior_errors.begin(), prior_errors.begin() + kSeeds / 2, prior_errors.end());
+  // The prior must at least halve the median error: the bench shows a factor of five.
+  constexpr double kRequiredGain = 2.0;
+  EXPECT_LT(prior_errors[kSeeds / 2] * kRequiredGain, free_errors[kSeeds / 2]);
+}
+
+TEST(TsaiCalibration, CentrePriorNeedsASigma) {
+  TsaiCalibrationOptions options;
+  options.stages = TsaiStages::kCentrePrior;
+  const CalibrationPoints points = synthetic_points(truth_camera(45.0), board_layout(default_board()), 0.0, 1);
+  try {
+    calibrate_tsai(points, pixel_constants(), options);
+    FAIL() << "a centre prior without a sigma was accepted";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("centre_prior_px"));
+  }
+}
+
 TEST(TsaiCalibration, NearlyFrontoParallelBoardIsIllConditioned) {
   // 0.3°: the linear stage cannot separate f from Tz at all.
   {
