@@ -58,6 +58,7 @@ const Schema<DaemonOptions>& daemon_schema() {
 }
 
 bool is_fisheye(const CameraOptions& c) { return c.role == CameraRole::kFisheye; }
+bool is_viewport(const CameraOptions& c) { return c.role == CameraRole::kViewport; }
 bool is_replay(const CameraOptions& c) { return c.driver == DriverKind::kReplay; }
 
 const Schema<ReplayOptions>& replay_schema() {
@@ -118,6 +119,10 @@ const Schema<CameraOptions>& camera_schema() {
     s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::intrinsics_file, "intrinsics_file",
             "Calibration JSON of this camera; empty: calibrate from the board at start.");
+    s.value(&CameraOptions::centre_prior_px, "centre_prior_px",
+            "Board calibration: sigma (px) of a prior holding the image centre near the image's middle, for a lens "
+            "whose centre is known that well; 0: the centre is free.");
+    s.only_if(is_viewport, "role = \"viewport\"");
     s.table(&CameraOptions::replay, "replay", replay_schema(), "How the replay driver serves its recording.");
     s.only_if(is_replay, "driver = \"replay\"");
     s.table(&CameraOptions::faults, "faults", fault_schema(), "Faults the replay driver injects (tests, drills).");

@@ -43,6 +43,9 @@ Problems CameraOptions::validate() const {
   if (!(exposure_us >= 0) || !std::isfinite(exposure_us)) problem("exposure_us", "must be a finite non-negative time");
   if (!(gain > 0) || !std::isfinite(gain)) problem("gain", "must be positive");
   if (!(frame_rate_hz > 0) || !std::isfinite(frame_rate_hz)) problem("frame_rate_hz", "must be positive");
+  if (!(centre_prior_px >= 0) || !std::isfinite(centre_prior_px)) {
+    problem("centre_prior_px", "must be a finite sigma in pixels, or 0 for a free centre");
+  }
 
   for (std::size_t i = 0; i < exposures_us.size(); ++i) {
     if (!(exposures_us[i] > 0) || !std::isfinite(exposures_us[i])) {

@@ -191,6 +191,22 @@ TEST(Config, KeyThatDoesNotApplyToTheRole) {
   EXPECT_EQ(d->message, "only applies when role = \"fisheye\"");
 }
 
+TEST(Config, CentrePriorOfTheViewportOnly) {
+  const ConfigLoad load = parse_config(replace_line(kValidRig, 9, "centre_prior_px = 12.5"), "rig.toml");
+  ASSERT_TRUE(load.ok()) << load.report();
+  EXPECT_EQ(load.config->cameras[0].centre_prior_px, 12.5);
+
+  const ConfigLoad negative = parse_config(replace_line(kValidRig, 9, "centre_prior_px = -1.0"), "rig.toml");
+  const auto* d = find_diagnostic(negative, "cameras[0].centre_prior_px");
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->where.line, 9);
+
+  const ConfigLoad on_fisheye = parse_config(replace_line(kValidRig, 16, "centre_prior_px = 5.0"), "rig.toml");
+  d = find_diagnostic(on_fisheye, "cameras[1].centre_prior_px");
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->message, "only applies when role = \"viewport\"");
+}
+
 TEST(Config, ReplayAndFaultTablesOfAReplayCamera) {
   const std::string text = std::string(kValidRig) +
                            "\n[cameras.replay]\nloop = true\n\n[cameras.faults]\ndelay_frame = 4\ndelay_ms = 250.0\n";
