@@ -94,7 +94,7 @@ void refine_dots(const cv::Mat& grey, const std::vector<BoardFeature>& layout, c
     affine[i] = pw * ww.inverse();
   }
 
-  std::vector<float> ring, core;
+  std::vector<float> core;
   for (int iteration = 0; iteration < options.refine_iterations; ++iteration) {
     for (size_t i = 0; i < layout.size(); ++i) {
       const Eigen::Matrix2d& A = affine[i];
@@ -106,13 +106,18 @@ void refine_dots(const cv::Mat& grey, const std::vector<BoardFeature>& layout, c
       const int x1 = std::min(grey.cols - 1, static_cast<int>(std::ceil(c.x() + hx)));
       const int y0 = std::max(0, static_cast<int>(std::floor(c.y() - hy)));
       const int y1 = std::min(grey.rows - 1, static_cast<int>(std::ceil(c.y() + hy)));
-      ring.clear();
       core.clear();
       struct Sample {
         int x, y;
         float value;
       };
       std::vector<Sample> inside;
+      // The paper level as a plane a + b·dx + c·dy fitted to the ring: a board lit from
+      // one side is brighter on that side, and a single level would weigh the darker
+      // side's paper as ink and pull the centroid towards it.
+      Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+      int ring_count = 0;
       for (int y = y0; y <= y1; ++y) {
         const std::uint8_t* row = grey.ptr<std::uint8_t>(y);
         for (int x = x0; x <= x1; ++x) {
@@ -120,19 +125,26 @@ void refine_dots(const cv::Mat& grey, const std::vector<BoardFeature>& layout, c
           if (r > window) continue;
           const float v = row[x];
           inside.push_back({x, y, v});
-          if (r >= paper_from) ring.push_back(v);
+          if (r >= paper_from) {
+            const Eigen::Vector3d basis(1.0, x - c.x(), y - c.y());
+            normal += basis * basis.transpose();
+            rhs += basis * v;
+            ++ring_count;
+          }
           if (r <= ink_to) core.push_back(v);
         }
       }
-      if (ring.empty() || core.empty()) continue;
-      auto median = [](std::vector<float>& v) {
-        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-        return v[v.size() / 2];
-      };
-      const double paper = median(ring), ink = median(core);
-      if (!(paper - ink > 2)) continue;  // no contrast: keep the building block's centre
+      if (ring_count < 3 || core.empty()) continue;
+      const Eigen::LDLT<Eigen::Matrix3d> solve(normal);
+      if (solve.info() != Eigen::Success) continue;
+      const Eigen::Vector3d plane = solve.solve(rhs);
+      std::nth_element(core.begin(), core.begin() + core.size() / 2, core.end());
+      const double ink = core[core.size() / 2];
+      if (!(plane[0] - ink > 2)) continue;  // no contrast: keep the building block's centre
       double sw = 0, sx = 0, sy = 0;
       for (const Sample& s : inside) {
+        const double paper = plane[0] + plane[1] * (s.x - c.x()) + plane[2] * (s.y - c.y());
+        if (!(paper - ink > 0)) continue;
         const double w = std::clamp((paper - s.value) / (paper - ink), 0.0, 1.0);
         sw += w;
         sx += w * s.x;

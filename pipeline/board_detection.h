@@ -4,7 +4,9 @@
 // Circle grids: OpenCV's findCirclesGrid finds and orders the blobs; each dot is then
 // refined to the intensity-weighted centroid of its darkness inside a window that is
 // the image of a board-plane disk half way to the nearest neighbour (a local affine map
-// fitted to the neighbours, so it holds under perspective and lens distortion). The
+// fitted to the neighbours, so it holds under perspective and lens distortion); the
+// darkness is measured from a plane fitted to the paper around the dot, so that uneven
+// light does not pull the centroid towards the darker side. The
 // centroid is that of the imaged ellipse, which under perspective is not the image of
 // the circle's centre: circle_centre_bias() gives that offset for a calibrated camera,
 // and the calibration removes it (calibrate_board_image). Chessboards:

@@ -26,12 +26,11 @@ using ::testing::HasSubstr;
 constexpr double kCleanCentreTolPx = 0.03;
 // Blur, low contrast and noise leave the centroid unbiased, but noisier.
 constexpr double kDegradedCentreTolPx = 0.08;
-// The circle-grids data set: the README's bar against OpenCV's reference centres. The
-// references are centroids of binarised contours; ours weigh the intensity against a
-// paper level, which on the symmetric set's lit-from-one-side photographs differs by a
-// median 0.113 px: that set misses the 0.1 px bar, and this bound records it.
+// The circle-grids data set: the bar against OpenCV's reference centres
+// (centroids of binarised contours). Measured: 0.038 px (symmetric) and 0.036 px
+// (asymmetric) with the paper level a fitted plane; 0.113 and 0.073 px with one level
+// per dot, which the symmetric set's lit-from-one-side photographs pulled sideways.
 constexpr double kReferenceMedianTolPx = 0.1;
-constexpr double kSymmetricReferenceMedianTolPx = 0.12;
 
 // 1280 × 960, f = 1400 px, from 0.45 m: the default board spans about half the image.
 TsaiCamera camera_at(double tilt_deg, double azimuth_deg = 12.0, double kappa1 = 0.0) {
@@ -293,8 +292,8 @@ class CircleGrids : public ::testing::Test {
   std::filesystem::path root_;
 };
 
-TEST_F(CircleGrids, SymmetricNearOpenCvsCentres) {
-  check("circles", "circles", "circles_corners", BoardPattern::kSymmetricCircles, kSymmetricReferenceMedianTolPx);
+TEST_F(CircleGrids, SymmetricWithinATenthOfAPixelOfOpenCvsCentres) {
+  check("circles", "circles", "circles_corners", BoardPattern::kSymmetricCircles, kReferenceMedianTolPx);
 }
 
 TEST_F(CircleGrids, AsymmetricWithinATenthOfAPixelOfOpenCvsCentres) {
