@@ -247,6 +247,13 @@ const Schema<RenderOptions>& render_schema() {
     s.value(&RenderOptions::dome_frequency, "dome_frequency", "Geodesic dome frequency ν (10ν² + 2 nodes).");
     s.value(&RenderOptions::irradiance_rel_error, "irradiance_rel_error",
             "Error budget: the cheapest method meeting it is chosen; 0 uses dome_frequency as is.");
+    s.choice(&RenderOptions::method, "method",
+             {{"uniform-dome", IrradianceMethod::kUniformDome},
+              {"importance", IrradianceMethod::kImportance},
+              {"distant-env", IrradianceMethod::kDistantEnvironment},
+              {"sh9", IrradianceMethod::kSh9}},
+             "Irradiance method of every object without an error budget: the paper's uniform dome, importance "
+             "(the map's bright parts as measured patches), the distant environment, or SH9 (matte objects).");
     s.value(&RenderOptions::edge_samples, "edge_samples", "Rays per viewport pixel on object edges.");
     s.value(&RenderOptions::threads, "threads", "Render threads; 0: all cores.");
     s.value(&RenderOptions::table_extent_m, "table_extent_m",

@@ -46,11 +46,10 @@
 #include "render/layer_lighting.h"
 #include "render/object_scene.h"
 #include "render/radiance_field.h"
+#include "render/render_options.h"
 #include "render/spherical_harmonics.h"
 
 namespace omnilux {
-
-enum class IrradianceMethod { kUniformDome, kImportance, kDistantEnvironment, kSh9 };
 
 std::string_view method_name(IrradianceMethod method);
 

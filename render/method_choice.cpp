@@ -52,7 +52,14 @@ MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objec
   choice.rays_per_point.assign(count, 0.0);
   if (options.irradiance_rel_error <= 0 || count == 0) {
     choice.dome_frequency = options.dome_frequency;
-    choice.summary = "uniform dome at nu = " + std::to_string(options.dome_frequency) + " (no error budget)";
+    std::ostringstream summary;
+    summary << method_name(options.method) << " at nu = " << options.dome_frequency << " (no error budget)";
+    for (std::size_t k = 0; k < count; ++k) {
+      const bool sh9_unfit = options.method == IrradianceMethod::kSh9 && !is_matte(objects.objects()[k].material);
+      choice.methods[k] = sh9_unfit ? IrradianceMethod::kUniformDome : options.method;
+      if (sh9_unfit) summary << "; " << objects.objects()[k].name << ": uniform-dome (sh9 is for matte objects)";
+    }
+    choice.summary = summary.str();
     return choice;
   }
   const double budget = options.irradiance_rel_error;

@@ -12,8 +12,8 @@
 // traced the fewest rays at the test points (SH9 none, the distant environment only
 // shadow rays, then importance and the uniform dome). When no frequency meets the
 // budget, the finest is used with each object's most accurate method, and a warning
-// says so. With a budget of 0 the options' dome frequency is used with the uniform
-// dome, as the paper does.
+// says so. With a budget of 0 the options' dome frequency is used with the options'
+// method (the uniform dome by default, as the paper does).
 #pragma once
 
 #include <string>

@@ -7,6 +7,9 @@
 
 namespace omnilux {
 
+// How an object's irradiance is summed (render/light_integrator.h).
+enum class IrradianceMethod { kUniformDome, kImportance, kDistantEnvironment, kSh9 };
+
 struct RenderOptions {
   // Geodesic dome frequency ν: 10ν² + 2 nodes on the sphere. The paper's ~1048 nodes
   // in the hemisphere is ν = 14.
@@ -14,6 +17,9 @@ struct RenderOptions {
   // When positive, the renderer picks the cheapest method and dome frequency whose
   // estimated relative irradiance error stays below this; 0 uses dome_frequency as is.
   double irradiance_rel_error = 0;
+  // Without a budget: every object's method, at dome_frequency (sh9 only for matte
+  // objects; the others keep the uniform dome).
+  IrradianceMethod method = IrradianceMethod::kUniformDome;
   int edge_samples = 4;  // rays per viewport pixel on object edges (antialiasing)
   int threads = 0;       // worker threads for rendering; 0: all cores
   // The table top {xmin, ymin, xmax, ymax} in the board's frame (metres): what the

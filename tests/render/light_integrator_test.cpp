@@ -231,6 +231,27 @@ TEST(MethodChoice, NoBudgetKeepsThePaperAndABudgetPicksTheCheapest) {
   EXPECT_FALSE(budget.summary.empty());
 }
 
+TEST(MethodChoice, TheConfiguredMethodWithoutABudget) {
+  const EnvironmentField field(uniform(1.f));
+  const ObjectScene scene({sphere({0, 0, 0.5}, 0.1, matte_material()), sphere({50, 0, 0.5}, 0.1, shiny_metal_material())});
+  RenderOptions options;
+  options.dome_frequency = 12;
+  options.method = IrradianceMethod::kImportance;
+  const MethodChoice importance = choose_methods(field, scene, options);
+  EXPECT_EQ(importance.dome_frequency, 12);
+  EXPECT_EQ(importance.methods, std::vector<IrradianceMethod>(2, IrradianceMethod::kImportance));
+  // SH9 has no specular lobe: the shiny sphere keeps the uniform dome, and the log says so.
+  options.method = IrradianceMethod::kSh9;
+  const MethodChoice sh9 = choose_methods(field, scene, options);
+  EXPECT_EQ(sh9.methods[0], IrradianceMethod::kSh9);
+  EXPECT_EQ(sh9.methods[1], IrradianceMethod::kUniformDome);
+  EXPECT_NE(sh9.summary.find("sh9 is for matte objects"), std::string::npos);
+  // A budget chooses the method itself: both at once is a config error.
+  options.irradiance_rel_error = 0.01;
+  ASSERT_EQ(options.validate().size(), 1U);
+  EXPECT_EQ(options.validate().front().field, "method");
+}
+
 TEST(PhotometricLink, BoardWhiteOverItsIrradianceGivesTheScale) {
   const TsaiCamera camera = look_at_camera({0, -0.5, 0.5}, {0, 0, 0}, {0, 0, 1}, 300, 320, 240);
   const ResponseLut srgb = ResponseLut::srgb();
