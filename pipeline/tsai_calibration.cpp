@@ -21,7 +21,6 @@ namespace {
 
 using namespace tsai_detail;
 
-
 double rad_to_deg(double rad) { return rad * 180.0 / std::numbers::pi; }
 
 [[noreturn]] void reject(const std::string& reason) { throw Error(ErrorCode::kInvalidInput, "Tsai calibration: " + reason); }

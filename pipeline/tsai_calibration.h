@@ -23,7 +23,8 @@ enum class TsaiStages {
   // board determines it poorly, and with it f: on the simulated board at 1 px noise and
   // 45° tilt a free centre gives f within 4 %, a centre held 13 px off 0.7 %. Only for a
   // lens whose centre is known to that sigma: Willson's camera has its centre 33 px
-  // (6 % of the width) from the middle, and a 1 % prior moves its f by 6 %.
+  // (6 % of the width) from the middle, and a 1 % prior moves its f by 6 %. The report's
+  // uncertainties are the points' alone, without the prior.
   kCentrePrior,
 };
 

@@ -129,6 +129,11 @@ class CalibrateCommand : public Command {
     if (stages_ == "no-centre") tsai.stages = TsaiStages::kNoCentre;
     if (stages_ == "full") tsai.stages = TsaiStages::kFull;
     if (centre_prior_px_ > 0) {
+      if (stages_ != "full") {
+        std::fprintf(stderr, "omnilux calibrate: --centre-prior-px follows the full stage; it cannot end at --stages %s\n",
+                     stages_.c_str());
+        return 2;
+      }
       tsai.stages = TsaiStages::kCentrePrior;
       tsai.centre_prior_px = centre_prior_px_;
     }

@@ -112,6 +112,11 @@ TEST_F(CalibrateCli, BadInputExitsTwoWithOneLine) {
   EXPECT_EQ(run({"calibrate", "--points", "x.dat", "--sensor", "ncx=1", "--out", "v.json"}).status, 2);
   EXPECT_EQ(run({"calibrate", "--image", blank.string(), "--board", "9by9", "--out", "v.json"}).status, 2);
   EXPECT_EQ(run({"calibrate", "--out", "v.json"}).status, 2);
+  const CliRun prior_after_basic = run({"calibrate", "--image", blank.string(), "--stages", "basic",
+                                        "--centre-prior-px", "5", "--out", (dir_ / "v.json").string()});
+  EXPECT_EQ(prior_after_basic.status, 2);
+  EXPECT_NE(prior_after_basic.err.find("--centre-prior-px"), std::string::npos) << prior_after_basic.err;
+  EXPECT_FALSE(fs::exists(dir_ / "v.json"));
 }
 
 }  // namespace
