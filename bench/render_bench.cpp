@@ -334,7 +334,11 @@ void add_sim_truth_rows(Report& report, const Options& options) {
   for (int nu : options.quick ? std::vector<int>{14} : std::vector<int>{8, 14, 20, 32}) {
     map_rows(IrradianceMethod::kUniformDome, nu);
   }
-  map_rows(IrradianceMethod::kImportance, 3);
+  // Importance's bright part is the map's own pixels at any ν; the dome only sums the dim
+  // rest, so a coarse one is the cheap row and ν = 14 the paper's.
+  for (int nu : options.quick ? std::vector<int>{3, 14} : std::vector<int>{3, 8, 14}) {
+    map_rows(IrradianceMethod::kImportance, nu);
+  }
   {
     RenderOptions budget;
     budget.irradiance_rel_error = 0.01;
