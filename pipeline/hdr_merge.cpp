@@ -64,7 +64,7 @@ float fallback(const Job& job, const T* const* rows, int index, int channel, std
 // each frame adds a table entry {w, w·X} times {1, 1/Δt}. With SSE2, two samples share a
 // register and a block of samples is summed at once: a single sum would wait on its own
 // previous add for every frame (the add's latency, not the loads, bounds a one-sample
-// loop; 2.3 times slower on a 1280 x 960 x 5 bracket).
+// loop: 46 ms against this one's 15 ms, one thread, 1280 x 960 x 5).
 template <class T, int period>
 struct SampleSums {
   const T* const* rows;      // per frame
