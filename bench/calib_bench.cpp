@@ -72,10 +72,7 @@ Estimate tsai(const CalibrationPoints& points, double centre_prior_px) {
   initial.cy = 0.5 * (kHeight - 1);
   TsaiCalibrationOptions options;
   options.camera_side = PlaneSide::kAbove;
-  if (centre_prior_px > 0) {
-    options.stages = TsaiStages::kCentrePrior;
-    options.centre_prior_px = centre_prior_px;
-  }
+  options.centre_prior_px = centre_prior_px;
   Estimate e;
   try {
     const TsaiCalibration c = calibrate_tsai(points, initial, options);

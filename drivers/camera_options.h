@@ -67,7 +67,7 @@ struct CameraOptions {
   std::vector<CapturePosition> positions;  // fisheye only
   std::string intrinsics_file;             // calibration JSON; empty: calibrate at start
   // Viewport calibration from the board: sigma (px) of a Gaussian prior holding the image
-  // centre near the middle of the image (TsaiStages::kCentrePrior); 0: the centre is free.
+  // centre near the middle of the image (TsaiCalibrationOptions::centre_prior_px); 0: free.
   double centre_prior_px = 0;
   ReplayOptions replay;                    // replay only
   FaultOptions faults;                     // replay only

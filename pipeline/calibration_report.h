@@ -68,7 +68,7 @@ struct CalibrationReport {
   double cost_sensor = 0;
   int iterations = 0;  // of the optimiser, when the report comes from a calibration
   bool centre_estimated = true;  // see EstimatedParameters
-  double centre_prior_px = NAN;  // TsaiStages::kCentrePrior: the sigma of the centre's prior; NaN without one
+  double centre_prior_px = NAN;  // TsaiCalibrationOptions::centre_prior_px: the sigma of the centre's prior; NaN without one
   std::vector<Eigen::Vector2d> residuals_px;  // projected minus measured, per point
   std::vector<double> object_errors;          // per point, world units
   CalibrationVerdict verdict = CalibrationVerdict::kOk;

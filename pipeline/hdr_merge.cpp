@@ -68,8 +68,7 @@ float fallback(const Job& job, const T* const* rows, int index, int channel, std
 template <class T, int period>
 struct SampleSums {
   const T* const* rows;      // per frame
-  const float* inv_dt;       // per frame
-  const float* pair_scale;   // per frame, four each
+  const float* pair_scale;   // per frame: 1, 1 / Δt, 1, 1 / Δt
   int frames;
   std::size_t last;          // the largest table index
   const float* const* tables;  // per sample position mod `period`
@@ -87,7 +86,7 @@ struct SampleSums {
     for (int j = 0; j < frames; ++j) {
       const float* e = at(t, rows[j][i]);
       w += e[0];
-      wx += e[1] * inv_dt[j];
+      wx += e[1] * pair_scale[4 * j + 1];
     }
     out[0] = w;
     out[1] = wx;
@@ -147,7 +146,7 @@ Counts merge_rows(const Job& job, int y0, int y1, cv::Mat& out, cv::Mat& mask) {
       const int channel = raw ? job.colour[y & 1][k] : k;
       tables[k] = job.table + 2 * std::size_t(channel) * job.levels;
     }
-    const SampleSums<T, kPeriod> frame_sums{rows.data(), job.inv_dt.data(), job.pair_scale.data(), n, std::size_t(last), tables};
+    const SampleSums<T, kPeriod> frame_sums{rows.data(), job.pair_scale.data(), n, std::size_t(last), tables};
     frame_sums.run(samples, sums.data());
 
     float* o = (NC == 3 || raw) ? out.ptr<float>(y) : grey.data();

@@ -298,10 +298,7 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   scale[kCy] = scale[kCx];
 
   const TsaiStages last = options.stages;
-  const bool centre_prior = last == TsaiStages::kCentrePrior;
-  // kCentrePrior runs kFull's stages (or, refining, the full stage alone), then the prior's.
-  const TsaiStages fit = centre_prior ? TsaiStages::kFull : last;
-  auto runs = [&](TsaiStages stage) { return fit == stage || (every_stage && fit > stage); };
+  auto runs = [&](TsaiStages stage) { return last == stage || (every_stage && last > stage); };
   int iterations = 0;
   if (runs(TsaiStages::kBasic)) {
     iterations += optimise<3>(shifted, constants, p, {kTz, kF, kKappa1}, scale, options.cost, options.max_iterations);
@@ -326,7 +323,7 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   };
   if (runs(TsaiStages::kFull)) full_stage(nullptr);
   double centre_prior_px = NAN;
-  if (centre_prior) {
+  if (options.centre_prior_px > 0) {
     // The prior's weight is the free fit's noise per residual over the prior's sigma:
     // the maximum a posteriori centre under Gaussian image noise.
     const int dof = 2 * static_cast<int>(points.size()) - (coplanar ? 10 : 11);
@@ -355,7 +352,7 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
            "(a left-handed world frame?)");
   }
   EstimatedParameters estimated;
-  estimated.centre = last >= TsaiStages::kFull;
+  estimated.centre = last == TsaiStages::kFull;
   estimated.sx = !coplanar && last != TsaiStages::kBasic;
   TsaiCalibration result;
   result.report = evaluate_calibration(result_camera, points, estimated, options.quality);
@@ -373,8 +370,10 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
 Problems TsaiCalibrationOptions::validate() const {
   Problems problems;
   if (max_iterations < 1) problems.push_back({"max_iterations", "must be at least 1"});
-  if (stages == TsaiStages::kCentrePrior && !(centre_prior_px > 0 && std::isfinite(centre_prior_px))) {
-    problems.push_back({"centre_prior_px", "the centre-prior stage needs a positive sigma in pixels"});
+  if (!(centre_prior_px >= 0) || !std::isfinite(centre_prior_px)) {
+    problems.push_back({"centre_prior_px", "must be a sigma in pixels, or 0 for none"});
+  } else if (centre_prior_px > 0 && stages != TsaiStages::kFull) {
+    problems.push_back({"centre_prior_px", "the centre's prior follows the full stage (stages = full)"});
   }
   append_problems(problems, "quality", quality.validate());
   return problems;

@@ -17,15 +17,6 @@ enum class TsaiStages {
   kBasic,     // Tsai's algorithm: the linear stage, then f, Tz and κ1
   kNoCentre,  // then every parameter but the image centre (sx too for 3D targets)
   kFull,      // then the image centre as well (Willson's *_fo programs)
-  // kFull, then again with a Gaussian prior of sigma TsaiCalibrationOptions::
-  // centre_prior_px holding the image centre near its start: the points place the centre
-  // where they determine it (little noise), the prior where they do not. One view of a
-  // board determines it poorly, and with it f: on the simulated board at 1 px noise and
-  // 45° tilt a free centre gives f within 4 %, a centre held 13 px off 0.7 %. Only for a
-  // lens whose centre is known to that sigma: Willson's camera has its centre 33 px
-  // (6 % of the width) from the middle, and a 1 % prior moves its f by 6 %. The report's
-  // uncertainties are the points' alone, without the prior.
-  kCentrePrior,
 };
 
 // Which side of a coplanar target's plane the camera may be on. Coplanar points cannot
@@ -42,7 +33,14 @@ struct TsaiCalibrationOptions {
   // minimises in the undistorted sensor plane, which avoids the cubic.
   TsaiCost cost = TsaiCost::kImagePixels;
   int max_iterations = 200;  // per Levenberg–Marquardt stage
-  // kCentrePrior: the prior's sigma of cx and cy in pixels about the start's centre.
+  // When positive (kFull only): the full stage again with a Gaussian prior of this sigma
+  // (px) holding the image centre near its start: the points place the centre where they
+  // determine it (little noise), the prior where they do not. One view of a board
+  // determines it poorly, and with it f: on the simulated board at 1 px noise and 45°
+  // tilt a free centre gives f within 4 %, a centre held 13 px off 0.7 %. Only for a lens
+  // whose centre is known to that sigma: Willson's camera has its centre 33 px (6 % of
+  // the width) from the middle, and a 5 px prior moves its f by 7 %. The report's
+  // uncertainties are the points' alone, without the prior.
   double centre_prior_px = 0;
   PlaneSide camera_side = PlaneSide::kAny;  // coplanar points only
   CalibrationQualityOptions quality;

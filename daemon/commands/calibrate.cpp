@@ -134,9 +134,8 @@ class CalibrateCommand : public Command {
                      stages_.c_str());
         return 2;
       }
-      tsai.stages = TsaiStages::kCentrePrior;
-      tsai.centre_prior_px = centre_prior_px_;
     }
+    tsai.centre_prior_px = centre_prior_px_;
     if (cost_ == "sensor") tsai.cost = TsaiCost::kUndistortedSensor;
     try {
       return image_.empty() ? run_points(tsai) : run_image(tsai);

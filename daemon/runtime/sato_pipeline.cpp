@@ -343,10 +343,7 @@ class SatoPipeline final : public MapPipeline {
     BoardCalibration result;
     try {
       BoardCalibrationOptions options;
-      if (viewport_.centre_prior_px > 0) {
-        options.tsai.stages = TsaiStages::kCentrePrior;
-        options.tsai.centre_prior_px = viewport_.centre_prior_px;
-      }
+      options.tsai.centre_prior_px = viewport_.centre_prior_px;
       result = calibrate_board_image(image, config_.board, initial, options);
     } catch (const Error& e) {
       throw Error(e.code(), source + ": board: " + e.what());

@@ -126,7 +126,6 @@ constexpr double kCentrePriorPx = 12.8;
 
 TsaiCalibrationOptions centre_prior_options() {
   TsaiCalibrationOptions options;
-  options.stages = TsaiStages::kCentrePrior;
   options.centre_prior_px = kCentrePriorPx;
   return options;
 }
@@ -164,15 +163,19 @@ TEST(TsaiCalibration, CentrePriorSteadiesFUnderNoise) {
   EXPECT_LT(prior_errors[kSeeds / 2] * kRequiredGain, free_errors[kSeeds / 2]);
 }
 
-TEST(TsaiCalibration, CentrePriorNeedsASigma) {
-  TsaiCalibrationOptions options;
-  options.stages = TsaiStages::kCentrePrior;
+TEST(TsaiCalibration, CentrePriorOnlyAfterTheFullStageWithAPositiveSigma) {
   const CalibrationPoints points = synthetic_points(truth_camera(45.0), board_layout(default_board()), 0.0, 1);
-  try {
-    calibrate_tsai(points, pixel_constants(), options);
-    FAIL() << "a centre prior without a sigma was accepted";
-  } catch (const Error& e) {
-    EXPECT_THAT(e.what(), HasSubstr("centre_prior_px"));
+  TsaiCalibrationOptions after_basic = centre_prior_options();
+  after_basic.stages = TsaiStages::kBasic;
+  TsaiCalibrationOptions negative;
+  negative.centre_prior_px = -1;
+  for (const TsaiCalibrationOptions& options : {after_basic, negative}) {
+    try {
+      calibrate_tsai(points, pixel_constants(), options);
+      ADD_FAILURE() << "a centre prior of " << options.centre_prior_px << " px was accepted";
+    } catch (const Error& e) {
+      EXPECT_THAT(e.what(), HasSubstr("centre_prior_px"));
+    }
   }
 }
 
