@@ -5,15 +5,35 @@
 #include "pipeline/response_recovery.h"
 
 namespace omnilux::bench {
+namespace {
+
+HdrOptions recovering() {
+  HdrOptions hdr;
+  hdr.response = ResponseMode::kRecover;
+  return hdr;
+}
+
+}  // namespace
+
+struct BracketMerger::Impl {
+  HdrMerger merger;
+};
+
+BracketMerger::BracketMerger(const std::vector<BracketFrame>& bracket)
+    : impl_(new Impl{HdrMerger(recover_response(bracket, recovering()), recovering())}) {}
+
+BracketMerger::~BracketMerger() = default;
+
+cv::Mat BracketMerger::merge(const std::vector<BracketFrame>& bracket) const {
+  return impl_->merger.merge(bracket).radiance;
+}
 
 RadianceMap map_from_brackets(const std::vector<BracketFrame>& c1, const FisheyeCamera& camera1,
                               const std::vector<BracketFrame>& c2, const FisheyeCamera& camera2,
                               const MapOptions& options) {
-  HdrOptions hdr;
-  hdr.response = ResponseMode::kRecover;
-  const ResponseCurve curve = recover_response(c1, hdr);
-  const FisheyeCapture fev1{merge_bracket(c1, curve, hdr).radiance, camera1};
-  const FisheyeCapture fev2{merge_bracket(c2, curve, hdr).radiance, camera2};
+  const BracketMerger merger(c1);
+  const FisheyeCapture fev1{merger.merge(c1), camera1};
+  const FisheyeCapture fev2{merger.merge(c2), camera2};
   return build_radiance_map(fev1, fev2, options, LensFalloff::sato1999());
 }
 

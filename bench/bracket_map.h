@@ -5,7 +5,10 @@
 // name a type ResponseCurve.
 #pragma once
 
+#include <memory>
 #include <vector>
+
+#include <opencv2/core/mat.hpp>
 
 #include "pipeline/fisheye_camera.h"
 #include "pipeline/hdr_bracket.h"
@@ -13,6 +16,21 @@
 #include "pipeline/radiance_map.h"
 
 namespace omnilux::bench {
+
+// Merges a fisheye's brackets as the daemon does: the response recovered once (from the
+// bracket given here), then one merger for every bracket of that camera.
+class BracketMerger {
+ public:
+  explicit BracketMerger(const std::vector<BracketFrame>& bracket);
+  ~BracketMerger();
+
+  // The merged radiance (CV_32FC3, B, G, R).
+  cv::Mat merge(const std::vector<BracketFrame>& bracket) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 RadianceMap map_from_brackets(const std::vector<BracketFrame>& c1, const FisheyeCamera& camera1,
                               const std::vector<BracketFrame>& c2, const FisheyeCamera& camera2,

@@ -1,7 +1,20 @@
 // `omnilux bench map`: the radiance-map build, timed per stage, with its accuracy against
-// the truth of a synthetic room (checkered walls, a ceiling lamp) or, with --scene, of a
-// simulated scene (its fisheye's ideal merged HDR captures at C1 and C2): match precision
-// and recall, lamp-corner error, room-size error and the irradiance on the table.
+// the truth of a synthetic room (checkered walls, a ceiling lamp; HDR images rendered
+// directly) or, with --scene, of a simulated scene: match precision and recall,
+// lamp-corner error, room-size error and the irradiance on the table.
+//
+// On a scene, "omnilux" is the daemon's rebuild from the fisheye's two shutter brackets
+// (8-bit frames through the simulated sensor): both merged with the response recovered
+// once, then the map; its first stage is the merge. "omnilux/ideal-hdr" builds from
+// the scene's ideal merged HDR images instead (the true radiance through the lens, with
+// 0.5 % noise): the map's own error, without the merge's. The merged radiance is in
+// the response's units: it is put in the scene's by one factor, the median ratio of
+// the ideal to the merged image over FEV1's valid pixels (the fisheye's photometric
+// calibration, which a lab does once).
+//
+// The table irradiance of the map and of the truth are the same converged sum
+// (render/reference_irradiance.h) over the map's radiance field (as the renderer sees
+// it) and over the scene's, so that a thin lamp's few directions do not alias.
 //
 // "omnilux" rebuilds with one RadianceMapBuilder (the lens tables kept, as the daemon
 // does); its peer "omnilux/uncached" is build_radiance_map, which computes them per build.
@@ -13,17 +26,23 @@
 #include <memory>
 #include <numbers>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
+#include "bench/bracket_map.h"
 #include "bench/stages.h"
 #include "config/scene_loader.h"
 #include "core/error.h"
 #include "pipeline/map_builder.h"
 #include "pipeline/map_synthetic.h"
+#include "render/light_integrator.h"
+#include "render/map_radiance_field.h"
+#include "render/reference_irradiance.h"
+#include "sim/sim_radiance_field.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux::bench {
@@ -32,27 +51,105 @@ namespace {
 // Two rays see the same surface point when their true hits are this close, relative to
 // the range: well above the subpixel localisation error, well below a checker cell.
 constexpr double kSamePointRel = 0.01;
-// Cosine-weighted directions per table point for the irradiance (a stratified grid).
-constexpr int kIrradianceSamplesPerSide = 48;
 constexpr double kNoise = 0.005;  // relative, per pixel: a well-exposed merged bracket
-// Truth rays leave the table top this far above it, so that they do not hit it.
-constexpr double kTableOffsetM = 1e-4;
-// Table points of the irradiance error, offsets from the table's centre (metres).
-const std::vector<Eigen::Vector3d> kTableOffsets = {{0, 0, 0}, {0.3, 0.2, 0}, {-0.3, -0.2, 0}, {0.2, -0.3, 0}};
+// Table points of the irradiance error: a grid of offsets from the table's centre
+// (metres), inside the lab's 1.6 × 0.9 m top.
+const std::vector<double> kTableOffsetsX = {-0.5, 0.0, 0.5};
+const std::vector<double> kTableOffsetsY = {-0.3, 0.0, 0.3};
+// A table point with something this close straight above it is under a real object on
+// the table (a box, a book), which the fisheye looking up cannot see: not used.
+constexpr double kTableClearanceM = 0.5;
 
-double luminance(const Eigen::Vector3f& rgb) { return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]; }
-double luminance(const cv::Vec3f& bgr) { return 0.0722 * bgr[0] + 0.7152 * bgr[1] + 0.2126 * bgr[2]; }
+double luminance(const Eigen::Vector3d& rgb) { return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]; }
+
+// The synthetic room as a radiance field: its analytic hit and radiance.
+class SyntheticRoomField : public RadianceField {
+ public:
+  explicit SyntheticRoomField(std::shared_ptr<const SyntheticRoom> room) : room_(std::move(room)) {}
+
+  void intersect(std::span<const Ray> rays, std::span<FieldHit> hits) const override {
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      const double t = room_->hit_distance(rays[i]);
+      FieldHit& h = hits[i];
+      h = FieldHit{};
+      h.direction = rays[i].direction.cast<float>();
+      if (!std::isfinite(t)) {
+        h.point = (rays[i].origin + rays[i].direction).cast<float>();
+        continue;
+      }
+      h.distance = static_cast<float>(t);
+      h.point = rays[i].at(t).cast<float>();
+      h.primitive = 0;
+    }
+  }
+  void radiance(std::span<const FieldHit> hits, std::span<Eigen::Vector3f> radiance) const override {
+    for (std::size_t i = 0; i < hits.size(); ++i) {
+      if (hits[i].distant()) {
+        radiance[i].setZero();
+        continue;
+      }
+      // The hit is in float; the room tells its faces apart to 1e-9 m: snap it back onto
+      // the nearest face.
+      Eigen::Vector3d p = hits[i].point.cast<double>();
+      int axis = 0;
+      double face = 0, best = std::numeric_limits<double>::infinity();
+      for (int a = 0; a < 3; ++a) {
+        for (double f : {room_->min_m[a], room_->max_m[a]}) {
+          if (std::abs(p[a] - f) < best) best = std::abs(p[a] - f), axis = a, face = f;
+        }
+      }
+      p[axis] = face;
+      const cv::Vec3f bgr = room_->radiance_at(p);
+      radiance[i] = Eigen::Vector3f(bgr[2], bgr[1], bgr[0]);
+    }
+  }
+
+ private:
+  std::shared_ptr<const SyntheticRoom> room_;
+};
+
+// A field that keeps alive what it refers to.
+template <class Field, class Owner>
+class OwningField : public Field {
+ public:
+  OwningField(std::shared_ptr<const Owner> owner, const Owner& referred) : Field(referred), owner_(std::move(owner)) {}
+
+ private:
+  std::shared_ptr<const Owner> owner_;
+};
 
 // What a map is built from at one image size, and the truth it is measured against.
 struct BenchCase {
   std::string scene;
   std::optional<FisheyeCapture> c1, c2;
   std::function<Eigen::Vector3d(const Ray&)> hit;    // the true surface point along a ray (NaN: none)
-  std::function<double(const Ray&)> luminance;       // the true luminance arriving along a ray
+  std::shared_ptr<const RadianceField> field;        // the true light
   std::vector<Eigen::Vector3d> lamp_corners;         // those both cameras see within θ_max
   Eigen::Vector3d room_min, room_max;                // the room's box (floor corner, ceiling corner)
-  std::vector<Eigen::Vector3d> table_points;         // on the table top, facing up
+  std::vector<Eigen::Vector3d> table_points;         // on the table top, facing up, nothing right above
+  std::vector<double> table_luminance;               // the true irradiance there (luminance)
+  // A scene's: the fisheye's brackets at C1 and C2, their merger, and the factor from
+  // the merged radiance to the scene's units.
+  std::vector<BracketFrame> bracket1, bracket2;
+  std::shared_ptr<const BracketMerger> merger;
+  double merged_scale = 1;
 };
+
+// The table points of the grid about `centre` that have nothing close above, and the
+// truth's irradiance at each.
+void add_table_points(BenchCase& c, const Eigen::Vector3d& centre) {
+  for (double x : kTableOffsetsX) {
+    for (double y : kTableOffsetsY) {
+      const Eigen::Vector3d p = centre + Eigen::Vector3d(x, y, 0);
+      const Eigen::Vector3d above = c.hit(Ray{p + kRayOffsetM * Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitZ()});
+      if (above.allFinite() && above.z() - p.z() < kTableClearanceM) continue;
+      const double e = luminance(reference_irradiance(*c.field, p, Eigen::Vector3d::UnitZ()));
+      if (!(e > 0)) continue;  // no light to be relative to
+      c.table_points.push_back(p);
+      c.table_luminance.push_back(e);
+    }
+  }
+}
 
 BenchCase synthetic_case(const SyntheticRoom& room, int size, const LensFalloff& falloff) {
   auto r = std::make_shared<SyntheticRoom>(room);
@@ -64,11 +161,11 @@ BenchCase synthetic_case(const SyntheticRoom& room, int size, const LensFalloff&
   c.c1 = FisheyeCapture{r->render(cam1, falloff, kNoise, 1), cam1};
   c.c2 = FisheyeCapture{r->render(cam2, falloff, kNoise, 2), cam2};
   c.hit = [r](const Ray& ray) { return ray.at(r->hit_distance(ray)); };
-  c.luminance = [r](const Ray& ray) { return luminance(r->radiance_at(ray.at(r->hit_distance(ray)))); };
+  c.field = std::make_shared<SyntheticRoomField>(r);
   c.lamp_corners = r->lamp_corners();
   c.room_min = r->min_m;
   c.room_max = r->max_m;
-  for (const auto& o : kTableOffsets) c.table_points.push_back(o);
+  add_table_points(c, Eigen::Vector3d::Zero());
   return c;
 }
 
@@ -82,6 +179,23 @@ cv::Mat sim_capture(const SimRig& rig, const std::string& tag, std::uint64_t see
   rng.fill(noise, cv::RNG::NORMAL, cv::Scalar::all(1.0), cv::Scalar::all(kNoise));
   const cv::Mat image = rig.fisheye_radiance(tag).mul(factor).mul(noise);
   return cv::max(image, 0.0);
+}
+
+// The median ratio of `ideal` to `merged` (green) over the pixels within θ_max where
+// both are positive.
+double merged_scale(const cv::Mat& merged, const cv::Mat& ideal, const FisheyeCamera& camera, double theta_max_rad) {
+  std::vector<double> ratio;
+  for (int y = 0; y < merged.rows; ++y) {
+    for (int x = 0; x < merged.cols; ++x) {
+      const auto theta = camera.theta_of_pixel(Eigen::Vector2d(x, y));
+      if (!theta || *theta > theta_max_rad) continue;
+      const float m = merged.at<cv::Vec3f>(y, x)[1], i = ideal.at<cv::Vec3f>(y, x)[1];
+      if (m > 0 && i > 0) ratio.push_back(i / m);
+    }
+  }
+  if (ratio.empty()) throw Error(ErrorCode::kInvalidInput, "bench map: the merged FEV1 has no valid pixel");
+  std::nth_element(ratio.begin(), ratio.begin() + static_cast<std::ptrdiff_t>(ratio.size() / 2), ratio.end());
+  return ratio[ratio.size() / 2];
 }
 
 // The scene with its fisheye at `size` × `size` pixels (the same field of view).
@@ -101,9 +215,16 @@ BenchCase sim_case(const SceneOptions& options, int size, double theta_max_rad) 
     const RayHit h = scene->geometry().intersect(TraceRay::from(ray));
     return h.hit() ? ray.at(h.t) : Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   };
-  c.luminance = [scene](const Ray& ray) {
-    return luminance(scene->trace(TraceRay::from(ray, kTableOffsetM), false));
-  };
+  c.field = std::make_shared<OwningField<SimRadianceField, SimScene>>(scene, *scene);
+  const FisheyeSimOptions& f = rig->options().fisheye;
+  for (std::size_t k = 0; k < f.exposures_us.size(); ++k) {
+    for (auto [tag, bracket] : {std::pair{"C1", &c.bracket1}, std::pair{"C2", &c.bracket2}}) {
+      bracket->push_back({rig->fisheye_frame(tag, k, {f.exposures_us[k], f.gain}, PixelFormat::kBgr8),
+                          f.exposures_us[k], std::string(tag) + "/" + std::to_string(k)});
+    }
+  }
+  c.merger = std::make_shared<const BracketMerger>(c.bracket1);
+  c.merged_scale = merged_scale(c.merger->merge(c.bracket1), c.c1->hdr, cam1, theta_max_rad);
   const auto seen = [&](const FisheyeCamera& cam, const Eigen::Vector3d& p) {
     const auto px = cam.project_world(p);
     const auto theta = px ? cam.theta_of_pixel(*px) : std::nullopt;
@@ -119,55 +240,22 @@ BenchCase sim_case(const SceneOptions& options, int size, double theta_max_rad) 
   c.room_min = Eigen::Vector3d(room.min_m[0], room.min_m[1], room.min_m[2]);
   c.room_max = c.room_min + Eigen::Vector3d(room.size_m[0], room.size_m[1], room.size_m[2]);
   const TableOptions& table = scene->options().table;
-  for (const auto& o : kTableOffsets) c.table_points.push_back(Eigen::Vector3d(table.center_m[0], table.center_m[1], 0) + o);
+  add_table_points(c, Eigen::Vector3d(table.center_m[0], table.center_m[1], 0));
   return c;
 }
 
-// Möller–Trumbore over every triangle: the nearest hit distance, or infinity.
-double mesh_hit(const RadianceMap& map, const Ray& ray) {
-  double best = std::numeric_limits<double>::infinity();
-  for (const auto& t : map.triangles) {
-    const Eigen::Vector3d& a = map.vertices[t[0]];
-    const Eigen::Vector3d e1 = map.vertices[t[1]] - a, e2 = map.vertices[t[2]] - a;
-    const Eigen::Vector3d p = ray.direction.cross(e2);
-    const double det = e1.dot(p);
-    constexpr double kParallel = 1e-12;  // ray in the triangle's plane
-    if (std::abs(det) < kParallel) continue;
-    const Eigen::Vector3d s = ray.origin - a;
-    const double u = s.dot(p) / det;
-    if (u < 0 || u > 1) continue;
-    const Eigen::Vector3d q = s.cross(e1);
-    const double v = ray.direction.dot(q) / det;
-    if (v < 0 || u + v > 1) continue;
-    const double d = e2.dot(q) / det;
-    if (d > 1e-9 && d < best) best = d;
-  }
-  return best;
-}
-
-// Mean relative error of the irradiance on the table (facing up) at a few points: the
-// map (mesh hit → its texture, a miss → the distant environment) against the truth.
-double table_irradiance_rel(const RadianceMap& map, const BenchCase& truth) {
+// Mean relative error of the irradiance on the table (facing up): the map's field (as
+// the renderer traces it, its radiance times `scale`) against the truth's, the same
+// converged sum.
+double table_irradiance_rel(const RadianceMap& map, const BenchCase& truth, double scale) {
+  const MapRadianceField field(map);
   double sum_rel = 0;
-  for (const auto& p : truth.table_points) {
-    double e_map = 0, e_true = 0;
-    const int n = kIrradianceSamplesPerSide;
-    for (int i = 0; i < n; ++i) {
-      for (int j = 0; j < n; ++j) {
-        // Cosine-weighted (Malley): a uniform disc sample lifted to the hemisphere.
-        const double u1 = (i + 0.5) / n, u2 = (j + 0.5) / n;
-        const double r = std::sqrt(u1), phi = 2 * std::numbers::pi * u2;
-        const Eigen::Vector3d d(r * std::cos(phi), r * std::sin(phi), std::sqrt(std::max(0.0, 1 - u1)));
-        const Ray ray{p, d};
-        e_true += truth.luminance(ray);
-        const double t = mesh_hit(map, ray);
-        const auto l = std::isfinite(t) ? map.radiance_at(ray.at(t)) : map.environment_radiance(d);
-        if (l) e_map += luminance(*l);
-      }
-    }
-    sum_rel += e_true > 0 ? std::abs(e_map - e_true) / e_true : 0;
+  for (std::size_t i = 0; i < truth.table_points.size(); ++i) {
+    const double e_map = scale * luminance(reference_irradiance(field, truth.table_points[i], Eigen::Vector3d::UnitZ()));
+    sum_rel += std::abs(e_map - truth.table_luminance[i]) / truth.table_luminance[i];
   }
-  return sum_rel / static_cast<double>(truth.table_points.size());
+  return truth.table_points.empty() ? std::numeric_limits<double>::quiet_NaN()
+                                    : sum_rel / static_cast<double>(truth.table_points.size());
 }
 
 // Worst relative error of the room's width, depth and ceiling height above C1, each wall
@@ -206,7 +294,7 @@ double room_size_rel(const RadianceMap& map, const BenchCase& truth, const Eigen
 }
 
 // The accuracy figures of one map against its case's truth.
-nlohmann::json accuracy(const RadianceMap& map, const MapBuildTrace& trace, const BenchCase& truth) {
+nlohmann::json accuracy(const RadianceMap& map, const MapBuildTrace& trace, const BenchCase& truth, double scale) {
   const FisheyeCamera& cam1 = truth.c1->camera;
   const FisheyeCamera& cam2 = truth.c2->camera;
   const Eigen::Vector3d c1 = cam1.pose().position_m;
@@ -270,7 +358,8 @@ nlohmann::json accuracy(const RadianceMap& map, const MapBuildTrace& trace, cons
           {"lamp_corner_px", truth.lamp_corners.empty() ? nan : corner_px},
           {"lamp_corners_matched", corners_matched},
           {"room_size_rel", room_size_rel(map, truth, c1)},
-          {"table_irradiance_rel", table_irradiance_rel(map, truth)},
+          {"table_irradiance_rel", table_irradiance_rel(map, truth, scale)},
+          {"table_points", truth.table_points.size()},
           {"points", s.points},
           {"features_fev1", s.features_fev1},
           {"mean_confidence", s.mean_confidence}};
@@ -305,22 +394,48 @@ Report run_map_bench(const Options& options) {
     for (int count : counts) {
       MapOptions mo;
       mo.feature_count = count;
+      mo.ground_height_m = truth.room_min.z();  // the floor, as the daemon's config gives it
       const nlohmann::json params = {{"image_px", size}, {"feature_count", count}, {"scene", truth.scene}};
+      using StageRuns = std::vector<std::vector<std::pair<std::string, double>>>;
+      // The captures "omnilux" builds from: merged from the brackets each run, or the ideal.
+      FisheyeCapture fev1 = *truth.c1, fev2 = *truth.c2;
+      // Starts a run's stage times with the merge's.
+      const auto merge = [&](StageRuns& runs) {
+        runs.emplace_back();
+        if (!truth.merger) return;
+        const auto start = std::chrono::steady_clock::now();
+        fev1.hdr = truth.merger->merge(truth.bracket1);
+        fev2.hdr = truth.merger->merge(truth.bracket2);
+        runs.back().emplace_back("merge", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+      };
+      const auto add_stages = [](StageRuns& runs, const RadianceMap& built) {
+        runs.back().insert(runs.back().end(), built.stats.stage_ms.begin(), built.stats.stage_ms.end());
+      };
+
       RadianceMap map;
       MapBuildTrace trace;
-      std::vector<std::vector<std::pair<std::string, double>>> stage_runs;
+      StageRuns stage_runs;
       const Timing timing = time_runs(repeats, [&] {
-        map = builder.build(*truth.c1, *truth.c2, mo, &trace);
-        stage_runs.push_back(map.stats.stage_ms);
+        merge(stage_runs);
+        map = builder.build(fev1, fev2, mo, &trace);
+        add_stages(stage_runs, map);
       });
-      report.add({"omnilux", params, timing.median_ms, accuracy(map, trace, truth)});
+      report.add({"omnilux", params, timing.median_ms, accuracy(map, trace, truth, truth.merger ? truth.merged_scale : 1)});
       add_stage_rows(report, "omnilux", params, stage_runs);
 
+      if (truth.merger) {
+        RadianceMap ideal;
+        MapBuildTrace ideal_trace;
+        const Timing ideal_timing = time_runs(repeats, [&] { ideal = builder.build(*truth.c1, *truth.c2, mo, &ideal_trace); });
+        report.add({"omnilux/ideal-hdr", params, ideal_timing.median_ms, accuracy(ideal, ideal_trace, truth, 1)});
+      }
+
       RadianceMap uncached;
-      std::vector<std::vector<std::pair<std::string, double>>> uncached_runs;
+      StageRuns uncached_runs;
       const Timing uncached_timing = time_runs(repeats, [&] {
-        uncached = build_radiance_map(*truth.c1, *truth.c2, mo, falloff);
-        uncached_runs.push_back(uncached.stats.stage_ms);
+        merge(uncached_runs);
+        uncached = build_radiance_map(fev1, fev2, mo, falloff);
+        add_stages(uncached_runs, uncached);
       });
       report.add({"omnilux/uncached", params, uncached_timing.median_ms, nlohmann::json::object()});
       add_stage_rows(report, "omnilux/uncached", params, uncached_runs);

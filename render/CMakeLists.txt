@@ -17,6 +17,7 @@ omnilux_library(render
     photometric_link.cpp
     probe.cpp
     radiance_field.cpp
+    reference_irradiance.cpp
     render_options.cpp
     response_lut.cpp
     spherical_harmonics.cpp

@@ -7,6 +7,7 @@ omnilux_test(omnilux_render_tests
     geodesic_dome_test.cpp
     light_integrator_test.cpp
     object_mesh_test.cpp
+    reference_irradiance_test.cpp
     spherical_harmonics_test.cpp
     table_patch_test.cpp
     torrance_sparrow_test.cpp

@@ -10,6 +10,7 @@
 
 #include "render/light_integrator.h"
 #include "render/object_mesh.h"
+#include "render/reference_irradiance.h"
 #include "sim/random.h"
 #include "sim/sim_radiance_field.h"
 #include "sim/truth_lighting.h"
@@ -172,6 +173,26 @@ TEST(TruthLighting, MatteTopReflectsKdOverPiTimesE) {
   // 1e-3 rad of +z: a cos change of 1e-6).
   constexpr double kAreaSamplingRel = 1e-3;
   EXPECT_NEAR(truth.shade(*hit, Eigen::Vector3d::UnitZ()).x(), expected, kAreaSamplingRel * expected);
+}
+
+TEST(TruthLighting, AgreesWithTheReferenceSumOverTheLab) {
+  // Two converged estimates of the lab table's irradiance by different means: the
+  // truth's emitters by their area plus a dome of the reflected light, and the
+  // reference sum over the whole field (render/reference_irradiance.h), which the map's
+  // benchmark measures the map with.
+  const SimScene scene(testing::tiny_lab());
+  const SimRadianceField field(scene);
+  const ObjectScene none({});
+  const TruthLighting truth(scene, none);
+  const Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0, 0.15, 0), Eigen::Vector3d(-0.5, -0.15, 0), Eigen::Vector3d(0.5, 0.45, 0)}) {
+    const Eigen::Vector3d expected = truth.table_irradiance(p, n);
+    const Eigen::Vector3d e = reference_irradiance(field, p, n);
+    // Measured within 0.1 % of E; the margin is for the jitter of the strips' edges
+    // and the two ways of cutting the walls (a dome of nodes, a square of cells).
+    constexpr double kTwoEstimatesRel = 0.005;
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(e[c], expected[c], kTwoEstimatesRel * expected[c]) << p.transpose();
+  }
 }
 
 TEST(TruthLighting, RejectsOptionsOutOfRange) {
