@@ -27,6 +27,7 @@ omnilux_library(pipeline
     response_curve.cpp
     response_recovery.cpp
     stereo.cpp
+    strip_lamp.cpp
     synthetic_board.cpp
     tsai_calibration.cpp
     tsai_camera.cpp

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "pipeline/strip_lamp.h"
 
 namespace omnilux {
 namespace {
@@ -31,6 +32,9 @@ constexpr int kBlobCornerMinAreaPx = 40;
 constexpr double kBlobPolygonEpsilonRel = 0.04;
 constexpr int kBlobMaxCorners = 8;
 constexpr int kPatchHalf = kPatchSide / 2;
+// Corners are not looked for within this many pixels of a strip lamp: its edge is in
+// their structure tensor's window up to a block away, its halo a little beyond.
+constexpr int kStripClearancePx = kCornerBlockSize;
 // A patch whose log-luminance varies less than this (norm over the patch) is flat.
 constexpr double kFlatPatchNorm = 1e-6;
 
@@ -149,6 +153,11 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
   const cv::Size subpix_window(kSubPixHalfWindow, kSubPixHalfWindow);
 
   std::vector<Feature> features;
+  // The strip lamps' pixels: no corner of the log-radiance is looked for on or next to
+  // them. A strip's outline has no corner but its ends (measured above), and its edges'
+  // pixel steps make corners all along it, in a row along the baseline when the lamps
+  // run along it, where each matches many.
+  cv::Mat strips(radiance.size(), CV_8U, cv::Scalar(0));
   // Bright blobs: connected regions well above the median luminance.
   if (median > 0) {
     cv::Mat bright = (y > median * kBrightBlobContrast) & inner;
@@ -179,6 +188,19 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
     }
     for (const auto& contour : contours) {
       if (cv::contourArea(contour) < kBlobCornerMinAreaPx) continue;
+      const int label = labels.at<int>(contour.front());
+      const cv::Rect box(stats.at<int>(label, cv::CC_STAT_LEFT), stats.at<int>(label, cv::CC_STAT_TOP),
+                         stats.at<int>(label, cv::CC_STAT_WIDTH), stats.at<int>(label, cv::CC_STAT_HEIGHT));
+      const StripCorners strip = strip_lamp_corners(y, labels, inner, label, box, contour);
+      if (strip.strip) {
+        for (const auto& c : strip.corners) {
+          Feature f{c, FeatureKind::kBlobCorner};
+          describe(log_y, f);
+          features.push_back(f);
+        }
+        cv::Mat(labels(box) == label).copyTo(strips(box), labels(box) == label);
+        continue;
+      }
       std::vector<cv::Point> polygon;
       cv::approxPolyDP(contour, polygon, kBlobPolygonEpsilonRel * cv::arcLength(contour, true), true);
       if (polygon.size() < 3 || static_cast<int>(polygon.size()) > kBlobMaxCorners) continue;
@@ -197,9 +219,17 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
   }
 
   // Tomasi–Kanade corners of the log-radiance.
+  // A new image: `inner` may be the caller's search mask, kept across calls.
+  cv::Mat corner_mask;
+  if (cv::countNonZero(strips) > 0) {
+    cv::dilate(strips, strips, cv::getStructuringElement(cv::MORPH_RECT, {2 * kStripClearancePx + 1, 2 * kStripClearancePx + 1}));
+    cv::bitwise_and(inner, ~strips, corner_mask);
+  } else {
+    corner_mask = inner;
+  }
   std::vector<cv::Point2f> corners;
   cv::goodFeaturesToTrack(log_y, corners, options.feature_count, options.feature_quality,
-                          options.feature_min_distance_px, inner, kCornerBlockSize, false);
+                          options.feature_min_distance_px, corner_mask, kCornerBlockSize, false);
   if (!corners.empty()) cv::cornerSubPix(log_y, corners, subpix_window, {-1, -1}, subpix);
   const double min_d2 = options.feature_min_distance_px * options.feature_min_distance_px;
   const std::size_t blob_count = features.size();

@@ -1,6 +1,8 @@
 // Features of an HDR fisheye image (the paper's Section III-A): Tomasi–Kanade corners
 // of its log-radiance, refined to subpixel, plus the centroids and corners of bright
-// blobs (lamps, windows), the direct light sources that matter most.
+// blobs (lamps, windows), the direct light sources that matter most. A thin blob (a tube
+// lamp) has its ends' corners fitted (pipeline/strip_lamp.h) and no plain corner on or
+// next to it; a wider one the corners of its outline's polygon.
 #pragma once
 
 #include <array>

@@ -2,6 +2,7 @@ omnilux_test(omnilux_pipeline_tests
   SOURCES
     board_detection_test.cpp
     delaunay_test.cpp
+    features_test.cpp
     fisheye_camera_test.cpp
     hdr_bracket_planner_test.cpp
     hdr_bracket_test.cpp

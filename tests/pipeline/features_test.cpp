@@ -1,0 +1,136 @@
+// Features of HDR fisheye images: the corners of strip lamps (pipeline/strip_lamp.h)
+// against the true corners of rendered strips, at orientations, widths, skews and phases
+// on the pixel grid; no plain corner along a strip; panel lamps keep their outline's
+// corners.
+#include "pipeline/features.h"
+
+#include <array>
+#include <cmath>
+#include <numbers>
+
+#include <Eigen/Dense>
+#include <gtest/gtest.h>
+
+#include "pipeline/strip_lamp.h"
+
+namespace omnilux {
+namespace {
+
+constexpr float kWall = 1.0f;
+constexpr float kLamp = 1000.0f;
+// Sub-samples per pixel side of the test renderer: coverage in steps of 1/256.
+constexpr int kSupersample = 16;
+
+// A strip of half-length `half_length` along angle `angle` and half-width `half_width`,
+// centred at `centre`, whose ends are skewed by `skew` (the end edge runs along
+// v + skew·u): its four corners, and an image of it over a uniform wall.
+struct Strip {
+  std::array<Eigen::Vector2d, 4> corners;
+  cv::Mat image;  // CV_32FC3
+};
+
+Strip render_strip(const Eigen::Vector2d& centre, double half_length, double half_width, double angle, double skew,
+                   int size) {
+  const Eigen::Vector2d u(std::cos(angle), std::sin(angle)), v(-u.y(), u.x());
+  const Eigen::Vector2d e = v + skew * u;
+  Eigen::Matrix2d frame;
+  frame << u, e;
+  const Eigen::Matrix2d to_frame = frame.inverse();
+  Strip s;
+  s.corners = {centre + half_length * u - half_width * e, centre + half_length * u + half_width * e,
+               centre - half_length * u - half_width * e, centre - half_length * u + half_width * e};
+  s.image = cv::Mat(size, size, CV_32FC3, cv::Scalar::all(kWall));
+  const double reach = half_length + 2 * half_width + 2;
+  for (int y = 0; y < size; ++y) {
+    for (int x = 0; x < size; ++x) {
+      if ((Eigen::Vector2d(x, y) - centre).norm() > reach) continue;
+      int inside = 0;
+      for (int i = 0; i < kSupersample; ++i) {
+        for (int j = 0; j < kSupersample; ++j) {
+          const Eigen::Vector2d p(x - 0.5 + (j + 0.5) / kSupersample, y - 0.5 + (i + 0.5) / kSupersample);
+          const Eigen::Vector2d st = to_frame * (p - centre);
+          inside += std::abs(st.x()) <= half_length && std::abs(st.y()) <= half_width;
+        }
+      }
+      const float value = kWall + (kLamp - kWall) * static_cast<float>(inside) / (kSupersample * kSupersample);
+      s.image.at<cv::Vec3f>(y, x) = cv::Vec3f(value, value, value);
+    }
+  }
+  return s;
+}
+
+std::vector<Feature> of_kind(const std::vector<Feature>& features, FeatureKind kind) {
+  std::vector<Feature> out;
+  for (const auto& f : features) {
+    if (f.kind == kind) out.push_back(f);
+  }
+  return out;
+}
+
+double nearest(const std::vector<Feature>& features, const Eigen::Vector2d& p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& f : features) best = std::min(best, (f.pixel - p).norm());
+  return best;
+}
+
+TEST(StripLamp, CornersAreSubpixelAtAnyOrientationWidthAndPhase) {
+  // The lab's tubes are 2–4 px wide in a 1024² fisheye; ends sheared by the lens.
+  const MapOptions options;
+  for (double angle : {0.0, 0.1, 0.785, 1.2, 2.9}) {
+    for (double width : {2.2, 3.7, 6.0}) {
+      for (double skew : {0.0, 0.15}) {
+        const Eigen::Vector2d centre(100.3 + 0.37 * angle, 99.8 - 0.21 * width);
+        const Strip strip = render_strip(centre, 60, width / 2, angle, skew, 200);
+        const std::vector<Feature> corners = of_kind(detect_features(strip.image, cv::Mat(), options), FeatureKind::kBlobCorner);
+        ASSERT_EQ(corners.size(), 4u) << angle << " " << width << " " << skew;
+        for (const auto& c : strip.corners) {
+          // The fit is exact on exact coverage; the renderer's 1/256 steps of it leave
+          // ~0.03 px (the half-height crossings the fit replaced were off by 0.1–0.4 px).
+          constexpr double kCornerPx = 0.06;
+          EXPECT_LT(nearest(corners, c), kCornerPx) << angle << " " << width << " " << skew;
+        }
+      }
+    }
+  }
+}
+
+TEST(StripLamp, NoPlainCornerAlongAStrip) {
+  // The strip's outline steps from pixel to pixel at a shallow angle: corners of its
+  // log-radiance all along it, which would match one another along a baseline.
+  const Strip strip = render_strip({100.4, 100.2}, 70, 1.8, 0.05, 0.0, 200);
+  const std::vector<Feature> features = detect_features(strip.image, cv::Mat(), MapOptions{});
+  const Eigen::Vector2d u(std::cos(0.05), std::sin(0.05));
+  for (const auto& f : of_kind(features, FeatureKind::kCorner)) {
+    const Eigen::Vector2d d = f.pixel - Eigen::Vector2d(100.4, 100.2);
+    const double along = std::abs(d.dot(u)), across = std::abs(d.x() * u.y() - d.y() * u.x());
+    // Outside the strip dilated by the corner window (5 px) everywhere.
+    constexpr double kClearPx = 5.0;
+    EXPECT_TRUE(along > 70 + kClearPx || across > 1.8 + kClearPx) << f.pixel.transpose();
+  }
+  EXPECT_EQ(of_kind(features, FeatureKind::kBlobCorner).size(), 4u);
+}
+
+TEST(StripLamp, AnEndCutByTheMaskGivesNoCorners) {
+  const Strip strip = render_strip({100.4, 100.2}, 60, 1.8, 0.3, 0.0, 200);
+  // The mask hides everything right of x = 140: the strip's right end is cut.
+  cv::Mat mask(strip.image.size(), CV_8U, cv::Scalar(255));
+  mask.colRange(140, mask.cols).setTo(0);
+  const std::vector<Feature> corners = of_kind(detect_features(strip.image, mask, MapOptions{}), FeatureKind::kBlobCorner);
+  ASSERT_EQ(corners.size(), 2u);
+  constexpr double kCornerPx = 0.06;  // as above
+  EXPECT_LT(nearest(corners, strip.corners[2]), kCornerPx);
+  EXPECT_LT(nearest(corners, strip.corners[3]), kCornerPx);
+}
+
+TEST(StripLamp, APanelLampIsNoStrip) {
+  // 40 × 24 px: its outline's polygon has four corners well apart.
+  const Strip panel = render_strip({100.3, 100.6}, 20, 12, 0.2, 0.0, 200);
+  const std::vector<Feature> corners = of_kind(detect_features(panel.image, cv::Mat(), MapOptions{}), FeatureKind::kBlobCorner);
+  ASSERT_EQ(corners.size(), 4u);
+  // cornerSubPix on the outline: within half a pixel.
+  constexpr double kPolygonCornerPx = 0.5;
+  for (const auto& c : panel.corners) EXPECT_LT(nearest(corners, c), kPolygonCornerPx);
+}
+
+}  // namespace
+}  // namespace omnilux
