@@ -33,6 +33,12 @@ struct Candidate {
 // parallel, would win the nearest-pixel rule and put the lamp far beyond the room.
 bool kinds_compatible(FeatureKind a, FeatureKind b) { return a == b; }
 
+// How unlike two features look: their patches' correlation distance plus their
+// brightness difference (log).
+double dissimilarity(const Feature& a, const Feature& b) {
+  return (1.0 - patch_ncc(a, b)) + std::abs(a.log_radiance - b.log_radiance);
+}
+
 // Index into `c` of the smallest score, if it is decisive against the runner-up.
 template <class Score>
 std::optional<std::size_t> decisive_min(const std::vector<Candidate>& c, Score score) {
@@ -97,7 +103,6 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
 
   // Candidates within the angular tolerance, in front of both cameras.
   std::vector<std::vector<Candidate>> cand1(f1.size());
-  std::vector<std::vector<int>> cand2(f2.size());  // FEV1 indices per FEV2 feature
   std::vector<char> behind1(f1.size(), 0);
   for (std::size_t i = 0; i < f1.size(); ++i) {
     if (!rays1[i]) continue;
@@ -129,7 +134,6 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
       }
       if (patch_ncc(f1[i], f2[j]) < kMinPatchNcc) continue;
       cand1[i].push_back({static_cast<int>(j), residual, ca});
-      cand2[j].push_back(static_cast<int>(i));
     }
   }
   for (const auto& c : cand1) stats.candidate_pairs += static_cast<int>(c.size());
@@ -159,15 +163,18 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
       if (behind1[i]) ++stats.rejected_behind;
       continue;
     }
-    if (c.size() == 1 && cand2[c[0].j].size() == 1) {
+    // The only candidate is the choice; when another feature chose the same FEV2
+    // feature, the most alike of them keeps it below. (A strip lamp's row runs along the
+    // baseline, so every corner of it meets every other's ray at some depth; the one the
+    // patches allow is then the only candidate of its feature, but not the only feature
+    // of that candidate, and its ray need not be the candidate's closest.)
+    if (c.size() == 1) {
       choice[i] = Choice{c[0], MatchRule::kUnique};
       continue;
     }
-    if (c.size() > 1) {
-      if (auto k = decisive_min(c, [&](const Candidate& x) { return (f2[x.j].pixel - f1[i].pixel).norm(); })) {
-        choice[i] = Choice{c[*k], MatchRule::kNearestPixel};
-        continue;
-      }
+    if (auto k = decisive_min(c, [&](const Candidate& x) { return (f2[x.j].pixel - f1[i].pixel).norm(); })) {
+      choice[i] = Choice{c[*k], MatchRule::kNearestPixel};
+      continue;
     }
     // Mutual best: i's closest ray is j and j's closest ray is i.
     const auto best = std::min_element(c.begin(), c.end(), [](const Candidate& a, const Candidate& b) {
@@ -177,24 +184,26 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
       choice[i] = Choice{*best, MatchRule::kMutualBest};
       continue;
     }
-    if (c.size() > 1) {
-      // Dissimilarity: the patches' correlation distance plus their brightness difference.
-      if (auto k = decisive_min(c, [&](const Candidate& x) {
-            return (1.0 - patch_ncc(f1[i], f2[x.j])) + std::abs(f2[x.j].log_radiance - f1[i].log_radiance);
-          })) {
-        choice[i] = Choice{c[*k], MatchRule::kRadiance};
-        continue;
-      }
+    if (auto k = decisive_min(c, [&](const Candidate& x) { return dissimilarity(f1[i], f2[x.j]); })) {
+      choice[i] = Choice{c[*k], MatchRule::kRadiance};
+      continue;
     }
     ++stats.rejected_ambiguous;
   }
 
-  // One FEV1 feature per FEV2 feature: the closest ray keeps it.
+  // One FEV1 feature per FEV2 feature: the most alike keeps it, by the patches'
+  // correlation distance, the brightness difference and the rays' residual against the
+  // tolerance. (Not by the residual alone: features in one plane with the baseline, a
+  // lamp row along it, all meet each other's rays.)
+  const auto owner_score = [&](std::size_t i) {
+    const Candidate& c = choice[i]->c;
+    return dissimilarity(f1[i], f2[c.j]) + c.residual_rad / tol;
+  };
   std::vector<int> owner(f2.size(), -1);
   for (std::size_t i = 0; i < f1.size(); ++i) {
     if (!choice[i]) continue;
     int& o = owner[choice[i]->c.j];
-    if (o < 0 || choice[i]->c.residual_rad < choice[o]->c.residual_rad) o = static_cast<int>(i);
+    if (o < 0 || owner_score(i) < owner_score(static_cast<std::size_t>(o))) o = static_cast<int>(i);
   }
 
   std::vector<StereoPoint> points;

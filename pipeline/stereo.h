@@ -33,7 +33,7 @@ ClosestApproach closest_approach(const Ray& l1, const Ray& l2);
 
 // Which rule decided a match.
 enum class MatchRule {
-  kUnique,        // the only candidate
+  kUnique,        // the FEV1 feature's only candidate (shared: the most alike feature keeps it)
   kNearestPixel,  // the paper's rule: the FEV2 feature nearest in pixel coordinates
   kMutualBest,    // each is the other's closest ray
   kRadiance,      // the most similar radiance

@@ -152,6 +152,34 @@ TEST(MatchAndTriangulate, AmbiguityGoesToTheNearestPixel) {
   EXPECT_EQ(stats.candidate_pairs, 2);
 }
 
+TEST(MatchAndTriangulate, ASharedOnlyCandidateGoesToTheMostAlike) {
+  // A lamp row along the baseline: every ray of it meets every other's. FEV1 sees A
+  // (0.3 px off, as a measured corner is) and C, a point on FEV2's ray through A at
+  // another depth whose own FEV2 feature is hidden; FEV2 sees A only. Both FEV1 features
+  // have A's FEV2 feature as their only candidate, and C's ray meets it exactly (the
+  // closest): it goes to A, whose patch is A's, not to C, whose patch is alike enough
+  // to be a candidate but less so.
+  Scene s;
+  const Eigen::Vector3d a(0.5, 0.8, 2.0);
+  const Eigen::Vector3d c2 = s.cam2.pose().position_m;
+  const Eigen::Vector3d c = c2 + 0.6 * (a - c2);
+  Feature fa1 = feature(*s.cam1.project_world(a) + Eigen::Vector2d(0, 0.3));
+  Feature fc1 = feature(*s.cam1.project_world(c));
+  fc1.patch[0] = 0.7f;
+  fc1.patch[1] = std::sqrt(1 - 0.7f * 0.7f);
+  s.f1 = {fc1, fa1};
+  s.f2 = {feature(*s.cam2.project_world(a))};
+  MapOptions options;
+  MapBuildStats stats;
+  const auto points = match_and_triangulate(s.f1, s.cam1, s.f2, s.cam2, options, stats);
+  ASSERT_EQ(points.size(), 1u);
+  EXPECT_EQ(points[0].feature1, 1);
+  // 0.3 px of the 1024² fisheye at 2 m: a few millimetres.
+  constexpr double kNearAPointM = 0.01;
+  EXPECT_LT((points[0].point - a).norm(), kNearAPointM);
+  EXPECT_EQ(stats.rejected_ambiguous, 1);
+}
+
 TEST(MatchAndTriangulate, KindsAndRadiancesGateCandidates) {
   Scene s = random_scene(1, 2.0, 3);
   MapOptions options;
