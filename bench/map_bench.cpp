@@ -51,7 +51,11 @@ namespace {
 // Two rays see the same surface point when their true hits are this close, relative to
 // the range: well above the subpixel localisation error, well below a checker cell.
 constexpr double kSamePointRel = 0.01;
-constexpr double kNoise = 0.005;  // relative, per pixel: a well-exposed merged bracket
+constexpr double kNoise = 0.005;
+// A lamp corner is seen from a camera when a ray aimed just inside it (kCornerInsetM)
+// ends this close to its aim.
+constexpr double kCornerVisibleM = 0.01;
+constexpr double kCornerInsetM = 0.001;  // relative, per pixel: a well-exposed merged bracket
 // Table points of the irradiance error: a grid of offsets from the table's centre
 // (metres), inside the lab's 1.6 × 0.9 m top.
 const std::vector<double> kTableOffsetsX = {-0.5, 0.0, 0.5};
@@ -124,7 +128,7 @@ struct BenchCase {
   std::optional<FisheyeCapture> c1, c2;
   std::function<Eigen::Vector3d(const Ray&)> hit;    // the true surface point along a ray (NaN: none)
   std::shared_ptr<const RadianceField> field;        // the true light
-  std::vector<Eigen::Vector3d> lamp_corners;         // those both cameras see within θ_max
+  std::vector<Eigen::Vector3d> lamp_corners;         // those both cameras see, within θ_max
   Eigen::Vector3d room_min, room_max;                // the room's box (floor corner, ceiling corner)
   std::vector<Eigen::Vector3d> table_points;         // on the table top, facing up, nothing right above
   std::vector<double> table_luminance;               // the true irradiance there (luminance)
@@ -225,15 +229,25 @@ BenchCase sim_case(const SceneOptions& options, int size, double theta_max_rad) 
   }
   c.merger = std::make_shared<const BracketMerger>(c.bracket1);
   c.merged_scale = merged_scale(c.merger->merge(c.bracket1), c.c1->hdr, cam1, theta_max_rad);
+  // Within θ_max and not hidden (the box on the lab's table hides part of the ceiling
+  // from C2, 5 cm below its top).
   const auto seen = [&](const FisheyeCamera& cam, const Eigen::Vector3d& p) {
     const auto px = cam.project_world(p);
     const auto theta = px ? cam.theta_of_pixel(*px) : std::nullopt;
-    return theta && *theta <= theta_max_rad;
+    if (!theta || *theta > theta_max_rad) return false;
+    const Eigen::Vector3d from = cam.pose().position_m;
+    const Eigen::Vector3d hit = c.hit(Ray{from, (p - from).normalized()});
+    return hit.allFinite() && (hit - p).norm() < kCornerVisibleM;
+  };
+  // Aimed a millimetre inside the lamp: a ray at the corner itself grazes the edge.
+  const auto inside = [](const EmitterTruth& e, const Eigen::Vector3d& corner) {
+    const Eigen::Vector3d centre = (e.corners[0] + e.corners[1] + e.corners[2] + e.corners[3]) / 4;
+    return Eigen::Vector3d(corner + kCornerInsetM * (centre - corner).normalized());
   };
   for (const EmitterTruth& e : scene->emitters()) {
     if (e.kind != "lamp") continue;
     for (const auto& corner : e.corners) {
-      if (seen(cam1, corner) && seen(cam2, corner)) c.lamp_corners.push_back(corner);
+      if (seen(cam1, inside(e, corner)) && seen(cam2, inside(e, corner))) c.lamp_corners.push_back(corner);
     }
   }
   const RoomOptions& room = scene->options().room;
