@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <set>
 #include <string>
@@ -75,6 +76,19 @@ void build_mesh(const std::vector<StereoPoint>& points, const std::vector<Featur
     pixels = std::move(kept_px);
     tris = delaunay_triangulation(pixels);
   }
+
+  // Occlusion edges: Delaunay in FEV1's pixels joins a near thing's points to the far
+  // ones around it in the image with sheets that are no surface.
+  std::erase_if(tris, [&](const Eigen::Vector3i& t) {
+    double lo = std::numeric_limits<double>::infinity(), hi = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double d = (pts[t[k]] - c1).norm();
+      lo = std::min(lo, d), hi = std::max(hi, d);
+    }
+    const bool edge = hi > kOcclusionEdgeRatio * lo;
+    stats.triangles_occlusion_edge += edge;
+    return edge;
+  });
 
   // Keep only vertices used by a triangle (duplicates and collinear leftovers drop out).
   std::vector<int> remap(pts.size(), -1);

@@ -21,6 +21,12 @@ namespace omnilux {
 inline constexpr double kSpikeDepthRatio = 1.25;
 inline constexpr double kSpikeMinAgreement = 0.25;
 
+// A stereo triangle whose vertices' distances from C1 differ by more than this factor
+// spans an occlusion edge (a box on the table against the wall behind it): no surface
+// is there, and a ray through the gap sees what FEV1 sees in its direction. A room's
+// own surfaces meet at smaller ratios (ceiling overhead at 2.3 m, far wall foot at 4.5).
+inline constexpr double kOcclusionEdgeRatio = 3.0;
+
 // Radius of the ground disc when there are too few points for a mesh (metres): the map
 // degrades to a floor under a distant environment.
 inline constexpr double kFallbackGroundRadiusM = 10.0;

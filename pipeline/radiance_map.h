@@ -38,7 +38,7 @@ struct MapBuildStats {
   int blob_points_fev1 = 0;       // of which centroids and corners of bright blobs
   int blob_points_fev2 = 0;
   int candidate_pairs = 0;        // FEV1–FEV2 pairs within the angular tolerance
-  int matched_unique = 0;         // FEV1 features with a single candidate
+  int matched_unique = 0;         // FEV1 features with a single candidate (shared: the most alike's)
   int matched_by_nearest_pixel = 0;  // ambiguities the paper's rule decided
   int matched_by_mutual_best = 0;    // ... that mutual best match decided after it
   int matched_by_radiance = 0;       // ... that radiance similarity decided last
@@ -47,6 +47,7 @@ struct MapBuildStats {
   int rejected_behind = 0;        // closest approach behind a camera (t <= 0 or s <= 0)
   int points = 0;                 // triangulated points in the mesh
   int spikes_removed = 0;
+  int triangles_occlusion_edge = 0;  // stereo triangles dropped across an occlusion edge
   int triangles_stereo = 0;
   int triangles_band = 0;
   int triangles_ground = 0;

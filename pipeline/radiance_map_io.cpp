@@ -161,6 +161,7 @@ json stats_to_json(const MapBuildStats& s) {
           {"rejected_behind", s.rejected_behind},
           {"points", s.points},
           {"spikes_removed", s.spikes_removed},
+          {"triangles_occlusion_edge", s.triangles_occlusion_edge},
           {"triangles_stereo", s.triangles_stereo},
           {"triangles_band", s.triangles_band},
           {"triangles_ground", s.triangles_ground},
@@ -186,6 +187,7 @@ MapBuildStats stats_from_json(const json& j) {
   i("rejected_behind", s.rejected_behind);
   i("points", s.points);
   i("spikes_removed", s.spikes_removed);
+  i("triangles_occlusion_edge", s.triangles_occlusion_edge);
   i("triangles_stereo", s.triangles_stereo);
   i("triangles_band", s.triangles_band);
   i("triangles_ground", s.triangles_ground);

@@ -164,8 +164,10 @@ class MapCommand : public Command {
                 "rejected: ambiguous %d, parallel %d, behind %d\n",
                 s.candidate_pairs, s.matched_unique, s.matched_by_nearest_pixel, s.matched_by_mutual_best,
                 s.matched_by_radiance, s.rejected_ambiguous, s.rejected_parallel, s.rejected_behind);
-    std::printf("mesh       %d points (%d spikes removed); triangles: %d stereo, %d band, %d ground\n", s.points,
-                s.spikes_removed, s.triangles_stereo, s.triangles_band, s.triangles_ground);
+    std::printf("mesh       %d points (%d spikes removed); triangles: %d stereo (%d dropped across occlusion edges), %d "
+                "band, %d ground\n",
+                s.points, s.spikes_removed, s.triangles_stereo, s.triangles_occlusion_edge, s.triangles_band,
+                s.triangles_ground);
     std::printf("confidence %.3f mean over stereo triangles\n", s.mean_confidence);
     for (const auto& w : s.warnings) std::printf("warning    %s\n", w.c_str());
     std::printf("wrote      %s\n", out_dir_.c_str());

@@ -289,6 +289,7 @@ class SatoPipeline final : public MapPipeline {
                               {"rejected_behind", s.rejected_behind}}},
                             {"points", s.points},
                             {"spikes_removed", s.spikes_removed},
+                            {"triangles_occlusion_edge", s.triangles_occlusion_edge},
                             {"triangles", {{"stereo", s.triangles_stereo}, {"band", s.triangles_band},
                                            {"ground", s.triangles_ground}}},
                             {"mean_confidence", s.mean_confidence},
