@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <utility>
 
 #include <Eigen/Eigenvalues>
 #include <ceres/tiny_solver.h>
@@ -33,6 +34,8 @@ constexpr double kMaxShiftPx = 3.0;
 // 2 × 2 supersampling of the edges 4–7 %, a light beside the strip or a fit that went
 // astray 30 % and more.
 constexpr double kMaxResidualRms = 0.15;
+// Below this width (px) an end is fitted square.
+constexpr double kThinStripPx = 2.5;
 
 double percentile(std::vector<float> v, double q) {
   if (v.empty()) return 0;
@@ -51,6 +54,7 @@ struct EndModel {
   std::vector<double> values;
   double scale = 1;  // residuals in units of the starting level
   double far = 0;
+  bool square_end = false;  // the end's skew held at 0 (x[4] unused)
 
   int NumResiduals() const { return static_cast<int>(pixels.size()); }
 
@@ -104,7 +108,7 @@ struct EndModel {
     using std::sin;
     const T ux = cos(x[2]), uy = sin(x[2]);
     const T vx = -uy, vy = ux;
-    const T half = x[3] / T(2), k = x[4];
+    const T half = x[3] / T(2), k = square_end ? T(0) : x[4];
     // End corners at t = ±w/2 (s = k t), far corners `far` back along the axis.
     const auto at = [&](const T& s, const T& t) { return Point<T>{x[0] + s * ux + t * vx, x[1] + s * uy + t * vy}; };
     const std::array<Point<T>, 4> quad = {at(-k * half, -half), at(k * half, half), at(T(-far), half),
@@ -221,22 +225,31 @@ StripCorners strip_lamp_corners(const cv::Mat& luminance, const cv::Mat& labels,
     model.scale = plateau - b0;
     model.far = reach + 2 * extent;
 
-    Eigen::Matrix<double, EndModel::kParams, 1> x;
-    x << start.x(), start.y(), std::atan2(u.y(), u.x()), kStartWidthFactor * width0, 0.0, b0, plateau - b0;
-    ceres::TinySolverAutoDiffFunction<EndModel, Eigen::Dynamic, EndModel::kParams> function(model);
-    ceres::TinySolver<decltype(function)> solver;
-    solver.options.max_num_iterations = kMaxIterations;
-    const auto& summary = solver.Solve(function, &x);
-    const Eigen::Vector2d centre(x[0], x[1]);
-    const double width = x[3], skew = x[4];
+    const auto fit = [&](bool square_end) {
+      model.square_end = square_end;
+      Eigen::Matrix<double, EndModel::kParams, 1> x;
+      x << start.x(), start.y(), std::atan2(u.y(), u.x()), kStartWidthFactor * width0, 0.0, b0, plateau - b0;
+      ceres::TinySolverAutoDiffFunction<EndModel, Eigen::Dynamic, EndModel::kParams> function(model);
+      ceres::TinySolver<decltype(function)> solver;
+      solver.options.max_num_iterations = kMaxIterations;
+      const auto& summary = solver.Solve(function, &x);
+      if (square_end) x[4] = 0;
+      return std::pair{x, std::sqrt(2 * summary.final_cost / std::max(1, model.NumResiduals()))};
+    };
     // Judged by where it ended (a fit that stopped early may still be good), and by how
     // well the model explains the window: an "end" that is an occluder's edge across the
     // strip, or another light next to it, leaves a large residual.
-    const double rms = std::sqrt(2 * summary.final_cost / std::max(1, model.NumResiduals()));
-    if (!x.allFinite() || width < kMinWidthPx || std::abs(skew) > kMaxSkew || (centre - start).norm() > kMaxShiftPx ||
-        rms > kMaxResidualRms) {
-      continue;
-    }
+    const auto good = [&](const Eigen::Matrix<double, EndModel::kParams, 1>& x, double rms) {
+      return x.allFinite() && x[3] >= kMinWidthPx && std::abs(x[4]) <= kMaxSkew &&
+             (Eigen::Vector2d(x[0], x[1]) - start).norm() <= kMaxShiftPx && rms <= kMaxResidualRms;
+    };
+    // A strip under kThinStripPx wide hardly shows its end's skew (a corner moves by
+    // skew × w / 2: 0.2 px for the fisheye's shear) and the fit trades it against the
+    // end's position: its end is fitted square.
+    const auto [x, rms] = fit(width0 < kThinStripPx);
+    if (!good(x, rms)) continue;
+    const Eigen::Vector2d centre(x[0], x[1]);
+    const double width = x[3], skew = x[4];
     const Eigen::Vector2d uf(std::cos(x[2]), std::sin(x[2])), vf(-uf.y(), uf.x());
     for (double t : {-width / 2, width / 2}) out.corners.push_back(centre + skew * t * uf + t * vf);
   }

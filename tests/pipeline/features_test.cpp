@@ -18,8 +18,12 @@ namespace {
 
 constexpr float kWall = 1.0f;
 constexpr float kLamp = 1000.0f;
-// Sub-samples per pixel side of the test renderer: coverage in steps of 1/256.
+// Sub-samples per pixel side of the test renderer: coverage in steps of 1/256; the
+// simulated rig's fisheye renders 2 × 2.
 constexpr int kSupersample = 16;
+constexpr int kSimSupersample = 2;
+// Relative noise of a well-exposed merged bracket.
+constexpr double kMergeNoise = 0.01;
 
 // A strip of half-length `half_length` along angle `angle` and half-width `half_width`,
 // centred at `centre`, whose ends are skewed by `skew` (the end edge runs along
@@ -30,7 +34,7 @@ struct Strip {
 };
 
 Strip render_strip(const Eigen::Vector2d& centre, double half_length, double half_width, double angle, double skew,
-                   int size) {
+                   int size, int supersample = kSupersample) {
   const Eigen::Vector2d u(std::cos(angle), std::sin(angle)), v(-u.y(), u.x());
   const Eigen::Vector2d e = v + skew * u;
   Eigen::Matrix2d frame;
@@ -45,14 +49,14 @@ Strip render_strip(const Eigen::Vector2d& centre, double half_length, double hal
     for (int x = 0; x < size; ++x) {
       if ((Eigen::Vector2d(x, y) - centre).norm() > reach) continue;
       int inside = 0;
-      for (int i = 0; i < kSupersample; ++i) {
-        for (int j = 0; j < kSupersample; ++j) {
-          const Eigen::Vector2d p(x - 0.5 + (j + 0.5) / kSupersample, y - 0.5 + (i + 0.5) / kSupersample);
+      for (int i = 0; i < supersample; ++i) {
+        for (int j = 0; j < supersample; ++j) {
+          const Eigen::Vector2d p(x - 0.5 + (j + 0.5) / supersample, y - 0.5 + (i + 0.5) / supersample);
           const Eigen::Vector2d st = to_frame * (p - centre);
           inside += std::abs(st.x()) <= half_length && std::abs(st.y()) <= half_width;
         }
       }
-      const float value = kWall + (kLamp - kWall) * static_cast<float>(inside) / (kSupersample * kSupersample);
+      const float value = kWall + (kLamp - kWall) * static_cast<float>(inside) / static_cast<float>(supersample * supersample);
       s.image.at<cv::Vec3f>(y, x) = cv::Vec3f(value, value, value);
     }
   }
@@ -90,6 +94,28 @@ TEST(StripLamp, CornersAreSubpixelAtAnyOrientationWidthAndPhase) {
           EXPECT_LT(nearest(corners, c), kCornerPx) << angle << " " << width << " " << skew;
         }
       }
+    }
+  }
+}
+
+TEST(StripLamp, AStripUnderTwoPixelsWideStillHasItsCorners) {
+  // The lab's tubes in the simulated rig's 512² fisheye: 1.2–2 px wide, rendered 2 × 2
+  // per pixel (coverage in quarters), with a merge's noise. The free fit trades a
+  // 1.15 px strip's end skew against its position (0.69 px off); the square end holds.
+  const MapOptions options;
+  for (double angle : {0.05, 0.4, 1.0, 2.2}) {
+    for (double width : {1.15, 1.25, 1.8}) {
+      Strip strip = render_strip({100.37, 99.61}, 40, width / 2, angle, 0.0, 200, kSimSupersample);
+      cv::Mat noise(strip.image.size(), CV_32FC3);
+      cv::RNG rng(11);
+      rng.fill(noise, cv::RNG::NORMAL, cv::Scalar::all(1.0), cv::Scalar::all(kMergeNoise));
+      strip.image = strip.image.mul(noise);
+      const std::vector<Feature> corners = of_kind(detect_features(strip.image, cv::Mat(), options), FeatureKind::kBlobCorner);
+      ASSERT_EQ(corners.size(), 4u) << angle << " " << width;
+      // Edges sampled at two points per pixel are known to a quarter of a pixel each way,
+      // a corner to about 0.35 px (0.44 measured at worst).
+      constexpr double kThinCornerPx = 0.5;
+      for (const auto& c : strip.corners) EXPECT_LT(nearest(corners, c), kThinCornerPx) << angle << " " << width;
     }
   }
 }
