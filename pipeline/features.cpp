@@ -198,7 +198,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
           describe(log_y, f);
           features.push_back(f);
         }
-        cv::Mat(labels(box) == label).copyTo(strips(box), labels(box) == label);
+        strips(box).setTo(255, labels(box) == label);
         continue;
       }
       std::vector<cv::Point> polygon;

@@ -58,7 +58,7 @@ Eigen::Vector3d reference_irradiance(const RadianceField& field, const Eigen::Ve
   if (options.strata_per_side < 1 || options.refine_per_side < 1 || options.refine_margin < 0 ||
       !(options.bright_factor > 0)) {
     throw Error(ErrorCode::kInvalidArgument, "reference_irradiance: strata_per_side and refine_per_side must be at "
-                                             "least 1, bright_factor positive");
+                                             "least 1, refine_margin at least 0, bright_factor positive");
   }
   const int cells = options.strata_per_side, sub = options.refine_per_side;
   const Eigen::Vector3d t1 = n.unitOrthogonal(), t2 = n.cross(t1);

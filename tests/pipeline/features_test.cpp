@@ -22,6 +22,9 @@ constexpr float kLamp = 1000.0f;
 // simulated rig's fisheye renders 2 × 2.
 constexpr int kSupersample = 16;
 constexpr int kSimSupersample = 2;
+// The fit is exact on exact coverage; the renderer's 1/256 steps of it leave ~0.03 px
+// (the half-height crossings the fit replaced were off by 0.1–0.4 px).
+constexpr double kCornerPx = 0.06;
 // Relative noise of a well-exposed merged bracket.
 constexpr double kMergeNoise = 0.01;
 
@@ -88,9 +91,6 @@ TEST(StripLamp, CornersAreSubpixelAtAnyOrientationWidthAndPhase) {
         const std::vector<Feature> corners = of_kind(detect_features(strip.image, cv::Mat(), options), FeatureKind::kBlobCorner);
         ASSERT_EQ(corners.size(), 4u) << angle << " " << width << " " << skew;
         for (const auto& c : strip.corners) {
-          // The fit is exact on exact coverage; the renderer's 1/256 steps of it leave
-          // ~0.03 px (the half-height crossings the fit replaced were off by 0.1–0.4 px).
-          constexpr double kCornerPx = 0.06;
           EXPECT_LT(nearest(corners, c), kCornerPx) << angle << " " << width << " " << skew;
         }
       }
@@ -143,7 +143,6 @@ TEST(StripLamp, AnEndCutByTheMaskGivesNoCorners) {
   mask.colRange(140, mask.cols).setTo(0);
   const std::vector<Feature> corners = of_kind(detect_features(strip.image, mask, MapOptions{}), FeatureKind::kBlobCorner);
   ASSERT_EQ(corners.size(), 2u);
-  constexpr double kCornerPx = 0.06;  // as above
   EXPECT_LT(nearest(corners, strip.corners[2]), kCornerPx);
   EXPECT_LT(nearest(corners, strip.corners[3]), kCornerPx);
 }
