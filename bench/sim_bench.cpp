@@ -8,6 +8,8 @@
 #include <cmath>
 #include <numbers>
 
+#include <opencv2/imgproc.hpp>
+
 #include "bench/stages.h"
 #include "config/scene_loader.h"
 #include "sim/image_renderer.h"
@@ -29,6 +31,29 @@ double mean_relative_error(const cv::Mat& a, const cv::Mat& ref) {
     }
   }
   return sum / static_cast<double>(ref.total());
+}
+
+// The same over the pixels on a light's edge (the reference's brightest neighbour over
+// the renderer's edge contrast times the pixel, or the pixel over that times its
+// darkest): what a sub-pixel fit to a lamp's outline sees.
+double edge_relative_error(const cv::Mat& a, const cv::Mat& ref) {
+  constexpr double kFloor = 1e-3;
+  const float kContrast = static_cast<float>(RadianceRenderOptions{}.edge_contrast);
+  cv::Mat green, hi, lo;
+  cv::extractChannel(ref, green, 1);
+  cv::dilate(green, hi, cv::Mat());
+  cv::erode(green, lo, cv::Mat());
+  double sum = 0;
+  int count = 0;
+  for (int y = 0; y < ref.rows; ++y) {
+    for (int x = 0; x < ref.cols; ++x) {
+      const float r = green.at<float>(y, x);
+      if (!(hi.at<float>(y, x) > kContrast * r || r > kContrast * lo.at<float>(y, x))) continue;
+      sum += std::abs(a.at<cv::Vec3f>(y, x)[1] - r) / (r + kFloor);
+      ++count;
+    }
+  }
+  return count > 0 ? sum / count : 0.0;
 }
 
 struct Kind {
@@ -74,18 +99,32 @@ Report run_sim_bench(const Options& options) {
       {"fisheye", scene.fisheye.width, scene.fisheye.height, false, fisheye_ray},
   };
   const int reference_ss = options.quick ? 6 : 8;
+  const int reference_edge_ss = 4 * reference_ss;
+  // n × n everywhere, then the scene's default: 2 × 2 and 8 × 8 on the lights' edges.
+  const std::vector<std::pair<int, int>> samplings = {{1, 0}, {2, 0}, {4, 0}, {2, 8}};
   for (const Kind& kind : kinds) {
-    RadianceRenderOptions r{kind.width, kind.height, reference_ss, kind.board, 99};
+    RadianceRenderOptions r{.width = kind.width,
+                            .height = kind.height,
+                            .supersampling = reference_ss,
+                            .edge_supersampling = reference_edge_ss,
+                            .board = kind.board,
+                            .seed = 99};
     const cv::Mat reference = render_radiance(rig->scene(), kind.ray_of, r);
-    for (int ss : {1, 2, 4}) {
+    for (const auto& [ss, edge_ss] : samplings) {
       r.supersampling = ss;
+      r.edge_supersampling = edge_ss;
       r.seed = 1;
       cv::Mat image;
       const Timing t = time_runs(repeats, [&] { image = render_radiance(rig->scene(), kind.ray_of, r); });
       report.add({kind.name + "-radiance",
-                  {{"width", kind.width}, {"height", kind.height}, {"supersampling", ss}, {"reference", reference_ss}},
+                  {{"width", kind.width},
+                   {"height", kind.height},
+                   {"supersampling", ss},
+                   {"edge_supersampling", edge_ss},
+                   {"reference", std::to_string(reference_ss) + "/" + std::to_string(reference_edge_ss)}},
                   t.median_ms,
-                  {{"mean_rel_error", mean_relative_error(image, reference)}}});
+                  {{"mean_rel_error", mean_relative_error(image, reference)},
+                   {"edge_rel_error", edge_relative_error(image, reference)}}});
     }
   }
 

@@ -150,6 +150,9 @@ const Schema<BoxOptions>& object_schema() {
   return s;
 }
 
+constexpr const char* kEdgeSupersamplingDoc =
+    "m × m rays for a pixel whose first rays differ 16-fold (a light's edge); 0: none.";
+
 const Schema<ViewportSimOptions>& viewport_schema() {
   static const Schema<ViewportSimOptions> s = [] {
     Schema<ViewportSimOptions> s;
@@ -170,6 +173,7 @@ const Schema<ViewportSimOptions>& viewport_schema() {
     s.value(&ViewportSimOptions::supersampling, "supersampling", "n × n rays per pixel of the background frames.");
     s.value(&ViewportSimOptions::calibration_supersampling, "calibration_supersampling",
             "n × n rays per pixel of the calibration frame.");
+    s.value(&ViewportSimOptions::edge_supersampling, "edge_supersampling", kEdgeSupersamplingDoc);
     sensor_keys(s, [](auto& o) -> auto& { return o.sensor; });
     return s;
   }();
@@ -192,6 +196,7 @@ const Schema<FisheyeSimOptions>& fisheye_schema() {
     s.value(&FisheyeSimOptions::exposures_us, "exposures_us", "Shutter bracket of each capture, µs, increasing.");
     s.value(&FisheyeSimOptions::gain, "gain", "Linear analogue gain.");
     s.value(&FisheyeSimOptions::supersampling, "supersampling", "n × n rays per pixel.");
+    s.value(&FisheyeSimOptions::edge_supersampling, "edge_supersampling", kEdgeSupersamplingDoc);
     sensor_keys(s, [](auto& o) -> auto& { return o.sensor; });
     s.table_array(&FisheyeSimOptions::positions, "positions", config::capture_position_schema(),
                   "Capture positions C1, C2 ([[fisheye.positions]]).");

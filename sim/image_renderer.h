@@ -1,6 +1,11 @@
 // Radiance images of the simulated scene through any camera model: n × n stratified,
 // jittered samples per pixel, averaged (a box filter: the pixel integrates the light
-// over its area), ray cast in rows on every core.
+// over its area), ray cast in rows on every core. A pixel about which the first samples
+// (its own and its eight neighbours') differ by more than `edge_contrast` times (the
+// edge of a lamp or a window: three orders of magnitude within a pixel) is sampled again
+// m × m: four jittered samples put a lamp's edge pixel anywhere within ±10 % of its
+// covered area, a noise of a tenth of the lamp's level that moved the sub-pixel corners
+// fitted to a strip lamp's ends by half a pixel.
 #pragma once
 
 #include <cstdint>
@@ -23,9 +28,11 @@ using PixelRayFunction = std::function<std::optional<Ray>(const Eigen::Vector2d&
 struct RadianceRenderOptions {
   int width = 0;
   int height = 0;
-  int supersampling = 2;   // n: n × n samples per pixel
-  bool board = false;      // the calibration board lies on the table
-  std::uint64_t seed = 0;  // the jitter of the samples
+  int supersampling = 2;       // n: n × n samples per pixel
+  int edge_supersampling = 0;  // m: m × m samples for a high-contrast pixel; ≤ n: none
+  double edge_contrast = 16;   // brightest over darkest first sample (green) about a pixel that makes it one
+  bool board = false;          // the calibration board lies on the table
+  std::uint64_t seed = 0;      // the jitter of the samples
 };
 
 // CV_32FC3 (B, G, R) of the mean radiance over each pixel; samples without a ray count

@@ -262,6 +262,7 @@ Problems ViewportSimOptions::validate() const {
   c.positive("gain", gain);
   c.int_range("supersampling", supersampling, 1, 16);
   c.int_range("calibration_supersampling", calibration_supersampling, 1, 32);
+  c.int_range("edge_supersampling", edge_supersampling, 0, 32);
   c.nested("", sensor.validate());
   // Tsai's κ1 maps undistorted radius r_u to distorted r_d with r_u = r_d(1 + κ1 r_d²),
   // which is monotonic out to the image corner only when 1 + 3κ1 r_d² > 0.
@@ -323,6 +324,7 @@ Problems FisheyeSimOptions::validate() const {
   }
   c.positive("gain", gain);
   c.int_range("supersampling", supersampling, 1, 16);
+  c.int_range("edge_supersampling", edge_supersampling, 0, 32);
   c.nested("", sensor.validate());
   return problems;
 }

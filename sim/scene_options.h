@@ -176,6 +176,7 @@ struct ViewportSimOptions {
   double gain = 1.0;
   int supersampling = 2;              // n × n stratified samples per pixel (box filter)
   int calibration_supersampling = 4;  // the calibration frame: the dots' edges matter
+  int edge_supersampling = 8;         // m × m for a pixel on a light's edge (0: none)
   SensorOptions sensor = {.response = {.curve = ResponseCurve::kSrgb}, .sensitivity = 3.5};
   bool operator==(const ViewportSimOptions&) const = default;
   Problems validate() const;
@@ -199,7 +200,8 @@ struct FisheyeSimOptions {
                                             {"C2", {0.25, 0.30, 0.05}, {0, 0, 0}}};
   std::vector<double> exposures_us = {250, 1000, 4000, 16000, 64000};
   double gain = 1.0;
-  int supersampling = 2;  // n × n stratified samples per pixel (box filter)
+  int supersampling = 2;       // n × n stratified samples per pixel (box filter)
+  int edge_supersampling = 8;  // m × m for a pixel on a light's edge (0: none)
   SensorOptions sensor = {.response = {.curve = ResponseCurve::kSCurve, .gamma = 2.2, .s_strength = 0.35},
                           .sensitivity = 2.8};
   bool operator==(const FisheyeSimOptions&) const = default;

@@ -71,6 +71,7 @@ const cv::Mat& SimRig::viewport_radiance(bool board) const {
     r.width = v.width;
     r.height = v.height;
     r.supersampling = board ? v.calibration_supersampling : v.supersampling;
+    r.edge_supersampling = v.edge_supersampling;
     r.board = board;
     r.seed = sim::hash(seed(), kViewportNoise, board ? 1 : 0);
     const TsaiCamera& camera = viewport_;
@@ -88,6 +89,7 @@ const cv::Mat& SimRig::radiance_of(const std::string& key, const FisheyeCamera& 
     r.width = f.width;
     r.height = f.height;
     r.supersampling = f.supersampling;
+    r.edge_supersampling = f.edge_supersampling;
     r.seed = sim::hash(seed(), kFisheyeNoise, tag_key(key));
     return render_radiance(
         scene_,

@@ -1,5 +1,6 @@
 omnilux_test(omnilux_sim_tests
   SOURCES
+    image_renderer_test.cpp
     map_hard_cases_test.cpp
     projection_test.cpp
     scene_files_test.cpp
