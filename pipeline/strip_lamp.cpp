@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <tuple>
 #include <utility>
 
 #include <Eigen/Eigenvalues>
@@ -34,8 +35,10 @@ constexpr double kMaxShiftPx = 3.0;
 // 2 × 2 supersampling of the edges 4–7 %, a light beside the strip or a fit that went
 // astray 30 % and more.
 constexpr double kMaxResidualRms = 0.15;
-// Below this width (px) an end is fitted square.
-constexpr double kThinStripPx = 2.5;
+// An end whose square fit is narrower than this (px) stays square: the lab's tubes at
+// 512² (1.2–1.7 px) traded a free skew against the end's position; at 1024² a 2.5 px
+// threshold squared ends whose skew moved their corners by half a pixel.
+constexpr double kThinStripPx = 2.0;
 
 double percentile(std::vector<float> v, double q) {
   if (v.empty()) return 0;
@@ -225,10 +228,11 @@ StripCorners strip_lamp_corners(const cv::Mat& luminance, const cv::Mat& labels,
     model.scale = plateau - b0;
     model.far = reach + 2 * extent;
 
-    const auto fit = [&](bool square_end) {
+    using Params = Eigen::Matrix<double, EndModel::kParams, 1>;
+    Params start_params;
+    start_params << start.x(), start.y(), std::atan2(u.y(), u.x()), kStartWidthFactor * width0, 0.0, b0, plateau - b0;
+    const auto fit = [&](bool square_end, Params x) {
       model.square_end = square_end;
-      Eigen::Matrix<double, EndModel::kParams, 1> x;
-      x << start.x(), start.y(), std::atan2(u.y(), u.x()), kStartWidthFactor * width0, 0.0, b0, plateau - b0;
       ceres::TinySolverAutoDiffFunction<EndModel, Eigen::Dynamic, EndModel::kParams> function(model);
       ceres::TinySolver<decltype(function)> solver;
       solver.options.max_num_iterations = kMaxIterations;
@@ -239,14 +243,18 @@ StripCorners strip_lamp_corners(const cv::Mat& luminance, const cv::Mat& labels,
     // Judged by where it ended (a fit that stopped early may still be good), and by how
     // well the model explains the window: an "end" that is an occluder's edge across the
     // strip, or another light next to it, leaves a large residual.
-    const auto good = [&](const Eigen::Matrix<double, EndModel::kParams, 1>& x, double rms) {
+    const auto good = [&](const Params& x, double rms) {
       return x.allFinite() && x[3] >= kMinWidthPx && std::abs(x[4]) <= kMaxSkew &&
              (Eigen::Vector2d(x[0], x[1]) - start).norm() <= kMaxShiftPx && rms <= kMaxResidualRms;
     };
     // A strip under kThinStripPx wide hardly shows its end's skew (a corner moves by
     // skew × w / 2: 0.2 px for the fisheye's shear) and the fit trades it against the
-    // end's position: its end is fitted square.
-    const auto [x, rms] = fit(width0 < kThinStripPx);
+    // end's position: its end is fitted square. The width that decides is the square
+    // fit's (a wider end is then refitted with its skew free, from there): the blob's
+    // pixels over its length count every partly covered pixel, 2.2–2.7 px for tubes
+    // 1.2–1.7 px wide.
+    auto [x, rms] = fit(true, start_params);
+    if (good(x, rms) && x[3] >= kThinStripPx) std::tie(x, rms) = fit(false, x);
     if (!good(x, rms)) continue;
     const Eigen::Vector2d centre(x[0], x[1]);
     const double width = x[3], skew = x[4];
