@@ -24,16 +24,18 @@ BracketMerger::BracketMerger(const std::vector<BracketFrame>& bracket)
 
 BracketMerger::~BracketMerger() = default;
 
-cv::Mat BracketMerger::merge(const std::vector<BracketFrame>& bracket) const {
-  return impl_->merger.merge(bracket).radiance;
+BracketMerger::Merged BracketMerger::merge(const std::vector<BracketFrame>& bracket) const {
+  HdrImage image = impl_->merger.merge(bracket);
+  return {std::move(image.radiance), std::move(image.mask)};
 }
 
 RadianceMap map_from_brackets(const std::vector<BracketFrame>& c1, const FisheyeCamera& camera1,
                               const std::vector<BracketFrame>& c2, const FisheyeCamera& camera2,
                               const MapOptions& options) {
   const BracketMerger merger(c1);
-  const FisheyeCapture fev1{merger.merge(c1), camera1};
-  const FisheyeCapture fev2{merger.merge(c2), camera2};
+  const BracketMerger::Merged m1 = merger.merge(c1), m2 = merger.merge(c2);
+  const FisheyeCapture fev1{m1.radiance, camera1, m1.flags};
+  const FisheyeCapture fev2{m2.radiance, camera2, m2.flags};
   return build_radiance_map(fev1, fev2, options, LensFalloff::sato1999());
 }
 

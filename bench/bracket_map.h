@@ -24,8 +24,11 @@ class BracketMerger {
   explicit BracketMerger(const std::vector<BracketFrame>& bracket);
   ~BracketMerger();
 
-  // The merged radiance (CV_32FC3, B, G, R).
-  cv::Mat merge(const std::vector<BracketFrame>& bracket) const;
+  struct Merged {
+    cv::Mat radiance;  // CV_32FC3, B, G, R
+    cv::Mat flags;     // CV_8UC1, HdrFlag bits
+  };
+  Merged merge(const std::vector<BracketFrame>& bracket) const;
 
  private:
   struct Impl;

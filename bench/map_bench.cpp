@@ -228,7 +228,7 @@ BenchCase sim_case(const SceneOptions& options, int size, double theta_max_rad) 
     }
   }
   c.merger = std::make_shared<const BracketMerger>(c.bracket1);
-  c.merged_scale = merged_scale(c.merger->merge(c.bracket1), c.c1->hdr, cam1, theta_max_rad);
+  c.merged_scale = merged_scale(c.merger->merge(c.bracket1).radiance, c.c1->hdr, cam1, theta_max_rad);
   // Within θ_max and not hidden (the box on the lab's table hides part of the ceiling
   // from C2, 5 cm below its top).
   const auto seen = [&](const FisheyeCamera& cam, const Eigen::Vector3d& p) {
@@ -376,7 +376,12 @@ nlohmann::json accuracy(const RadianceMap& map, const MapBuildTrace& trace, cons
           {"table_points", truth.table_points.size()},
           {"points", s.points},
           {"features_fev1", s.features_fev1},
-          {"mean_confidence", s.mean_confidence}};
+          {"mean_confidence", s.mean_confidence},
+          {"clipped_fraction", s.clipped_fraction_fev1},
+          {"blobs_untriangulated", s.bright_blobs_untriangulated},
+          {"falloff_slope", s.falloff_slope},
+          {"falloff_slope_sigma", s.falloff_slope_sigma},
+          {"warnings", s.warnings.size()}};
 }
 
 // Per stage: the median over the timed runs (the warm-up run is the first entry).
@@ -418,8 +423,9 @@ Report run_map_bench(const Options& options) {
         runs.emplace_back();
         if (!truth.merger) return;
         const auto start = std::chrono::steady_clock::now();
-        fev1.hdr = truth.merger->merge(truth.bracket1);
-        fev2.hdr = truth.merger->merge(truth.bracket2);
+        BracketMerger::Merged m1 = truth.merger->merge(truth.bracket1), m2 = truth.merger->merge(truth.bracket2);
+        fev1.hdr = std::move(m1.radiance), fev1.flags = std::move(m1.flags);
+        fev2.hdr = std::move(m2.radiance), fev2.flags = std::move(m2.flags);
         runs.back().emplace_back("merge", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
       };
       const auto add_stages = [](StageRuns& runs, const RadianceMap& built) {

@@ -181,7 +181,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
         }
       }
       if (sw > 0) {
-        Feature f{{sx / sw, sy / sw}, FeatureKind::kBlobCentroid};
+        Feature f{{sx / sw, sy / sw}, FeatureKind::kBlobCentroid, label};
         describe(log_y, f);
         features.push_back(f);
       }
@@ -194,7 +194,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
       const StripCorners strip = strip_lamp_corners(y, labels, inner, label, box, contour);
       if (strip.strip) {
         for (const auto& c : strip.corners) {
-          Feature f{c, FeatureKind::kBlobCorner};
+          Feature f{c, FeatureKind::kBlobCorner, label};
           describe(log_y, f);
           features.push_back(f);
         }
@@ -211,7 +211,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
       // where the edge falls, different in the two views.
       cv::cornerSubPix(y, corners, subpix_window, {-1, -1}, subpix);
       for (const auto& c : corners) {
-        Feature f{{c.x, c.y}, FeatureKind::kBlobCorner};
+        Feature f{{c.x, c.y}, FeatureKind::kBlobCorner, label};
         describe(log_y, f);
         features.push_back(f);
       }

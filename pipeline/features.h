@@ -27,6 +27,7 @@ inline constexpr int kPatchSide = 7;
 struct Feature {
   Eigen::Vector2d pixel;  // subpixel position
   FeatureKind kind = FeatureKind::kCorner;
+  int blob = -1;  // the bright blob a blob feature belongs to (its label in the image); -1: a corner
   float log_radiance = 0;  // mean natural log of the luminance over the patch
   // The patch's log-luminance around `pixel` (bilinear, 1 px apart, row by row), minus its
   // mean, scaled to unit norm (all zero on a flat patch): a dot product of two is their

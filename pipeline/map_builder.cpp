@@ -5,10 +5,12 @@
 #include <future>
 #include <cmath>
 #include <numbers>
+#include <set>
 #include <string>
 
 #include "core/error.h"
 #include "core/log.h"
+#include "pipeline/hdr_merge.h"
 #include "pipeline/mesh.h"
 #include "pipeline/radiance_texture.h"
 
@@ -17,6 +19,19 @@ namespace {
 
 // Fewer triangulated points than this make a coarse room: worth a warning.
 constexpr int kFewPoints = 30;
+// More of the field than this clipped in every frame (a window or a lamp brighter than
+// the shortest exposure can hold) is worth a warning: the light it stands for is
+// measured short.
+constexpr double kClippedWarnFraction = 1e-3;
+// A falloff slope (radiance_map.h) is worth a warning when it is this many standard
+// errors from 0 and would make the map more than 18 % too dark or bright at 80° off the
+// axis (θ² = 1.95 rad²: 0.1 per rad²). On the sim's scenes through the lens the model
+// fits, the slope stays within ±0.035 at 1024² and ±0.06 at 256² (the texture sampled
+// at two scales, mesh points off the surface where the light varies fast); the
+// vignetted lens gives -0.43 to -0.5.
+constexpr double kFalloffSlopeSigmas = 4.0;
+constexpr double kFalloffSlopeWarn = 0.1;
+constexpr double kCheckThetaRad = 80.0 * std::numbers::pi / 180.0;
 
 class StageTimer {
  public:
@@ -42,6 +57,38 @@ void check_capture(const FisheyeCapture& c, const char* name) {
                                                  std::to_string(c.hdr.rows) + " differs from its camera's " +
                                                  std::to_string(in.width) + "x" + std::to_string(in.height));
   }
+  if (!c.flags.empty() && (c.flags.type() != CV_8UC1 || c.flags.size() != c.hdr.size())) {
+    throw Error(ErrorCode::kInvalidArgument, std::string(name) + ": the merge's flags must be CV_8UC1 of the image's size");
+  }
+}
+
+// The bright blobs of FEV1 and those none of whose points (centroid, corners) found a
+// stereo point: a lamp along the baseline, at the horizon, or that one camera does not
+// see. (A blob's centroid alone is a poor test: a strip's or a window's image centroid
+// is not the image of one point of it, and often misses the angular tolerance.)
+void count_untriangulated_blobs(const std::vector<Feature>& f1, const std::vector<StereoPoint>& matches,
+                                MapBuildStats& stats) {
+  std::set<int> blobs, triangulated;
+  for (const auto& f : f1) {
+    if (f.blob >= 0) blobs.insert(f.blob);
+  }
+  for (const auto& m : matches) {
+    const int blob = f1[static_cast<std::size_t>(m.feature1)].blob;
+    if (blob >= 0) triangulated.insert(blob);
+  }
+  stats.bright_blobs_fev1 = static_cast<int>(blobs.size());
+  stats.bright_blobs_untriangulated = static_cast<int>(blobs.size() - triangulated.size());
+}
+
+// The pixels within the lens's mask that the merge flagged clipped (saturated in every
+// frame: their radiance is a lower bound), and their fraction of the mask.
+std::pair<cv::Mat, double> clipped_pixels(const FisheyeCapture& c, const cv::Mat& mask) {
+  if (c.flags.empty()) return {cv::Mat(), 0.0};
+  cv::Mat clipped;
+  cv::bitwise_and(c.flags, cv::Scalar(kHdrClipped), clipped);
+  clipped.setTo(0, mask == 0);
+  const int field = cv::countNonZero(mask);
+  return {clipped, field > 0 ? static_cast<double>(cv::countNonZero(clipped)) / field : 0.0};
 }
 
 // Lens tables kept per builder: FEV1 and FEV2 share one lens, a reload may change
@@ -149,17 +196,49 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
 
   std::vector<StereoPoint> matches = match_and_triangulate(f1, fev1.camera, f2, fev2.camera, options, stats);
   timer.lap("matching");
+  count_untriangulated_blobs(f1, matches, stats);
 
   build_mesh(matches, f1, fev1.camera, options, map, stats);
   timer.lap("mesh");
 
   map.fev1_radiance = c1.image;
   map.fev1_mask = c1.mask;
-  texture_and_confidence(c2.image, c2.mask, map);
+  const auto [clipped1, clipped_fraction1] = clipped_pixels(fev1, c1.mask);
+  const auto [clipped2, clipped_fraction2] = clipped_pixels(fev2, c2.mask);
+  stats.clipped_fraction_fev1 = clipped_fraction1;
+  stats.clipped_fraction_fev2 = clipped_fraction2;
+  texture_and_confidence(c2.image, c2.mask, map, clipped1, clipped2);
   timer.lap("texture");
 
   if (stats.points < kFewPoints) {
     stats.warnings.push_back("few triangulated points (" + std::to_string(stats.points) + "): the room is coarse");
+  }
+  if (stats.bright_blobs_untriangulated > 0) {
+    stats.warnings.push_back(std::to_string(stats.bright_blobs_untriangulated) + " of " +
+                             std::to_string(stats.bright_blobs_fev1) +
+                             " bright blobs (lamps, windows) FEV1 sees have no stereo point (along the baseline, at "
+                             "the horizon, or hidden from FEV2): the map lights from their direction as if from far "
+                             "away");
+  }
+  if (stats.falloff_slope_sigma > 0 && std::abs(stats.falloff_slope) > kFalloffSlopeSigmas * stats.falloff_slope_sigma &&
+      std::abs(stats.falloff_slope) > kFalloffSlopeWarn) {
+    char text[300];
+    std::snprintf(text, sizeof text,
+                  "FEV1 and FEV2 disagree with the angle off the axis (%+.3f per rad² of θ1² − θ2², ± %.3f): the "
+                  "lens falls off %s than the falloff model (map.falloff) says, the map %.0f %% too %s at 80°",
+                  stats.falloff_slope, stats.falloff_slope_sigma, stats.falloff_slope < 0 ? "more" : "less",
+                  100 * std::abs(std::expm1(stats.falloff_slope * kCheckThetaRad * kCheckThetaRad)),
+                  stats.falloff_slope < 0 ? "dark" : "bright");
+    stats.warnings.emplace_back(text);
+  }
+  for (const auto& [tag, fraction] : {std::pair{"FEV1", clipped_fraction1}, std::pair{"FEV2", clipped_fraction2}}) {
+    if (fraction <= kClippedWarnFraction) continue;
+    char text[200];
+    std::snprintf(text, sizeof text,
+                  "%s: %.2f %% of the field is saturated in every frame: the light there is a lower bound "
+                  "(a shorter exposure would measure it)",
+                  tag, 100 * fraction);
+    stats.warnings.emplace_back(text);
   }
   auto log = module_logger("pipeline");
   for (const auto& w : stats.warnings) log->warn("radiance map: {}", w);

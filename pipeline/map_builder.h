@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <mutex>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -23,10 +24,15 @@
 namespace omnilux {
 
 // One capture: a merged HDR fisheye image (CV_32FC3, B, G, R, linear, before the falloff
-// compensation) and the posed camera that took it.
+// compensation), the posed camera that took it, and the merge's per-pixel flags
+// (CV_8UC1 HdrFlag bits of pipeline/hdr_merge.h; empty: none known).
 struct FisheyeCapture {
+  FisheyeCapture(cv::Mat hdr_image, FisheyeCamera posed_camera, cv::Mat merge_flags = cv::Mat())
+      : hdr(std::move(hdr_image)), camera(std::move(posed_camera)), flags(std::move(merge_flags)) {}
+
   cv::Mat hdr;
   FisheyeCamera camera;
+  cv::Mat flags;
 };
 
 // What the stages saw, for debug images and the benchmark's accuracy figures.

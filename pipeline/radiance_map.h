@@ -52,6 +52,14 @@ struct MapBuildStats {
   int triangles_band = 0;
   int triangles_ground = 0;
   double mean_confidence = 0;     // over stereo triangles FEV2 sees
+  double clipped_fraction_fev1 = 0;  // of the field within θ_max, saturated in every frame
+  double clipped_fraction_fev2 = 0;
+  int bright_blobs_fev1 = 0;            // lamps and windows (window panes) FEV1 sees
+  int bright_blobs_untriangulated = 0;  // ... none of whose points has a stereo point
+  // The lens falloff check: log(FEV1 / FEV2 radiance) = slope · (θ1² − θ2²) over the
+  // stereo mesh (θ in radians off each camera's axis); 0 when the falloff model fits.
+  double falloff_slope = 0;
+  double falloff_slope_sigma = 0;  // its standard error; 0: not measured
   std::vector<std::pair<std::string, double>> stage_ms;  // wall time per stage, in order
   std::vector<std::string> warnings;                     // degradations worth telling
 

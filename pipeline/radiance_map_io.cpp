@@ -166,6 +166,12 @@ json stats_to_json(const MapBuildStats& s) {
           {"triangles_band", s.triangles_band},
           {"triangles_ground", s.triangles_ground},
           {"mean_confidence", s.mean_confidence},
+          {"clipped_fraction_fev1", s.clipped_fraction_fev1},
+          {"clipped_fraction_fev2", s.clipped_fraction_fev2},
+          {"bright_blobs_fev1", s.bright_blobs_fev1},
+          {"bright_blobs_untriangulated", s.bright_blobs_untriangulated},
+          {"falloff_slope", s.falloff_slope},
+          {"falloff_slope_sigma", s.falloff_slope_sigma},
           {"stage_ms", stages},
           {"warnings", s.warnings}};
 }
@@ -192,6 +198,12 @@ MapBuildStats stats_from_json(const json& j) {
   i("triangles_band", s.triangles_band);
   i("triangles_ground", s.triangles_ground);
   s.mean_confidence = j.value("mean_confidence", 0.0);
+  s.clipped_fraction_fev1 = j.value("clipped_fraction_fev1", 0.0);
+  s.clipped_fraction_fev2 = j.value("clipped_fraction_fev2", 0.0);
+  i("bright_blobs_fev1", s.bright_blobs_fev1);
+  i("bright_blobs_untriangulated", s.bright_blobs_untriangulated);
+  s.falloff_slope = j.value("falloff_slope", 0.0);
+  s.falloff_slope_sigma = j.value("falloff_slope_sigma", 0.0);
   if (j.contains("stage_ms") && j["stage_ms"].is_object()) {
     for (const auto& [k, v] : j["stage_ms"].items()) s.stage_ms.emplace_back(k, v.get<double>());
   }

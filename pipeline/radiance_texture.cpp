@@ -3,6 +3,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Dense>
 
 namespace omnilux {
 namespace {
@@ -19,9 +24,65 @@ constexpr double kResidualFloorRelMedian = 0.01;
 
 double luminance(const Eigen::Vector3f& rgb) { return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]; }
 
+// Whether the pixel nearest `px` is set in `clipped` (empty: none is).
+bool is_clipped(const cv::Mat& clipped, const std::optional<Eigen::Vector2d>& px) {
+  if (clipped.empty() || !px) return false;
+  const int x = static_cast<int>(std::lround(px->x())), y = static_cast<int>(std::lround(px->y()));
+  return x >= 0 && y >= 0 && x < clipped.cols && y < clipped.rows && clipped.at<uchar>(y, x) != 0;
+}
+
+// The falloff check's samples: brighter than this many residual floors in both views
+// (dark noise says nothing about the lens), at least kFalloffMinSamples of them.
+constexpr double kFalloffMinLevel = 10;
+constexpr std::size_t kFalloffMinSamples = 50;
+// Samples farther than this many robust sigmas from the line are a wrong triangle's, not
+// the lens's; a few passes settle the line.
+constexpr double kFalloffOutlierSigmas = 3;
+constexpr int kFalloffPasses = 3;
+
+// log(Y1 / Y2) = b + slope · (θ1² − θ2²) by least squares, outliers trimmed: an
+// intercept b takes a difference of exposure between the captures; the slope is what a
+// falloff model that does not fit the lens leaves (a lens falling off as exp(a θ²) beyond
+// the model gives slope a). Its standard error from the residuals' spread.
+void fit_falloff_slope(const std::vector<Eigen::Vector2d>& samples, MapBuildStats& stats) {
+  stats.falloff_slope = 0;
+  stats.falloff_slope_sigma = 0;
+  std::vector<char> keep(samples.size(), 1);
+  for (int pass = 0; pass < kFalloffPasses; ++pass) {
+    Eigen::Matrix2d ata = Eigen::Matrix2d::Zero();
+    Eigen::Vector2d atb = Eigen::Vector2d::Zero();
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      if (!keep[i]) continue;
+      const Eigen::Vector2d a(1.0, samples[i].x());
+      ata += a * a.transpose();
+      atb += a * samples[i].y();
+      ++n;
+    }
+    if (n < kFalloffMinSamples || !(std::abs(ata.determinant()) > 0)) return;
+    const Eigen::Matrix2d inverse = ata.inverse();
+    const Eigen::Vector2d line = inverse * atb;
+    std::vector<double> residuals(samples.size());
+    std::vector<double> kept_abs;
+    double sum_sq = 0;
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      residuals[i] = samples[i].y() - line[0] - line[1] * samples[i].x();
+      if (keep[i]) kept_abs.push_back(std::abs(residuals[i])), sum_sq += residuals[i] * residuals[i];
+    }
+    stats.falloff_slope = line[1];
+    stats.falloff_slope_sigma = std::sqrt(sum_sq / static_cast<double>(n - 2) * inverse(1, 1));
+    std::nth_element(kept_abs.begin(), kept_abs.begin() + static_cast<std::ptrdiff_t>(kept_abs.size() / 2), kept_abs.end());
+    const double robust_sigma = 1.4826 * kept_abs[kept_abs.size() / 2];
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      keep[i] = std::abs(residuals[i]) <= kFalloffOutlierSigmas * robust_sigma;
+    }
+  }
+}
+
 }  // namespace
 
-void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map) {
+void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map,
+                            const cv::Mat& clipped1, const cv::Mat& clipped2) {
   map.vertex_radiance_rgb.assign(map.vertices.size(), Eigen::Vector3f::Zero());
   for (std::size_t i = 0; i < map.vertices.size(); ++i) {
     if (auto v = map.radiance_at(map.vertices[i])) map.vertex_radiance_rgb[i] = *v;
@@ -40,6 +101,7 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
   floor = std::max(floor, kAbsoluteFloor);
 
   map.triangle_confidence.assign(map.triangles.size(), 0.0f);
+  std::vector<Eigen::Vector2d> falloff;  // (θ1² − θ2², log(Y1 / Y2)) per sample
   double sum = 0;
   int measured = 0;
   for (std::size_t t = 0; t < map.triangles.size(); ++t) {
@@ -55,10 +117,23 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
       if (!l1 || !px2) continue;
       const auto l2 = sample_rgb(fev2_radiance, fev2_mask, *px2);
       if (!l2) continue;
+      ++n;
+      const auto px1 = map.fev1->project_world(p);
+      if (is_clipped(clipped2, px2) || is_clipped(clipped1, px1)) {
+        residual += kZeroConfidenceResidual;
+        continue;
+      }
       const double y1 = luminance(*l1);
       const double y2 = luminance(*l2);
       residual += std::abs(y1 - y2) / (std::max(y1, y2) + floor);
-      ++n;
+      if (map.triangle_source[t] == TriangleSource::kStereo && std::min(y1, y2) > kFalloffMinLevel * floor) {
+        constexpr double kNone = std::numeric_limits<double>::quiet_NaN();
+        const double theta1 = px1 ? map.fev1->theta_of_pixel(*px1).value_or(kNone) : kNone;
+        const double theta2 = map.fev2->theta_of_pixel(*px2).value_or(kNone);
+        if (std::isfinite(theta1) && std::isfinite(theta2)) {
+          falloff.push_back({theta1 * theta1 - theta2 * theta2, std::log(y1 / y2)});
+        }
+      }
     }
     if (n == 0) continue;
     residual /= n;
@@ -70,6 +145,7 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
     }
   }
   map.stats.mean_confidence = measured > 0 ? sum / measured : 0;
+  fit_falloff_slope(falloff, map.stats);
 }
 
 }  // namespace omnilux

@@ -2,7 +2,10 @@
 // vertex takes the compensated FEV1 radiance where FEV1 sees it; each triangle is then
 // reprojected into the compensated FEV2, and the photometric residual between the two
 // views becomes the triangle's confidence. A wrong triangle (a bad match, a surface
-// bridging a depth step, an occlusion) shows other things to FEV2.
+// bridging a depth step, an occlusion) shows other things to FEV2. The same residuals,
+// against the two views' angles off their axes, check the lens falloff model: a lens
+// that falls off more than the model shows every point darker to the camera that sees it
+// farther off its axis (stats.falloff_slope).
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -19,6 +22,10 @@ inline constexpr double kZeroConfidenceResidual = 0.5;
 // Fills map.vertex_radiance_rgb from map.fev1_radiance and map.triangle_confidence
 // (and stats.mean_confidence) from the FEV2 image. `fev2_radiance`: compensated
 // CV_32FC3 (B, G, R) with its mask. Triangles FEV2 does not see get confidence 0.
-void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map);
+// `clipped1`, `clipped2` (CV_8UC1, non-zero: saturated in every frame; empty: none):
+// where either view is clipped the two agree for want of a measurement, not because
+// the radiance is right, and the sample counts as no agreement.
+void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map,
+                            const cv::Mat& clipped1 = cv::Mat(), const cv::Mat& clipped2 = cv::Mat());
 
 }  // namespace omnilux

@@ -130,7 +130,8 @@ class MapCommand : public Command {
       clipped[k] = hdr.clipped_pixels;
       dark[k] = hdr.dark_pixels;
       captures[k] = FisheyeCapture{
-          hdr.radiance, FisheyeCamera(intrinsics, CameraPose::from_config(position->position_m, position->rotation_deg))};
+          hdr.radiance, FisheyeCamera(intrinsics, CameraPose::from_config(position->position_m, position->rotation_deg)),
+          hdr.mask};
     }
     const double merge_ms = ms_since(merge_start);
 
@@ -168,7 +169,10 @@ class MapCommand : public Command {
                 "band, %d ground\n",
                 s.points, s.spikes_removed, s.triangles_stereo, s.triangles_occlusion_edge, s.triangles_band,
                 s.triangles_ground);
-    std::printf("confidence %.3f mean over stereo triangles\n", s.mean_confidence);
+    std::printf("confidence %.3f mean over stereo triangles; clipped %.2f %% / %.2f %% of the field\n",
+                s.mean_confidence, 100 * s.clipped_fraction_fev1, 100 * s.clipped_fraction_fev2);
+    std::printf("lights     %d bright blobs in FEV1, %d without a stereo point; falloff check %+.4f +- %.4f per rad²\n",
+                s.bright_blobs_fev1, s.bright_blobs_untriangulated, s.falloff_slope, s.falloff_slope_sigma);
     for (const auto& w : s.warnings) std::printf("warning    %s\n", w.c_str());
     std::printf("wrote      %s\n", out_dir_.c_str());
     return 0;

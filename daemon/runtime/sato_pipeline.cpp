@@ -243,9 +243,10 @@ class SatoPipeline final : public MapPipeline {
                              {"frames", capture.bracket.size()},
                              {"clipped_pixels", image.clipped_pixels},
                              {"dark_pixels", image.dark_pixels}});
-      captures[k] = FisheyeCapture{image.radiance, FisheyeCamera(intrinsics_, CameraPose::from_config(
-                                                                                  capture.position.position_m,
-                                                                                  capture.position.rotation_deg))};
+      captures[k] = FisheyeCapture{image.radiance,
+                                   FisheyeCamera(intrinsics_, CameraPose::from_config(capture.position.position_m,
+                                                                                      capture.position.rotation_deg)),
+                                   image.mask};
       report(progress, "merge", 0.1 + 0.1 * (k + 1), stop);
     }
     stage_ms["merge"] = ms_since(t);
@@ -293,6 +294,10 @@ class SatoPipeline final : public MapPipeline {
                             {"triangles", {{"stereo", s.triangles_stereo}, {"band", s.triangles_band},
                                            {"ground", s.triangles_ground}}},
                             {"mean_confidence", s.mean_confidence},
+                            {"clipped_fraction", {s.clipped_fraction_fev1, s.clipped_fraction_fev2}},
+                            {"bright_blobs", {{"fev1", s.bright_blobs_fev1},
+                                              {"untriangulated", s.bright_blobs_untriangulated}}},
+                            {"falloff_slope", {{"value", s.falloff_slope}, {"sigma", s.falloff_slope_sigma}}},
                             {"warnings", s.warnings}};
     parts.summary["stage_ms"] = stage_ms;
     parts.summary["trigger"] = input.trigger;

@@ -5,7 +5,10 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "core/error.h"
+#include "pipeline/hdr_merge.h"
 #include "pipeline/map_synthetic.h"
 
 namespace omnilux {
@@ -126,6 +129,131 @@ TEST(MapBuilder, SaturatedImagesNeverGiveNaN) {
   expect_all_finite(map);
 }
 
+// The pixels a merge flagged clipped (its lamps, as a bracket too long for them leaves
+// them): counted over the field, warned of, and not taken as two views agreeing. The
+// synthetic room's lamps are brighter than this, its walls far dimmer.
+constexpr double kLampLevel = 20;
+// The synthetic room's ceiling reflects about this much; a lamp painted over in it gets
+// a margin of this many pixels beyond its corners.
+constexpr double kCeilingLevel = 0.5;
+constexpr int kLampPaintMarginPx = 3;
+// A lens falling off beyond the model as exp(a θ²): a = -0.2 per rad² is 32 % darker at
+// 80° off the axis (the vignetted_lens scene's 1 - 0.5 ρ² - 0.3 ρ⁴ is -0.2 near the axis).
+constexpr double kExtraFalloff = -0.2;
+// The slope within three of its standard errors, plus what bilinear texture sampling at
+// two different scales leaves of a bias.
+constexpr double kSlopeSigmas = 3;
+constexpr double kSlopeBias = 0.01;
+
+TEST(MapBuilder, ClippedPixelsAreCountedWarnedOfAndNotTrusted) {
+  const Rig rig;
+  const LensFalloff falloff = LensFalloff::sato1999();
+  const cv::Mat hdr1 = rig.room.render(rig.cam1, falloff, 0, 1), hdr2 = rig.room.render(rig.cam2, falloff, 0, 2);
+  const auto flags_of = [](const cv::Mat& hdr) {
+    cv::Mat green, flags;
+    cv::extractChannel(hdr, green, 1);
+    cv::compare(green, kLampLevel, flags, cv::CMP_GT);
+    return cv::Mat(flags & kHdrClipped);
+  };
+  const cv::Mat flags1 = flags_of(hdr1);
+  ASSERT_GT(cv::countNonZero(flags1), 0);
+  const RadianceMap plain = build_radiance_map({hdr1, rig.cam1}, {hdr2, rig.cam2}, MapOptions{}, falloff);
+  const RadianceMap flagged =
+      build_radiance_map({hdr1, rig.cam1, flags1}, {hdr2, rig.cam2, flags_of(hdr2)}, MapOptions{}, falloff);
+  expect_all_finite(flagged);
+  const auto saturation_warnings = [](const RadianceMap& map) {
+    std::vector<std::string> found;
+    for (const auto& w : map.stats.warnings) {
+      if (w.find("saturated") != std::string::npos) found.push_back(w);
+    }
+    return found;
+  };
+  EXPECT_EQ(plain.stats.clipped_fraction_fev1, 0);
+  EXPECT_TRUE(saturation_warnings(plain).empty());
+  // The lamps are all inside the field, so the fraction is of the field's pixels.
+  const RadianceMap full = build_radiance_map({hdr1, rig.cam1, flags1}, {hdr2, rig.cam2}, MapOptions{}, falloff);
+  EXPECT_NEAR(flagged.stats.clipped_fraction_fev1, double(cv::countNonZero(flags1)) / cv::countNonZero(flagged.fev1_mask),
+              1e-12);
+  EXPECT_GT(flagged.stats.clipped_fraction_fev2, 0);
+  EXPECT_EQ(full.stats.clipped_fraction_fev2, 0);
+  const std::vector<std::string> warned = saturation_warnings(flagged);
+  ASSERT_EQ(warned.size(), 2u);
+  EXPECT_EQ(warned[0].rfind("FEV1", 0), 0u) << warned[0];
+  EXPECT_EQ(warned[1].rfind("FEV2", 0), 0u) << warned[1];
+  // The same mesh, its lamp triangles no longer vouched for by FEV2.
+  ASSERT_EQ(flagged.triangles, plain.triangles);
+  int lowered = 0;
+  for (std::size_t t = 0; t < plain.triangles.size(); ++t) {
+    EXPECT_LE(flagged.triangle_confidence[t], plain.triangle_confidence[t]);
+    lowered += flagged.triangle_confidence[t] < plain.triangle_confidence[t];
+  }
+  EXPECT_GT(lowered, 0);
+  EXPECT_LT(flagged.stats.mean_confidence, plain.stats.mean_confidence);
+}
+
+// A lamp FEV2 does not see (painted over in its image) has no stereo point: counted
+// and warned of, where the room seen whole triangulates its one lamp.
+TEST(MapBuilder, ALampOnlyFev1SeesIsWarnedOf) {
+  const Rig rig;
+  const LensFalloff falloff = LensFalloff::sato1999();
+  const cv::Mat hdr1 = rig.room.render(rig.cam1, falloff, 0, 1), hdr2 = rig.room.render(rig.cam2, falloff, 0, 2);
+  const RadianceMap whole = build_radiance_map({hdr1, rig.cam1}, {hdr2, rig.cam2}, MapOptions{}, falloff);
+  EXPECT_EQ(whole.stats.bright_blobs_fev1, 1);
+  EXPECT_EQ(whole.stats.bright_blobs_untriangulated, 0);
+
+  cv::Mat hidden = hdr2.clone();
+  std::vector<cv::Point> outline;
+  for (const auto& corner : rig.room.lamp_corners()) {
+    const auto px = rig.cam2.project_world(corner);
+    ASSERT_TRUE(px);
+    outline.emplace_back(static_cast<int>(std::lround(px->x())), static_cast<int>(std::lround(px->y())));
+  }
+  cv::Mat region(hidden.size(), CV_8UC1, cv::Scalar(0));
+  cv::fillConvexPoly(region, outline, cv::Scalar(255));
+  cv::dilate(region, region, cv::Mat(), cv::Point(-1, -1), kLampPaintMarginPx);
+  hidden.setTo(cv::Scalar::all(kCeilingLevel), region);
+  const RadianceMap map = build_radiance_map({hdr1, rig.cam1}, {hidden, rig.cam2}, MapOptions{}, falloff);
+  expect_all_finite(map);
+  EXPECT_EQ(map.stats.bright_blobs_fev1, 1);
+  EXPECT_EQ(map.stats.bright_blobs_untriangulated, 1);
+  EXPECT_TRUE(std::any_of(map.stats.warnings.begin(), map.stats.warnings.end(), [](const std::string& w) {
+    return w.rfind("1 of 1 bright blobs", 0) == 0;
+  }));
+}
+
+// The falloff check: the room through a lens that falls off as exp(a θ²) beyond the
+// model gives slope a; the model that fits gives none and no warning.
+TEST(MapBuilder, TheFalloffCheckMeasuresALensTheModelDoesNotFit) {
+  const Rig rig;
+  const LensFalloff falloff = LensFalloff::sato1999();
+  constexpr double kNoise = 0.01;
+  const cv::Mat hdr1 = rig.room.render(rig.cam1, falloff, kNoise, 1), hdr2 = rig.room.render(rig.cam2, falloff, kNoise, 2);
+  const RadianceMap fits = build_radiance_map({hdr1, rig.cam1}, {hdr2, rig.cam2}, MapOptions{}, falloff);
+  ASSERT_GT(fits.stats.falloff_slope_sigma, 0);
+  EXPECT_LT(std::abs(fits.stats.falloff_slope), kSlopeSigmas * fits.stats.falloff_slope_sigma + kSlopeBias);
+  const auto falloff_warned = [](const RadianceMap& map) {
+    return std::any_of(map.stats.warnings.begin(), map.stats.warnings.end(),
+                       [](const std::string& w) { return w.find("falls off") != std::string::npos; });
+  };
+  EXPECT_FALSE(falloff_warned(fits));
+
+  const auto vignetted = [](const cv::Mat& hdr, const FisheyeCamera& cam) {
+    cv::Mat out = hdr.clone();
+    for (int y = 0; y < out.rows; ++y) {
+      for (int x = 0; x < out.cols; ++x) {
+        const auto theta = cam.theta_of_pixel(Eigen::Vector2d(x, y));
+        if (theta) out.at<cv::Vec3f>(y, x) *= static_cast<float>(std::exp(kExtraFalloff * *theta * *theta));
+      }
+    }
+    return out;
+  };
+  const RadianceMap lens = build_radiance_map({vignetted(hdr1, rig.cam1), rig.cam1},
+                                              {vignetted(hdr2, rig.cam2), rig.cam2}, MapOptions{}, falloff);
+  ASSERT_GT(lens.stats.falloff_slope_sigma, 0);
+  EXPECT_NEAR(lens.stats.falloff_slope, kExtraFalloff, kSlopeSigmas * lens.stats.falloff_slope_sigma + kSlopeBias);
+  EXPECT_TRUE(falloff_warned(lens));
+}
+
 TEST(MapBuilder, ZeroBaselineGivesParallelRaysAndNoPoints) {
   const Rig rig;
   // Both captures at C1: every pair of rays through the same point is parallel.
@@ -214,6 +342,10 @@ TEST(MapBuilder, RejectsImagesThatDoNotFitTheirCamera) {
   const Rig rig;
   cv::Mat small(100, 100, CV_32FC3, cv::Scalar::all(1));
   EXPECT_THROW(build_radiance_map({small, rig.cam1}, {small, rig.cam2}, MapOptions{}, LensFalloff::none()), Error);
+  const cv::Mat image(512, 512, CV_32FC3, cv::Scalar::all(1));
+  EXPECT_THROW(build_radiance_map({image, rig.cam1, cv::Mat(100, 100, CV_8UC1, cv::Scalar(0))}, {image, rig.cam2},
+                                  MapOptions{}, LensFalloff::none()),
+               Error);
 }
 
 }  // namespace

@@ -66,7 +66,7 @@ struct Scene {
 
 // Features seen alike from both places: the same unit patch.
 Feature feature(const Eigen::Vector2d& pixel, float log_radiance = 0, FeatureKind kind = FeatureKind::kCorner) {
-  Feature f{pixel, kind, log_radiance};
+  Feature f{pixel, kind, -1, log_radiance};
   f.patch.fill(0);
   f.patch[0] = 1;
   return f;

@@ -2,7 +2,8 @@
 // at the horizon or along the baseline, a saturated window, a dark room, a featureless
 // ceiling, a strong vignetting, an open courtyard) from its fisheye's ideal captures:
 // each degrades gracefully, to a coarser map with a warning, never to an error or a
-// number that is not one.
+// number that is not one; the lens that falls off otherwise than the map's model is
+// told from the others.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -66,6 +67,12 @@ TEST(MapHardCases, EverySceneGivesAFiniteConsistentMap) {
     if (f.stem() == "lab") {
       EXPECT_GT(map.stats.points, kLabMinPoints);
     }
+    // The falloff check tells the vignetted lens from the others, which the map's
+    // falloff model fits.
+    const bool falloff_warned = std::any_of(map.stats.warnings.begin(), map.stats.warnings.end(),
+                                            [](const std::string& w) { return w.find("falls off") != std::string::npos; });
+    EXPECT_EQ(falloff_warned, f.stem() == "vignetted_lens") << map.stats.falloff_slope << " +- "
+                                                            << map.stats.falloff_slope_sigma;
   }
   // All scenes share the fisheye's lens model except where they change it.
   EXPECT_LT(builder.tables_built(), static_cast<int>(files.size()));
