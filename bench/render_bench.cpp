@@ -29,6 +29,8 @@
 #include <cmath>
 #include <numbers>
 
+#include <opencv2/imgproc.hpp>
+
 #include "bench/bracket_map.h"
 #include "bench/stages.h"
 #include "config/scene_loader.h"
@@ -246,6 +248,26 @@ Row make_row(const std::string& method, nlohmann::json params, const Measured& m
 constexpr double kSimScale = 0.5;
 constexpr double kSimQuickScale = 0.25;
 
+// The pixels one object covers (in the truth or the tested layers) within the image of
+// its bounding sphere: the bench's objects stand apart on the table, so each object's
+// own PSNR tells which of them the error is.
+cv::Mat object_image_mask(const TsaiCamera& viewport, const BoundingSphere& bounds, const Layers& truth,
+                          const Layers& tested) {
+  const Eigen::Vector2d centre = viewport.project(bounds.centre);
+  double radius_px = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (double sign : {-1.0, 1.0}) {
+      const Eigen::Vector3d edge = bounds.centre + sign * bounds.radius * Eigen::Vector3d::Unit(axis);
+      radius_px = std::max(radius_px, (viewport.project(edge) - centre).norm());
+    }
+  }
+  cv::Mat mask(truth.size(), CV_8UC1, cv::Scalar(0));
+  cv::circle(mask, cv::Point(static_cast<int>(std::lround(centre.x())), static_cast<int>(std::lround(centre.y()))),
+             static_cast<int>(std::ceil(radius_px)) + 1, cv::Scalar(255), cv::FILLED);
+  const cv::Mat covered = (truth.coverage > 0) | (tested.coverage > 0);
+  return mask & covered;
+}
+
 // The radiance map the pipeline builds from the rig's brackets at C1 and C2.
 RadianceMap sim_map(const SimRig& rig) {
   const FisheyeSimOptions& f = rig.options().fisheye;
@@ -312,10 +334,14 @@ void add_sim_truth_rows(Report& report, const Options& options) {
     params["object_pixels"] = m.object_pixels;
     params["shadow_pixels"] = m.shadow_pixels;
     params["rays"] = stats.rays;
-    report.add({method, params, stats.seconds * 1e3,
-                {{"psnr_object_db", m.psnr_object_db},
-                 {"psnr_shadow_db", m.psnr_shadow_db},
-                 {"shadow_ratio_mae", m.shadow_ratio_mae}}});
+    nlohmann::json error = {{"psnr_object_db", m.psnr_object_db},
+                            {"psnr_shadow_db", m.psnr_shadow_db},
+                            {"shadow_ratio_mae", m.shadow_ratio_mae}};
+    for (std::size_t k = 0; k < objects.objects().size(); ++k) {
+      const cv::Mat mask = object_image_mask(viewport, objects.bounds(k), truth.layers, layers);
+      error["psnr_" + objects.objects()[k].name + "_db"] = masked_psnr_db(truth_composite, composite, mask, composite_peak(truth_composite));
+    }
+    report.add({method, params, stats.seconds * 1e3, error});
   };
   const ObjectScene objects(bench_objects(false));
   const std::size_t count = objects.objects().size();
@@ -353,6 +379,14 @@ void add_sim_truth_rows(Report& report, const Options& options) {
     const LightIntegrator integrator(true_field, objects, nu,
                                      std::vector<IrradianceMethod>(count, IrradianceMethod::kUniformDome));
     measure("sim-field/uniform-dome", {{"nu", nu}, {"scale", "true"}}, integrator, objects, true_scale);
+  }
+  // ... and by importance: beside sim-map/importance, what the map itself costs on the
+  // objects. (The true field has no bright patches: the table is lit by the ν dome.)
+  {
+    const int nu = 14;
+    const LightIntegrator integrator(true_field, objects, nu,
+                                     std::vector<IrradianceMethod>(count, IrradianceMethod::kImportance));
+    measure("sim-field/importance", {{"nu", nu}, {"scale", "true"}}, integrator, objects, true_scale);
   }
 }
 

@@ -6,15 +6,11 @@
 #include "core/error.h"
 
 namespace omnilux {
-namespace {
-
-double peak_of(const cv::Mat& composite) {
+double composite_peak(const cv::Mat& composite) {
   if (composite.type() == CV_8UC3) return 255.0;
   if (composite.type() == CV_32FC3) return 1.0;
   throw Error(ErrorCode::kInvalidArgument, "compare_composites: a composite must be CV_8UC3 or CV_32FC3");
 }
-
-}  // namespace
 
 double masked_psnr_db(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask, double peak) {
   cv::Mat fa, fb;
@@ -47,7 +43,7 @@ CompositeMetrics compare_composites(const Layers& truth_layers, const cv::Mat& t
                                     double shadow_epsilon) {
   truth_layers.check();
   tested_layers.check();
-  const double peak = peak_of(truth_composite);
+  const double peak = composite_peak(truth_composite);
   if (tested_composite.type() != truth_composite.type() || tested_composite.size() != truth_composite.size() ||
       truth_layers.size() != truth_composite.size() || tested_layers.size() != truth_composite.size()) {
     throw Error(ErrorCode::kInvalidArgument,

@@ -41,6 +41,10 @@ CompositeMetrics compare_composites(const Layers& truth_layers, const cv::Mat& t
                                     const Layers& tested_layers, const cv::Mat& tested_composite,
                                     double shadow_epsilon = kShadowRegionEpsilon);
 
+// The peak value of a composite's pixels: 255 for CV_8UC3, 1 for CV_32FC3; throws
+// omnilux::Error (kInvalidArgument) for another type.
+double composite_peak(const cv::Mat& composite);
+
 // PSNR over the pixels of `mask` (CV_8UC1, non-zero: in): `peak` as above.
 double masked_psnr_db(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask, double peak);
 
