@@ -239,7 +239,7 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surf
     Eigen::Vector3d l;
     double omega, distance;
     if (!b.seen_from(origin, l, omega, distance)) continue;
-    if (l.dot(n) <= 0 || skipped(l)) continue;
+    if (l.dot(n) <= 0) continue;  // inside the lobe too: its traced nodes leave the bright part out
     const Eigen::Vector3d value = weight(l).cwiseProduct(b.radiance) * omega;
     if (shadows && in_cones(l)) {
       int& slot = slot_of_cluster[b.cluster];
@@ -493,7 +493,10 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
     std::optional<Cone> lobe;
     const double radius = model.lobe_radius_rad(kLobeFraction);
     if (!is_matte(model.material()) && radius <= kMaxTracedLobeRad && n.dot(v) > 0) {
-      // The specular lobe about the mirror direction, traced at the point on the fine dome.
+      // The specular lobe about the mirror direction, traced at the point on the fine dome:
+      // its dim part. A lamp in the lobe is its bright patches' (step 1 of importance_sum):
+      // a strip 0.011 rad wide between nodes 0.035 rad apart would light the highlight
+      // by whichever nodes land on it.
       const Eigen::Vector3d mirror = 2 * n.dot(v) * n - v;
       lobe = Cone{mirror, std::cos(radius)};
       const GeodesicDome& fine = *lobe_dome_;
@@ -504,8 +507,9 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
         if (d.dot(n) > 0 && lobe->contains(d)) lobe_nodes.push_back(static_cast<std::uint32_t>(i));
       }
       trace_nodes(fine, origin, lobe_nodes, true, radiance, blocked, rays);
+      const float bright = centre_[hit.object].bright_threshold;
       for (std::size_t i = 0; i < lobe_nodes.size(); ++i) {
-        if (blocked[i]) continue;
+        if (blocked[i] || radiance[i].maxCoeff() > bright) continue;
         const Eigen::Vector3d& l = fine.directions()[lobe_nodes[i]];
         out += weight(l).cwiseProduct(radiance[i].cast<double>()) * fine.solid_angles()[lobe_nodes[i]];
       }

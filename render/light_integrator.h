@@ -22,8 +22,9 @@
 //                        - the dim rest is a ν = 16 sum from c (no ray) corrected for
 //                          the parallax by the coarse dome at p (a control variate:
 //                          + Σ_coarse (L_dim(p, d) - L_dim(c, d)) cos θ ω);
-//                        - for shiny materials, the specular lobe about the mirror
-//                          direction is traced at p on a ν = 32 dome.
+//                        - for shiny materials, the dim light in the specular lobe
+//                          about the mirror direction is traced at p on a ν = 32 dome
+//                          (the bright patches in it stay area lights).
 //                        A convex object casts no shadow on its own surface: points on it
 //                        trace shadow rays only towards the other objects.
 //   kDistantEnvironment  L(p, d) ≈ L(c, d): the field is traced once per node from c;
@@ -156,7 +157,8 @@ class LightIntegrator : public LayerLighting {
   std::vector<Cone> object_cones(const Eigen::Vector3d& origin, double margin,
                                  std::optional<std::size_t> on_object = std::nullopt) const;
 
-  // kImportance: Σ weight(l) · L · S · ω over every direction outside `skip`, with
+  // kImportance: Σ weight(l) · L · S · ω over the bright patches and over the dim
+  // light in every direction outside `skip` (the traced specular lobe), with
   // weight(l) the per-channel factor (cos θ for irradiance); `blocked_only` sums only
   // what the objects block (the blocked part of a table point); `on_surface`: p lies
   // on the object's surface (not on the table near it).

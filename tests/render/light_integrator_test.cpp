@@ -472,5 +472,41 @@ TEST(LightIntegrator, TheTableByImportanceCastsTheThinLampsShadow) {
   EXPECT_LT(worst, kRatioTolerance);
 }
 
+TEST(LightIntegrator, AShinySpheresHighlightOfTheThinLampIsItsFev1Flux) {
+  using namespace strip_lamp;
+  const RadianceMap map = map_with_fev1();
+  const MapRadianceField field(map);
+  const Eigen::Vector3d centre(0.2, 0.1, 0.3);
+  const ObjectScene scene({sphere(centre, 0.05, shiny_metal_material())});
+  const LightIntegrator importance(field, scene, 4, {IrradianceMethod::kImportance});
+  // ν = 128 nodes are 0.55° apart, against a specular lobe 11° wide (2σ in light space).
+  const LightIntegrator reference(field, scene, 128, {IrradianceMethod::kUniformDome});
+  const Eigen::Vector3d eye(1.2, 0.1, 0.9);
+  double worst = 0;
+  int lit = 0;
+  // Points whose mirror direction meets the strip, its end, or misses it by a
+  // lobe's width: the highlight's peak, its rim and its tail.
+  for (const Eigen::Vector3d& target : {Eigen::Vector3d(0.0, 0.0, kCeiling), Eigen::Vector3d(0.3, 0.0, kCeiling),
+                                        Eigen::Vector3d(kHalfLength, 0.0, kCeiling),
+                                        Eigen::Vector3d(0.2, 0.15, kCeiling), Eigen::Vector3d(-0.3, -0.3, kCeiling)}) {
+    const Eigen::Vector3d half = ((target - centre).normalized() + (eye - centre).normalized()).normalized();
+    const Eigen::Vector3d aim = centre + 0.05 * half;
+    const std::optional<ObjectHit> hit = scene.intersect(Ray{eye, (aim - eye).normalized()});
+    ASSERT_TRUE(hit.has_value());
+    const Eigen::Vector3d v = (eye - hit->point).normalized();
+    const double truth = reference.shade(*hit, v).x();
+    const double shaded = importance.shade(*hit, v).x();
+    ASSERT_GT(truth, 0);
+    worst = std::max(worst, std::abs(shaded - truth) / truth);
+    lit += truth > 10 ? 1 : 0;  // the walls alone reflect about 1
+  }
+  EXPECT_GE(lit, 3);
+  // Measured within 0.8 %: the lamp by its FEV1 pixels, the dim rest of the lobe on the
+  // ν = 32 dome. The lobe's nodes alone (0.035 rad apart, the strip 0.023 rad wide) were
+  // 3-7 % off, the lab's thinner tubes (0.011 rad) much more.
+  constexpr double kHighlightTolerance = 0.03;
+  EXPECT_LT(worst, kHighlightTolerance);
+}
+
 }  // namespace
 }  // namespace omnilux
