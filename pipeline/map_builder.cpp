@@ -225,7 +225,8 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
     char text[300];
     std::snprintf(text, sizeof text,
                   "FEV1 and FEV2 disagree with the angle off the axis (%+.3f per rad² of θ1² − θ2², ± %.3f): the "
-                  "lens falls off %s than the falloff model (map.falloff) says, the map %.0f %% too %s at 80°",
+                  "lens falls off %s than the falloff model (map.falloff) says, the map %.0f %% too %s at 80° (or the "
+                  "merge's response is not the camera's: a curved one taken as linear also does this)",
                   stats.falloff_slope, stats.falloff_slope_sigma, stats.falloff_slope < 0 ? "more" : "less",
                   100 * std::abs(std::expm1(stats.falloff_slope * kCheckThetaRad * kCheckThetaRad)),
                   stats.falloff_slope < 0 ? "dark" : "bright");

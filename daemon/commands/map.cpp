@@ -50,7 +50,7 @@ class MapCommand : public Command {
         ->check(CLI::Range(1.0, 360.0));
     app.add_option("--response", response_,
                    "Camera response for the HDR merge: linear, recover (Debevec & Malik, from the C1 bracket) "
-                   "or a response JSON written by omnilux hdr (default: the config's [hdr], else linear)");
+                   "or a response JSON written by omnilux hdr (default: the config's [hdr], else recover)");
     app.add_flag("--no-debug", no_debug_, "Do not write the debug PNGs");
     app.footer(
         "Writes OUT/mesh.ply, OUT/fev1.exr, OUT/map.json and the debug images debug_features_fev1.png, "
@@ -89,9 +89,10 @@ class MapCommand : public Command {
 
     // HDR merge of both brackets, with one response (the camera's) for both.
     const Clock::time_point merge_start = Clock::now();
-    // The config's [hdr] (with paths relative to it), else a linear sensor; --response wins.
+    // The config's [hdr] (with paths relative to it), else its defaults (the response
+    // recovered, as the daemon does: a recording says nothing of its camera's curve, and
+    // a non-linear one merged as linear bends the radiance with the exposure); --response wins.
     HdrOptions hdr_options;
-    hdr_options.response = ResponseMode::kLinear;
     if (config) {
       hdr_options = config->hdr;
       if (!hdr_options.response_file.empty()) {

@@ -46,11 +46,14 @@ FisheyeCamera camera_at(const CapturePosition& p) {
                        CameraPose::from_config(p.position_m, p.rotation_deg));
 }
 
-// An 8-bit linear sensor: code = round(255 · clamp(signal)), stored as rgb8.
-Frame bracket_frame(const cv::Mat& hdr_bgr, double exposure_us, std::uint64_t sequence) {
-  cv::Mat scaled = hdr_bgr * (kSignalPerRadianceSecond * exposure_us * 1e-6 * 255.0);
+// An 8-bit sensor: code = round(255 · clamp(signal)^(1/gamma)), stored as rgb8; gamma 1
+// is a linear one.
+Frame bracket_frame(const cv::Mat& hdr_bgr, double exposure_us, std::uint64_t sequence, double gamma) {
+  cv::Mat signal = hdr_bgr * (kSignalPerRadianceSecond * exposure_us * 1e-6);
+  cv::min(signal, 1.0, signal);
+  if (gamma != 1) cv::pow(signal, 1 / gamma, signal);
   cv::Mat bgr8;
-  scaled.convertTo(bgr8, CV_8UC3);  // rounds and saturates
+  signal.convertTo(bgr8, CV_8UC3, 255.0);  // rounds and saturates
   Frame f;
   f.camera = "fisheye";
   f.pixel_format = PixelFormat::kRgb8;
@@ -65,7 +68,7 @@ Frame bracket_frame(const cv::Mat& hdr_bgr, double exposure_us, std::uint64_t se
 }
 
 // Writes the recording; `positions_written` lets a test leave C2 out.
-void write_room_recording(const fs::path& dir, int positions_written = 2) {
+void write_room_recording(const fs::path& dir, int positions_written = 2, double gamma = 1) {
   SyntheticRoom room;
   room.supersample = 2;
   auto w = RecordingWriter::create(dir, "map_cli_test");
@@ -77,7 +80,7 @@ void write_room_recording(const fs::path& dir, int positions_written = 2) {
     const CapturePosition& p = positions()[k];
     const cv::Mat hdr = room.render(camera_at(p), LensFalloff::sato1999(), 0.0, 1);
     for (double e : kExposuresUs) {
-      auto file = w->add_frame(bracket_frame(hdr, e, sequence++), FrameRole::kBracket, p.tag);
+      auto file = w->add_frame(bracket_frame(hdr, e, sequence++, gamma), FrameRole::kBracket, p.tag);
       ASSERT_TRUE(file.ok()) << file.error().message;
     }
   }
@@ -129,6 +132,26 @@ TEST(MapCli, BuildsTheRadianceMapOfARecording) {
   // Lamp 80 against a wall of at most 0.9 × 1.15: a ratio above 50 even with blur.
   constexpr double kLampOverWall = 50;
   EXPECT_GT(lamp->y(), kLampOverWall * wall->y());
+}
+
+// A camera with a curved response (gamma 2.2, as most do that are not machine-vision
+// sensors): by default the merge recovers it, and the map's own check (FEV1 against
+// FEV2 by their angles off the axis) finds nothing; merged as linear, the radiance
+// bends with the pixel value, which falls off with the angle, and the check says so.
+TEST(MapCli, RecoversACurvedResponseByDefaultAndTheFalloffCheckCatchesALinearMerge) {
+  TempDir dir("map-cli-gamma");
+  const fs::path rec = dir.path() / "room";
+  constexpr double kGamma = 2.2;
+  ASSERT_NO_FATAL_FAILURE(write_room_recording(rec, 2, kGamma));
+  const std::string fov = std::to_string(kFovDeg);
+  const CliRun recovered = run({"map", "--recording", rec.string(), "--out", (dir.path() / "a").string(), "--fov-deg", fov});
+  ASSERT_EQ(recovered.status, 0) << recovered.err << recovered.out;
+  EXPECT_NE(recovered.out.find("response recovered"), std::string::npos) << recovered.out;
+  EXPECT_EQ(recovered.out.find("disagree with the angle"), std::string::npos) << recovered.out;
+  const CliRun linear = run({"map", "--recording", rec.string(), "--out", (dir.path() / "b").string(), "--fov-deg", fov,
+                             "--response", "linear"});
+  ASSERT_EQ(linear.status, 0) << linear.err << linear.out;
+  EXPECT_NE(linear.out.find("disagree with the angle"), std::string::npos) << linear.out;
 }
 
 TEST(MapCli, IntrinsicsFileWinsOverTheDefaultLens) {
