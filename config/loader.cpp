@@ -252,8 +252,9 @@ const Schema<RenderOptions>& render_schema() {
               {"importance", IrradianceMethod::kImportance},
               {"distant-env", IrradianceMethod::kDistantEnvironment},
               {"sh9", IrradianceMethod::kSh9}},
-             "Irradiance method of every object without an error budget: the paper's uniform dome, importance "
-             "(the map's bright parts as measured patches), the distant environment, or SH9 (matte objects).");
+             "Irradiance method of every object without an error budget (with one, the budget chooses): "
+             "importance (the map's bright parts as measured patches), the paper's uniform dome, the distant "
+             "environment, or SH9 (matte objects).");
     s.value(&RenderOptions::edge_samples, "edge_samples", "Rays per viewport pixel on object edges.");
     s.value(&RenderOptions::threads, "threads", "Render threads; 0: all cores.");
     s.value(&RenderOptions::table_extent_m, "table_extent_m",

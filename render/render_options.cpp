@@ -10,9 +10,6 @@ Problems RenderOptions::validate() const {
   if (!(irradiance_rel_error >= 0 && irradiance_rel_error < 1)) {
     problems.push_back({"irradiance_rel_error", "must be in [0, 1) (0 uses dome_frequency as is)"});
   }
-  if (irradiance_rel_error > 0 && method != IrradianceMethod::kUniformDome) {
-    problems.push_back({"method", "the error budget (irradiance_rel_error) chooses the method: set one of the two"});
-  }
   if (edge_samples < 1 || edge_samples > 64) problems.push_back({"edge_samples", "must be in [1, 64]"});
   if (threads < 0) problems.push_back({"threads", "must be non-negative (0: all cores)"});
   const auto& e = table_extent_m;

@@ -210,15 +210,15 @@ TEST(LightIntegrator, ImportanceMatchesTheConvergedDomeWithFewerRays) {
   EXPECT_LT(importance_rays * 4, paper_rays);
 }
 
-TEST(MethodChoice, NoBudgetKeepsThePaperAndABudgetPicksTheCheapest) {
+TEST(MethodChoice, NoBudgetTakesImportanceAndABudgetPicksTheCheapest) {
   const EnvironmentField field(uniform(1.f));
   // Far apart: neither shadows the other, so SH9 (which has no shadows) is exact too.
   const ObjectScene scene({sphere({0, 0, 0.5}, 0.1, matte_material()), sphere({50, 0, 0.5}, 0.1, shiny_metal_material())});
   RenderOptions options;
   options.dome_frequency = 10;
-  const MethodChoice paper = choose_methods(field, scene, options);
-  EXPECT_EQ(paper.dome_frequency, 10);
-  EXPECT_EQ(paper.methods, std::vector<IrradianceMethod>(2, IrradianceMethod::kUniformDome));
+  const MethodChoice unset = choose_methods(field, scene, options);
+  EXPECT_EQ(unset.dome_frequency, 10);
+  EXPECT_EQ(unset.methods, std::vector<IrradianceMethod>(2, IrradianceMethod::kImportance));
   // A uniform environment: SH9 is exact for the matte sphere, the distant environment
   // for both (only their shadows on each other cost rays).
   options.irradiance_rel_error = 0.02;
@@ -236,20 +236,22 @@ TEST(MethodChoice, TheConfiguredMethodWithoutABudget) {
   const ObjectScene scene({sphere({0, 0, 0.5}, 0.1, matte_material()), sphere({50, 0, 0.5}, 0.1, shiny_metal_material())});
   RenderOptions options;
   options.dome_frequency = 12;
-  options.method = IrradianceMethod::kImportance;
-  const MethodChoice importance = choose_methods(field, scene, options);
-  EXPECT_EQ(importance.dome_frequency, 12);
-  EXPECT_EQ(importance.methods, std::vector<IrradianceMethod>(2, IrradianceMethod::kImportance));
+  options.method = IrradianceMethod::kUniformDome;
+  const MethodChoice paper = choose_methods(field, scene, options);
+  EXPECT_EQ(paper.dome_frequency, 12);
+  EXPECT_EQ(paper.methods, std::vector<IrradianceMethod>(2, IrradianceMethod::kUniformDome));
   // SH9 has no specular lobe: the shiny sphere keeps the uniform dome, and the log says so.
   options.method = IrradianceMethod::kSh9;
   const MethodChoice sh9 = choose_methods(field, scene, options);
   EXPECT_EQ(sh9.methods[0], IrradianceMethod::kSh9);
   EXPECT_EQ(sh9.methods[1], IrradianceMethod::kUniformDome);
   EXPECT_NE(sh9.summary.find("sh9 is for matte objects"), std::string::npos);
-  // A budget chooses the method itself: both at once is a config error.
-  options.irradiance_rel_error = 0.01;
-  ASSERT_EQ(options.validate().size(), 1U);
-  EXPECT_EQ(options.validate().front().field, "method");
+  // A budget chooses the method itself, whatever `method` says.
+  options.irradiance_rel_error = 0.02;
+  EXPECT_TRUE(options.validate().empty());
+  const MethodChoice budget = choose_methods(field, scene, options);
+  EXPECT_EQ(budget.methods[0], IrradianceMethod::kSh9);
+  EXPECT_EQ(budget.methods[1], IrradianceMethod::kDistantEnvironment);
 }
 
 TEST(PhotometricLink, BoardWhiteOverItsIrradianceGivesTheScale) {
