@@ -450,7 +450,7 @@ Report run_render_bench(const Options& options) {
   };
   const std::vector<int> uniform_nus = options.quick ? std::vector<int>{4, 8, 14} : std::vector<int>{4, 6, 8, 10, 14, 16, 32};
   for (int nu : uniform_nus) run(IrradianceMethod::kUniformDome, nu);
-  for (int nu : options.quick ? std::vector<int>{3} : std::vector<int>{2, 3, 4, 6}) run(IrradianceMethod::kImportance, nu);
+  for (int nu : options.quick ? std::vector<int>{3, 6} : std::vector<int>{2, 3, 4, 6}) run(IrradianceMethod::kImportance, nu);
   for (int nu : options.quick ? std::vector<int>{8} : std::vector<int>{6, 14, 32}) run(IrradianceMethod::kDistantEnvironment, nu);
   for (int nu : options.quick ? std::vector<int>{8} : std::vector<int>{8, 32}) run(IrradianceMethod::kSh9, nu);
 

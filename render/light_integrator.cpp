@@ -130,7 +130,9 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
           dim_radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : dim_radiance[i];
     }
     centre.coarse_dim.resize(dome_.size());
+    centre.coarse_distance.resize(dome_.size());
     for (std::size_t i = 0; i < dome_.size(); ++i) {
+      centre.coarse_distance[i] = hits[i].distant() ? std::numeric_limits<float>::infinity() : hits[i].distance;
       centre.coarse_dim[i] =
           centre.radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : centre.radiance[i];
     }
@@ -272,15 +274,43 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surf
     }
   }
 
-  // 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)), and
-  // what the objects block of it.
+  // 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)) where
+  // it is resolved, and what the objects block of it. A node whose surface, seen from
+  // the centre, shifts by less than the dim dome's spacing between c and p keeps the
+  // centre's light (no field ray): traced at p, a checker edge shifted by less than a
+  // cell of the centre's sum only adds the coarse dome's aliasing to it (the synthetic
+  // room's walls: 1.4 % mean error at ν = 6 with every node traced, 0.5 % without).
+  const double shift = (origin - objects_.bounds(object).centre).norm();
+  const double min_parallax = dome_.mean_spacing_rad();
   thread_local std::vector<std::uint32_t> nodes;
+  thread_local std::vector<std::uint32_t> kept;  // the centre's light, shadow rays only
   nodes.clear();
+  kept.clear();
   for (std::size_t i = 0; i < dome_.size(); ++i) {
     const Eigen::Vector3d& d = dome_.directions()[i];
     if (d.dot(n) <= 0 || skipped(d)) continue;
     if (blocked_only && !in_cones(d)) continue;
+    if (!blocked_only && shift < min_parallax * centre.coarse_distance[i]) {
+      if (shadows && in_cones(d)) kept.push_back(static_cast<std::uint32_t>(i));
+      continue;
+    }
     nodes.push_back(static_cast<std::uint32_t>(i));
+  }
+  if (!kept.empty()) {
+    shadow_rays.clear();
+    shadow_far.clear();
+    for (std::uint32_t node : kept) {
+      shadow_rays.push_back(Ray{origin, dome_.directions()[node]});
+      shadow_far.push_back(static_cast<float>(centre.coarse_distance[node] + shift));
+    }
+    occluded.resize(kept.size());
+    objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
+    if (rays) *rays += kept.size();
+    for (std::size_t i = 0; i < kept.size(); ++i) {
+      if (!occluded[i]) continue;
+      const Eigen::Vector3d& d = dome_.directions()[kept[i]];
+      sum -= weight(d).cwiseProduct(centre.coarse_dim[kept[i]].cast<double>()) * dome_.solid_angles()[kept[i]];
+    }
   }
   if (nodes.empty()) return sum;
   thread_local std::vector<Ray> node_rays;

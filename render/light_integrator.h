@@ -19,9 +19,12 @@
 //                          exactly (direction, solid angle by distance and patch
 //                          orientation): no field ray; shadow rays only where an object
 //                          may block them, one per cluster of patches (ν = 32 cells);
-//                        - the dim rest is a ν = 16 sum from c (no ray) corrected for
+//                        - the dim rest is a ν = 32 sum from c (no ray) corrected for
 //                          the parallax by the coarse dome at p (a control variate:
-//                          + Σ_coarse (L_dim(p, d) - L_dim(c, d)) cos θ ω);
+//                          + Σ_coarse (L_dim(p, d) - L_dim(c, d)) cos θ ω) on the nodes
+//                          whose surface moves by more than the coarse spacing between
+//                          c and p; the others only trace shadow rays where an object
+//                          may block them;
 //                        - for shiny materials, the dim light in the specular lobe
 //                          about the mirror direction is traced at p on a ν = 32 dome
 //                          (the bright patches in it stay area lights).
@@ -59,9 +62,11 @@ std::string_view method_name(IrradianceMethod method);
 inline constexpr double kRayOffsetM = 1e-4;
 // kImportance: the dome the bright patches are found on (40962 nodes, 0.017 rad
 // apart, as fine as the converged reference), the dome of the dim rest seen from the
-// centre (smooth light), and the dome of the specular lobe and of the shadow clusters.
+// centre (no ray per point: ν = 32 resolves a 0.25 m checker 0.7 m away to 0.35 % mean
+// irradiance error where ν = 16 left 0.53 %), and the dome of the specular lobe and of
+// the shadow clusters.
 inline constexpr int kImportanceBrightFrequency = 64;
-inline constexpr int kImportanceDimFrequency = 16;
+inline constexpr int kImportanceDimFrequency = 32;
 inline constexpr int kImportanceLobeFrequency = 32;
 // kImportance: a node is bright when its largest channel exceeds this many times the
 // mean over the sphere: lamps are tens to thousands of times the walls.
@@ -140,6 +145,7 @@ class LightIntegrator : public LayerLighting {
     float bright_threshold = 0;
     std::vector<Eigen::Vector3f> fine_dim;    // per node of the dim dome; zero where bright
     std::vector<Eigen::Vector3f> coarse_dim;  // per dome node; zero where bright
+    std::vector<float> coarse_distance;       // per dome node, to the field's surface (inf: distant)
     std::vector<BrightPatch> bright;
   };
   struct Cone {

@@ -210,6 +210,44 @@ TEST(LightIntegrator, ImportanceMatchesTheConvergedDomeWithFewerRays) {
   EXPECT_LT(importance_rays * 4, paper_rays);
 }
 
+// A ball 0.15 m from a 0.4 m panel on the wall three times as bright as the room (dim
+// light, no bright patch): its side facing the panel sees it over a far larger solid
+// angle than the centre does, a parallax importance must trace at the point.
+TEST(LightIntegrator, ImportanceCorrectsTheParallaxOfANearPanel) {
+  RadianceMap map = box_map(1.f);
+  const int base = static_cast<int>(map.vertices.size());
+  for (const auto& [y, z] : {std::pair{-0.2, 0.3}, std::pair{0.2, 0.3}, std::pair{0.2, 0.7}, std::pair{-0.2, 0.7}}) {
+    map.vertices.emplace_back(1.95, y, z);
+    map.vertex_radiance_rgb.push_back(Eigen::Vector3f::Constant(3.f));
+  }
+  // Wound to face -x, into the room.
+  map.triangles.emplace_back(base, base + 2, base + 1);
+  map.triangles.emplace_back(base, base + 3, base + 2);
+  map.triangle_confidence.resize(map.triangles.size(), 1.f);
+  map.triangle_source.resize(map.triangles.size(), TriangleSource::kStereo);
+  const MapRadianceField field(map);
+  const Eigen::Vector3d centre(1.6, 0, 0.5);
+  const ObjectScene scene({sphere(centre, 0.2, matte_material())});
+  const LightIntegrator importance(field, scene, 8, {IrradianceMethod::kImportance});
+  const LightIntegrator distant(field, scene, 64, {IrradianceMethod::kDistantEnvironment});
+  const LightIntegrator reference(field, scene, 64, {IrradianceMethod::kUniformDome});
+  EXPECT_EQ(importance.bright_patch_count(0), 0u);
+  double worst_importance = 0, worst_distant = 0;
+  for (const Eigen::Vector3d& n : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0.7, 0.7, 0).normalized(),
+                                   Eigen::Vector3d(0.6, 0, 0.8)}) {
+    const Eigen::Vector3d p = centre + 0.2 * n;
+    const double truth = reference.irradiance(p, n, true).x();
+    worst_importance = std::max(worst_importance, std::abs(importance.irradiance_by_method(0, p, n, true).x() - truth) / truth);
+    worst_distant = std::max(worst_distant, std::abs(distant.irradiance_by_method(0, p, n, true).x() - truth) / truth);
+  }
+  // The coarse dome at the point traces the panel's parallax: measured within 1.9 %, the
+  // ν = 8 dome's spacing (0.15 rad) against the panel's sharp edges.
+  constexpr double kParallaxTolerance = 0.03;
+  EXPECT_LT(worst_importance, kParallaxTolerance);
+  // The centre's view alone is far off there (33 % where the point faces the panel).
+  EXPECT_GT(worst_distant, 3 * kParallaxTolerance);
+}
+
 TEST(MethodChoice, NoBudgetTakesImportanceAndABudgetPicksTheCheapest) {
   const EnvironmentField field(uniform(1.f));
   // Far apart: neither shadows the other, so SH9 (which has no shadows) is exact too.
@@ -219,13 +257,15 @@ TEST(MethodChoice, NoBudgetTakesImportanceAndABudgetPicksTheCheapest) {
   const MethodChoice unset = choose_methods(field, scene, options);
   EXPECT_EQ(unset.dome_frequency, 10);
   EXPECT_EQ(unset.methods, std::vector<IrradianceMethod>(2, IrradianceMethod::kImportance));
-  // A uniform environment: SH9 is exact for the matte sphere, the distant environment
-  // for both (only their shadows on each other cost rays).
+  // A uniform environment: SH9 is exact for the matte sphere (no ray); for the shiny
+  // one importance is exact too and cheapest (a distant field needs no parallax
+  // correction, and the other ball, 50 m away, costs a shadow ray or two).
   options.irradiance_rel_error = 0.02;
   const MethodChoice budget = choose_methods(field, scene, options);
   EXPECT_TRUE(budget.met);
   EXPECT_EQ(budget.methods[0], IrradianceMethod::kSh9);
-  EXPECT_EQ(budget.methods[1], IrradianceMethod::kDistantEnvironment);
+  EXPECT_EQ(budget.methods[1], IrradianceMethod::kImportance);
+  EXPECT_LT(budget.rays_per_point[1], 2);
   EXPECT_LE(budget.estimated_rel_error[0], 0.02);
   EXPECT_LE(budget.estimated_rel_error[1], 0.02);
   EXPECT_FALSE(budget.summary.empty());
@@ -249,9 +289,9 @@ TEST(MethodChoice, TheConfiguredMethodWithoutABudget) {
   // A budget chooses the method itself, whatever `method` says.
   options.irradiance_rel_error = 0.02;
   EXPECT_TRUE(options.validate().empty());
-  const MethodChoice budget = choose_methods(field, scene, options);
-  EXPECT_EQ(budget.methods[0], IrradianceMethod::kSh9);
-  EXPECT_EQ(budget.methods[1], IrradianceMethod::kDistantEnvironment);
+  RenderOptions unset = options;
+  unset.method = RenderOptions{}.method;
+  EXPECT_EQ(choose_methods(field, scene, options).methods, choose_methods(field, scene, unset).methods);
 }
 
 TEST(PhotometricLink, BoardWhiteOverItsIrradianceGivesTheScale) {
