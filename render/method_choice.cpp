@@ -28,8 +28,8 @@ std::array<TestPoint, 6> test_points(const BoundingSphere& s) {
   return points;
 }
 
-double rel_error(const Eigen::Vector3d& estimate, const Eigen::Vector3d& reference) {
-  const double scale = reference.maxCoeff();
+// |estimate - reference| against the object's light `scale` (see method_choice.h).
+double rel_error(const Eigen::Vector3d& estimate, const Eigen::Vector3d& reference, double scale) {
   if (!(scale > 0)) return 0;  // no light: no error worth counting
   return (estimate - reference).cwiseAbs().maxCoeff() / scale;
 }
@@ -71,10 +71,12 @@ MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objec
       count, measured_patches ? IrradianceMethod::kImportance : IrradianceMethod::kUniformDome);
   const LightIntegrator reference(field, objects, kBudgetReferenceFrequency, reference_methods);
   std::vector<std::array<Eigen::Vector3d, 6>> truth(count);
+  std::vector<double> light(count, 0.0);  // per object: the largest max(E_ref) of its test points
   for (std::size_t k = 0; k < count; ++k) {
     const auto points = test_points(objects.bounds(k));
     for (std::size_t i = 0; i < points.size(); ++i) {
       truth[k][i] = reference.irradiance_by_method(k, points[i].p, points[i].n, true);
+      light[k] = std::max(light[k], truth[k][i].maxCoeff());
     }
   }
 
@@ -100,7 +102,7 @@ MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objec
         std::size_t rays = 0;
         for (std::size_t i = 0; i < points.size(); ++i) {
           c.error = std::max(c.error, rel_error(integrator.irradiance_by_method(k, points[i].p, points[i].n, true, &rays),
-                                                truth[k][i]));
+                                                truth[k][i], light[k]));
         }
         c.rays = static_cast<double>(rays) / points.size();
         out[k].push_back(c);

@@ -6,14 +6,18 @@
 // (normals ±x, ±y, ±z), with the objects' shadows, each method's irradiance against the
 // near-field uniform dome at kBudgetReferenceFrequency (the converged reference; for a
 // field with measured bright patches, the map, importance at that frequency, whose
-// bright part is the measured flux itself): max over the points of max over channels of |E - E_ref| / max(E_ref). The frequencies
+// bright part is the measured flux itself): max over the points of max over channels of
+// |E - E_ref|, over the largest max(E_ref) of the six points. Relative to the object's
+// light, not to each point's: the point facing the table under an object gets a
+// fortieth of the light of the brightest, and its own relative error (2 % on the lab,
+// the rest under 0.6 %) asked for ν = 32 where ν = 14 shades as well. The frequencies
 // of kBudgetFrequencies are tried from the coarsest; at the first one where every
 // object has a method within the budget, each object takes the one among them that
 // traced the fewest rays at the test points (SH9 none, the distant environment only
 // shadow rays, then importance and the uniform dome). When no frequency meets the
 // budget, the finest is used with each object's most accurate method, and a warning
 // says so. With a budget of 0 the options' dome frequency is used with the options'
-// method (the uniform dome by default, as the paper does).
+// method (importance by default).
 #pragma once
 
 #include <string>
