@@ -209,17 +209,15 @@ Eigen::Vector3d LightIntegrator::irradiance(const Eigen::Vector3d& p, const Eige
 }
 
 template <class Weight>
-Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surface, const Eigen::Vector3d& p,
-                                                const Eigen::Vector3d& n, bool shadowed, bool blocked_only,
-                                                const Weight& weight, const std::optional<Cone>& skip,
+Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                                bool shadowed, const Weight& weight, const std::optional<Cone>& skip,
                                                 std::size_t* rays) const {
   const Centre& centre = centre_[object];
   const GeodesicDome& fine = *dim_dome_;
   const Eigen::Vector3d origin = p + kRayOffsetM * n;
-  const bool shadows = (shadowed || blocked_only) && !objects_.empty();
+  const bool shadows = shadowed && !objects_.empty();
   const std::vector<Cone> cones =
-      shadows ? object_cones(origin, dome_.mean_spacing_rad(), on_surface ? std::optional(object) : std::nullopt)
-              : std::vector<Cone>{};
+      shadows ? object_cones(origin, dome_.mean_spacing_rad(), object) : std::vector<Cone>{};
   auto in_cones = [&](const Eigen::Vector3d& d) {
     return std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(d); });
   };
@@ -252,7 +250,7 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surf
         shadow_value.push_back(Eigen::Vector3d::Zero());
       }
       shadow_value[slot] += value;
-    } else if (!blocked_only) {
+    } else {
       sum += value;
     }
   }
@@ -261,17 +259,15 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surf
     objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
     if (rays) *rays += shadow_rays.size();
     for (std::size_t i = 0; i < shadow_rays.size(); ++i) {
-      if (occluded[i] == blocked_only) sum += shadow_value[i];  // blocked ones, or the visible ones
+      if (!occluded[i]) sum += shadow_value[i];
     }
   }
 
   // 2. The dim rest from the centre, on the fine dome (no ray).
-  if (!blocked_only) {
-    for (std::size_t i = 0; i < fine.size(); ++i) {
-      const Eigen::Vector3d& d = fine.directions()[i];
-      if (d.dot(n) <= 0 || skipped(d) || centre.fine_dim[i].isZero()) continue;
-      sum += weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
-    }
+  for (std::size_t i = 0; i < fine.size(); ++i) {
+    const Eigen::Vector3d& d = fine.directions()[i];
+    if (d.dot(n) <= 0 || skipped(d) || centre.fine_dim[i].isZero()) continue;
+    sum += weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
   }
 
   // 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)) where
@@ -289,8 +285,7 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surf
   for (std::size_t i = 0; i < dome_.size(); ++i) {
     const Eigen::Vector3d& d = dome_.directions()[i];
     if (d.dot(n) <= 0 || skipped(d)) continue;
-    if (blocked_only && !in_cones(d)) continue;
-    if (!blocked_only && shift < min_parallax * centre.coarse_distance[i]) {
+    if (shift < min_parallax * centre.coarse_distance[i]) {
       if (shadows && in_cones(d)) kept.push_back(static_cast<std::uint32_t>(i));
       continue;
     }
@@ -347,13 +342,8 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, bool on_surf
     const Eigen::Vector3d dim_p = node_radiance[i].maxCoeff() > centre.bright_threshold
                                       ? Eigen::Vector3d::Zero().eval()
                                       : node_radiance[i].cast<double>().eval();
-    const double omega = dome_.solid_angles()[node];
-    if (blocked_only) {
-      if (occluded[i]) sum += weight(d).cwiseProduct(dim_p) * omega;
-    } else {
-      const Eigen::Vector3d seen = occluded[i] ? Eigen::Vector3d::Zero().eval() : dim_p;
-      sum += weight(d).cwiseProduct(seen - centre.coarse_dim[node].cast<double>()) * omega;
-    }
+    const Eigen::Vector3d seen = occluded[i] ? Eigen::Vector3d::Zero().eval() : dim_p;
+    sum += weight(d).cwiseProduct(seen - centre.coarse_dim[node].cast<double>()) * dome_.solid_angles()[node];
   }
   return sum;
 }
@@ -364,7 +354,7 @@ Eigen::Vector3d LightIntegrator::irradiance_by_method(std::size_t object, const 
   switch (methods_[object]) {
     case IrradianceMethod::kUniformDome: return irradiance(p, n, shadowed, rays);
     case IrradianceMethod::kImportance:
-      return importance_sum(object, true, p, n, shadowed, false, CosineWeight{n}, std::nullopt, rays);
+      return importance_sum(object, p, n, shadowed, CosineWeight{n}, std::nullopt, rays);
     case IrradianceMethod::kSh9: return centre_[object].sh9.irradiance(n).cwiseMax(0.0);
     case IrradianceMethod::kDistantEnvironment: break;
   }
@@ -544,7 +534,7 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
         out += weight(l).cwiseProduct(radiance[i].cast<double>()) * fine.solid_angles()[lobe_nodes[i]];
       }
     }
-    return out + importance_sum(hit.object, true, hit.point, n, true, false, weight, lobe, rays);
+    return out + importance_sum(hit.object, hit.point, n, true, weight, lobe, rays);
   }
   const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
   if (method == IrradianceMethod::kUniformDome) {

@@ -164,14 +164,11 @@ class LightIntegrator : public LayerLighting {
                                  std::optional<std::size_t> on_object = std::nullopt) const;
 
   // kImportance: Σ weight(l) · L · S · ω over the bright patches and over the dim
-  // light in every direction outside `skip` (the traced specular lobe), with
-  // weight(l) the per-channel factor (cos θ for irradiance); `blocked_only` sums only
-  // what the objects block (the blocked part of a table point); `on_surface`: p lies
-  // on the object's surface (not on the table near it).
+  // light in every direction outside `skip` (the traced specular lobe), at a point p on
+  // the object's surface, with weight(l) the per-channel factor (cos θ for irradiance).
   template <class Weight>
-  Eigen::Vector3d importance_sum(std::size_t object, bool on_surface, const Eigen::Vector3d& p,
-                                 const Eigen::Vector3d& n, bool shadowed, bool blocked_only, const Weight& weight,
-                                 const std::optional<Cone>& skip, std::size_t* rays) const;
+  Eigen::Vector3d importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
+                                 const Weight& weight, const std::optional<Cone>& skip, std::size_t* rays) const;
 
   // The table by importance (see blocked_irradiance): the sum over what the objects
   // block, or E1 unshadowed.
