@@ -4,12 +4,24 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <sstream>
 
 #include "core/log.h"
+#include "render/layer_renderer.h"
 
 namespace omnilux {
 namespace {
+
+// Table test points: this many around each object's foot, at these multiples of its
+// bounding radius from the foot (its shadow from light overhead to light 70° off the
+// zenith), none within kTableTestFootRadius radii of any object's foot.
+constexpr int kTableTestDirections = 4;
+constexpr double kTableTestRadii[] = {1.2, 2.0, 3.0};
+constexpr double kTableTestFootRadius = 0.9;
+// The mean counts the points either ratio darkens by more than this, as the render
+// benchmark's shadow_ratio_mae does: points in full light would dilute it.
+constexpr double kTableShadowEpsilon = 0.02;
 
 struct TestPoint {
   Eigen::Vector3d p, n;
@@ -111,35 +123,95 @@ MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objec
     return out;
   };
 
+  // The table around each object: the shadow ratio E2 / E1 (Eq. 17) at points on the
+  // table plane (z = 0, the board's) around its foot, against the reference's. The
+  // dome's frequency sets the table's sum too, so the budget holds it to the same
+  // number, as the mean absolute error of the ratio where either is in shadow (a
+  // single point in a penumbra differs by more between any two domes).
+  std::vector<Eigen::Vector3d> table_points;
+  for (std::size_t k = 0; k < count; ++k) {
+    const BoundingSphere& b = objects.bounds(k);
+    if (b.centre.z() <= 0) continue;  // under the table plane: it shadows no table
+    for (const double radius : kTableTestRadii) {
+      for (int a = 0; a < kTableTestDirections; ++a) {
+        const double angle = 2 * std::numbers::pi * a / kTableTestDirections;
+        const Eigen::Vector3d p(b.centre.x() + radius * b.radius * std::cos(angle),
+                                b.centre.y() + radius * b.radius * std::sin(angle), 0.0);
+        bool under = false;  // under an object's foot: inside it, no table to see
+        for (std::size_t j = 0; j < count; ++j) {
+          const BoundingSphere& o = objects.bounds(j);
+          under |= (p - Eigen::Vector3d(o.centre.x(), o.centre.y(), 0)).norm() < kTableTestFootRadius * o.radius;
+        }
+        if (!under) table_points.push_back(p);
+      }
+    }
+  }
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  auto ratio_at = [&](const LightIntegrator& integrator, const Eigen::Vector3d& p) {
+    return shadow_ratio(integrator.table_irradiance(p, up), integrator.blocked_irradiance(p, up), 0);
+  };
+  std::vector<Eigen::Vector3d> table_truth;
+  for (const Eigen::Vector3d& p : table_points) table_truth.push_back(ratio_at(reference, p));
+
+  // Per object, the cheapest candidate within the budget when there is one, else the
+  // most accurate.
+  auto pick = [&](const std::vector<std::vector<Candidate>>& candidates, bool within) {
+    std::vector<const Candidate*> best(count, nullptr);
+    for (std::size_t k = 0; k < count; ++k) {
+      for (const Candidate& c : candidates[k]) {
+        const bool better = within ? c.error <= budget && (!best[k] || c.rays < best[k]->rays)
+                                   : !best[k] || c.error < best[k]->error;
+        if (better) best[k] = &c;
+      }
+    }
+    return best;
+  };
+
   std::vector<std::vector<Candidate>> candidates;
+  std::vector<const Candidate*> best;
   bool met = false;
   int nu = 0;
+  double table_error = 0;
   for (int f : kBudgetFrequencies) {
     nu = f;
     candidates = measure(f);
     met = std::all_of(candidates.begin(), candidates.end(), [&](const std::vector<Candidate>& cs) {
       return std::any_of(cs.begin(), cs.end(), [&](const Candidate& c) { return c.error <= budget; });
     });
+    best = pick(candidates, met);
+    if (!table_points.empty()) {
+      std::vector<IrradianceMethod> methods(count);
+      for (std::size_t k = 0; k < count; ++k) methods[k] = best[k]->method;
+      const LightIntegrator integrator(field, objects, f, methods);
+      double sum = 0;
+      int shadowed = 0;
+      for (std::size_t i = 0; i < table_points.size(); ++i) {
+        const Eigen::Vector3d r = ratio_at(integrator, table_points[i]);
+        if (std::min(r.minCoeff(), table_truth[i].minCoeff()) >= 1 - kTableShadowEpsilon) continue;
+        sum += (r - table_truth[i]).cwiseAbs().mean();
+        ++shadowed;
+      }
+      table_error = shadowed > 0 ? sum / shadowed : 0.0;
+      met = met && table_error <= budget;
+    }
     if (met) break;
   }
   choice.dome_frequency = nu;
   choice.met = met;
+  choice.table_ratio_error = table_error;
   std::ostringstream summary;
   summary << "nu = " << nu << " for a budget of " << budget << (met ? "" : " (NOT met at the finest frequency)") << ":";
   for (std::size_t k = 0; k < count; ++k) {
     const std::vector<Candidate>& cs = candidates[k];
-    const Candidate* best = nullptr;
-    for (const Candidate& c : cs) {
-      if (met ? (c.error <= budget && (!best || c.rays < best->rays)) : (!best || c.error < best->error)) best = &c;
-    }
-    choice.methods[k] = best->method;
-    choice.estimated_rel_error[k] = best->error;
-    choice.rays_per_point[k] = best->rays;
-    summary << (k ? ";" : "") << " " << objects.objects()[k].name << ": " << method_name(best->method)
-            << " (estimated error " << best->error << ", " << best->rays << " rays per point; candidates";
+    choice.methods[k] = best[k]->method;
+    choice.estimated_rel_error[k] = best[k]->error;
+    choice.rays_per_point[k] = best[k]->rays;
+    summary << (k ? ";" : "") << " " << objects.objects()[k].name << ": " << method_name(best[k]->method)
+            << " (estimated error " << best[k]->error << ", " << best[k]->rays << " rays per point; candidates";
     for (const Candidate& c : cs) summary << " " << method_name(c.method) << " " << c.error;
     summary << ")";
   }
+  if (!table_points.empty()) summary << "; table: shadow ratio error " << table_error << " (mean)";
   choice.summary = summary.str();
   if (met) {
     module_logger("render")->info("error budget: {}", choice.summary);

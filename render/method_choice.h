@@ -16,7 +16,10 @@
 // traced the fewest rays at the test points (SH9 none, the distant environment only
 // shadow rays, then importance and the uniform dome). When no frequency meets the
 // budget, the finest is used with each object's most accurate method, and a warning
-// says so. With a budget of 0 the options' dome frequency is used with the options'
+// says so. The frequency must also hold the table's shadow ratio (Eq. 17) within the
+// budget, as the mean absolute error over those of twelve points on the table plane
+// (z = 0) around each object's foot (out to three bounding radii) that either ratio
+// puts in shadow: the dome's frequency sets the table's sum too. With a budget of 0 the options' dome frequency is used with the options'
 // method (importance by default).
 #pragma once
 
@@ -37,6 +40,7 @@ struct MethodChoice {
   std::vector<IrradianceMethod> methods;     // per object
   std::vector<double> estimated_rel_error;   // per object (0 when not estimated)
   std::vector<double> rays_per_point;        // per object, at the test points (0 when not estimated)
+  double table_ratio_error = 0;              // the shadow ratio's mean absolute error at the table test points
   bool met = true;                           // false: the budget could not be met
   std::string summary;                       // for the log
 };

@@ -271,6 +271,24 @@ TEST(MethodChoice, NoBudgetTakesImportanceAndABudgetPicksTheCheapest) {
   EXPECT_FALSE(budget.summary.empty());
 }
 
+// The budget holds the table's shadow ratio too: the dome's frequency sets its sum.
+TEST(MethodChoice, TheBudgetHoldsTheShadowRatioOnTheTable) {
+  const RadianceMap map = lamp_room(200.f);
+  const MapRadianceField field(map);
+  const ObjectScene scene({sphere({0.1, 0.0, 0.1}, 0.1, matte_material())});
+  RenderOptions options;
+  options.irradiance_rel_error = 0.01;
+  const MethodChoice loose = choose_methods(field, scene, options);
+  EXPECT_TRUE(loose.met);
+  EXPECT_GT(loose.table_ratio_error, 0);  // measured: the ball shadows the table
+  EXPECT_LE(loose.table_ratio_error, options.irradiance_rel_error);
+  EXPECT_NE(loose.summary.find("table: shadow ratio error"), std::string::npos);
+  options.irradiance_rel_error = 0.002;
+  const MethodChoice strict = choose_methods(field, scene, options);
+  EXPECT_GE(strict.dome_frequency, loose.dome_frequency);
+  if (strict.met) EXPECT_LE(strict.table_ratio_error, options.irradiance_rel_error);
+}
+
 TEST(MethodChoice, TheConfiguredMethodWithoutABudget) {
   const EnvironmentField field(uniform(1.f));
   const ObjectScene scene({sphere({0, 0, 0.5}, 0.1, matte_material()), sphere({50, 0, 0.5}, 0.1, shiny_metal_material())});
