@@ -272,10 +272,10 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
 
   // 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)) where
   // it is resolved, and what the objects block of it. A node whose surface, seen from
-  // the centre, shifts by less than the dim dome's spacing between c and p keeps the
+  // the centre, shifts by less than the coarse dome's spacing between c and p keeps the
   // centre's light (no field ray): traced at p, a checker edge shifted by less than a
-  // cell of the centre's sum only adds the coarse dome's aliasing to it (the synthetic
-  // room's walls: 1.4 % mean error at ν = 6 with every node traced, 0.5 % without).
+  // coarse cell only adds the coarse dome's aliasing to the sum (the synthetic room at
+  // ν = 6: 1.4 % mean irradiance error with every node traced, 0.4 % so).
   const double shift = (origin - objects_.bounds(object).centre).norm();
   const double min_parallax = dome_.mean_spacing_rad();
   thread_local std::vector<std::uint32_t> nodes;
