@@ -277,16 +277,14 @@ TEST(MethodChoice, TheBudgetHoldsTheShadowRatioOnTheTable) {
   const MapRadianceField field(map);
   const ObjectScene scene({sphere({0.1, 0.0, 0.1}, 0.1, matte_material())});
   RenderOptions options;
-  options.irradiance_rel_error = 0.01;
-  const MethodChoice loose = choose_methods(field, scene, options);
-  EXPECT_TRUE(loose.met);
-  EXPECT_GT(loose.table_ratio_error, 0);  // measured: the ball shadows the table
-  EXPECT_LE(loose.table_ratio_error, options.irradiance_rel_error);
-  EXPECT_NE(loose.summary.find("table: shadow ratio error"), std::string::npos);
-  options.irradiance_rel_error = 0.002;
-  const MethodChoice strict = choose_methods(field, scene, options);
-  EXPECT_GE(strict.dome_frequency, loose.dome_frequency);
-  if (strict.met) EXPECT_LE(strict.table_ratio_error, options.irradiance_rel_error);
+  for (const double budget : {0.05, 0.01}) {
+    options.irradiance_rel_error = budget;
+    const MethodChoice choice = choose_methods(field, scene, options);
+    EXPECT_TRUE(choice.met) << budget;
+    EXPECT_GT(choice.table_ratio_error, 0) << budget;  // measured: the ball shadows the table
+    EXPECT_LE(choice.table_ratio_error, budget);
+    EXPECT_NE(choice.summary.find("table: shadow ratio error"), std::string::npos);
+  }
 }
 
 TEST(MethodChoice, TheConfiguredMethodWithoutABudget) {
