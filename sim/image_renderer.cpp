@@ -39,18 +39,31 @@ void stratified_rays(const PixelRayFunction& ray_of, int y, const std::vector<in
 constexpr std::uint64_t kFirstPass = 0x5EED;
 constexpr std::uint64_t kEdgePass = 0xED6E;
 
+// A thread's buffers, reused from row to row.
+struct RowScratch {
+  std::vector<TraceRay> rays;
+  std::vector<int> owner;
+  std::vector<Eigen::Vector3f> radiance;
+  std::vector<Eigen::Vector3d> sum;
+  std::vector<int> count;
+};
+
 // The mean radiance of the listed pixels of row `y`, n × n samples each, into `row`;
 // with `lo` and `hi` (may be null), the darkest and brightest sample's green per pixel,
 // a ray-less sample counting as black.
 void render_pixels(const SimScene& scene, const PixelRayFunction& ray_of, const RadianceRenderOptions& o, int y,
-                   const std::vector<int>& xs, int n, std::uint64_t stream, cv::Vec3f* row, float* lo, float* hi) {
-  std::vector<TraceRay> rays;
-  std::vector<int> owner;
+                   const std::vector<int>& xs, int n, std::uint64_t stream, cv::Vec3f* row, float* lo, float* hi,
+                   RowScratch& scratch) {
+  std::vector<TraceRay>& rays = scratch.rays;
+  std::vector<int>& owner = scratch.owner;
   stratified_rays(ray_of, y, xs, n, o.seed, stream, rays, owner);
-  std::vector<Eigen::Vector3f> radiance(rays.size());
+  std::vector<Eigen::Vector3f>& radiance = scratch.radiance;
+  radiance.resize(rays.size());
   scene.trace(rays, radiance, o.board, /*coherent=*/true);
-  std::vector<Eigen::Vector3d> sum(xs.size(), Eigen::Vector3d::Zero());
-  std::vector<int> count(xs.size(), 0);
+  std::vector<Eigen::Vector3d>& sum = scratch.sum;
+  std::vector<int>& count = scratch.count;
+  sum.assign(xs.size(), Eigen::Vector3d::Zero());
+  count.assign(xs.size(), 0);
   if (lo) {
     for (int x : xs) lo[x] = std::numeric_limits<float>::infinity(), hi[x] = 0;
   }
@@ -83,9 +96,10 @@ cv::Mat render_radiance(const SimScene& scene, const PixelRayFunction& ray_of, c
   std::vector<int> all(o.width);
   for (int x = 0; x < o.width; ++x) all[x] = x;
   cv::parallel_for_(cv::Range(0, o.height), [&](const cv::Range& rows) {
+    RowScratch scratch;
     for (int y = rows.start; y < rows.end; ++y) {
       render_pixels(scene, ray_of, o, y, all, o.supersampling, kFirstPass, image.ptr<cv::Vec3f>(y),
-                    refine ? lo.ptr<float>(y) : nullptr, refine ? hi.ptr<float>(y) : nullptr);
+                    refine ? lo.ptr<float>(y) : nullptr, refine ? hi.ptr<float>(y) : nullptr, scratch);
     }
   });
   if (!refine) return image;
@@ -95,6 +109,7 @@ cv::Mat render_radiance(const SimScene& scene, const PixelRayFunction& ray_of, c
   cv::erode(lo, lo3, cv::Mat());
   cv::dilate(hi, hi3, cv::Mat());
   cv::parallel_for_(cv::Range(0, o.height), [&](const cv::Range& rows) {
+    RowScratch scratch;
     std::vector<int> edges;
     for (int y = rows.start; y < rows.end; ++y) {
       edges.clear();
@@ -105,7 +120,7 @@ cv::Mat render_radiance(const SimScene& scene, const PixelRayFunction& ray_of, c
       }
       if (!edges.empty()) {
         render_pixels(scene, ray_of, o, y, edges, o.edge_supersampling, kEdgePass, image.ptr<cv::Vec3f>(y), nullptr,
-                      nullptr);
+                      nullptr, scratch);
       }
     }
   });
