@@ -144,37 +144,6 @@ Status read_ply(const fs::path& path, RadianceMap& map) {
   return {};
 }
 
-json stats_to_json(const MapBuildStats& s) {
-  json stages = json::object();
-  for (const auto& [name, ms] : s.stage_ms) stages[name] = ms;
-  return {{"features_fev1", s.features_fev1},
-          {"features_fev2", s.features_fev2},
-          {"blob_points_fev1", s.blob_points_fev1},
-          {"blob_points_fev2", s.blob_points_fev2},
-          {"candidate_pairs", s.candidate_pairs},
-          {"matched_unique", s.matched_unique},
-          {"matched_by_nearest_pixel", s.matched_by_nearest_pixel},
-          {"matched_by_mutual_best", s.matched_by_mutual_best},
-          {"matched_by_radiance", s.matched_by_radiance},
-          {"rejected_ambiguous", s.rejected_ambiguous},
-          {"rejected_parallel", s.rejected_parallel},
-          {"rejected_behind", s.rejected_behind},
-          {"points", s.points},
-          {"spikes_removed", s.spikes_removed},
-          {"triangles_occlusion_edge", s.triangles_occlusion_edge},
-          {"triangles_stereo", s.triangles_stereo},
-          {"triangles_band", s.triangles_band},
-          {"triangles_ground", s.triangles_ground},
-          {"mean_confidence", s.mean_confidence},
-          {"clipped_fraction_fev1", s.clipped_fraction_fev1},
-          {"clipped_fraction_fev2", s.clipped_fraction_fev2},
-          {"bright_blobs_fev1", s.bright_blobs_fev1},
-          {"bright_blobs_untriangulated", s.bright_blobs_untriangulated},
-          {"falloff_slope", s.falloff_slope},
-          {"falloff_slope_sigma", s.falloff_slope_sigma},
-          {"stage_ms", stages},
-          {"warnings", s.warnings}};
-}
 
 MapBuildStats stats_from_json(const json& j) {
   MapBuildStats s;
@@ -212,6 +181,38 @@ MapBuildStats stats_from_json(const json& j) {
 }
 
 }  // namespace
+
+json stats_to_json(const MapBuildStats& s) {
+  json stages = json::object();
+  for (const auto& [name, ms] : s.stage_ms) stages[name] = ms;
+  return {{"features_fev1", s.features_fev1},
+          {"features_fev2", s.features_fev2},
+          {"blob_points_fev1", s.blob_points_fev1},
+          {"blob_points_fev2", s.blob_points_fev2},
+          {"candidate_pairs", s.candidate_pairs},
+          {"matched_unique", s.matched_unique},
+          {"matched_by_nearest_pixel", s.matched_by_nearest_pixel},
+          {"matched_by_mutual_best", s.matched_by_mutual_best},
+          {"matched_by_radiance", s.matched_by_radiance},
+          {"rejected_ambiguous", s.rejected_ambiguous},
+          {"rejected_parallel", s.rejected_parallel},
+          {"rejected_behind", s.rejected_behind},
+          {"points", s.points},
+          {"spikes_removed", s.spikes_removed},
+          {"triangles_occlusion_edge", s.triangles_occlusion_edge},
+          {"triangles_stereo", s.triangles_stereo},
+          {"triangles_band", s.triangles_band},
+          {"triangles_ground", s.triangles_ground},
+          {"mean_confidence", s.mean_confidence},
+          {"clipped_fraction_fev1", s.clipped_fraction_fev1},
+          {"clipped_fraction_fev2", s.clipped_fraction_fev2},
+          {"bright_blobs_fev1", s.bright_blobs_fev1},
+          {"bright_blobs_untriangulated", s.bright_blobs_untriangulated},
+          {"falloff_slope", s.falloff_slope},
+          {"falloff_slope_sigma", s.falloff_slope_sigma},
+          {"stage_ms", stages},
+          {"warnings", s.warnings}};
+}
 
 json fisheye_camera_to_json(const FisheyeCamera& camera) {
   const auto& in = camera.intrinsics();

@@ -27,6 +27,9 @@ Status save_radiance_map(const std::filesystem::path& dir, const RadianceMap& ma
 // kInvalidInput naming the file and the field for anything malformed.
 Result<RadianceMap> load_radiance_map(const std::filesystem::path& dir);
 
+// The build statistics as the map's JSON holds them (and the daemon's /status shows).
+nlohmann::json stats_to_json(const MapBuildStats& stats);
+
 nlohmann::json fisheye_camera_to_json(const FisheyeCamera& camera);
 // The intrinsics part of that object (width, height, f_px, cx, cy, distortion; "model",
 // when present, must be equidistant): also the form of a fisheye calibration file and of

@@ -275,30 +275,13 @@ class SatoPipeline final : public MapPipeline {
 
     const MapBuildStats& s = parts.map->stats;
     parts.summary["calibration"] = parts.calibration;
-    parts.summary["map"] = {{"lens", lens_source_},
-                            {"merge", merge_stats},
-                            {"features", {s.features_fev1, s.features_fev2}},
-                            {"blob_points", {s.blob_points_fev1, s.blob_points_fev2}},
-                            {"matches",
-                             {{"candidates", s.candidate_pairs},
-                              {"unique", s.matched_unique},
-                              {"nearest_pixel", s.matched_by_nearest_pixel},
-                              {"mutual_best", s.matched_by_mutual_best},
-                              {"radiance", s.matched_by_radiance},
-                              {"rejected_ambiguous", s.rejected_ambiguous},
-                              {"rejected_parallel", s.rejected_parallel},
-                              {"rejected_behind", s.rejected_behind}}},
-                            {"points", s.points},
-                            {"spikes_removed", s.spikes_removed},
-                            {"triangles_occlusion_edge", s.triangles_occlusion_edge},
-                            {"triangles", {{"stereo", s.triangles_stereo}, {"band", s.triangles_band},
-                                           {"ground", s.triangles_ground}}},
-                            {"mean_confidence", s.mean_confidence},
-                            {"clipped_fraction", {s.clipped_fraction_fev1, s.clipped_fraction_fev2}},
-                            {"bright_blobs", {{"fev1", s.bright_blobs_fev1},
-                                              {"untriangulated", s.bright_blobs_untriangulated}}},
-                            {"falloff_slope", {{"value", s.falloff_slope}, {"sigma", s.falloff_slope_sigma}}},
-                            {"warnings", s.warnings}};
+    // The map's own statistics, as its map.json holds them; its stage times are the
+    // daemon's stage_ms below.
+    nlohmann::json map_summary = stats_to_json(s);
+    map_summary.erase("stage_ms");
+    map_summary["lens"] = lens_source_;
+    map_summary["merge"] = merge_stats;
+    parts.summary["map"] = std::move(map_summary);
     parts.summary["stage_ms"] = stage_ms;
     parts.summary["trigger"] = input.trigger;
     parts.object_names = object_names_;
