@@ -85,6 +85,7 @@ Report run_composite_bench(const Options& options) {
       nlohmann::json params = size_params;
       params["bounds_fraction"] = static_cast<double>(layers.bounds.area()) / static_cast<double>(size.area());
       params["covered_pixels"] = compositor.covered_pixels();
+      params["rim_pixels"] = compositor.rim_pixels();
       params["time_over_memcpy"] = ms / copy_ms;
       report.add({full ? "composite-full-frame" : "composite", params, ms, code_errors(out, frame, layers, lut)});
     }

@@ -8,12 +8,17 @@
 // layers (on the worker thread), then composite() is const and may run on any number
 // of threads at once.
 //
-// The work is split by what a pixel needs. Where no object covers it, the shadow ratio
-// alone is applied: ratios are quantised to 1/255 (a relative change of at most 0.2% of
-// the linear value, below the 8-bit code step at every level but the darkest) and
-// response(ratio · response⁻¹(code)) is one lookup in a 256 × 256 table. Pixels an
-// object covers are few (the object's area); they are blended in linear float, in
-// plain loops over packed arrays that the compiler vectorises.
+// The work is split by what a pixel needs, decided once per set of layers and kept as
+// runs along each row of the bounds:
+//   copy    no object and a ratio of 1: the frame's codes (nothing to do in place);
+//   shadow  no object: ratios are quantised to 1/255 (a relative change of at most 0.2%
+//           of the linear value, below the 8-bit code step at every level but the
+//           darkest) and response(ratio · response⁻¹(code)) is one lookup in a 256 ×
+//           256 table;
+//   object  fully covered: the composite is the object alone, whatever the frame, so
+//           its codes are encoded once and copied.
+// Only the object's rim (0 < coverage < 1) depends on both: those pixels are blended
+// in linear float, in plain loops over packed arrays that the compiler vectorises.
 #pragma once
 
 #include <cstdint>
@@ -34,7 +39,8 @@ class Compositor {
   cv::Size size() const { return size_; }
   const cv::Rect& bounds() const { return bounds_; }
   const ResponseLut& response() const { return response_; }
-  std::size_t covered_pixels() const { return blend_offset_.size(); }
+  std::size_t covered_pixels() const { return covered_pixels_; }
+  std::size_t rim_pixels() const { return blend_offset_.size(); }
 
   // `frame` is CV_8UC3 (B, G, R) of the layers' size; `out` is (re)allocated to match
   // and may be `frame` itself (in place). Throws omnilux::Error (kInvalidArgument) for
@@ -48,13 +54,22 @@ class Compositor {
   cv::Size size_;
   cv::Rect bounds_;
   ResponseLut response_;
-  std::vector<std::uint8_t> ratio_code_;     // bounds.area × 3: round(255 · ratio), 255 under objects
-  std::vector<std::uint8_t> shadow_table_;   // 256 × 256: [ratio code][pixel code] → code
-  // Covered pixels, structure of arrays: byte offset of the pixel in the frame, then
-  // per channel a = (1 - c) · ratio and b = c · scale · radiance.
+  enum class RunKind : std::uint8_t { kCopy, kShadow, kObject };
+  struct Run {
+    std::uint32_t begin = 0, end = 0;  // bytes from the bounds' left edge
+    RunKind kind = RunKind::kCopy;
+  };
+  std::vector<Run> runs_;                  // row after row
+  std::vector<std::uint32_t> row_runs_;    // bounds.height + 1: each row's first run
+  // bounds.area × 3: round(255 · ratio) in shadow runs, the output code in object runs.
+  std::vector<std::uint8_t> codes_;
+  std::vector<std::uint8_t> shadow_table_;  // 256 × 256: [ratio code][pixel code] → code
+  // Rim pixels, structure of arrays: byte offset of the pixel in the frame, then per
+  // channel a = (1 - c) · ratio and b = c · scale · radiance.
   std::vector<std::uint32_t> blend_offset_;
   std::vector<float> blend_a_;  // 3 per pixel
   std::vector<float> blend_b_;  // 3 per pixel
+  std::size_t covered_pixels_ = 0;
   // Linear layers for composite_linear (within bounds).
   Layers layers_;
 };

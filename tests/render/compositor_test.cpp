@@ -101,6 +101,9 @@ TEST(Compositor, MatchesTheDirectComputation) {
   for (const ResponseLut& lut : {ResponseLut::srgb(), ResponseLut::gamma(2.2)}) {
     const Compositor compositor(layers, lut);
     EXPECT_GT(compositor.covered_pixels(), 0u);
+    // The disc's inside is copied as encoded codes; only its rim is blended per frame.
+    EXPECT_GT(compositor.rim_pixels(), 0u);
+    EXPECT_LT(compositor.rim_pixels(), compositor.covered_pixels());
     cv::Mat out;
     compositor.composite(frame, out);
     EXPECT_LE(max_difference(out, reference(frame, layers, lut)), kCodeTolerance) << lut.name();
