@@ -61,11 +61,11 @@ LiveCompositorStatus LiveCompositor::status() const {
 bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64_t frame_ns,
                       const std::shared_ptr<const PublishedMap>& map) {
   auto composite = std::make_shared<Composite>();
-  composite->image = raw.clone();
   composite->frame_sequence = sequence;
   composite->frame_ns = frame_ns;
   if (map && map->state) {
-    const Status s = map->state->composite(composite->image);
+    // Out of place: the composite is written once, not copied from the frame first.
+    const Status s = map->state->composite(raw, composite->image);
     if (s) {
       composite->with_layers = true;
       composite->map_generation = map->generation;
@@ -82,6 +82,8 @@ bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64
       }
       composite->image = raw.clone();  // the state may have written part of it
     }
+  } else {
+    composite->image = raw.clone();
   }
   composite->index = ++index_;
   composite->done_ns = steady_ns();

@@ -33,9 +33,10 @@ class MapState {
   virtual ~MapState() = default;
 
   // Compositor thread, once per live frame: composites the virtual objects into the
-  // 8-bit BGR frame in place. Must be cheap (it bounds the live frame rate) and safe to
-  // call from one thread while others read the state.
-  virtual Status composite(cv::Mat& frame_bgr8) const = 0;
+  // 8-bit BGR frame, writing `out` (allocated to the frame's size; the frame itself is
+  // left as it is, since a camera buffer may be shared). Must be cheap (it bounds the
+  // live frame rate) and safe to call from one thread while others read the state.
+  virtual Status composite(const cv::Mat& frame_bgr8, cv::Mat& out) const = 0;
 
   // The viewport's 8-bit code -> linear value table (256 entries) for linear outputs
   // (EXR); null: the frames are taken as sRGB.

@@ -67,9 +67,10 @@ class SatoState final : public MapState {
         linear_(std::make_shared<std::vector<float>>(response.to_linear_table().begin(),
                                                      response.to_linear_table().end())) {}
 
-  Status composite(cv::Mat& frame_bgr8) const override {
+  Status composite(const cv::Mat& frame_bgr8, cv::Mat& out) const override {
     try {
-      compositor_.composite(frame_bgr8, frame_bgr8);
+      // The compositor addresses the frame as one block (a driver's frame may be a view).
+      compositor_.composite(frame_bgr8.isContinuous() ? frame_bgr8 : frame_bgr8.clone(), out);
     } catch (const Error& e) {
       return fail(e.code(), e.what());
     }

@@ -36,8 +36,9 @@ Frame grey_frame(std::uint64_t sequence, int value = 100) {
 // A state whose composite takes a while: the compositor lags behind the camera.
 class SlowState final : public MapState {
  public:
-  Status composite(cv::Mat&) const override {
+  Status composite(const cv::Mat& frame, cv::Mat& out) const override {
     std::this_thread::sleep_for(20ms);
+    out = frame.clone();
     return {};
   }
   Status save(const fs::path&) const override { return {}; }
@@ -46,8 +47,9 @@ class SlowState final : public MapState {
 
 class FailingState final : public MapState {
  public:
-  Status composite(cv::Mat& frame) const override {
-    frame.setTo(cv::Scalar::all(7));  // a partial write must not reach the output
+  Status composite(const cv::Mat& frame, cv::Mat& out) const override {
+    out.create(frame.size(), frame.type());
+    out.setTo(cv::Scalar::all(7));  // a partial write must not reach the output
     return fail(ErrorCode::kRuntime, "layers do not fit the frame");
   }
   Status save(const fs::path&) const override { return {}; }

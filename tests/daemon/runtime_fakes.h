@@ -29,8 +29,9 @@ class FakeState final : public MapState {
   explicit FakeState(int value) : value_(value) {}
   int value() const { return value_; }
 
-  Status composite(cv::Mat& frame) const override {
-    frame(cv::Rect(0, 0, kMarkerSize, kMarkerSize)).setTo(cv::Scalar::all(value_));
+  Status composite(const cv::Mat& frame, cv::Mat& out) const override {
+    out = frame.clone();
+    out(cv::Rect(0, 0, kMarkerSize, kMarkerSize)).setTo(cv::Scalar::all(value_));
     return {};
   }
   Status save(const std::filesystem::path& dir) const override {
