@@ -302,7 +302,7 @@ void add_sim_truth_rows(Report& report, const Options& options) {
   const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
   const PhotometricLink link =
       photometric_link_from_board(rig.viewport_frame(0, {v.exposure_us, v.gain}, true, PixelFormat::kBgr8), response,
-                                  viewport, half, board.albedo, map_table_irradiance(map, Eigen::Vector3d::Zero()))
+                                  viewport, board.albedo, map_board_irradiance(map, half))
           .value();
 
   const TruthRender truth = render_truth_layers(rig.scene(), viewport, bench_objects(false), render);

@@ -30,6 +30,56 @@ std::string_view method_name(IrradianceMethod method) {
   return "?";
 }
 
+namespace {
+
+// The field seen from `origin` at every node of `dome`, and the importance threshold of
+// that view: kBrightFactor times its mean radiance (infinite for a black view).
+struct DomeView {
+  std::vector<FieldHit> hits;
+  std::vector<Eigen::Vector3f> radiance;
+  float bright_threshold = std::numeric_limits<float>::infinity();
+};
+
+DomeView view_from(const RadianceField& field, const GeodesicDome& dome, const Eigen::Vector3d& origin) {
+  DomeView view;
+  std::vector<Ray> rays(dome.size());
+  view.hits.resize(dome.size());
+  view.radiance.resize(dome.size());
+  for (std::size_t i = 0; i < dome.size(); ++i) rays[i] = Ray{origin, dome.directions()[i]};
+  field.trace(rays, view.hits, view.radiance);
+  double mean = 0;
+  for (std::size_t i = 0; i < dome.size(); ++i) mean += view.radiance[i].maxCoeff() * dome.solid_angles()[i];
+  mean /= 4 * std::numbers::pi;
+  if (mean > 0) view.bright_threshold = static_cast<float>(kBrightFactor * mean);
+  return view;
+}
+
+}  // namespace
+
+Eigen::Vector3d importance_irradiance(const RadianceField& field, const Eigen::Vector3d& p, const Eigen::Vector3d& n) {
+  const GeodesicDome dome(kImportanceBrightFrequency);
+  const Eigen::Vector3d origin = p + kRayOffsetM * n;
+  const DomeView view = view_from(field, dome, origin);
+  const float threshold = view.bright_threshold;
+  const std::optional<std::vector<SurfacePatch>> patches =
+      std::isfinite(threshold) ? field.bright_patches(threshold) : std::optional<std::vector<SurfacePatch>>();
+  Eigen::Vector3d e = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < dome.size(); ++i) {
+    const double cos_theta = dome.directions()[i].dot(n);
+    if (cos_theta <= 0 || (patches && view.radiance[i].maxCoeff() > threshold)) continue;
+    e += view.radiance[i].cast<double>() * (cos_theta * dome.solid_angles()[i]);
+  }
+  if (!patches) return e;
+  for (const SurfacePatch& s : *patches) {
+    Eigen::Vector3d l;
+    double omega, distance;
+    if (!s.seen_from(origin, l, omega, distance)) continue;
+    const double cos_theta = l.dot(n);
+    if (cos_theta > 0) e += s.radiance * (cos_theta * omega);
+  }
+  return e;
+}
+
 LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
                                  std::vector<IrradianceMethod> methods)
     : field_(field), objects_(objects), dome_(dome_frequency), methods_(std::move(methods)) {
@@ -64,16 +114,10 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
 
     // The view from the centre on the bright dome: the bright patches.
     const GeodesicDome& fine = *bright_dome;
-    std::vector<Ray> fine_rays(fine.size());
-    std::vector<FieldHit> fine_hits(fine.size());
-    std::vector<Eigen::Vector3f> fine_radiance(fine.size());
-    for (std::size_t i = 0; i < fine.size(); ++i) fine_rays[i] = Ray{c, fine.directions()[i]};
-    field_.trace(fine_rays, fine_hits, fine_radiance);
-    double mean = 0;
-    for (std::size_t i = 0; i < fine.size(); ++i) mean += fine_radiance[i].maxCoeff() * fine.solid_angles()[i];
-    mean /= 4 * std::numbers::pi;
-    centre.bright_threshold =
-        mean > 0 ? static_cast<float>(kBrightFactor * mean) : std::numeric_limits<float>::infinity();
+    const DomeView view = view_from(field_, fine, c);
+    const std::vector<FieldHit>& fine_hits = view.hits;
+    const std::vector<Eigen::Vector3f>& fine_radiance = view.radiance;
+    centre.bright_threshold = view.bright_threshold;
     const GeodesicDome& lobe = *lobe_dome_;
     auto add_patch = [&](BrightPatch b) {
       double best = -2;
@@ -137,22 +181,6 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
           centre.radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : centre.radiance[i];
     }
   }
-}
-
-bool LightIntegrator::BrightPatch::seen_from(const Eigen::Vector3d& origin, Eigen::Vector3d& l, double& omega,
-                                             double& distance) const {
-  if (normal.isZero()) {
-    l = direction;
-    omega = size;
-    distance = std::numeric_limits<double>::infinity();
-    return true;
-  }
-  const Eigen::Vector3d to = point - origin;
-  distance = to.norm();
-  if (!(distance > 0)) return false;
-  l = to / distance;
-  omega = size * std::max(std::abs(normal.dot(l)), kMinPatchCos) / (distance * distance);
-  return true;
 }
 
 void LightIntegrator::trace_nodes(const GeodesicDome& dome, const Eigen::Vector3d& p,

@@ -77,6 +77,13 @@ inline constexpr double kBrightFactor = 4.0;
 inline constexpr double kLobeFraction = 1e-2;
 inline constexpr double kMaxTracedLobeRad = 0.5;
 
+// E(p, n) of a field with no objects by importance, for a single point where a dome
+// would alias thin lamps (the photometric link's board): the field's bright patches
+// (kBrightFactor times the mean radiance seen from p) reprojected to p, plus the dim rest
+// on the ν = kImportanceBrightFrequency dome at p. For a field without measured patches
+// the bright nodes of that dome stay in the sum. 40962 rays.
+Eigen::Vector3d importance_irradiance(const RadianceField& field, const Eigen::Vector3d& p, const Eigen::Vector3d& n);
+
 class LightIntegrator : public LayerLighting {
  public:
   // `field` and `objects` must outlive the integrator. The environment seen from each
@@ -126,17 +133,9 @@ class LightIntegrator : public LayerLighting {
   std::size_t bright_patch_count(std::size_t object) const { return centre_[object].bright.size(); }
 
  private:
-  struct BrightPatch {
-    Eigen::Vector3d point = Eigen::Vector3d::Zero();   // on the field's surface
-    Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // unit; zero for the distant environment
-    Eigen::Vector3d direction = Eigen::Vector3d::Zero();  // from the centre (distant patches)
-    Eigen::Vector3d radiance = Eigen::Vector3d::Zero();
-    double size = 0;  // area (m²) of a surface patch, solid angle of a distant one
+  // `direction` is from the object's centre.
+  struct BrightPatch : SurfacePatch {
     std::uint32_t cluster = 0;  // shadow cluster (node of the lobe dome nearest its direction)
-
-    // The patch seen from `origin`: unit direction l, solid angle and distance (infinite
-    // for a distant patch). False when it is at the origin.
-    bool seen_from(const Eigen::Vector3d& origin, Eigen::Vector3d& l, double& omega, double& distance) const;
   };
   struct Centre {
     std::vector<Eigen::Vector3f> radiance;  // per dome node

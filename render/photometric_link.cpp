@@ -1,6 +1,8 @@
 #include "render/photometric_link.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -12,55 +14,102 @@
 
 namespace omnilux {
 
-Eigen::Vector3d map_table_irradiance(const RadianceMap& map, const Eigen::Vector3d& point, int dome_frequency) {
+BoardIrradiance BoardIrradiance::uniform(const Eigen::Vector2d& half_extent_m, const Eigen::Vector3d& e) {
+  BoardIrradiance b;
+  b.half_extent_m = half_extent_m;
+  b.grid.fill(e);
+  return b;
+}
+
+Eigen::Vector3d BoardIrradiance::at(const Eigen::Vector2d& xy) const {
+  // Grid coordinates in [0, 2].
+  auto coordinate = [](double v, double half) { return half > 0 ? std::clamp(v / half + 1, 0.0, 2.0) : 1.0; };
+  const double u = coordinate(xy.x(), half_extent_m.x()), v = coordinate(xy.y(), half_extent_m.y());
+  const int i = std::min(static_cast<int>(u), 1), j = std::min(static_cast<int>(v), 1);
+  const double fu = u - i, fv = v - j;
+  return (1 - fv) * ((1 - fu) * grid[3 * j + i] + fu * grid[3 * j + i + 1]) +
+         fv * ((1 - fu) * grid[3 * (j + 1) + i] + fu * grid[3 * (j + 1) + i + 1]);
+}
+
+Eigen::Vector3d map_table_irradiance(const RadianceMap& map, const Eigen::Vector3d& point) {
+  return importance_irradiance(MapRadianceField(map), point, Eigen::Vector3d::UnitZ());
+}
+
+BoardIrradiance map_board_irradiance(const RadianceMap& map, const Eigen::Vector2d& half_extent_m) {
   const MapRadianceField field(map);
-  const ObjectScene none({});
-  const LightIntegrator integrator(field, none, dome_frequency, {});
-  return integrator.irradiance(point, Eigen::Vector3d::UnitZ(), false);
+  BoardIrradiance b;
+  b.half_extent_m = half_extent_m;
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) {
+      const Eigen::Vector3d p((i - 1) * half_extent_m.x(), (j - 1) * half_extent_m.y(), 0);
+      b.grid[3 * j + i] = importance_irradiance(field, p, Eigen::Vector3d::UnitZ());
+    }
+  }
+  return b;
 }
 
 Result<PhotometricLink> photometric_link_from_board(const cv::Mat& frame, const ResponseLut& response,
-                                                    const TsaiCamera& viewport, const Eigen::Vector2d& half_extent_m,
-                                                    double albedo, const Eigen::Vector3d& board_irradiance) {
+                                                    const TsaiCamera& viewport, double albedo,
+                                                    const BoardIrradiance& irradiance) {
   if (frame.type() != CV_8UC3) return fail(ErrorCode::kInvalidArgument, "photometric link: the frame is not 8-bit BGR");
-  if (!(board_irradiance.minCoeff() > 0)) {
+  if (!std::all_of(irradiance.grid.begin(), irradiance.grid.end(), [](const Eigen::Vector3d& e) { return e.minCoeff() > 0; })) {
     return fail(ErrorCode::kInvalidInput, "photometric link: the map gives no light on the board (E <= 0)");
   }
+  const Eigen::Vector2d& half = irradiance.half_extent_m;
   std::vector<cv::Point> outline;
   for (const auto& [sx, sy] : {std::pair{-1, -1}, std::pair{1, -1}, std::pair{1, 1}, std::pair{-1, 1}}) {
-    const Eigen::Vector2d px = viewport.project(Eigen::Vector3d(sx * half_extent_m.x(), sy * half_extent_m.y(), 0));
+    const Eigen::Vector2d px = viewport.project(Eigen::Vector3d(sx * half.x(), sy * half.y(), 0));
     if (!px.allFinite()) return fail(ErrorCode::kInvalidInput, "photometric link: the board is behind the viewport camera");
     outline.emplace_back(static_cast<int>(std::lround(px.x())), static_cast<int>(std::lround(px.y())));
   }
   cv::Mat mask = cv::Mat::zeros(frame.size(), CV_8UC1);
   cv::fillConvexPoly(mask, outline, cv::Scalar(255));
-  std::array<std::vector<std::uint8_t>, 3> codes;
+  // Per board pixel and channel: V / (ρ E(p) / π), the scale that pixel alone gives.
+  std::array<std::vector<float>, 3> scale;
   for (int y = 0; y < frame.rows; ++y) {
     const cv::Vec3b* row = frame.ptr<cv::Vec3b>(y);
     const std::uint8_t* m = mask.ptr<std::uint8_t>(y);
     for (int x = 0; x < frame.cols; ++x) {
       if (!m[x]) continue;
-      for (int c = 0; c < 3; ++c) codes[c].push_back(row[x][2 - c]);  // R, G, B
+      const Ray ray = viewport.ray_through_pixel({x, y});
+      if (!(std::abs(ray.direction.z()) > 0)) continue;
+      const Eigen::Vector3d p = ray.at(-ray.origin.z() / ray.direction.z());
+      const Eigen::Vector3d e = irradiance.at(p.head<2>());
+      for (int c = 0; c < 3; ++c) {
+        const std::uint8_t code = row[x][2 - c];  // R, G, B
+        // A saturated code says nothing of the scale but that it is larger.
+        scale[c].push_back(code == 255 ? std::numeric_limits<float>::infinity()
+                                       : static_cast<float>(response.to_linear(code) / (albedo * e[c] / std::numbers::pi)));
+      }
     }
   }
   PhotometricLink link;
-  link.pixels = static_cast<int>(codes[0].size());
+  link.pixels = static_cast<int>(scale[0].size());
   if (link.pixels < kMinBoardPixels) {
     return fail(ErrorCode::kInvalidInput, "photometric link: the board covers " + std::to_string(link.pixels) +
                                               " pixels of the viewport (at least " + std::to_string(kMinBoardPixels) +
                                               " needed)");
   }
-  link.board_irradiance = board_irradiance;
+  link.board_irradiance = irradiance.centre();
   for (int c = 0; c < 3; ++c) {
-    auto& v = codes[c];
-    const auto at = v.begin() + static_cast<std::ptrdiff_t>(kBoardWhitePercentile * (v.size() - 1));
-    std::nth_element(v.begin(), at, v.end());
-    if (*at == 255 || *at == 0) {
+    std::vector<float>& v = scale[c];
+    const auto top = v.begin() + static_cast<std::ptrdiff_t>(kBoardWhitePercentile * (v.size() - 1));
+    std::nth_element(v.begin(), top, v.end());
+    if (!std::isfinite(*top) || !(*top > 0)) {
       return fail(ErrorCode::kInvalidInput, std::string("photometric link: the board's white is ") +
-                                                (*at == 0 ? "black" : "saturated") + " in the viewport frame");
+                                                (*top > 0 ? "saturated" : "black") + " in the viewport frame");
     }
-    link.board_linear[c] = response.to_linear(*at);
-    link.scale[c] = static_cast<float>(link.board_linear[c] / (albedo * board_irradiance[c] / std::numbers::pi));
+    const float floor = static_cast<float>(kBoardWhiteFraction) * *top;
+    const auto white_end = std::partition(v.begin(), v.end(), [&](float s) { return s >= floor; });
+    const auto white = static_cast<std::size_t>(white_end - v.begin());
+    const auto median = v.begin() + static_cast<std::ptrdiff_t>(white / 2);
+    std::nth_element(v.begin(), median, white_end);
+    if (!std::isfinite(*median)) {
+      return fail(ErrorCode::kInvalidInput, "photometric link: the board's white is saturated in the viewport frame");
+    }
+    if (c == 1) link.white_pixels = static_cast<int>(white);
+    link.scale[c] = *median;
+    link.board_linear[c] = *median * albedo * link.board_irradiance[c] / std::numbers::pi;
   }
   return link;
 }

@@ -5,9 +5,11 @@
 // The board lies on the table at the world origin and both cameras see its light: the
 // fisheye as the irradiance E it receives (Eq. 14 at the board, normal +z, from the
 // map), the viewport as the linear value V of its white, whose radiance is ρ E / π
-// (Lambertian, albedo ρ from [board]). So scale = V / (ρ E / π), per channel. V is a
-// high percentile of the linearised pixels inside the dot grid's outline: the dots are
-// dark and cover a minority of it, so the percentile lands on the white.
+// (Lambertian, albedo ρ from [board]). So scale = V / (ρ E / π), per channel, taken
+// pixel by pixel inside the dot grid's outline with E interpolated at the pixel's point
+// of the board (the lamps light it unevenly, by ±4 % over the lab's 20 cm board): the
+// scale is the median over the white pixels, those within a factor of two of the
+// brightest tenth (the dots are 1/20 of the white and cover a fifth of the outline).
 #pragma once
 
 #include <array>
@@ -22,27 +24,45 @@
 
 namespace omnilux {
 
-// The percentile of the board's pixels taken as its white.
-inline constexpr double kBoardWhitePercentile = 0.75;
+// The percentile of the board's pixels (scaled by their irradiance) that the white is
+// measured from, and the fraction of it below which a pixel is a dot or a dot's edge.
+inline constexpr double kBoardWhitePercentile = 0.9;
+inline constexpr double kBoardWhiteFraction = 0.5;
 
 struct PhotometricLink {
   std::array<float, 3> scale = {1.f, 1.f, 1.f};  // R, G, B: viewport linear value per unit of map radiance
-  Eigen::Vector3d board_linear = Eigen::Vector3d::Zero();      // V, R, G, B
-  Eigen::Vector3d board_irradiance = Eigen::Vector3d::Zero();  // E, R, G, B
+  Eigen::Vector3d board_linear = Eigen::Vector3d::Zero();      // V at the board's centre, R, G, B
+  Eigen::Vector3d board_irradiance = Eigen::Vector3d::Zero();  // E at the board's centre, R, G, B
   int pixels = 0;                                              // board pixels measured
+  int white_pixels = 0;                                        // of which white (green channel)
 };
 
-// The map's irradiance on the table at `point` (normal +z) by a uniform dome of the
-// given frequency.
-Eigen::Vector3d map_table_irradiance(const RadianceMap& map, const Eigen::Vector3d& point, int dome_frequency = 32);
+// E on the board (normal +z) at a 3 × 3 grid over its outline, interpolated bilinearly.
+struct BoardIrradiance {
+  Eigen::Vector2d half_extent_m = Eigen::Vector2d::Zero();
+  // E, R, G, B, at (x, y) = ((i - 1) · half.x, (j - 1) · half.y), index 3 j + i.
+  std::array<Eigen::Vector3d, 9> grid{};
+
+  static BoardIrradiance uniform(const Eigen::Vector2d& half_extent_m, const Eigen::Vector3d& e);
+  const Eigen::Vector3d& centre() const { return grid[4]; }
+  // At a point of the board's plane; clamped to the outline.
+  Eigen::Vector3d at(const Eigen::Vector2d& xy) const;
+};
+
+// The map's irradiance on the table at `point` (normal +z), by importance: FEV1's lamp
+// pixels as area lights (a uniform dome aliases the lab's 1 cm tubes: its E varied by
+// ±7 % against the truth between board points 14 cm apart).
+Eigen::Vector3d map_table_irradiance(const RadianceMap& map, const Eigen::Vector3d& point);
+// The same at the board's grid.
+BoardIrradiance map_board_irradiance(const RadianceMap& map, const Eigen::Vector2d& half_extent_m);
 
 // `frame` is the viewport image (CV_8UC3, B, G, R); the board's outline is the
-// rectangle of half extents `half_extent_m` about the origin in z = 0. Fails with
+// rectangle of the irradiance's half extents about the origin in z = 0. Fails with
 // kInvalidInput when the board is not in the image (fewer than kMinBoardPixels pixels),
 // its white is saturated or black, or E is not positive.
 inline constexpr int kMinBoardPixels = 50;
 Result<PhotometricLink> photometric_link_from_board(const cv::Mat& frame, const ResponseLut& response,
-                                                    const TsaiCamera& viewport, const Eigen::Vector2d& half_extent_m,
-                                                    double albedo, const Eigen::Vector3d& board_irradiance);
+                                                    const TsaiCamera& viewport, double albedo,
+                                                    const BoardIrradiance& irradiance);
 
 }  // namespace omnilux

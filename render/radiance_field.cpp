@@ -1,6 +1,8 @@
 #include "render/radiance_field.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -8,6 +10,21 @@
 #include "render/embree_scene.h"
 
 namespace omnilux {
+
+bool SurfacePatch::seen_from(const Eigen::Vector3d& origin, Eigen::Vector3d& l, double& omega, double& distance) const {
+  if (normal.isZero()) {
+    l = direction;
+    omega = size;
+    distance = std::numeric_limits<double>::infinity();
+    return true;
+  }
+  const Eigen::Vector3d to = point - origin;
+  distance = to.norm();
+  if (!(distance > 0)) return false;
+  l = to / distance;
+  omega = size * std::max(std::abs(normal.dot(l)), kMinPatchCos) / (distance * distance);
+  return true;
+}
 
 void RadianceField::trace(std::span<const Ray> rays, std::span<FieldHit> hits,
                           std::span<Eigen::Vector3f> radiance_out) const {

@@ -46,6 +46,10 @@ struct SurfacePatch {
   Eigen::Vector3d direction = Eigen::Vector3d::Zero();  // towards a distant patch
   Eigen::Vector3d radiance = Eigen::Vector3d::Zero();   // R, G, B
   double size = 0;  // area (m²) of a surface patch, solid angle (sr) of a distant one
+
+  // The patch seen from `origin`: unit direction l, solid angle and distance (infinite
+  // for a distant patch). False when it is at the origin.
+  bool seen_from(const Eigen::Vector3d& origin, Eigen::Vector3d& l, double& omega, double& distance) const;
 };
 
 class RadianceField {

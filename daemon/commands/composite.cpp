@@ -148,7 +148,7 @@ class CompositeCommand : public Command {
         board_frame = *bgr;
       }
       const Result<PhotometricLink> link = photometric_link_from_board(
-          board_frame, response, viewport, half, board.albedo, map_table_irradiance(*map, Eigen::Vector3d::Zero()));
+          board_frame, response, viewport, board.albedo, map_board_irradiance(*map, half));
       if (!link.ok()) return failed(link.error());
       scale = link->scale;
       std::printf("photometric link (%s): board white %.4g %.4g %.4g (linear) over %d pixels, E %.4g %.4g %.4g -> "

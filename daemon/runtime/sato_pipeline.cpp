@@ -381,8 +381,8 @@ class SatoPipeline final : public MapPipeline {
     const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
     Result<PhotometricLink> link = fail(ErrorCode::kNotFound, "no image of the board");
     if (!parts.board_image.empty()) {
-      link = photometric_link_from_board(parts.board_image, response_, parts.viewport, half, board.albedo,
-                                         map_table_irradiance(*parts.map, Eigen::Vector3d::Zero()));
+      link = photometric_link_from_board(parts.board_image, response_, parts.viewport, board.albedo,
+                                         map_board_irradiance(*parts.map, half));
     }
     if (link.ok()) {
       parts.layers.photometric_scale = link->scale;

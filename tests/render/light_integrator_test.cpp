@@ -324,15 +324,15 @@ TEST(PhotometricLink, BoardWhiteOverItsIrradianceGivesTheScale) {
   const Eigen::Vector2d centre = camera.project(Eigen::Vector3d::Zero());
   cv::circle(frame, cv::Point(static_cast<int>(centre.x()), static_cast<int>(centre.y())), 6, cv::Scalar(10, 10, 10), -1);
   const Eigen::Vector3d e(2, 3, 4);
-  const Result<PhotometricLink> link = photometric_link_from_board(frame, srgb, camera, {0.1, 0.1}, 0.8, e);
+  const Result<PhotometricLink> link = photometric_link_from_board(frame, srgb, camera, 0.8, BoardIrradiance::uniform({0.1, 0.1}, e));
   ASSERT_TRUE(link.ok()) << link.error().message;
   EXPECT_GT(link->pixels, 1000);
   EXPECT_FLOAT_EQ(link->scale[0], static_cast<float>(srgb.to_linear(220) / (0.8 * 2 / std::numbers::pi)));
   EXPECT_FLOAT_EQ(link->scale[2], static_cast<float>(srgb.to_linear(180) / (0.8 * 4 / std::numbers::pi)));
   // A board outside the image, or no light on it, is bad input.
-  EXPECT_FALSE(photometric_link_from_board(frame, srgb, camera, {0.1, 0.1}, 0.8, Eigen::Vector3d::Zero()).ok());
+  EXPECT_FALSE(photometric_link_from_board(frame, srgb, camera, 0.8, BoardIrradiance::uniform({0.1, 0.1}, Eigen::Vector3d::Zero())).ok());
   const TsaiCamera away = look_at_camera({0, -0.5, 0.5}, {0, -1.5, 0.5}, {0, 0, 1}, 300, 320, 240);
-  EXPECT_FALSE(photometric_link_from_board(frame, srgb, away, {0.1, 0.1}, 0.8, e).ok());
+  EXPECT_FALSE(photometric_link_from_board(frame, srgb, away, 0.8, BoardIrradiance::uniform({0.1, 0.1}, e)).ok());
 }
 
 TEST(Probe, BoxRoomProbeSeesTheWallsAndRoundTrips) {
@@ -474,6 +474,70 @@ RadianceMap map_with_fev1() {
 }
 
 }  // namespace strip_lamp
+
+TEST(PhotometricLink, AnUnevenlyLitBoardGivesTheScaleOfEveryPixel) {
+  const TsaiCamera camera = look_at_camera({0, -0.5, 0.5}, {0, 0, 0}, {0, 0, 1}, 300, 320, 240);
+  const ResponseLut srgb = ResponseLut::srgb();
+  // E rises by 40 % from the board's near edge to its far one (a lamp beyond it); the
+  // white's radiance follows it, and the dots (a twentieth of the white) sit on a grid.
+  BoardIrradiance e;
+  e.half_extent_m = {0.1, 0.1};
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) e.grid[3 * j + i] = Eigen::Vector3d(2, 3, 4) * (1 + 0.2 * (j - 1));
+  }
+  constexpr double kAlbedo = 0.8, kDotAlbedo = 0.04;
+  const Eigen::Vector3d scale(0.3, 0.25, 0.2);  // R, G, B
+  cv::Mat frame(240, 320, CV_8UC3, cv::Scalar(30, 30, 30));
+  for (int y = 0; y < frame.rows; ++y) {
+    for (int x = 0; x < frame.cols; ++x) {
+      const Ray ray = camera.ray_through_pixel({x, y});
+      const Eigen::Vector3d p = ray.at(-ray.origin.z() / ray.direction.z());
+      if (std::abs(p.x()) > 0.11 || std::abs(p.y()) > 0.11) continue;
+      const bool dot = std::hypot(std::remainder(p.x(), 0.025), std::remainder(p.y(), 0.025)) < 0.006;
+      const Eigen::Vector3d linear = scale.cwiseProduct(e.at(p.head<2>())) * (dot ? kDotAlbedo : kAlbedo) / std::numbers::pi;
+      for (int c = 0; c < 3; ++c) frame.at<cv::Vec3b>(y, x)[2 - c] = srgb.encode(static_cast<float>(linear[c]));
+    }
+  }
+  const Result<PhotometricLink> link = photometric_link_from_board(frame, srgb, camera, kAlbedo, e);
+  ASSERT_TRUE(link.ok()) << link.error().message;
+  // Half an 8-bit code of sRGB near the white's level (codes 180-230) is 0.4-0.5 % of
+  // the linear value; the median over thousands of white pixels is well inside it.
+  constexpr double kCodeRounding = 0.005;
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(link->scale[c] / scale[c], 1.0, kCodeRounding) << c;
+  EXPECT_GT(link->white_pixels, link->pixels / 2);
+  EXPECT_LT(link->white_pixels, link->pixels);
+  // The same board taken as lit by its centre's E throughout is off by per cents: the
+  // near half covers more pixels.
+  const Result<PhotometricLink> flat =
+      photometric_link_from_board(frame, srgb, camera, kAlbedo, BoardIrradiance::uniform(e.half_extent_m, e.centre()));
+  ASSERT_TRUE(flat.ok());
+  EXPECT_GT(std::abs(flat->scale[1] / scale[1] - 1), 4 * kCodeRounding);
+  // A board whose white is saturated gives no scale.
+  cv::Mat saturated = frame.clone();
+  saturated.setTo(cv::Scalar::all(255), saturated > 100);
+  EXPECT_FALSE(photometric_link_from_board(saturated, srgb, camera, kAlbedo, e).ok());
+}
+
+TEST(PhotometricLink, TheMapsTableIrradianceTakesAThinLampFromFev1) {
+  using namespace strip_lamp;
+  const RadianceMap map = map_with_fev1();
+  const MapRadianceField field(map);
+  const ObjectScene none({});
+  // The map's own converged irradiance: ν = 128 nodes are 0.55° apart, half the strip.
+  const LightIntegrator reference(field, none, 128, {});
+  const LightIntegrator coarse(field, none, 32, {});
+  double worst = 0, worst_coarse = 0;
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.1, 0.1, 0), Eigen::Vector3d(-0.1, 0.05, 0)}) {
+    const double truth = reference.irradiance(p, Eigen::Vector3d::UnitZ(), false).x();
+    worst = std::max(worst, std::abs(map_table_irradiance(map, p).x() / truth - 1));
+    worst_coarse = std::max(worst_coarse, std::abs(coarse.irradiance(p, Eigen::Vector3d::UnitZ(), false).x() / truth - 1));
+  }
+  // As for the objects by importance: the margin is the reference's own aliasing.
+  constexpr double kAgainstTheReference = 0.01;
+  EXPECT_LT(worst, kAgainstTheReference);
+  // A ν = 32 dome (what the link used to take) lands on the strip or misses it.
+  EXPECT_GT(worst_coarse, 3 * kAgainstTheReference);
+}
 
 TEST(LightIntegrator, ImportanceTakesAThinLampsFluxFromFev1sPixels) {
   using namespace strip_lamp;
