@@ -79,14 +79,60 @@ void fit_falloff_slope(const std::vector<Eigen::Vector2d>& samples, MapBuildStat
   }
 }
 
+// Vertices FEV1 does not see (the band's lower ends and the ground, below its horizon)
+// take the mean radiance of their seen neighbours, ring by ring: the walls are taken to
+// go on down to the floor as FEV1 last saw them. Left black, the band and the floor
+// were what a mirror's lower rim sees, 3 to 7 times too dark against the lab's truth.
+// Bright vertices (a window or a lamp at the mesh's edge, above kFillBrightFactor times
+// the median) pass nothing on: the wall under a window is not a window.
+
+void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
+  std::vector<double> lum;
+  for (std::size_t i = 0; i < seen.size(); ++i) {
+    if (seen[i]) lum.push_back(luminance(map.vertex_radiance_rgb[i]));
+  }
+  if (lum.empty()) return;
+  std::nth_element(lum.begin(), lum.begin() + static_cast<std::ptrdiff_t>(lum.size() / 2), lum.end());
+  const double bright = kFillBrightFactor * lum[lum.size() / 2];
+  std::vector<char> source(seen.size());
+  for (std::size_t i = 0; i < seen.size(); ++i) {
+    source[i] = seen[i] && luminance(map.vertex_radiance_rgb[i]) <= bright;
+  }
+  std::vector<std::vector<int>> neighbours(map.vertices.size());
+  for (const auto& t : map.triangles) {
+    for (int k = 0; k < 3; ++k) {
+      neighbours[t[k]].push_back(t[(k + 1) % 3]);
+      neighbours[t[k]].push_back(t[(k + 2) % 3]);
+    }
+  }
+  std::vector<int> ring;
+  do {
+    ring.clear();
+    for (std::size_t i = 0; i < seen.size(); ++i) {
+      if (seen[i]) continue;
+      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+      int n = 0;
+      for (int j : neighbours[i]) {
+        if (source[j]) sum += map.vertex_radiance_rgb[j], ++n;
+      }
+      if (n == 0) continue;
+      map.vertex_radiance_rgb[i] = sum / static_cast<float>(n);
+      ring.push_back(static_cast<int>(i));
+    }
+    for (int i : ring) seen[i] = source[i] = 1;  // after the ring: its values come only from the ring before
+  } while (!ring.empty());
+}
+
 }  // namespace
 
 void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map,
                             const cv::Mat& clipped1, const cv::Mat& clipped2) {
   map.vertex_radiance_rgb.assign(map.vertices.size(), Eigen::Vector3f::Zero());
+  std::vector<char> seen(map.vertices.size(), 0);
   for (std::size_t i = 0; i < map.vertices.size(); ++i) {
-    if (auto v = map.radiance_at(map.vertices[i])) map.vertex_radiance_rgb[i] = *v;
+    if (auto v = map.radiance_at(map.vertices[i])) map.vertex_radiance_rgb[i] = *v, seen[i] = 1;
   }
+  fill_unseen_vertices(map, seen);
 
   std::vector<double> lum;
   for (const auto& v : map.vertex_radiance_rgb) {

@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "pipeline/hdr_merge.h"
 #include "pipeline/map_synthetic.h"
+#include "pipeline/radiance_texture.h"
 
 namespace omnilux {
 namespace {
@@ -86,6 +87,35 @@ TEST(MapBuilder, SyntheticRoomIsReconstructed) {
   const cv::Vec3f truth = rig.room.radiance_at(r.at(rig.room.hit_distance(r)));
   // 1% noise, bilinear sampling across a checker edge at worst: a tenth.
   EXPECT_NEAR((*seen)[1], truth[1], 0.1 * truth[1]);
+}
+
+TEST(MapBuilder, WhatFev1DoesNotSeeTakesTheWallsAboveIt) {
+  const Rig rig;
+  const LensFalloff falloff = LensFalloff::sato1999();
+  const FisheyeCapture c1{rig.room.render(rig.cam1, falloff, 0.0, 1), rig.cam1};
+  const FisheyeCapture c2{rig.room.render(rig.cam2, falloff, 0.0, 2), rig.cam2};
+  MapOptions options;
+  options.feature_count = 600;
+  const RadianceMap map = build_radiance_map(c1, c2, options, falloff);
+  std::vector<double> seen;
+  std::vector<std::size_t> unseen;
+  auto luminance = [](const Eigen::Vector3f& v) { return 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2]; };
+  for (std::size_t i = 0; i < map.vertices.size(); ++i) {
+    if (map.radiance_at(map.vertices[i])) {
+      seen.push_back(luminance(map.vertex_radiance_rgb[i]));
+    } else {
+      unseen.push_back(i);
+    }
+  }
+  ASSERT_FALSE(unseen.empty());  // the ground below the horizon at least
+  const double bright = kFillBrightFactor * percentile(seen, 0.5);
+  const double darkest = percentile(seen, 0.0);
+  for (std::size_t i : unseen) {
+    const double y = luminance(map.vertex_radiance_rgb[i]);
+    // Not black (as it was), and no lamp: within the seen walls' range.
+    EXPECT_GE(y, darkest) << i;
+    EXPECT_LE(y, bright) << i;
+  }
 }
 
 TEST(MapBuilder, FeaturelessImagesDegradeToGroundAndEnvironment) {
