@@ -43,6 +43,34 @@ std::optional<Eigen::Vector3f> RadianceMap::environment_radiance(const Eigen::Ve
   return sample_rgb(fev1_radiance, fev1_mask, *pixel);
 }
 
+std::optional<Eigen::Vector3f> RadianceMap::fev1_edge_radiance(double azimuth, double theta_from) const {
+  if (!fev1 || fev1_radiance.empty()) return std::nullopt;
+  // Steps of kHorizonStepPx along the radius of the image circle.
+  const double step = kHorizonStepPx / std::max(fev1->intrinsics().f_px, 1.0);
+  const double start = std::min(theta_from, fev1->theta_valid_max());
+  const double c = std::cos(azimuth), s = std::sin(azimuth);
+  auto at = [&](double theta) -> std::optional<Eigen::Vector3f> {
+    const auto pixel = fev1->project(Eigen::Vector3d(std::sin(theta) * c, std::sin(theta) * s, std::cos(theta)));
+    if (!pixel) return std::nullopt;
+    return sample_rgb(fev1_radiance, fev1_mask, *pixel);
+  };
+  for (double theta = start; theta > 0; theta -= step) {
+    if (!at(theta)) continue;
+    // The first valid pixels are the image circle's rim, part lit: a few pixels inward.
+    const double inset = kHorizonInsetPx / std::max(fev1->intrinsics().f_px, 1.0);
+    if (auto v = at(theta - inset)) return v;
+    return at(theta);
+  }
+  return std::nullopt;
+}
+
+std::optional<Eigen::Vector3f> RadianceMap::horizon_radiance(const Eigen::Vector3d& point_world) const {
+  if (!fev1) return std::nullopt;
+  const Eigen::Vector3d d = fev1->pose().world_from_camera.transpose() * (point_world - fev1->pose().position_m);
+  if (!(d.norm() > 0)) return std::nullopt;
+  return fev1_edge_radiance(std::atan2(d.y(), d.x()), std::atan2(std::hypot(d.x(), d.y()), d.z()));
+}
+
 void RadianceMap::check_consistent() const {
   auto bad = [](const std::string& field, const std::string& what) {
     throw Error(ErrorCode::kInvalidInput, "radiance map: " + field + ": " + what);

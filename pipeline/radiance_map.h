@@ -95,9 +95,25 @@ struct RadianceMap {
     return environment_radiance(point_world - fev1->pose().position_m);
   }
 
+  // Below FEV1's image circle (the walls under its horizon, down to the floor): its
+  // outermost valid radiance in the same azimuth about its axis as the direction from C1
+  // to the point (the lowest valid pixel of that column, kHorizonInsetPx inside the
+  // rim). The walls are taken to go on down as FEV1 last saw them, column
+  // by column. Empty without FEV1 or where no pixel of that azimuth is valid.
+  std::optional<Eigen::Vector3f> horizon_radiance(const Eigen::Vector3d& point_world) const;
+  // The same by azimuth (radians about FEV1's axis, from its x axis towards its y axis),
+  // searched inward from `theta_from` off the axis.
+  std::optional<Eigen::Vector3f> fev1_edge_radiance(double azimuth, double theta_from) const;
+
   // Checks sizes and indices; throws omnilux::Error (kInvalidInput) naming the field.
   void check_consistent() const;
 };
+
+// RadianceMap::horizon_radiance searches inward in steps of this many pixels, and takes
+// the radiance this many pixels inside the first valid one: the image circle's rim
+// pixels are only partly lit.
+inline constexpr double kHorizonStepPx = 2;
+inline constexpr double kHorizonInsetPx = 3;
 
 // Bilinear sample of a CV_32FC3 BGR image at a pixel, over the pixels `mask` marks
 // valid (weights renormalised); empty when none of the four neighbours is valid.

@@ -79,12 +79,13 @@ void fit_falloff_slope(const std::vector<Eigen::Vector2d>& samples, MapBuildStat
   }
 }
 
-// Vertices FEV1 does not see (the band's lower ends and the ground, below its horizon)
-// take the mean radiance of their seen neighbours, ring by ring: the walls are taken to
-// go on down to the floor as FEV1 last saw them. Left black, the band and the floor
-// were what a mirror's lower rim sees, 3 to 7 times too dark against the lab's truth.
-// Bright vertices (a window or a lamp at the mesh's edge, above kFillBrightFactor times
-// the median) pass nothing on: the wall under a window is not a window.
+// Vertices FEV1 does not see: a band vertex (a wall below FEV1's horizon) takes the
+// radiance FEV1 last saw in its column (RadianceMap::horizon_radiance); the others (the
+// ground) and band vertices without one take the mean radiance of their seen
+// neighbours, ring by ring. Left black, the band and the floor were what a mirror's
+// lower rim sees, 3 to 7 times too dark against the lab's truth. Bright values (a window
+// or a lamp at the mesh's edge, above kFillBrightFactor times the median) pass nothing
+// on: the wall under a window is not a window.
 
 void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
   std::vector<double> lum;
@@ -94,6 +95,16 @@ void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
   if (lum.empty()) return;
   std::nth_element(lum.begin(), lum.begin() + static_cast<std::ptrdiff_t>(lum.size() / 2), lum.end());
   const double bright = kFillBrightFactor * lum[lum.size() / 2];
+  std::vector<char> band(seen.size(), 0);
+  for (std::size_t t = 0; t < map.triangles.size(); ++t) {
+    if (map.triangle_source[t] != TriangleSource::kBand) continue;
+    for (int k = 0; k < 3; ++k) band[map.triangles[t][k]] = 1;
+  }
+  for (std::size_t i = 0; i < seen.size(); ++i) {
+    if (seen[i] || !band[i]) continue;
+    const auto v = map.horizon_radiance(map.vertices[i]);
+    if (v && luminance(*v) <= bright) map.vertex_radiance_rgb[i] = *v, seen[i] = 1;
+  }
   std::vector<char> source(seen.size());
   for (std::size_t i = 0; i < seen.size(); ++i) {
     source[i] = seen[i] && luminance(map.vertex_radiance_rgb[i]) <= bright;

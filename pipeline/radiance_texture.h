@@ -19,13 +19,14 @@ namespace omnilux {
 // reaches 0 (linear from 1 at no residual); half the radiance wrong is no confidence.
 inline constexpr double kZeroConfidenceResidual = 0.5;
 
-// A vertex FEV1 does not see takes the mean radiance of its seen neighbours that are no
-// brighter than this many times the median seen vertex (a lamp or a window at the
-// mesh's edge does not run down the wall below it).
+// A vertex FEV1 does not see takes no value brighter than this many times the median
+// seen vertex (a lamp or a window at the mesh's edge does not run down the wall below
+// it).
 inline constexpr double kFillBrightFactor = 4.0;
 
-// Fills map.vertex_radiance_rgb from map.fev1_radiance (a vertex it does not see: the
-// mean of its seen neighbours, ring by ring) and map.triangle_confidence
+// Fills map.vertex_radiance_rgb from map.fev1_radiance (a band vertex it does not see:
+// its column's horizon radiance; other unseen vertices: the mean of their seen
+// neighbours, ring by ring) and map.triangle_confidence
 // (and stats.mean_confidence) from the FEV2 image. `fev2_radiance`: compensated
 // CV_32FC3 (B, G, R) with its mask. Triangles FEV2 does not see get confidence 0.
 // `clipped1`, `clipped2` (CV_8UC1, non-zero: saturated in every frame; empty: none):

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <vector>
 
 #include <Eigen/Geometry>
 
+#include "pipeline/radiance_texture.h"
 #include "render/embree_scene.h"
 
 namespace omnilux {
@@ -14,7 +16,38 @@ struct MapRadianceField::Impl {
   EmbreeScene scene;
   std::uint32_t mesh_id = 0;
   std::optional<std::uint32_t> table_id;
+  // FEV1's outermost valid radiance per azimuth bin about its axis (the band below its
+  // horizon); unset where it has none or it is bright (kFillBrightFactor).
+  std::vector<std::optional<Eigen::Vector3f>> horizon;
 };
+
+namespace {
+
+// Azimuth bins of the horizon table: a few pixels of a 1024² image circle each.
+constexpr int kHorizonBins = 1024;
+
+float luminance(const Eigen::Vector3f& v) { return 0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2]; }
+
+std::vector<std::optional<Eigen::Vector3f>> horizon_table(const RadianceMap& map) {
+  std::vector<std::optional<Eigen::Vector3f>> bins(kHorizonBins);
+  if (!map.fev1) return bins;
+  std::vector<float> lum;
+  for (int k = 0; k < kHorizonBins; ++k) {
+    // From behind the camera inward, to wherever that azimuth's image ends (a circle, or
+    // the sensor's edge).
+    bins[k] = map.fev1_edge_radiance(2 * std::numbers::pi * (k + 0.5) / kHorizonBins, std::numbers::pi);
+    if (bins[k]) lum.push_back(luminance(*bins[k]));
+  }
+  if (lum.empty()) return bins;
+  std::nth_element(lum.begin(), lum.begin() + static_cast<std::ptrdiff_t>(lum.size() / 2), lum.end());
+  const float bright = static_cast<float>(kFillBrightFactor) * lum[lum.size() / 2];
+  for (auto& b : bins) {
+    if (b && luminance(*b) > bright) b.reset();
+  }
+  return bins;
+}
+
+}  // namespace
 
 MapRadianceField::MapRadianceField(const RadianceMap& map, std::optional<TablePatch> table)
     : map_(map), table_(std::move(table)), impl_(std::make_unique<Impl>()) {
@@ -33,6 +66,7 @@ MapRadianceField::MapRadianceField(const RadianceMap& map, std::optional<TablePa
     impl_->table_id = impl_->scene.add_triangle_mesh(corners, quad);
   }
   impl_->scene.commit();
+  impl_->horizon = horizon_table(map_);
 }
 
 MapRadianceField::~MapRadianceField() = default;
@@ -57,6 +91,17 @@ void MapRadianceField::radiance(std::span<const FieldHit> hits, std::span<Eigen:
     if (auto texture = map_.radiance_at(h.point.cast<double>())) {
       radiance[i] = *texture;
       continue;
+    }
+    if (map_.triangle_source[h.primitive] == TriangleSource::kBand && map_.fev1) {
+      // Below FEV1's horizon: its last view of the wall in that column.
+      const Eigen::Vector3d d =
+          map_.fev1->pose().world_from_camera.transpose() * (h.point.cast<double>() - map_.fev1->pose().position_m);
+      const double turns = std::atan2(d.y(), d.x()) / (2 * std::numbers::pi);
+      const auto bin = static_cast<std::size_t>(std::floor((turns - std::floor(turns)) * kHorizonBins)) % kHorizonBins;
+      if (const auto& v = impl_->horizon[bin]) {
+        radiance[i] = *v;
+        continue;
+      }
     }
     const Eigen::Vector3i& t = map_.triangles[h.primitive];
     radiance[i] = (1 - h.u - h.v) * map_.vertex_radiance_rgb[t[0]] + h.u * map_.vertex_radiance_rgb[t[1]] +

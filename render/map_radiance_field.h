@@ -1,8 +1,10 @@
 // The measured radiance map as a radiance field: rays are cast with Embree against the
 // map's mesh (stereo, band and ground triangles); a hit takes the map's texture there
 // (FEV1's compensated radiance in the direction from C1, the paper's Section III-B),
-// or the mesh's vertex radiance where FEV1 has no valid pixel; a ray that leaves the
-// mesh takes FEV1's radiance in its own direction (the distant-environment fallback).
+// or, where FEV1 has no valid pixel, on the band below its horizon the radiance it last
+// saw in that column (RadianceMap::horizon_radiance, tabulated by azimuth), elsewhere
+// the mesh's vertex radiance; a ray that leaves the mesh takes FEV1's radiance in its
+// own direction (the distant-environment fallback).
 //
 // Optionally the table top, which the fisheye looking up never sees, is a rectangle
 // of z = 0 with the radiance of render/table_patch.h (the viewport's image of it,

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <numbers>
 
 #include "core/error.h"
@@ -56,6 +57,40 @@ TEST(RadianceMap, MaskedAndOutsideDirectionsHaveNoRadiance) {
   const auto v = sample_rgb(map.fev1_radiance, map.fev1_mask, {32.5, 32.0});
   ASSERT_TRUE(v);
   EXPECT_NEAR((*v)[1], 32.0f, kSampleTol);
+}
+
+TEST(RadianceMap, BelowTheHorizonIsTheColumnFev1LastSaw) {
+  RadianceMap map = small_map();
+  // FEV1's image circle ends 30 px from the centre (1.5 rad off the axis, just above
+  // the horizon); inside it the radiance depends on the azimuth only, and the outer
+  // 2 px are the rim, part lit.
+  constexpr double kCircle = 30, kRim = 2;
+  auto wall = [](double azimuth) { return 1.0 + 0.5 * std::cos(azimuth); };
+  for (int y = 0; y < 64; ++y) {
+    for (int x = 0; x < 64; ++x) {
+      const double r = std::hypot(x - 32.0, y - 32.0);
+      const double v = wall(std::atan2(y - 32.0, x - 32.0)) * (r > kCircle - kRim ? 0.3 : 1.0);
+      map.fev1_radiance.at<cv::Vec3f>(y, x) = cv::Vec3f::all(static_cast<float>(v));
+      map.fev1_mask.at<std::uint8_t>(y, x) = r <= kCircle ? 255 : 0;
+    }
+  }
+  const Eigen::Vector3d c1 = map.fev1->pose().position_m;
+  for (const double azimuth : {0.3, 2.0, -2.5}) {
+    // 2 m away, 0.5 rad below the horizon: no pixel of FEV1 sees it.
+    const double theta = std::numbers::pi / 2 + 0.5;
+    const Eigen::Vector3d point =
+        c1 + 2.0 * Eigen::Vector3d(std::sin(theta) * std::cos(azimuth), std::sin(theta) * std::sin(azimuth), std::cos(theta));
+    EXPECT_FALSE(map.radiance_at(point));
+    const auto v = map.horizon_radiance(point);
+    ASSERT_TRUE(v) << azimuth;
+    // The wall's radiance in that column, not the rim's: the bilinear sample 3-5 px
+    // inside the rim moves the azimuth by at most 2 % of the wall's swing.
+    constexpr double kColumnTol = 0.02;
+    EXPECT_NEAR((*v)[0], wall(azimuth), kColumnTol) << azimuth;
+  }
+  // Without FEV1's image there is nothing to extend.
+  map.fev1_radiance.release();
+  EXPECT_FALSE(map.horizon_radiance(c1 - Eigen::Vector3d(0.01, 0, 2)));
 }
 
 TEST(RadianceMap, ConsistencyCheckNamesTheField) {

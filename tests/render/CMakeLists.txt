@@ -6,6 +6,7 @@ omnilux_test(omnilux_render_tests
     environment_map_test.cpp
     geodesic_dome_test.cpp
     light_integrator_test.cpp
+    map_radiance_field_test.cpp
     object_mesh_test.cpp
     reference_irradiance_test.cpp
     spherical_harmonics_test.cpp
