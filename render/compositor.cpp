@@ -98,44 +98,37 @@ void Compositor::composite(const cv::Mat& frame, cv::Mat& out) const {
   if (!frame.isContinuous()) {
     throw Error(ErrorCode::kInvalidArgument, "Compositor: the frame must be continuous");
   }
-  if (out.data != frame.data) {
-    out.create(size_, CV_8UC3);
-    // Rows above and below the bounds, then each row's parts left and right of them.
-    const std::size_t row_bytes = static_cast<std::size_t>(size_.width) * 3;
-    std::memcpy(out.data, frame.data, row_bytes * bounds_.y);
-    const int below = bounds_.y + bounds_.height;
-    std::memcpy(out.data + row_bytes * below, frame.data + row_bytes * below, row_bytes * (size_.height - below));
-    for (int y = bounds_.y; y < below; ++y) {
-      const std::uint8_t* in_row = frame.ptr<std::uint8_t>(y);
-      std::uint8_t* out_row = out.ptr<std::uint8_t>(y);
-      std::memcpy(out_row, in_row, static_cast<std::size_t>(bounds_.x) * 3);
-      const std::size_t right = static_cast<std::size_t>(bounds_.x + bounds_.width) * 3;
-      std::memcpy(out_row + right, in_row + right, row_bytes - right);
-    }
-  }
-  // The bounds, run by run.
   const bool in_place = out.data == frame.data;
+  if (!in_place) out.create(size_, CV_8UC3);
+  // The bounds, run by run. Out of place, everything between two runs that change the
+  // frame (the rest of a row and the start of the next, the rows outside the bounds) is
+  // one copy: a few large copies, not a handful per row.
   const std::uint8_t* table = shadow_table_.data();
   const std::size_t span = static_cast<std::size_t>(bounds_.width) * 3;
+  const std::size_t row_bytes = static_cast<std::size_t>(size_.width) * 3;
+  std::size_t copied_to = 0;  // bytes of the frame before this are in `out`
+  auto copy_up_to = [&](std::size_t offset) {
+    if (!in_place && offset > copied_to) std::memcpy(out.data + copied_to, frame.data + copied_to, offset - copied_to);
+    copied_to = std::max(copied_to, offset);
+  };
   for (int y = 0; y < bounds_.height; ++y) {
-    const std::uint8_t* in = frame.ptr<std::uint8_t>(bounds_.y + y) + bounds_.x * 3;
-    std::uint8_t* o = out.ptr<std::uint8_t>(bounds_.y + y) + bounds_.x * 3;
+    const std::size_t row_start = static_cast<std::size_t>(bounds_.y + y) * row_bytes + static_cast<std::size_t>(bounds_.x) * 3;
+    const std::uint8_t* in = frame.data + row_start;
+    std::uint8_t* o = out.data + row_start;
     const std::uint8_t* code = codes_.data() + y * span;
     for (std::uint32_t r = row_runs_[y]; r < row_runs_[y + 1]; ++r) {
       const Run& run = runs_[r];
-      switch (run.kind) {
-        case RunKind::kCopy:
-          if (!in_place) std::memcpy(o + run.begin, in + run.begin, run.end - run.begin);
-          break;
-        case RunKind::kObject:
-          std::memcpy(o + run.begin, code + run.begin, run.end - run.begin);
-          break;
-        case RunKind::kShadow:
-          apply_shadow(table, code + run.begin, in + run.begin, o + run.begin, run.end - run.begin);
-          break;
+      if (run.kind == RunKind::kCopy) continue;
+      copy_up_to(row_start + run.begin);
+      if (run.kind == RunKind::kObject) {
+        std::memcpy(o + run.begin, code + run.begin, run.end - run.begin);
+      } else {
+        apply_shadow(table, code + run.begin, in + run.begin, o + run.begin, run.end - run.begin);
       }
+      copied_to = row_start + run.end;
     }
   }
+  copy_up_to(row_bytes * static_cast<std::size_t>(size_.height));
   // Blend pass over the rim pixels (copy runs, so `out` holds the frame's codes there,
   // in place or not).
   const std::array<float, 256>& lin = response_.to_linear_table();
