@@ -56,28 +56,44 @@ DomeView view_from(const RadianceField& field, const GeodesicDome& dome, const E
 
 }  // namespace
 
-Eigen::Vector3d importance_irradiance(const RadianceField& field, const Eigen::Vector3d& p, const Eigen::Vector3d& n) {
+std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, std::span<const Eigen::Vector3d> points,
+                                                  const Eigen::Vector3d& n) {
+  std::vector<Eigen::Vector3d> out;
+  if (points.empty()) return out;
   const GeodesicDome dome(kImportanceBrightFrequency);
-  const Eigen::Vector3d origin = p + kRayOffsetM * n;
-  const DomeView view = view_from(field, dome, origin);
-  const float threshold = view.bright_threshold;
-  const std::optional<std::vector<SurfacePatch>> patches =
-      std::isfinite(threshold) ? field.bright_patches(threshold) : std::optional<std::vector<SurfacePatch>>();
-  Eigen::Vector3d e = Eigen::Vector3d::Zero();
-  for (std::size_t i = 0; i < dome.size(); ++i) {
-    const double cos_theta = dome.directions()[i].dot(n);
-    if (cos_theta <= 0 || (patches && view.radiance[i].maxCoeff() > threshold)) continue;
-    e += view.radiance[i].cast<double>() * (cos_theta * dome.solid_angles()[i]);
+  // One threshold and one set of patches for all the points (the first point's view
+  // decides): each point's sum splits its light at the same level, so it stays whole.
+  std::optional<float> threshold;
+  std::optional<std::vector<SurfacePatch>> patches;
+  for (const Eigen::Vector3d& p : points) {
+    const Eigen::Vector3d origin = p + kRayOffsetM * n;
+    const DomeView view = view_from(field, dome, origin);
+    if (!threshold) {
+      threshold = view.bright_threshold;
+      if (std::isfinite(*threshold)) patches = field.bright_patches(*threshold);
+    }
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    for (std::size_t i = 0; i < dome.size(); ++i) {
+      const double cos_theta = dome.directions()[i].dot(n);
+      if (cos_theta <= 0 || (patches && view.radiance[i].maxCoeff() > *threshold)) continue;
+      e += view.radiance[i].cast<double>() * (cos_theta * dome.solid_angles()[i]);
+    }
+    if (patches) {
+      for (const SurfacePatch& s : *patches) {
+        Eigen::Vector3d l;
+        double omega, distance;
+        if (!s.seen_from(origin, l, omega, distance)) continue;
+        const double cos_theta = l.dot(n);
+        if (cos_theta > 0) e += s.radiance * (cos_theta * omega);
+      }
+    }
+    out.push_back(e);
   }
-  if (!patches) return e;
-  for (const SurfacePatch& s : *patches) {
-    Eigen::Vector3d l;
-    double omega, distance;
-    if (!s.seen_from(origin, l, omega, distance)) continue;
-    const double cos_theta = l.dot(n);
-    if (cos_theta > 0) e += s.radiance * (cos_theta * omega);
-  }
-  return e;
+  return out;
+}
+
+Eigen::Vector3d importance_irradiance(const RadianceField& field, const Eigen::Vector3d& p, const Eigen::Vector3d& n) {
+  return importance_irradiance(field, std::span<const Eigen::Vector3d>(&p, 1), n).front();
 }
 
 LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,

@@ -41,6 +41,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string_view>
 #include <vector>
 
@@ -83,6 +84,9 @@ inline constexpr double kMaxTracedLobeRad = 0.5;
 // on the ν = kImportanceBrightFrequency dome at p. For a field without measured patches
 // the bright nodes of that dome stay in the sum. 40962 rays.
 Eigen::Vector3d importance_irradiance(const RadianceField& field, const Eigen::Vector3d& p, const Eigen::Vector3d& n);
+// The same at several points, with one dome, and the threshold and patches of the first.
+std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, std::span<const Eigen::Vector3d> points,
+                                                  const Eigen::Vector3d& n);
 
 class LightIntegrator : public LayerLighting {
  public:

@@ -36,15 +36,20 @@ Eigen::Vector3d map_table_irradiance(const RadianceMap& map, const Eigen::Vector
 }
 
 BoardIrradiance map_board_irradiance(const RadianceMap& map, const Eigen::Vector2d& half_extent_m) {
-  const MapRadianceField field(map);
   BoardIrradiance b;
   b.half_extent_m = half_extent_m;
+  // The centre first: its view sets the threshold between patches and dome.
+  std::vector<Eigen::Vector3d> points = {Eigen::Vector3d::Zero()};
+  std::vector<int> index = {4};
   for (int j = 0; j < 3; ++j) {
     for (int i = 0; i < 3; ++i) {
-      const Eigen::Vector3d p((i - 1) * half_extent_m.x(), (j - 1) * half_extent_m.y(), 0);
-      b.grid[3 * j + i] = importance_irradiance(field, p, Eigen::Vector3d::UnitZ());
+      if (3 * j + i == 4) continue;
+      points.emplace_back((i - 1) * half_extent_m.x(), (j - 1) * half_extent_m.y(), 0);
+      index.push_back(3 * j + i);
     }
   }
+  const std::vector<Eigen::Vector3d> e = importance_irradiance(MapRadianceField(map), points, Eigen::Vector3d::UnitZ());
+  for (std::size_t k = 0; k < e.size(); ++k) b.grid[index[k]] = e[k];
   return b;
 }
 

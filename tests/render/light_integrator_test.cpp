@@ -535,6 +535,15 @@ TEST(PhotometricLink, TheMapsTableIrradianceTakesAThinLampFromFev1) {
   // As for the objects by importance: the margin is the reference's own aliasing.
   constexpr double kAgainstTheReference = 0.01;
   EXPECT_LT(worst, kAgainstTheReference);
+  // The board's grid, summed with one dome and the centre's patches, likewise.
+  const BoardIrradiance board = map_board_irradiance(map, {0.1, 0.1});
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) {
+      const Eigen::Vector3d p((i - 1) * 0.1, (j - 1) * 0.1, 0);
+      const double truth = reference.irradiance(p, Eigen::Vector3d::UnitZ(), false).x();
+      EXPECT_NEAR(board.grid[3 * j + i].x() / truth, 1.0, kAgainstTheReference) << i << ", " << j;
+    }
+  }
   // A ν = 32 dome (what the link used to take) lands on the strip or misses it.
   EXPECT_GT(worst_coarse, 3 * kAgainstTheReference);
 }
