@@ -86,7 +86,6 @@ void fit_falloff_slope(const std::vector<Eigen::Vector2d>& samples, MapBuildStat
 // lower rim sees, 3 to 7 times too dark against the lab's truth. Bright values (a window
 // or a lamp at the mesh's edge, above kFillBrightFactor times the median) pass nothing
 // on: the wall under a window is not a window.
-
 void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
   std::vector<double> lum;
   for (std::size_t i = 0; i < seen.size(); ++i) {
