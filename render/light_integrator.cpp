@@ -92,10 +92,6 @@ std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, s
   return out;
 }
 
-Eigen::Vector3d importance_irradiance(const RadianceField& field, const Eigen::Vector3d& p, const Eigen::Vector3d& n) {
-  return importance_irradiance(field, std::span<const Eigen::Vector3d>(&p, 1), n).front();
-}
-
 LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
                                  std::vector<IrradianceMethod> methods)
     : field_(field), objects_(objects), dome_(dome_frequency), methods_(std::move(methods)) {

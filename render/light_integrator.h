@@ -78,13 +78,12 @@ inline constexpr double kBrightFactor = 4.0;
 inline constexpr double kLobeFraction = 1e-2;
 inline constexpr double kMaxTracedLobeRad = 0.5;
 
-// E(p, n) of a field with no objects by importance, for a single point where a dome
-// would alias thin lamps (the photometric link's board): the field's bright patches
-// (kBrightFactor times the mean radiance seen from p) reprojected to p, plus the dim rest
-// on the ν = kImportanceBrightFrequency dome at p. For a field without measured patches
-// the bright nodes of that dome stay in the sum. 40962 rays.
-Eigen::Vector3d importance_irradiance(const RadianceField& field, const Eigen::Vector3d& p, const Eigen::Vector3d& n);
-// The same at several points, with one dome, and the threshold and patches of the first.
+// E(p, n) of a field with no objects by importance, at a few points where a dome would
+// alias thin lamps (the photometric link's board): the field's bright patches
+// reprojected to each point, plus the dim rest on the ν = kImportanceBrightFrequency
+// dome there (40962 rays a point). The first point's view sets the threshold
+// (kBrightFactor times its mean radiance) and the patches for all. For a field without
+// measured patches the bright nodes of that dome stay in the sum.
 std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, std::span<const Eigen::Vector3d> points,
                                                   const Eigen::Vector3d& n);
 

@@ -31,10 +31,6 @@ Eigen::Vector3d BoardIrradiance::at(const Eigen::Vector2d& xy) const {
          fv * ((1 - fu) * grid[3 * (j + 1) + i] + fu * grid[3 * (j + 1) + i + 1]);
 }
 
-Eigen::Vector3d map_table_irradiance(const RadianceMap& map, const Eigen::Vector3d& point) {
-  return importance_irradiance(MapRadianceField(map), point, Eigen::Vector3d::UnitZ());
-}
-
 BoardIrradiance map_board_irradiance(const RadianceMap& map, const Eigen::Vector2d& half_extent_m) {
   BoardIrradiance b;
   b.half_extent_m = half_extent_m;

@@ -49,11 +49,9 @@ struct BoardIrradiance {
   Eigen::Vector3d at(const Eigen::Vector2d& xy) const;
 };
 
-// The map's irradiance on the table at `point` (normal +z), by importance: FEV1's lamp
-// pixels as area lights (a uniform dome aliases the lab's 1 cm tubes: its E varied by
-// ±7 % against the truth between board points 14 cm apart).
-Eigen::Vector3d map_table_irradiance(const RadianceMap& map, const Eigen::Vector3d& point);
-// The same at the board's grid.
+// The map's irradiance (normal +z) at the board's grid, by importance: FEV1's lamp pixels
+// as area lights (a uniform dome aliases the lab's 1 cm tubes: its E varied by ±7 %
+// against the truth between board points 14 cm apart).
 BoardIrradiance map_board_irradiance(const RadianceMap& map, const Eigen::Vector2d& half_extent_m);
 
 // `frame` is the viewport image (CV_8UC3, B, G, R); the board's outline is the

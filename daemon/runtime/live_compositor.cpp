@@ -80,7 +80,7 @@ bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64
         errors_.report("compositor", "map generation " + std::to_string(map->generation) +
                                          " failed to composite, showing the live frame: " + s.error().message);
       }
-      composite->image = raw.clone();  // the state may have written part of it
+      composite->image = raw.clone();  // not the state's output, which may be partial
     }
   } else {
     composite->image = raw.clone();

@@ -518,7 +518,7 @@ TEST(PhotometricLink, AnUnevenlyLitBoardGivesTheScaleOfEveryPixel) {
   EXPECT_FALSE(photometric_link_from_board(saturated, srgb, camera, kAlbedo, e).ok());
 }
 
-TEST(PhotometricLink, TheMapsTableIrradianceTakesAThinLampFromFev1) {
+TEST(PhotometricLink, TheBoardsIrradianceTakesAThinLampFromFev1) {
   using namespace strip_lamp;
   const RadianceMap map = map_with_fev1();
   const MapRadianceField field(map);
@@ -526,24 +526,20 @@ TEST(PhotometricLink, TheMapsTableIrradianceTakesAThinLampFromFev1) {
   // The map's own converged irradiance: ν = 128 nodes are 0.55° apart, half the strip.
   const LightIntegrator reference(field, none, 128, {});
   const LightIntegrator coarse(field, none, 32, {});
-  double worst = 0, worst_coarse = 0;
-  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.1, 0.1, 0), Eigen::Vector3d(-0.1, 0.05, 0)}) {
-    const double truth = reference.irradiance(p, Eigen::Vector3d::UnitZ(), false).x();
-    worst = std::max(worst, std::abs(map_table_irradiance(map, p).x() / truth - 1));
-    worst_coarse = std::max(worst_coarse, std::abs(coarse.irradiance(p, Eigen::Vector3d::UnitZ(), false).x() / truth - 1));
-  }
-  // As for the objects by importance: the margin is the reference's own aliasing.
-  constexpr double kAgainstTheReference = 0.01;
-  EXPECT_LT(worst, kAgainstTheReference);
-  // The board's grid, summed with one dome and the centre's patches, likewise.
+  // The grid is summed with one dome and the centre's threshold and patches.
   const BoardIrradiance board = map_board_irradiance(map, {0.1, 0.1});
+  double worst = 0, worst_coarse = 0;
   for (int j = 0; j < 3; ++j) {
     for (int i = 0; i < 3; ++i) {
       const Eigen::Vector3d p((i - 1) * 0.1, (j - 1) * 0.1, 0);
       const double truth = reference.irradiance(p, Eigen::Vector3d::UnitZ(), false).x();
-      EXPECT_NEAR(board.grid[3 * j + i].x() / truth, 1.0, kAgainstTheReference) << i << ", " << j;
+      worst = std::max(worst, std::abs(board.grid[3 * j + i].x() / truth - 1));
+      worst_coarse = std::max(worst_coarse, std::abs(coarse.irradiance(p, Eigen::Vector3d::UnitZ(), false).x() / truth - 1));
     }
   }
+  // As for the objects by importance: the margin is the reference's own aliasing.
+  constexpr double kAgainstTheReference = 0.01;
+  EXPECT_LT(worst, kAgainstTheReference);
   // A ν = 32 dome (what the link used to take) lands on the strip or misses it.
   EXPECT_GT(worst_coarse, 3 * kAgainstTheReference);
 }

@@ -46,11 +46,12 @@ TEST(MapRadianceField, TheBandBelowFev1sHorizonIsItsLastViewOfTheColumn) {
   }
   ASSERT_GT(errors.size(), kRays / 2u);  // most of the way round the band is below the horizon
   std::sort(errors.begin(), errors.end());
-  // The field tabulates the columns in 1024 azimuth bins (0.35° wide): a bin off on
-  // the room's 0.25 m checker edges, else the same pixels.
-  constexpr double kMedianTol = 1e-3, kEdgeFraction = 0.1;
+  // The field tabulates the columns in 1024 azimuth bins (0.35° wide): the same pixels
+  // but where a bin's centre and the ray fall on either side of one of the room's
+  // checker edges (a step of tens of per cent), which a tenth of the rays at most do.
+  constexpr double kMedianTol = 1e-3, kAcrossAnEdge = 0.05, kEdgeFraction = 0.1;
   EXPECT_LT(errors[errors.size() / 2], kMedianTol);
-  const auto off = std::count_if(errors.begin(), errors.end(), [](double e) { return e > 0.05; });
+  const auto off = std::count_if(errors.begin(), errors.end(), [&](double e) { return e > kAcrossAnEdge; });
   EXPECT_LT(static_cast<double>(off), kEdgeFraction * static_cast<double>(errors.size()));
 }
 
