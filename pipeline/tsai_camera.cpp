@@ -63,11 +63,15 @@ double distorted_radius_ratio(double s, bool* clamped) {
     return 1.0 / std::sqrt(-3.0 * s);
   }
   double g;
-  // Below this |s| the two Cardan terms cancel to within |s| of each other; the series
-  // g = 1 - s + 3s² - 12s³ + O(s⁴) is then already within 55 s⁴ < 1e-10 of the root.
-  constexpr double kSeriesBelow = 1e-3;
+  // Below this |s| the series g = 1 - s + 3s² - 12s³ + O(s⁴) starts within 55 s⁴ < 4e-4
+  // of the root, and Newton's convergence factor 3 s g / (3 s g² + 1) is below 0.2: three
+  // steps (the last one below) reach rounding without Cardan's cube roots and
+  // trigonometry, which cost ten times as much. Lens distortion at the image's corner
+  // is |s| of a few percent.
+  constexpr double kSeriesBelow = 0.05;
   if (std::abs(s) < kSeriesBelow) {
     g = 1.0 - s + 3.0 * s * s - 12.0 * s * s * s;
+    for (int i = 0; i < 2; ++i) g -= (s * g * g * g + g - 1.0) / (3.0 * s * g * g + 1.0);
   } else {
     // g³ + p g + q = 0 with p = 1/s, q = -1/s (Cardan: Q = p/3, R = -q/2).
     const double Q = 1.0 / (3.0 * s);

@@ -49,10 +49,11 @@ struct TsaiIntrinsics {
 };
 
 // Ratio g = Rd / Ru of the distorted to the undistorted radius, for s = κ1 Ru²: the
-// smallest positive root of s g³ + g - 1 = 0 (Willson's Cardan closed form, with a
-// series start where Cardan's terms cancel, polished by one Newton step). For κ1 < 0
-// there is no root beyond the maximum barrel-distortion radius (s < -4/27): the ratio
-// is clamped to that radius, as Willson's release does, and `clamped` says so.
+// smallest positive root of s g³ + g - 1 = 0 (Willson's Cardan closed form, or Newton
+// from the series where |s| is small, as lens distortion is; polished by a last Newton
+// step). For κ1 < 0 there is no root beyond the maximum barrel-distortion radius
+// (s < -4/27): the ratio is clamped to that radius, as Willson's release does, and
+// `clamped` says so.
 double distorted_radius_ratio(double s, bool* clamped = nullptr);
 
 // Undistorted → distorted sensor coordinates (the cubic) and back (explicit).

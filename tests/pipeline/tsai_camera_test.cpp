@@ -149,8 +149,8 @@ TEST(DistortedRadiusRatio, NoDistortionIsExactlyOne) {
 TEST(DistortedRadiusRatio, RootToRoundingOverEveryBranch) {
   // Tiny |s| (series start), both sides of the series threshold, Cardan's one-root
   // (s > 0) and three-root (s < 0) branches, up to near the barrel limit.
-  const double samples[] = {1e-300, -1e-300, 1e-16, -1e-16, 1e-8,  -1e-8,  9.99e-4, -9.99e-4, 1.001e-3,
-                            -1.001e-3, 0.01,  -0.01, 0.1,   -0.1,  1.0,    10.0,    1e6,      -0.148};
+  const double samples[] = {1e-300, -1e-300, 1e-16, -1e-16, 1e-8,  -1e-8,  0.0499, -0.0499, 0.0501,
+                            -0.0501, 0.01,  -0.01, 0.1,   -0.1,  1.0,    10.0,    1e6,      -0.148};
   for (const double s : samples) {
     bool clamped = true;
     const double g = distorted_radius_ratio(s, &clamped);
@@ -167,11 +167,11 @@ TEST(DistortedRadiusRatio, PhysicalRootIsTheSmallerPositiveOne) {
 }
 
 TEST(DistortedRadiusRatio, ContinuousAcrossTheSeriesThreshold) {
-  const double below = distorted_radius_ratio(std::nextafter(1e-3, 0.0));
-  const double above = distorted_radius_ratio(1e-3);
+  const double below = distorted_radius_ratio(std::nextafter(0.05, 0.0));
+  const double above = distorted_radius_ratio(0.05);
   EXPECT_NEAR(below, above, 4 * kEps);
-  const double below_neg = distorted_radius_ratio(std::nextafter(-1e-3, 0.0));
-  const double above_neg = distorted_radius_ratio(-1e-3);
+  const double below_neg = distorted_radius_ratio(std::nextafter(-0.05, 0.0));
+  const double above_neg = distorted_radius_ratio(-0.05);
   EXPECT_NEAR(below_neg, above_neg, 4 * kEps);
 }
 
