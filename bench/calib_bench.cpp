@@ -66,12 +66,13 @@ struct Errors {
   }
 };
 
-Estimate tsai(const CalibrationPoints& points, double centre_prior_px) {
+Estimate tsai(const CalibrationPoints& points, CentrePrior centre_prior, double centre_prior_px = 0) {
   TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(kWidth, kWidth, 1.0, 1.0, kWidth, kHeight);
   initial.cx = 0.5 * (kWidth - 1);
   initial.cy = 0.5 * (kHeight - 1);
   TsaiCalibrationOptions options;
   options.camera_side = PlaneSide::kAbove;
+  options.centre_prior = centre_prior;
   options.centre_prior_px = centre_prior_px;
   Estimate e;
   try {
@@ -140,8 +141,10 @@ Report run_calib_bench(const Options& options) {
         std::function<Estimate(const CalibrationPoints&)> run;
       };
       const Method methods[] = {
-          {"omnilux-tsai", [](const CalibrationPoints& p) { return tsai(p, 0); }},
-          {"omnilux-tsai-centre-prior", [](const CalibrationPoints& p) { return tsai(p, kCentrePriorPx); }},
+          {"omnilux-tsai", [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kEstimated); }},
+          {"omnilux-tsai-free-centre", [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kNone); }},
+          {"omnilux-tsai-centre-prior",
+           [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kSigma, kCentrePriorPx); }},
           {"opencv-calibrateCamera-fixed-pp", [](const CalibrationPoints& p) { return opencv(p, true); }},
           {"opencv-calibrateCamera", [](const CalibrationPoints& p) { return opencv(p, false); }},
       };

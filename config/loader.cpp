@@ -119,9 +119,12 @@ const Schema<CameraOptions>& camera_schema() {
     s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::intrinsics_file, "intrinsics_file",
             "Calibration JSON of this camera; empty: calibrate from the board at start.");
+    s.word(&CameraOptions::centre_prior, "centre_prior", {"estimated", "none", "sigma"},
+           "Board calibration: how the image centre is held near the image's middle: a Gaussian prior whose sigma "
+           "the board's dots estimate, none (a free centre), or a prior of sigma centre_prior_px.");
+    s.only_if(is_viewport, "role = \"viewport\"");
     s.value(&CameraOptions::centre_prior_px, "centre_prior_px",
-            "Board calibration: sigma (px) of a prior holding the image centre near the image's middle, for a lens "
-            "whose centre is known that well; 0: the centre is free.");
+            "The sigma (px) of centre_prior = \"sigma\", for a lens whose centre is known that well.");
     s.only_if(is_viewport, "role = \"viewport\"");
     s.table(&CameraOptions::replay, "replay", replay_schema(), "How the replay driver serves its recording.");
     s.only_if(is_replay, "driver = \"replay\"");

@@ -43,8 +43,14 @@ Problems CameraOptions::validate() const {
   if (!(exposure_us >= 0) || !std::isfinite(exposure_us)) problem("exposure_us", "must be a finite non-negative time");
   if (!(gain > 0) || !std::isfinite(gain)) problem("gain", "must be positive");
   if (!(frame_rate_hz > 0) || !std::isfinite(frame_rate_hz)) problem("frame_rate_hz", "must be positive");
-  if (!(centre_prior_px >= 0) || !std::isfinite(centre_prior_px)) {
-    problem("centre_prior_px", "must be a finite sigma in pixels, or 0 for a free centre");
+  if (centre_prior == "sigma") {
+    if (!(centre_prior_px > 0) || !std::isfinite(centre_prior_px)) {
+      problem("centre_prior_px", "must be a positive sigma in pixels with centre_prior = \"sigma\"");
+    }
+  } else if (centre_prior != "estimated" && centre_prior != "none") {
+    problem("centre_prior", "must be \"estimated\", \"none\" or \"sigma\"");
+  } else if (centre_prior_px != 0) {
+    problem("centre_prior_px", "applies only with centre_prior = \"sigma\"");
   }
 
   for (std::size_t i = 0; i < exposures_us.size(); ++i) {

@@ -66,8 +66,10 @@ struct CameraOptions {
   double frame_rate_hz = 30.0;
   std::vector<CapturePosition> positions;  // fisheye only
   std::string intrinsics_file;             // calibration JSON; empty: calibrate at start
-  // Viewport calibration from the board: sigma (px) of a Gaussian prior holding the image
-  // centre near the middle of the image (TsaiCalibrationOptions::centre_prior_px); 0: free.
+  // Viewport calibration from the board: how the image centre is held near the middle of
+  // the image (TsaiCalibrationOptions::centre_prior): "estimated", "none" or "sigma",
+  // with the sigma (px) of "sigma".
+  std::string centre_prior = "estimated";
   double centre_prior_px = 0;
   ReplayOptions replay;                    // replay only
   FaultOptions faults;                     // replay only

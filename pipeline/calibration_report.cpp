@@ -21,29 +21,6 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
 double rad_to_deg(double rad) { return rad * 180.0 / std::numbers::pi; }
 
-// Residuals and their Jacobian with respect to every parameter, at `p`.
-void residuals_and_jacobian(const CalibrationPoints& points, const TsaiIntrinsics& constants, const Params& p,
-                            Eigen::VectorXd& residuals, Eigen::MatrixXd& jacobian) {
-  using Jet = ceres::Jet<double, kParamCount>;
-  std::array<int, kParamCount> all;
-  std::array<double, kParamCount> unit;
-  for (int i = 0; i < kParamCount; ++i) {
-    all[i] = i;
-    unit[i] = 1.0;
-  }
-  const tsai_detail::Residuals<kParamCount> functor(points, constants, p, all, unit, TsaiCost::kImagePixels);
-  std::array<Jet, kParamCount> x;
-  for (int i = 0; i < kParamCount; ++i) x[i] = Jet(p[i], i);
-  std::vector<Jet> r(functor.NumResiduals());
-  functor(x.data(), r.data());
-  residuals.resize(r.size());
-  jacobian.resize(r.size(), kParamCount);
-  for (size_t i = 0; i < r.size(); ++i) {
-    residuals[i] = r[i].a;
-    jacobian.row(i) = r[i].v.transpose();
-  }
-}
-
 }  // namespace
 
 Problems CalibrationQualityOptions::validate() const {
@@ -138,7 +115,7 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
   const int m = static_cast<int>(free.size());
   Eigen::VectorXd residuals;
   Eigen::MatrixXd full_jacobian;
-  residuals_and_jacobian(points, k, tsai_detail::params_from_camera(camera), residuals, full_jacobian);
+  tsai_detail::residuals_and_jacobian(points, k, tsai_detail::params_from_camera(camera), residuals, full_jacobian);
   Eigen::MatrixXd J(full_jacobian.rows(), m);
   for (int j = 0; j < m; ++j) J.col(j) = full_jacobian.col(free[j]);
   const int dof = 2 * n - m;
@@ -246,6 +223,7 @@ nlohmann::json calibration_report_to_json(const CalibrationReport& report) {
   r["cost_undistorted_sensor"] = number(report.cost_sensor);
   r["iterations"] = report.iterations;
   r["centre_estimated"] = report.centre_estimated;
+  if (!report.centre_prior.empty()) r["centre_prior"] = report.centre_prior;
   if (!std::isnan(report.centre_prior_px)) r["centre_prior_px"] = report.centre_prior_px;
   nlohmann::json residuals = nlohmann::json::array();
   for (size_t i = 0; i < report.residuals_px.size(); ++i) {

@@ -68,7 +68,11 @@ struct CalibrationReport {
   double cost_sensor = 0;
   int iterations = 0;  // of the optimiser, when the report comes from a calibration
   bool centre_estimated = true;  // see EstimatedParameters
-  double centre_prior_px = NAN;  // TsaiCalibrationOptions::centre_prior_px: the sigma of the centre's prior; NaN without one
+  // The full stage's prior on the image centre (TsaiCalibrationOptions::centre_prior):
+  // its name ("sigma", "estimated"; empty without one) and sigma, NaN without one; an
+  // estimated sigma of 0 held the centre at its start.
+  std::string centre_prior;
+  double centre_prior_px = NAN;
   std::vector<Eigen::Vector2d> residuals_px;  // projected minus measured, per point
   std::vector<double> object_errors;          // per point, world units
   CalibrationVerdict verdict = CalibrationVerdict::kOk;

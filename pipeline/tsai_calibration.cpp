@@ -7,6 +7,7 @@
 #include <variant>
 
 #include <Eigen/QR>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <ceres/tiny_solver.h>
 #include <ceres/tiny_solver_autodiff_function.h>
@@ -201,14 +202,14 @@ LinearStart noncoplanar_start(const CalibrationPoints& points, const TsaiIntrins
 }
 
 // A Gaussian prior on the image centre, as residuals weight · (c - c0).
-struct CentrePrior {
+struct CentrePriorTerm {
   double cx0 = 0, cy0 = 0, weight = 0;
 };
 
 // One Levenberg–Marquardt stage over the parameters `free`; returns its iterations.
 template <int N>
 int optimise(const CalibrationPoints& points, const TsaiIntrinsics& constants, Params& p, const std::array<int, N>& free,
-             const Params& scale_of, TsaiCost cost, int max_iterations, const CentrePrior* prior = nullptr) {
+             const Params& scale_of, TsaiCost cost, int max_iterations, const CentrePriorTerm* prior = nullptr) {
   std::array<double, N> scale;
   for (int i = 0; i < N; ++i) scale[i] = scale_of[free[i]];
   using Functor = Residuals<N>;
@@ -219,20 +220,86 @@ int optimise(const CalibrationPoints& points, const TsaiIntrinsics& constants, P
   for (int i = 0; i < N; ++i) x[i] = p[free[i]] / scale[i];
   ceres::TinySolver<decltype(function)> solver;
   solver.options.max_num_iterations = max_iterations;
-  // The parameters are of order one: stop when a step changes them by rounding only,
-  // or the scaled gradient vanishes. The cost change test is absolute in TinySolver,
-  // so it is set relative to the starting cost.
+  // The parameters are of order one: stop when a step changes them by 1e-12, the scaled
+  // gradient vanishes, or a step lowers the cost by less than 1e-12 of the stage's
+  // starting cost (TinySolver's test is absolute). Near a noisy optimum Gauss–Newton
+  // converges only linearly along the flat f / Tz / centre valley: this halves the
+  // iterations and leaves bench calib's errors the same to four digits.
   Eigen::VectorXd r0(functor.NumResiduals());
   functor(x.data(), r0.data());
-  solver.options.parameter_tolerance = 1e-14;
+  solver.options.parameter_tolerance = 1e-12;
   solver.options.gradient_tolerance = 1e-15;
-  solver.options.function_tolerance = 1e-20 * r0.squaredNorm();
+  solver.options.function_tolerance = 1e-12 * r0.squaredNorm();
   solver.options.cost_threshold = 0;
   const auto& summary = solver.Solve(function, &x);
   for (int i = 0; i < N; ++i) p[free[i]] = x[i] * scale[i];
   return summary.iterations;
 }
 
+
+// The free fit's image centre: its offset from the initial centre, that offset's
+// covariance from the points (px²), and the noise per residual in the cost's units.
+struct CentreFit {
+  Eigen::Vector2d offset;
+  Eigen::Matrix2d covariance;
+  double noise = 0;
+};
+
+CentreFit centre_fit(const CalibrationPoints& points, const TsaiIntrinsics& constants, const Params& p, bool coplanar,
+                     TsaiCost cost) {
+  std::vector<int> free = {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy};
+  if (!coplanar) free.push_back(kSx);
+  const int m = static_cast<int>(free.size());
+  Eigen::VectorXd residuals;
+  Eigen::MatrixXd full;
+  residuals_and_jacobian(points, constants, p, residuals, full, cost);
+  Eigen::MatrixXd J(full.rows(), m);
+  for (int j = 0; j < m; ++j) J.col(j) = full.col(free[j]);
+  const int dof = static_cast<int>(J.rows()) - m;
+  CentreFit fit;
+  fit.offset = {p[kCx] - constants.cx, p[kCy] - constants.cy};
+  fit.noise = std::sqrt(residuals.squaredNorm() / std::max(dof, 1));
+  // (JᵀJ)⁻¹'s centre block through an SVD of the column-scaled Jacobian: the f/Tz pair
+  // of a board seen nearly face on is nearly dependent.
+  const Eigen::VectorXd norms = J.colwise().norm().transpose().cwiseMax(std::numeric_limits<double>::min());
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(J * norms.cwiseInverse().asDiagonal(), Eigen::ComputeThinV);
+  const Eigen::VectorXd& sv = svd.singularValues();
+  constexpr int kCxColumn = 8;  // free[8] = kCx, free[9] = kCy
+  Eigen::Matrix<double, 2, Eigen::Dynamic> V(2, m);
+  for (int j = 0; j < m; ++j) {
+    const double inv = sv[j] > 0 ? 1.0 / sv[j] : std::numeric_limits<double>::infinity();
+    for (int r = 0; r < 2; ++r) V(r, j) = svd.matrixV()(kCxColumn + r, j) * inv / norms[kCxColumn + r];
+  }
+  fit.covariance = fit.noise * fit.noise * V * V.transpose();
+  return fit;
+}
+
+// The variance τ² of a Gaussian prior on the centre that makes the free fit's offset z
+// most likely, z ~ N(0, Σ + τ² I) with Σ its covariance from the points; 0 when the
+// noise alone explains z. d log L / d τ² = ½ Σᵢ (wᵢ² - vᵢ) / vᵢ², vᵢ = λᵢ + τ², in Σ's
+// eigenbasis; it is negative from τ² = |z|² on, so the root is bracketed.
+double estimated_prior_variance(const Eigen::Vector2d& z, const Eigen::Matrix2d& covariance) {
+  if (!z.allFinite() || !covariance.allFinite()) return 0;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(covariance);
+  const Eigen::Vector2d lambda = eigen.eigenvalues().cwiseMax(0);
+  const Eigen::Vector2d w = eigen.eigenvectors().transpose() * z;
+  auto slope = [&](double t) {
+    double sum = 0;
+    for (int i = 0; i < 2; ++i) {
+      const double v = lambda[i] + t;
+      sum += v > 0 ? (w[i] * w[i] - v) / (v * v) : (w[i] != 0 ? std::numeric_limits<double>::infinity() : 0.0);
+    }
+    return sum;
+  };
+  if (!(slope(0) > 0)) return 0;
+  double lo = 0, hi = w.squaredNorm();
+  // Bisection to a relative 1e-6 of τ², ample for a prior's weight.
+  for (int i = 0; i < 60 && hi - lo > 1e-6 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (slope(mid) > 0 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
 
 bool is_coplanar(const CalibrationPoints& points) {
   return std::all_of(points.begin(), points.end(), [](const CalibrationPoint& p) { return p.world.z() == 0; });
@@ -303,7 +370,7 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   if (runs(TsaiStages::kBasic)) {
     iterations += optimise<3>(shifted, constants, p, {kTz, kF, kKappa1}, scale, options.cost, options.max_iterations);
   }
-  if (runs(TsaiStages::kNoCentre)) {
+  auto no_centre_stage = [&] {
     if (coplanar) {
       iterations += optimise<8>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1}, scale, options.cost,
                                 options.max_iterations);
@@ -311,8 +378,9 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
       iterations += optimise<9>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx}, scale,
                                 options.cost, options.max_iterations);
     }
-  }
-  auto full_stage = [&](const CentrePrior* prior) {
+  };
+  if (runs(TsaiStages::kNoCentre)) no_centre_stage();
+  auto full_stage = [&](const CentrePriorTerm* prior) {
     if (coplanar) {
       iterations += optimise<10>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy}, scale,
                                  options.cost, options.max_iterations, prior);
@@ -323,14 +391,22 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   };
   if (runs(TsaiStages::kFull)) full_stage(nullptr);
   double centre_prior_px = NAN;
-  if (options.centre_prior_px > 0) {
-    // The prior's weight is the free fit's noise per residual over the prior's sigma:
-    // the maximum a posteriori centre under Gaussian image noise.
-    const int dof = 2 * static_cast<int>(points.size()) - (coplanar ? 10 : 11);
-    const double noise = std::sqrt(tsai_cost(camera_from_params(p, constants), shifted, options.cost) / dof);
-    centre_prior_px = options.centre_prior_px;
-    const CentrePrior prior{constants.cx, constants.cy, noise / centre_prior_px};
-    if (prior.weight > 0 && std::isfinite(prior.weight)) full_stage(&prior);
+  if (last == TsaiStages::kFull && options.centre_prior != CentrePrior::kNone) {
+    const CentreFit free_fit = centre_fit(shifted, constants, p, coplanar, options.cost);
+    centre_prior_px = options.centre_prior == CentrePrior::kSigma
+                          ? options.centre_prior_px
+                          : std::sqrt(estimated_prior_variance(free_fit.offset, free_fit.covariance));
+    if (centre_prior_px > 0) {
+      // The prior's weight is the free fit's noise per residual over the prior's sigma:
+      // the maximum a posteriori centre under Gaussian image noise.
+      const CentrePriorTerm prior{constants.cx, constants.cy, free_fit.noise / centre_prior_px};
+      if (prior.weight > 0 && std::isfinite(prior.weight)) full_stage(&prior);
+    } else {
+      // The points explain none of the offset: the centre stays where it started.
+      p[kCx] = constants.cx;
+      p[kCy] = constants.cy;
+      no_centre_stage();
+    }
   }
 
   TsaiCamera result_camera = camera_from_params(p, constants);
@@ -358,6 +434,7 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   result.report = evaluate_calibration(result_camera, points, estimated, options.quality);
   result.report.iterations = iterations;
   result.report.centre_prior_px = centre_prior_px;
+  if (!std::isnan(centre_prior_px)) result.report.centre_prior = centre_prior_name(options.centre_prior);
   result.camera = result_camera;
   module_logger("pipeline")->debug("Tsai calibration: {} points, f {:.6g}, kappa1 {:.6g}, RMS {:.4f} px, {} ({})",
                                    points.size(), result_camera.intrinsics.f, result_camera.intrinsics.kappa1,
@@ -367,13 +444,33 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
 
 }  // namespace
 
+std::string_view centre_prior_name(CentrePrior prior) {
+  switch (prior) {
+    case CentrePrior::kNone: return "none";
+    case CentrePrior::kSigma: return "sigma";
+    case CentrePrior::kEstimated: return "estimated";
+  }
+  return "none";
+}
+
+std::optional<CentrePrior> centre_prior_from_name(std::string_view name) {
+  for (CentrePrior prior : {CentrePrior::kNone, CentrePrior::kSigma, CentrePrior::kEstimated}) {
+    if (centre_prior_name(prior) == name) return prior;
+  }
+  return std::nullopt;
+}
+
 Problems TsaiCalibrationOptions::validate() const {
   Problems problems;
   if (max_iterations < 1) problems.push_back({"max_iterations", "must be at least 1"});
-  if (!(centre_prior_px >= 0) || !std::isfinite(centre_prior_px)) {
-    problems.push_back({"centre_prior_px", "must be a sigma in pixels, or 0 for none"});
-  } else if (centre_prior_px > 0 && stages != TsaiStages::kFull) {
-    problems.push_back({"centre_prior_px", "the centre's prior follows the full stage (stages = full)"});
+  if (centre_prior == CentrePrior::kSigma) {
+    if (!(centre_prior_px > 0 && std::isfinite(centre_prior_px))) {
+      problems.push_back({"centre_prior_px", "must be a positive sigma in pixels"});
+    } else if (stages != TsaiStages::kFull) {
+      problems.push_back({"centre_prior", "the centre's prior follows the full stage (stages = full)"});
+    }
+  } else if (centre_prior_px != 0) {
+    problems.push_back({"centre_prior_px", "applies only with centre_prior = sigma"});
   }
   append_problems(problems, "quality", quality.validate());
   return problems;

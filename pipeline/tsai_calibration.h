@@ -5,6 +5,7 @@
 #pragma once
 
 #include <optional>
+#include <string_view>
 
 #include "core/problem.h"
 #include "pipeline/calibration_point.h"
@@ -26,6 +27,24 @@ enum class PlaneSide {
   kAbove,  // z > 0: omnilux's board frame, z up from the table; otherwise the board is mirrored
 };
 
+// The image centre in the full stage: a Gaussian prior around the initial centre, under
+// which the fit is the maximum a posteriori one. The points place the centre where they
+// determine it, the prior where they do not. The report's uncertainties are the
+// points' alone, without the prior.
+enum class CentrePrior {
+  kNone,       // a free centre: Willson's full optimisation
+  kSigma,      // a prior of sigma centre_prior_px
+  // A prior whose sigma the points estimate (empirical Bayes): the sigma that makes the
+  // free fit's centre offset most likely, given that offset's covariance. A centre the
+  // points determine well keeps its offset; one they do not is held near its start,
+  // which is then Tsai's coplanar calibration, whose centre is a constant.
+  kEstimated,
+};
+
+// "none", "sigma", "estimated"; and back (nullopt for another word).
+std::string_view centre_prior_name(CentrePrior prior);
+std::optional<CentrePrior> centre_prior_from_name(std::string_view name);
+
 struct TsaiCalibrationOptions {
   TsaiStages stages = TsaiStages::kFull;
   // The space of the least-squares cost. Pixels (the default) is where the dots are
@@ -33,14 +52,14 @@ struct TsaiCalibrationOptions {
   // minimises in the undistorted sensor plane, which avoids the cubic.
   TsaiCost cost = TsaiCost::kImagePixels;
   int max_iterations = 200;  // per Levenberg–Marquardt stage
-  // When positive (kFull only): the full stage again with a Gaussian prior of this sigma
-  // (px) holding the image centre near its start: the points place the centre where they
-  // determine it (little noise), the prior where they do not. One view of a board
-  // determines it poorly, and with it f: on the simulated board at 1 px noise and 45°
-  // tilt a free centre gives f within 4 %, a centre held 13 px off 0.7 %. Only for a lens
-  // whose centre is known to that sigma: Willson's camera has its centre 33 px (6 % of
-  // the width) from the middle, and a 5 px prior moves its f by 7 %. The report's
-  // uncertainties are the points' alone, without the prior.
+  // How the full stage holds the image centre near its start (kFull only). One view of
+  // a board determines the centre poorly when it is tilted little or the dots are noisy,
+  // and f with it: on the simulated board at 1 px noise and 45° tilt a free centre gives
+  // f within 4 %, a centre held 13 px off 0.7 %.
+  CentrePrior centre_prior = CentrePrior::kEstimated;
+  // kSigma's sigma (px). Only for a lens whose centre is known to that sigma: Willson's
+  // camera has its centre 33 px (6 % of the width) from the middle, and a 5 px prior
+  // moves its f by 7 %.
   double centre_prior_px = 0;
   PlaneSide camera_side = PlaneSide::kAny;  // coplanar points only
   CalibrationQualityOptions quality;

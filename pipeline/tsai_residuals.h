@@ -104,13 +104,15 @@ class Residuals {
     // A trial step that puts a point behind the camera costs so much that the
     // optimiser rejects it.
     constexpr double kBehindCamera = 1e10;
+    // The rotation once per evaluation, not its sines per point.
+    T R[9];
+    ceres::AngleAxisToRotationMatrix(&p[kRx], ceres::RowMajorAdapter3x3(R));
     for (size_t i = 0; i < points_.size(); ++i) {
-      const T world[3] = {T(points_[i].world.x()), T(points_[i].world.y()), T(points_[i].world.z())};
+      const Eigen::Vector3d& w = points_[i].world;
       T c[3];
-      ceres::AngleAxisRotatePoint(&p[kRx], world, c);
-      c[0] += p[kTx];
-      c[1] += p[kTy];
-      c[2] += p[kTz];
+      for (int row = 0; row < 3; ++row) {
+        c[row] = R[3 * row] * w.x() + R[3 * row + 1] * w.y() + R[3 * row + 2] * w.z() + p[kTx + row];
+      }
       T* r = residuals + 2 * i;
       if (!(scalar_part(c[2]) > 0)) {
         r[0] = r[1] = T(kBehindCamera);
@@ -149,5 +151,29 @@ class Residuals {
   bool prior_ = false;
   double cx0_ = 0, cy0_ = 0, prior_weight_ = 0;
 };
+
+// Residuals and their Jacobian with respect to every parameter, at `p`.
+inline void residuals_and_jacobian(const CalibrationPoints& points, const TsaiIntrinsics& constants, const Params& p,
+                                   Eigen::VectorXd& residuals, Eigen::MatrixXd& jacobian,
+                                   TsaiCost cost = TsaiCost::kImagePixels) {
+  using Jet = ceres::Jet<double, kParamCount>;
+  std::array<int, kParamCount> all;
+  std::array<double, kParamCount> unit;
+  for (int i = 0; i < kParamCount; ++i) {
+    all[i] = i;
+    unit[i] = 1.0;
+  }
+  const Residuals<kParamCount> functor(points, constants, p, all, unit, cost);
+  std::array<Jet, kParamCount> x;
+  for (int i = 0; i < kParamCount; ++i) x[i] = Jet(p[i], i);
+  std::vector<Jet> r(functor.NumResiduals());
+  functor(x.data(), r.data());
+  residuals.resize(r.size());
+  jacobian.resize(r.size(), kParamCount);
+  for (size_t i = 0; i < r.size(); ++i) {
+    residuals[i] = r[i].a;
+    jacobian.row(i) = r[i].v.transpose();
+  }
+}
 
 }  // namespace omnilux::tsai_detail

@@ -102,12 +102,16 @@ class CalibrateCommand : public Command {
                    "Camera constants ncx=..,nfx=..,dx=..,dy=..[,cx=..,cy=..] (default: dx = dy = 1, f in pixels)");
     app.add_option("--image-size", image_size_, "--points: WIDTHxHEIGHT of the image (its middle is the start centre)");
     app.add_option("--overlay", overlay_, "--image: PNG with detected dots, reprojected dots and the world axes");
-    app.add_option("--stages", stages_, "basic (f, Tz, kappa1), no-centre, or full (the image centre too); "
-                   "--centre-prior-px adds a last stage")
+    app.add_option("--stages", stages_, "basic (f, Tz, kappa1), no-centre, or full (the image centre too)")
         ->check(CLI::IsMember({"basic", "no-centre", "full"}));
+    app.add_option("--centre-prior", centre_prior_,
+                   "How the full stage holds the image centre near its start: estimated (a Gaussian prior whose "
+                   "sigma the points estimate), none (free: Willson's full optimisation), or sigma "
+                   "(--centre-prior-px)")
+        ->check(CLI::IsMember({"estimated", "none", "sigma"}));
     app.add_option("--centre-prior-px", centre_prior_px_,
-                   "After the full stage, hold the image centre near its start with a Gaussian prior of this "
-                   "sigma (px): for a lens whose centre is known that well")
+                   "The sigma (px) of --centre-prior sigma, which it implies: for a lens whose centre is known "
+                   "that well")
         ->check(CLI::PositiveNumber);
     app.add_option("--cost", cost_, "pixels (image plane) or sensor (Willson's undistorted sensor plane)")
         ->check(CLI::IsMember({"pixels", "sensor"}));
@@ -128,14 +132,24 @@ class CalibrateCommand : public Command {
     if (stages_ == "basic") tsai.stages = TsaiStages::kBasic;
     if (stages_ == "no-centre") tsai.stages = TsaiStages::kNoCentre;
     if (stages_ == "full") tsai.stages = TsaiStages::kFull;
-    if (centre_prior_px_ > 0) {
-      if (stages_ != "full") {
-        std::fprintf(stderr, "omnilux calibrate: --centre-prior-px follows the full stage; it cannot end at --stages %s\n",
-                     stages_.c_str());
-        return 2;
-      }
-    }
+    if (centre_prior_.empty()) centre_prior_ = centre_prior_px_ > 0 ? "sigma" : "estimated";
+    tsai.centre_prior = *centre_prior_from_name(centre_prior_);
     tsai.centre_prior_px = centre_prior_px_;
+    if (tsai.centre_prior == CentrePrior::kSigma && tsai.stages != TsaiStages::kFull) {
+      std::fprintf(stderr,
+                   "omnilux calibrate: --centre-prior sigma / --centre-prior-px follows the full stage; it cannot "
+                   "end at --stages %s\n",
+                   stages_.c_str());
+      return 2;
+    }
+    if (tsai.centre_prior == CentrePrior::kSigma && !(centre_prior_px_ > 0)) {
+      std::fprintf(stderr, "omnilux calibrate: --centre-prior sigma needs --centre-prior-px\n");
+      return 2;
+    }
+    if (tsai.centre_prior != CentrePrior::kSigma && centre_prior_px_ > 0) {
+      std::fprintf(stderr, "omnilux calibrate: --centre-prior-px applies only with --centre-prior sigma\n");
+      return 2;
+    }
     if (cost_ == "sensor") tsai.cost = TsaiCost::kUndistortedSensor;
     try {
       return image_.empty() ? run_points(tsai) : run_image(tsai);
@@ -275,6 +289,7 @@ class CalibrateCommand : public Command {
 
   std::string image_, points_, out_, board_spec_, pattern_, marker_, config_, sensor_, image_size_, overlay_;
   std::string stages_ = "full", cost_ = "pixels";
+  std::string centre_prior_;  // empty: sigma with --centre-prior-px, else estimated
   double centre_prior_px_ = 0;
   bool no_bias_correction_ = false, force_ = false;
 };

@@ -333,6 +333,7 @@ class SatoPipeline final : public MapPipeline {
     BoardCalibration result;
     try {
       BoardCalibrationOptions options;
+      options.tsai.centre_prior = centre_prior_from_name(viewport_.centre_prior).value_or(CentrePrior::kEstimated);
       options.tsai.centre_prior_px = viewport_.centre_prior_px;
       result = calibrate_board_image(image, config_.board, initial, options);
     } catch (const Error& e) {

@@ -192,14 +192,29 @@ TEST(Config, KeyThatDoesNotApplyToTheRole) {
 }
 
 TEST(Config, CentrePriorOfTheViewportOnly) {
-  const ConfigLoad load = parse_config(replace_line(kValidRig, 9, "centre_prior_px = 12.5"), "rig.toml");
+  const ConfigLoad defaults = parse_config(kValidRig, "rig.toml");
+  ASSERT_TRUE(defaults.ok()) << defaults.report();
+  EXPECT_EQ(defaults.config->cameras[0].centre_prior, "estimated");
+
+  const ConfigLoad load =
+      parse_config(replace_line(kValidRig, 9, "centre_prior = \"sigma\"\ncentre_prior_px = 12.5"), "rig.toml");
   ASSERT_TRUE(load.ok()) << load.report();
+  EXPECT_EQ(load.config->cameras[0].centre_prior, "sigma");
   EXPECT_EQ(load.config->cameras[0].centre_prior_px, 12.5);
 
-  const ConfigLoad negative = parse_config(replace_line(kValidRig, 9, "centre_prior_px = -1.0"), "rig.toml");
+  const ConfigLoad negative =
+      parse_config(replace_line(kValidRig, 9, "centre_prior = \"sigma\"\ncentre_prior_px = -1.0"), "rig.toml");
   const auto* d = find_diagnostic(negative, "cameras[0].centre_prior_px");
   ASSERT_TRUE(d);
-  EXPECT_EQ(d->where.line, 9);
+  EXPECT_EQ(d->where.line, 10);
+
+  const ConfigLoad px_without_sigma = parse_config(replace_line(kValidRig, 9, "centre_prior_px = 5.0"), "rig.toml");
+  d = find_diagnostic(px_without_sigma, "cameras[0].centre_prior_px");
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->message, "applies only with centre_prior = \"sigma\"");
+
+  const ConfigLoad unknown = parse_config(replace_line(kValidRig, 9, "centre_prior = \"fixed\""), "rig.toml");
+  EXPECT_TRUE(find_diagnostic(unknown, "cameras[0].centre_prior"));
 
   const ConfigLoad on_fisheye = parse_config(replace_line(kValidRig, 16, "centre_prior_px = 5.0"), "rig.toml");
   d = find_diagnostic(on_fisheye, "cameras[1].centre_prior_px");

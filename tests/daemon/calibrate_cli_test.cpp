@@ -45,16 +45,30 @@ TEST_F(CalibrateCli, WillsonPointsWithHisCameraConstants) {
   const std::string points = std::string(root) + "/tsai-willson/cc_cd.dat";
   const fs::path out = dir_ / "viewport.json";
   const CliRun r = run({"calibrate", "--points", points, "--sensor", "ncx=576,nfx=576,dx=0.023,dy=0.023,cx=288,cy=192",
-                        "--out", out.string()});
+                        "--centre-prior", "none", "--out", out.string()});
   ASSERT_EQ(r.status, 0) << r.err;
   const nlohmann::json j = read_json(out);
   for (const char* key : {"f", "kappa1", "cx", "cy", "sx", "R", "T", "rms_px", "verdict"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
-  // cc_cpcc.dat: Willson's full optimisation; the image-plane cost lands within 1 % of his f.
-  constexpr double kWillsonFRel = 0.01;
-  EXPECT_NEAR(j["f"].get<double>(), 257.13342658, kWillsonFRel * 257.13342658);
+  // cc_cpcc.dat: Willson's full optimisation (a free centre); the image-plane cost lands
+  // within 1 % of his f.
+  constexpr double kWillsonF = 257.13342658, kWillsonFRel = 0.01;
+  EXPECT_NEAR(j["f"].get<double>(), kWillsonF, kWillsonFRel * kWillsonF);
   EXPECT_EQ(j["R"].size(), 3U);
+
+  // The default holds the centre with a prior the points estimate: it moves f by less
+  // than f's own uncertainty from these points.
+  const fs::path estimated_out = dir_ / "estimated.json";
+  ASSERT_EQ(run({"calibrate", "--points", points, "--sensor", "ncx=576,nfx=576,dx=0.023,dy=0.023,cx=288,cy=192",
+                 "--out", estimated_out.string()})
+                .status,
+            0);
+  const nlohmann::json estimated = read_json(estimated_out);
+  EXPECT_EQ(estimated["report"]["centre_prior"], "estimated");
+  EXPECT_GT(estimated["report"]["centre_prior_px"].get<double>(), 0.0);
+  const double f_sigma = j["report"]["f_rel_uncertainty"].get<double>() * j["f"].get<double>();
+  EXPECT_NEAR(estimated["f"].get<double>(), j["f"].get<double>(), f_sigma);
 }
 
 TEST_F(CalibrateCli, CentrePriorHoldsTheCentreNearItsStart) {
@@ -65,7 +79,11 @@ TEST_F(CalibrateCli, CentrePriorHoldsTheCentreNearItsStart) {
   auto calibrate = [&](const std::string& prior_px) {
     const fs::path out = dir_ / ("prior-" + prior_px + ".json");
     std::vector<std::string> args = {"calibrate", "--points", points, "--sensor", sensor, "--out", out.string()};
-    if (!prior_px.empty()) args.insert(args.end(), {"--centre-prior-px", prior_px});
+    if (prior_px.empty()) {
+      args.insert(args.end(), {"--centre-prior", "none"});
+    } else {
+      args.insert(args.end(), {"--centre-prior-px", prior_px});
+    }
     const CliRun r = run(args);
     EXPECT_EQ(r.status, 0) << r.err;
     return read_json(out);
@@ -117,6 +135,14 @@ TEST_F(CalibrateCli, BadInputExitsTwoWithOneLine) {
   EXPECT_EQ(prior_after_basic.status, 2);
   EXPECT_NE(prior_after_basic.err.find("--centre-prior-px"), std::string::npos) << prior_after_basic.err;
   EXPECT_FALSE(fs::exists(dir_ / "v.json"));
+  const CliRun px_without_sigma = run({"calibrate", "--image", blank.string(), "--centre-prior", "none",
+                                       "--centre-prior-px", "5", "--out", (dir_ / "v.json").string()});
+  EXPECT_EQ(px_without_sigma.status, 2);
+  EXPECT_NE(px_without_sigma.err.find("only with --centre-prior sigma"), std::string::npos) << px_without_sigma.err;
+  const CliRun sigma_without_px = run({"calibrate", "--image", blank.string(), "--centre-prior", "sigma", "--out",
+                                       (dir_ / "v.json").string()});
+  EXPECT_EQ(sigma_without_px.status, 2);
+  EXPECT_NE(sigma_without_px.err.find("needs --centre-prior-px"), std::string::npos) << sigma_without_px.err;
 }
 
 }  // namespace

@@ -105,9 +105,11 @@ TEST(TsaiCalibration, UncertaintyOfFCoversItsErrorUnderNoise) {
   const TsaiCamera truth = truth_camera(45.0);
   double sum_sq = 0, sum_sigma = 0;
   constexpr int kSeeds = 12;
+  TsaiCalibrationOptions free_centre;  // the reported sigmas are the free fit's
+  free_centre.centre_prior = CentrePrior::kNone;
   for (int seed = 1; seed <= kSeeds; ++seed) {
     const CalibrationPoints points = synthetic_points(truth, board_layout(default_board()), 0.3, seed);
-    const TsaiCalibration result = calibrate_tsai(points, pixel_constants());
+    const TsaiCalibration result = calibrate_tsai(points, pixel_constants(), free_centre);
     ASSERT_TRUE(result.camera);
     const double rel_error = result.camera->intrinsics.f / truth.intrinsics.f - 1.0;
     EXPECT_LE(std::abs(rel_error), 3 * result.report.f_rel_uncertainty + 1e-12) << seed;
@@ -124,9 +126,10 @@ TEST(TsaiCalibration, UncertaintyOfFCoversItsErrorUnderNoise) {
 // centre is off the middle.
 constexpr double kCentrePriorPx = 12.8;
 
-TsaiCalibrationOptions centre_prior_options() {
+TsaiCalibrationOptions centre_prior_options(CentrePrior prior = CentrePrior::kSigma) {
   TsaiCalibrationOptions options;
-  options.centre_prior_px = kCentrePriorPx;
+  options.centre_prior = prior;
+  if (prior == CentrePrior::kSigma) options.centre_prior_px = kCentrePriorPx;
   return options;
 }
 
@@ -138,7 +141,58 @@ TEST(TsaiCalibration, CentrePriorLeavesNoiseFreePointsExact) {
   ASSERT_TRUE(result.camera);
   expect_matches_truth(*result.camera, truth, kExactRelative, "centre prior");
   EXPECT_EQ(result.report.centre_prior_px, kCentrePriorPx);
-  EXPECT_TRUE(std::isnan(calibrate_tsai(points, pixel_constants()).report.centre_prior_px));
+  EXPECT_EQ(result.report.centre_prior, "sigma");
+  const TsaiCalibration free = calibrate_tsai(points, pixel_constants(), centre_prior_options(CentrePrior::kNone));
+  EXPECT_TRUE(std::isnan(free.report.centre_prior_px));
+  EXPECT_EQ(free.report.centre_prior, "");
+}
+
+TEST(TsaiCalibration, EstimatedCentrePriorLeavesNoiseFreePointsExact) {
+  // The true centre is 13 px off the start and the points determine it exactly: the
+  // estimated prior is wide beside the centre's zero covariance and moves nothing.
+  const TsaiCamera truth = truth_camera(45.0);
+  const CalibrationPoints points = synthetic_points(truth, board_layout(default_board()), 0.0, 1);
+  const TsaiCalibration result = calibrate_tsai(points, pixel_constants(), centre_prior_options(CentrePrior::kEstimated));
+  ASSERT_TRUE(result.camera);
+  expect_matches_truth(*result.camera, truth, kExactRelative, "estimated centre prior");
+  EXPECT_EQ(result.report.centre_prior, "estimated");
+  // The sigma that best explains a 13 px offset seen without noise is of that size.
+  const double offset = std::hypot(truth.intrinsics.cx - pixel_constants().cx, truth.intrinsics.cy - pixel_constants().cy);
+  EXPECT_GT(result.report.centre_prior_px, offset / 2);
+  EXPECT_LT(result.report.centre_prior_px, offset * 2);
+}
+
+TEST(TsaiCalibration, EstimatedCentrePriorHoldsAnOffsetTheNoiseExplains) {
+  // The true centre is the start: whatever offset the free fit finds under 1 px noise at
+  // 20° is noise, and the estimated prior should shrink it. Over seeds, the centre ends
+  // nearer the truth than the free fit's in most draws, and the median error of f drops.
+  TsaiCamera truth = truth_camera(20.0);
+  truth.intrinsics.cx = pixel_constants().cx;
+  truth.intrinsics.cy = pixel_constants().cy;
+  constexpr int kSeeds = 9;
+  std::vector<double> free_errors, estimated_errors;
+  int held = 0, nearer = 0;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    const CalibrationPoints points = synthetic_points(truth, board_layout(default_board()), 1.0, seed);
+    const TsaiCalibration free = calibrate_tsai(points, pixel_constants(), centre_prior_options(CentrePrior::kNone));
+    const TsaiCalibration estimated =
+        calibrate_tsai(points, pixel_constants(), centre_prior_options(CentrePrior::kEstimated));
+    ASSERT_TRUE(free.camera && estimated.camera);
+    auto centre_error = [&](const TsaiCamera& c) {
+      return std::hypot(c.intrinsics.cx - truth.intrinsics.cx, c.intrinsics.cy - truth.intrinsics.cy);
+    };
+    if (estimated.report.centre_prior_px == 0) ++held;
+    if (centre_error(*estimated.camera) < centre_error(*free.camera)) ++nearer;
+    free_errors.push_back(std::abs(free.camera->intrinsics.f / truth.intrinsics.f - 1));
+    estimated_errors.push_back(std::abs(estimated.camera->intrinsics.f / truth.intrinsics.f - 1));
+  }
+  EXPECT_GE(nearer, kSeeds - 1);
+  EXPECT_GE(held, kSeeds / 2) << "a noise-only offset should mostly be held at the start";
+  std::nth_element(free_errors.begin(), free_errors.begin() + kSeeds / 2, free_errors.end());
+  std::nth_element(estimated_errors.begin(), estimated_errors.begin() + kSeeds / 2, estimated_errors.end());
+  // bench calib: 14 % -> under 2 % at 20° and 1 px; asked here: at least a factor of three.
+  constexpr double kRequiredGain = 3.0;
+  EXPECT_LT(estimated_errors[kSeeds / 2] * kRequiredGain, free_errors[kSeeds / 2]);
 }
 
 TEST(TsaiCalibration, CentrePriorSteadiesFUnderNoise) {
@@ -150,7 +204,7 @@ TEST(TsaiCalibration, CentrePriorSteadiesFUnderNoise) {
   std::vector<double> free_errors, prior_errors;
   for (int seed = 1; seed <= kSeeds; ++seed) {
     const CalibrationPoints points = synthetic_points(truth, board_layout(default_board()), 1.0, seed);
-    const TsaiCalibration free = calibrate_tsai(points, pixel_constants());
+    const TsaiCalibration free = calibrate_tsai(points, pixel_constants(), centre_prior_options(CentrePrior::kNone));
     const TsaiCalibration prior = calibrate_tsai(points, pixel_constants(), centre_prior_options());
     ASSERT_TRUE(free.camera && prior.camera);
     free_errors.push_back(std::abs(free.camera->intrinsics.f / truth.intrinsics.f - 1));
@@ -167,14 +221,16 @@ TEST(TsaiCalibration, CentrePriorOnlyAfterTheFullStageWithAPositiveSigma) {
   const CalibrationPoints points = synthetic_points(truth_camera(45.0), board_layout(default_board()), 0.0, 1);
   TsaiCalibrationOptions after_basic = centre_prior_options();
   after_basic.stages = TsaiStages::kBasic;
-  TsaiCalibrationOptions negative;
+  TsaiCalibrationOptions negative = centre_prior_options();
   negative.centre_prior_px = -1;
-  for (const TsaiCalibrationOptions& options : {after_basic, negative}) {
+  TsaiCalibrationOptions sigma_without_sigma_prior = centre_prior_options(CentrePrior::kEstimated);
+  sigma_without_sigma_prior.centre_prior_px = 5;
+  for (const TsaiCalibrationOptions& options : {after_basic, negative, sigma_without_sigma_prior}) {
     try {
       calibrate_tsai(points, pixel_constants(), options);
       ADD_FAILURE() << "a centre prior of " << options.centre_prior_px << " px was accepted";
     } catch (const Error& e) {
-      EXPECT_THAT(e.what(), HasSubstr("centre_prior_px"));
+      EXPECT_THAT(e.what(), HasSubstr("centre_prior"));
     }
   }
 }
@@ -332,8 +388,10 @@ class WillsonReference : public ::testing::Test {
     ASSERT_TRUE(points.ok()) << points.error().message;
     const auto published = load_willson_camera(test_data("tsai-willson/" + name + "_cpcc.dat"));
     ASSERT_TRUE(published.ok()) << published.error().message;
+    // Willson's full optimisation: a free centre.
     TsaiCalibrationOptions willson_cost;
     willson_cost.cost = TsaiCost::kUndistortedSensor;
+    willson_cost.centre_prior = CentrePrior::kNone;
     const TsaiCalibration ours = calibrate_tsai(*points, photometrics(), willson_cost);
     ASSERT_TRUE(ours.camera);
     const TsaiCamera& c = *ours.camera;
@@ -379,7 +437,9 @@ class WillsonReference : public ::testing::Test {
     EXPECT_NEAR(c.intrinsics.sx, w.intrinsics.sx, 1e-5);
 
     // On the image-plane cost, the default, ours is lower than his too.
-    const TsaiCalibration pixel = calibrate_tsai(*points, photometrics());
+    TsaiCalibrationOptions pixel_cost;
+    pixel_cost.centre_prior = CentrePrior::kNone;
+    const TsaiCalibration pixel = calibrate_tsai(*points, photometrics(), pixel_cost);
     ASSERT_TRUE(pixel.camera);
     const double our_px = tsai_cost(*pixel.camera, *points, TsaiCost::kImagePixels);
     const double his_px = tsai_cost(w, *points, TsaiCost::kImagePixels);
