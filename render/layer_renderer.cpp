@@ -29,23 +29,26 @@ struct Sample {
   Eigen::Vector3d table_point = Eigen::Vector3d::Zero();
 };
 
-// Runs fn(row) for every row, rows handed out one at a time to `threads` threads.
+// Runs fn(row) for every row, rows handed out one at a time to `threads` threads; a
+// stop requested on `stop` hands out no more rows and throws kCancelled.
 template <class Fn>
-void parallel_rows(int rows, int threads, Fn&& fn) {
+void parallel_rows(int rows, int threads, const std::stop_token& stop, Fn&& fn) {
   std::atomic<int> next{0};
   auto work = [&] {
-    for (int r = next++; r < rows; r = next++) fn(r);
+    for (int r = next++; r < rows && !stop.stop_requested(); r = next++) fn(r);
   };
   std::vector<std::thread> pool;
   for (int t = 1; t < threads; ++t) pool.emplace_back(work);
   work();
   for (auto& t : pool) t.join();
+  if (stop.stop_requested()) throw Error(ErrorCode::kCancelled, "the render was cancelled");
 }
 
 }  // namespace
 
 Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects, const TsaiCamera& viewport,
-                     const RenderOptions& options, RenderStats* stats, const std::optional<cv::Rect>& region) {
+                     const RenderOptions& options, RenderStats* stats, const std::optional<cv::Rect>& region,
+                     const std::stop_token& stop) {
   const auto start = std::chrono::steady_clock::now();
   const int width = viewport.intrinsics.width, height = viewport.intrinsics.height;
   if (width <= 0 || height <= 0) {
@@ -58,7 +61,7 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
 
   // Pass 1: what the centre ray of each pixel hits.
   cv::Mat id(height, width, CV_32SC1);
-  parallel_rows(height, threads, [&](int y) {
+  parallel_rows(height, threads, stop, [&](int y) {
     int* row = id.ptr<int>(y);
     for (int x = 0; x < width; ++x) {
       const Ray ray = viewport.ray_through_pixel({x, y});
@@ -80,7 +83,7 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   // four corners).
   const int gx_begin = shaded.x / kE1GridStep, gx_end = std::min(gw, (shaded.x + shaded.width) / kE1GridStep + 2);
   const int gy_begin = shaded.y / kE1GridStep, gy_end = std::min(gh, (shaded.y + shaded.height) / kE1GridStep + 2);
-  parallel_rows(std::max(0, gy_end - gy_begin), threads, [&](int row) {
+  parallel_rows(std::max(0, gy_end - gy_begin), threads, stop, [&](int row) {
     const int gy = gy_begin + row;
     std::size_t local = 0;
     for (int gx = gx_begin; gx < gx_end; ++gx) {
@@ -106,7 +109,7 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   // Pass 2: shade. The samples of a pixel: its centre, or an n × n stratified grid on
   // edges (n² >= edge_samples).
   const int n_edge = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(options.edge_samples))));
-  parallel_rows(shaded.height, threads, [&](int row) {
+  parallel_rows(shaded.height, threads, stop, [&](int row) {
     const int y = shaded.y + row;
     std::size_t local_rays = 0, local_objects = 0, local_edges = 0;
     cv::Vec3f* radiance_row = layers.object_radiance.ptr<cv::Vec3f>(y);
@@ -166,7 +169,7 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
 
 ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewport,
                                std::vector<VirtualObject> objects, const RenderOptions& options,
-                               const std::optional<TablePatch>& table) {
+                               const std::optional<TablePatch>& table, const std::stop_token& stop) {
   const Problems problems = options.validate();
   if (!problems.empty()) {
     throw Error(ErrorCode::kInvalidArgument, "render_viewport: render." + problems.front().field + ": " +
@@ -177,7 +180,7 @@ ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewpor
   ViewportRender out;
   out.choice = choose_methods(field, scene, options);
   const LightIntegrator integrator(field, scene, out.choice.dome_frequency, out.choice.methods);
-  out.layers = render_layers(integrator, scene, viewport, options, &out.stats);
+  out.layers = render_layers(integrator, scene, viewport, options, &out.stats, std::nullopt, stop);
   return out;
 }
 

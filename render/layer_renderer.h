@@ -12,6 +12,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <stop_token>
 #include <string>
 
 #include "pipeline/radiance_map.h"
@@ -43,9 +44,11 @@ struct RenderStats {
 // threads (0: all cores) and returns when done. With `region`, only its pixels are
 // shaded (the others keep no object and a ratio of 1): for a reference rendered where
 // another render found something.
+// A stop requested on `stop` ends the render within a row per thread: it throws
+// omnilux::Error (kCancelled).
 Layers render_layers(const LayerLighting& lighting, const ObjectScene& objects, const TsaiCamera& viewport,
                      const RenderOptions& options, RenderStats* stats = nullptr,
-                     const std::optional<cv::Rect>& region = std::nullopt);
+                     const std::optional<cv::Rect>& region = std::nullopt, const std::stop_token& stop = {});
 
 // The ratio of Eq. 17 per channel with its guard: 1 where e1 is at or below `floor`.
 Eigen::Vector3d shadow_ratio(const Eigen::Vector3d& e1, const Eigen::Vector3d& blocked, double floor);
@@ -60,9 +63,10 @@ struct ViewportRender {
   MethodChoice choice;
 };
 // `table`: the table top the objects' undersides see (render/table_patch.h); without
-// it, they see what the map holds below the horizon.
+// it, they see what the map holds below the horizon. `stop` cancels as for render_layers.
 ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewport,
                                std::vector<VirtualObject> objects, const RenderOptions& options,
-                               const std::optional<TablePatch>& table = std::nullopt);
+                               const std::optional<TablePatch>& table = std::nullopt,
+                               const std::stop_token& stop = {});
 
 }  // namespace omnilux

@@ -360,7 +360,7 @@ class SatoPipeline final : public MapPipeline {
     if (!table_frame.empty()) {
       table = table_patch_from_frame(table_frame, response_, scale, parts.viewport, config_.render.table_extent_m);
     }
-    ViewportRender rendered = render_viewport(*parts.map, parts.viewport, objects_, config_.render, table);
+    ViewportRender rendered = render_viewport(*parts.map, parts.viewport, objects_, config_.render, table, stop);
     parts.layers = std::move(rendered.layers);
     parts.layers.photometric_scale = scale;
     parts.object_names = object_names_;

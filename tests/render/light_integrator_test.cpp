@@ -1,11 +1,14 @@
 #include "render/light_integrator.h"
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <numbers>
+#include <stop_token>
 
 #include <Eigen/Geometry>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -430,6 +433,74 @@ TEST(RenderLayers, DarkRoomCastsNoShadow) {
     }
 }
 
+// Lighting that asks the render to stop after `stop_after` shading calls, and counts
+// every call: how much work a stop lets through.
+class StoppingLighting final : public LayerLighting {
+ public:
+  StoppingLighting(const LayerLighting& inner, std::stop_source& stop, int stop_after)
+      : inner_(inner), stop_(stop), stop_after_(stop_after) {}
+  Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                   std::size_t* rays) const override {
+    count();
+    return inner_.table_irradiance(p, n, rays);
+  }
+  Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                     std::size_t* rays) const override {
+    count();
+    return inner_.blocked_irradiance(p, n, rays);
+  }
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays) const override {
+    count();
+    return inner_.shade(hit, v, rays);
+  }
+  int calls() const { return calls_; }
+
+ private:
+  void count() const {
+    if (++calls_ == stop_after_) stop_.request_stop();
+  }
+  const LayerLighting& inner_;
+  std::stop_source& stop_;
+  int stop_after_;
+  mutable std::atomic<int> calls_{0};
+};
+
+TEST(RenderLayers, AStopEndsTheRenderWithinARowPerThread) {
+  const EnvironmentField field(sky(1.f, 64));
+  const ObjectScene scene({sphere({0, 0, 0.05}, 0.05, matte_material())});
+  const LightIntegrator integrator(field, scene, 4, {IrradianceMethod::kUniformDome});
+  constexpr int kWidth = 160, kHeight = 120;
+  const TsaiCamera camera = look_at_camera({0, -0.6, 0.4}, {0, 0, 0.03}, {0, 0, 1}, kWidth, kHeight, 90);
+  RenderOptions options;
+  options.threads = 2;
+  options.edge_samples = 1;
+  auto expect_cancelled = [&](const LayerLighting& lighting, const std::stop_token& stop) {
+    try {
+      (void)render_layers(lighting, scene, camera, options, nullptr, std::nullopt, stop);
+      ADD_FAILURE() << "the render ran to its end";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::kCancelled);
+    }
+  };
+  // Stopped before it starts: nothing is shaded.
+  std::stop_source before;
+  before.request_stop();
+  StoppingLighting idle(integrator, before, -1);
+  expect_cancelled(idle, before.get_token());
+  EXPECT_EQ(idle.calls(), 0);
+
+  // Stopped while shading: each thread finishes the row it is in, one call per pixel at
+  // most, and hands out no more rows.
+  std::stop_source never;
+  StoppingLighting whole(integrator, never, -1);
+  (void)render_layers(whole, scene, camera, options, nullptr, std::nullopt, never.get_token());
+  constexpr int kStopAfter = 2000;
+  ASSERT_GT(whole.calls(), 2 * (kStopAfter + options.threads * kWidth));
+  std::stop_source during;
+  StoppingLighting counting(integrator, during, kStopAfter);
+  expect_cancelled(counting, during.get_token());
+  EXPECT_LE(counting.calls(), kStopAfter + options.threads * kWidth);
+}
 
 namespace strip_lamp {
 
