@@ -44,15 +44,14 @@ constexpr auto kRunTimeout = 300s;
 // The board's dots at half size are about 10 px across: the refined centres reproject
 // within a few tenths of a pixel (the full-size calibration reaches ~0.05 px).
 constexpr double kMaxCalibrationRmsPx = 0.3;
-// The daemon's composite against the truth's, on the test's coarse dome (ν = 8: the
-// lamps, 2.5 cm tubes, fall between its nodes and their shadows come out in steps):
-// measured 19.0 dB over the objects, 28.7 dB over the shadows and a ratio MAE of 0.065
-// (ν = 32 reaches 24.8 dB, 48.6 dB and 0.007 at a quarter size). The floors catch a
-// lost table, scale or calibration (the objects drop to 13 dB without the table under
-// them), not the coarse dome's aliasing.
-constexpr double kMinObjectPsnrDb = 16.0;
-constexpr double kMinShadowPsnrDb = 25.0;
-constexpr double kMaxShadowRatioMae = 0.09;
+// The daemon's composite against the truth's must meet the render's goals on the
+// default lab (35 dB inside the objects and the shadows, a shadow-ratio MAE of 0.02),
+// even on the test's coarser dome (ν = 8 with importance: the lamps are area lights):
+// measured 38.4 dB, 54.6 dB and 0.0026. The same layers with the photometric scale 10 %
+// off give the objects 32.6 dB (5 %: 36.0 dB).
+constexpr double kMinObjectPsnrDb = 35.0;
+constexpr double kMinShadowPsnrDb = 35.0;
+constexpr double kMaxShadowRatioMae = 0.02;
 // The truth's dome of reflected light: the walls' light is smooth and a few hundredths
 // of the lamps', so ν = 16 (not the reference 32) changes the truth by far less than the
 // floors' margins, at a quarter of the rays.
