@@ -4,6 +4,9 @@
 // HDR merge, stereo map, layers, live composite — and leaves its outputs: the
 // composites, the saved state with the radiance map's debug images, and report.json.
 // The daemon's layers composite a recorded frame close to the sim's truth.
+#include <signal.h>
+
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -24,6 +27,10 @@
 #include "sim/truth_lighting.h"
 #include "tests/daemon/child_process.h"
 #include "tests/daemon/cli_run.h"
+#include "tests/daemon/runtime_fakes.h"
+
+// After Eigen: httplib brings <resolv.h>, whose _res macro breaks Eigen's headers.
+#include <httplib.h>
 
 namespace omnilux {
 namespace {
@@ -41,6 +48,11 @@ constexpr int kDomeFrequency = 8;
 // The whole run — start, calibration, a map build and render on a loaded 2-core
 // machine, then the frames — ends well within this.
 constexpr auto kRunTimeout = 300s;
+// SIGTERM must end the service within 2 s (DESIGN; the unit's TimeoutStopSec is larger).
+constexpr auto kStopBudget = 2000ms;
+// A restart's start-up build reaches its render within this (capture, calibration,
+// merge and map take a few seconds at half size).
+constexpr auto kRenderReached = 60000ms;
 // The board's dots at half size are about 10 px across: the refined centres reproject
 // within a few tenths of a pixel (the full-size calibration reaches ~0.05 px).
 constexpr double kMaxCalibrationRmsPx = 0.3;
@@ -93,7 +105,8 @@ TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
   replace_all(config, "\"../../build/recordings/lab\"", "\"" + (work_ / "recording").string() + "\"");
   replace_all(config, "\"../../build/state/lab-replay\"", "\"" + (work_ / "state").string() + "\"");
   replace_all(config, "\"../../build/out/lab-replay\"", "\"" + (work_ / "out").string() + "\"");
-  replace_all(config, "\"127.0.0.1:8480\"", "\"127.0.0.1:" + std::to_string(testing::free_port()) + "\"");
+  const int port = testing::free_port();
+  replace_all(config, "\"127.0.0.1:8480\"", "\"127.0.0.1:" + std::to_string(port) + "\"");
   replace_all(config, "every_n = 30", "every_n = 10");
   // A coarser dome than the paper's: the layers of the test take seconds, not a minute.
   replace_all(config, "dome_frequency = 14", "dome_frequency = " + std::to_string(kDomeFrequency));
@@ -191,6 +204,31 @@ TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
   EXPECT_EQ(*again_exit, 0) << read_all(work_ / "rerun.log");
   const nlohmann::json rerun = nlohmann::json::parse(read_all(work_ / "state" / "report.json"));
   EXPECT_EQ(rerun["map"]["origin"], "loaded") << rerun["map"].dump(2);
+
+  // SIGTERM while the start-up build renders the layers (seconds of work): the daemon
+  // stops within its 2 s budget, the build cancelled, and exits 0.
+  Process rendering({OMNILUX_BINARY, "run", "--config", config_file.string()}, work_ / "sigterm.log");
+  ASSERT_TRUE(rendering.ok());
+  httplib::Client client("127.0.0.1", port);
+  client.set_connection_timeout(1s);
+  const bool in_render = testing::eventually(
+      [&] {
+        const auto r = client.Get("/status");
+        if (!r || r->status != 200) return false;
+        const nlohmann::json status = nlohmann::json::parse(r->body);
+        return status["rebuild"]["phase"] == "render";
+      },
+      kRenderReached);
+  ASSERT_TRUE(in_render) << read_all(work_ / "sigterm.log");
+  const auto t0 = std::chrono::steady_clock::now();
+  rendering.signal(SIGTERM);
+  const std::optional<int> stopped = rendering.wait_exit(kStopBudget);
+  const std::string stop_log = read_all(work_ / "sigterm.log");
+  ASSERT_TRUE(stopped) << "still running " << kStopBudget.count() << " ms after SIGTERM\n" << stop_log;
+  EXPECT_EQ(*stopped, 0) << stop_log;
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
+  EXPECT_NE(stop_log.find("map build cancelled by shutdown"), std::string::npos) << stop_log;
+  EXPECT_EQ(stop_log.find("leaving it behind"), std::string::npos) << stop_log;
 }
 
 }  // namespace
