@@ -1,7 +1,8 @@
 // Tsai's calibration (Tsai 1987), coplanar and non-coplanar, as in Willson's reference
 // implementation: the linear solution for the rotation/translation ratios, the sign of
 // Ty, R, an approximate f and Tz, Levenberg–Marquardt on f, Tz and κ1, then on every
-// parameter, and last on the image centre too.
+// parameter, and last on the image centre too; then, by default, on all of them again
+// with the centre held by a prior whose sigma the points estimate (CentrePrior).
 #pragma once
 
 #include <optional>
