@@ -7,6 +7,7 @@
 // rate, with the lab's two test objects on the table. Rows:
 //   rebuild           wall time of each map build (the first also calibrates)
 //   live-composite    latency p50 (time_ms) and p99 with the map's layers applied
+//   live-composite-rebuilding  the same while a rebuild runs beside it
 //   live-passthrough  the same daemon without a map: frames shown as they come (the peer:
 //                     what conversion, queueing and the sinks cost without compositing)
 #include <chrono>
@@ -84,10 +85,11 @@ void check(const Status& s) {
   if (!s.ok()) throw Error(s.error().code, "bench daemon: " + s.error().message);
 }
 
-// Runs the daemon for `seconds` of live frames and returns the compositor's status.
-LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double seconds) {
+// Runs the daemon for `seconds` of live frames and returns the compositor's status;
+// with `rebuilding`, a start-up rebuild runs beside the live frames all that time.
+LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double seconds, bool rebuilding = false) {
   RuntimeOptions runtime;
-  runtime.startup_rebuild = false;
+  runtime.startup_rebuild = rebuilding;
   runtime.load_state = load_state;
   RuntimeDependencies dependencies;
   dependencies.make_pipeline = make_sato_pipeline;
@@ -102,6 +104,9 @@ LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double s
   }
   std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
   const LiveCompositorStatus status = daemon.compositor().status();
+  if (rebuilding && !daemon.builder_status().running) {
+    throw Error(ErrorCode::kRuntime, "bench daemon: the rebuild ended before the live frames were measured");
+  }
   daemon.stop();
   return status;
 }
@@ -174,6 +179,7 @@ Report run_daemon_bench(const Options& options) {
   }
 
   report.add(live_row("live-composite", config, run_live(config, true, live_seconds)));
+  report.add(live_row("live-composite-rebuilding", config, run_live(config, true, live_seconds, true)));
   report.add(live_row("live-passthrough", config, run_live(config, false, live_seconds)));
   fs::remove_all(work);
   return report;
