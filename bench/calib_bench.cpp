@@ -20,8 +20,10 @@ namespace {
 constexpr int kWidth = 1280, kHeight = 960;
 constexpr double kFocalPx = 1400, kDistanceM = 0.45, kKappa1 = -4e-8, kAzimuthDeg = 12;
 // The true image centre is off the middle, as real lenses are: the fixed-centre peer
-// assumes the middle.
+// assumes the middle. The default offset is 13 px (1 % of the width); --quick keeps it
+// alone, the full run adds a centred lens (the fixed peer's best case) and one 39 px off.
 const Eigen::Vector2d kCentreOffset(11.0, -7.0);
+constexpr double kCentreOffsetScales[] = {1.0, 0.0, 3.0};
 // The omnilux-tsai-centre-prior row's sigma: 1 % of the image width, about the 13 px the
 // true centre is off.
 constexpr double kCentrePriorPx = 0.01 * kWidth;
@@ -124,38 +126,46 @@ Report run_calib_bench(const Options& options) {
   Report report("calib");
   report.set_plot_error("f_rel");
   const int repeats = options.repeats > 0 ? options.repeats : (options.quick ? 2 : 5);
-  const int trials = options.quick ? 5 : 20;  // seeded noise draws per (noise, tilt)
+  const int trials = options.quick ? 5 : 20;  // seeded noise draws per (offset, noise, tilt)
   std::vector<double> noises = {0, 0.1, 0.3, 1};
   std::vector<double> tilts = {10, 20, 30, 45, 60, 70, 80};
   if (options.quick) tilts = {20, 60};
   const std::vector<BoardFeature> layout = board_layout(BoardOptions{});
-  for (double tilt : tilts) {
-    TsaiCamera truth = board_viewing_camera(tilt, kDistanceM, kFocalPx, kWidth, kHeight, kKappa1, kAzimuthDeg);
-    truth.intrinsics.cx += kCentreOffset.x();
-    truth.intrinsics.cy += kCentreOffset.y();
-    for (double noise : noises) {
-      std::vector<CalibrationPoints> draws;
-      for (int t = 0; t < trials; ++t) draws.push_back(synthetic_points(truth, layout, noise, 1000 + t));
-      struct Method {
-        const char* name;
-        std::function<Estimate(const CalibrationPoints&)> run;
-      };
-      const Method methods[] = {
-          {"omnilux-tsai", [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kEstimated); }},
-          {"omnilux-tsai-free-centre", [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kNone); }},
-          {"omnilux-tsai-centre-prior",
-           [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kSigma, kCentrePriorPx); }},
-          {"opencv-calibrateCamera-fixed-pp", [](const CalibrationPoints& p) { return opencv(p, true); }},
-          {"opencv-calibrateCamera", [](const CalibrationPoints& p) { return opencv(p, false); }},
-      };
-      for (const Method& m : methods) {
-        Errors errors;
-        for (const CalibrationPoints& p : draws) errors.add(m.run(p), truth);
-        const double t = median_time_ms(repeats, [&] { (void)m.run(draws.front()); });
-        report.add({m.name,
-                    {{"noise_px", noise}, {"tilt_deg", tilt}, {"points", layout.size()}, {"trials", trials}},
-                    t,
-                    errors.json()});
+  const int offsets = options.quick ? 1 : static_cast<int>(std::size(kCentreOffsetScales));
+  for (int o = 0; o < offsets; ++o) {
+    const Eigen::Vector2d centre_offset = kCentreOffsetScales[o] * kCentreOffset;
+    for (double tilt : tilts) {
+      TsaiCamera truth = board_viewing_camera(tilt, kDistanceM, kFocalPx, kWidth, kHeight, kKappa1, kAzimuthDeg);
+      truth.intrinsics.cx += centre_offset.x();
+      truth.intrinsics.cy += centre_offset.y();
+      for (double noise : noises) {
+        std::vector<CalibrationPoints> draws;
+        for (int t = 0; t < trials; ++t) draws.push_back(synthetic_points(truth, layout, noise, 1000 + t));
+        struct Method {
+          const char* name;
+          std::function<Estimate(const CalibrationPoints&)> run;
+        };
+        const Method methods[] = {
+            {"omnilux-tsai", [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kEstimated); }},
+            {"omnilux-tsai-free-centre", [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kNone); }},
+            {"omnilux-tsai-centre-prior",
+             [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kSigma, kCentrePriorPx); }},
+            {"opencv-calibrateCamera-fixed-pp", [](const CalibrationPoints& p) { return opencv(p, true); }},
+            {"opencv-calibrateCamera", [](const CalibrationPoints& p) { return opencv(p, false); }},
+        };
+        for (const Method& m : methods) {
+          Errors errors;
+          for (const CalibrationPoints& p : draws) errors.add(m.run(p), truth);
+          const double t = median_time_ms(repeats, [&] { (void)m.run(draws.front()); });
+          report.add({m.name,
+                      {{"noise_px", noise},
+                       {"tilt_deg", tilt},
+                       {"centre_offset_px", std::round(10 * centre_offset.norm()) / 10},
+                       {"points", layout.size()},
+                       {"trials", trials}},
+                      t,
+                      errors.json()});
+        }
       }
     }
   }
