@@ -46,7 +46,8 @@ std::optional<Eigen::Vector3f> RadianceMap::environment_radiance(const Eigen::Ve
 std::optional<Eigen::Vector3f> RadianceMap::fev1_edge_radiance(double azimuth, double theta_from) const {
   if (!fev1 || fev1_radiance.empty()) return std::nullopt;
   // Steps of kHorizonStepPx along the radius of the image circle.
-  const double step = kHorizonStepPx / std::max(fev1->intrinsics().f_px, 1.0);
+  const double px = 1.0 / std::max(fev1->intrinsics().f_px, 1.0);
+  const double step = kHorizonStepPx * px, inset = kHorizonInsetPx * px;
   const double start = std::min(theta_from, fev1->theta_valid_max());
   const double c = std::cos(azimuth), s = std::sin(azimuth);
   auto at = [&](double theta) -> std::optional<Eigen::Vector3f> {
@@ -57,18 +58,23 @@ std::optional<Eigen::Vector3f> RadianceMap::fev1_edge_radiance(double azimuth, d
   for (double theta = start; theta > 0; theta -= step) {
     if (!at(theta)) continue;
     // The first valid pixels are the image circle's rim, part lit: a few pixels inward.
-    const double inset = kHorizonInsetPx / std::max(fev1->intrinsics().f_px, 1.0);
     if (auto v = at(theta - inset)) return v;
     return at(theta);
   }
   return std::nullopt;
 }
 
-std::optional<Eigen::Vector3f> RadianceMap::horizon_radiance(const Eigen::Vector3d& point_world) const {
+std::optional<Eigen::Vector2d> RadianceMap::fev1_polar(const Eigen::Vector3d& point_world) const {
   if (!fev1) return std::nullopt;
   const Eigen::Vector3d d = fev1->pose().world_from_camera.transpose() * (point_world - fev1->pose().position_m);
   if (!(d.norm() > 0)) return std::nullopt;
-  return fev1_edge_radiance(std::atan2(d.y(), d.x()), std::atan2(std::hypot(d.x(), d.y()), d.z()));
+  return Eigen::Vector2d(std::atan2(d.y(), d.x()), std::atan2(std::hypot(d.x(), d.y()), d.z()));
+}
+
+std::optional<Eigen::Vector3f> RadianceMap::horizon_radiance(const Eigen::Vector3d& point_world) const {
+  const auto polar = fev1_polar(point_world);
+  if (!polar) return std::nullopt;
+  return fev1_edge_radiance(polar->x(), polar->y());
 }
 
 void RadianceMap::check_consistent() const {

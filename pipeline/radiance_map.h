@@ -71,7 +71,9 @@ struct RadianceMap {
   // clockwise seen from the room's inside (from C1), so normals point inwards.
   std::vector<Eigen::Vector3d> vertices;
   std::vector<Eigen::Vector3i> triangles;
-  std::vector<Eigen::Vector3f> vertex_radiance_rgb;   // per vertex; 0 where FEV1 does not see it
+  // Per vertex: FEV1's radiance where it sees the vertex, else filled from what it does
+  // see (radiance_texture.h).
+  std::vector<Eigen::Vector3f> vertex_radiance_rgb;
   std::vector<float> triangle_confidence;            // per triangle, [0, 1]; 0: no second opinion
   std::vector<TriangleSource> triangle_source;       // per triangle
   double ground_height_m = 0;                        // z of the ground plane
@@ -101,6 +103,9 @@ struct RadianceMap {
   // rim). The walls are taken to go on down as FEV1 last saw them, column
   // by column. Empty without FEV1 or where no pixel of that azimuth is valid.
   std::optional<Eigen::Vector3f> horizon_radiance(const Eigen::Vector3d& point_world) const;
+  // The direction from C1 to a world point about FEV1's axis: (azimuth from its x axis
+  // towards its y axis, angle off the axis), radians. Empty without FEV1 or at C1.
+  std::optional<Eigen::Vector2d> fev1_polar(const Eigen::Vector3d& point_world) const;
   // The same by azimuth (radians about FEV1's axis, from its x axis towards its y axis),
   // searched inward from `theta_from` off the axis.
   std::optional<Eigen::Vector3f> fev1_edge_radiance(double azimuth, double theta_from) const;
@@ -114,6 +119,9 @@ struct RadianceMap {
 // pixels are only partly lit.
 inline constexpr double kHorizonStepPx = 2;
 inline constexpr double kHorizonInsetPx = 3;
+
+// Rec. 709 luminance of an R, G, B radiance.
+inline double luminance(const Eigen::Vector3f& rgb) { return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]; }
 
 // Bilinear sample of a CV_32FC3 BGR image at a pixel, over the pixels `mask` marks
 // valid (weights renormalised); empty when none of the four neighbours is valid.

@@ -22,7 +22,6 @@ constexpr std::array<std::array<double, 3>, 4> kSamples = {{
 // Residual floor relative to the FEV1 median luminance: dark noise is no disagreement.
 constexpr double kResidualFloorRelMedian = 0.01;
 
-double luminance(const Eigen::Vector3f& rgb) { return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]; }
 
 // Whether the pixel nearest `px` is set in `clipped` (empty: none is).
 bool is_clipped(const cv::Mat& clipped, const std::optional<Eigen::Vector2d>& px) {
@@ -102,7 +101,10 @@ void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
   for (std::size_t i = 0; i < seen.size(); ++i) {
     if (seen[i] || !band[i]) continue;
     const auto v = map.horizon_radiance(map.vertices[i]);
-    if (v && luminance(*v) <= bright) map.vertex_radiance_rgb[i] = *v, seen[i] = 1;
+    if (v && luminance(*v) <= bright) {
+      map.vertex_radiance_rgb[i] = *v;
+      seen[i] = 1;
+    }
   }
   std::vector<char> source(seen.size());
   for (std::size_t i = 0; i < seen.size(); ++i) {
@@ -123,7 +125,9 @@ void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
       Eigen::Vector3f sum = Eigen::Vector3f::Zero();
       int n = 0;
       for (int j : neighbours[i]) {
-        if (source[j]) sum += map.vertex_radiance_rgb[j], ++n;
+        if (!source[j]) continue;
+        sum += map.vertex_radiance_rgb[j];
+        ++n;
       }
       if (n == 0) continue;
       map.vertex_radiance_rgb[i] = sum / static_cast<float>(n);
@@ -140,7 +144,10 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
   map.vertex_radiance_rgb.assign(map.vertices.size(), Eigen::Vector3f::Zero());
   std::vector<char> seen(map.vertices.size(), 0);
   for (std::size_t i = 0; i < map.vertices.size(); ++i) {
-    if (auto v = map.radiance_at(map.vertices[i])) map.vertex_radiance_rgb[i] = *v, seen[i] = 1;
+    if (auto v = map.radiance_at(map.vertices[i])) {
+      map.vertex_radiance_rgb[i] = *v;
+      seen[i] = 1;
+    }
   }
   fill_unseen_vertices(map, seen);
 

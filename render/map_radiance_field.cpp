@@ -26,12 +26,10 @@ namespace {
 // Azimuth bins of the horizon table: a few pixels of a 1024² image circle each.
 constexpr int kHorizonBins = 1024;
 
-float luminance(const Eigen::Vector3f& v) { return 0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2]; }
-
 std::vector<std::optional<Eigen::Vector3f>> horizon_table(const RadianceMap& map) {
   std::vector<std::optional<Eigen::Vector3f>> bins(kHorizonBins);
   if (!map.fev1) return bins;
-  std::vector<float> lum;
+  std::vector<double> lum;
   for (int k = 0; k < kHorizonBins; ++k) {
     // From behind the camera inward, to wherever that azimuth's image ends (a circle, or
     // the sensor's edge).
@@ -40,7 +38,7 @@ std::vector<std::optional<Eigen::Vector3f>> horizon_table(const RadianceMap& map
   }
   if (lum.empty()) return bins;
   std::nth_element(lum.begin(), lum.begin() + static_cast<std::ptrdiff_t>(lum.size() / 2), lum.end());
-  const float bright = static_cast<float>(kFillBrightFactor) * lum[lum.size() / 2];
+  const double bright = kFillBrightFactor * lum[lum.size() / 2];
   for (auto& b : bins) {
     if (b && luminance(*b) > bright) b.reset();
   }
@@ -92,15 +90,15 @@ void MapRadianceField::radiance(std::span<const FieldHit> hits, std::span<Eigen:
       radiance[i] = *texture;
       continue;
     }
-    if (map_.triangle_source[h.primitive] == TriangleSource::kBand && map_.fev1) {
+    if (map_.triangle_source[h.primitive] == TriangleSource::kBand) {
       // Below FEV1's horizon: its last view of the wall in that column.
-      const Eigen::Vector3d d =
-          map_.fev1->pose().world_from_camera.transpose() * (h.point.cast<double>() - map_.fev1->pose().position_m);
-      const double turns = std::atan2(d.y(), d.x()) / (2 * std::numbers::pi);
-      const auto bin = static_cast<std::size_t>(std::floor((turns - std::floor(turns)) * kHorizonBins)) % kHorizonBins;
-      if (const auto& v = impl_->horizon[bin]) {
-        radiance[i] = *v;
-        continue;
+      if (const auto polar = map_.fev1_polar(h.point.cast<double>())) {
+        const double turns = polar->x() / (2 * std::numbers::pi);
+        const auto bin = static_cast<std::size_t>(std::floor((turns - std::floor(turns)) * kHorizonBins)) % kHorizonBins;
+        if (const auto& v = impl_->horizon[bin]) {
+          radiance[i] = *v;
+          continue;
+        }
       }
     }
     const Eigen::Vector3i& t = map_.triangles[h.primitive];

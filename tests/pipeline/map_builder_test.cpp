@@ -99,7 +99,6 @@ TEST(MapBuilder, WhatFev1DoesNotSeeTakesTheWallsAboveIt) {
   const RadianceMap map = build_radiance_map(c1, c2, options, falloff);
   std::vector<double> seen;
   std::vector<std::size_t> unseen;
-  auto luminance = [](const Eigen::Vector3f& v) { return 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2]; };
   for (std::size_t i = 0; i < map.vertices.size(); ++i) {
     if (map.radiance_at(map.vertices[i])) {
       seen.push_back(luminance(map.vertex_radiance_rgb[i]));
