@@ -299,7 +299,7 @@ void add_sim_truth_rows(Report& report, const Options& options) {
   const RadianceMap map = sim_map(rig);
   const double map_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - map_start).count();
   const BoardOptions& board = scene.board.board;
-  const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
+  const Eigen::Vector2d half = board_half_extent_m(board);
   const PhotometricLink link =
       photometric_link_from_board(rig.viewport_frame(0, {v.exposure_us, v.gain}, true, PixelFormat::kBgr8), response,
                                   viewport, board.albedo, map_board_irradiance(map, half))

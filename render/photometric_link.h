@@ -18,6 +18,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/result.h"
+#include "pipeline/board_options.h"
 #include "pipeline/radiance_map.h"
 #include "pipeline/tsai_camera.h"
 #include "render/response_lut.h"
@@ -48,6 +49,12 @@ struct BoardIrradiance {
   // At a point of the board's plane; clamped to the outline.
   Eigen::Vector3d at(const Eigen::Vector2d& xy) const;
 };
+
+// Half the size of the board's dot grid (x along its columns, y along its rows): the
+// outline the photometric link reads the white inside.
+inline Eigen::Vector2d board_half_extent_m(const BoardOptions& board) {
+  return {(board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m};
+}
 
 // The map's irradiance (normal +z) at the board's grid, by importance: FEV1's lamp pixels
 // as area lights (a uniform dome aliases the lab's 1 cm tubes: its E varied by ±7 %

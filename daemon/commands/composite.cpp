@@ -136,7 +136,7 @@ class CompositeCommand : public Command {
       scale.fill(static_cast<float>(fixed_scale_));
     } else {
       const BoardOptions& board = config->board;
-      const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
+      const Eigen::Vector2d half = board_half_extent_m(board);
       // The recording's calibration frame when it has one (the board is lifted off the
       // table for the others), else the frame itself.
       cv::Mat board_frame = *frame;

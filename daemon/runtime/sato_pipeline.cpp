@@ -379,7 +379,7 @@ class SatoPipeline final : public MapPipeline {
   // map's irradiance at the board; kept from the state in use when the board is gone.
   void link_photometry(SatoParts& parts, const SatoState* previous) const {
     const BoardOptions& board = config_.board;
-    const Eigen::Vector2d half((board.cols - 1) * 0.5 * board.pitch_m, (board.rows - 1) * 0.5 * board.pitch_m);
+    const Eigen::Vector2d half = board_half_extent_m(board);
     Result<PhotometricLink> link = fail(ErrorCode::kNotFound, "no image of the board");
     if (!parts.board_image.empty()) {
       link = photometric_link_from_board(parts.board_image, response_, parts.viewport, board.albedo,
