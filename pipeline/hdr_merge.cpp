@@ -1,14 +1,17 @@
 #include "pipeline/hdr_merge.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
+#include <cstring>
 #include <thread>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
@@ -60,11 +63,46 @@ float fallback(const Job& job, const T* const* rows, int index, int channel, std
   return x[level(j)] * job.inv_dt[j];
 }
 
-// The frame sums (Σw, Σw·X/Δt) of the samples of one row into sums[2i], sums[2i + 1]:
-// each frame adds a table entry {w, w·X} times {1, 1/Δt}. With SSE2, two samples share a
-// register and a block of samples is summed at once: a single sum would wait on its own
-// previous add for every frame (the add's latency, not the loads, bounds a one-sample
-// loop: 46 ms against this one's 15 ms, one thread, 1280 x 960 x 5).
+// The samples of a block of one row. 8-bit samples are read as 64-bit words and split
+// by shifts: a load per sample beside the table's made the loads the loop's bound. Wider
+// samples are read one by one, which measured faster for them (their table index is
+// clamped anyway).
+template <class T, int n>
+class BlockSamples {
+ public:
+  explicit BlockSamples(const T* row) : row_(row) {}
+  T operator[](int k) const { return row_[k]; }
+
+ private:
+  const T* row_;
+};
+
+template <int n>
+class BlockSamples<std::uint8_t, n> {
+ public:
+  explicit BlockSamples(const std::uint8_t* row) {
+    for (int q = 0; q < kFull; ++q) std::memcpy(&word_[q], row + 8 * q, 8);
+    if constexpr (n % 8 != 0) {
+      word_[kFull] = 0;
+      std::memcpy(&word_[kFull], row + 8 * kFull, n % 8);
+    }
+  }
+  std::uint8_t operator[](int k) const { return std::uint8_t(word_[k / 8] >> (8 * (k % 8))); }
+
+ private:
+  static_assert(std::endian::native == std::endian::little);
+  static constexpr int kFull = n / 8;
+  std::uint64_t word_[(n + 7) / 8];
+};
+
+// The merged value of each sample of one row: each frame adds a table entry {w, w·X}
+// times {1, 1/Δt} to the sample's sums (Σw, Σw·X/Δt), and the value is their quotient;
+// a sample without weight goes to `weightless(i)`. With SSE2, two samples
+// share a register and a block of samples is summed at once: a single sum would wait on
+// its own previous add for every frame (the add's latency, not the loads, bounds a
+// one-sample loop: 46 ms against this one's 15 ms, one thread, 1280 x 960 x 5). The
+// quotients are taken from the registers, so no sums go through memory (with the 8-bit
+// words, 1280 x 960 x 5 on one thread: 6.3 -> 4.7 ms).
 template <class T, int period>
 struct SampleSums {
   const T* const* rows;      // per frame
@@ -79,7 +117,8 @@ struct SampleSums {
     return table + 2 * z;
   }
 
-  void scalar(int i, float* out) const {
+  template <class Weightless>
+  void scalar(int i, float* out, Weightless& weightless) const {
     const float* t = tables[i % period];
     float w = 0;
     float wx = 0;
@@ -88,12 +127,16 @@ struct SampleSums {
       w += e[0];
       wx += e[1] * pair_scale[4 * j + 1];
     }
-    out[0] = w;
-    out[1] = wx;
+    if (w > 0) {
+      out[i] = wx / w;
+    } else {
+      weightless(i);
+    }
   }
 
-  // Samples [0, count).
-  void run(int count, float* sums) const {
+  // Samples [0, count) into out[0, count).
+  template <class Weightless>
+  void run(int count, float* out, Weightless&& weightless) const {
     int i = 0;
 #if defined(__SSE2__)
     // Blocks of whole periods (12 samples = 4 colour pixels), so that the k-th sample of
@@ -107,25 +150,44 @@ struct SampleSums {
       for (int j = 0; j < frames; ++j) {
         const T* r = rows[j] + i;  // one base register, constant offsets
         const __m128 scale = _mm_loadu_ps(pair_scale + 4 * j);
+        const BlockSamples<T, kBlock> b(r);
 #pragma GCC unroll 8
         for (int k = 0; k < kPairs; ++k) {
-          const auto* lo = reinterpret_cast<const __m64*>(at(tables[(2 * k) % period], r[2 * k]));
-          const auto* hi = reinterpret_cast<const __m64*>(at(tables[(2 * k + 1) % period], r[2 * k + 1]));
+          const auto* lo = reinterpret_cast<const __m64*>(at(tables[(2 * k) % period], b[2 * k]));
+          const auto* hi = reinterpret_cast<const __m64*>(at(tables[(2 * k + 1) % period], b[2 * k + 1]));
           const __m128 e = _mm_loadh_pi(_mm_loadl_pi(_mm_setzero_ps(), lo), hi);
           acc[k] = _mm_add_ps(acc[k], _mm_mul_ps(e, scale));
         }
       }
-#pragma GCC unroll 8
-      for (int k = 0; k < kPairs; ++k) _mm_storeu_ps(sums + 2 * (i + 2 * k), acc[k]);
+      // Four quotients per division; a group with a weightless sample goes the scalar way.
+#pragma GCC unroll 4
+      for (int q = 0; q < kPairs / 2; ++q) {
+        const __m128 sum_w = _mm_shuffle_ps(acc[2 * q], acc[2 * q + 1], _MM_SHUFFLE(2, 0, 2, 0));
+        const __m128 sum = _mm_shuffle_ps(acc[2 * q], acc[2 * q + 1], _MM_SHUFFLE(3, 1, 3, 1));
+        float* o = out + i + 4 * q;
+        if (_mm_movemask_ps(_mm_cmpgt_ps(sum_w, _mm_setzero_ps())) == 0xF) {
+          _mm_storeu_ps(o, _mm_div_ps(sum, sum_w));
+        } else {
+          alignas(16) float w[4], s[4];
+          _mm_store_ps(w, sum_w);
+          _mm_store_ps(s, sum);
+          for (int k = 0; k < 4; ++k) {
+            if (w[k] > 0) {
+              o[k] = s[k] / w[k];
+            } else {
+              weightless(i + 4 * q + k);
+            }
+          }
+        }
+      }
     }
 #endif
-    for (; i < count; ++i) scalar(i, sums + 2 * i);
+    for (; i < count; ++i) scalar(i, out, weightless);
   }
 };
 
 // Merges rows [y0, y1). Channels: NC = 3 colour, NC = 1 mono (channel 0) or, with
-// `raw`, a CFA mosaic whose channel follows the site. Two passes per row: the frame sums
-// of every sample into a row buffer, then the quotients, with the fallback only for the
+// `raw`, a CFA mosaic whose channel follows the site. The fallback is taken only for the
 // rare samples that had no weight.
 template <class T, int NC, bool raw>
 Counts merge_rows(const Job& job, int y0, int y1, cv::Mat& out, cv::Mat& mask) {
@@ -134,7 +196,6 @@ Counts merge_rows(const Job& job, int y0, int y1, cv::Mat& out, cv::Mat& mask) {
   const int samples = cols * NC;
   const int last = job.levels - 1;
   std::vector<const T*> rows(n);
-  std::vector<float> sums(2 * std::size_t(samples));    // per sample: Σw, Σw·X/Δt
   std::vector<float> grey(NC == 1 && !raw ? cols : 0);  // mono: the value before it is spread to B, G, R
   Counts counts;
   for (int y = y0; y < y1; ++y) {
@@ -147,38 +208,16 @@ Counts merge_rows(const Job& job, int y0, int y1, cv::Mat& out, cv::Mat& mask) {
       tables[k] = job.table + 2 * std::size_t(channel) * job.levels;
     }
     const SampleSums<T, kPeriod> frame_sums{rows.data(), job.pair_scale.data(), n, std::size_t(last), tables};
-    frame_sums.run(samples, sums.data());
 
     float* o = (NC == 3 || raw) ? out.ptr<float>(y) : grey.data();
     std::uint8_t* m = mask.ptr<std::uint8_t>(y);
     std::fill(m, m + cols, std::uint8_t{0});
     bool flagged = false;
-    auto quotient = [&](int i) {
-      const float sum_w = sums[2 * std::size_t(i)];
-      if (sum_w > 0) {
-        o[i] = sums[2 * std::size_t(i) + 1] / sum_w;
-      } else {
-        const int channel = raw ? job.colour[y & 1][i & 1] : (NC == 3 ? i % 3 : 0);
-        o[i] = fallback(job, rows.data(), i, channel, m[i / NC]);
-        flagged = true;
-      }
-    };
-    int i = 0;
-#if defined(__SSE2__)
-    // Four quotients per division; a group with a weightless sample goes the scalar way.
-    for (; i + 4 <= samples; i += 4) {
-      const __m128 lo = _mm_loadu_ps(&sums[2 * std::size_t(i)]);
-      const __m128 hi = _mm_loadu_ps(&sums[2 * std::size_t(i) + 4]);
-      const __m128 sum_w = _mm_shuffle_ps(lo, hi, _MM_SHUFFLE(2, 0, 2, 0));
-      const __m128 sum = _mm_shuffle_ps(lo, hi, _MM_SHUFFLE(3, 1, 3, 1));
-      if (_mm_movemask_ps(_mm_cmpgt_ps(sum_w, _mm_setzero_ps())) == 0xF) {
-        _mm_storeu_ps(o + i, _mm_div_ps(sum, sum_w));
-      } else {
-        for (int k = 0; k < 4; ++k) quotient(i + k);
-      }
-    }
-#endif
-    for (; i < samples; ++i) quotient(i);
+    frame_sums.run(samples, o, [&](int i) {
+      const int channel = raw ? job.colour[y & 1][i & 1] : (NC == 3 ? i % 3 : 0);
+      o[i] = fallback(job, rows.data(), i, channel, m[i / NC]);
+      flagged = true;
+    });
     if constexpr (NC == 1 && !raw) {
       float* rgb = out.ptr<float>(y);
       for (int x = 0; x < cols; ++x) rgb[3 * x] = rgb[3 * x + 1] = rgb[3 * x + 2] = grey[x];
@@ -278,16 +317,18 @@ HdrImage HdrMerger::merge(const std::vector<BracketFrame>& frames) const {
   int threads = threads_ > 0 ? threads_ : static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
   threads = std::clamp(threads, 1, std::max(1, rows));
   std::vector<Counts> counts(threads);
-  {
-    std::vector<std::jthread> workers;
-    auto band = [&](int t) {
-      const int y0 = static_cast<int>(std::int64_t(rows) * t / threads);
-      const int y1 = static_cast<int>(std::int64_t(rows) * (t + 1) / threads);
-      counts[t] = kernel(job, y0, y1, out, result.mask);
-    };
-    for (int t = 1; t < threads; ++t) workers.emplace_back(band, t);
-    band(0);
-  }
+  // OpenCV's pool (TBB here): its threads persist, where a thread started per merge
+  // cost 50 us of a 0.8 ms merge (512 x 768 x 5).
+  cv::parallel_for_(
+      cv::Range(0, threads),
+      [&](const cv::Range& bands) {
+        for (int t = bands.start; t < bands.end; ++t) {
+          const int y0 = static_cast<int>(std::int64_t(rows) * t / threads);
+          const int y1 = static_cast<int>(std::int64_t(rows) * (t + 1) / threads);
+          counts[t] = kernel(job, y0, y1, out, result.mask);
+        }
+      },
+      threads);
   for (const Counts& c : counts) {
     result.clipped_pixels += c.clipped;
     result.dark_pixels += c.dark;
