@@ -97,12 +97,15 @@ class BlockSamples<std::uint8_t, n> {
 
 // The merged value of each sample of one row: each frame adds a table entry {w, w·X}
 // times {1, 1/Δt} to the sample's sums (Σw, Σw·X/Δt), and the value is their quotient;
-// a sample without weight goes to `weightless(i)`. With SSE2, two samples
-// share a register and a block of samples is summed at once: a single sum would wait on
-// its own previous add for every frame (the add's latency, not the loads, bounds a
-// one-sample loop: 46 ms against this one's 15 ms, one thread, 1280 x 960 x 5). The
-// quotients are taken from the registers, so no sums go through memory (with the 8-bit
-// words, 1280 x 960 x 5 on one thread: 6.3 -> 4.7 ms).
+// a sample without weight goes to `weightless(i)`. With SSE2, two samples share a
+// register and a block of samples is summed at once: a single sum would wait on its own
+// previous add for every frame (the add's latency, not the loads, bounds a one-sample
+// loop: 46 ms against this one's 15 ms, one thread, 1280 x 960 x 5). The quotients are
+// taken from the registers, so no sums go through memory (with the 8-bit words, 1280 x
+// 960 x 5 on one thread: 6.3 -> 4.7 ms). One table load per sample and frame is then
+// the bound: AVX2 and AVX-512 gathers of the same entries measured slower (Zen 4 EPYC),
+// and skipping a frame's block where no sample has weight cost more than it saved (few
+// blocks are wholly saturated or black, even in the memorial).
 template <class T, int period>
 struct SampleSums {
   const T* const* rows;      // per frame
