@@ -1,6 +1,7 @@
 // omnilux bench hdr: response recovery and HDR merge against OpenCV's photo module
 // (CalibrateDebevec/MergeDebevec, CalibrateRobertson/MergeRobertson), on synthetic
-// brackets with known truth and on the real Memorial Church bracket.
+// brackets with known truth (an 8-bit gamma camera, a 12-bit linear one) and on the real
+// Memorial Church bracket.
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -13,6 +14,7 @@
 #include "pipeline/hdr_bracket.h"
 #include "pipeline/hdr_merge.h"
 #include "pipeline/hdr_synthetic.h"
+#include "pipeline/response_curve.h"
 #include "pipeline/response_recovery.h"
 
 namespace omnilux::bench {
@@ -180,6 +182,48 @@ void bench_sim(Report& report, const cv::Size& size, int repeats) {
               {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
 }
 
+// A machine-vision sensor: 12-bit, linear, a black level of 64 DN, in 16-bit frames.
+// omnilux merges them with the linear response (black and saturation levels only);
+// OpenCV's merges take 8-bit images only, so its rows merge the same frames cut to their
+// top 8 bits, with the true response of those levels.
+void bench_sim_12bit(Report& report, const cv::Size& size, int repeats) {
+  SyntheticCamera camera;
+  camera.response = SyntheticResponseKind::kLinear;
+  camera.bit_depth = 12;
+  camera.black_level = 64;
+  const cv::Mat radiance = synthetic_radiance(size.width, size.height, 3.0, 1.0, kSeed);
+  const std::vector<BracketFrame> frames = shoot_bracket(radiance, kExposuresUs, camera, kSeed);
+  const cv::Mat truth = synthetic_merge_truth(radiance, camera);
+  const cv::Mat weight = best_exposure_weight(radiance, kExposuresUs, camera);
+  HdrOptions options;
+  options.response = ResponseMode::kLinear;
+  options.bit_depth = camera.bit_depth;
+  options.black_level = camera.black_level;
+  const HdrMerger merger(ResponseCurve::linear(resolve_levels(options, 16), 3), options);
+  HdrImage hdr;
+  double t = median_time_ms(repeats, [&] { hdr = merger.merge(frames); });
+  report.add({"omnilux", params("merge", "sim-12bit-linear", size, frames.size()), t,
+              {{"rel_error_median", rel_error_median(hdr.radiance, truth, weight)}}});
+
+  constexpr int kCut = 4;  // 12 -> 8 bits
+  CvBracket cvb = cv_bracket(frames);
+  for (cv::Mat& image : cvb.images) image.convertTo(image, CV_8U, 1.0 / (1 << kCut));
+  // Level z of the cut frames holds 12-bit values around z·16 (convertTo rounds); below
+  // the black level the response is held at a small positive value (OpenCV takes its log).
+  cv::Mat response(256, 1, CV_32FC3);
+  for (int z = 0; z < 256; ++z) {
+    const double x = camera.relative_exposure(double(z << kCut));
+    response.at<cv::Vec3f>(z) = cv::Vec3f::all(float(std::max(x, 1e-4)));
+  }
+  cv::Mat merged;
+  t = median_time_ms(repeats, [&] { cv::createMergeDebevec()->process(cvb.images, merged, cvb.times, response); });
+  report.add({"opencv-debevec", params("merge", "sim-12bit-linear", size, frames.size()), t,
+              {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
+  t = median_time_ms(repeats, [&] { cv::createMergeRobertson()->process(cvb.images, merged, cvb.times, response); });
+  report.add({"opencv-robertson", params("merge", "sim-12bit-linear", size, frames.size()), t,
+              {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
+}
+
 // The real bracket: agreement with OpenCV's Debevec pipeline on the same images, and
 // self-consistency (the HDR of the odd frames against that of the even ones, each
 // with the method's curve from all frames), which needs no truth.
@@ -241,6 +285,7 @@ Report run_hdr_bench(const Options& options) {
   std::vector<cv::Size> sizes = {{512, 768}, {1280, 960}, {1920, 1080}};
   if (options.quick) sizes.resize(1);
   for (const cv::Size& size : sizes) bench_sim(report, size, repeats);
+  bench_sim_12bit(report, {1280, 960}, repeats);
   if (const char* data = std::getenv("OMNILUX_TEST_DATA")) {
     bench_memorial(report, std::filesystem::path(data) / "hdr-memorial", repeats);
   }
