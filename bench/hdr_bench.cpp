@@ -286,7 +286,7 @@ Report run_hdr_bench(const Options& options) {
   if (options.quick) sizes.resize(1);
   for (const cv::Size& size : sizes) bench_sim(report, size, repeats);
   bench_sim_12bit(report, {1280, 960}, repeats);
-  if (const char* data = std::getenv("OMNILUX_TEST_DATA")) {
+  if (const char* data = std::getenv("OMNILUX_TEST_DATA"); data != nullptr && *data != '\0') {
     bench_memorial(report, std::filesystem::path(data) / "hdr-memorial", repeats);
   }
   return report;

@@ -14,6 +14,7 @@
 
 #include "tests/daemon/cli_run.h"
 #include "pipeline/synthetic_board.h"
+#include "tests/test_data.h"
 
 namespace omnilux {
 namespace {
@@ -40,9 +41,9 @@ class CalibrateCli : public ::testing::Test {
 };
 
 TEST_F(CalibrateCli, WillsonPointsWithHisCameraConstants) {
-  const char* root = std::getenv("OMNILUX_TEST_DATA");
-  if (root == nullptr) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
-  const std::string points = std::string(root) + "/tsai-willson/cc_cd.dat";
+  const auto root = testing::test_data_dir();
+  if (!root) GTEST_SKIP() << testing::kNoTestData;
+  const std::string points = (*root / "tsai-willson/cc_cd.dat").string();
   const fs::path out = dir_ / "viewport.json";
   const CliRun r = run({"calibrate", "--points", points, "--sensor", "ncx=576,nfx=576,dx=0.023,dy=0.023,cx=288,cy=192",
                         "--centre-prior", "none", "--out", out.string()});
@@ -72,9 +73,9 @@ TEST_F(CalibrateCli, WillsonPointsWithHisCameraConstants) {
 }
 
 TEST_F(CalibrateCli, CentrePriorHoldsTheCentreNearItsStart) {
-  const char* root = std::getenv("OMNILUX_TEST_DATA");
-  if (root == nullptr) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
-  const std::string points = std::string(root) + "/tsai-willson/cc_cd.dat";
+  const auto root = testing::test_data_dir();
+  if (!root) GTEST_SKIP() << testing::kNoTestData;
+  const std::string points = (*root / "tsai-willson/cc_cd.dat").string();
   const std::string sensor = "ncx=576,nfx=576,dx=0.023,dy=0.023,cx=288,cy=192";
   auto calibrate = [&](const std::string& prior_px) {
     const fs::path out = dir_ / ("prior-" + prior_px + ".json");

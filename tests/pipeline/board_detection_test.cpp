@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "pipeline/board_calibration.h"
 #include "pipeline/synthetic_board.h"
+#include "tests/test_data.h"
 
 namespace omnilux {
 namespace {
@@ -179,7 +180,7 @@ TEST(BoardDetection, PartlyOutsideOrOccludedSaysHowManyDotsWereFound) {
   TsaiCamera shifted = camera_at(30, 0);
   shifted.intrinsics.cx -= 430;
   EXPECT_THAT(detection_error(render_board_image(shifted, board), board),
-              testing::AllOf(HasSubstr("found "), HasSubstr("dots of the 9 x 9 circle grid's 81")));
+              ::testing::AllOf(HasSubstr("found "), HasSubstr("dots of the 9 x 9 circle grid's 81")));
   // Three dots covered by white paper.
   const TsaiCamera truth = camera_at(30);
   cv::Mat image = render_board_image(truth, board);
@@ -238,9 +239,9 @@ TEST(BoardDetection, NearlyFrontoParallelBoardIsIllConditioned) {
 class CircleGrids : public ::testing::Test {
  protected:
   void SetUp() override {
-    const char* root = std::getenv("OMNILUX_TEST_DATA");
-    if (root == nullptr) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
-    root_ = std::filesystem::path(root) / "circle-grids";
+    const auto root = testing::test_data_dir();
+    if (!root) GTEST_SKIP() << testing::kNoTestData;
+    root_ = *root / "circle-grids";
   }
 
   // Median over the reference centres of the distance to the nearest detected centre,

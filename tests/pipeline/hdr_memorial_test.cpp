@@ -12,6 +12,7 @@
 #include "hdr_test_support.h"
 #include "pipeline/hdr_merge.h"
 #include "pipeline/response_recovery.h"
+#include "tests/test_data.h"
 
 namespace omnilux {
 namespace {
@@ -65,15 +66,15 @@ OpenCvInputs opencv_inputs(const std::vector<BracketFrame>& frames) {
 }
 
 std::vector<BracketFrame> memorial() {
-  const char* root = std::getenv("OMNILUX_TEST_DATA");
-  if (root == nullptr) return {};
-  Result<std::vector<BracketFrame>> frames = read_bracket_folder(std::filesystem::path(root) / "hdr-memorial");
+  const auto root = testing::test_data_dir();
+  if (!root) return {};
+  Result<std::vector<BracketFrame>> frames = read_bracket_folder(*root / "hdr-memorial");
   EXPECT_TRUE(frames.ok()) << frames.error().message;
   return frames.ok() ? *frames : std::vector<BracketFrame>{};
 }
 
 TEST(HdrMemorial, RecoverAndMergeAgreesWithOpenCv) {
-  if (std::getenv("OMNILUX_TEST_DATA") == nullptr) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
+  if (!testing::test_data_dir()) GTEST_SKIP() << testing::kNoTestData;
   const std::vector<BracketFrame> frames = memorial();
   ASSERT_EQ(frames.size(), 16U);
   EXPECT_EQ(frames.front().name, "memorial0061.png");
@@ -105,7 +106,7 @@ TEST(HdrMemorial, OddAndEvenFramesAgreeBetterThanOpenCvs) {
   // No truth, but a right curve makes the HDR of the odd frames equal that of the even
   // ones (each 2 stops apart, one stop between the two sets): their per-pixel ratio
   // spreads by noise only. Both methods recover from all 16 frames.
-  if (std::getenv("OMNILUX_TEST_DATA") == nullptr) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
+  if (!testing::test_data_dir()) GTEST_SKIP() << testing::kNoTestData;
   const std::vector<BracketFrame> frames = memorial();
   ASSERT_EQ(frames.size(), 16U);
   std::vector<BracketFrame> odd, even;

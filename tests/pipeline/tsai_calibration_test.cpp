@@ -14,6 +14,7 @@
 #include "pipeline/synthetic_board.h"
 #include "pipeline/tsai_residuals.h"
 #include "pipeline/willson_files.h"
+#include "tests/test_data.h"
 
 namespace omnilux {
 namespace {
@@ -29,8 +30,8 @@ double rotation_angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
 }
 
 std::string test_data(const std::string& path) {
-  const char* root = std::getenv("OMNILUX_TEST_DATA");
-  return root ? std::string(root) + "/" + path : std::string();
+  const auto root = testing::test_data_dir();
+  return root ? (*root / path).string() : std::string();
 }
 
 BoardOptions default_board() { return BoardOptions{}; }
@@ -373,7 +374,7 @@ TEST(TsaiResiduals, JetDerivativesMatchFiniteDifferences) {
 class WillsonReference : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (test_data("").empty()) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
+    if (!testing::test_data_dir()) GTEST_SKIP() << testing::kNoTestData;
   }
 
   // Willson's Photometrics Star I constants and starting centre (initialize_photometrics_parms).

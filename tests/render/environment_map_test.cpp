@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "render/geodesic_dome.h"
+#include "tests/test_data.h"
 
 namespace omnilux {
 namespace {
@@ -94,14 +95,14 @@ Eigen::Vector3d dominant_direction(const Sh9& s) {
 }
 
 std::optional<std::filesystem::path> probe_file(const char* name) {
-  const char* data = std::getenv("OMNILUX_TEST_DATA");
-  if (!data) return std::nullopt;
-  return std::filesystem::path(data) / "probes-latlong" / name;
+  const auto root = testing::test_data_dir();
+  if (!root) return std::nullopt;
+  return *root / "probes-latlong" / name;
 }
 
 TEST(EnvironmentMap, UffiziReproducesThePublishedCoefficients) {
   const auto file = probe_file("uffizi.hdr");
-  if (!file) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
+  if (!file) GTEST_SKIP() << testing::kNoTestData;
   const Sh9 reference = published({Eigen::Vector3d(0.3168843, 0.3073441, 0.3495361),
                                    Eigen::Vector3d(0.3711289, 0.3682168, 0.4292092),
                                    Eigen::Vector3d(-0.0034406, -0.0031891, -0.0039797),
@@ -123,7 +124,7 @@ TEST(EnvironmentMap, UffiziReproducesThePublishedCoefficients) {
 
 TEST(EnvironmentMap, GraceCathedralAgreesInShapeWithThePublishedCoefficients) {
   const auto file = probe_file("grace.hdr");
-  if (!file) GTEST_SKIP() << "OMNILUX_TEST_DATA is not set";
+  if (!file) GTEST_SKIP() << testing::kNoTestData;
   // From sh9_irradiance_coefficients.txt, R, G, B.
   const Sh9 reference = published({Eigen::Vector3d(0.78908, 0.43710, 0.54161), Eigen::Vector3d(0.39499, 0.34989, 0.60488),
                                    Eigen::Vector3d(-0.33974, -0.18236, -0.26940), Eigen::Vector3d(-0.29213, -0.05562, 0.00944),
