@@ -317,21 +317,27 @@ HdrImage HdrMerger::merge(const std::vector<BracketFrame>& frames) const {
   const RowsFn kernel = pick_kernel(first.depth(), first.channels(), raw);
 
   const int rows = first.rows;
-  int threads = threads_ > 0 ? threads_ : static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
-  threads = std::clamp(threads, 1, std::max(1, rows));
-  std::vector<Counts> counts(threads);
-  // OpenCV's pool (TBB here): its threads persist, where a thread started per merge
-  // cost 50 us of a 0.8 ms merge (512 x 768 x 5).
+  // Bands of rows on OpenCV's pool (TBB here), whose threads persist: a thread started
+  // per merge cost 50 us of a 0.8 ms merge (512 x 768 x 5). With all cores (threads 0)
+  // there are more bands than threads, handed out as threads come free, so one that
+  // loses its core for a while (a shared host, the live compositor beside a rebuild)
+  // holds up an eighth of the merge, not half (512 x 768 x 5 on a busy host: median 1.35
+  // -> 1.02 ms; the same on an idle one). A set thread count is that many bands, so that
+  // no more run at once.
+  constexpr int kBandsPerCore = 8;
+  const int cores = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
+  const int bands = std::clamp(threads_ > 0 ? threads_ : cores * kBandsPerCore, 1, std::max(1, rows));
+  std::vector<Counts> counts(bands);
   cv::parallel_for_(
-      cv::Range(0, threads),
-      [&](const cv::Range& bands) {
-        for (int t = bands.start; t < bands.end; ++t) {
-          const int y0 = static_cast<int>(std::int64_t(rows) * t / threads);
-          const int y1 = static_cast<int>(std::int64_t(rows) * (t + 1) / threads);
-          counts[t] = kernel(job, y0, y1, out, result.mask);
+      cv::Range(0, bands),
+      [&](const cv::Range& range) {
+        for (int b = range.start; b < range.end; ++b) {
+          const int y0 = static_cast<int>(std::int64_t(rows) * b / bands);
+          const int y1 = static_cast<int>(std::int64_t(rows) * (b + 1) / bands);
+          counts[b] = kernel(job, y0, y1, out, result.mask);
         }
       },
-      threads);
+      bands);
   for (const Counts& c : counts) {
     result.clipped_pixels += c.clipped;
     result.dark_pixels += c.dark;
