@@ -143,6 +143,17 @@ nlohmann::json params(const char* stage, const char* dataset, const cv::Size& si
   return {{"stage", stage}, {"dataset", dataset}, {"width", size.width}, {"height", size.height}, {"frames", frames}};
 }
 
+// OpenCV's two merges of a bracket with a given response, timed and against the truth.
+void add_opencv_merge_rows(Report& report, const nlohmann::json& row_params, const CvBracket& cvb,
+                           const cv::Mat& response, const cv::Mat& truth, const cv::Mat& weight, int repeats) {
+  cv::Mat merged;
+  double t =
+      median_time_ms(repeats, [&] { cv::createMergeDebevec()->process(cvb.images, merged, cvb.times, response); });
+  report.add({"opencv-debevec", row_params, t, {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
+  t = median_time_ms(repeats, [&] { cv::createMergeRobertson()->process(cvb.images, merged, cvb.times, response); });
+  report.add({"opencv-robertson", row_params, t, {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
+}
+
 void bench_sim(Report& report, const cv::Size& size, int repeats) {
   const SyntheticCamera camera;
   const cv::Mat radiance = synthetic_radiance(size.width, size.height, 3.0, 1.0, kSeed);
@@ -172,14 +183,8 @@ void bench_sim(Report& report, const cv::Size& size, int repeats) {
   t = median_time_ms(repeats, [&] { hdr = merger.merge(frames); });
   report.add({"omnilux", params("merge", "sim", size, frames.size()), t,
               {{"rel_error_median", rel_error_median(hdr.radiance, truth, weight)}}});
-  cv::Mat merged;
-  t = median_time_ms(repeats, [&] { cv::createMergeDebevec()->process(cvb.images, merged, cvb.times, true_response); });
-  report.add({"opencv-debevec", params("merge", "sim", size, frames.size()), t,
-              {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
-  t = median_time_ms(repeats,
-                     [&] { cv::createMergeRobertson()->process(cvb.images, merged, cvb.times, true_response); });
-  report.add({"opencv-robertson", params("merge", "sim", size, frames.size()), t,
-              {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
+  add_opencv_merge_rows(report, params("merge", "sim", size, frames.size()), cvb, true_response, truth, weight,
+                        repeats);
 }
 
 // A machine-vision sensor: 12-bit, linear, a black level of 64 DN, in 16-bit frames.
@@ -201,7 +206,7 @@ void bench_sim_12bit(Report& report, const cv::Size& size, int repeats) {
   options.black_level = camera.black_level;
   const HdrMerger merger(ResponseCurve::linear(resolve_levels(options, 16), 3), options);
   HdrImage hdr;
-  double t = median_time_ms(repeats, [&] { hdr = merger.merge(frames); });
+  const double t = median_time_ms(repeats, [&] { hdr = merger.merge(frames); });
   report.add({"omnilux", params("merge", "sim-12bit-linear", size, frames.size()), t,
               {{"rel_error_median", rel_error_median(hdr.radiance, truth, weight)}}});
 
@@ -209,19 +214,16 @@ void bench_sim_12bit(Report& report, const cv::Size& size, int repeats) {
   CvBracket cvb = cv_bracket(frames);
   for (cv::Mat& image : cvb.images) image.convertTo(image, CV_8U, 1.0 / (1 << kCut));
   // Level z of the cut frames holds 12-bit values around z·16 (convertTo rounds); below
-  // the black level the response is held at a small positive value (OpenCV takes its log).
+  // the black level the response is held at a small positive value, as OpenCV takes its
+  // log: an eightieth of the first level above black (z = 5: X = 0.008).
+  constexpr double kMinResponse = 1e-4;
   cv::Mat response(256, 1, CV_32FC3);
   for (int z = 0; z < 256; ++z) {
     const double x = camera.relative_exposure(double(z << kCut));
-    response.at<cv::Vec3f>(z) = cv::Vec3f::all(float(std::max(x, 1e-4)));
+    response.at<cv::Vec3f>(z) = cv::Vec3f::all(float(std::max(x, kMinResponse)));
   }
-  cv::Mat merged;
-  t = median_time_ms(repeats, [&] { cv::createMergeDebevec()->process(cvb.images, merged, cvb.times, response); });
-  report.add({"opencv-debevec", params("merge", "sim-12bit-linear", size, frames.size()), t,
-              {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
-  t = median_time_ms(repeats, [&] { cv::createMergeRobertson()->process(cvb.images, merged, cvb.times, response); });
-  report.add({"opencv-robertson", params("merge", "sim-12bit-linear", size, frames.size()), t,
-              {{"rel_error_median", rel_error_median(merged, truth, weight)}}});
+  add_opencv_merge_rows(report, params("merge", "sim-12bit-linear", size, frames.size()), cvb, response, truth, weight,
+                        repeats);
 }
 
 // The real bracket: agreement with OpenCV's Debevec pipeline on the same images, and

@@ -130,6 +130,11 @@ struct SampleSums {
       w += e[0];
       wx += e[1] * pair_scale[4 * j + 1];
     }
+    quotient(i, w, wx, out, weightless);
+  }
+
+  template <class Weightless>
+  static void quotient(int i, float w, float wx, float* out, Weightless& weightless) {
     if (w > 0) {
       out[i] = wx / w;
     } else {
@@ -167,20 +172,13 @@ struct SampleSums {
       for (int q = 0; q < kPairs / 2; ++q) {
         const __m128 sum_w = _mm_shuffle_ps(acc[2 * q], acc[2 * q + 1], _MM_SHUFFLE(2, 0, 2, 0));
         const __m128 sum = _mm_shuffle_ps(acc[2 * q], acc[2 * q + 1], _MM_SHUFFLE(3, 1, 3, 1));
-        float* o = out + i + 4 * q;
         if (_mm_movemask_ps(_mm_cmpgt_ps(sum_w, _mm_setzero_ps())) == 0xF) {
-          _mm_storeu_ps(o, _mm_div_ps(sum, sum_w));
+          _mm_storeu_ps(out + i + 4 * q, _mm_div_ps(sum, sum_w));
         } else {
           alignas(16) float w[4], s[4];
           _mm_store_ps(w, sum_w);
           _mm_store_ps(s, sum);
-          for (int k = 0; k < 4; ++k) {
-            if (w[k] > 0) {
-              o[k] = s[k] / w[k];
-            } else {
-              weightless(i + 4 * q + k);
-            }
-          }
+          for (int k = 0; k < 4; ++k) quotient(i + 4 * q + k, w[k], s[k], out, weightless);
         }
       }
     }

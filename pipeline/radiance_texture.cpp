@@ -22,7 +22,6 @@ constexpr std::array<std::array<double, 3>, 4> kSamples = {{
 // Residual floor relative to the FEV1 median luminance: dark noise is no disagreement.
 constexpr double kResidualFloorRelMedian = 0.01;
 
-
 // Whether the pixel nearest `px` is set in `clipped` (empty: none is).
 bool is_clipped(const cv::Mat& clipped, const std::optional<Eigen::Vector2d>& px) {
   if (clipped.empty() || !px) return false;

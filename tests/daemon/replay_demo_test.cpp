@@ -220,13 +220,11 @@ TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
       },
       kRenderReached);
   ASSERT_TRUE(in_render) << read_all(work_ / "sigterm.log");
-  const auto t0 = std::chrono::steady_clock::now();
   rendering.signal(SIGTERM);
   const std::optional<int> stopped = rendering.wait_exit(kStopBudget);
   const std::string stop_log = read_all(work_ / "sigterm.log");
   ASSERT_TRUE(stopped) << "still running " << kStopBudget.count() << " ms after SIGTERM\n" << stop_log;
   EXPECT_EQ(*stopped, 0) << stop_log;
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
   EXPECT_NE(stop_log.find("map build cancelled by shutdown"), std::string::npos) << stop_log;
   EXPECT_EQ(stop_log.find("leaving it behind"), std::string::npos) << stop_log;
 }
