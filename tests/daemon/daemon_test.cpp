@@ -105,7 +105,11 @@ TEST_F(DaemonTest, StartsFromTheSavedStateBeforeTheStartupBuildEnds) {
   }));
   EXPECT_EQ(marker_of(*second->composites().latest()), 101);
   EXPECT_EQ(second->maps().current()->origin, "loaded");
-  EXPECT_TRUE(second->builder_status().running);  // the live composite did not wait for it
+  // The live composite did not wait for the build: it has not ended (on a loaded machine
+  // the builder thread may not have taken it up yet, so queued counts as well as running).
+  const auto build = second->builder_status();
+  EXPECT_TRUE(build.running || build.queued);
+  EXPECT_EQ(build.builds_ok, 0);
   EXPECT_TRUE(second->stop(kStopBudget));          // and a running build does not hold the exit up
 }
 
