@@ -147,19 +147,21 @@ struct SampleSums {
   void run(int count, float* out, Weightless&& weightless) const {
     int i = 0;
 #if defined(__SSE2__)
-    // Blocks of whole periods (12 samples = 4 colour pixels), so that the k-th sample of
-    // every block has the same table.
-    constexpr int kBlock = period == 3 ? 12 : 8;
+    // Blocks of whole periods, so that the k-th sample of every block has the same table.
+    // 8-bit: 24 samples (8 colour pixels) or 16, which spreads a block's setup and its
+    // divisions over twice the samples of 12 (512 x 768 x 5 on one thread: 1.50 -> 1.36
+    // ms); wider samples, which take a register each, spill at that size (2.2 -> 4.2 ms).
+    constexpr int kBlock = sizeof(T) == 1 ? (period == 3 ? 24 : 16) : (period == 3 ? 12 : 8);
     constexpr int kPairs = kBlock / 2;
     for (; i + kBlock <= count; i += kBlock) {
       __m128 acc[kPairs];
-#pragma GCC unroll 8
+#pragma GCC unroll 16
       for (int k = 0; k < kPairs; ++k) acc[k] = _mm_setzero_ps();
       for (int j = 0; j < frames; ++j) {
         const T* r = rows[j] + i;  // one base register, constant offsets
         const __m128 scale = _mm_loadu_ps(pair_scale + 4 * j);
         const BlockSamples<T, kBlock> b(r);
-#pragma GCC unroll 8
+#pragma GCC unroll 16
         for (int k = 0; k < kPairs; ++k) {
           const auto* lo = reinterpret_cast<const __m64*>(at(tables[(2 * k) % period], b[2 * k]));
           const auto* hi = reinterpret_cast<const __m64*>(at(tables[(2 * k + 1) % period], b[2 * k + 1]));
@@ -168,7 +170,7 @@ struct SampleSums {
         }
       }
       // Four quotients per division; a group with a weightless sample goes the scalar way.
-#pragma GCC unroll 4
+#pragma GCC unroll 8
       for (int q = 0; q < kPairs / 2; ++q) {
         const __m128 sum_w = _mm_shuffle_ps(acc[2 * q], acc[2 * q + 1], _MM_SHUFFLE(2, 0, 2, 0));
         const __m128 sum = _mm_shuffle_ps(acc[2 * q], acc[2 * q + 1], _MM_SHUFFLE(3, 1, 3, 1));
