@@ -103,9 +103,12 @@ class BlockSamples<std::uint8_t, n> {
 // loop: 46 ms against this one's 15 ms, one thread, 1280 x 960 x 5). The quotients are
 // taken from the registers, so no sums go through memory (with the 8-bit words, 1280 x
 // 960 x 5 on one thread: 6.3 -> 4.7 ms). One table load per sample and frame is then
-// the bound: AVX2 and AVX-512 gathers of the same entries measured slower (Zen 4 EPYC),
-// and skipping a frame's block where no sample has weight cost more than it saved (few
-// blocks are wholly saturated or black, even in the memorial).
+// the bound: a trial that dropped half of them ran 28 % faster, one that dropped half
+// the byte splits 4 %, and a byte split of 17 % fewer instructions no faster. AVX2 and
+// AVX-512 gathers of the same entries measured slower (Zen 4 EPYC), AVX-512 VBMI
+// lookups in byte planes of the tables (vpermt2b, 64 samples at once) no faster, alone
+// or beside this loop, and skipping a frame's block where no sample has weight cost
+// more than it saved (few blocks are wholly saturated or black, even in the memorial).
 template <class T, int period>
 struct SampleSums {
   const T* const* rows;      // per frame
