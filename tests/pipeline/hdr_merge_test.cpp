@@ -148,6 +148,13 @@ TEST(HdrMerge, ResultDoesNotDependOnThreadsOrOrder) {
 // over a few frames agree to about this.
 constexpr double kKernelRelTol = 1e-5;
 
+// Every this many samples of a row one is saturated in all frames, and every other
+// this many black in all frames: random samples are almost never weightless in all
+// three, and these put weightless samples at every place in the kernel's blocks,
+// beside weighted ones.
+constexpr int kSaturatedEvery = 7;
+constexpr int kBlackEvery = 11;
+
 // Random samples over the whole range (black and saturated included) on a size whose
 // sample count is no multiple of the kernel's blocks, so that block tails and groups
 // with weightless samples are exercised.
@@ -161,6 +168,21 @@ void expect_merge_matches_eq6(int type, const SensorLevels& levels, std::uint32_
     frames.push_back({image, t, "frame"});
   }
   const int channels = frames[0].image.channels();
+  const auto set_sample = [](cv::Mat& m, int y, int i, int value) {
+    if (m.depth() == CV_8U) {
+      m.ptr<std::uint8_t>(y)[i] = static_cast<std::uint8_t>(value);
+    } else {
+      m.ptr<std::uint16_t>(y)[i] = static_cast<std::uint16_t>(value);
+    }
+  };
+  for (BracketFrame& f : frames) {
+    for (int y = 0; y < f.image.rows; ++y) {
+      for (int i = 0; i < f.image.cols * channels; ++i) {
+        if (i % kSaturatedEvery == 3) set_sample(f.image, y, i, levels.max_value());
+        if (i % kBlackEvery == 5) set_sample(f.image, y, i, 0);
+      }
+    }
+  }
   // A different response per channel, so that a sample merged with another channel's
   // table is caught.
   std::vector<std::vector<double>> g(channels, std::vector<double>(256));
@@ -175,6 +197,7 @@ void expect_merge_matches_eq6(int type, const SensorLevels& levels, std::uint32_
     return m.depth() == CV_8U ? double(m.ptr<std::uint8_t>(y)[i]) : double(m.ptr<std::uint16_t>(y)[i]);
   };
   int weighted = 0;
+  int forced = 0;
   for (int y = 0; y < hdr.radiance.rows; ++y) {
     for (int i = 0; i < hdr.radiance.cols * channels; ++i) {
       const int c = i % channels;
@@ -193,10 +216,21 @@ void expect_merge_matches_eq6(int type, const SensorLevels& levels, std::uint32_
         ++weighted;
       } else {
         EXPECT_NE(hdr.mask.at<std::uint8_t>(y, i / channels), 0) << "row " << y << " sample " << i;
+        // The forced ones: black everywhere (set last, so it wins where both apply)
+        // takes the longest frame's value (frame 2, 4000 us), saturated everywhere the
+        // shortest's (frame 1, 250 us).
+        if (i % kSaturatedEvery == 3 || i % kBlackEvery == 5) {
+          const int shown = i % kBlackEvery == 5 ? 2 : 1;
+          const double z = sample(frames[shown].image, y, i);
+          const double expected = curve.exposure(c, z) / (frames[shown].exposure_us * 1e-6);
+          EXPECT_NEAR(got, expected, kKernelRelTol * expected) << "row " << y << " sample " << i;
+          ++forced;
+        }
       }
     }
   }
   EXPECT_GT(weighted, 0);
+  EXPECT_GT(forced, 0);
 }
 
 TEST(HdrMerge, FusedKernelMatchesEq6PerSample) {
