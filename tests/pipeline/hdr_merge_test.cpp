@@ -253,6 +253,23 @@ TEST(HdrMerge, SaturatedEverywhereIsClippedWithTheShortestFramesValue) {
   EXPECT_FLOAT_EQ(hdr.radiance.at<cv::Vec3f>(3, 3)[0], expected);
 }
 
+// A bracket with a gap: black in the shorter frames, saturated in the longer ones. No
+// frame measured the pixel; the shortest saturated frame's value is the tightest lower
+// bound, and both flags say why.
+TEST(HdrMerge, AGapInTheBracketIsClippedAndDarkWithTheShortestSaturatedFramesValue) {
+  const std::vector<BracketFrame> frames = {{cv::Mat(4, 8, CV_8UC3, cv::Scalar::all(255)), 1e6, "longest"},
+                                            {cv::Mat(4, 8, CV_8UC3, cv::Scalar::all(0)), 1000, "shortest"},
+                                            {cv::Mat(4, 8, CV_8UC3, cv::Scalar::all(255)), 64000, "middle"}};
+  const ResponseCurve curve = ResponseCurve::linear(SensorLevels{8, 0, 255}, 3);
+  const HdrImage hdr = merge_bracket(frames, curve, HdrOptions{});
+  EXPECT_TRUE(finite_non_negative(hdr.radiance));
+  EXPECT_EQ(cv::countNonZero(hdr.mask == (kHdrClipped | kHdrDark)), 32);
+  EXPECT_EQ(hdr.clipped_pixels, 32U);
+  EXPECT_EQ(hdr.dark_pixels, 32U);
+  const float expected = float(curve.exposure(0, 255) / 64e-3);  // the 64 ms frame
+  EXPECT_FLOAT_EQ(hdr.radiance.at<cv::Vec3f>(2, 5)[1], expected);
+}
+
 TEST(HdrMerge, BlackEverywhereIsDarkAndZero) {
   const std::vector<BracketFrame> frames = {{cv::Mat(8, 8, CV_16UC1, cv::Scalar(10)), 4000, "long"},
                                             {cv::Mat(8, 8, CV_16UC1, cv::Scalar(3)), 1000, "short"}};
