@@ -68,7 +68,8 @@ struct Errors {
   }
 };
 
-Estimate tsai(const CalibrationPoints& points, CentrePrior centre_prior, double centre_prior_px = 0) {
+Estimate tsai(const CalibrationPoints& points, CentrePrior centre_prior, double centre_prior_px = 0,
+             TsaiStages stages = TsaiStages::kFull) {
   TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(kWidth, kWidth, 1.0, 1.0, kWidth, kHeight);
   initial.cx = 0.5 * (kWidth - 1);
   initial.cy = 0.5 * (kHeight - 1);
@@ -76,6 +77,7 @@ Estimate tsai(const CalibrationPoints& points, CentrePrior centre_prior, double 
   options.camera_side = PlaneSide::kAbove;
   options.centre_prior = centre_prior;
   options.centre_prior_px = centre_prior_px;
+  options.stages = stages;
   Estimate e;
   try {
     const TsaiCalibration c = calibrate_tsai(points, initial, options);
@@ -150,6 +152,9 @@ Report run_calib_bench(const Options& options) {
             {"omnilux-tsai-free-centre", [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kNone); }},
             {"omnilux-tsai-centre-prior",
              [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kSigma, kCentrePriorPx); }},
+            // The centre held at the middle: the fixed-centre peer's model.
+            {"omnilux-tsai-no-centre",
+             [](const CalibrationPoints& p) { return tsai(p, CentrePrior::kNone, 0, TsaiStages::kNoCentre); }},
             {"opencv-calibrateCamera-fixed-pp", [](const CalibrationPoints& p) { return opencv(p, true); }},
             {"opencv-calibrateCamera", [](const CalibrationPoints& p) { return opencv(p, false); }},
         };
