@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
-#include <limits>
 #include <cstring>
+#include <limits>
 #include <thread>
 
 #if defined(__SSE2__)
@@ -81,18 +81,14 @@ template <int n>
 class BlockSamples<std::uint8_t, n> {
  public:
   explicit BlockSamples(const std::uint8_t* row) {
-    for (int q = 0; q < kFull; ++q) std::memcpy(&word_[q], row + 8 * q, 8);
-    if constexpr (n % 8 != 0) {
-      word_[kFull] = 0;
-      std::memcpy(&word_[kFull], row + 8 * kFull, n % 8);
-    }
+    for (int q = 0; q < n / 8; ++q) std::memcpy(&word_[q], row + 8 * q, 8);
   }
   std::uint8_t operator[](int k) const { return std::uint8_t(word_[k / 8] >> (8 * (k % 8))); }
 
  private:
   static_assert(std::endian::native == std::endian::little);
-  static constexpr int kFull = n / 8;
-  std::uint64_t word_[(n + 7) / 8];
+  static_assert(n % 8 == 0, "8-bit blocks are whole words");
+  std::uint64_t word_[n / 8];
 };
 
 // The merged value of each sample of one row: each frame adds a table entry {w, w·X}
