@@ -105,6 +105,9 @@ class BlockSamples<std::uint8_t, n> {
 // lookups in byte planes of the tables (vpermt2b, 64 samples at once) no faster, alone
 // or beside this loop, and skipping a frame's block where no sample has weight cost
 // more than it saved (few blocks are wholly saturated or black, even in the memorial).
+// Tables of two frames' sums, indexed by both samples (64 Ki entries per channel and
+// pair), halve the lookups but miss the L1 cache: 7 % faster (14 % were they cached),
+// for 3 MB of tables to build per set of exposures.
 template <class T, int period>
 struct SampleSums {
   const T* const* rows;      // per frame
