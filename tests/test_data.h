@@ -8,7 +8,7 @@
 
 namespace omnilux::testing {
 
-inline constexpr const char* kNoTestData = "OMNILUX_TEST_DATA is not set";
+inline constexpr const char* kNoTestData = "OMNILUX_TEST_DATA is not set (or is empty)";
 
 inline std::optional<std::filesystem::path> test_data_dir() {
   const char* root = std::getenv("OMNILUX_TEST_DATA");
