@@ -211,14 +211,16 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
   timer.lap("texture");
 
   if (stats.points < kFewPoints) {
-    stats.warnings.push_back("few triangulated points (" + std::to_string(stats.points) + "): the room is coarse");
+    stats.warnings.push_back(
+        {map_warning::kFewPoints, "few triangulated points (" + std::to_string(stats.points) + "): the room is coarse"});
   }
   if (stats.bright_blobs_untriangulated > 0) {
-    stats.warnings.push_back(std::to_string(stats.bright_blobs_untriangulated) + " of " +
-                             std::to_string(stats.bright_blobs_fev1) +
-                             " bright blobs (lamps, windows) FEV1 sees have no stereo point (along the baseline, at "
-                             "the horizon, or hidden from FEV2): the map lights from their direction as if from far "
-                             "away");
+    stats.warnings.push_back({map_warning::kUntriangulatedBlobs,
+                              std::to_string(stats.bright_blobs_untriangulated) + " of " +
+                                  std::to_string(stats.bright_blobs_fev1) +
+                                  " bright blobs (lamps, windows) FEV1 sees have no stereo point (along the "
+                                  "baseline, at the horizon, or hidden from FEV2): the map lights from their "
+                                  "direction as if from far away"});
   }
   if (stats.falloff_slope_sigma > 0 && std::abs(stats.falloff_slope) > kFalloffSlopeSigmas * stats.falloff_slope_sigma &&
       std::abs(stats.falloff_slope) > kFalloffSlopeWarn) {
@@ -230,7 +232,7 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
                   stats.falloff_slope, stats.falloff_slope_sigma, stats.falloff_slope < 0 ? "more" : "less",
                   100 * std::abs(std::expm1(stats.falloff_slope * kCheckThetaRad * kCheckThetaRad)),
                   stats.falloff_slope < 0 ? "dark" : "bright");
-    stats.warnings.emplace_back(text);
+    stats.warnings.push_back({map_warning::kFalloffMismatch, text});
   }
   for (const auto& [tag, fraction] : {std::pair{"FEV1", clipped_fraction1}, std::pair{"FEV2", clipped_fraction2}}) {
     if (fraction <= kClippedWarnFraction) continue;
@@ -239,10 +241,10 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
                   "%s: %.2f %% of the field is saturated in every frame: the light there is a lower bound "
                   "(a shorter exposure would measure it)",
                   tag, 100 * fraction);
-    stats.warnings.emplace_back(text);
+    stats.warnings.push_back({map_warning::kClipped, text});
   }
   auto log = module_logger("pipeline");
-  for (const auto& w : stats.warnings) log->warn("radiance map: {}", w);
+  for (const auto& w : stats.warnings) log->warn("radiance map: {} ({})", w.message, w.name);
 
   if (trace) {
     trace->features1 = std::move(f1);

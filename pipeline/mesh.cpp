@@ -122,8 +122,9 @@ void build_mesh(const std::vector<StereoPoint>& points, const std::vector<Featur
   const auto loops = boundary_loops(map.triangles);
   if (loops.empty()) {
     // Too few points for a mesh: a ground disc under the distant environment.
-    stats.warnings.push_back("only " + std::to_string(pts.size()) +
-                             " triangulated points: the map is a ground plane under the distant environment");
+    stats.warnings.push_back({map_warning::kGroundOnly, "only " + std::to_string(pts.size()) +
+                                                            " triangulated points: the map is a ground plane under "
+                                                            "the distant environment"});
     constexpr int kDiscSegments = 32;
     const int centre = add_vertex(foot);
     const int first = static_cast<int>(map.vertices.size());
@@ -135,7 +136,10 @@ void build_mesh(const std::vector<StereoPoint>& points, const std::vector<Featur
       add_triangle(centre, first + k, first + (k + 1) % kDiscSegments, TriangleSource::kGround);
     }
   } else {
-    if (loops.size() > 1) stats.warnings.push_back("the stereo mesh has " + std::to_string(loops.size()) + " boundary loops");
+    if (loops.size() > 1) {
+      stats.warnings.push_back(
+          {map_warning::kBoundaryLoops, "the stereo mesh has " + std::to_string(loops.size()) + " boundary loops"});
+    }
     // The longest loop is the outer boundary (a Delaunay triangulation has one: its hull).
     const auto& loop = *std::max_element(loops.begin(), loops.end(),
                                          [](const auto& a, const auto& b) { return a.size() < b.size(); });
@@ -163,7 +167,8 @@ void build_mesh(const std::vector<StereoPoint>& points, const std::vector<Featur
       if (ea.x() * eb.y() - ea.y() * eb.x() < 0) ++wound_back;
     }
     if (wound_back > 0 && wound_back < static_cast<int>(n)) {
-      stats.warnings.push_back("the mesh boundary does not surround the camera: the ground may overlap itself");
+      stats.warnings.push_back({map_warning::kBoundaryOpen,
+                                "the mesh boundary does not surround the camera: the ground may overlap itself"});
     }
   }
 

@@ -1,11 +1,16 @@
 #include "pipeline/radiance_map.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
 #include "core/error.h"
 
 namespace omnilux {
+
+bool MapBuildStats::warned(const std::string& name) const {
+  return std::any_of(warnings.begin(), warnings.end(), [&](const MapWarning& w) { return w.name == name; });
+}
 
 std::optional<Eigen::Vector3f> sample_rgb(const cv::Mat& bgr, const cv::Mat& mask, const Eigen::Vector2d& pixel) {
   if (!(std::isfinite(pixel.x()) && std::isfinite(pixel.y()))) return std::nullopt;

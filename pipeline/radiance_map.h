@@ -31,6 +31,26 @@ enum class TriangleSource : std::uint8_t {
   kGround,  // the horizontal ground plane closing the lower half
 };
 
+// A degradation of the map worth telling, by a stable name (for /status, alerts and
+// tests) with its message for people.
+struct MapWarning {
+  std::string name;
+  std::string message;
+
+  bool operator==(const MapWarning&) const = default;
+};
+
+// The names of MapWarning.
+namespace map_warning {
+inline constexpr const char* kFewPoints = "few_points";                      // the room is coarse
+inline constexpr const char* kGroundOnly = "ground_only";                    // no mesh: a ground plane
+inline constexpr const char* kBoundaryLoops = "boundary_loops";              // the stereo mesh has holes
+inline constexpr const char* kBoundaryOpen = "boundary_open";                // the mesh does not surround C1
+inline constexpr const char* kUntriangulatedBlobs = "untriangulated_blobs";  // lamps lit as if from far away
+inline constexpr const char* kFalloffMismatch = "falloff_mismatch";          // the lens falls off otherwise
+inline constexpr const char* kClipped = "clipped";                           // saturated in every frame
+}  // namespace map_warning
+
 // What the build did, for logs, the map's JSON and the benchmark.
 struct MapBuildStats {
   int features_fev1 = 0;          // corners + blob points found in FEV1
@@ -61,7 +81,10 @@ struct MapBuildStats {
   double falloff_slope = 0;
   double falloff_slope_sigma = 0;  // its standard error; 0: not measured
   std::vector<std::pair<std::string, double>> stage_ms;  // wall time per stage, in order
-  std::vector<std::string> warnings;                     // degradations worth telling
+  std::vector<MapWarning> warnings;                      // degradations worth telling
+
+  // Whether a warning of this name was raised.
+  bool warned(const std::string& name) const;
 
   bool operator==(const MapBuildStats&) const = default;
 };

@@ -11,6 +11,7 @@
 #include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
+#include "core/error.h"
 #include "core/exr_io.h"
 #include "core/rotation.h"
 
@@ -176,7 +177,22 @@ MapBuildStats stats_from_json(const json& j) {
   if (j.contains("stage_ms") && j["stage_ms"].is_object()) {
     for (const auto& [k, v] : j["stage_ms"].items()) s.stage_ms.emplace_back(k, v.get<double>());
   }
-  if (j.contains("warnings")) s.warnings = j["warnings"].get<std::vector<std::string>>();
+  if (j.contains("warnings")) {
+    // {"name", "message"} objects; a plain string is a map saved before warnings had names.
+    const json& list = j["warnings"];
+    if (!list.is_array()) throw Error(ErrorCode::kInvalidInput, "stats.warnings: not an array");
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      const json& w = list[k];
+      if (w.is_string()) {
+        s.warnings.push_back({"", w.get<std::string>()});
+      } else if (w.is_object() && w.value("name", json()).is_string() && w.value("message", json()).is_string()) {
+        s.warnings.push_back({w["name"].get<std::string>(), w["message"].get<std::string>()});
+      } else {
+        throw Error(ErrorCode::kInvalidInput,
+                    "stats.warnings[" + std::to_string(k) + "]: a warning is a string or {\"name\", \"message\"}");
+      }
+    }
+  }
   return s;
 }
 
@@ -185,6 +201,8 @@ MapBuildStats stats_from_json(const json& j) {
 json stats_to_json(const MapBuildStats& s) {
   json stages = json::object();
   for (const auto& [name, ms] : s.stage_ms) stages[name] = ms;
+  json warnings = json::array();
+  for (const MapWarning& w : s.warnings) warnings.push_back({{"name", w.name}, {"message", w.message}});
   return {{"features_fev1", s.features_fev1},
           {"features_fev2", s.features_fev2},
           {"blob_points_fev1", s.blob_points_fev1},
@@ -211,7 +229,7 @@ json stats_to_json(const MapBuildStats& s) {
           {"falloff_slope", s.falloff_slope},
           {"falloff_slope_sigma", s.falloff_slope_sigma},
           {"stage_ms", stages},
-          {"warnings", s.warnings}};
+          {"warnings", warnings}};
 }
 
 json fisheye_camera_to_json(const FisheyeCamera& camera) {
@@ -334,6 +352,8 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
     map.ground_height_m = j.at("ground_height_m").get<double>();
     map.stats = stats_from_json(j.value("stats", json::object()));
   } catch (const json::exception& e) {
+    return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
+  } catch (const Error& e) {
     return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
   }
   for (const char* key : {"fev1", "fev2"}) {

@@ -174,7 +174,7 @@ class MapCommand : public Command {
                 s.mean_confidence, 100 * s.clipped_fraction_fev1, 100 * s.clipped_fraction_fev2);
     std::printf("lights     %d bright blobs in FEV1, %d without a stereo point; falloff check %+.4f +- %.4f per rad²\n",
                 s.bright_blobs_fev1, s.bright_blobs_untriangulated, s.falloff_slope, s.falloff_slope_sigma);
-    for (const auto& w : s.warnings) std::printf("warning    %s\n", w.c_str());
+    for (const auto& w : s.warnings) std::printf("warning    %s (%s)\n", w.message.c_str(), w.name.c_str());
     std::printf("wrote      %s\n", out_dir_.c_str());
     return 0;
   }

@@ -193,7 +193,7 @@ TEST(MapBuilder, ClippedPixelsAreCountedWarnedOfAndNotTrusted) {
   const auto saturation_warnings = [](const RadianceMap& map) {
     std::vector<std::string> found;
     for (const auto& w : map.stats.warnings) {
-      if (w.find("saturated") != std::string::npos) found.push_back(w);
+      if (w.name == map_warning::kClipped) found.push_back(w.message);
     }
     return found;
   };
@@ -245,8 +245,8 @@ TEST(MapBuilder, ALampOnlyFev1SeesIsWarnedOf) {
   expect_all_finite(map);
   EXPECT_EQ(map.stats.bright_blobs_fev1, 1);
   EXPECT_EQ(map.stats.bright_blobs_untriangulated, 1);
-  EXPECT_TRUE(std::any_of(map.stats.warnings.begin(), map.stats.warnings.end(), [](const std::string& w) {
-    return w.rfind("1 of 1 bright blobs", 0) == 0;
+  EXPECT_TRUE(std::any_of(map.stats.warnings.begin(), map.stats.warnings.end(), [](const MapWarning& w) {
+    return w.name == map_warning::kUntriangulatedBlobs && w.message.rfind("1 of 1 bright blobs", 0) == 0;
   }));
 }
 
@@ -260,10 +260,7 @@ TEST(MapBuilder, TheFalloffCheckMeasuresALensTheModelDoesNotFit) {
   const RadianceMap fits = build_radiance_map({hdr1, rig.cam1}, {hdr2, rig.cam2}, MapOptions{}, falloff);
   ASSERT_GT(fits.stats.falloff_slope_sigma, 0);
   EXPECT_LT(std::abs(fits.stats.falloff_slope), kSlopeSigmas * fits.stats.falloff_slope_sigma + kSlopeBias);
-  const auto falloff_warned = [](const RadianceMap& map) {
-    return std::any_of(map.stats.warnings.begin(), map.stats.warnings.end(),
-                       [](const std::string& w) { return w.find("falls off") != std::string::npos; });
-  };
+  const auto falloff_warned = [](const RadianceMap& map) { return map.stats.warned(map_warning::kFalloffMismatch); };
   EXPECT_FALSE(falloff_warned(fits));
 
   const auto vignetted = [](const cv::Mat& hdr, const FisheyeCamera& cam) {

@@ -66,6 +66,36 @@ TEST(RadianceMapIo, RoundTrip) {
   fs::remove_all(dir);
 }
 
+// Warnings keep their names through map.json; a map saved when warnings were plain
+// strings still loads, its warnings without a name.
+TEST(RadianceMapIo, WarningsRoundTripByName) {
+  RadianceMap map = built_map();
+  map.stats.warnings = {{map_warning::kFewPoints, "few triangulated points (3)"}, {map_warning::kClipped, "FEV1: 1 %"}};
+  const fs::path dir = temp_dir("warnings");
+  ASSERT_TRUE(save_radiance_map(dir, map).ok());
+  auto loaded = load_radiance_map(dir);
+  ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+  EXPECT_EQ(loaded->stats.warnings, map.stats.warnings);
+  EXPECT_TRUE(loaded->stats.warned(map_warning::kClipped));
+  EXPECT_FALSE(loaded->stats.warned(map_warning::kFalloffMismatch));
+
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "map.json"));
+  j["stats"]["warnings"] = {"an older warning"};
+  std::ofstream(dir / "map.json") << j.dump();
+  loaded = load_radiance_map(dir);
+  ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+  ASSERT_EQ(loaded->stats.warnings.size(), 1u);
+  EXPECT_EQ(loaded->stats.warnings.front().message, "an older warning");
+  EXPECT_TRUE(loaded->stats.warnings.front().name.empty());
+
+  j["stats"]["warnings"] = {{{"name", 3}}};  // neither a string nor a warning
+  std::ofstream(dir / "map.json") << j.dump();
+  loaded = load_radiance_map(dir);
+  ASSERT_FALSE(loaded.ok());
+  EXPECT_NE(loaded.error().message.find("map.json"), std::string::npos) << loaded.error().message;
+  fs::remove_all(dir);
+}
+
 TEST(RadianceMapIo, BadFoldersNameTheFile) {
   const fs::path missing = temp_dir("missing");
   auto r = load_radiance_map(missing);

@@ -69,8 +69,7 @@ TEST(MapHardCases, EverySceneGivesAFiniteConsistentMap) {
     }
     // The falloff check tells the vignetted lens from the others, which the map's
     // falloff model fits.
-    const bool falloff_warned = std::any_of(map.stats.warnings.begin(), map.stats.warnings.end(),
-                                            [](const std::string& w) { return w.find("falls off") != std::string::npos; });
+    const bool falloff_warned = map.stats.warned(map_warning::kFalloffMismatch);
     EXPECT_EQ(falloff_warned, f.stem() == "vignetted_lens") << map.stats.falloff_slope << " +- "
                                                             << map.stats.falloff_slope_sigma;
   }
