@@ -1,8 +1,7 @@
 // The radiance map the pipeline builds from two fisheye brackets, for benchmarks on the
 // simulated rig: the response recovered from C1's bracket (Debevec & Malik, as
 // omnilux map --response recover does), both brackets merged with it, the map builder
-// with the paper's lens falloff. Apart from the sim's headers: sim/ and pipeline/ both
-// name a type ResponseCurve.
+// with the paper's lens falloff.
 #pragma once
 
 #include <memory>

@@ -13,8 +13,8 @@ using config::Schema;
 // under the same names), so that each camera documents its own defaults.
 template <class T, class Get>
 void sensor_keys(Schema<T>& s, Get sensor) {
-  s.template choice_at<ResponseCurve>(
-      "response", [sensor](auto& o) -> auto& { return sensor(o).response.curve; }, response_curve_names(),
+  s.template choice_at<SensorCurve>(
+      "response", [sensor](auto& o) -> auto& { return sensor(o).response.curve; }, sensor_curve_names(),
       "Response curve from the normalised signal to the pixel value.");
   s.template value_at<double>("gamma", [sensor](auto& o) -> auto& { return sensor(o).response.gamma; },
                               "Gamma of the \"gamma\" and \"s_curve\" responses.");

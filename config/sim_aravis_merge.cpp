@@ -1,4 +1,4 @@
-// The merge side of config/sim_aravis.h (pipeline/ headers only, no sim/ ones).
+// The merge side of config/sim_aravis.h.
 #include <algorithm>
 #include <cmath>
 

@@ -199,18 +199,18 @@ Problems BoxOptions::validate() const {
   return problems;
 }
 
-const std::vector<std::pair<std::string, ResponseCurve>>& response_curve_names() {
-  static const std::vector<std::pair<std::string, ResponseCurve>> names = {
-      {"srgb", ResponseCurve::kSrgb},
-      {"gamma", ResponseCurve::kGamma},
-      {"s_curve", ResponseCurve::kSCurve},
-      {"linear", ResponseCurve::kLinear},
+const std::vector<std::pair<std::string, SensorCurve>>& sensor_curve_names() {
+  static const std::vector<std::pair<std::string, SensorCurve>> names = {
+      {"srgb", SensorCurve::kSrgb},
+      {"gamma", SensorCurve::kGamma},
+      {"s_curve", SensorCurve::kSCurve},
+      {"linear", SensorCurve::kLinear},
   };
   return names;
 }
 
-std::string response_curve_name(ResponseCurve curve) {
-  for (const auto& [name, value] : response_curve_names()) {
+std::string sensor_curve_name(SensorCurve curve) {
+  for (const auto& [name, value] : sensor_curve_names()) {
     if (value == curve) return name;
   }
   return "?";
@@ -219,9 +219,9 @@ std::string response_curve_name(ResponseCurve curve) {
 Problems ResponseOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  if (curve == ResponseCurve::kGamma || curve == ResponseCurve::kSCurve) c.in_range("gamma", gamma, 0.2, 5);
+  if (curve == SensorCurve::kGamma || curve == SensorCurve::kSCurve) c.in_range("gamma", gamma, 0.2, 5);
   // Below 1 the S-curve stays strictly increasing, so the response can be recovered.
-  if (curve == ResponseCurve::kSCurve && !(s_strength >= 0 && s_strength < 1)) {
+  if (curve == SensorCurve::kSCurve && !(s_strength >= 0 && s_strength < 1)) {
     c.problem("s_strength", "must be in [0, 1)");
   }
   if (!(black_level >= 0 && black_level < 0.5)) c.problem("black_level", "must be in [0, 0.5)");

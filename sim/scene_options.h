@@ -123,7 +123,7 @@ struct BoxOptions {
   Problems validate() const;
 };
 
-enum class ResponseCurve {
+enum class SensorCurve {
   kSrgb,    // the sRGB transfer function
   kGamma,   // v = x^(1/gamma)
   kSCurve,  // gamma, then blended with a smoothstep of the given strength (a film-like S)
@@ -131,13 +131,13 @@ enum class ResponseCurve {
 };
 
 // The names of the curves in scene files and truth: "srgb", "gamma", "s_curve", "linear".
-const std::vector<std::pair<std::string, ResponseCurve>>& response_curve_names();
-std::string response_curve_name(ResponseCurve curve);
+const std::vector<std::pair<std::string, SensorCurve>>& sensor_curve_names();
+std::string sensor_curve_name(SensorCurve curve);
 
 // Pixel value v in [0, 1] of a normalised sensor signal x in [0, 1] (1 = saturation):
 // v = black_level + (1 - black_level)·curve(x).
 struct ResponseOptions {
-  ResponseCurve curve = ResponseCurve::kSrgb;
+  SensorCurve curve = SensorCurve::kSrgb;
   double gamma = 2.2;          // kGamma, kSCurve
   double s_strength = 0.5;     // kSCurve: 0 is the plain gamma, 1 the full smoothstep
   double black_level = 0.0;    // fraction of full scale
@@ -177,7 +177,7 @@ struct ViewportSimOptions {
   int supersampling = 2;              // n × n stratified samples per pixel (box filter)
   int calibration_supersampling = 4;  // the calibration frame: the dots' edges matter
   int edge_supersampling = 8;         // m × m for a pixel on a light's edge (0: none)
-  SensorOptions sensor = {.response = {.curve = ResponseCurve::kSrgb}, .sensitivity = 3.5};
+  SensorOptions sensor = {.response = {.curve = SensorCurve::kSrgb}, .sensitivity = 3.5};
   bool operator==(const ViewportSimOptions&) const = default;
   Problems validate() const;
 };
@@ -202,7 +202,7 @@ struct FisheyeSimOptions {
   double gain = 1.0;
   int supersampling = 2;       // n × n stratified samples per pixel (box filter)
   int edge_supersampling = 8;  // m × m for a pixel on a light's edge (0: none)
-  SensorOptions sensor = {.response = {.curve = ResponseCurve::kSCurve, .gamma = 2.2, .s_strength = 0.35},
+  SensorOptions sensor = {.response = {.curve = SensorCurve::kSCurve, .gamma = 2.2, .s_strength = 0.35},
                           .sensitivity = 2.8};
   bool operator==(const FisheyeSimOptions&) const = default;
   Problems validate() const;

@@ -13,15 +13,15 @@ namespace {
 
 double curve(const ResponseOptions& r, double x) {
   switch (r.curve) {
-    case ResponseCurve::kSrgb:
+    case SensorCurve::kSrgb:
       return x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1 / 2.4) - 0.055;
-    case ResponseCurve::kGamma:
+    case SensorCurve::kGamma:
       return std::pow(x, 1 / r.gamma);
-    case ResponseCurve::kSCurve: {
+    case SensorCurve::kSCurve: {
       const double y = std::pow(x, 1 / r.gamma);
       return (1 - r.s_strength) * y + r.s_strength * y * y * (3 - 2 * y);
     }
-    case ResponseCurve::kLinear:
+    case SensorCurve::kLinear:
       return x;
   }
   return x;
@@ -29,11 +29,11 @@ double curve(const ResponseOptions& r, double x) {
 
 double inverse_curve(const ResponseOptions& r, double c) {
   switch (r.curve) {
-    case ResponseCurve::kSrgb:
+    case SensorCurve::kSrgb:
       return c <= 12.92 * 0.0031308 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
-    case ResponseCurve::kGamma:
+    case SensorCurve::kGamma:
       return std::pow(c, r.gamma);
-    case ResponseCurve::kSCurve: {
+    case SensorCurve::kSCurve: {
       // (1-s)·y + s·(3y² - 2y³) is strictly increasing on [0, 1] for s < 1: bisect.
       double lo = 0, hi = 1;
       for (int i = 0; i < 60; ++i) {
@@ -43,7 +43,7 @@ double inverse_curve(const ResponseOptions& r, double c) {
       }
       return std::pow(0.5 * (lo + hi), r.gamma);
     }
-    case ResponseCurve::kLinear:
+    case SensorCurve::kLinear:
       return c;
   }
   return c;

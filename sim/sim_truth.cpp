@@ -21,7 +21,7 @@ json mat(const Eigen::Matrix3d& m) {
 
 json sensor_json(const SensorOptions& s) {
   return {{"response",
-           {{"curve", response_curve_name(s.response.curve)},
+           {{"curve", sensor_curve_name(s.response.curve)},
             {"gamma", s.response.gamma},
             {"s_strength", s.response.s_strength},
             {"black_level", s.response.black_level},
