@@ -185,6 +185,12 @@ const Schema<HdrOptions>& hdr_schema() {
             "Bracket planning: the darkest pixel of the longest exposure reaches this fraction of the range.");
     s.value(&HdrOptions::plan_bright_fraction, "plan_bright_fraction",
             "Bracket planning: the brightest pixel of the shortest exposure stays below this fraction of the range.");
+    s.value(&HdrOptions::plan_dark_outliers, "plan_dark_outliers",
+            "Bracket planning: the share of the region's samples that may stay below the dark level in the "
+            "longest exposure (dark holes; 0: none).");
+    s.value(&HdrOptions::plan_bright_outliers, "plan_bright_outliers",
+            "Bracket planning: the share of the region's samples that may saturate the shortest exposure (glints; "
+            "0: none).");
     return s;
   }();
   return s;

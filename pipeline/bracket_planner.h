@@ -4,12 +4,15 @@
 //
 // "No black pixel" means the darkest pixel reaches plan_dark_fraction of the way from
 // black to saturation, "no saturated one" that the brightest stays below
-// plan_bright_fraction (Ward's hdrgen advice: about 20 and 200 of 255). A metering
+// plan_bright_fraction (Ward's hdrgen advice: about 20 and 200 of 255), leaving out
+// plan_dark_outliers and plan_bright_outliers of the samples at each end. A metering
 // frame only bounds what it clips: saturated (or black) pixels give a lower (upper)
 // bound on radiance, the plan extends max_step_stops past it and says that end is
-// unknown, so the caller meters again at that exposure and plans again.
+// unknown, so the caller meters again at that exposure and plans again:
+// plan_bracket_metered does so.
 #pragma once
 
+#include <functional>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
@@ -43,5 +46,32 @@ struct BracketPlan {
 // not fit, an empty region, or a non-positive exposure; kInvalidArgument on bad limits.
 BracketPlan plan_bracket(const cv::Mat& metering, double metering_exposure_us, const ResponseCurve& curve,
                          const HdrOptions& options, const ExposureLimits& limits, const cv::Mat& roi = cv::Mat());
+
+// A metering frame as the merge takes it, and the exposure the camera applied.
+struct MeteringFrame {
+  cv::Mat image;
+  double exposure_us = 0;
+};
+// Takes a metering frame at (about) the exposure asked for; throws to abandon the plan.
+using MeterFn = std::function<MeteringFrame(double exposure_us)>;
+
+struct MeteredPlan {
+  BracketPlan plan;
+  std::vector<double> metered_us;  // the exposures metered, in order
+};
+
+// At most this many metering frames per plan: from the middle of a 1e5 range, an end
+// that clips needs three or four to be found.
+inline constexpr int kMaxMeterings = 8;
+
+// The plan from as many metering frames as it takes: meters at `first_exposure_us`
+// (clamped to the limits), then again at the plan's shortest exposure while the
+// shortest metered frame saturates the region, and at its longest while the longest is
+// black, until both ends are known, the camera's limit is reached, or kMaxMeterings
+// frames were taken. The bright end is read from the shortest frame, the dark end from
+// the longest. Throws as plan_bracket does, and what `meter` throws.
+MeteredPlan plan_bracket_metered(const MeterFn& meter, double first_exposure_us, const ResponseCurve& curve,
+                                 const HdrOptions& options, const ExposureLimits& limits,
+                                 const cv::Mat& roi = cv::Mat());
 
 }  // namespace omnilux

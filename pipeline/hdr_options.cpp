@@ -42,6 +42,12 @@ Problems HdrOptions::validate() const {
   } else if (plan_bright_fraction <= plan_dark_fraction) {
     problems.push_back({"plan_bright_fraction", "must be above plan_dark_fraction"});
   }
+  if (!(plan_dark_outliers >= 0 && plan_dark_outliers < 0.5)) {
+    problems.push_back({"plan_dark_outliers", "must be in [0, 0.5)"});
+  }
+  if (!(plan_bright_outliers >= 0 && plan_bright_outliers < 0.5)) {
+    problems.push_back({"plan_bright_outliers", "must be in [0, 0.5)"});
+  }
   return problems;
 }
 

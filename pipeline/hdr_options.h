@@ -50,6 +50,12 @@ struct HdrOptions {
   double max_step_stops = 2;
   double plan_dark_fraction = 20.0 / 255.0;
   double plan_bright_fraction = 200.0 / 255.0;
+  // The share of the region's samples the rule may leave out at each end: the darkest
+  // (holes and black paint, which send little light) stay below the dark level in the
+  // longest frame, the brightest (a glint, a few pixels of a bulb) may saturate the
+  // shortest. 0: every sample counts, as hdrgen's rule has it.
+  double plan_dark_outliers = 0.01;
+  double plan_bright_outliers = 1e-5;
 
   bool operator==(const HdrOptions&) const = default;
 

@@ -79,6 +79,23 @@ ResponseCurve ResponseCurve::recovered(const SensorLevels& levels, std::vector<s
   return c;
 }
 
+ResponseCurve ResponseCurve::srgb(const SensorLevels& levels, int channels) {
+  constexpr int kMaxKnots = 4096;
+  const int knots = std::min(levels.max_value() + 1, kMaxKnots);
+  const double span = levels.saturation_level - levels.black_level;
+  if (!(span > 0)) throw Error(ErrorCode::kInvalidArgument, "black_level must be below saturation_level");
+  const auto log_decoded = [&](double z) {
+    // Half a DN above black at the least: the log stays finite where nothing is measured.
+    const double v = std::clamp((z - levels.black_level) / span, 0.5 / span, 1.0);
+    return std::log(v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4));
+  };
+  // X = 1 at mid-range, as every curve is anchored.
+  const double g_mid = log_decoded(levels.mid());
+  std::vector<double> g(static_cast<std::size_t>(knots));
+  for (int k = 0; k < knots; ++k) g[static_cast<std::size_t>(k)] = log_decoded(double(k) * levels.max_value() / (knots - 1)) - g_mid;
+  return recovered(levels, std::vector<std::vector<double>>(static_cast<std::size_t>(channels), g));
+}
+
 int ResponseCurve::knots() const {
   return log_exposure_.empty() ? 0 : static_cast<int>(log_exposure_[0].size());
 }

@@ -54,6 +54,11 @@ class ResponseCurve {
   // log_exposure[c][k]: g at DN k · max_value / (knots - 1), for channel c (B, G, R or
   // one mono channel). Throws Error(kInvalidArgument) on inconsistent tables.
   static ResponseCurve recovered(const SensorLevels& levels, std::vector<std::vector<double>> log_exposure);
+  // The sRGB decoding curve from black to saturation, in every channel: what most
+  // cameras' 8-bit output is near, the stand-in for a response not recovered yet
+  // (bracket planning before the first bracket). Tabulated at every DN up to 12 bits,
+  // at 4096 knots beyond.
+  static ResponseCurve srgb(const SensorLevels& levels, int channels);
 
   Model model() const { return model_; }
   const SensorLevels& levels() const { return levels_; }

@@ -25,6 +25,14 @@ SyntheticCamera noiseless_linear() {
 
 ResponseCurve linear_curve() { return ResponseCurve::linear(SensorLevels{16, 0, 65535}, 3); }
 
+// hdrgen's rule as it stands: every sample counts, none is an outlier.
+HdrOptions every_sample() {
+  HdrOptions options;
+  options.plan_dark_outliers = 0;
+  options.plan_bright_outliers = 0;
+  return options;
+}
+
 // The hdrgen rule on the frames the plan asks for.
 // The plan can only be as exact as the metering frame: its darkest and brightest
 // samples are rounded to ±0.5 DN, which `meter` gives as relative slack.
@@ -54,7 +62,7 @@ TEST(BracketPlanner, FollowsHdrgensRule) {
   // A metering frame in which nothing clips: the brightest (at most 1000) at s <= 0.9.
   const double metering_us = 900;
   const cv::Mat meter = shoot_frame(radiance, metering_us, camera, 3);
-  const HdrOptions options;
+  const HdrOptions options = every_sample();
   const BracketPlan plan = plan_bracket(meter, metering_us, linear_curve(), options, ExposureLimits{});
   EXPECT_FALSE(plan.short_end_unknown || plan.long_end_unknown || plan.short_end_limited || plan.long_end_limited);
   expect_rule_holds(radiance, plan, camera, options, meter);
@@ -63,7 +71,7 @@ TEST(BracketPlanner, FollowsHdrgensRule) {
 TEST(BracketPlanner, ClippedMeteringConvergesByMeteringAgain) {
   const SyntheticCamera camera = noiseless_linear();
   const cv::Mat radiance = synthetic_radiance(120, 90, 3.0, 1.0, 2);
-  const HdrOptions options;
+  const HdrOptions options = every_sample();
   double metering_us = 20000;  // saturates the bright part, blackens nothing
   BracketPlan plan = plan_bracket(shoot_frame(radiance, metering_us, camera, 4), metering_us, linear_curve(), options,
                                   ExposureLimits{});
@@ -112,9 +120,9 @@ TEST(BracketPlanner, NarrowSceneNeedsOneFrame) {
   const cv::Mat radiance = synthetic_radiance(60, 40, 0.3, 100.0, 5);  // a factor of two
   const double metering_us = 1000;
   const cv::Mat meter = shoot_frame(radiance, metering_us, camera, 8);
-  const BracketPlan plan = plan_bracket(meter, metering_us, linear_curve(), HdrOptions{}, ExposureLimits{});
+  const BracketPlan plan = plan_bracket(meter, metering_us, linear_curve(), every_sample(), ExposureLimits{});
   ASSERT_EQ(plan.exposures_us.size(), 1U);
-  expect_rule_holds(radiance, plan, camera, HdrOptions{}, meter);
+  expect_rule_holds(radiance, plan, camera, every_sample(), meter);
 }
 
 TEST(BracketPlanner, OnlyTheRegionOfInterestCounts) {
@@ -132,6 +140,74 @@ TEST(BracketPlanner, OnlyTheRegionOfInterestCounts) {
   EXPECT_GT(inside.exposures_us.front(), 10 * whole.exposures_us.front());
 }
 
+// A few hot pixels (a glint) and a few black ones (holes) do not stretch the bracket:
+// within the outlier shares they are left out; with none left out they set its ends.
+TEST(BracketPlanner, OutliersAtEitherEndAreLeftOut) {
+  const SyntheticCamera camera = noiseless_linear();
+  cv::Mat radiance = synthetic_radiance(100, 100, 1.0, 10.0, 6);  // one decade from 10
+  constexpr int kOutliers = 5;  // of 10000 pixels: 0.05 %, inside the default dark share
+  for (int k = 0; k < kOutliers; ++k) {
+    radiance.at<cv::Vec3f>(10, 10 + k) = cv::Vec3f::all(1e6);
+    radiance.at<cv::Vec3f>(80, 10 + k) = cv::Vec3f::all(0);
+  }
+  const double metering_us = 10;  // the glint is clipped, the holes black
+  const cv::Mat meter = shoot_frame(radiance, metering_us, camera, 10);
+  HdrOptions options;
+  options.plan_bright_outliers = 2.0 * kOutliers / radiance.total();  // the glint's pixels and then some
+  const BracketPlan robust = plan_bracket(meter, metering_us, linear_curve(), options, ExposureLimits{});
+  EXPECT_FALSE(robust.short_end_unknown || robust.long_end_unknown);
+  const BracketPlan exact = plan_bracket(meter, metering_us, linear_curve(), every_sample(), ExposureLimits{});
+  EXPECT_TRUE(exact.short_end_unknown);
+  EXPECT_TRUE(exact.long_end_unknown);
+  EXPECT_GT(exact.exposures_us.size(), robust.exposures_us.size());
+}
+
+// The metered plan takes the frames the manual loop would, from either end of a clip.
+TEST(BracketPlanner, MeteredPlanFindsBothEnds) {
+  const SyntheticCamera camera = noiseless_linear();
+  const cv::Mat radiance = synthetic_radiance(120, 90, 4.0, 1.0, 7);  // four decades: no one frame holds them
+  const HdrOptions options = every_sample();
+  int shots = 0;
+  cv::Mat last_short, last_long;
+  double short_us = 1e300, long_us = 0;
+  const MeterFn meter = [&](double exposure_us) {
+    const cv::Mat frame = shoot_frame(radiance, exposure_us, camera, 20 + shots++);
+    if (exposure_us < short_us) short_us = exposure_us, last_short = frame;
+    if (exposure_us > long_us) long_us = exposure_us, last_long = frame;
+    return MeteringFrame{frame, exposure_us};
+  };
+  const MeteredPlan metered = plan_bracket_metered(meter, 2000, linear_curve(), options, ExposureLimits{});
+  EXPECT_FALSE(metered.plan.short_end_unknown || metered.plan.long_end_unknown);
+  EXPECT_EQ(static_cast<int>(metered.metered_us.size()), shots);
+  EXPECT_GT(shots, 1);  // 2000 µs clips the bright end of four decades
+  EXPECT_LE(shots, kMaxMeterings);
+  EXPECT_EQ(metered.metered_us.front(), 2000);
+  // The rule holds at both ends, each read from the frame that measured it.
+  expect_rule_holds(radiance, metered.plan, camera, options, last_short);
+  expect_rule_holds(radiance, metered.plan, camera, options, last_long);
+}
+
+// A light the camera's shortest exposure still clips ends the metering at that limit,
+// and the plan says both that the end is unknown and that the camera limited it.
+TEST(BracketPlanner, MeteredPlanStopsAtTheCamerasLimit) {
+  const SyntheticCamera camera = noiseless_linear();
+  cv::Mat radiance(40, 40, CV_32FC3, cv::Scalar::all(100));
+  radiance(cv::Rect(0, 0, 20, 40)).setTo(cv::Scalar::all(1e9));  // clips at any exposure the camera has
+  const ExposureLimits limits{50, 1e6, 16};
+  std::vector<double> asked;
+  const MeterFn meter = [&](double exposure_us) {
+    asked.push_back(exposure_us);
+    return MeteringFrame{shoot_frame(radiance, exposure_us, camera, 40 + static_cast<int>(asked.size())), exposure_us};
+  };
+  const MeteredPlan metered = plan_bracket_metered(meter, 10000, linear_curve(), every_sample(), limits);
+  EXPECT_TRUE(metered.plan.short_end_unknown);
+  EXPECT_TRUE(metered.plan.short_end_limited);
+  EXPECT_EQ(metered.plan.exposures_us.front(), limits.min_exposure_us);
+  EXPECT_EQ(asked.back(), limits.min_exposure_us);
+  // Each metering is shorter than the last, and none is repeated.
+  for (std::size_t k = 1; k < asked.size(); ++k) EXPECT_LT(asked[k], asked[k - 1]);
+}
+
 TEST(BracketPlanner, BadInputsAreErrors) {
   const cv::Mat frame(4, 4, CV_16UC3, cv::Scalar::all(100));
   const ResponseCurve curve = linear_curve();
@@ -140,6 +216,11 @@ TEST(BracketPlanner, BadInputsAreErrors) {
   EXPECT_THROW(plan_bracket(cv::Mat(4, 4, CV_16UC1), 1000, curve, HdrOptions{}, ExposureLimits{}), Error);
   EXPECT_THROW(plan_bracket(frame, 1000, curve, HdrOptions{}, ExposureLimits{}, cv::Mat(4, 4, CV_8UC1, cv::Scalar(0))),
                Error);
+  const MeterFn meter = [&](double e) { return MeteringFrame{frame, e}; };
+  EXPECT_THROW(plan_bracket_metered(meter, 0, curve, HdrOptions{}, ExposureLimits{}), Error);
+  EXPECT_THROW(plan_bracket_metered(meter, std::nan(""), curve, HdrOptions{}, ExposureLimits{}), Error);
+  const MeterFn broken = [&](double) { return MeteringFrame{frame, -1}; };
+  EXPECT_THROW(plan_bracket_metered(broken, 1000, curve, HdrOptions{}, ExposureLimits{}), Error);
 }
 
 }  // namespace

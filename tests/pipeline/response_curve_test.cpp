@@ -57,6 +57,20 @@ TEST(ResponseCurve, RecoveredInterpolatesBetweenKnots) {
   EXPECT_NEAR(std::log(c.exposure(0, between)), 0.105, 1e-12);
 }
 
+// The stand-in curve decodes sRGB: anchored at mid-range, the ratio of two codes that of
+// their decoded values.
+TEST(ResponseCurve, SrgbDecodesAndIsAnchored) {
+  constexpr double kTol = 1e-9;     // tabulated at every DN: exact but for rounding
+  constexpr double kMidTol = 1e-4;  // mid-range falls between two DNs, where the log is interpolated
+  const auto decode = [](double v) { return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4); };
+  const ResponseCurve c = ResponseCurve::srgb(SensorLevels{8, 0, 255}, 3);
+  EXPECT_EQ(c.channels(), 3);
+  EXPECT_NEAR(c.exposure(1, 127.5), 1.0, kMidTol);
+  EXPECT_NEAR(c.exposure(2, 200) / c.exposure(2, 20), decode(200 / 255.0) / decode(20 / 255.0), kTol);
+  EXPECT_GT(c.exposure(0, 0), 0) << "black is floored, not zero";
+  EXPECT_THROW(ResponseCurve::srgb(SensorLevels{8, 10, 10}, 1), Error);
+}
+
 TEST(ResponseCurve, RejectsInconsistentTables) {
   EXPECT_THROW(ResponseCurve::recovered(SensorLevels{}, {{0.0, 1.0}, {0.0, 1.0}}), Error) << "two channels";
   EXPECT_THROW(ResponseCurve::recovered(SensorLevels{}, {{0.0}}), Error) << "one knot";
