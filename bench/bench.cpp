@@ -121,6 +121,7 @@ std::string Report::table() const {
     out << "\n";
     if (row == 0) out << std::string(width[0] + width[1] + width[2] + width[3] + 8, '-') << "\n";
   }
+  if (!summary_.empty()) out << "\n" << summary_;
   return out.str();
 }
 

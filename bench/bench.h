@@ -18,6 +18,7 @@ struct Options {
   std::string json_file;   // empty: no JSON file
   std::string plot_file;   // empty: no plot
   std::string scene_file;  // sim scene; empty: the default lab
+  std::string scenes_dir;  // bench scenes: the folder of scene files; empty: the built-in default
   bool quick = false;      // a reduced run (fewer sizes and repeats) for CI
   int repeats = 0;         // timed runs per row; 0: the stage's default
 };
@@ -61,7 +62,11 @@ class Report {
 
   // {"stage": S, "machine": {...}, "rows": [{"method", "params", "time_ms", "error"}]}
   nlohmann::json to_json() const;
-  // A fixed-width table, one line per row, for the terminal.
+  // A text the stage prints after its rows (a digest of them).
+  void set_summary(std::string text) { summary_ = std::move(text); }
+  const std::string& summary() const { return summary_; }
+
+  // A fixed-width table, one line per row, for the terminal, then the summary.
   std::string table() const;
   // Log-log scatter of time against the plot error, one colour per method, as PNG.
   // Throws omnilux::Error when the file cannot be written or no row has the error.
@@ -71,6 +76,7 @@ class Report {
   std::string stage_;
   std::vector<Row> rows_;
   std::string plot_error_;
+  std::string summary_;
 };
 
 struct Stage {

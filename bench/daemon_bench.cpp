@@ -15,6 +15,7 @@
 #include <thread>
 #include <unistd.h>
 
+#include "bench/bench_rig.h"
 #include "bench/stages.h"
 #include "config/scene_loader.h"
 #include "core/error.h"
@@ -31,55 +32,6 @@ using namespace std::chrono_literals;
 
 // The viewport camera's frame rate the latency is measured at.
 constexpr double kLiveFps = 30;
-
-// A replay rig for a recording of `scene`: its cameras, positions and board, and the
-// lab's test objects (a shiny sphere and a matte cube).
-RigConfig replay_rig(const SceneOptions& scene, const fs::path& recording, const fs::path& state_dir) {
-  RigConfig config;
-  config.daemon.state_dir = state_dir.string();
-  config.daemon.http_listen.clear();
-  config.daemon.log_level = "warn";
-
-  // A camera of the recording, as the simulator named and sized it.
-  auto replayed = [&](const auto& sim, CameraRole role) {
-    CameraOptions c;
-    c.name = sim.name;
-    c.role = role;
-    c.driver = DriverKind::kReplay;
-    c.device = recording.string();
-    c.pixel_format = sim.pixel_format;
-    c.width = sim.width;
-    c.height = sim.height;
-    return c;
-  };
-  CameraOptions viewport = replayed(scene.viewport, CameraRole::kViewport);
-  viewport.frame_rate_hz = kLiveFps;
-  viewport.replay.loop = true;
-  config.cameras.push_back(viewport);
-  CameraOptions fisheye = replayed(scene.fisheye, CameraRole::kFisheye);
-  fisheye.exposures_us = scene.fisheye.exposures_us;
-  fisheye.positions = scene.fisheye.positions;
-  config.cameras.push_back(fisheye);
-
-  config.board = scene.board.board;
-  config.map.ground_height_m = scene.room.min_m[2];
-
-  ObjectOptions sphere;
-  sphere.name = "shiny-sphere";
-  sphere.primitive = Primitive::kSphere;
-  sphere.position_m = {-0.06, 0.0, 0.04};
-  sphere.scale_m = 0.04;
-  sphere.material = {{0.05, 0.05, 0.05}, {0.9, 0.9, 0.9}, 0.05};
-  ObjectOptions cube;
-  cube.name = "matte-cube";
-  cube.primitive = Primitive::kCube;
-  cube.position_m = {0.07, 0.02, 0.03};
-  cube.rotation_deg = {0, 0, 30};
-  cube.scale_m = 0.03;
-  cube.material = {{0.7, 0.25, 0.2}, {0, 0, 0}, 0.3};
-  config.objects = {sphere, cube};
-  return config;
-}
 
 void check(const Status& s) {
   if (!s.ok()) throw Error(s.error().code, "bench daemon: " + s.error().message);
@@ -138,7 +90,8 @@ Report run_daemon_bench(const Options& options) {
   const SimRig rig(scene);
   const Result<RecordingManifest> written = write_sim_recording(rig, work / "recording", SimRecordingOptions{});
   if (!written.ok()) throw Error(written.error().code, "bench daemon: " + written.error().message);
-  const RigConfig config = replay_rig(scene, work / "recording", work / "state");
+  RigConfig config = replay_rig(scene, work / "recording", work / "state", lab_test_objects());
+  config.cameras.front().frame_rate_hz = kLiveFps;
   const nlohmann::json size_params = {{"viewport", std::to_string(scene.viewport.width) + "x" +
                                                        std::to_string(scene.viewport.height)},
                                       {"fisheye", std::to_string(scene.fisheye.width) + "x" +

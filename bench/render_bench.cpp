@@ -31,6 +31,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "bench/bench_rig.h"
 #include "bench/bracket_map.h"
 #include "bench/stages.h"
 #include "config/scene_loader.h"
@@ -96,29 +97,7 @@ RadianceMap synthetic_map(const SyntheticRoom& room) {
   return map;
 }
 
-std::vector<VirtualObject> bench_objects(bool all_matte) {
-  const auto object = [](std::string name, Primitive primitive, std::array<double, 3> position_m,
-                          std::array<double, 3> rotation_deg, double scale_m, Material material) {
-    ObjectOptions o;
-    o.name = std::move(name);
-    o.primitive = primitive;
-    o.position_m = position_m;
-    o.rotation_deg = rotation_deg;
-    o.scale_m = scale_m;
-    o.material = material;
-    return o;
-  };
-  std::vector<ObjectOptions> options = {
-      object("matte-sphere", Primitive::kSphere, {0, 0, 0.05}, {0, 0, 0}, 0.05, matte_material()),
-      object("shiny-sphere", Primitive::kSphere, {0.13, 0.04, 0.04}, {0, 0, 0}, 0.04, shiny_metal_material()),
-      object("rough-dodecahedron", Primitive::kDodecahedron, {-0.12, 0.06, 0.045}, {0, 0, 20}, 0.045,
-             rough_metal_material()),
-  };
-  if (all_matte) {
-    for (auto& o : options) o.material = matte_material();
-  }
-  return build_objects(options);
-}
+std::vector<VirtualObject> bench_objects(bool all_matte) { return build_objects(paper_test_objects(all_matte)); }
 
 struct SurfacePoint {
   ObjectHit hit;

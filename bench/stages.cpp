@@ -18,6 +18,9 @@ const std::vector<Stage>& stages() {
        run_hdr_bench},
       {"map", "Radiance map build: time per stage, match precision/recall, lamp-corner, room-size and table-irradiance errors", run_map_bench},
       {"render", "Irradiance, shading and table shadows per method (uniform dome, importance, distant-env, sh9, budget) against a nu=64 dome", run_render_bench},
+      {"scenes", "The hard-case matrix: every scene file through the daemon's pipeline (capture, calibration, merge, "
+                 "map, link, layers) against its truth, with each stage's time",
+       run_scenes_bench},
       {"sim", "Simulated rig: render time per frame for each camera kind, supersampling against a reference", run_sim_bench},
   };
   return table;

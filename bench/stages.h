@@ -18,6 +18,8 @@ Report run_hdr_bench(const Options& options);
 Report run_map_bench(const Options& options);
 // bench/render_bench.cpp: irradiance, shading and shadows by method against a converged dome.
 Report run_render_bench(const Options& options);
+// bench/scenes_bench.cpp: every scene file through the daemon's pipeline, against its truth.
+Report run_scenes_bench(const Options& options);
 
 // bench/sim_bench.cpp: the simulator per camera kind, supersampling against a reference.
 Report run_sim_bench(const Options& options);

@@ -19,6 +19,7 @@ class BenchCommand : public Command {
     app.add_option("--json", options_.json_file, "Write the rows as JSON to this file");
     app.add_option("--plot", options_.plot_file, "Draw time against error as a PNG");
     app.add_option("--scene", options_.scene_file, "Simulated scene file (default: the lab)");
+    app.add_option("--scenes", options_.scenes_dir, "bench scenes: the folder of scene files (default: config/scenes)");
     app.add_flag("--quick", options_.quick, "Reduced run for CI");
     app.add_option("--repeats", options_.repeats, "Timed runs per row (0: the stage's default)")
         ->check(CLI::NonNegativeNumber);

@@ -337,7 +337,7 @@ class SatoPipeline final : public MapPipeline {
       options.tsai.centre_prior_px = viewport_.centre_prior_px;
       result = calibrate_board_image(image, config_.board, initial, options);
     } catch (const Error& e) {
-      throw Error(e.code(), source + ": board: " + e.what());
+      throw Error(e.code(), source + ": " + e.what());
     }
     const CalibrationReport& r = result.calibration.report;
     if (!result.calibration.camera || r.verdict == CalibrationVerdict::kIllConditioned) {
@@ -391,7 +391,7 @@ class SatoPipeline final : public MapPipeline {
       module_logger("daemon")->warn("photometric link: {}; keeping the last scale", link.error().message);
       parts.layers.photometric_scale = previous->parts().layers.photometric_scale;
     } else {
-      throw Error(link.error().code, "photometric link: " + link.error().message);
+      throw Error(link.error().code, link.error().message);
     }
   }
 

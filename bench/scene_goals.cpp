@@ -1,0 +1,40 @@
+#include "bench/scene_goals.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace omnilux::bench {
+
+const std::vector<SceneGoal>& scene_goals() {
+  static const std::vector<SceneGoal> goals = {
+      {"room_size_rel", true, kRoomSizeGoal, {}},
+      {"lamp_corner_rel", true, kLampCornerGoal, {}},
+      {"table_irradiance_rel", true, kTableIrradianceGoal, {}},
+      {"psnr_object_db", false, kObjectPsnrGoalDb, {}},
+      {"psnr_shadow_db", false, kShadowPsnrGoalDb, {}},
+      {"shadow_ratio_mae", true, kShadowRatioMaeGoal, {}},
+  };
+  return goals;
+}
+
+GoalCheck check_scene_goals(const nlohmann::json& errors, const std::vector<MapWarning>& warnings) {
+  GoalCheck check;
+  for (const SceneGoal& goal : scene_goals()) {
+    const nlohmann::json value = errors.value(goal.error, nlohmann::json());
+    const double v = value.is_number() ? value.get<double>() : std::nan("");
+    if (goal.error == "lamp_corner_rel" && errors.value("lamp_corners", 0) == 0) continue;  // nothing to measure
+    const bool met = std::isfinite(v) && (goal.at_most ? v <= goal.bound : v >= goal.bound);
+    if (met) continue;
+    const auto reason = std::find_if(warnings.begin(), warnings.end(), [&](const MapWarning& w) {
+      return std::find(goal.explained_by.begin(), goal.explained_by.end(), w.name) != goal.explained_by.end();
+    });
+    if (reason != warnings.end()) {
+      check.explained.push_back(goal.error + ": " + reason->name);
+    } else {
+      check.missed.push_back(goal.error);
+    }
+  }
+  return check;
+}
+
+}  // namespace omnilux::bench
