@@ -40,6 +40,7 @@
 #include "core/error.h"
 #include "pipeline/map_builder.h"
 #include "pipeline/map_synthetic.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux::bench {
@@ -93,13 +94,8 @@ BenchCase sim_case(const SceneOptions& options, int size, double theta_max_rad) 
   BenchCase c;
   c.c1 = FisheyeCapture{sim_capture(*rig, "C1", 1), cam1};
   c.c2 = FisheyeCapture{sim_capture(*rig, "C2", 2), cam2};
-  const FisheyeSimOptions& f = rig->options().fisheye;
-  for (std::size_t k = 0; k < f.exposures_us.size(); ++k) {
-    for (auto [tag, bracket] : {std::pair{"C1", &c.bracket1}, std::pair{"C2", &c.bracket2}}) {
-      bracket->push_back({rig->fisheye_frame(tag, k, {f.exposures_us[k], f.gain}, PixelFormat::kBgr8),
-                          f.exposures_us[k], std::string(tag) + "/" + std::to_string(k)});
-    }
-  }
+  c.bracket1 = sim_bracket_frames(*rig, "C1");
+  c.bracket2 = sim_bracket_frames(*rig, "C2");
   c.merger = std::make_shared<const BracketMerger>(c.bracket1);
   c.merged_scale = merged_scale(c.merger->merge(c.bracket1).radiance, ideal_capture(*rig, "C1"), cam1, theta_max_rad);
   c.truth = sim_map_truth(rig, cam1, cam2, theta_max_rad);

@@ -43,6 +43,7 @@
 #include "render/map_radiance_field.h"
 #include "render/method_choice.h"
 #include "render/photometric_link.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_radiance_field.h"
 #include "sim/sim_rig.h"
 #include "sim/truth_lighting.h"
@@ -249,19 +250,10 @@ cv::Mat object_image_mask(const TsaiCamera& viewport, const BoundingSphere& boun
 
 // The radiance map the pipeline builds from the rig's brackets at C1 and C2.
 RadianceMap sim_map(const SimRig& rig) {
-  const FisheyeSimOptions& f = rig.options().fisheye;
-  std::vector<BracketFrame> brackets[2];
-  const char* tags[2] = {"C1", "C2"};
-  for (int t = 0; t < 2; ++t) {
-    for (std::size_t k = 0; k < f.exposures_us.size(); ++k) {
-      brackets[t].push_back({rig.fisheye_frame(tags[t], k, {f.exposures_us[k], f.gain}, PixelFormat::kBgr8),
-                             f.exposures_us[k], std::string(tags[t]) + "/" + std::to_string(k)});
-    }
-  }
   MapOptions options;
   options.ground_height_m = rig.options().room.min_m[2];  // the floor
-  return map_from_brackets(brackets[0], rig.fisheye_camera(tags[0]), brackets[1], rig.fisheye_camera(tags[1]),
-                           options);
+  return map_from_brackets(sim_bracket_frames(rig, "C1"), rig.fisheye_camera("C1"), sim_bracket_frames(rig, "C2"),
+                           rig.fisheye_camera("C2"), options);
 }
 
 void add_sim_truth_rows(Report& report, const Options& options) {

@@ -134,7 +134,7 @@ Report run_sim_bench(const Options& options) {
   });
   report.add({"viewport-sensor", {{"width", scene.viewport.width}, {"height", scene.viewport.height}}, vp.median_ms, {}});
   const Timing fe = time_runs(repeats * 5, [&] {
-    (void)rig->fisheye_frame(tag, 1, {scene.fisheye.exposures_us.front(), scene.fisheye.gain}, scene.fisheye.pixel_format);
+    (void)rig->fisheye_frame(tag, 1, {scene.fisheye.min_exposure_us, scene.fisheye.gain}, scene.fisheye.pixel_format);
   });
   report.add({"fisheye-sensor", {{"width", scene.fisheye.width}, {"height", scene.fisheye.height}}, fe.median_ms, {}});
   return report;

@@ -1,6 +1,7 @@
 #include "config/loader.h"
 
 #include "core/log.h"
+#include "pipeline/hdr_cfa.h"
 
 namespace omnilux {
 
@@ -110,7 +111,15 @@ const Schema<CameraOptions>& camera_schema() {
     s.value(&CameraOptions::width, "width", "Image width in pixels; 0: the driver's default.");
     s.value(&CameraOptions::height, "height", "Image height in pixels; 0: the driver's default.");
     s.value(&CameraOptions::exposure_us, "exposure_us", "Streaming exposure in µs; 0: leave the camera's setting.");
-    s.value(&CameraOptions::exposures_us, "exposures_us", "Shutter bracket in µs, strictly increasing.");
+    s.value(&CameraOptions::exposures_us, "exposures_us",
+            "Fisheye shutter bracket in µs, strictly increasing; empty: planned from metering frames before each "
+            "bracket (a replay takes the recorded one).");
+    s.only_if(is_fisheye, "role = \"fisheye\"");
+    s.value(&CameraOptions::min_exposure_us, "min_exposure_us",
+            "Shortest exposure a bracket is planned with, µs; 0: the camera's.");
+    s.only_if(is_fisheye, "role = \"fisheye\"");
+    s.value(&CameraOptions::max_exposure_us, "max_exposure_us",
+            "Longest exposure a bracket is planned with, µs; 0: the camera's.");
     s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::gain, "gain", "Linear analogue gain.");
     s.value(&CameraOptions::frame_rate_hz, "frame_rate_hz", "Frame rate to request.");
@@ -173,9 +182,7 @@ const Schema<HdrOptions>& hdr_schema() {
     s.value(&HdrOptions::black_level, "black_level", "Digital number at and below which a sample is black.");
     s.value(&HdrOptions::saturation_level, "saturation_level",
             "Digital number at and above which a sample is saturated; 0: the largest value of bit_depth.");
-    s.choice(&HdrOptions::cfa, "cfa",
-             {{"none", CfaPattern::kNone}, {"rg", CfaPattern::kRg}, {"gb", CfaPattern::kGb}, {"gr", CfaPattern::kGr},
-              {"bg", CfaPattern::kBg}},
+    s.choice(&HdrOptions::cfa, "cfa", cfa_pattern_names(),
              "Bayer pattern of raw frames (first two pixels of the first row): merged per site, then demosaiced.");
     s.choice(&HdrOptions::merge_weight, "merge_weight", {{"snr", MergeWeight::kSnr}, {"hat", MergeWeight::kHat}},
              "Merge weight: hat × exposure (shot-noise optimal) or Debevec & Malik's hat.");

@@ -168,7 +168,11 @@ const Schema<ViewportSimOptions>& viewport_schema() {
     s.value(&ViewportSimOptions::center_offset_px, "center_offset_px", "Image centre minus the image middle, pixels.");
     s.value(&ViewportSimOptions::position_m, "position_m", "Projection centre in the world, metres.");
     s.value(&ViewportSimOptions::look_at_m, "look_at_m", "Point the optical axis goes through; world +z is up.");
-    s.value(&ViewportSimOptions::exposure_us, "exposure_us", "Exposure of its frames, µs.");
+    s.value(&ViewportSimOptions::exposure_us, "exposure_us", "Exposure of its live (background) frames, µs.");
+    s.value(&ViewportSimOptions::calibration_exposure_us, "calibration_exposure_us",
+            "Exposure of the calibration frame, µs; 0: auto-exposed on the board, as the rig meters it.");
+    s.value(&ViewportSimOptions::min_exposure_us, "min_exposure_us", "The camera's shortest exposure, µs.");
+    s.value(&ViewportSimOptions::max_exposure_us, "max_exposure_us", "The camera's longest exposure, µs.");
     s.value(&ViewportSimOptions::gain, "gain", "Linear analogue gain.");
     s.value(&ViewportSimOptions::supersampling, "supersampling", "n × n rays per pixel of the background frames.");
     s.value(&ViewportSimOptions::calibration_supersampling, "calibration_supersampling",
@@ -193,7 +197,11 @@ const Schema<FisheyeSimOptions>& fisheye_schema() {
     s.value(&FisheyeSimOptions::distortion, "distortion", "θd = θ(1 + k1θ² + k2θ⁴ + …): [k1, k2, …]; empty: none.");
     s.value(&FisheyeSimOptions::vignetting, "vignetting",
             "Vignetting beyond Eq. 12: 1 + a1ρ² + a2ρ⁴ + …, ρ = θ / (fov/2): [a1, a2, …]; empty: none.");
-    s.value(&FisheyeSimOptions::exposures_us, "exposures_us", "Shutter bracket of each capture, µs, increasing.");
+    s.value(&FisheyeSimOptions::exposures_us, "exposures_us",
+            "Shutter bracket of each capture, µs, increasing; empty: the bracket the daemon plans from metering "
+            "frames.");
+    s.value(&FisheyeSimOptions::min_exposure_us, "min_exposure_us", "The camera's shortest exposure, µs.");
+    s.value(&FisheyeSimOptions::max_exposure_us, "max_exposure_us", "The camera's longest exposure, µs.");
     s.value(&FisheyeSimOptions::gain, "gain", "Linear analogue gain.");
     s.value(&FisheyeSimOptions::supersampling, "supersampling", "n × n rays per pixel.");
     s.value(&FisheyeSimOptions::edge_supersampling, "edge_supersampling", kEdgeSupersamplingDoc);

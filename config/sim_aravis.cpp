@@ -8,6 +8,7 @@
 
 #include "config/scene_loader.h"
 #include "sim/sensor.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux {
@@ -25,7 +26,7 @@ SimFisheyeSource::SimFisheyeSource(double scale, const std::string& tag) : tag_(
   height_ = f.height;
   pixel_format_ = f.pixel_format;
   gain_ = f.gain;
-  exposures_us_ = f.exposures_us;
+  exposures_us_ = sim_fisheye_bracket(*rig_, tag_).exposures_us;
 
   const cv::Mat& factor = rig_->fisheye_factor(tag_);
   cv::Mat factor3;

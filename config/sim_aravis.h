@@ -1,9 +1,7 @@
 // The simulated lab's fisheye served by Aravis's GigE Vision fake camera, and what a
 // bracket taken through it must merge to: the end-to-end check of the Aravis backend
 // (tests) and its `omnilux bench capture` rows. Lives in config/, the lowest module that
-// sees the fake camera, the sim and the HDR merge together. Includes neither sim/ nor
-// pipeline/ headers: each has a ResponseCurve of its own (sim/scene_options.h's enum,
-// pipeline/response_curve.h's class), so one file can include only one of them.
+// sees the fake camera, the sim and the HDR merge together.
 #pragma once
 
 #include <atomic>

@@ -2,6 +2,7 @@
 # which the daemon benchmark measures and so sits below bench/, and the CLI above bench/.
 omnilux_library(runtime
   SOURCES
+    runtime/bracket_capture.cpp
     runtime/camera_worker.cpp
     runtime/composite_slot.cpp
     runtime/control_server.cpp

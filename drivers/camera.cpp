@@ -453,6 +453,11 @@ const CapturePosition* Camera::position() const {
   return position_index_ ? &options_.positions[*position_index_] : nullptr;
 }
 
+std::optional<std::vector<double>> Camera::recorded_bracket(const std::string& tag) const {
+  if (state() == CameraState::kClosed) return std::nullopt;
+  return recorded_bracket_device(tag);
+}
+
 CameraStats Camera::stats() const {
   CameraStats s;
   s.delivered = delivered_.load();

@@ -60,6 +60,9 @@ struct CameraCapabilities {
   // The backend puts itself at a capture position (replay, sim); for a physical camera
   // the operator moves it and select_position() only records where it is.
   bool selects_position = false;
+  // The exposures the device takes, µs (what a bracket is planned within); 0: not known.
+  double min_exposure_us = 0;
+  double max_exposure_us = 0;
 };
 
 // A control value as the device took it.
@@ -136,6 +139,11 @@ class Camera {
   Status select_position(const std::string& tag);
   const CapturePosition* position() const;
 
+  // A camera that replays what was recorded has its bracket at capture position `tag`
+  // already: its exposures, increasing. nullopt for a camera that takes any exposure
+  // asked for (a bracket is then configured or planned). Camera must be open.
+  std::optional<std::vector<double>> recorded_bracket(const std::string& tag) const;
+
   CameraStats stats() const;
   // Frames the queue holds before it drops the oldest; at least 1.
   static constexpr std::size_t kDefaultQueueFrames = 4;
@@ -163,6 +171,9 @@ class Camera {
   virtual Result<AppliedControl> set_exposure_device(double exposure_us) = 0;
   virtual Result<AppliedControl> set_gain_device(double gain);  // default: unsupported control
   virtual Status select_position_device(const CapturePosition& position);  // default: accepted
+  virtual std::optional<std::vector<double>> recorded_bracket_device(const std::string& /*tag*/) const {
+    return std::nullopt;
+  }
   // "replay /data/lab": the backend and its device, for describe().
   virtual std::string device_description() const;
   // Called once after open_device() succeeded.

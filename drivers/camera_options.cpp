@@ -64,6 +64,15 @@ Problems CameraOptions::validate() const {
     }
   }
 
+  if (!(min_exposure_us >= 0) || !std::isfinite(min_exposure_us)) {
+    problem("min_exposure_us", "must be a finite non-negative time (0: the camera's)");
+  }
+  if (!(max_exposure_us >= 0) || !std::isfinite(max_exposure_us)) {
+    problem("max_exposure_us", "must be a finite non-negative time (0: the camera's)");
+  } else if (max_exposure_us > 0 && min_exposure_us > max_exposure_us) {
+    problem("max_exposure_us", "must be at least min_exposure_us");
+  }
+
   const FaultOptions& f = faults;
   for (auto [value, field] : {std::pair{f.drop_frame, "faults.drop_frame"}, {f.corrupt_frame, "faults.corrupt_frame"},
                               {f.disconnect_frame, "faults.disconnect_frame"}, {f.delay_frame, "faults.delay_frame"}}) {
@@ -77,7 +86,6 @@ Problems CameraOptions::validate() const {
   }
 
   if (role == CameraRole::kFisheye) {
-    if (exposures_us.empty()) problem("exposures_us", "a fisheye camera needs a bracket of exposures");
     if (positions.empty()) problem("positions", "a fisheye camera needs at least one capture position (C1, C2)");
   }
   std::set<std::string> tags;

@@ -61,7 +61,13 @@ struct CameraOptions {
   int width = 0;   // 0: the driver's default
   int height = 0;  // 0: the driver's default
   double exposure_us = 0;              // streaming exposure; 0: leave the camera's setting
-  std::vector<double> exposures_us;    // fisheye bracket, strictly increasing
+  // Fisheye bracket, strictly increasing; empty: planned from metering frames before each
+  // bracket (a replay takes what was recorded).
+  std::vector<double> exposures_us;
+  // The range a bracket is planned within, µs; 0: the camera's own (or 10 µs to 1 s
+  // when it does not say).
+  double min_exposure_us = 0;
+  double max_exposure_us = 0;
   double gain = 1.0;                   // linear analogue gain
   double frame_rate_hz = 30.0;
   std::vector<CapturePosition> positions;  // fisheye only

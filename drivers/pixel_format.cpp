@@ -62,6 +62,12 @@ int pixel_format_bit_depth(PixelFormat format) { return info(format).bit_depth; 
 int pixel_format_channels(PixelFormat format) { return info(format).channels; }
 bool pixel_format_is_bayer(PixelFormat format) { return info(format).bayer; }
 
+std::string_view bayer_order(PixelFormat format) {
+  const FormatInfo& f = info(format);
+  // "bayer_rg8": the two letters after the prefix.
+  return f.bayer ? f.name.substr(6, 2) : std::string_view();
+}
+
 int pixel_format_cv_type(PixelFormat format) {
   const FormatInfo& f = info(format);
   return CV_MAKETYPE(f.bit_depth == 16 ? CV_16U : CV_8U, f.channels);

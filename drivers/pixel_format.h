@@ -33,6 +33,9 @@ const std::vector<std::string>& pixel_format_names();
 int pixel_format_bit_depth(PixelFormat format);
 int pixel_format_channels(PixelFormat format);
 bool pixel_format_is_bayer(PixelFormat format);
+// A Bayer format's colours of the first two pixels of the first row, "rg", "gb", "gr" or
+// "bg" (the names of [hdr] cfa); empty for the others.
+std::string_view bayer_order(PixelFormat format);
 
 // The OpenCV type of an image in this format's native layout, one cv::Mat element per
 // pixel: CV_8UC1 (mono8, bayer*8), CV_16UC1 (mono16, bayer*16), CV_8UC3 (rgb8 in R,G,B

@@ -169,6 +169,18 @@ class ReplayCamera final : public Camera {
     return AppliedControl{frame(stream_[current_]).exposure_us, next_sequence_};
   }
 
+  std::optional<std::vector<double>> recorded_bracket_device(const std::string& tag) const override {
+    std::lock_guard lock(mutex_);
+    if (camera_->role != CameraRole::kFisheye) return std::nullopt;
+    std::vector<double> exposures;
+    for (std::size_t i : recording_->manifest().frames_of(name(), FrameRole::kBracket, tag)) {
+      const RecordedFrame& f = frame(i);
+      exposures.push_back(f.requested_exposure_us > 0 ? f.requested_exposure_us : f.exposure_us);
+    }
+    if (exposures.empty()) return std::nullopt;
+    return exposures;
+  }
+
   Status select_position_device(const CapturePosition& position) override {
     std::lock_guard lock(mutex_);
     if (camera_->role != CameraRole::kFisheye) {
@@ -299,7 +311,7 @@ class ReplayCamera final : public Camera {
   std::shared_ptr<const Recording> recording_;
   const RecordedCamera* camera_ = nullptr;
 
-  std::mutex mutex_;  // guards everything below: hooks run on two threads
+  mutable std::mutex mutex_;  // guards everything below: hooks run on two threads
   std::condition_variable_any wake_;  // only woken by stop requests
   std::vector<std::size_t> stream_;   // manifest indices served: viewport frames, or one position's bracket
   std::size_t current_ = 0;           // fisheye: index into stream_ of the current exposure

@@ -4,6 +4,7 @@ omnilux_library(pipeline
     board_detection.cpp
     board_layout.cpp
     board_options.cpp
+    auto_exposure.cpp
     bracket_planner.cpp
     calibration_report.cpp
     delaunay.cpp

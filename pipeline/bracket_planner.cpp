@@ -5,8 +5,10 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <optional>
 
 #include "core/error.h"
+#include "pipeline/hdr_bracket.h"
 #include "pipeline/hdr_cfa.h"
 
 namespace omnilux {
@@ -219,6 +221,49 @@ MeteredPlan plan_bracket_metered(const MeterFn& meter, double first_exposure_us,
     }
   }
   return out;
+}
+
+ResponseCurve planning_curve(const HdrOptions& hdr, const cv::Mat& frame) {
+  if (frame.empty() || (frame.depth() != CV_8U && frame.depth() != CV_16U)) {
+    throw Error(ErrorCode::kInvalidInput, "the metering frame must be a non-empty 8- or 16-bit image");
+  }
+  const int channels = hdr.cfa != CfaPattern::kNone ? 3 : frame.channels();
+  const SensorLevels levels = resolve_levels(hdr, container_bits(frame));
+  switch (hdr.response) {
+    case ResponseMode::kFile: {
+      ResponseCurve curve = load_response(hdr.response_file).value();
+      if (curve.channels() != channels) {
+        throw Error(ErrorCode::kInvalidInput, hdr.response_file + ": channels: the response has " +
+                                                  std::to_string(curve.channels()) + ", the frames " +
+                                                  std::to_string(channels));
+      }
+      return curve;
+    }
+    case ResponseMode::kLinear: return ResponseCurve::linear(levels, channels);
+    case ResponseMode::kRecover: break;
+  }
+  return ResponseCurve::srgb(levels, channels);
+}
+
+MeteredPlan plan_bracket_for(const MeterFn& meter, const BracketPlanning& planning) {
+  check_limits(planning.limits);
+  const ExposureLimits& l = planning.limits;
+  const double first = std::clamp(
+      planning.first_exposure_us > 0 ? planning.first_exposure_us : std::sqrt(l.min_exposure_us * l.max_exposure_us),
+      l.min_exposure_us, l.max_exposure_us);
+  // The first frame tells the curve (depth, channels); the metered plan then takes it
+  // as its first metering instead of asking the camera again.
+  std::optional<MeteringFrame> first_frame = meter(first);
+  const ResponseCurve curve = planning_curve(planning.hdr, first_frame->image);
+  const MeterFn metering = [&](double exposure_us) {
+    if (first_frame) {
+      MeteringFrame f = std::move(*first_frame);
+      first_frame.reset();
+      return f;
+    }
+    return meter(exposure_us);
+  };
+  return plan_bracket_metered(metering, first, curve, planning.hdr, planning.limits, planning.roi);
 }
 
 }  // namespace omnilux

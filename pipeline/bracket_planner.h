@@ -74,4 +74,23 @@ MeteredPlan plan_bracket_metered(const MeterFn& meter, double first_exposure_us,
                                  const HdrOptions& options, const ExposureLimits& limits,
                                  const cv::Mat& roi = cv::Mat());
 
+// How the rig plans a fisheye bracket: the daemon's rule, which a simulated recording
+// follows too, so that a replay holds the bracket the rig would have taken.
+struct BracketPlanning {
+  HdrOptions hdr;                // [hdr]: the rule's levels, fractions and outliers, the response's source
+  ExposureLimits limits;         // the camera's
+  cv::Mat roi;                   // the lens's field (CV_8UC1, non-zero inside); empty: the whole frame
+  double first_exposure_us = 0;  // where metering starts; 0: the geometric middle of the limits
+};
+
+// The response a bracket is planned with before one is recovered from it, for frames
+// like `frame` (its depth and channels; a CFA mosaic has three): hdr's response file,
+// the linear levels, or (to be recovered) the sRGB stand-in. Throws omnilux::Error
+// naming the file when the response file cannot be read or does not fit.
+ResponseCurve planning_curve(const HdrOptions& hdr, const cv::Mat& frame);
+
+// plan_bracket_metered from the first metering exposure `planning` gives, with the
+// planning curve of that first frame.
+MeteredPlan plan_bracket_for(const MeterFn& meter, const BracketPlanning& planning);
+
 }  // namespace omnilux

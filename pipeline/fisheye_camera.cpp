@@ -188,4 +188,9 @@ cv::Mat FisheyeCamera::theta_map() const {
   return theta;
 }
 
+cv::Mat FisheyeCamera::field_mask(double theta_max_rad) const {
+  cv::Mat mask = theta_map() <= theta_max_rad;  // +infinity outside the model's field: never inside
+  return mask;
+}
+
 }  // namespace omnilux

@@ -80,6 +80,9 @@ class FisheyeCamera {
   // Per-pixel angle off the axis (CV_32F, height × width); pixels outside the model's
   // field get +infinity.
   cv::Mat theta_map() const;
+  // The pixels within `theta_max_rad` of the axis (CV_8UC1, 255 inside): the field a
+  // bracket is planned for and the map is built from.
+  cv::Mat field_mask(double theta_max_rad) const;
 
  private:
   FisheyeIntrinsics intrinsics_;

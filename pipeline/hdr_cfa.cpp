@@ -43,6 +43,20 @@ void gather(const cv::Mat& mosaic, const Block& b, cv::Mat& out) {
 
 }  // namespace
 
+const std::vector<std::pair<std::string, CfaPattern>>& cfa_pattern_names() {
+  static const std::vector<std::pair<std::string, CfaPattern>> names = {
+      {"none", CfaPattern::kNone}, {"rg", CfaPattern::kRg}, {"gb", CfaPattern::kGb},
+      {"gr", CfaPattern::kGr},     {"bg", CfaPattern::kBg}};
+  return names;
+}
+
+std::optional<CfaPattern> parse_cfa_pattern(std::string_view name) {
+  for (const auto& [n, pattern] : cfa_pattern_names()) {
+    if (n == name) return pattern;
+  }
+  return std::nullopt;
+}
+
 int cfa_colour(CfaPattern pattern, int y, int x) { return block_of(pattern).c[y & 1][x & 1]; }
 
 cv::Mat cfa_half_size_bgr(const cv::Mat& mosaic, CfaPattern pattern) {

@@ -8,11 +8,22 @@
 // The linear HDR mosaic is then demosaiced once.
 #pragma once
 
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
 #include <opencv2/core/mat.hpp>
 
 #include "pipeline/hdr_options.h"
 
 namespace omnilux {
+
+// The names of the patterns in configs and on the command line: "none", "rg", "gb",
+// "gr", "bg" (the colours of the first two pixels of the first row).
+const std::vector<std::pair<std::string, CfaPattern>>& cfa_pattern_names();
+std::optional<CfaPattern> parse_cfa_pattern(std::string_view name);
 
 // Colour of the site at (y, x): 0 blue, 1 green, 2 red (OpenCV's B, G, R order).
 int cfa_colour(CfaPattern pattern, int y, int x);

@@ -54,7 +54,7 @@ struct HdrOptions {
   // (holes and black paint, which send little light) stay below the dark level in the
   // longest frame, the brightest (a glint, a few pixels of a bulb) may saturate the
   // shortest. 0: every sample counts, as hdrgen's rule has it.
-  double plan_dark_outliers = 0.01;
+  double plan_dark_outliers = 0.001;
   double plan_bright_outliers = 1e-5;
 
   bool operator==(const HdrOptions&) const = default;

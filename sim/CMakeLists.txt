@@ -10,6 +10,7 @@ omnilux_library(sim
     rig_cameras.cpp
     scene_options.cpp
     sensor.cpp
+    sim_bracket.cpp
     sim_camera.cpp
     sim_recording.cpp
     sim_radiance_field.cpp

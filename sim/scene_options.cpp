@@ -259,6 +259,13 @@ Problems ViewportSimOptions::validate() const {
     c.problem("look_at_m", "must not be straight above or below position_m (the image's up is undefined)");
   }
   c.positive("exposure_us", exposure_us);
+  if (!(calibration_exposure_us >= 0) || !std::isfinite(calibration_exposure_us)) {
+    c.problem("calibration_exposure_us", "must be a finite non-negative time (0: auto-exposed)");
+  }
+  c.positive("min_exposure_us", min_exposure_us);
+  if (!(max_exposure_us >= min_exposure_us) || !std::isfinite(max_exposure_us)) {
+    c.problem("max_exposure_us", "must be finite and at least min_exposure_us");
+  }
   c.positive("gain", gain);
   c.int_range("supersampling", supersampling, 1, 16);
   c.int_range("calibration_supersampling", calibration_supersampling, 1, 32);
@@ -311,7 +318,10 @@ Problems FisheyeSimOptions::validate() const {
     c.finite(field + ".position_m", positions[i].position_m);
     c.finite(field + ".rotation_deg", positions[i].rotation_deg);
   }
-  if (exposures_us.empty()) c.problem("exposures_us", "a bracket needs at least one exposure");
+  c.positive("min_exposure_us", min_exposure_us);
+  if (!(max_exposure_us >= min_exposure_us) || !std::isfinite(max_exposure_us)) {
+    c.problem("max_exposure_us", "must be finite and at least min_exposure_us");
+  }
   for (std::size_t i = 0; i < exposures_us.size(); ++i) {
     if (!(exposures_us[i] > 0) || !std::isfinite(exposures_us[i])) {
       c.problem("exposures_us", "every exposure must be positive");

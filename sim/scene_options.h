@@ -172,7 +172,12 @@ struct ViewportSimOptions {
   std::array<double, 2> center_offset_px = {4.5, -3.0};  // image centre minus the image middle
   std::array<double, 3> position_m = {0.0, -0.85, 0.62};
   std::array<double, 3> look_at_m = {0.0, 0.05, 0.0};
-  double exposure_us = 20000;
+  double exposure_us = 20000;  // the live frames'
+  // The calibration frame's exposure; 0: auto-exposed on the board as the rig meters it
+  // (sim/sim_bracket.h), within the camera's range below.
+  double calibration_exposure_us = 0;
+  double min_exposure_us = 10;
+  double max_exposure_us = 1e6;
   double gain = 1.0;
   int supersampling = 2;              // n × n stratified samples per pixel (box filter)
   int calibration_supersampling = 4;  // the calibration frame: the dots' edges matter
@@ -198,7 +203,11 @@ struct FisheyeSimOptions {
   std::vector<double> vignetting;
   std::vector<CapturePosition> positions = {{"C1", {-0.25, 0.30, 0.05}, {0, 0, 0}},
                                             {"C2", {0.25, 0.30, 0.05}, {0, 0, 0}}};
-  std::vector<double> exposures_us = {250, 1000, 4000, 16000, 64000};
+  // The bracket of every capture, µs, increasing; empty: the bracket the daemon plans
+  // from metering frames (sim/sim_bracket.h), within the exposure limits below.
+  std::vector<double> exposures_us;
+  double min_exposure_us = 10;   // the camera's shortest exposure (a machine-vision sensor's)
+  double max_exposure_us = 1e6;  // ... and its longest
   double gain = 1.0;
   int supersampling = 2;       // n × n stratified samples per pixel (box filter)
   int edge_supersampling = 8;  // m × m for a pixel on a light's edge (0: none)

@@ -1,5 +1,6 @@
 #include "sim/sim_camera.h"
 
+#include <algorithm>
 #include <cmath>
 #include <thread>
 
@@ -35,8 +36,9 @@ int SimCamera::native_height() const {
 
 double SimCamera::default_exposure_us() const {
   if (is_viewport(options())) return scene_.viewport.exposure_us;
-  const std::vector<double>& bracket = scene_.fisheye.exposures_us;
-  return bracket[bracket.size() / 2];
+  const FisheyeSimOptions& f = scene_.fisheye;
+  // A bracket's middle frame, else the middle of the range (where planning meters first).
+  return f.exposures_us.empty() ? std::sqrt(f.min_exposure_us * f.max_exposure_us) : f.exposures_us[f.exposures_us.size() / 2];
 }
 
 std::string SimCamera::device_description() const { return "sim " + scene_source_; }
@@ -47,6 +49,10 @@ CameraCapabilities SimCamera::query_capabilities() const {
   c.exposure_latency_frames = 0;
   c.gain_control = true;
   c.selects_position = !is_viewport(options());
+  if (!is_viewport(options())) {
+    c.min_exposure_us = scene_.fisheye.min_exposure_us;
+    c.max_exposure_us = scene_.fisheye.max_exposure_us;
+  }
   return c;
 }
 
@@ -142,6 +148,10 @@ Result<Frame> SimCamera::acquire_frame_device(const std::stop_token& stop) {
 
 Result<AppliedControl> SimCamera::set_exposure_device(double exposure_us) {
   std::lock_guard lock(mutex_);
+  // A sensor takes what its range allows, as a real one does.
+  if (!is_viewport(options())) {
+    exposure_us = std::clamp(exposure_us, scene_.fisheye.min_exposure_us, scene_.fisheye.max_exposure_us);
+  }
   exposure_us_ = exposure_us;
   return AppliedControl{exposure_us, next_sequence_};
 }

@@ -4,6 +4,7 @@
 
 #include "core/log.h"
 #include "drivers/recording_writer.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_truth.h"
 
 namespace omnilux {
@@ -56,9 +57,16 @@ Result<RecordingManifest> write_sim_recording(const SimRig& rig, const std::file
   auto log = module_logger("sim");
   std::uint64_t sequence = 0;
   {
-    Frame frame = make_frame(v.name, rig.viewport_frame(0, {v.exposure_us, v.gain}, true, v.pixel_format),
-                             v.pixel_format, v.exposure_us, v.gain, 0, sequence++);
+    // The board at the exposure the rig meters for it, which may differ from the live one.
+    const SimCalibrationExposure calibration = sim_calibration_exposure(rig);
+    Frame frame = make_frame(v.name, rig.viewport_frame(0, {calibration.exposure_us, v.gain}, true, v.pixel_format),
+                             v.pixel_format, calibration.exposure_us, v.gain, 0, sequence++);
     if (auto added = writer.add_frame(frame, FrameRole::kCalibration); !added) return added.error();
+    if (calibration.metered) {
+      log->info("viewport: calibration frame auto-exposed at {:g} us in {} frames{} (live frames at {:g} us)",
+                calibration.exposure_us, calibration.tried_us.size(),
+                calibration.limited ? ", at the camera's limit" : "", v.exposure_us);
+    }
   }
   const int frames = options.frames > 0 ? options.frames : o.frames;
   for (int i = 0; i < frames; ++i) {
@@ -74,14 +82,26 @@ Result<RecordingManifest> write_sim_recording(const SimRig& rig, const std::file
   std::int64_t t = kFirstBracket;
   std::uint64_t fisheye_sequence = 0;
   for (const std::string& tag : rig.position_tags()) {
-    for (std::size_t k = 0; k < f.exposures_us.size(); ++k) {
-      const double exposure = f.exposures_us[k];
+    const SimBracket bracket = sim_fisheye_bracket(rig, tag);
+    // The metering frames come first, on the same clock.
+    for (double metered : bracket.metered_us) {
+      t += std::max(static_cast<std::int64_t>(std::llround(metered * 1e3)), period_ns(f.frame_rate_hz));
+    }
+    for (std::size_t k = 0; k < bracket.exposures_us.size(); ++k) {
+      const double exposure = bracket.exposures_us[k];
       Frame frame = make_frame(f.name, rig.fisheye_frame(tag, k, {exposure, f.gain}, f.pixel_format), f.pixel_format,
                                exposure, f.gain, t, fisheye_sequence++);
       if (auto added = writer.add_frame(frame, FrameRole::kBracket, tag); !added) return added.error();
       t += std::max(static_cast<std::int64_t>(std::llround(exposure * 1e3)), period_ns(f.frame_rate_hz));
     }
-    log->info("fisheye: bracket of {} exposures at {}", f.exposures_us.size(), tag);
+    if (bracket.planned) {
+      log->info("fisheye: bracket of {} exposures at {}, {:g} to {:g} us, planned from {} metering frames{}{}", bracket.exposures_us.size(),
+                tag, bracket.exposures_us.front(), bracket.exposures_us.back(), bracket.metered_us.size(),
+                bracket.plan.short_end_limited && bracket.plan.short_end_unknown ? "; the shortest exposure still saturates" : "",
+                bracket.plan.long_end_limited && bracket.plan.long_end_unknown ? "; the longest still leaves black pixels" : "");
+    } else {
+      log->info("fisheye: bracket of {} exposures at {}", bracket.exposures_us.size(), tag);
+    }
     t += kMoveTime;
   }
 

@@ -91,7 +91,8 @@ json sim_truth_json(const SimRig& rig) {
   fisheye["falloff"] = "sato1999: sqrt(1 + theta^2) * cos(theta) (the paper's Eq. 12), times the vignetting";
   fisheye["vignetting"] = o.fisheye.vignetting;
   fisheye["vignetting_model"] = "1 + a1 rho^2 + a2 rho^4 + ..., rho = theta / (fov / 2)";
-  fisheye["exposures_us"] = o.fisheye.exposures_us;
+  fisheye["exposures_us"] = o.fisheye.exposures_us;  // empty: planned (the manifest has each bracket)
+  fisheye["exposure_limits_us"] = {o.fisheye.min_exposure_us, o.fisheye.max_exposure_us};
   fisheye["gain"] = o.fisheye.gain;
   fisheye["sensor"] = sensor_json(o.fisheye.sensor);
   json positions = json::array();

@@ -17,6 +17,7 @@
 #include "core/error.h"
 #include "daemon/command.h"
 #include "daemon/runtime/frame_convert.h"
+#include "daemon/runtime/rig_inputs.h"
 #include "drivers/recording.h"
 #include "pipeline/radiance_map_io.h"
 #include "render/composite_metrics.h"
@@ -151,12 +152,21 @@ class CompositeCommand : public Command {
           board_frame, response, viewport, board.albedo, map_board_irradiance(*map, half));
       if (!link.ok()) return failed(link.error());
       scale = link->scale;
+      // The calibration frame may be metered apart from the live ones: linear values scale
+      // with exposure × gain.
+      if (board_info) {
+        const double board_exposure = frame_exposure(board_info->exposure_us, board_info->gain);
+        const double frame_exposure_us = frame_exposure(frame_info->exposure_us, frame_info->gain);
+        if (board_exposure > 0 && frame_exposure_us > 0) {
+          for (float& c : scale) c = static_cast<float>(c * frame_exposure_us / board_exposure);
+        }
+      }
       std::printf("photometric link (%s): board white %.4g %.4g %.4g (linear) over %d pixels, E %.4g %.4g %.4g -> "
                   "scale %.4g %.4g %.4g\n",
                   board_info ? "calibration frame" : "this frame",
                   link->board_linear.x(), link->board_linear.y(), link->board_linear.z(), link->pixels,
-                  link->board_irradiance.x(), link->board_irradiance.y(), link->board_irradiance.z(), link->scale[0],
-                  link->scale[1], link->scale[2]);
+                  link->board_irradiance.x(), link->board_irradiance.y(), link->board_irradiance.z(), scale[0],
+                  scale[1], scale[2]);
     }
     // The objects' undersides see the table as this frame shows it.
     const TablePatch table =

@@ -20,6 +20,7 @@
 #include "drivers/recording.h"
 #include "pipeline/bracket_planner.h"
 #include "pipeline/hdr_bracket.h"
+#include "pipeline/hdr_cfa.h"
 #include "pipeline/hdr_merge.h"
 #include "pipeline/hdr_preview.h"
 #include "pipeline/response_recovery.h"
@@ -171,14 +172,7 @@ class HdrCommand : public Command {
     if (saturation_level_) o.saturation_level = *saturation_level_;
     if (threads_) o.threads = *threads_;
     if (merge_weight_) o.merge_weight = *merge_weight_ == "hat" ? MergeWeight::kHat : MergeWeight::kSnr;
-    if (cfa_) {
-      static const std::map<std::string, CfaPattern> names = {{"none", CfaPattern::kNone},
-                                                              {"rg", CfaPattern::kRg},
-                                                              {"gb", CfaPattern::kGb},
-                                                              {"gr", CfaPattern::kGr},
-                                                              {"bg", CfaPattern::kBg}};
-      o.cfa = names.at(*cfa_);
-    }
+    if (cfa_) o.cfa = parse_cfa_pattern(*cfa_).value_or(CfaPattern::kNone);
     const Problems problems = o.validate();
     if (!problems.empty()) {
       return fail(ErrorCode::kInvalidInput, "hdr." + problems.front().field + ": " + problems.front().message);

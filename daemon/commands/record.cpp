@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,8 @@
 #include "core/log.h"
 #include "daemon/command.h"
 #include "daemon/progress_bar.h"
+#include "daemon/runtime/bracket_capture.h"
+#include "daemon/runtime/rig_inputs.h"
 #include "drivers/camera_registry.h"
 #include "drivers/recording_writer.h"
 #include "omnilux/build_config.h"
@@ -34,6 +37,8 @@ std::int64_t now_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count();
 }
 
+// A planned bracket's frames, for the progress bar before it is planned: the lab's.
+constexpr std::size_t kPlannedBracketGuess = 5;
 // Invalid frames a viewport stream may deliver in a row before recording gives up: a
 // corrupt transfer now and then is skipped (and counted), a broken stream is not.
 constexpr int kMaxInvalidViewportFrames = 5;
@@ -61,13 +66,20 @@ CameraOptions resolved(const CameraOptions& options, const fs::path& config_file
 
 class Recorder {
  public:
-  Recorder(RecordSettings settings, RecordingWriter& writer) : settings_(settings), writer_(writer) {}
+  // `config` has its paths resolved: it says how a bracket that is not configured is planned.
+  Recorder(RecordSettings settings, const RigConfig& config, RecordingWriter& writer)
+      : settings_(settings), config_(config), writer_(writer) {}
 
   Status run(std::vector<OpenCamera>& cameras) {
     int total = 0;
     for (const OpenCamera& c : cameras) {
-      if (c.options.role == CameraRole::kViewport) total += settings_.viewport_frames + 1;
-      else total += static_cast<int>(c.options.positions.size() * c.options.exposures_us.size());
+      if (c.options.role == CameraRole::kViewport) {
+        total += settings_.viewport_frames + 1;
+      } else {
+        // A planned bracket's length is known once it is planned: count the default's.
+        const std::size_t frames = c.options.exposures_us.empty() ? kPlannedBracketGuess : c.options.exposures_us.size();
+        total += static_cast<int>(c.options.positions.size() * frames);
+      }
     }
     progress_ = std::make_unique<ProgressBar>(stdout, ::isatty(STDOUT_FILENO) == 1, total);
     for (OpenCamera& c : cameras) {
@@ -131,9 +143,18 @@ class Recorder {
       camera.stop();
       if (Status s = camera.start(); !s) return s;
     }
-    Result<Frame> calibration = next_usable(camera);
+    // Exposed for the board (its white must not clip for the photometric link); the
+    // frame carries its exposure, which the link relates to the live frames'.
+    BracketOptions wait;
+    wait.frame_timeout = settings_.frame_timeout;
+    Result<AutoExposedFrame> calibration = take_auto_exposed_frame(camera, wait);
     if (!calibration.ok()) return calibration.error();
-    if (Status s = add(*calibration, FrameRole::kCalibration, "", camera.name() + " calibration frame"); !s) return s;
+    module_logger("daemon")->info("camera '{}': calibration frame auto-exposed at {:g} us in {} frames{}",
+                                  camera.name(), calibration->frame.exposure_us, calibration->tried_us.size(),
+                                  calibration->converged ? "" : " (not converged)");
+    if (Status s = add(calibration->frame, FrameRole::kCalibration, "", camera.name() + " calibration frame"); !s) {
+      return s;
+    }
     camera.stop();
     return {};
   }
@@ -151,9 +172,12 @@ class Recorder {
         return fail(ErrorCode::kCancelled, "stopped at the prompt (end of input)");
       }
       // A bracket is all or nothing: a failed one leaves no frame in the recording.
-      Result<std::vector<Frame>> frames = camera.capture_bracket(o.exposures_us, bracket);
-      if (!frames.ok()) return frames.error();
-      for (const Frame& f : *frames) {
+      Result<BracketPlanning> planning = bracket_planning(o);
+      if (!planning.ok()) return planning.error();
+      Result<TakenBracket> taken = take_bracket(camera, position.tag, *planning, bracket);
+      if (!taken.ok()) return taken.error();
+      module_logger("daemon")->info("camera '{}': {}", camera.name(), describe_bracket(*taken, position.tag));
+      for (const Frame& f : taken->frames) {
         if (Status s = add(f, FrameRole::kBracket, position.tag,
                            fmt::format("{} {} {:g} us", camera.name(), position.tag, f.exposure_us));
             !s) {
@@ -164,7 +188,24 @@ class Recorder {
     return {};
   }
 
+  // [hdr] and the lens's field within map.theta_max_deg, for a planned bracket.
+  Result<BracketPlanning> bracket_planning(const CameraOptions& fisheye) const {
+    BracketPlanning planning;
+    planning.hdr = config_.hdr;
+    planning.first_exposure_us = fisheye.exposure_us;
+    if (!fisheye.exposures_us.empty()) return planning;
+    Result<RecordedIntrinsics> lens = fisheye_lens(fisheye);
+    if (!lens.ok()) return lens.error();
+    try {
+      planning.roi = FisheyeCamera(lens->intrinsics).field_mask(config_.map.theta_max_deg * std::numbers::pi / 180.0);
+    } catch (const Error& e) {
+      return fail(e.code(), lens->source + ": " + e.what());
+    }
+    return planning;
+  }
+
   RecordSettings settings_;
+  const RigConfig& config_;
   RecordingWriter& writer_;
   std::unique_ptr<ProgressBar> progress_;
   int written_ = 0;
@@ -234,7 +275,8 @@ class RecordCommand : public Command {
       if (Status s = writer->add_camera(recorded_camera(*c.camera)); !s) return report(s.error());
       cameras.push_back(std::move(c));
     }
-    Recorder recorder(settings_, *writer);
+    const RigConfig config = with_resolved_paths(*load.config, config_file_);
+    Recorder recorder(settings_, config, *writer);
     if (Status s = recorder.run(cameras); !s) return report(s.error());
     for (OpenCamera& c : cameras) c.camera->close();
     if (Status s = writer->finish(); !s) return report(s.error());

@@ -140,28 +140,38 @@ Failure CameraWorker::unavailable() const {
                   (status_.last_error.empty() ? "" : ": " + status_.last_error));
 }
 
-std::future<Result<std::vector<Frame>>> CameraWorker::capture_bracket(const std::string& tag) {
-  auto promise = std::make_shared<std::promise<Result<std::vector<Frame>>>>();
+std::future<Result<TakenBracket>> CameraWorker::capture_bracket(const std::string& tag, BracketPlanning planning) {
+  auto promise = std::make_shared<std::promise<Result<TakenBracket>>>();
   auto future = promise->get_future();
-  post([this, promise, tag](Camera* camera) {
+  post([this, promise, tag, planning = std::move(planning)](Camera* camera) {
     if (!camera) {
       promise->set_value(unavailable());
       return;
     }
-    if (Status s = camera->select_position(tag); !s) {
-      after_task_failure(s.error());
-      promise->set_value(s.error());
-      return;
-    }
-    Result<std::vector<Frame>> frames = camera->capture_bracket(options_.exposures_us, worker_options_.bracket);
-    if (!frames) {
-      after_task_failure(frames.error());
+    Result<TakenBracket> taken = take_bracket(*camera, tag, planning, worker_options_.bracket);
+    if (!taken) {
+      after_task_failure(taken.error());
     } else {
       std::lock_guard lock(mutex_);
-      status_.frames += frames->size();
+      status_.frames += taken->frames.size() + (taken->plan ? taken->plan->metered_us.size() : 0);
       status_.position = tag;
     }
-    promise->set_value(std::move(frames));
+    promise->set_value(std::move(taken));
+  });
+  return future;
+}
+
+std::future<Result<AutoExposedFrame>> CameraWorker::auto_exposed_frame() {
+  auto promise = std::make_shared<std::promise<Result<AutoExposedFrame>>>();
+  auto future = promise->get_future();
+  post([this, promise](Camera* camera) {
+    if (!camera) {
+      promise->set_value(unavailable());
+      return;
+    }
+    Result<AutoExposedFrame> taken = take_auto_exposed_frame(*camera, worker_options_.bracket);
+    if (!taken) after_task_failure(taken.error());
+    promise->set_value(std::move(taken));
   });
   return future;
 }

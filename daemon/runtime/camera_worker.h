@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "core/result.h"
+#include "daemon/runtime/bracket_capture.h"
 #include "daemon/runtime/error_log.h"
 #include "daemon/runtime/worker_thread.h"
 #include "drivers/camera.h"
@@ -82,9 +83,12 @@ class CameraWorker {
   const CameraOptions& options() const { return options_; }
   CameraWorkerStatus status() const;
 
-  // From any thread: a bracket at capture position `tag` (select_position, then
-  // capture_bracket with the configured exposures). Taken in the order posted.
-  std::future<Result<std::vector<Frame>>> capture_bracket(const std::string& tag);
+  // From any thread: a bracket at capture position `tag` (bracket_capture.h: recorded,
+  // configured, or planned with `planning`). Taken in the order posted.
+  std::future<Result<TakenBracket>> capture_bracket(const std::string& tag, BracketPlanning planning = {});
+  // From any thread: a frame of the board auto-exposed for it (bracket_capture.h), for
+  // a viewport's calibration.
+  std::future<Result<AutoExposedFrame>> auto_exposed_frame();
   // From any thread: one frame at `exposure_us` (a bracket of one), for the light meter.
   std::future<Result<Frame>> metering_frame(double exposure_us);
 

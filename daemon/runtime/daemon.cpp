@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <future>
+#include <numbers>
 
 #include <fmt/format.h>
 
@@ -11,6 +12,7 @@
 #include "daemon/runtime/frame_convert.h"
 #include "daemon/runtime/light_meter.h"
 #include "daemon/runtime/prometheus.h"
+#include "daemon/runtime/rig_inputs.h"
 #include "omnilux/build_config.h"
 
 namespace omnilux {
@@ -443,27 +445,62 @@ Result<std::vector<FisheyeBracket>> Daemon::capture(const std::stop_token& stop,
     return fail(ErrorCode::kInvalidInput, "the map needs fisheye captures at C1 and C2; the rig has " +
                                               std::to_string(plan.size()));
   }
+  const RigConfig config = this->config();
   std::vector<FisheyeBracket> captures;
   for (std::size_t i = 0; i < plan.size(); ++i) {
     const Planned& p = plan[i];
     progress("capturing the bracket at " + p.tag + " (camera " + p.worker->options().name + ")",
              static_cast<double>(i) / static_cast<double>(plan.size()));
-    auto future = p.worker->capture_bracket(p.tag);
-    Result<std::vector<Frame>> frames = await(future, stop);
-    if (!frames) {
-      return fail(frames.error().code, "bracket at " + p.tag + ": " + frames.error().message);
+    Result<BracketPlanning> planning = bracket_planning(p.worker->options(), config);
+    if (!planning) return fail(planning.error().code, "bracket at " + p.tag + ": " + planning.error().message);
+    auto future = p.worker->capture_bracket(p.tag, std::move(planning).value());
+    Result<TakenBracket> taken = await(future, stop);
+    if (!taken) {
+      return fail(taken.error().code, "bracket at " + p.tag + ": " + taken.error().message);
     }
-    captures.push_back({p.worker->options().name, p.position, std::move(frames).value()});
+    logger()->info("camera '{}': {}", p.worker->options().name, describe_bracket(*taken, p.tag));
+    if (!taken->frames.empty()) {
+      metering_exposure_us_[p.worker->options().name] = taken->frames[taken->frames.size() / 2].exposure_us;
+    }
+    captures.push_back({p.worker->options().name, p.position, std::move(taken->frames)});
   }
   progress("brackets captured", 1.0);
   return captures;
 }
 
+Result<BracketPlanning> Daemon::bracket_planning(const CameraOptions& fisheye, const RigConfig& config) {
+  BracketPlanning planning;
+  planning.hdr = config.hdr;
+  planning.first_exposure_us = fisheye.exposure_us;
+  // Only a planned bracket needs the lens's field.
+  if (!fisheye.exposures_us.empty() || fisheye.driver == DriverKind::kReplay) return planning;
+  Result<RecordedIntrinsics> lens = fisheye_lens(fisheye);
+  if (!lens) return lens.error();
+  const double theta_max = config.map.theta_max_deg * std::numbers::pi / 180.0;
+  const auto key = std::pair{lens->intrinsics, theta_max};
+  auto it = std::find_if(field_masks_.begin(), field_masks_.end(), [&](const auto& m) { return m.first == key; });
+  if (it == field_masks_.end()) {
+    try {
+      field_masks_.emplace_back(key, FisheyeCamera(lens->intrinsics).field_mask(theta_max));
+    } catch (const Error& e) {
+      return fail(e.code(), lens->source + ": " + e.what());
+    }
+    it = std::prev(field_masks_.end());
+  }
+  planning.roi = it->second;
+  return planning;
+}
+
 std::optional<double> Daemon::meter(const std::stop_token& stop) {
   for (const auto& w : workers()) {
     const CameraOptions& o = w->options();
-    if (o.role != CameraRole::kFisheye || o.exposures_us.empty()) continue;
-    const double exposure_us = o.exposures_us[o.exposures_us.size() / 2];
+    if (o.role != CameraRole::kFisheye) continue;
+    // The middle of the bracket: the configured one, else the last one taken.
+    const auto last = metering_exposure_us_.find(o.name);
+    const double exposure_us = !o.exposures_us.empty()      ? o.exposures_us[o.exposures_us.size() / 2]
+                               : last != metering_exposure_us_.end() ? last->second
+                                                                     : 0;
+    if (!(exposure_us > 0)) continue;  // no bracket yet to read the light at
     auto future = w->metering_frame(exposure_us);
     Result<Frame> frame = await(future, stop);
     if (!frame) {
@@ -479,6 +516,19 @@ std::optional<double> Daemon::meter(const std::stop_token& stop) {
 }
 
 std::shared_ptr<const Frame> Daemon::viewport_frame() { return latest_viewport_.load(); }
+
+Result<Frame> Daemon::board_frame(const std::stop_token& stop) {
+  for (const auto& w : workers()) {
+    if (w->options().role != CameraRole::kViewport) continue;
+    auto future = w->auto_exposed_frame();
+    Result<AutoExposedFrame> taken = await(future, stop);
+    if (!taken) return taken.error();
+    logger()->info("camera '{}': the board's frame auto-exposed at {:g} us in {} frames{}", w->options().name,
+                   taken->frame.exposure_us, taken->tried_us.size(), taken->converged ? "" : " (not converged)");
+    return std::move(taken->frame);
+  }
+  return fail(ErrorCode::kNotFound, "cameras: no viewport camera");
+}
 
 // ---- ControlHandler -----------------------------------------------------------------
 

@@ -37,6 +37,7 @@
 #include "daemon/runtime/state_store.h"
 #include "drivers/camera_registry.h"
 #include "drivers/frame_queue.h"
+#include "pipeline/fisheye_camera.h"
 
 namespace omnilux {
 
@@ -117,8 +118,12 @@ class Daemon final : public ControlHandler, private CaptureRig {
   Result<std::vector<FisheyeBracket>> capture(const std::stop_token& stop, const ProgressFn& progress) override;
   std::optional<double> meter(const std::stop_token& stop) override;
   std::shared_ptr<const Frame> viewport_frame() override;
+  Result<Frame> board_frame(const std::stop_token& stop) override;
 
   std::shared_ptr<CameraWorker> make_worker(const CameraOptions& options);
+  // How a bracket of this fisheye camera is planned: [hdr] and its lens's field within
+  // map.theta_max_deg (kept per lens; map builder thread).
+  Result<BracketPlanning> bracket_planning(const CameraOptions& fisheye, const RigConfig& config);
   std::vector<std::shared_ptr<CameraWorker>> workers() const;
   Status start_http(const RigConfig& config);
   void build_outputs(const RigConfig& config, const RigConfig* previous);
@@ -141,6 +146,11 @@ class Daemon final : public ControlHandler, private CaptureRig {
 
   mutable std::mutex workers_mutex_;
   std::map<std::string, std::shared_ptr<CameraWorker>> workers_;
+
+  // The lens field masks bracket_planning made, by lens and θ_max; the middle exposure
+  // of each fisheye camera's last bracket, where the light meter reads (map builder thread).
+  std::vector<std::pair<std::pair<FisheyeIntrinsics, double>, cv::Mat>> field_masks_;
+  std::map<std::string, double> metering_exposure_us_;
 
   std::shared_ptr<StateStore> store_;
   std::unique_ptr<LiveCompositor> compositor_;

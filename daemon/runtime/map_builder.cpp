@@ -193,7 +193,8 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
       if (!captures) {
         built = captures.error();
       } else {
-        BuildInput input{std::move(captures).value(), rig_.viewport_frame(), trigger};
+        BuildInput input{std::move(captures).value(), rig_.viewport_frame(), trigger,
+                         [this, &stop] { return rig_.board_frame(stop); }};
         built = pipeline->build(input, previous ? previous->state.get() : nullptr, scaled(report, 0.3, 1.0), stop);
       }
     }

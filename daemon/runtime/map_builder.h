@@ -46,6 +46,11 @@ class CaptureRig {
   virtual std::optional<double> meter(const std::stop_token& stop) = 0;
   // The newest live viewport frame; null before the first.
   virtual std::shared_ptr<const Frame> viewport_frame() = 0;
+  // A live viewport frame of the board auto-exposed for it; kUnsupported when the rig
+  // has none to give (the default).
+  virtual Result<Frame> board_frame(const std::stop_token& /*stop*/) {
+    return fail(ErrorCode::kUnsupported, "this rig takes no frame of the board");
+  }
 };
 
 struct MapBuilderOptions {

@@ -61,6 +61,9 @@ struct BuildInput {
   std::vector<FisheyeBracket> captures;         // C1 first, then C2
   std::shared_ptr<const Frame> viewport_frame;  // the newest live frame; null if none yet
   std::string trigger;                          // why: "startup", "interval", "light", "request", "config"
+  // Takes a live viewport frame of the board auto-exposed for it, for a calibration from
+  // the board (called only then, on the builder's thread); empty: the rig cannot.
+  std::function<Result<Frame>()> board_frame;
 };
 
 // Reports a build's progress: the current phase and the fraction of the whole in [0, 1].

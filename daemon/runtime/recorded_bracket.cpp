@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "pipeline/hdr_cfa.h"
 #include "pipeline/response_recovery.h"
 
 namespace omnilux {
@@ -18,17 +19,8 @@ constexpr double kExposureMismatchNote = 0.01;
 }  // namespace
 
 std::optional<CfaPattern> cfa_of(PixelFormat format) {
-  switch (format) {
-    case PixelFormat::kBayerRg8:
-    case PixelFormat::kBayerRg16: return CfaPattern::kRg;
-    case PixelFormat::kBayerGb8:
-    case PixelFormat::kBayerGb16: return CfaPattern::kGb;
-    case PixelFormat::kBayerGr8:
-    case PixelFormat::kBayerGr16: return CfaPattern::kGr;
-    case PixelFormat::kBayerBg8:
-    case PixelFormat::kBayerBg16: return CfaPattern::kBg;
-    default: return std::nullopt;
-  }
+  if (!pixel_format_is_bayer(format)) return std::nullopt;
+  return parse_cfa_pattern(bayer_order(format));
 }
 
 Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, const std::string& where) {

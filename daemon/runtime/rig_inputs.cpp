@@ -1,5 +1,7 @@
 #include "daemon/runtime/rig_inputs.h"
 
+#include <cmath>
+
 #include "core/json_file.h"
 #include "daemon/runtime/frame_convert.h"
 #include "pipeline/radiance_map_io.h"
@@ -25,7 +27,30 @@ Result<RecordedIntrinsics> recorded_fisheye_intrinsics(const Recording& recordin
               recording.path_of(kManifestFile).string() + ": truth: no lens of fisheye camera '" + camera + "'");
 }
 
-Result<cv::Mat> recorded_calibration_frame(const Recording& recording, const std::string& camera) {
+Result<RecordedIntrinsics> fisheye_lens(const CameraOptions& fisheye) {
+  if (!fisheye.intrinsics_file.empty()) {
+    Result<nlohmann::json> json = read_json_file(fisheye.intrinsics_file);
+    if (!json.ok()) return json.error();
+    Result<FisheyeIntrinsics> k = fisheye_intrinsics_from_json(*json, fisheye.intrinsics_file);
+    if (!k.ok()) return k.error();
+    return RecordedIntrinsics{*k, fisheye.intrinsics_file};
+  }
+  if (fisheye.driver == DriverKind::kReplay) {
+    Result<Recording> recording = Recording::open(fisheye.device);
+    if (!recording.ok()) return recording.error();
+    Result<RecordedIntrinsics> k = recorded_fisheye_intrinsics(*recording, fisheye.name);
+    if (k.ok() || k.error().code != ErrorCode::kNotFound) return k;
+  }
+  if (fisheye.width <= 0 || fisheye.height <= 0) {
+    return fail(ErrorCode::kInvalidInput,
+                "cameras." + fisheye.name + ": give intrinsics_file, or width and height for an ideal lens");
+  }
+  constexpr double kIdealFovDeg = 180;
+  return RecordedIntrinsics{FisheyeIntrinsics::equidistant(fisheye.width, fisheye.height, kIdealFovDeg),
+                            "an ideal equidistant 180° lens"};
+}
+
+Result<BoardImage> recorded_calibration_frame(const Recording& recording, const std::string& camera) {
   const RecordingManifest& m = recording.manifest();
   const std::vector<std::size_t> frames = m.frames_of(camera, FrameRole::kCalibration);
   if (frames.empty()) {
@@ -35,7 +60,14 @@ Result<cv::Mat> recorded_calibration_frame(const Recording& recording, const std
   const RecordedFrame& f = m.frames[frames.front()];
   Result<cv::Mat> image = recording.load_image(f);
   if (!image.ok()) return image.error();
-  return to_bgr8(*image, f.pixel_format);
+  Result<cv::Mat> bgr = to_bgr8(*image, f.pixel_format);
+  if (!bgr.ok()) return bgr.error();
+  return BoardImage{std::move(*bgr), frame_exposure(f.exposure_us, f.gain)};
+}
+
+double frame_exposure(double exposure_us, double gain) {
+  if (!(exposure_us > 0) || !std::isfinite(exposure_us)) return 0;
+  return exposure_us * (gain > 0 && std::isfinite(gain) ? gain : 1.0);
 }
 
 }  // namespace omnilux

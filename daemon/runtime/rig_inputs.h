@@ -9,6 +9,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include "core/result.h"
+#include "drivers/camera_options.h"
 #include "drivers/recording.h"
 #include "pipeline/fisheye_camera.h"
 
@@ -23,8 +24,22 @@ struct RecordedIntrinsics {
 };
 Result<RecordedIntrinsics> recorded_fisheye_intrinsics(const Recording& recording, const std::string& camera);
 
-// The calibration frame of viewport camera `camera` as 8-bit B, G, R. kNotFound naming
-// the manifest when there is none.
-Result<cv::Mat> recorded_calibration_frame(const Recording& recording, const std::string& camera);
+// The lens of a fisheye camera of the config: its intrinsics_file, else (a replayed rig)
+// the lens the recording was made with, else an ideal equidistant 180° lens centred in
+// the configured frame. Fails naming the file or the field.
+Result<RecordedIntrinsics> fisheye_lens(const CameraOptions& fisheye);
+
+// The calibration frame of viewport camera `camera` as 8-bit B, G, R, with the exposure
+// it was recorded at (exposure_us × gain, µs; 0 when the recording does not say).
+// kNotFound naming the manifest when there is none.
+struct BoardImage {
+  cv::Mat bgr;
+  double exposure = 0;
+};
+Result<BoardImage> recorded_calibration_frame(const Recording& recording, const std::string& camera);
+
+// A frame's exposure × gain (µs), the factor its linear values scale with; 0 when the
+// frame does not say.
+double frame_exposure(double exposure_us, double gain);
 
 }  // namespace omnilux

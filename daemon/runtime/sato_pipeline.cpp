@@ -1,6 +1,7 @@
 #include "daemon/runtime/sato_pipeline.h"
 
 #include <chrono>
+#include <cmath>
 #include <optional>
 
 #include <opencv2/imgcodecs.hpp>
@@ -51,6 +52,11 @@ struct SatoParts {
   nlohmann::json calibration;  // the report, and where the calibration came from
   cv::Mat board_image;         // the viewport image of the board (photometric link), BGR8; may be empty
   cv::Mat table_image;         // the viewport frame the objects' undersides see the table in, BGR8; may be empty
+  // Exposure × gain (µs) of the board image and of the live frames the layers' scale is
+  // for: a board metered apart from the live stream scales by their ratio. 0: not known
+  // (taken as equal).
+  double board_exposure = 0;
+  double live_exposure = 0;
   std::shared_ptr<const RadianceMap> map;
   MapDebugImages debug;        // empty images for a loaded state
   cv::Mat calibration_overlay;  // empty unless calibrated from the board in this process
@@ -119,6 +125,10 @@ class SatoState final : public MapState {
 };
 
 class Cancelled {};
+
+// The factor from a frame at exposure `from` to one at `to` (exposure × gain); 1 when
+// either is not known.
+double exposure_ratio(double to, double from) { return to > 0 && from > 0 ? to / from : 1.0; }
 
 class SatoPipeline final : public MapPipeline {
  public:
@@ -199,6 +209,8 @@ class SatoPipeline final : public MapPipeline {
                                                             parts.viewport.intrinsics.height));
       }
       parts.summary = read_summary(dir / kSummaryFile);
+      parts.board_exposure = json_number(parts.summary, "calibration", "board_exposure_us");
+      parts.live_exposure = json_number(parts.summary, "layers", "live_exposure_us");
       parts.object_names = parts.summary.value("objects", std::vector<std::string>{});
       parts.summary.erase("objects");
       auto state = std::make_shared<const SatoState>(std::move(parts), response_);
@@ -266,6 +278,11 @@ class SatoPipeline final : public MapPipeline {
     // 4. The photometric link from the board, then the layers (the objects' undersides
     // see the table in the live frame, through the link).
     t = Clock::now();
+    if (input.viewport_frame) {
+      parts.live_exposure = frame_exposure(input.viewport_frame->exposure_us, input.viewport_frame->gain);
+    } else if (previous != nullptr) {
+      parts.live_exposure = previous->parts().live_exposure;
+    }
     link_photometry(parts, previous);
     stage_ms["photometric_link"] = ms_since(t);
     if (input.viewport_frame) parts.table_image = viewport_bgr(*input.viewport_frame);
@@ -290,6 +307,36 @@ class SatoPipeline final : public MapPipeline {
     return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
   }
 
+  // The board for the photometric link (and the calibration): the recording's
+  // calibration frame on a replayed rig, else a live frame auto-exposed for the board,
+  // else the newest live frame. Sets the image and its exposure; returns where it is from.
+  std::string take_board_image(SatoParts& parts, const BuildInput& input) const {
+    if (viewport_.driver == DriverKind::kReplay) {
+      const Recording recording = Recording::open(viewport_.device).value();
+      BoardImage board = recorded_calibration_frame(recording, viewport_.name).value();
+      parts.board_image = std::move(board.bgr);
+      parts.board_exposure = board.exposure;
+      return recording.path_of(kManifestFile).string() + " (calibration frame)";
+    }
+    if (input.board_frame) {
+      Result<Frame> frame = input.board_frame();
+      if (frame.ok()) {
+        parts.board_image = viewport_bgr(*frame);
+        parts.board_exposure = frame_exposure(frame->exposure_us, frame->gain);
+        return "the live viewport frame " + std::to_string(frame->sequence) + " (auto-exposed for the board)";
+      }
+      if (frame.error().code == ErrorCode::kCancelled) throw Cancelled();
+      module_logger("daemon")->warn("{}; taking the newest live frame for the board", frame.error().message);
+    }
+    if (input.viewport_frame) {
+      parts.board_image = viewport_bgr(*input.viewport_frame);
+      parts.board_exposure = frame_exposure(input.viewport_frame->exposure_us, input.viewport_frame->gain);
+      return "the live viewport frame " + std::to_string(input.viewport_frame->sequence);
+    }
+    throw Error(ErrorCode::kRuntime,
+                "cameras." + viewport_.name + ": no viewport frame yet to calibrate from, and no intrinsics_file");
+  }
+
   void calibrate(SatoParts& parts, const BuildInput& input, const SatoState* previous) const {
     if (!viewport_.intrinsics_file.empty()) {
       TsaiCamera camera = load_tsai_camera(viewport_.intrinsics_file).value();
@@ -300,9 +347,11 @@ class SatoPipeline final : public MapPipeline {
       parts.calibration = {{"source", viewport_.intrinsics_file}};
       if (previous != nullptr && !previous->parts().board_image.empty()) {
         parts.board_image = previous->parts().board_image;
-      } else if (input.viewport_frame) {
-        parts.board_image = viewport_bgr(*input.viewport_frame);
+        parts.board_exposure = previous->parts().board_exposure;
+      } else {
+        parts.calibration["board"] = take_board_image(parts, input);
       }
+      parts.calibration["board_exposure_us"] = parts.board_exposure;
       return;
     }
     // Neither the camera nor the board moves: the calibration in use holds.
@@ -310,22 +359,12 @@ class SatoPipeline final : public MapPipeline {
       parts.viewport = previous->parts().viewport;
       parts.calibration = previous->parts().calibration;
       parts.board_image = previous->parts().board_image;
+      parts.board_exposure = previous->parts().board_exposure;
       return;
     }
     // The board lies on the table: in the recording's calibration frame when the rig is
     // replayed, else in the live frame at start-up.
-    std::string source;
-    if (viewport_.driver == DriverKind::kReplay) {
-      const Recording recording = Recording::open(viewport_.device).value();
-      parts.board_image = recorded_calibration_frame(recording, viewport_.name).value();
-      source = recording.path_of(kManifestFile).string() + " (calibration frame)";
-    } else if (input.viewport_frame) {
-      parts.board_image = viewport_bgr(*input.viewport_frame);
-      source = "the live viewport frame " + std::to_string(input.viewport_frame->sequence);
-    } else {
-      throw Error(ErrorCode::kRuntime, "cameras." + viewport_.name +
-                                           ": no viewport frame yet to calibrate from, and no intrinsics_file");
-    }
+    const std::string source = take_board_image(parts, input);
     const cv::Mat& image = parts.board_image;
     TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(1, 1, 1, 1, image.cols, image.rows);
     initial.cx = 0.5 * (image.cols - 1);
@@ -346,6 +385,7 @@ class SatoPipeline final : public MapPipeline {
     parts.viewport = *result.calibration.camera;
     parts.calibration = calibration_report_to_json(r);
     parts.calibration["source"] = source;
+    parts.calibration["board_exposure_us"] = parts.board_exposure;
     parts.calibration_overlay = draw_calibration_overlay(image, result, config_.board);
     module_logger("daemon")->info("calibrated the viewport from {}: {} dots, RMS {:.3f} px, {}", source,
                                   r.point_count, r.rms_px, std::string(verdict_name(r.verdict)));
@@ -355,10 +395,16 @@ class SatoPipeline final : public MapPipeline {
     report(progress, "render", from, stop);
     // The scale of the layers in use: set by link_photometry, or the state's.
     const std::array<float, 3> scale = parts.layers.photometric_scale;
-    const cv::Mat& table_frame = parts.table_image.empty() ? parts.board_image : parts.table_image;
+    const bool live_table = !parts.table_image.empty();
+    const cv::Mat& table_frame = live_table ? parts.table_image : parts.board_image;
     std::optional<TablePatch> table;
     if (!table_frame.empty()) {
-      table = table_patch_from_frame(table_frame, response_, scale, parts.viewport, config_.render.table_extent_m);
+      // The board's frame is at its own exposure: the scale for it is the live one's
+      // over their ratio.
+      std::array<float, 3> frame_scale = scale;
+      const double ratio = live_table ? 1.0 : exposure_ratio(parts.live_exposure, parts.board_exposure);
+      for (float& c : frame_scale) c = static_cast<float>(c / ratio);
+      table = table_patch_from_frame(table_frame, response_, frame_scale, parts.viewport, config_.render.table_extent_m);
     }
     ViewportRender rendered = render_viewport(*parts.map, parts.viewport, objects_, config_.render, table, stop);
     parts.layers = std::move(rendered.layers);
@@ -371,6 +417,7 @@ class SatoPipeline final : public MapPipeline {
                                {"method", rendered.choice.summary},
                                {"budget_met", rendered.choice.met},
                                {"photometric_scale", scale},
+                               {"live_exposure_us", parts.live_exposure},
                                {"table", table ? "the viewport's frame" : "none"}};
     report(progress, "render", from + 0.9 * (1 - from), stop);
   }
@@ -386,7 +433,15 @@ class SatoPipeline final : public MapPipeline {
                                          map_board_irradiance(*parts.map, half));
     }
     if (link.ok()) {
+      // Linear values scale with exposure × gain: the link read on a board metered apart
+      // holds for the live frames by their ratio.
+      const double ratio = exposure_ratio(parts.live_exposure, parts.board_exposure);
+      for (float& c : link->scale) c = static_cast<float>(c * ratio);
       parts.layers.photometric_scale = link->scale;
+      if (ratio != 1) {
+        module_logger("daemon")->info("photometric link: the board at {:g} us, the live frames at {:g} us: scale x {:.4g}",
+                                      parts.board_exposure, parts.live_exposure, ratio);
+      }
     } else if (previous != nullptr) {
       module_logger("daemon")->warn("photometric link: {}; keeping the last scale", link.error().message);
       parts.layers.photometric_scale = previous->parts().layers.photometric_scale;
@@ -411,42 +466,25 @@ class SatoPipeline final : public MapPipeline {
     if (progress) progress(phase, fraction);
   }
 
+  // summary[section][key] when it is a finite non-negative number, else 0 (not known).
+  static double json_number(const nlohmann::json& summary, const char* section, const char* key) {
+    if (!summary.contains(section) || !summary[section].is_object()) return 0;
+    const nlohmann::json& v = summary[section].value(key, nlohmann::json());
+    return v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0 ? v.get<double>() : 0;
+  }
+
   static nlohmann::json read_summary(const fs::path& path) {
     nlohmann::json json = read_json_file(path).value();
     if (!json.is_object()) throw Error(ErrorCode::kInvalidInput, path.string() + ": not a JSON object");
     return json;
   }
 
-  // The fisheye lens: the camera's intrinsics_file, else (replayed rig) the lens the
-  // recording was made with, else an ideal equidistant 180° lens centred in the frame.
+  // The fisheye lens (rig_inputs.h).
   Status pick_lens() {
-    if (!fisheye_.intrinsics_file.empty()) {
-      Result<nlohmann::json> json = read_json_file(fisheye_.intrinsics_file);
-      if (!json.ok()) return json.error();
-      Result<FisheyeIntrinsics> k = fisheye_intrinsics_from_json(*json, fisheye_.intrinsics_file);
-      if (!k.ok()) return k.error();
-      intrinsics_ = *k;
-      lens_source_ = fisheye_.intrinsics_file;
-      return {};
-    }
-    if (fisheye_.driver == DriverKind::kReplay) {
-      Result<Recording> recording = Recording::open(fisheye_.device);
-      if (!recording.ok()) return recording.error();
-      Result<RecordedIntrinsics> k = recorded_fisheye_intrinsics(*recording, fisheye_.name);
-      if (k.ok()) {
-        intrinsics_ = k->intrinsics;
-        lens_source_ = k->source;
-        return {};
-      }
-      if (k.error().code != ErrorCode::kNotFound) return k.error();
-    }
-    if (fisheye_.width <= 0 || fisheye_.height <= 0) {
-      return fail(ErrorCode::kInvalidInput, "cameras." + fisheye_.name +
-                                                ": give intrinsics_file, or width and height for an ideal lens");
-    }
-    constexpr double kIdealFovDeg = 180;
-    intrinsics_ = FisheyeIntrinsics::equidistant(fisheye_.width, fisheye_.height, kIdealFovDeg);
-    lens_source_ = "an ideal equidistant 180° lens";
+    Result<RecordedIntrinsics> lens = fisheye_lens(fisheye_);
+    if (!lens.ok()) return lens.error();
+    intrinsics_ = lens->intrinsics;
+    lens_source_ = lens->source;
     return {};
   }
 

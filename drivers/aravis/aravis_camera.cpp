@@ -128,6 +128,7 @@ struct CameraFacts {
   bool gain_db = false;
   bool frame_rate = false;
   bool exposure_chunk = false;
+  double exposure_min_us = 0, exposure_max_us = 0;  // ExposureTime's bounds; 0: unreadable
 };
 
 CameraFacts query_facts(ArvCamera* camera) {
@@ -141,6 +142,9 @@ CameraFacts query_facts(ArvCamera* camera) {
   f.exposure_chunk = arv_camera_are_chunks_available(camera, e.out()) && !e &&
                      arv_camera_is_feature_available(camera, "ChunkExposureTime", e.out()) && !e;
   f.gain_db = f.gain && gain_in_db(camera);
+  double lo = 0, hi = 0;
+  arv_camera_get_exposure_time_bounds(camera, &lo, &hi, e.out());
+  if (!e && lo >= 0 && hi > lo && std::isfinite(hi)) f.exposure_min_us = std::max(lo, 1e-3), f.exposure_max_us = hi;
   return f;
 }
 
@@ -213,6 +217,8 @@ class AravisCamera final : public Camera {
     c.exposure_metadata = triggered_ || facts_.exposure_chunk;
     c.exposure_latency_frames = c.exposure_metadata ? 0 : aravis_.exposure_latency_frames;
     c.gain_control = facts_.gain;
+    c.min_exposure_us = facts_.exposure_min_us;
+    c.max_exposure_us = facts_.exposure_max_us;
     return c;
   }
 

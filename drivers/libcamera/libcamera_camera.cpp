@@ -141,6 +141,10 @@ class LibcameraCamera final : public Camera {
     c.exposure_latency_frames = 0;
     c.exposure_match_rel = kLineRoundingRel;
     c.gain_control = gain_range_.has_value();
+    if (exposure_range_ && exposure_range_->second > 0) {
+      c.min_exposure_us = std::max<std::int32_t>(exposure_range_->first, 1);
+      c.max_exposure_us = exposure_range_->second;
+    }
     return c;
   }
 

@@ -191,6 +191,10 @@ class V4l2Camera final : public Camera {
     c.exposure_metadata = true;  // tagged here from the timestamps, see the header
     c.exposure_latency_frames = 0;
     c.gain_control = gain_scalable(gain_);
+    if (exposure_.present && exposure_.maximum > 0) {
+      c.min_exposure_us = std::max<std::int32_t>(exposure_.minimum, 1) * kExposureUnitUs;
+      c.max_exposure_us = exposure_.maximum * kExposureUnitUs;
+    }
     return c;
   }
 

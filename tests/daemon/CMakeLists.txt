@@ -1,5 +1,6 @@
 omnilux_test(omnilux_daemon_tests
   SOURCES
+    bracket_capture_test.cpp
     calibrate_cli_test.cpp
     cameras_command_test.cpp
     cli_test.cpp

@@ -34,8 +34,8 @@ TEST(Cli, CheckConfigOfABrokenCopyExitsTwoNamingFileLineAndKey) {
     std::ofstream out(broken);
     std::string line;
     while (std::getline(in, line)) {
-      if (line.rfind("exposures_us", 0) == 0) line = "exposures_us = [4000.0, 1000.0]";
       out << line << '\n';
+      if (line == "role = \"fisheye\"") out << "exposures_us = [4000.0, 1000.0]\n";
     }
   }
   const CliRun r = run({"check-config", broken.string()});

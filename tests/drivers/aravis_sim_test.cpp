@@ -47,17 +47,19 @@ TEST(AravisSim, BracketThroughTheGigEVisionFakeMergesToTheSimsTrueRadiance) {
   }
 
   const HdrErrorStats e = sim.merge_error(*frames);
-  // The lab's bracket spans its range: lamps may clip in the shortest frame, deep shadow
-  // may stay black in the longest; the rest of the image circle is measured.
+  // The lab's bracket (planned, as the daemon plans it) spans its range: lamps may clip in
+  // the shortest frame, deep shadow may stay black in the longest; the rest of the image
+  // circle is measured.
   constexpr double kMinMeasuredFraction = 0.9;
   EXPECT_GE(e.measured_fraction, kMinMeasuredFraction);
   // A code z carries ±0.5 of rounding, which through the S-curve's gamma of 2.2 is about
   // ±1.1 / z of the signal: under 1 % above code 110, where the merge weight peaks and
-  // most pixels have a frame. The worst 1 % are dim pixels at the rim of the image circle
-  // (the lens falloff is strongest there) whose best frame holds codes down to about 20:
-  // ±6 %. A frame tagged with its neighbour's exposure would be off by 300 %.
+  // most pixels have a frame. The worst 1 % are the dim pixels the plan lets stay below
+  // code 20 in its longest frame (hdr.plan_dark_outliers, 1 %), at the rim of the image
+  // circle where the lens falloff is strongest, down to about code 10: ±11 %. A frame
+  // tagged with its neighbour's exposure would be off by 300 %.
   constexpr double kMedianRelTol = 0.01;
-  constexpr double kP99RelTol = 0.06;
+  constexpr double kP99RelTol = 0.12;
   EXPECT_LT(e.median, kMedianRelTol);
   EXPECT_LT(e.p99, kP99RelTol);
   std::printf("HDR through Aravis against the truth: relative error median %.4f, p99 %.4f, max %.4f over %zu "

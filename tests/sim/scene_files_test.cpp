@@ -125,7 +125,7 @@ TEST(SceneFiles, EverySceneRendersAtASmallSize) {
     check(rig.viewport_radiance(true), "calibration");
     for (const std::string& tag : rig.position_tags()) {
       check(rig.fisheye_radiance(tag), "fisheye " + tag);
-      const cv::Mat frame = rig.fisheye_frame(tag, 0, {scene.fisheye.exposures_us.front(), scene.fisheye.gain});
+      const cv::Mat frame = rig.fisheye_frame(tag, 0, {scene.fisheye.min_exposure_us, scene.fisheye.gain});
       EXPECT_EQ(frame.cols, scene.fisheye.width) << f.stem();
     }
   }

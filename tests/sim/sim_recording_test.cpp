@@ -14,6 +14,7 @@
 
 #include "core/exr_io.h"
 #include "drivers/recording.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_recording.h"
 #include "sim/sensor.h"
 #include "sim/sim_rig.h"
@@ -73,10 +74,13 @@ TEST(SimRecording, ReadsBackWithEveryFrameAndTruthFile) {
   EXPECT_EQ(m.frames_of("viewport", FrameRole::kCalibration).size(), 1u);
   EXPECT_EQ(m.frames_of("viewport", FrameRole::kViewport).size(), 2u);
   for (const char* tag : {"C1", "C2"}) {
+    // The lab lists no bracket: each position has the one the daemon plans.
+    const SimBracket planned = sim_fisheye_bracket(rig, tag);
+    EXPECT_TRUE(planned.planned);
     const auto bracket = m.frames_of("fisheye", FrameRole::kBracket, tag);
-    ASSERT_EQ(bracket.size(), rig.options().fisheye.exposures_us.size()) << tag;
+    ASSERT_EQ(bracket.size(), planned.exposures_us.size()) << tag;
     for (std::size_t k = 0; k < bracket.size(); ++k) {
-      EXPECT_EQ(m.frames[bracket[k]].exposure_us, rig.options().fisheye.exposures_us[k]);
+      EXPECT_EQ(m.frames[bracket[k]].exposure_us, planned.exposures_us[k]);
     }
   }
   std::set<std::string> truth;
@@ -142,7 +146,8 @@ TEST(SimRecording, NoiseIsCentredOnTheTrueSignalAndAsLargeAsTheModelSays) {
   const SimRig rig(tiny_lab());
   const std::string tag = "C1";
   const FisheyeSimOptions& f = rig.options().fisheye;
-  const double exposure = f.exposures_us[2];
+  const std::vector<double> bracket = sim_fisheye_bracket(rig, tag).exposures_us;
+  const double exposure = bracket[bracket.size() / 2];
   SensorOptions quiet = f.sensor;
   quiet.noise = false;
   const cv::Mat& radiance = rig.fisheye_radiance(tag);

@@ -1,0 +1,75 @@
+#include "sim/sim_bracket.h"
+
+#include <numbers>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/auto_exposure.h"
+#include "pipeline/hdr_cfa.h"
+#include "pipeline/hdr_options.h"
+#include "pipeline/map_options.h"
+
+namespace omnilux {
+
+SimBracket sim_fisheye_bracket(const SimRig& rig, const std::string& tag) {
+  const FisheyeSimOptions& f = rig.options().fisheye;
+  SimBracket out;
+  const FisheyeCamera& camera = rig.fisheye_camera(tag);
+  if (!f.exposures_us.empty()) {
+    out.exposures_us = f.exposures_us;
+    return out;
+  }
+  BracketPlanning planning;
+  planning.limits = {f.min_exposure_us, f.max_exposure_us, ExposureLimits{}.max_frames};
+  planning.roi = camera.field_mask(MapOptions{}.theta_max_deg * std::numbers::pi / 180.0);
+  std::uint64_t index = kSimMeteringNoiseIndex;
+  const MeterFn meter = [&](double exposure_us) {
+    // As the merge takes the frames: B, G, R.
+    cv::Mat frame = rig.fisheye_frame(tag, index++, {exposure_us, f.gain}, f.pixel_format);
+    if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(frame, frame, cv::COLOR_RGB2BGR);
+    return MeteringFrame{frame, exposure_us};
+  };
+  if (pixel_format_is_bayer(f.pixel_format)) {
+    planning.hdr.cfa = parse_cfa_pattern(bayer_order(f.pixel_format)).value_or(CfaPattern::kNone);
+  }
+  const MeteredPlan metered = plan_bracket_for(meter, planning);
+  out.planned = true;
+  out.plan = metered.plan;
+  out.exposures_us = metered.plan.exposures_us;
+  out.metered_us = metered.metered_us;
+  return out;
+}
+
+SimCalibrationExposure sim_calibration_exposure(const SimRig& rig) {
+  const ViewportSimOptions& v = rig.options().viewport;
+  SimCalibrationExposure out;
+  if (v.calibration_exposure_us > 0) {
+    out.exposure_us = v.calibration_exposure_us;
+    return out;
+  }
+  std::uint64_t index = kSimMeteringNoiseIndex;
+  const MeterFn meter = [&](double exposure_us) {
+    return MeteringFrame{rig.viewport_frame(index++, {exposure_us, v.gain}, true, PixelFormat::kBgr8), exposure_us};
+  };
+  // The daemon's viewport response: sRGB, 8 bits.
+  const ResponseCurve curve = ResponseCurve::srgb(SensorLevels{}, 3);
+  const AutoExposure ae = auto_expose(meter, v.exposure_us, curve, {v.min_exposure_us, v.max_exposure_us, 1});
+  out.exposure_us = ae.exposure_us;
+  out.metered = true;
+  out.tried_us = ae.tried_us;
+  out.limited = ae.limited;
+  return out;
+}
+
+std::vector<BracketFrame> sim_bracket_frames(const SimRig& rig, const std::string& tag) {
+  const double gain = rig.options().fisheye.gain;
+  const std::vector<double> exposures = sim_fisheye_bracket(rig, tag).exposures_us;
+  std::vector<BracketFrame> frames;
+  for (std::size_t k = 0; k < exposures.size(); ++k) {
+    frames.push_back({rig.fisheye_frame(tag, k, {exposures[k], gain}, PixelFormat::kBgr8), exposures[k],
+                      tag + "/" + std::to_string(k)});
+  }
+  return frames;
+}
+
+}  // namespace omnilux
