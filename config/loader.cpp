@@ -217,6 +217,10 @@ const Schema<MapOptions>& map_schema() {
               {"flat_field", FalloffModel::kFlatField}},
              "Fisheye lens falloff compensation.");
     s.value(&MapOptions::flat_field_file, "flat_field_file", "Measured flat-field image (falloff = \"flat_field\").");
+    s.choice(&MapOptions::falloff_fit, "falloff_fit",
+             {{"auto", FalloffFit::kAuto}, {"off", FalloffFit::kOff}, {"always", FalloffFit::kAlways}},
+             "A correction of the falloff model fitted from FEV1 against FEV2 over the mesh (exp of a polynomial "
+             "in θ²): applied when the falloff check fails (auto), never (off) or always.");
     s.value(&MapOptions::theta_max_deg, "theta_max_deg", "Fisheye pixels beyond this angle off the axis are masked.");
     s.value(&MapOptions::ground_height_m, "ground_height_m", "Height of the floor below the table top (z = 0), metres.");
     s.value(&MapOptions::rebuild_interval_s, "rebuild_interval_s", "Periodic rebuild interval; 0: no periodic rebuild.");

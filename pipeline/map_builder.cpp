@@ -2,8 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
-#include <future>
 #include <cmath>
+#include <cstdio>
+#include <future>
 #include <numbers>
 #include <set>
 #include <string>
@@ -13,6 +14,8 @@
 #include "pipeline/hdr_merge.h"
 #include "pipeline/mesh.h"
 #include "pipeline/radiance_texture.h"
+
+#include <opencv2/core/utility.hpp>
 
 namespace omnilux {
 namespace {
@@ -111,6 +114,26 @@ bool mask_non_finite(MaskedImage& c) {
   return any;
 }
 
+// Whether a falloff check (radiance_map.h) finds the lens otherwise than the model.
+bool falloff_mismatch(double slope, double sigma) {
+  return sigma > 0 && std::abs(slope) > kFalloffSlopeSigmas * sigma && std::abs(slope) > kFalloffSlopeWarn;
+}
+bool falloff_mismatch(const MapBuildStats& stats) { return falloff_mismatch(stats.falloff_slope, stats.falloff_slope_sigma); }
+
+// Divides a compensated image by the fitted falloff at each pixel's angle.
+void apply_falloff_correction(const FalloffCorrection& correction, const cv::Mat& theta, MaskedImage& image) {
+  cv::parallel_for_(cv::Range(0, image.image.rows), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y) {
+      const float* t = theta.ptr<float>(y);
+      const uchar* m = image.mask.ptr<uchar>(y);
+      auto* px = image.image.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < image.image.cols; ++x) {
+        if (m[x]) px[x] /= static_cast<float>(correction.factor(t[x]));
+      }
+    }
+  });
+}
+
 // Runs f(0) on a second thread and f(1) on this one; rethrows the first failure.
 template <class F>
 void on_two_threads(F f) {
@@ -130,6 +153,7 @@ void on_two_threads(F f) {
 struct RadianceMapBuilder::LensTables {
   FalloffTable falloff;
   cv::Mat search_mask;  // feature_search_mask(falloff.mask())
+  cv::Mat theta;        // CV_32F, each pixel's angle off the axis (a fitted falloff's argument)
 };
 
 int RadianceMapBuilder::tables_built() const {
@@ -149,7 +173,7 @@ std::shared_ptr<const RadianceMapBuilder::LensTables> RadianceMapBuilder::tables
   }
   FalloffTable table(falloff_, camera, theta_max_rad);
   cv::Mat search = feature_search_mask(table.mask());
-  auto made = std::make_shared<const LensTables>(LensTables{std::move(table), std::move(search)});
+  auto made = std::make_shared<const LensTables>(LensTables{std::move(table), std::move(search), camera.theta_map()});
   if (tables_.size() == kMaxLensTables) tables_.erase(tables_.begin());
   tables_.push_back(made);
   ++tables_built_;
@@ -207,7 +231,31 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
   const auto [clipped2, clipped_fraction2] = clipped_pixels(fev2, c2.mask);
   stats.clipped_fraction_fev1 = clipped_fraction1;
   stats.clipped_fraction_fev2 = clipped_fraction2;
-  texture_and_confidence(c2.image, c2.mask, map, clipped1, clipped2);
+  std::vector<FalloffSample> falloff_samples;
+  texture_and_confidence(c2.image, c2.mask, map, clipped1, clipped2, &falloff_samples);
+  if (options.falloff_fit == FalloffFit::kAlways || (options.falloff_fit == FalloffFit::kAuto && falloff_mismatch(stats))) {
+    const double slope = stats.falloff_slope, sigma = stats.falloff_slope_sigma;
+    FalloffCorrection correction = fit_falloff_correction(falloff_samples);
+    if (!correction.empty()) {
+      on_two_threads([&](int k) { apply_falloff_correction(correction, tables[k]->theta, compensated[k]); });
+      texture_and_confidence(c2.image, c2.mask, map, clipped1, clipped2);
+      map.falloff_correction = std::move(correction);
+      // The stats keep the model's check; the corrected one is the residual.
+      stats.falloff_residual_slope = stats.falloff_slope;
+      stats.falloff_residual_sigma = stats.falloff_slope_sigma;
+      stats.falloff_slope = slope;
+      stats.falloff_slope_sigma = sigma;
+      char text[500];
+      std::snprintf(text, sizeof text,
+                    "the lens falls off otherwise than map.falloff says (FEV1 against FEV2: %+.3f ± %.3f per rad² of "
+                    "θ1² − θ2²): a correction fitted over %d mesh samples, %.2f at 80° off the axis, is applied "
+                    "(%+.3f ± %.3f left); a measured flat field (map.falloff = \"flat_field\") does better (or the "
+                    "merge's response is not the camera's: a curved one taken as linear also does this)",
+                    slope, sigma, map.falloff_correction.samples, map.falloff_correction.factor(kCheckThetaRad),
+                    stats.falloff_residual_slope, stats.falloff_residual_sigma);
+      stats.warnings.push_back({map_warning::kFalloffFitted, text});
+    }
+  }
   timer.lap("texture");
 
   if (stats.points < kFewPoints) {
@@ -222,16 +270,18 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
                                   "baseline, at the horizon, or hidden from FEV2): the map lights from their "
                                   "direction as if from far away"});
   }
-  if (stats.falloff_slope_sigma > 0 && std::abs(stats.falloff_slope) > kFalloffSlopeSigmas * stats.falloff_slope_sigma &&
-      std::abs(stats.falloff_slope) > kFalloffSlopeWarn) {
-    char text[300];
+  // What is left of the mismatch: after the correction when one was applied.
+  const bool corrected = !map.falloff_correction.empty();
+  if (corrected ? falloff_mismatch(stats.falloff_residual_slope, stats.falloff_residual_sigma) : falloff_mismatch(stats)) {
+    const double slope = corrected ? stats.falloff_residual_slope : stats.falloff_slope;
+    const double sigma = corrected ? stats.falloff_residual_sigma : stats.falloff_slope_sigma;
+    char text[400];
     std::snprintf(text, sizeof text,
-                  "FEV1 and FEV2 disagree with the angle off the axis (%+.3f per rad² of θ1² − θ2², ± %.3f): the "
+                  "FEV1 and FEV2 disagree with the angle off the axis (%+.3f per rad² of θ1² − θ2², ± %.3f%s): the "
                   "lens falls off %s than the falloff model (map.falloff) says, the map %.0f %% too %s at 80° (or the "
                   "merge's response is not the camera's: a curved one taken as linear also does this)",
-                  stats.falloff_slope, stats.falloff_slope_sigma, stats.falloff_slope < 0 ? "more" : "less",
-                  100 * std::abs(std::expm1(stats.falloff_slope * kCheckThetaRad * kCheckThetaRad)),
-                  stats.falloff_slope < 0 ? "dark" : "bright");
+                  slope, sigma, corrected ? ", after the fitted correction" : "", slope < 0 ? "more" : "less",
+                  100 * std::abs(std::expm1(slope * kCheckThetaRad * kCheckThetaRad)), slope < 0 ? "dark" : "bright");
     stats.warnings.push_back({map_warning::kFalloffMismatch, text});
   }
   for (const auto& [tag, fraction] : {std::pair{"FEV1", clipped_fraction1}, std::pair{"FEV2", clipped_fraction2}}) {

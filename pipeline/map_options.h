@@ -14,6 +14,14 @@ enum class FalloffModel {
   kFlatField,  // divide by a measured flat-field image (flat_field_file)
 };
 
+// A correction of the falloff model fitted from FEV1 against FEV2 over the mesh
+// (radiance_texture.h): when to fit and apply it.
+enum class FalloffFit {
+  kAuto,    // when the falloff check finds the lens otherwise than the model
+  kOff,     // never: the check only warns
+  kAlways,  // on every build (a lens known to be off the model)
+};
+
 struct MapOptions {
   int feature_count = 800;             // Tomasi–Kanade corners per fisheye image
   double feature_quality = 0.01;       // goodFeaturesToTrack quality level
@@ -22,6 +30,7 @@ struct MapOptions {
   double min_parallax_deg = 1.0;       // below this, a match is too close to parallel rays
   FalloffModel falloff = FalloffModel::kSato1999;
   std::string flat_field_file;         // falloff = "flat_field" only
+  FalloffFit falloff_fit = FalloffFit::kAuto;
   double theta_max_deg = 88.0;         // mask fisheye pixels beyond this angle off the axis
   double ground_height_m = -0.72;      // floor below the table top (z = 0)
   double rebuild_interval_s = 0;       // periodic rebuild; 0: only on start, light change or request

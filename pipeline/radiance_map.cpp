@@ -8,6 +8,16 @@
 
 namespace omnilux {
 
+double FalloffCorrection::factor(double theta) const {
+  const double t2 = theta * theta;
+  double power = 1, log_factor = 0;
+  for (double a : log_coefficients) {
+    power *= t2;
+    log_factor += a * power;
+  }
+  return std::exp(log_factor);
+}
+
 bool MapBuildStats::warned(const std::string& name) const {
   return std::any_of(warnings.begin(), warnings.end(), [&](const MapWarning& w) { return w.name == name; });
 }

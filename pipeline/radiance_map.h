@@ -49,6 +49,7 @@ inline constexpr const char* kBoundaryOpen = "boundary_open";                // 
 inline constexpr const char* kUntriangulatedBlobs = "untriangulated_blobs";  // lamps lit as if from far away
 inline constexpr const char* kFalloffMismatch = "falloff_mismatch";          // the lens falls off otherwise
 inline constexpr const char* kClipped = "clipped";                           // saturated in every frame
+inline constexpr const char* kFalloffFitted = "falloff_fitted";              // the lens's falloff was fitted
 }  // namespace map_warning
 
 // What the build did, for logs, the map's JSON and the benchmark.
@@ -80,6 +81,10 @@ struct MapBuildStats {
   // stereo mesh (θ in radians off each camera's axis); 0 when the falloff model fits.
   double falloff_slope = 0;
   double falloff_slope_sigma = 0;  // its standard error; 0: not measured
+  // The same check after a fitted falloff correction (RadianceMap::falloff_correction)
+  // was applied: what the correction leaves. 0 without one.
+  double falloff_residual_slope = 0;
+  double falloff_residual_sigma = 0;
   std::vector<std::pair<std::string, double>> stage_ms;  // wall time per stage, in order
   std::vector<MapWarning> warnings;                      // degradations worth telling
 
@@ -87,6 +92,19 @@ struct MapBuildStats {
   bool warned(const std::string& name) const;
 
   bool operator==(const MapBuildStats&) const = default;
+};
+
+// The lens's falloff beyond the map's model (map.falloff), fitted from FEV1 against FEV2
+// over the mesh: the lens's response is the model's times exp(Σ a_k θ^{2k}), θ off the
+// axis in radians, 1 on the axis. Empty: none applied.
+struct FalloffCorrection {
+  std::vector<double> log_coefficients;  // a_1, a_2, ...
+  std::vector<double> sigma;             // their standard errors
+  int samples = 0;                       // mesh samples fitted
+
+  bool empty() const { return log_coefficients.empty(); }
+  double factor(double theta) const;  // exp(Σ a_k θ^{2k})
+  bool operator==(const FalloffCorrection&) const = default;
 };
 
 struct RadianceMap {
@@ -108,6 +126,8 @@ struct RadianceMap {
   std::optional<FisheyeCamera> fev2;
   cv::Mat fev1_radiance;  // CV_32FC3, B, G, R
   cv::Mat fev1_mask;      // CV_8UC1, 255 where fev1_radiance is valid
+  // Applied to both images before the texture (fev1_radiance is corrected).
+  FalloffCorrection falloff_correction;
 
   MapBuildStats stats;
 

@@ -174,6 +174,8 @@ MapBuildStats stats_from_json(const json& j) {
   i("bright_blobs_untriangulated", s.bright_blobs_untriangulated);
   s.falloff_slope = j.value("falloff_slope", 0.0);
   s.falloff_slope_sigma = j.value("falloff_slope_sigma", 0.0);
+  s.falloff_residual_slope = j.value("falloff_residual_slope", 0.0);
+  s.falloff_residual_sigma = j.value("falloff_residual_sigma", 0.0);
   if (j.contains("stage_ms") && j["stage_ms"].is_object()) {
     for (const auto& [k, v] : j["stage_ms"].items()) s.stage_ms.emplace_back(k, v.get<double>());
   }
@@ -228,6 +230,8 @@ json stats_to_json(const MapBuildStats& s) {
           {"bright_blobs_untriangulated", s.bright_blobs_untriangulated},
           {"falloff_slope", s.falloff_slope},
           {"falloff_slope_sigma", s.falloff_slope_sigma},
+          {"falloff_residual_slope", s.falloff_residual_slope},
+          {"falloff_residual_sigma", s.falloff_residual_sigma},
           {"stage_ms", stages},
           {"warnings", warnings}};
 }
@@ -326,6 +330,13 @@ Status save_radiance_map(const fs::path& dir, const RadianceMap& map) {
             {"stats", stats_to_json(map.stats)}};
   if (map.fev1) j["fev1"] = fisheye_camera_to_json(*map.fev1);
   if (map.fev2) j["fev2"] = fisheye_camera_to_json(*map.fev2);
+  if (!map.falloff_correction.empty()) {
+    const FalloffCorrection& c = map.falloff_correction;
+    j["falloff_correction"] = {{"model", "exp(sum_k a_k theta^(2k)), theta off the axis in radians"},
+                               {"log_coefficients", c.log_coefficients},
+                               {"sigma", c.sigma},
+                               {"samples", c.samples}};
+  }
   const fs::path path = dir / kJsonFile;
   std::ofstream out(path);
   out << j.dump(2) << "\n";
@@ -351,6 +362,15 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
   try {
     map.ground_height_m = j.at("ground_height_m").get<double>();
     map.stats = stats_from_json(j.value("stats", json::object()));
+    if (j.contains("falloff_correction")) {
+      const json& c = j["falloff_correction"];
+      map.falloff_correction.log_coefficients = c.at("log_coefficients").get<std::vector<double>>();
+      map.falloff_correction.sigma = c.value("sigma", std::vector<double>{});
+      map.falloff_correction.samples = c.value("samples", 0);
+      for (double a : map.falloff_correction.log_coefficients) {
+        if (!std::isfinite(a)) throw Error(ErrorCode::kInvalidInput, "falloff_correction.log_coefficients: not finite");
+      }
+    }
   } catch (const json::exception& e) {
     return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
   } catch (const Error& e) {

@@ -38,43 +38,73 @@ constexpr std::size_t kFalloffMinSamples = 50;
 constexpr double kFalloffOutlierSigmas = 3;
 constexpr int kFalloffPasses = 3;
 
-// log(Y1 / Y2) = b + slope · (θ1² − θ2²) by least squares, outliers trimmed: an
-// intercept b takes a difference of exposure between the captures; the slope is what a
-// falloff model that does not fit the lens leaves (a lens falling off as exp(a θ²) beyond
-// the model gives slope a). Its standard error from the residuals' spread.
-void fit_falloff_slope(const std::vector<Eigen::Vector2d>& samples, MapBuildStats& stats) {
-  stats.falloff_slope = 0;
-  stats.falloff_slope_sigma = 0;
+// log(Y1 / Y2) = b + Σ_{k=1..degree} a_k (θ1^{2k} − θ2^{2k}) by least squares, outliers
+// trimmed: an intercept b takes a difference of exposure between the captures; the a_k
+// are what a falloff model that does not fit the lens leaves (a lens falling off as
+// exp(Σ a_k θ^{2k}) beyond the model gives them). Their standard errors from the
+// residuals' spread. Empty when fewer than kFalloffMinSamples samples remain.
+struct FalloffFit {
+  std::vector<double> a, sigma;
+  int samples = 0;
+};
+
+FalloffFit fit_falloff(const std::vector<FalloffSample>& samples, int degree) {
+  const int unknowns = degree + 1;
+  const auto row = [&](const FalloffSample& s) {
+    Eigen::VectorXd r(unknowns);
+    r[0] = 1;
+    const double t1 = s.theta1 * s.theta1, t2 = s.theta2 * s.theta2;
+    double p1 = 1, p2 = 1;
+    for (int k = 1; k <= degree; ++k) {
+      p1 *= t1, p2 *= t2;
+      r[k] = p1 - p2;
+    }
+    return r;
+  };
+  FalloffFit fit;
   std::vector<char> keep(samples.size(), 1);
   for (int pass = 0; pass < kFalloffPasses; ++pass) {
-    Eigen::Matrix2d ata = Eigen::Matrix2d::Zero();
-    Eigen::Vector2d atb = Eigen::Vector2d::Zero();
+    Eigen::MatrixXd ata = Eigen::MatrixXd::Zero(unknowns, unknowns);
+    Eigen::VectorXd atb = Eigen::VectorXd::Zero(unknowns);
     std::size_t n = 0;
     for (std::size_t i = 0; i < samples.size(); ++i) {
       if (!keep[i]) continue;
-      const Eigen::Vector2d a(1.0, samples[i].x());
-      ata += a * a.transpose();
-      atb += a * samples[i].y();
+      const Eigen::VectorXd r = row(samples[i]);
+      ata += r * r.transpose();
+      atb += r * samples[i].log_ratio;
       ++n;
     }
-    if (n < kFalloffMinSamples || !(std::abs(ata.determinant()) > 0)) return;
-    const Eigen::Matrix2d inverse = ata.inverse();
-    const Eigen::Vector2d line = inverse * atb;
+    if (n < kFalloffMinSamples) return {};
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(ata);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return {};
+    const Eigen::VectorXd x = ldlt.solve(atb);
+    const Eigen::MatrixXd inverse = ldlt.solve(Eigen::MatrixXd::Identity(unknowns, unknowns));
     std::vector<double> residuals(samples.size());
     std::vector<double> kept_abs;
     double sum_sq = 0;
     for (std::size_t i = 0; i < samples.size(); ++i) {
-      residuals[i] = samples[i].y() - line[0] - line[1] * samples[i].x();
+      residuals[i] = samples[i].log_ratio - row(samples[i]).dot(x);
       if (keep[i]) kept_abs.push_back(std::abs(residuals[i])), sum_sq += residuals[i] * residuals[i];
     }
-    stats.falloff_slope = line[1];
-    stats.falloff_slope_sigma = std::sqrt(sum_sq / static_cast<double>(n - 2) * inverse(1, 1));
+    const double variance = sum_sq / static_cast<double>(n - static_cast<std::size_t>(unknowns));
+    fit.a.assign(x.data() + 1, x.data() + unknowns);
+    fit.sigma.resize(static_cast<std::size_t>(degree));
+    for (int k = 1; k <= degree; ++k) fit.sigma[k - 1] = std::sqrt(variance * inverse(k, k));
+    fit.samples = static_cast<int>(n);
     std::nth_element(kept_abs.begin(), kept_abs.begin() + static_cast<std::ptrdiff_t>(kept_abs.size() / 2), kept_abs.end());
     const double robust_sigma = 1.4826 * kept_abs[kept_abs.size() / 2];
     for (std::size_t i = 0; i < samples.size(); ++i) {
       keep[i] = std::abs(residuals[i]) <= kFalloffOutlierSigmas * robust_sigma;
     }
   }
+  return fit;
+}
+
+// The falloff check: the degree-1 fit, its slope and standard error into the stats.
+void fit_falloff_slope(const std::vector<FalloffSample>& samples, MapBuildStats& stats) {
+  const FalloffFit fit = fit_falloff(samples, 1);
+  stats.falloff_slope = fit.a.empty() ? 0 : fit.a[0];
+  stats.falloff_slope_sigma = fit.sigma.empty() ? 0 : fit.sigma[0];
 }
 
 // Vertices FEV1 does not see: a band vertex (a wall below FEV1's horizon) takes the
@@ -139,7 +169,7 @@ void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
 }  // namespace
 
 void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map,
-                            const cv::Mat& clipped1, const cv::Mat& clipped2) {
+                            const cv::Mat& clipped1, const cv::Mat& clipped2, std::vector<FalloffSample>* samples) {
   map.vertex_radiance_rgb.assign(map.vertices.size(), Eigen::Vector3f::Zero());
   std::vector<char> seen(map.vertices.size(), 0);
   for (std::size_t i = 0; i < map.vertices.size(); ++i) {
@@ -163,7 +193,7 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
   floor = std::max(floor, kAbsoluteFloor);
 
   map.triangle_confidence.assign(map.triangles.size(), 0.0f);
-  std::vector<Eigen::Vector2d> falloff;  // (θ1² − θ2², log(Y1 / Y2)) per sample
+  std::vector<FalloffSample> falloff;
   double sum = 0;
   int measured = 0;
   for (std::size_t t = 0; t < map.triangles.size(); ++t) {
@@ -193,7 +223,7 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
         const double theta1 = px1 ? map.fev1->theta_of_pixel(*px1).value_or(kNone) : kNone;
         const double theta2 = map.fev2->theta_of_pixel(*px2).value_or(kNone);
         if (std::isfinite(theta1) && std::isfinite(theta2)) {
-          falloff.push_back({theta1 * theta1 - theta2 * theta2, std::log(y1 / y2)});
+          falloff.push_back({theta1, theta2, std::log(y1 / y2)});
         }
       }
     }
@@ -208,6 +238,16 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
   }
   map.stats.mean_confidence = measured > 0 ? sum / measured : 0;
   fit_falloff_slope(falloff, map.stats);
+  if (samples) *samples = std::move(falloff);
+}
+
+FalloffCorrection fit_falloff_correction(const std::vector<FalloffSample>& samples, int degree) {
+  const FalloffFit fit = fit_falloff(samples, degree);
+  FalloffCorrection c;
+  c.log_coefficients = fit.a;
+  c.sigma = fit.sigma;
+  c.samples = fit.samples;
+  return c;
 }
 
 }  // namespace omnilux

@@ -8,6 +8,8 @@
 // farther off its axis (stats.falloff_slope).
 #pragma once
 
+#include <vector>
+
 #include <opencv2/core.hpp>
 
 #include "pipeline/fisheye_camera.h"
@@ -32,7 +34,21 @@ inline constexpr double kFillBrightFactor = 4.0;
 // `clipped1`, `clipped2` (CV_8UC1, non-zero: saturated in every frame; empty: none):
 // where either view is clipped the two agree for want of a measurement, not because
 // the radiance is right, and the sample counts as no agreement.
+// One sample of the falloff check: a mesh point's angles off FEV1's and FEV2's axes
+// (radians) and the log of its luminance ratio between the two compensated views.
+struct FalloffSample {
+  double theta1 = 0, theta2 = 0, log_ratio = 0;
+};
+
+// `samples` (optional) receives the falloff check's samples.
 void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_mask, RadianceMap& map,
-                            const cv::Mat& clipped1 = cv::Mat(), const cv::Mat& clipped2 = cv::Mat());
+                            const cv::Mat& clipped1 = cv::Mat(), const cv::Mat& clipped2 = cv::Mat(),
+                            std::vector<FalloffSample>* samples = nullptr);
+
+// The lens's falloff beyond the model from the falloff check's samples:
+// log(Y1 / Y2) = b + Σ_{k=1..degree} a_k (θ1^{2k} − θ2^{2k}), least squares with outliers
+// trimmed. Empty when too few samples are usable.
+inline constexpr int kFalloffFitDegree = 2;
+FalloffCorrection fit_falloff_correction(const std::vector<FalloffSample>& samples, int degree = kFalloffFitDegree);
 
 }  // namespace omnilux

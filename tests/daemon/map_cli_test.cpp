@@ -147,11 +147,13 @@ TEST(MapCli, RecoversACurvedResponseByDefaultAndTheFalloffCheckCatchesALinearMer
   const CliRun recovered = run({"map", "--recording", rec.string(), "--out", (dir.path() / "a").string(), "--fov-deg", fov});
   ASSERT_EQ(recovered.status, 0) << recovered.err << recovered.out;
   EXPECT_NE(recovered.out.find("response recovered"), std::string::npos) << recovered.out;
-  EXPECT_EQ(recovered.out.find("disagree with the angle"), std::string::npos) << recovered.out;
+  EXPECT_EQ(recovered.out.find("falloff_"), std::string::npos) << recovered.out;
   const CliRun linear = run({"map", "--recording", rec.string(), "--out", (dir.path() / "b").string(), "--fov-deg", fov,
                              "--response", "linear"});
   ASSERT_EQ(linear.status, 0) << linear.err << linear.out;
-  EXPECT_NE(linear.out.find("disagree with the angle"), std::string::npos) << linear.out;
+  // Caught as a lens that falls off otherwise, and corrected as one (the message says
+  // what else it may be).
+  EXPECT_NE(linear.out.find("(falloff_fitted)"), std::string::npos) << linear.out;
 }
 
 TEST(MapCli, IntrinsicsFileWinsOverTheDefaultLens) {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include <opencv2/imgproc.hpp>
 
@@ -273,11 +274,37 @@ TEST(MapBuilder, TheFalloffCheckMeasuresALensTheModelDoesNotFit) {
     }
     return out;
   };
-  const RadianceMap lens = build_radiance_map({vignetted(hdr1, rig.cam1), rig.cam1},
-                                              {vignetted(hdr2, rig.cam2), rig.cam2}, MapOptions{}, falloff);
+  MapOptions check_only;
+  check_only.falloff_fit = FalloffFit::kOff;
+  const cv::Mat lens1 = vignetted(hdr1, rig.cam1), lens2 = vignetted(hdr2, rig.cam2);
+  const RadianceMap lens = build_radiance_map({lens1, rig.cam1}, {lens2, rig.cam2}, check_only, falloff);
   ASSERT_GT(lens.stats.falloff_slope_sigma, 0);
   EXPECT_NEAR(lens.stats.falloff_slope, kExtraFalloff, kSlopeSigmas * lens.stats.falloff_slope_sigma + kSlopeBias);
   EXPECT_TRUE(falloff_warned(lens));
+  EXPECT_TRUE(lens.falloff_correction.empty());
+
+  // By default the mismatch is fitted and corrected: the lens's exp(a θ²) is found, what
+  // is left passes the check, and the map's radiance is that of the lens that fits.
+  const RadianceMap corrected = build_radiance_map({lens1, rig.cam1}, {lens2, rig.cam2}, MapOptions{}, falloff);
+  ASSERT_FALSE(corrected.falloff_correction.empty());
+  EXPECT_TRUE(corrected.stats.warned(map_warning::kFalloffFitted));
+  EXPECT_FALSE(falloff_warned(corrected));
+  EXPECT_EQ(corrected.stats.falloff_slope, lens.stats.falloff_slope) << "the model's check is kept";
+  EXPECT_LT(std::abs(corrected.stats.falloff_residual_slope),
+            kSlopeSigmas * corrected.stats.falloff_residual_sigma + kSlopeBias);
+  // The fitted factor against the lens's own, up to where the room's mesh reaches.
+  constexpr double kFactorRelTol = 0.05;  // the fit's noise over a few hundred mesh samples
+  for (double deg : {30.0, 60.0, 75.0}) {
+    const double theta = deg * std::numbers::pi / 180;
+    EXPECT_NEAR(corrected.falloff_correction.factor(theta) / std::exp(kExtraFalloff * theta * theta), 1, kFactorRelTol)
+        << deg << "°";
+  }
+  const double scale = cv::mean(fits.fev1_radiance, fits.fev1_mask)[1] / cv::mean(corrected.fev1_radiance, fits.fev1_mask)[1];
+  EXPECT_NEAR(scale, 1, kFactorRelTol) << "the corrected radiance is the fitting lens's";
+  // Never applied when asked not to, always when asked to.
+  MapOptions always;
+  always.falloff_fit = FalloffFit::kAlways;
+  EXPECT_FALSE(build_radiance_map({hdr1, rig.cam1}, {hdr2, rig.cam2}, always, falloff).falloff_correction.empty());
 }
 
 TEST(MapBuilder, ZeroBaselineGivesParallelRaysAndNoPoints) {

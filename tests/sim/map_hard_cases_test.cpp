@@ -69,7 +69,8 @@ TEST(MapHardCases, EverySceneGivesAFiniteConsistentMap) {
     }
     // The falloff check tells the vignetted lens from the others, which the map's
     // falloff model fits.
-    const bool falloff_warned = map.stats.warned(map_warning::kFalloffMismatch);
+    const bool falloff_warned =
+        map.stats.warned(map_warning::kFalloffMismatch) || map.stats.warned(map_warning::kFalloffFitted);
     EXPECT_EQ(falloff_warned, f.stem() == "vignetted_lens") << map.stats.falloff_slope << " +- "
                                                             << map.stats.falloff_slope_sigma;
   }
