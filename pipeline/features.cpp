@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include <opencv2/imgproc.hpp>
 
@@ -37,6 +38,28 @@ constexpr int kPatchHalf = kPatchSide / 2;
 constexpr int kStripClearancePx = kCornerBlockSize;
 // A patch whose log-luminance varies less than this (norm over the patch) is flat.
 constexpr double kFlatPatchNorm = 1e-6;
+// A bright blob's surroundings: the median over kBackgroundCells² cells of
+// kBackgroundCellPx² pixels (5 × 8 px: a strip lamp's width and more), and at least
+// this many times the image's median.
+constexpr int kBackgroundCellPx = 8;
+constexpr int kBackgroundCells = 5;
+constexpr double kBrightBlobMinOverMedian = 3.0;
+// A polygon corner from its sides (corners_from_sides): contour points from
+// kSideSkipPx (the corner's rounding by the pixel grid) to kSideFitPx from the vertex,
+// at least kSideMinPoints of them on each side, sides at least kSideMinSine apart.
+constexpr int kSideSkipPx = 2;
+constexpr int kSideFitPx = 16;
+constexpr int kSideMinPoints = 4;
+constexpr double kSideMinSine = 0.2;
+// Bright blobs are looked for in the mask eroded by this much (the rim's partly lit
+// pixels), and their outline's corners kept this far inside that.
+constexpr int kBlobMaskMarginPx = 1;
+constexpr int kBlobEdgeClearancePx = 3;
+// Per-pixel noise of the log-luminance above which corners are looked for on a smoothed
+// copy (1 %: a merged bracket of a lit room, 0.5 % to 1 %, stays as it is), and the
+// widest smoothing.
+constexpr double kCornerLogNoise = 0.01;
+constexpr double kMaxCornerBlurPx = 2.0;
 
 cv::Mat luminance(const cv::Mat& radiance) {
   if (radiance.channels() == 1) return radiance;
@@ -113,6 +136,99 @@ void describe(const cv::Mat& log_y, Feature& f) {
   for (float& v : f.patch) v = norm > kFlatPatchNorm ? static_cast<float>(v / norm) : 0.0f;
 }
 
+// The noise of a log-luminance image, per pixel: from the median absolute difference of
+// horizontal neighbours inside `mask` (texture and edges are few against smooth
+// surfaces, and the median ignores them), as a standard deviation.
+double log_noise(const cv::Mat& log_y, const cv::Mat& mask) {
+  std::vector<float> d;
+  d.reserve(static_cast<std::size_t>(log_y.total()));
+  for (int r = 0; r < log_y.rows; ++r) {
+    const auto* v = log_y.ptr<float>(r);
+    const auto* m = mask.ptr<uchar>(r);
+    for (int c = 0; c + 1 < log_y.cols; ++c) {
+      if (m[c] && m[c + 1]) d.push_back(std::abs(v[c + 1] - v[c]));
+    }
+  }
+  if (d.empty()) return 0;
+  const auto mid = d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2);
+  std::nth_element(d.begin(), mid, d.end());
+  // MAD of a difference of two independent samples: σ·√2·0.6745.
+  return *mid / (std::sqrt(2.0) * 0.6745);
+}
+
+// A noisy image (a dim room at the camera's longest exposure) makes corners of its
+// noise, which then crowd out the room's and match nothing: it is smoothed until its
+// noise is kCornerLogNoise (a Gaussian of σ px lowers white noise by 2√π σ), at most
+// kMaxCornerBlurPx. A clean image is left as it is.
+cv::Mat denoised_for_corners(cv::Mat log_y, const cv::Mat& mask) {
+  const double noise = log_noise(log_y, mask);
+  if (!(noise > kCornerLogNoise)) return log_y;
+  const double sigma = std::min(kMaxCornerBlurPx, noise / (kCornerLogNoise * 2 * std::sqrt(std::numbers::pi)));
+  cv::GaussianBlur(log_y, log_y, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+  return log_y;
+}
+
+// The outline's corners where its sides meet: each side near a vertex of the simplified
+// polygon fitted by a line through the contour's pixels (those between kSideSkipPx and
+// kSideFitPx from the vertex, up to half the side), the two lines intersected. The
+// polygon's own vertices sit on the contour up to the simplification's tolerance, a few
+// pixels off on a long blob (a wall lamp at the horizon), further than the subpixel
+// refinement reaches; a vertex whose sides are too short or too parallel keeps its place.
+std::vector<cv::Point2f> corners_from_sides(const std::vector<cv::Point>& contour, const std::vector<cv::Point>& polygon) {
+  const auto n = static_cast<int>(contour.size());
+  std::vector<int> at;  // each vertex's index in the contour
+  for (const cv::Point& v : polygon) {
+    at.push_back(static_cast<int>(std::find(contour.begin(), contour.end(), v) - contour.begin()));
+  }
+  // A line through the contour points i0 .. i1 (inclusive, forwards, wrapping).
+  const auto fit = [&](int i0, int count, cv::Vec4f& line) {
+    if (count < kSideMinPoints) return false;
+    std::vector<cv::Point2f> points;
+    for (int k = 0; k < count; ++k) points.emplace_back(contour[static_cast<std::size_t>((i0 + k) % n)]);
+    cv::fitLine(points, line, cv::DIST_L2, 0, 0.01, 0.01);
+    return true;
+  };
+  std::vector<cv::Point2f> corners(polygon.begin(), polygon.end());
+  const auto m = static_cast<int>(polygon.size());
+  for (int v = 0; v < m; ++v) {
+    const int prev = at[(v + m - 1) % m], here = at[v], next = at[(v + 1) % m];
+    if (prev >= n || here >= n || next >= n) continue;
+    const int before = (here - prev + n) % n, after = (next - here + n) % n;  // side lengths in contour points
+    const int reach_before = std::min(kSideFitPx, before / 2), reach_after = std::min(kSideFitPx, after / 2);
+    cv::Vec4f a, b;
+    if (!fit((here - reach_before + n) % n, reach_before - kSideSkipPx, a)) continue;
+    if (!fit((here + kSideSkipPx) % n, reach_after - kSideSkipPx, b)) continue;
+    // p = pa + s·da = pb + t·db
+    const double dax = a[0], day = a[1], dbx = b[0], dby = b[1];
+    const double det = dax * (-dby) - day * (-dbx);
+    if (std::abs(det) < kSideMinSine) continue;  // nearly parallel sides: no corner to meet at
+    const double rx = b[2] - a[2], ry = b[3] - a[3];
+    const double t_a = (rx * (-dby) - ry * (-dbx)) / det;
+    const cv::Point2f meet(static_cast<float>(a[2] + t_a * dax), static_cast<float>(a[3] + t_a * day));
+    // The sides' meeting point is near the vertex, or the fit went astray.
+    if (cv::norm(meet - corners[static_cast<std::size_t>(v)]) <= kSideFitPx) corners[static_cast<std::size_t>(v)] = meet;
+  }
+  return corners;
+}
+
+// Per pixel, the luminance above which it is part of a bright blob: kBrightBlobContrast
+// times its surroundings (the median over a neighbourhood kBackgroundCellPx² cells wide,
+// on a reduced image) or the image's median, whichever is less, and at least
+// kBrightBlobMinOverMedian times the image's median. Against the image's median alone, a
+// daylit window that lights the room makes its lamps too dim to count.
+cv::Mat bright_threshold(const cv::Mat& y, float median) {
+  cv::Mat small;
+  cv::resize(y, small, cv::Size(std::max(1, y.cols / kBackgroundCellPx), std::max(1, y.rows / kBackgroundCellPx)), 0, 0,
+             cv::INTER_AREA);
+  cv::Mat background;
+  cv::medianBlur(small, background, kBackgroundCells);
+  cv::resize(background, background, y.size(), 0, 0, cv::INTER_LINEAR);
+  cv::min(background, median, background);
+  cv::Mat threshold = background * kBrightBlobContrast;
+  cv::max(threshold, median * kBrightBlobMinOverMedian, threshold);
+  return threshold;
+}
+
 }  // namespace
 
 float patch_ncc(const Feature& a, const Feature& b) {
@@ -147,7 +263,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
   }
   const cv::Mat y = luminance(radiance);
   const float median = median_of(y, mask);
-  const cv::Mat log_y = log_of_luminance(y, mask, median);
+  const cv::Mat log_y = denoised_for_corners(log_of_luminance(y, mask, median), search_mask.empty() ? mask : search_mask);
   const cv::Mat inner = search_mask.empty() ? feature_search_mask(mask) : search_mask;
   const cv::TermCriteria subpix(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, kSubPixIterations, kSubPixEpsilonPx);
   const cv::Size subpix_window(kSubPixHalfWindow, kSubPixHalfWindow);
@@ -160,7 +276,14 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
   cv::Mat strips(radiance.size(), CV_8U, cv::Scalar(0));
   // Bright blobs: connected regions well above the median luminance.
   if (median > 0) {
-    cv::Mat bright = (y > median * kBrightBlobContrast) & inner;
+    // Closer to the rim than corners: a lamp low on a wall is seen 85° or more off the
+    // axis. Its outline's corners within kBlobEdgeClearancePx of the field's edge are where
+    // the field cuts it, not its own.
+    cv::Mat blob_field, clear_of_edge;
+    cv::erode(mask, blob_field, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * kBlobMaskMarginPx + 1, 2 * kBlobMaskMarginPx + 1}));
+    const int clear = kBlobMaskMarginPx + kBlobEdgeClearancePx;
+    cv::erode(mask, clear_of_edge, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * clear + 1, 2 * clear + 1}));
+    cv::Mat bright = (y > bright_threshold(y, median)) & blob_field;
     cv::Mat labels, stats, centroids;
     const int n = cv::connectedComponentsWithStats(bright, labels, stats, centroids, 8, CV_32S);
     std::vector<std::vector<cv::Point>> contours;
@@ -191,7 +314,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
       const int label = labels.at<int>(contour.front());
       const cv::Rect box(stats.at<int>(label, cv::CC_STAT_LEFT), stats.at<int>(label, cv::CC_STAT_TOP),
                          stats.at<int>(label, cv::CC_STAT_WIDTH), stats.at<int>(label, cv::CC_STAT_HEIGHT));
-      const StripCorners strip = strip_lamp_corners(y, labels, inner, label, box, contour);
+      const StripCorners strip = strip_lamp_corners(y, labels, blob_field, label, box, contour);
       if (strip.strip) {
         for (const auto& c : strip.corners) {
           Feature f{c, FeatureKind::kBlobCorner, label};
@@ -204,13 +327,16 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
       std::vector<cv::Point> polygon;
       cv::approxPolyDP(contour, polygon, kBlobPolygonEpsilonRel * cv::arcLength(contour, true), true);
       if (polygon.size() < 3 || static_cast<int>(polygon.size()) > kBlobMaxCorners) continue;
-      std::vector<cv::Point2f> corners(polygon.begin(), polygon.end());
+      std::vector<cv::Point2f> corners = corners_from_sides(contour, polygon);
       // Refined on the linear luminance: a pixel straddling the outline averages the
       // radiance, so the linear edge is symmetric about the true one while the log's
       // steepest step leans into the dark side by a share of a pixel that depends on
       // where the edge falls, different in the two views.
       cv::cornerSubPix(y, corners, subpix_window, {-1, -1}, subpix);
-      for (const auto& c : corners) {
+      for (std::size_t k = 0; k < corners.size(); ++k) {
+        // A vertex of the outline where the field cuts it is none of the lamp's.
+        if (!clear_of_edge.at<uchar>(polygon[k])) continue;
+        const cv::Point2f& c = corners[k];
         Feature f{{c.x, c.y}, FeatureKind::kBlobCorner, label};
         describe(log_y, f);
         features.push_back(f);

@@ -38,8 +38,10 @@ struct Feature {
 // Normalised cross-correlation of two features' patches, in [-1, 1]; 0 if either is flat.
 float patch_ncc(const Feature& a, const Feature& b);
 
-// A blob is "bright" when its luminance exceeds this many times the median of the
-// image: lamps and daylit windows are one to three orders of magnitude above the walls.
+// A blob is "bright" when its luminance exceeds this many times its surroundings (or
+// the image's median, whichever is less): lamps and daylit windows are one to three
+// orders of magnitude above the walls, and lamps still several times the walls a daylit
+// window lights.
 inline constexpr double kBrightBlobContrast = 10.0;
 
 // Where features are looked for within `mask` (CV_8UC1): the mask eroded so that the

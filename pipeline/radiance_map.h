@@ -60,10 +60,12 @@ struct MapBuildStats {
   int blob_points_fev2 = 0;
   int candidate_pairs = 0;        // FEV1–FEV2 pairs within the angular tolerance
   int matched_unique = 0;         // FEV1 features with a single candidate (shared: the most alike's)
+  int matched_by_depth_prior = 0;    // lamp features the surface around them decided
   int matched_by_nearest_pixel = 0;  // ambiguities the paper's rule decided
   int matched_by_mutual_best = 0;    // ... that mutual best match decided after it
   int matched_by_radiance = 0;       // ... that radiance similarity decided last
   int rejected_ambiguous = 0;     // ambiguities no rule could decide
+  int rejected_other_lamp = 0;    // lamp features matched into another lamp than the rest of theirs
   int rejected_parallel = 0;      // |v1 × v2|² too small, or parallax below the minimum
   int rejected_behind = 0;        // closest approach behind a camera (t <= 0 or s <= 0)
   int points = 0;                 // triangulated points in the mesh

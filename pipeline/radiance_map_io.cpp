@@ -155,10 +155,12 @@ MapBuildStats stats_from_json(const json& j) {
   i("blob_points_fev2", s.blob_points_fev2);
   i("candidate_pairs", s.candidate_pairs);
   i("matched_unique", s.matched_unique);
+  i("matched_by_depth_prior", s.matched_by_depth_prior);
   i("matched_by_nearest_pixel", s.matched_by_nearest_pixel);
   i("matched_by_mutual_best", s.matched_by_mutual_best);
   i("matched_by_radiance", s.matched_by_radiance);
   i("rejected_ambiguous", s.rejected_ambiguous);
+  i("rejected_other_lamp", s.rejected_other_lamp);
   i("rejected_parallel", s.rejected_parallel);
   i("rejected_behind", s.rejected_behind);
   i("points", s.points);
@@ -211,10 +213,12 @@ json stats_to_json(const MapBuildStats& s) {
           {"blob_points_fev2", s.blob_points_fev2},
           {"candidate_pairs", s.candidate_pairs},
           {"matched_unique", s.matched_unique},
+          {"matched_by_depth_prior", s.matched_by_depth_prior},
           {"matched_by_nearest_pixel", s.matched_by_nearest_pixel},
           {"matched_by_mutual_best", s.matched_by_mutual_best},
           {"matched_by_radiance", s.matched_by_radiance},
           {"rejected_ambiguous", s.rejected_ambiguous},
+          {"rejected_other_lamp", s.rejected_other_lamp},
           {"rejected_parallel", s.rejected_parallel},
           {"rejected_behind", s.rejected_behind},
           {"points", s.points},

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <numbers>
 #include <optional>
 
@@ -57,6 +58,39 @@ std::optional<std::size_t> decisive_min(const std::vector<Candidate>& c, Score s
   }
   if (b1 <= kDecisiveRatio * b2) return best;
   return std::nullopt;
+}
+
+}  // namespace
+
+namespace {
+
+// The surface around a lamp feature: plain corners matched within kDepthPriorRadiusRel
+// of the image's width of it in FEV1, at least kDepthPriorMinPoints of them; their
+// median range from C1. A lamp's candidate further than kDepthPriorMaxLog (in log range)
+// from it is not on that surface.
+constexpr double kDepthPriorRadiusRel = 0.08;
+constexpr std::size_t kDepthPriorMinPoints = 3;
+constexpr double kDepthPriorMaxLog = 0.2231435513142098;  // log(1.25)
+
+// The angle between two rays that meet at `ca`.
+double parallax_of(const Ray& r1, const Ray& r2, const ClosestApproach& ca) {
+  return std::atan2(std::sqrt(ca.sin2), r1.direction.dot(r2.direction));
+}
+
+// Only matches that triangulate (parallax at least `min_parallax`) count.
+template <class Choices>
+std::optional<double> surface_range(const std::vector<Feature>& f1, const Choices& choice, const Eigen::Vector2d& at,
+                                    double radius, const std::vector<std::optional<Ray>>& rays1,
+                                    const std::vector<std::optional<Ray>>& rays2, double min_parallax) {
+  std::vector<double> ranges;
+  for (std::size_t i = 0; i < f1.size(); ++i) {
+    if (f1[i].blob >= 0 || !choice[i] || choice[i]->c.ca.parallel) continue;
+    if (parallax_of(*rays1[i], *rays2[choice[i]->c.j], choice[i]->c.ca) < min_parallax) continue;
+    if ((f1[i].pixel - at).norm() <= radius) ranges.push_back(choice[i]->c.ca.t);
+  }
+  if (ranges.size() < kDepthPriorMinPoints) return std::nullopt;
+  std::nth_element(ranges.begin(), ranges.begin() + static_cast<std::ptrdiff_t>(ranges.size() / 2), ranges.end());
+  return ranges[ranges.size() / 2];
 }
 
 }  // namespace
@@ -133,6 +167,9 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
         if (residual > tol) continue;
       }
       if (patch_ncc(f1[i], f2[j]) < kMinPatchNcc) continue;
+      // A lamp is in the room, never at infinity: a pair of its rays too close to
+      // parallel is another lamp's image that the baseline happens to shift onto it.
+      if (f1[i].blob >= 0 && parallax_of(*rays1[i], *rays2[j], ca) < min_parallax) continue;
       cand1[i].push_back({static_cast<int>(j), residual, ca});
     }
   }
@@ -157,11 +194,32 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
     MatchRule rule;
   };
   std::vector<std::optional<Choice>> choice(f1.size());
+  // Plain corners first: a lamp's features then look at the depth they give around it.
+  std::vector<std::size_t> order;
   for (std::size_t i = 0; i < f1.size(); ++i) {
+    if (f1[i].blob < 0) order.push_back(i);
+  }
+  const std::size_t plain = order.size();
+  for (std::size_t i = 0; i < f1.size(); ++i) {
+    if (f1[i].blob >= 0) order.push_back(i);
+  }
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const std::size_t i = order[k];
     const auto& c = cand1[i];
     if (c.empty()) {
       if (behind1[i]) ++stats.rejected_behind;
       continue;
+    }
+    if (k >= plain && c.size() > 1) {
+      if (const auto prior = surface_range(f1, choice, f1[i].pixel, kDepthPriorRadiusRel * cam1.intrinsics().width,
+                                                rays1, rays2, min_parallax)) {
+        if (auto best = decisive_min(c, [&](const Candidate& x) { return std::abs(std::log(x.ca.t / *prior)); })) {
+          if (std::abs(std::log(c[*best].ca.t / *prior)) <= kDepthPriorMaxLog) {
+            choice[i] = Choice{c[*best], MatchRule::kDepthPrior};
+            continue;
+          }
+        }
+      }
     }
     // The only candidate is the choice; when another feature chose the same FEV2
     // feature, the most alike of them keeps it below. (A strip lamp's row runs along the
@@ -206,6 +264,20 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
     if (o < 0 || owner_score(i) < owner_score(static_cast<std::size_t>(o))) o = static_cast<int>(i);
   }
 
+  // One FEV1 lamp, one FEV2 lamp: the one most of its matched features chose.
+  std::map<int, std::map<int, int>> votes;  // FEV1 blob -> FEV2 blob -> features
+  for (std::size_t i = 0; i < f1.size(); ++i) {
+    if (choice[i] && f1[i].blob >= 0 && owner[choice[i]->c.j] == static_cast<int>(i)) {
+      ++votes[f1[i].blob][f2[choice[i]->c.j].blob];
+    }
+  }
+  std::map<int, int> lamp_of;  // FEV1 blob -> its FEV2 blob
+  for (const auto& [blob, counts] : votes) {
+    lamp_of[blob] = std::max_element(counts.begin(), counts.end(), [](const auto& a, const auto& b) {
+                      return a.second < b.second || (a.second == b.second && a.first > b.first);
+                    })->first;
+  }
+
   std::vector<StereoPoint> points;
   for (std::size_t i = 0; i < f1.size(); ++i) {
     if (!choice[i]) continue;
@@ -213,16 +285,21 @@ std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& f1, c
       ++stats.rejected_ambiguous;
       continue;
     }
+    if (f1[i].blob >= 0 && lamp_of[f1[i].blob] != f2[choice[i]->c.j].blob) {
+      ++stats.rejected_other_lamp;
+      continue;
+    }
     const Candidate& c = choice[i]->c;
     const Ray& r1 = *rays1[i];
     const Ray& r2 = *rays2[c.j];
-    const double parallax = std::atan2(std::sqrt(c.ca.sin2), r1.direction.dot(r2.direction));
+    const double parallax = parallax_of(r1, r2, c.ca);
     if (c.ca.parallel || parallax < min_parallax) {
       ++stats.rejected_parallel;
       continue;
     }
     switch (choice[i]->rule) {
       case MatchRule::kUnique: ++stats.matched_unique; break;
+      case MatchRule::kDepthPrior: ++stats.matched_by_depth_prior; break;
       case MatchRule::kNearestPixel: ++stats.matched_by_nearest_pixel; break;
       case MatchRule::kMutualBest: ++stats.matched_by_mutual_best; break;
       case MatchRule::kRadiance: ++stats.matched_by_radiance; break;

@@ -34,6 +34,7 @@ ClosestApproach closest_approach(const Ray& l1, const Ray& l2);
 // Which rule decided a match.
 enum class MatchRule {
   kUnique,        // the FEV1 feature's only candidate (shared: the most alike feature keeps it)
+  kDepthPrior,    // a lamp's feature: the candidate at the depth of the surface around it
   kNearestPixel,  // the paper's rule: the FEV2 feature nearest in pixel coordinates
   kMutualBest,    // each is the other's closest ray
   kRadiance,      // the most similar radiance
@@ -58,6 +59,14 @@ struct StereoPoint {
 // as rejected_parallel (the distant environment covers it). Fills the matching
 // counters of `stats`. Pairs of different kinds (a blob corner and a corner) or of
 // very different radiance never match. Deterministic.
+//
+// A lamp's features (blob corners and centroids) are matched after the others: lamps
+// hang on a ceiling or a wall, so among a lamp feature's candidates the one at the depth
+// the surface around it has (the matched plain corners near it in FEV1) wins when it is
+// decisive, before the pixel rule, which a row of identical lamps along the baseline
+// defeats (each corner meets every other lamp's corner on its epipolar plane). Then all
+// of one FEV1 lamp's features keep only the matches into the FEV2 lamp most of them
+// chose.
 std::vector<StereoPoint> match_and_triangulate(const std::vector<Feature>& features1, const FisheyeCamera& camera1,
                                                const std::vector<Feature>& features2, const FisheyeCamera& camera2,
                                                const MapOptions& options, MapBuildStats& stats);

@@ -162,10 +162,11 @@ class MapCommand : public Command {
                 ms_since(start));
     std::printf("features   %d / %d (blob points %d / %d)\n", s.features_fev1, s.features_fev2, s.blob_points_fev1,
                 s.blob_points_fev2);
-    std::printf("matches    %d candidates; decided: unique %d, nearest pixel %d, mutual best %d, radiance %d; "
-                "rejected: ambiguous %d, parallel %d, behind %d\n",
-                s.candidate_pairs, s.matched_unique, s.matched_by_nearest_pixel, s.matched_by_mutual_best,
-                s.matched_by_radiance, s.rejected_ambiguous, s.rejected_parallel, s.rejected_behind);
+    std::printf("matches    %d candidates; decided: unique %d, depth prior %d, nearest pixel %d, mutual best %d, "
+                "radiance %d; rejected: ambiguous %d, other lamp %d, parallel %d, behind %d\n",
+                s.candidate_pairs, s.matched_unique, s.matched_by_depth_prior, s.matched_by_nearest_pixel,
+                s.matched_by_mutual_best, s.matched_by_radiance, s.rejected_ambiguous, s.rejected_other_lamp,
+                s.rejected_parallel, s.rejected_behind);
     std::printf("mesh       %d points (%d spikes removed); triangles: %d stereo (%d dropped across occlusion edges), %d "
                 "band, %d ground\n",
                 s.points, s.spikes_removed, s.triangles_stereo, s.triangles_occlusion_edge, s.triangles_band,

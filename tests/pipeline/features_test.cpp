@@ -157,5 +157,63 @@ TEST(StripLamp, APanelLampIsNoStrip) {
   for (const auto& c : panel.corners) EXPECT_LT(nearest(corners, c), kPolygonCornerPx);
 }
 
+// A long, thin panel (a wall lamp seen far off the fisheye's axis, 100 × 10 px, tilted):
+// the outline's simplified polygon puts its corners pixels off; the corners where its
+// sides meet are subpixel.
+TEST(BlobCorners, ALongPanelsCornersAreWhereItsSidesMeet) {
+  // Wider than a strip (kStripMaxWidthPx): its outline's polygon gives the corners.
+  const Strip panel = render_strip({100.3, 100.6}, 60, 7, 0.17, 0.0, 200);
+  const std::vector<Feature> corners = of_kind(detect_features(panel.image, cv::Mat(), MapOptions{}), FeatureKind::kBlobCorner);
+  ASSERT_EQ(corners.size(), 4u);
+  constexpr double kSideCornerPx = 0.5;  // sides fitted through pixel centres, then refined on the linear image
+  for (const auto& c : panel.corners) EXPECT_LT(nearest(corners, c), kSideCornerPx);
+}
+
+// A lamp whose image the field's edge cuts (a lamp low on a wall, at the rim): its own
+// corners inside are found, the cut makes none.
+TEST(BlobCorners, ALampCutByTheFieldKeepsOnlyItsOwnCorners) {
+  const Strip panel = render_strip({100.3, 100.6}, 30, 12, 0.1, 0.0, 200);
+  cv::Mat mask(panel.image.size(), CV_8U, cv::Scalar(255));
+  // The field ends across the panel, well left of its right side.
+  mask.colRange(115, mask.cols).setTo(0);
+  const std::vector<Feature> corners = of_kind(detect_features(panel.image, mask, MapOptions{}), FeatureKind::kBlobCorner);
+  constexpr double kPolygonCornerPx = 0.5;
+  ASSERT_EQ(corners.size(), 2u);
+  for (const auto& f : corners) EXPECT_LT(f.pixel.x(), 110) << "a corner where the field cuts the lamp";
+  EXPECT_LT(nearest(corners, panel.corners[2]), kPolygonCornerPx);
+  EXPECT_LT(nearest(corners, panel.corners[3]), kPolygonCornerPx);
+}
+
+// A dim room's merge is noisy (8 % a pixel at the longest exposure the camera has):
+// corners are looked for on a smoothed copy, so that most of them are the room's.
+TEST(Corners, ANoisyImageGivesTheScenesCornersNotItsNoises) {
+  constexpr int kSize = 256, kCell = 32;
+  constexpr double kNoise = 0.08;
+  cv::Mat image(kSize, kSize, CV_32FC3);
+  cv::RNG rng(7);
+  for (int y = 0; y < kSize; ++y) {
+    for (int x = 0; x < kSize; ++x) {
+      const float level = ((x / kCell + y / kCell) % 2) ? 0.3f : 0.1f;  // a 3:1 checker of dim paint
+      image.at<cv::Vec3f>(y, x) = cv::Vec3f::all(level * static_cast<float>(1 + kNoise * rng.gaussian(1.0)));
+    }
+  }
+  MapOptions options;
+  options.feature_count = 200;
+  const std::vector<Feature> corners = of_kind(detect_features(image, cv::Mat(), options), FeatureKind::kCorner);
+  ASSERT_FALSE(corners.empty());
+  // The checker's inner corners are at multiples of the cell (minus the half pixel of
+  // the pixel grid's edge).
+  constexpr double kOnCornerPx = 1.5;
+  int on = 0;
+  for (const Feature& f : corners) {
+    const double dx = std::remainder(f.pixel.x() + 0.5, kCell), dy = std::remainder(f.pixel.y() + 0.5, kCell);
+    on += std::hypot(dx, dy) < kOnCornerPx;
+  }
+  // 7 × 7 inner corners in view; without the smoothing noise corners outnumber them.
+  constexpr double kMinShareOnCorners = 0.8;
+  EXPECT_GE(static_cast<double>(on) / corners.size(), kMinShareOnCorners) << on << " of " << corners.size();
+  EXPECT_GE(on, 40);
+}
+
 }  // namespace
 }  // namespace omnilux

@@ -9,8 +9,12 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
+#include <numbers>
 
 #include "config/scene_loader.h"
+#include "pipeline/features.h"
+#include "pipeline/lens_falloff.h"
 #include "pipeline/map_builder.h"
 #include "sim/sim_rig.h"
 
@@ -76,6 +80,74 @@ TEST(MapHardCases, EverySceneGivesAFiniteConsistentMap) {
   }
   // All scenes share the fisheye's lens model except where they change it.
   EXPECT_LT(builder.tables_built(), static_cast<int>(files.size()));
+}
+
+// The scene at the fisheye's full size (corners need its pixels) with the coarse bake,
+// and the ideal captures through the lens.
+struct FullRig {
+  explicit FullRig(const std::string& scene_name)
+      : rig([&] {
+          SceneOptions scene = load_scene(kScenes / (scene_name + ".toml")).value();
+          scene.lighting = {.bounces = 1, .emitter_samples = 2, .hemisphere_samples = 3, .table_hemisphere_samples = 3,
+                            .cell_m = 0.5, .table_cell_m = 0.2, .texel_m = 0.01};
+          return scene;
+        }()) {}
+  FisheyeCapture capture(const std::string& tag) const {
+    cv::Mat factor;
+    cv::merge(std::vector<cv::Mat>(3, rig.fisheye_factor(tag)), factor);
+    return FisheyeCapture{rig.fisheye_radiance(tag).mul(factor), rig.fisheye_camera(tag)};
+  }
+  SimRig rig;
+};
+
+// A lamp low on a wall is seen 84° to 87° off the axis, at the rim of the field: its
+// corners are found there, to a fraction of a pixel, in both views.
+TEST(MapHardCases, TheHorizonLampsCornersAreFoundAtTheRim) {
+  const FullRig full("horizon_lamp");
+  constexpr double kRimCornerPx = 0.6;  // the falloff's compensation makes the rim's pixels noisier
+  for (const std::string tag : {"C1", "C2"}) {
+    const FisheyeCamera& camera = full.rig.fisheye_camera(tag);
+    const MaskedImage c = FalloffTable(LensFalloff::sato1999(), camera, MapOptions{}.theta_max_deg * std::numbers::pi / 180)
+                              .compensate(full.capture(tag).hdr);
+    const std::vector<Feature> features = detect_features(c.image, c.mask, MapOptions{});
+    for (const EmitterTruth& e : full.rig.scene().emitters()) {
+      if (e.name != "horizon") continue;
+      for (const Eigen::Vector3d& corner : e.corners) {
+        const auto px = camera.project_world(corner);
+        ASSERT_TRUE(px);
+        double best = std::numeric_limits<double>::infinity();
+        for (const Feature& f : features) {
+          if (f.kind == FeatureKind::kBlobCorner) best = std::min(best, (f.pixel - *px).norm());
+        }
+        EXPECT_LT(best, kRimCornerPx) << tag << " corner at " << corner.transpose() << ", θ "
+                                      << *camera.theta_of_pixel(*px) * 180 / std::numbers::pi << "°";
+      }
+    }
+  }
+}
+
+// Seven identical panels in a row along the baseline, 0.5 m apart as C1 and C2 are: each
+// panel's image from C2 is the next one's from C1. Every corner still goes to its own
+// panel, at the depth of the ceiling around it.
+TEST(MapHardCases, ARowOfIdenticalLampsAlongTheBaselineIsMatchedLampByLamp) {
+  const FullRig full("lamp_row");
+  MapOptions options;
+  options.ground_height_m = full.rig.options().room.min_m[2];
+  const RadianceMap map = build_radiance_map(full.capture("C1"), full.capture("C2"), options, LensFalloff::sato1999());
+  const Eigen::Vector3d c1 = full.rig.fisheye_camera("C1").pose().position_m;
+  constexpr double kLampCornerRel = 0.01;  // the matrix's goal: 1 % of the corner's distance
+  int corners = 0;
+  for (const EmitterTruth& e : full.rig.scene().emitters()) {
+    if (e.kind != "lamp") continue;
+    for (const Eigen::Vector3d& corner : e.corners) {
+      double best = std::numeric_limits<double>::infinity();
+      for (const Eigen::Vector3d& v : map.vertices) best = std::min(best, (v - corner).norm());
+      EXPECT_LT(best / (corner - c1).norm(), kLampCornerRel) << e.name << " corner at " << corner.transpose();
+      ++corners;
+    }
+  }
+  EXPECT_EQ(corners, 28);
+  EXPECT_GT(map.stats.matched_by_depth_prior, 0);
 }
 
 }  // namespace
