@@ -18,6 +18,7 @@ omnilux_library(pipeline
     hdr_synthetic.cpp
     lens_falloff.cpp
     map_builder.cpp
+    map_lamps.cpp
     map_debug.cpp
     map_options.cpp
     map_synthetic.cpp

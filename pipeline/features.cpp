@@ -250,7 +250,8 @@ cv::Mat feature_search_mask(const cv::Mat& mask) {
 }
 
 std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mask_in, const MapOptions& options,
-                                     const cv::Mat& search_mask) {
+                                     const cv::Mat& search_mask, cv::Mat* blob_labels) {
+  if (blob_labels) *blob_labels = cv::Mat::zeros(radiance.size(), CV_32SC1);
   if (radiance.depth() != CV_32F || (radiance.channels() != 1 && radiance.channels() != 3)) {
     throw Error(ErrorCode::kInvalidArgument, "features: expected a CV_32FC1 or CV_32FC3 radiance image");
   }
@@ -286,6 +287,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
     cv::Mat bright = (y > bright_threshold(y, median)) & blob_field;
     cv::Mat labels, stats, centroids;
     const int n = cv::connectedComponentsWithStats(bright, labels, stats, centroids, 8, CV_32S);
+    if (blob_labels) *blob_labels = labels;
     std::vector<std::vector<cv::Point>> contours;
     cv::findContours(bright, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
     for (int label = 1; label < n; ++label) {

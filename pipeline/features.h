@@ -53,8 +53,10 @@ cv::Mat feature_search_mask(const cv::Mat& mask);
 // blob corner are dropped in its favour. `search_mask`: feature_search_mask(mask) when the
 // caller keeps it (a lens's mask is the same for every image); empty: computed here.
 // Deterministic. Throws omnilux::Error (kInvalidArgument) on a wrong image type.
+// `blob_labels` (optional) receives the bright blobs' labels per pixel (CV_32SC1, 0:
+// none), the Feature::blob of their features.
 std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mask, const MapOptions& options,
-                                     const cv::Mat& search_mask = {});
+                                     const cv::Mat& search_mask = {}, cv::Mat* blob_labels = nullptr);
 
 // Natural log of the luminance (Rec. 709 weights) plus a floor of a hundredth of the
 // median luminance, so that noise in the dark does not turn into strong log edges.

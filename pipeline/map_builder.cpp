@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "pipeline/hdr_merge.h"
+#include "pipeline/map_lamps.h"
 #include "pipeline/mesh.h"
 #include "pipeline/radiance_texture.h"
 
@@ -206,9 +207,10 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
   timer.lap("falloff");
 
   std::vector<Feature> features[2];
+  cv::Mat blob_labels1;
   on_two_threads([&](int k) {
     features[k] = detect_features(compensated[k].image, compensated[k].mask, options,
-                                  lens_mask[k] ? tables[k]->search_mask : cv::Mat());
+                                  lens_mask[k] ? tables[k]->search_mask : cv::Mat(), k == 0 ? &blob_labels1 : nullptr);
   });
   std::vector<Feature>& f1 = features[0];
   std::vector<Feature>& f2 = features[1];
@@ -223,6 +225,7 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
   count_untriangulated_blobs(f1, matches, stats);
 
   build_mesh(matches, f1, fev1.camera, options, map, stats);
+  add_lamps(f1, matches, blob_labels1, c1.image, c1.mask, map, stats);
   timer.lap("mesh");
 
   map.fev1_radiance = c1.image;
@@ -238,6 +241,12 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
     FalloffCorrection correction = fit_falloff_correction(falloff_samples);
     if (!correction.empty()) {
       on_two_threads([&](int k) { apply_falloff_correction(correction, tables[k]->theta, compensated[k]); });
+      for (MapLamp& lamp : map.lamps) {
+        // The radiance around it was read before the correction: at its angle, as the pixels were.
+        const auto px = fev1.camera.project_world(lamp.point);
+        const auto theta = px ? fev1.camera.theta_of_pixel(*px) : std::nullopt;
+        if (theta) lamp.background_rgb /= static_cast<float>(correction.factor(*theta));
+      }
       texture_and_confidence(c2.image, c2.mask, map, clipped1, clipped2);
       map.falloff_correction = std::move(correction);
       // The stats keep the model's check; the corrected one is the residual.

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <string>
 
+#include <opencv2/core.hpp>
+
 #include "core/error.h"
 
 namespace omnilux {
@@ -16,6 +18,40 @@ double FalloffCorrection::factor(double theta) const {
     log_factor += a * power;
   }
   return std::exp(log_factor);
+}
+
+std::optional<Eigen::Vector3d> MapLamp::hit(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction) const {
+  const double denom = normal.dot(direction);
+  if (!(std::abs(denom) > 1e-9)) return std::nullopt;
+  const double t = normal.dot(point - origin) / denom;
+  if (!(t > 0) || !std::isfinite(t)) return std::nullopt;
+  return origin + t * direction;
+}
+
+std::optional<std::size_t> RadianceMap::lamp_at(const Eigen::Vector3d& point_world) const {
+  if (lamps.empty() || fev1_lamp.empty() || !fev1) return std::nullopt;
+  const auto px = fev1->project_world(point_world);
+  if (!px) return std::nullopt;
+  const int x = static_cast<int>(std::lround(px->x())), y = static_cast<int>(std::lround(px->y()));
+  if (x < 0 || y < 0 || x >= fev1_lamp.cols || y >= fev1_lamp.rows) return std::nullopt;
+  const std::uint16_t owner = fev1_lamp.at<std::uint16_t>(y, x);
+  if (owner == 0 || owner > lamps.size()) return std::nullopt;
+  return static_cast<std::size_t>(owner - 1);
+}
+
+std::optional<Eigen::Vector3f> RadianceMap::surface_radiance(const Eigen::Vector3d& point_world,
+                                                             TriangleSource source) const {
+  if (source != TriangleSource::kLamp) {
+    if (const auto lamp = lamp_at(point_world)) {
+      // Behind the lamp, a surface shows what is around it; at the lamp (within the
+      // depth slack, where a triangle through the lamp's own corners lies), the lamp.
+      const Eigen::Vector3d c1 = fev1->pose().position_m;
+      const double range = (point_world - c1).norm();
+      const auto on_lamp = lamps[*lamp].hit(c1, (point_world - c1) / range);
+      if (on_lamp && range > (1 + kLampDepthSlack) * (*on_lamp - c1).norm()) return lamps[*lamp].background_rgb;
+    }
+  }
+  return radiance_at(point_world);
 }
 
 bool MapBuildStats::warned(const std::string& name) const {
@@ -114,6 +150,19 @@ void RadianceMap::check_consistent() const {
     if (!fev1) bad("fev1", "the camera of the radiance image is missing");
     if (fev1_radiance.cols != fev1->intrinsics().width || fev1_radiance.rows != fev1->intrinsics().height) {
       bad("fev1_radiance", "size differs from FEV1's intrinsics");
+    }
+  }
+  if (!fev1_lamp.empty()) {
+    if (fev1_lamp.type() != CV_16UC1 || fev1_lamp.size() != fev1_radiance.size()) bad("fev1_lamp", "expected CV_16UC1 of FEV1's size");
+    double top = 0;
+    cv::minMaxLoc(fev1_lamp, nullptr, &top);
+    if (top > static_cast<double>(lamps.size())) bad("fev1_lamp", "names a lamp the map does not have");
+  }
+  for (std::size_t i = 0; i < lamps.size(); ++i) {
+    const MapLamp& l = lamps[i];
+    if (!l.point.allFinite() || !l.normal.allFinite() || std::abs(l.normal.norm() - 1) > 1e-6 ||
+        !l.background_rgb.allFinite()) {
+      bad("lamps[" + std::to_string(i) + "]", "not a plane with a finite radiance");
     }
   }
 }

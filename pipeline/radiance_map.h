@@ -29,6 +29,28 @@ enum class TriangleSource : std::uint8_t {
   kStereo,  // Delaunay of matched FEV1 features through their triangulated points
   kBand,    // fills the gap between the stereo mesh's boundary and the ground
   kGround,  // the horizontal ground plane closing the lower half
+  kLamp,    // a reconstructed lamp's (or window pane's) own surface (MapLamp)
+};
+
+// A surface within this share of a lamp's range of it, along FEV1's ray, is at the lamp
+// (a triangle through the lamp's own corners, the ceiling it hangs from); one nearer
+// C1 by more is a bad match's (pipeline/map_lamps.h drops it).
+inline constexpr double kLampDepthSlack = 0.05;
+
+// A lamp or a window pane FEV1 sees as a bright blob, reconstructed as a plane through
+// its triangulated points (pipeline/map_lamps.h). Its FEV1 pixels are its own: the
+// light there is the lamp's, placed on the lamp; another surface seen across them (a
+// triangle that bridges the lamp) shows the radiance around the blob instead.
+struct MapLamp {
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   // on the plane, world
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // unit, the side C1 is on
+  Eigen::Vector3f background_rgb = Eigen::Vector3f::Zero();  // FEV1's radiance around the blob
+  int points = 0;  // triangulated points the plane was fitted to
+
+  bool operator==(const MapLamp&) const = default;
+  // Where the ray from `origin` along `direction` (unit) meets the plane; empty when it
+  // does not, in front.
+  std::optional<Eigen::Vector3d> hit(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction) const;
 };
 
 // A degradation of the map worth telling, by a stable name (for /status, alerts and
@@ -74,6 +96,10 @@ struct MapBuildStats {
   int triangles_stereo = 0;
   int triangles_band = 0;
   int triangles_ground = 0;
+  int lamps = 0;                     // bright blobs reconstructed as lamps (MapLamp)
+  int lamps_inconsistent = 0;        // ... whose points lie in no one plane: left to the mesh
+  int triangles_lamp = 0;
+  int triangles_before_lamps = 0;    // stereo triangles dropped in front of a lamp (a bad match's)
   double mean_confidence = 0;     // over stereo triangles FEV2 sees
   double clipped_fraction_fev1 = 0;  // of the field within θ_max, saturated in every frame
   double clipped_fraction_fev2 = 0;
@@ -130,6 +156,10 @@ struct RadianceMap {
   cv::Mat fev1_mask;      // CV_8UC1, 255 where fev1_radiance is valid
   // Applied to both images before the texture (fev1_radiance is corrected).
   FalloffCorrection falloff_correction;
+  // The reconstructed lamps and, per FEV1 pixel, 1 + the index of the lamp that owns it
+  // (CV_16UC1; 0 or empty: none).
+  std::vector<MapLamp> lamps;
+  cv::Mat fev1_lamp;
 
   MapBuildStats stats;
 
@@ -141,6 +171,13 @@ struct RadianceMap {
     if (!fev1) return std::nullopt;
     return environment_radiance(point_world - fev1->pose().position_m);
   }
+  // The lamp whose FEV1 pixels the direction from C1 to a world point falls on (the
+  // pixel nearest it); empty for none.
+  std::optional<std::size_t> lamp_at(const Eigen::Vector3d& point_world) const;
+  // The radiance a point of a triangle from `source` shows: the texture, except where a
+  // surface other than a lamp lies behind a lamp's pixels (further than the lamp by
+  // more than kLampDepthSlack), which shows the radiance around the lamp.
+  std::optional<Eigen::Vector3f> surface_radiance(const Eigen::Vector3d& point_world, TriangleSource source) const;
 
   // Below FEV1's image circle (the walls under its horizon, down to the floor): its
   // outermost valid radiance in the same azimuth about its axis as the direction from C1

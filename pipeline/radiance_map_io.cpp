@@ -1,6 +1,7 @@
 #include "pipeline/radiance_map_io.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -38,6 +39,7 @@ const char* source_name(TriangleSource s) {
     case TriangleSource::kStereo: return "stereo";
     case TriangleSource::kBand: return "band";
     case TriangleSource::kGround: return "ground";
+    case TriangleSource::kLamp: return "lamp";
   }
   return "stereo";
 }
@@ -139,7 +141,7 @@ Status read_ply(const fs::path& path, RadianceMap& map) {
     get(in, map.triangle_confidence[t]);
     get(in, source);
     if (!in) return bad("truncated at face " + std::to_string(t));
-    if (source > static_cast<std::uint8_t>(TriangleSource::kGround)) return bad("face " + std::to_string(t) + ": source");
+    if (source > static_cast<std::uint8_t>(TriangleSource::kLamp)) return bad("face " + std::to_string(t) + ": source");
     map.triangle_source[t] = static_cast<TriangleSource>(source);
   }
   return {};
@@ -169,6 +171,10 @@ MapBuildStats stats_from_json(const json& j) {
   i("triangles_stereo", s.triangles_stereo);
   i("triangles_band", s.triangles_band);
   i("triangles_ground", s.triangles_ground);
+  i("lamps", s.lamps);
+  i("lamps_inconsistent", s.lamps_inconsistent);
+  i("triangles_lamp", s.triangles_lamp);
+  i("triangles_before_lamps", s.triangles_before_lamps);
   s.mean_confidence = j.value("mean_confidence", 0.0);
   s.clipped_fraction_fev1 = j.value("clipped_fraction_fev1", 0.0);
   s.clipped_fraction_fev2 = j.value("clipped_fraction_fev2", 0.0);
@@ -227,6 +233,10 @@ json stats_to_json(const MapBuildStats& s) {
           {"triangles_stereo", s.triangles_stereo},
           {"triangles_band", s.triangles_band},
           {"triangles_ground", s.triangles_ground},
+          {"lamps", s.lamps},
+          {"lamps_inconsistent", s.lamps_inconsistent},
+          {"triangles_lamp", s.triangles_lamp},
+          {"triangles_before_lamps", s.triangles_before_lamps},
           {"mean_confidence", s.mean_confidence},
           {"clipped_fraction_fev1", s.clipped_fraction_fev1},
           {"clipped_fraction_fev2", s.clipped_fraction_fev2},
@@ -323,6 +333,11 @@ Status save_radiance_map(const fs::path& dir, const RadianceMap& map) {
     cv::Mat mask;
     map.fev1_mask.convertTo(mask, CV_32F, 1.0 / 255);
     exr.planes.push_back({"mask", mask});
+    if (!map.fev1_lamp.empty()) {
+      cv::Mat lamp;
+      map.fev1_lamp.convertTo(lamp, CV_32F);  // lamp indices, exact in float up to 2^24
+      exr.planes.push_back({"lamp", lamp});
+    }
     if (auto s = write_exr(dir / kFev1File, exr); !s) return s;
   }
   json j = {{"format", "omnilux radiance map"},
@@ -330,10 +345,21 @@ Status save_radiance_map(const fs::path& dir, const RadianceMap& map) {
             {"mesh", kMeshFile},
             {"fev1_radiance", map.fev1_radiance.empty() ? "" : kFev1File},
             {"ground_height_m", map.ground_height_m},
-            {"triangle_sources", {source_name(TriangleSource::kStereo), source_name(TriangleSource::kBand), source_name(TriangleSource::kGround)}},
+            {"triangle_sources", {source_name(TriangleSource::kStereo), source_name(TriangleSource::kBand),
+                                  source_name(TriangleSource::kGround), source_name(TriangleSource::kLamp)}},
             {"stats", stats_to_json(map.stats)}};
   if (map.fev1) j["fev1"] = fisheye_camera_to_json(*map.fev1);
   if (map.fev2) j["fev2"] = fisheye_camera_to_json(*map.fev2);
+  if (!map.lamps.empty()) {
+    json lamps = json::array();
+    for (const MapLamp& l : map.lamps) {
+      lamps.push_back({{"point_m", {l.point.x(), l.point.y(), l.point.z()}},
+                       {"normal", {l.normal.x(), l.normal.y(), l.normal.z()}},
+                       {"background_rgb", {l.background_rgb.x(), l.background_rgb.y(), l.background_rgb.z()}},
+                       {"points", l.points}});
+    }
+    j["lamps"] = lamps;
+  }
   if (!map.falloff_correction.empty()) {
     const FalloffCorrection& c = map.falloff_correction;
     j["falloff_correction"] = {{"model", "exp(sum_k a_k theta^(2k)), theta off the axis in radians"},
@@ -366,6 +392,19 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
   try {
     map.ground_height_m = j.at("ground_height_m").get<double>();
     map.stats = stats_from_json(j.value("stats", json::object()));
+    if (j.contains("lamps")) {
+      for (const json& l : j["lamps"]) {
+        MapLamp lamp;
+        const auto p = l.at("point_m").get<std::array<double, 3>>();
+        const auto n = l.at("normal").get<std::array<double, 3>>();
+        const auto b = l.at("background_rgb").get<std::array<float, 3>>();
+        lamp.point = Eigen::Vector3d(p[0], p[1], p[2]);
+        lamp.normal = Eigen::Vector3d(n[0], n[1], n[2]);
+        lamp.background_rgb = Eigen::Vector3f(b[0], b[1], b[2]);
+        lamp.points = l.value("points", 0);
+        map.lamps.push_back(lamp);
+      }
+    }
     if (j.contains("falloff_correction")) {
       const json& c = j["falloff_correction"];
       map.falloff_correction.log_coefficients = c.at("log_coefficients").get<std::vector<double>>();
@@ -397,6 +436,7 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
     cv::Mat m;
     mask->values.convertTo(m, CV_8U, 255);
     map.fev1_mask = m;
+    if (const ExrPlane* lamp = exr->plane("lamp")) lamp->values.convertTo(map.fev1_lamp, CV_16U);
   }
   try {
     map.check_consistent();

@@ -74,9 +74,10 @@ FalloffFit fit_falloff(const std::vector<FalloffSample>& samples, int degree) {
       atb += r * samples[i].log_ratio;
       ++n;
     }
-    if (n < kFalloffMinSamples) return {};
+    // Too few left after trimming: the last pass's fit stands.
+    if (n < kFalloffMinSamples) return fit;
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(ata);
-    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return {};
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return fit;
     const Eigen::VectorXd x = ldlt.solve(atb);
     const Eigen::MatrixXd inverse = ldlt.solve(Eigen::MatrixXd::Identity(unknowns, unknowns));
     std::vector<double> residuals(samples.size());
@@ -107,6 +108,16 @@ void fit_falloff_slope(const std::vector<FalloffSample>& samples, MapBuildStats&
   stats.falloff_slope_sigma = fit.sigma.empty() ? 0 : fit.sigma[0];
 }
 
+// Per vertex, whether it is a lamp triangle's (TriangleSource::kLamp).
+std::vector<char> lamp_vertices(const RadianceMap& map) {
+  std::vector<char> lamp(map.vertices.size(), 0);
+  for (std::size_t t = 0; t < map.triangles.size(); ++t) {
+    if (map.triangle_source[t] != TriangleSource::kLamp) continue;
+    for (int k = 0; k < 3; ++k) lamp[map.triangles[t][k]] = 1;
+  }
+  return lamp;
+}
+
 // Vertices FEV1 does not see: a band vertex (a wall below FEV1's horizon) takes the
 // radiance FEV1 last saw in its column (RadianceMap::horizon_radiance); the others (the
 // ground) and band vertices without one take the mean radiance of their seen
@@ -115,9 +126,11 @@ void fit_falloff_slope(const std::vector<FalloffSample>& samples, MapBuildStats&
 // or a lamp at the mesh's edge, above kFillBrightFactor times the median) pass nothing
 // on: the wall under a window is not a window.
 void fill_unseen_vertices(RadianceMap& map, std::vector<char> seen) {
+  // The room's level: a lamp's vertices (its own, many on a small image) are left out.
+  const std::vector<char> lamp_vertex = lamp_vertices(map);
   std::vector<double> lum;
   for (std::size_t i = 0; i < seen.size(); ++i) {
-    if (seen[i]) lum.push_back(luminance(map.vertex_radiance_rgb[i]));
+    if (seen[i] && !lamp_vertex[i]) lum.push_back(luminance(map.vertex_radiance_rgb[i]));
   }
   if (lum.empty()) return;
   std::nth_element(lum.begin(), lum.begin() + static_cast<std::ptrdiff_t>(lum.size() / 2), lum.end());
@@ -172,8 +185,10 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
                             const cv::Mat& clipped1, const cv::Mat& clipped2, std::vector<FalloffSample>* samples) {
   map.vertex_radiance_rgb.assign(map.vertices.size(), Eigen::Vector3f::Zero());
   std::vector<char> seen(map.vertices.size(), 0);
+  // A lamp's vertices are its own; the others show what lies around a lamp they are on.
+  const std::vector<char> lamp_vertex = lamp_vertices(map);
   for (std::size_t i = 0; i < map.vertices.size(); ++i) {
-    if (auto v = map.radiance_at(map.vertices[i])) {
+    if (auto v = map.surface_radiance(map.vertices[i], lamp_vertex[i] ? TriangleSource::kLamp : TriangleSource::kStereo)) {
       map.vertex_radiance_rgb[i] = *v;
       seen[i] = 1;
     }
@@ -181,8 +196,10 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
   fill_unseen_vertices(map, seen);
 
   std::vector<double> lum;
-  for (const auto& v : map.vertex_radiance_rgb) {
-    if (v.maxCoeff() > 0) lum.push_back(luminance(v));
+  // The room's level, not the lamps': their vertices are many on a small image.
+  for (std::size_t i = 0; i < map.vertex_radiance_rgb.size(); ++i) {
+    const Eigen::Vector3f& v = map.vertex_radiance_rgb[i];
+    if (!lamp_vertex[i] && v.maxCoeff() > 0) lum.push_back(luminance(v));
   }
   double floor = 0;
   if (!lum.empty()) {
@@ -204,7 +221,7 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
     for (const auto& w : kSamples) {
       const Eigen::Vector3d p =
           w[0] * map.vertices[tri[0]] + w[1] * map.vertices[tri[1]] + w[2] * map.vertices[tri[2]];
-      const auto l1 = map.radiance_at(p);
+      const auto l1 = map.surface_radiance(p, map.triangle_source[t]);
       const auto px2 = map.fev2->project_world(p);
       if (!l1 || !px2) continue;
       const auto l2 = sample_rgb(fev2_radiance, fev2_mask, *px2);
@@ -218,7 +235,9 @@ void texture_and_confidence(const cv::Mat& fev2_radiance, const cv::Mat& fev2_ma
       const double y1 = luminance(*l1);
       const double y2 = luminance(*l2);
       residual += std::abs(y1 - y2) / (std::max(y1, y2) + floor);
-      if (map.triangle_source[t] == TriangleSource::kStereo && std::min(y1, y2) > kFalloffMinLevel * floor) {
+      // A lamp's pixels say nothing of the lens: FEV1 shows the lamp or what is behind it.
+      if (map.triangle_source[t] == TriangleSource::kStereo && std::min(y1, y2) > kFalloffMinLevel * floor &&
+          !map.lamp_at(p)) {
         constexpr double kNone = std::numeric_limits<double>::quiet_NaN();
         const double theta1 = px1 ? map.fev1->theta_of_pixel(*px1).value_or(kNone) : kNone;
         const double theta2 = map.fev2->theta_of_pixel(*px2).value_or(kNone);

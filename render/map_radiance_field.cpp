@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <map>
 #include <numbers>
 #include <vector>
 
@@ -79,14 +81,18 @@ void MapRadianceField::radiance(std::span<const FieldHit> hits, std::span<Eigen:
   for (std::size_t i = 0; i < hits.size(); ++i) {
     const FieldHit& h = hits[i];
     if (h.distant()) {
-      radiance[i] = map_.environment_radiance(h.direction.cast<double>()).value_or(Eigen::Vector3f::Zero());
+      // A reconstructed lamp sends its light from its place, not from far away.
+      const Eigen::Vector3d direction = h.direction.cast<double>();
+      const auto lamp = map_.fev1 ? map_.lamp_at(map_.fev1->pose().position_m + direction) : std::nullopt;
+      radiance[i] = lamp ? map_.lamps[*lamp].background_rgb
+                         : map_.environment_radiance(direction).value_or(Eigen::Vector3f::Zero());
       continue;
     }
     if (h.primitive == table_primitive()) {
       radiance[i] = table_->radiance_at(h.point.cast<double>());
       continue;
     }
-    if (auto texture = map_.radiance_at(h.point.cast<double>())) {
+    if (auto texture = map_.surface_radiance(h.point.cast<double>(), map_.triangle_source[h.primitive])) {
       radiance[i] = *texture;
       continue;
     }
@@ -130,7 +136,7 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
   std::vector<Eigen::Vector3d> radiances;
   std::vector<double> solid_angles;
   std::vector<Pool> surface_pools, distant_pools;
-  std::vector<int> surface_index, distant_index;  // per block, -1: none yet
+  std::vector<std::uint16_t> lamp_of;  // per ray: 1 + the lamp owning its pixel, 0: none
   const int bw = (image.cols + block - 1) / block, bh = (image.rows + block - 1) / block;
   std::vector<std::size_t> block_of;
   for (int y = 0; y < image.rows; ++y) {
@@ -151,22 +157,33 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
       radiances.emplace_back(v[2], v[1], v[0]);
       solid_angles.push_back(omega);
       block_of.push_back(static_cast<std::size_t>(y / block) * bw + x / block);
+      lamp_of.push_back(map_.fev1_lamp.empty() ? std::uint16_t{0} : map_.fev1_lamp.at<std::uint16_t>(y, x));
     }
   }
   std::vector<FieldHit> hits(rays.size());
   intersect(rays, hits);
-  surface_index.assign(static_cast<std::size_t>(bw) * bh, -1);
-  distant_index.assign(static_cast<std::size_t>(bw) * bh, -1);
+  // A reconstructed lamp's pixels are on the lamp, whatever the mesh holds in front.
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    if (lamp_of[i] == 0) continue;
+    const MapLamp& lamp = map_.lamps[lamp_of[i] - 1];
+    const auto p = lamp.hit(rays[i].origin, rays[i].direction);
+    if (!p) continue;
+    FieldHit& h = hits[i];
+    h.point = p->cast<float>();
+    h.normal = lamp.normal.cast<float>();
+    h.distance = static_cast<float>((*p - rays[i].origin).norm());
+    if (h.distant()) h.primitive = 0;  // a surface now (its primitive is not looked up here)
+  }
+  // Pools per block and lamp: one lamp's pixels are pooled with no other surface's.
+  std::map<std::size_t, int> surface_pool_of, distant_pool_of;
   for (std::size_t i = 0; i < rays.size(); ++i) {
     const FieldHit& h = hits[i];
     const bool distant = h.distant() || !std::isfinite(h.distance);
     std::vector<Pool>& pools = distant ? distant_pools : surface_pools;
-    int& index = (distant ? distant_index : surface_index)[block_of[i]];
-    if (index < 0) {
-      index = static_cast<int>(pools.size());
-      pools.emplace_back();
-    }
-    Pool& pool = pools[static_cast<std::size_t>(index)];
+    const std::size_t key = block_of[i] * (std::size_t{1} << 16) + lamp_of[i];
+    auto [it, fresh] = (distant ? distant_pool_of : surface_pool_of).try_emplace(key, static_cast<int>(pools.size()));
+    if (fresh) pools.emplace_back();
+    Pool& pool = pools[static_cast<std::size_t>(it->second)];
     double size = solid_angles[i];
     if (!distant) {
       const Eigen::Vector3d normal = h.normal.cast<double>();

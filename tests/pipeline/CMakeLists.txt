@@ -10,6 +10,7 @@ omnilux_test(omnilux_pipeline_tests
     hdr_merge_test.cpp
     lens_falloff_test.cpp
     map_builder_test.cpp
+    map_lamps_test.cpp
     mesh_test.cpp
     radiance_map_io_test.cpp
     radiance_map_test.cpp
