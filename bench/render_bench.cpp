@@ -263,7 +263,9 @@ void add_sim_truth_rows(Report& report, const Options& options) {
   const TsaiCamera& viewport = rig.viewport_camera();
   const ViewportSimOptions& v = scene.viewport;
   const ResponseLut response = ResponseLut::srgb();
-  const cv::Mat frame = rig.viewport_frame(1, {v.exposure_us, v.gain}, false, PixelFormat::kBgr8);
+  // The live frame and the board at the exposures the rig takes them at.
+  const double live_us = sim_live_exposure_us(rig), board_us = sim_calibration_exposure(rig).exposure_us;
+  const cv::Mat frame = rig.viewport_frame(1, {live_us, v.gain}, false, PixelFormat::kBgr8);
   RenderOptions render;
 
   const auto map_start = std::chrono::steady_clock::now();
@@ -271,12 +273,15 @@ void add_sim_truth_rows(Report& report, const Options& options) {
   const double map_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - map_start).count();
   const BoardOptions& board = scene.board.board;
   const Eigen::Vector2d half = board_half_extent_m(board);
-  const PhotometricLink link =
-      photometric_link_from_board(rig.viewport_frame(0, {v.exposure_us, v.gain}, true, PixelFormat::kBgr8), response,
+  PhotometricLink link =
+      photometric_link_from_board(rig.viewport_frame(0, {board_us, v.gain}, true, PixelFormat::kBgr8), response,
                                   viewport, board.albedo, map_board_irradiance(map, half))
           .value();
+  for (float& c : link.scale) c = static_cast<float>(c * live_us / board_us);
 
-  const TruthRender truth = render_truth_layers(rig.scene(), viewport, bench_objects(false), render);
+  TruthOptions truth_options;
+  truth_options.viewport_exposure_us = live_us;
+  const TruthRender truth = render_truth_layers(rig.scene(), viewport, bench_objects(false), render, truth_options);
   cv::Mat truth_composite;
   Compositor(truth.layers, response).composite(frame, truth_composite);
   const nlohmann::json common = {{"scene", scene.name}, {"viewport_px", std::to_string(v.width) + "x" + std::to_string(v.height)}};
@@ -290,7 +295,7 @@ void add_sim_truth_rows(Report& report, const Options& options) {
     map_params["points"] = map.stats.points;
     report.add({"sim-map-build", map_params, map_ms, nlohmann::json::object()});
   }
-  const std::array<float, 3> true_scale = sim_viewport_scale(scene);
+  const std::array<float, 3> true_scale = sim_viewport_scale(scene, live_us);
 
   // One row: layers from `lighting`, composited with `scale`, measured against the truth.
   auto measure = [&](const std::string& method, nlohmann::json params, const LayerLighting& lighting,

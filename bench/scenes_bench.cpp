@@ -45,6 +45,7 @@
 #include "render/composite_metrics.h"
 #include "render/compositor.h"
 #include "render/object_mesh.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_recording.h"
 #include "sim/sim_rig.h"
 #include "sim/truth_lighting.h"
@@ -196,14 +197,17 @@ std::string run_scene(const fs::path& file, const Options& options, const fs::pa
 
   // A background frame composited by the daemon's state and by the truth.
   const ViewportSimOptions& v = scene.viewport;
-  const cv::Mat frame = rig->viewport_frame(1, {v.exposure_us, v.gain}, false, PixelFormat::kBgr8);
+  const double live_us = sim_live_exposure_us(*rig);
+  const cv::Mat frame = rig->viewport_frame(1, {live_us, v.gain}, false, PixelFormat::kBgr8);
   cv::Mat composite;
   if (Status s = built.state->composite(frame, composite); !s.ok()) {
     throw Error(s.error().code, "bench scenes: " + name + ": " + s.error().message);
   }
   t = Clock::now();
-  const TruthRender truth_render =
-      render_truth_layers(rig->scene(), rig->viewport_camera(), build_objects(config.objects), config.render);
+  TruthOptions truth_options;
+  truth_options.viewport_exposure_us = live_us;
+  const TruthRender truth_render = render_truth_layers(rig->scene(), rig->viewport_camera(),
+                                                       build_objects(config.objects), config.render, truth_options);
   params["truth_ms"] = ms_since(t);
   cv::Mat truth_composite;
   Compositor(truth_render.layers, ResponseLut::srgb()).composite(frame, truth_composite);

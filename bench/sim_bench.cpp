@@ -14,6 +14,7 @@
 #include "config/scene_loader.h"
 #include "sim/image_renderer.h"
 #include "sim/rig_cameras.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux::bench {
@@ -130,7 +131,7 @@ Report run_sim_bench(const Options& options) {
 
   // The sensor on a cached radiance image: the cost of every live frame of the sim backend.
   const Timing vp = time_runs(repeats * 5, [&] {
-    (void)rig->viewport_frame(1, {scene.viewport.exposure_us, scene.viewport.gain}, false, scene.viewport.pixel_format);
+    (void)rig->viewport_frame(1, {sim_live_exposure_us(*rig), scene.viewport.gain}, false, scene.viewport.pixel_format);
   });
   report.add({"viewport-sensor", {{"width", scene.viewport.width}, {"height", scene.viewport.height}}, vp.median_ms, {}});
   const Timing fe = time_runs(repeats * 5, [&] {

@@ -168,7 +168,8 @@ const Schema<ViewportSimOptions>& viewport_schema() {
     s.value(&ViewportSimOptions::center_offset_px, "center_offset_px", "Image centre minus the image middle, pixels.");
     s.value(&ViewportSimOptions::position_m, "position_m", "Projection centre in the world, metres.");
     s.value(&ViewportSimOptions::look_at_m, "look_at_m", "Point the optical axis goes through; world +z is up.");
-    s.value(&ViewportSimOptions::exposure_us, "exposure_us", "Exposure of its live (background) frames, µs.");
+    s.value(&ViewportSimOptions::exposure_us, "exposure_us",
+            "Exposure of its live (background) frames, µs; 0: auto-exposed once on the board, then locked.");
     s.value(&ViewportSimOptions::calibration_exposure_us, "calibration_exposure_us",
             "Exposure of the calibration frame, µs; 0: auto-exposed on the board, as the rig meters it.");
     s.value(&ViewportSimOptions::min_exposure_us, "min_exposure_us", "The camera's shortest exposure, µs.");

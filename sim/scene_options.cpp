@@ -258,7 +258,9 @@ Problems ViewportSimOptions::validate() const {
   if (dx * dx + dy * dy < 1e-12 * (1 + dz * dz)) {
     c.problem("look_at_m", "must not be straight above or below position_m (the image's up is undefined)");
   }
-  c.positive("exposure_us", exposure_us);
+  if (!(exposure_us >= 0) || !std::isfinite(exposure_us)) {
+    c.problem("exposure_us", "must be a finite non-negative time (0: auto-exposed, then locked)");
+  }
   if (!(calibration_exposure_us >= 0) || !std::isfinite(calibration_exposure_us)) {
     c.problem("calibration_exposure_us", "must be a finite non-negative time (0: auto-exposed)");
   }

@@ -172,9 +172,11 @@ struct ViewportSimOptions {
   std::array<double, 2> center_offset_px = {4.5, -3.0};  // image centre minus the image middle
   std::array<double, 3> position_m = {0.0, -0.85, 0.62};
   std::array<double, 3> look_at_m = {0.0, 0.05, 0.0};
-  double exposure_us = 20000;  // the live frames'
-  // The calibration frame's exposure; 0: auto-exposed on the board as the rig meters it
-  // (sim/sim_bracket.h), within the camera's range below.
+  // The live frames' exposure, µs; 0: auto-exposed once on the board (the calibration
+  // frame's, sim/sim_bracket.h), then locked.
+  double exposure_us = 0;
+  // The calibration frame's exposure; 0: auto-exposed on the board as the rig meters it,
+  // within the camera's range below.
   double calibration_exposure_us = 0;
   double min_exposure_us = 10;
   double max_exposure_us = 1e6;

@@ -1,5 +1,6 @@
 #include "sim/sim_bracket.h"
 
+#include <cmath>
 #include <numbers>
 
 #include <opencv2/imgproc.hpp>
@@ -53,12 +54,18 @@ SimCalibrationExposure sim_calibration_exposure(const SimRig& rig) {
   };
   // The daemon's viewport response: sRGB, 8 bits.
   const ResponseCurve curve = ResponseCurve::srgb(SensorLevels{}, 3);
-  const AutoExposure ae = auto_expose(meter, v.exposure_us, curve, {v.min_exposure_us, v.max_exposure_us, 1});
+  const double first = v.exposure_us > 0 ? v.exposure_us : std::sqrt(v.min_exposure_us * v.max_exposure_us);
+  const AutoExposure ae = auto_expose(meter, first, curve, {v.min_exposure_us, v.max_exposure_us, 1});
   out.exposure_us = ae.exposure_us;
   out.metered = true;
   out.tried_us = ae.tried_us;
   out.limited = ae.limited;
   return out;
+}
+
+double sim_live_exposure_us(const SimRig& rig) {
+  const ViewportSimOptions& v = rig.options().viewport;
+  return v.exposure_us > 0 ? v.exposure_us : sim_calibration_exposure(rig).exposure_us;
 }
 
 std::vector<BracketFrame> sim_bracket_frames(const SimRig& rig, const std::string& tag) {

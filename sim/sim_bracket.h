@@ -4,7 +4,9 @@
 // options, the sRGB stand-in response, the fisheye's exposure limits, the lens's field
 // within the map's θ_max, the first metering at the middle of the limits. The viewport's
 // calibration frame: the scene's calibration_exposure_us, else auto-exposed on the
-// board (pipeline/auto_exposure.h) from the live exposure, as the daemon meters it.
+// board (pipeline/auto_exposure.h) from the live exposure (the middle of the range when
+// that is auto too), as the daemon meters it; live frames of an auto viewport
+// (exposure_us = 0) are taken at that exposure, locked.
 #pragma once
 
 #include <string>
@@ -37,6 +39,10 @@ struct SimCalibrationExposure {
   bool limited = false;         // metered only: the camera's range stopped it short
 };
 SimCalibrationExposure sim_calibration_exposure(const SimRig& rig);
+
+// The live frames' exposure, µs: the scene's exposure_us, else (0) the calibration
+// frame's auto-exposure, locked for the stream.
+double sim_live_exposure_us(const SimRig& rig);
 
 // That bracket's frames at `tag`, 8-bit B, G, R as the merge takes them, named "TAG/k".
 std::vector<BracketFrame> sim_bracket_frames(const SimRig& rig, const std::string& tag);

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "sim/frame_format.h"
+#include "sim/sim_bracket.h"
 
 namespace omnilux {
 namespace {
@@ -35,7 +36,10 @@ int SimCamera::native_height() const {
 }
 
 double SimCamera::default_exposure_us() const {
-  if (is_viewport(options())) return scene_.viewport.exposure_us;
+  if (is_viewport(options())) {
+    // An auto-exposed viewport streams at its auto-exposure, locked.
+    return scene_.viewport.exposure_us > 0 || !rig_ ? scene_.viewport.exposure_us : sim_live_exposure_us(*rig_);
+  }
   const FisheyeSimOptions& f = scene_.fisheye;
   // A bracket's middle frame, else the middle of the range (where planning meters first).
   return f.exposures_us.empty() ? std::sqrt(f.min_exposure_us * f.max_exposure_us) : f.exposures_us[f.exposures_us.size() / 2];

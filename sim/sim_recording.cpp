@@ -65,15 +65,16 @@ Result<RecordingManifest> write_sim_recording(const SimRig& rig, const std::file
     if (calibration.metered) {
       log->info("viewport: calibration frame auto-exposed at {:g} us in {} frames{} (live frames at {:g} us)",
                 calibration.exposure_us, calibration.tried_us.size(),
-                calibration.limited ? ", at the camera's limit" : "", v.exposure_us);
+                calibration.limited ? ", at the camera's limit" : "", sim_live_exposure_us(rig));
     }
   }
   const int frames = options.frames > 0 ? options.frames : o.frames;
+  const double live_us = sim_live_exposure_us(rig);
   for (int i = 0; i < frames; ++i) {
     Frame frame = make_frame(v.name,
-                             rig.viewport_frame(static_cast<std::uint64_t>(i) + 1, {v.exposure_us, v.gain}, false,
+                             rig.viewport_frame(static_cast<std::uint64_t>(i) + 1, {live_us, v.gain}, false,
                                                 v.pixel_format),
-                             v.pixel_format, v.exposure_us, v.gain, kBackgroundStart + i * period_ns(v.frame_rate_hz),
+                             v.pixel_format, live_us, v.gain, kBackgroundStart + i * period_ns(v.frame_rate_hz),
                              sequence++);
     if (auto added = writer.add_frame(frame, FrameRole::kViewport); !added) return added.error();
   }

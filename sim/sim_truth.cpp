@@ -5,6 +5,7 @@
 
 #include "pipeline/tsai_camera.h"
 #include "sim/sensor.h"
+#include "sim/sim_bracket.h"
 
 namespace omnilux {
 namespace {
@@ -77,7 +78,7 @@ json sim_truth_json(const SimRig& rig) {
   viewport["position_m"] = vec(v.centre());
   viewport["look_at_m"] = o.viewport.look_at_m;
   viewport["pixel_format"] = pixel_format_name(o.viewport.pixel_format);
-  viewport["exposure_us"] = o.viewport.exposure_us;
+  viewport["exposure_us"] = sim_live_exposure_us(rig);  // of the live frames (0 in the scene: auto-exposed)
   viewport["gain"] = o.viewport.gain;
   viewport["sensor"] = sensor_json(o.viewport.sensor);
   viewport["radiance_files"] = {{"background", "viewport_background.exr"}, {"calibration", "viewport_calibration.exr"}};

@@ -201,9 +201,9 @@ Eigen::Vector3d TruthLighting::shade(const ObjectHit& hit, const Eigen::Vector3d
   return gather(hit.point, hit.normal, Mode::kShadowed, brdf, rays);
 }
 
-std::array<float, 3> sim_viewport_scale(const SceneOptions& scene) {
+std::array<float, 3> sim_viewport_scale(const SceneOptions& scene, double exposure_us) {
   const ViewportSimOptions& v = scene.viewport;
-  const float s = static_cast<float>(v.exposure_us * 1e-6 * v.gain * v.sensor.sensitivity);
+  const float s = static_cast<float>(exposure_us * 1e-6 * v.gain * v.sensor.sensitivity);
   return {s, s, s};
 }
 
@@ -218,7 +218,8 @@ TruthRender render_truth_layers(const SimScene& scene, const TsaiCamera& viewpor
   const TruthLighting lighting(scene, object_scene, truth);
   TruthRender out;
   out.layers = render_layers(lighting, object_scene, viewport, options, &out.stats, region);
-  out.layers.photometric_scale = sim_viewport_scale(scene.options());
+  out.layers.photometric_scale = sim_viewport_scale(
+      scene.options(), truth.viewport_exposure_us > 0 ? truth.viewport_exposure_us : scene.options().viewport.exposure_us);
   return out;
 }
 

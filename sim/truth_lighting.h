@@ -43,6 +43,9 @@ struct TruthOptions {
   // Dome of the reflected light: 0.035 rad between nodes, against walls whose light
   // varies over tens of centimetres at metres.
   int reflected_frequency = 32;
+  // The exposure of the frame the layers are composited into, µs (sim/sim_bracket.h's
+  // sim_live_exposure_us for a recording's live frames); 0: the scene's exposure_us.
+  double viewport_exposure_us = 0;
 };
 
 class TruthLighting : public LayerLighting {
@@ -83,10 +86,10 @@ class TruthLighting : public LayerLighting {
   std::vector<EmitterSample> samples_;
 };
 
-// The viewport's linear value per unit of scene radiance: exposure · gain · sensitivity
-// of the simulated viewport sensor (sim/sensor.h), R, G, B. Exact when the composite is
-// linearised with the sensor's response (and its black level is 0).
-std::array<float, 3> sim_viewport_scale(const SceneOptions& scene);
+// The viewport's linear value per unit of scene radiance at an exposure (µs): exposure ·
+// gain · sensitivity of the simulated viewport sensor (sim/sensor.h), R, G, B. Exact when
+// the composite is linearised with the sensor's response (and its black level is 0).
+std::array<float, 3> sim_viewport_scale(const SceneOptions& scene, double exposure_us);
 
 // The layers of `objects` for `viewport` under the scene's true light, with the true
 // photometric scale; only the pixels of `region` when given (render_layers). Throws

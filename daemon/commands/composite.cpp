@@ -186,7 +186,9 @@ class CompositeCommand : public Command {
     std::printf("%s: %dx%d, %zu object pixels, %zu edge pixels, %zu rays, %.2f s (%s)\n", out_.c_str(), out.cols,
                 out.rows, render.stats.object_pixels, render.stats.edge_pixels, render.stats.rays,
                 render.stats.seconds, render.choice.summary.c_str());
-    if (truth_scene) return compare_with_truth(*truth_scene, *config, *frame, response, render.layers, out);
+    if (truth_scene) {
+      return compare_with_truth(*truth_scene, *config, *frame, frame_info->exposure_us, response, render.layers, out);
+    }
     return 0;
   }
 
@@ -214,7 +216,7 @@ class CompositeCommand : public Command {
   }
 
   // The same frame composited under the scene's true light, and the metrics against it.
-  int compare_with_truth(const SceneOptions& options, const RigConfig& config, const cv::Mat& frame,
+  int compare_with_truth(const SceneOptions& options, const RigConfig& config, const cv::Mat& frame, double exposure_us,
                          const ResponseLut& response, const Layers& tested, const cv::Mat& composite) const {
     const std::filesystem::path scene_file = truth_scene_file();
     const TsaiCamera viewport = sim_viewport_camera(options.viewport);
@@ -224,9 +226,12 @@ class CompositeCommand : public Command {
       return 2;
     }
     const SimScene scene(options);
+    // The frame's own exposure (the scene may have auto-exposed its viewport).
+    TruthOptions truth_options;
+    truth_options.viewport_exposure_us = exposure_us;
     const TruthRender truth =
         render_truth_layers(scene, viewport, build_objects(config.objects, std::filesystem::path(config_file_).parent_path()),
-                            config.render);
+                            config.render, truth_options);
     cv::Mat truth_composite;
     Compositor(truth.layers, response).composite(frame, truth_composite);
     if (!truth_out_.empty() && !cv::imwrite(truth_out_, truth_composite)) {

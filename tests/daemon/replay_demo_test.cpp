@@ -182,6 +182,7 @@ TEST_F(ReplayDemoTest, RunsTheExampleConfigOnASimRecordingAndLeavesItsOutputs) {
   region.height += 2 * kTruthMarginPx;
   TruthOptions truth_options;
   truth_options.reflected_frequency = kTruthReflectedFrequency;
+  truth_options.viewport_exposure_us = first.exposure_us;  // the lab's viewport is auto-exposed
   const TruthRender truth = render_truth_layers(SimScene(*scene.scene), sim_viewport_camera(scene.scene->viewport),
                                                 build_objects(loaded.config->objects, work_), loaded.config->render,
                                                 truth_options, region);

@@ -12,6 +12,7 @@
 #include "config/scene_loader.h"
 #include "config/sim_backend.h"
 #include "drivers/camera_registry.h"
+#include "sim/sim_bracket.h"
 #include "sim/sim_camera.h"
 #include "tests/sim/tiny_lab.h"
 
@@ -85,14 +86,18 @@ TEST(SimCamera, ViewportShowsTheBoardFirstThenTheBackground) {
   ASSERT_TRUE(made) << made.error().message;
   Camera& camera = **made;
   ASSERT_TRUE(camera.open_and_configure());
-  EXPECT_EQ(camera.configuration().exposure_us, scene.viewport.exposure_us);
+  // The lab's viewport is auto-exposed once on the board, then locked.
+  ASSERT_EQ(scene.viewport.exposure_us, 0);
+  const double locked_us = sim_live_exposure_us(*SimRig::shared(scene));
+  EXPECT_GT(locked_us, 0);
+  EXPECT_EQ(camera.configuration().exposure_us, locked_us);
   ASSERT_TRUE(camera.start());
   std::vector<Frame> frames;
   for (int i = 0; i < 3; ++i) {
     Result<Frame> f = camera.next_frame(kFrameTimeout);
     ASSERT_TRUE(f) << f.error().message;
     EXPECT_EQ(f->image.cols, scene.viewport.width);
-    EXPECT_EQ(f->exposure_us, scene.viewport.exposure_us);
+    EXPECT_EQ(f->exposure_us, locked_us);
     frames.push_back(std::move(f).value());
   }
   camera.stop();
