@@ -8,7 +8,8 @@ namespace omnilux::bench {
 const std::vector<SceneGoal>& scene_goals() {
   static const std::vector<SceneGoal> goals = {
       {"room_size_rel", true, kRoomSizeGoal, {}},
-      {"lamp_corner_rel", true, kLampCornerGoal, {}},
+      // A lamp along the C1–C2 baseline, and no further position configured to place it.
+      {"lamp_corner_rel", true, kLampCornerGoal, {map_warning::kBlobNearBaseline}},
       {"table_irradiance_rel", true, kTableIrradianceGoal, {}},
       {"psnr_object_db", false, kObjectPsnrGoalDb, {}},
       {"psnr_shadow_db", false, kShadowPsnrGoalDb, {}},

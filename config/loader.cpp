@@ -10,7 +10,9 @@ namespace config {
 const Schema<CapturePosition>& capture_position_schema() {
   static const Schema<CapturePosition> s = [] {
     Schema<CapturePosition> s;
-    s.word(&CapturePosition::tag, "tag", {"C1", "C2"}, "Which of the paper's two capture positions this is.");
+    s.word(&CapturePosition::tag, "tag", capture_tags(),
+           "Which capture position this is: the paper's C1 and C2, or a further one (C3 ...) the map asks for "
+           "when a lamp lies along the C1–C2 baseline.");
     s.required();
     s.value(&CapturePosition::position_m, "position_m", "Projection centre in the world (board) frame, metres.");
     s.required();

@@ -93,7 +93,7 @@ Problems RigConfig::validate() const {
     if (c.role == CameraRole::kViewport) ++viewports;
     for (std::size_t k = 0; k < c.positions.size(); ++k) {
       const std::string& tag = c.positions[k].tag;
-      if (tag != "C1" && tag != "C2") continue;
+      if (!is_capture_tag(tag)) continue;
       if (auto [it, inserted] = position_owner.emplace(tag, i); !inserted && it->second != i) {
         problems.push_back({path + ".positions[" + std::to_string(k) + "].tag",
                             "position " + tag + " is already taken by cameras[" + std::to_string(it->second) + "]"});

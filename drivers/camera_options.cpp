@@ -6,6 +6,15 @@
 #include <set>
 
 namespace omnilux {
+
+const std::vector<std::string>& capture_tags() {
+  static const std::vector<std::string> tags = {"C1", "C2", "C3", "C4", "C5", "C6", "C7", "C8", "C9"};
+  return tags;
+}
+
+bool is_capture_tag(std::string_view tag) {
+  return std::find(capture_tags().begin(), capture_tags().end(), tag) != capture_tags().end();
+}
 namespace {
 
 bool valid_name(const std::string& name) {
@@ -92,7 +101,7 @@ Problems CameraOptions::validate() const {
   for (std::size_t i = 0; i < positions.size(); ++i) {
     const std::string field = "positions[" + std::to_string(i) + "]";
     const CapturePosition& p = positions[i];
-    if (p.tag != "C1" && p.tag != "C2") problem(field + ".tag", "must be \"C1\" or \"C2\"");
+    if (!is_capture_tag(p.tag)) problem(field + ".tag", "must be \"C1\", \"C2\" or a further \"C3\" ... \"C9\"");
     else if (!tags.insert(p.tag).second) problem(field + ".tag", "position " + p.tag + " is given twice");
     for (double v : p.position_m) {
       if (!std::isfinite(v)) {

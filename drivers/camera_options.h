@@ -16,11 +16,16 @@ enum class DriverKind { kReplay, kSim, kV4l2, kAravis, kLibcamera };
 
 // The config names: "replay", "sim", "v4l2", "aravis", "libcamera".
 std::string_view driver_kind_name(DriverKind kind);
+
+// The tags a capture position may have: "C1" ... "C9".
+const std::vector<std::string>& capture_tags();
+bool is_capture_tag(std::string_view tag);
 std::string_view camera_role_name(CameraRole role);
 
-// Where a fisheye capture is taken: the paper's C1 and C2.
+// Where a fisheye capture is taken: the paper's C1 and C2, and further positions C3 ...
+// C9 that the map asks for where two views are weak (a lamp along the C1–C2 baseline).
 struct CapturePosition {
-  std::string tag;                                // "C1" or "C2"
+  std::string tag;                                // "C1", "C2", "C3", ...
   std::array<double, 3> position_m = {0, 0, 0};   // world (board) frame, metres
   // Orientation of the camera in the world, R = Rz(z)·Ry(y)·Rx(x), degrees. Zero means
   // the optical axis points up (+z of the world), the image x axis along world +x.

@@ -95,6 +95,27 @@ std::pair<cv::Mat, double> clipped_pixels(const FisheyeCapture& c, const cv::Mat
   return {clipped, field > 0 ? static_cast<double>(cv::countNonZero(clipped)) / field : 0.0};
 }
 
+// FEV1's bright blobs without a triangulated point whose direction from C1 is within
+// kNearBaselineDeg of the C1–C2 baseline (either way): there the two views' rays are
+// all but parallel, and no depth comes of them.
+std::vector<int> blobs_near_baseline(const std::vector<Feature>& f1, const std::vector<StereoPoint>& matches,
+                                     const FisheyeCamera& cam1, const FisheyeCamera& cam2) {
+  std::set<int> triangulated;
+  for (const StereoPoint& m : matches) {
+    const int blob = f1[static_cast<std::size_t>(m.feature1)].blob;
+    if (blob >= 0) triangulated.insert(blob);
+  }
+  const Eigen::Vector3d baseline = (cam2.pose().position_m - cam1.pose().position_m).normalized();
+  const double cos_near = std::cos(kNearBaselineDeg * std::numbers::pi / 180.0);
+  std::set<int> near;
+  for (const Feature& f : f1) {
+    if (f.kind != FeatureKind::kBlobCentroid || triangulated.count(f.blob)) continue;
+    const auto ray = cam1.ray(f.pixel);
+    if (ray && std::abs(ray->direction.dot(baseline)) >= cos_near) near.insert(f.blob);
+  }
+  return {near.begin(), near.end()};
+}
+
 // Lens tables kept per builder: FEV1 and FEV2 share one lens, a reload may change
 // θ_max; a handful covers any rig without growing on a stream of changing options.
 constexpr std::size_t kMaxLensTables = 4;
@@ -181,10 +202,42 @@ std::shared_ptr<const RadianceMapBuilder::LensTables> RadianceMapBuilder::tables
   return made;
 }
 
+std::vector<StereoPoint> RadianceMapBuilder::match_from_extra_views(const std::vector<Feature>& f1,
+                                                                     const std::vector<int>& blobs,
+                                                                     const FisheyeCamera& cam1,
+                                                                     std::span<const FisheyeCapture> extra,
+                                                                     double theta_max, const MapOptions& options) {
+  std::vector<StereoPoint> out;
+  std::set<int> left(blobs.begin(), blobs.end());
+  for (const FisheyeCapture& view : extra) {
+    if (left.empty()) break;
+    // FEV1's features of the lamps still without a point, matched against this view's.
+    std::vector<Feature> subset;
+    std::vector<int> index;
+    for (std::size_t i = 0; i < f1.size(); ++i) {
+      if (f1[i].blob >= 0 && left.count(f1[i].blob)) subset.push_back(f1[i]), index.push_back(static_cast<int>(i));
+    }
+    const std::shared_ptr<const LensTables> tables = tables_for(view.camera, theta_max);
+    MaskedImage compensated = tables->falloff.compensate(view.hdr);
+    const bool lens_mask = !mask_non_finite(compensated);
+    const std::vector<Feature> features =
+        detect_features(compensated.image, compensated.mask, options, lens_mask ? tables->search_mask : cv::Mat());
+    MapBuildStats ignored;
+    for (StereoPoint m : match_and_triangulate(subset, cam1, features, view.camera, options, ignored)) {
+      m.feature1 = index[static_cast<std::size_t>(m.feature1)];
+      m.feature2 = -1;  // not FEV2's
+      left.erase(f1[static_cast<std::size_t>(m.feature1)].blob);
+      out.push_back(m);
+    }
+  }
+  return out;
+}
+
 RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeCapture& fev2, const MapOptions& options,
-                                      MapBuildTrace* trace) {
+                                      MapBuildTrace* trace, std::span<const FisheyeCapture> extra) {
   check_capture(fev1, "FEV1");
   check_capture(fev2, "FEV2");
+  for (std::size_t k = 0; k < extra.size(); ++k) check_capture(extra[k], ("FEV" + std::to_string(k + 3)).c_str());
   RadianceMap map;
   MapBuildStats& stats = map.stats;
   StageTimer timer(stats);
@@ -221,11 +274,22 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
   timer.lap("features");
 
   std::vector<StereoPoint> matches = match_and_triangulate(f1, fev1.camera, f2, fev2.camera, options, stats);
+  // Lamps along the baseline: from the further views, for the lamps only.
+  std::vector<StereoPoint> lamp_matches = matches;
+  const std::vector<int> near_baseline = blobs_near_baseline(f1, matches, fev1.camera, fev2.camera);
+  stats.bright_blobs_near_baseline = static_cast<int>(near_baseline.size());
+  if (!near_baseline.empty() && !extra.empty()) {
+    const std::vector<StereoPoint> more = match_from_extra_views(f1, near_baseline, fev1.camera, extra, theta_max, options);
+    std::set<int> resolved;
+    for (const StereoPoint& m : more) resolved.insert(f1[static_cast<std::size_t>(m.feature1)].blob);
+    stats.blobs_by_extra_view = static_cast<int>(resolved.size());
+    lamp_matches.insert(lamp_matches.end(), more.begin(), more.end());
+  }
   timer.lap("matching");
-  count_untriangulated_blobs(f1, matches, stats);
+  count_untriangulated_blobs(f1, lamp_matches, stats);
 
   build_mesh(matches, f1, fev1.camera, options, map, stats);
-  add_lamps(f1, matches, blob_labels1, c1.image, c1.mask, map, stats);
+  add_lamps(f1, lamp_matches, blob_labels1, c1.image, c1.mask, map, stats);
   timer.lap("mesh");
 
   map.fev1_radiance = c1.image;
@@ -270,6 +334,13 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
   if (stats.points < kFewPoints) {
     stats.warnings.push_back(
         {map_warning::kFewPoints, "few triangulated points (" + std::to_string(stats.points) + "): the room is coarse"});
+  }
+  if (const int left = stats.bright_blobs_near_baseline - stats.blobs_by_extra_view; left > 0) {
+    stats.warnings.push_back(
+        {map_warning::kBlobNearBaseline,
+         std::to_string(left) + " bright blob(s) lie within " + std::to_string(static_cast<int>(kNearBaselineDeg)) +
+             "° of the C1–C2 baseline, where the two views give no depth: a further capture position off the "
+             "baseline (a [[cameras.positions]] tagged C3) places them"});
   }
   if (stats.bright_blobs_untriangulated > 0) {
     stats.warnings.push_back({map_warning::kUntriangulatedBlobs,
@@ -316,8 +387,8 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
 }
 
 RadianceMap build_radiance_map(const FisheyeCapture& fev1, const FisheyeCapture& fev2, const MapOptions& options,
-                               const LensFalloff& falloff, MapBuildTrace* trace) {
-  return RadianceMapBuilder(falloff).build(fev1, fev2, options, trace);
+                               const LensFalloff& falloff, MapBuildTrace* trace, std::span<const FisheyeCapture> extra) {
+  return RadianceMapBuilder(falloff).build(fev1, fev2, options, trace, extra);
 }
 
 }  // namespace omnilux

@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <mutex>
+#include <span>
 #include <utility>
 #include <vector>
 
@@ -53,8 +54,11 @@ class RadianceMapBuilder {
  public:
   explicit RadianceMapBuilder(LensFalloff falloff) : falloff_(std::move(falloff)) {}
 
+  // `extra`: captures at further positions (C3 ...). FEV1's lamps that C1 and C2 see too
+  // close to their baseline to triangulate are matched against them instead (the mesh
+  // stays FEV1–FEV2's); stats.bright_blobs_near_baseline says when they would help.
   RadianceMap build(const FisheyeCapture& fev1, const FisheyeCapture& fev2, const MapOptions& options,
-                    MapBuildTrace* trace = nullptr);
+                    MapBuildTrace* trace = nullptr, std::span<const FisheyeCapture> extra = {});
 
   // How many lens tables were computed so far (one per camera model and θ_max in use).
   int tables_built() const;
@@ -63,6 +67,11 @@ class RadianceMapBuilder {
 
  private:
   std::shared_ptr<const LensTables> tables_for(const FisheyeCamera& camera, double theta_max_rad);
+  // The stereo points of FEV1's features of `blobs` against the further views, each
+  // lamp from the first view that triangulates it (feature2 is -1: not FEV2's).
+  std::vector<StereoPoint> match_from_extra_views(const std::vector<Feature>& f1, const std::vector<int>& blobs,
+                                                  const FisheyeCamera& cam1, std::span<const FisheyeCapture> extra,
+                                                  double theta_max, const MapOptions& options);
 
   LensFalloff falloff_;
   mutable std::mutex mutex_;
@@ -72,6 +81,7 @@ class RadianceMapBuilder {
 
 // A build with a fresh RadianceMapBuilder: for one map of a lens.
 RadianceMap build_radiance_map(const FisheyeCapture& fev1, const FisheyeCapture& fev2, const MapOptions& options,
-                               const LensFalloff& falloff, MapBuildTrace* trace = nullptr);
+                               const LensFalloff& falloff, MapBuildTrace* trace = nullptr,
+                               std::span<const FisheyeCapture> extra = {});
 
 }  // namespace omnilux

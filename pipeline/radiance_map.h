@@ -62,6 +62,11 @@ struct MapWarning {
   bool operator==(const MapWarning&) const = default;
 };
 
+// A bright blob within this angle of the C1–C2 baseline, seen from C1, gets no depth
+// from the two views: at 3 m, 20° off a 0.5 m baseline still gives 3° of parallax, 10°
+// only 1.6°, near the 1° the stereo needs.
+inline constexpr double kNearBaselineDeg = 20.0;
+
 // The names of MapWarning.
 namespace map_warning {
 inline constexpr const char* kFewPoints = "few_points";                      // the room is coarse
@@ -72,6 +77,7 @@ inline constexpr const char* kUntriangulatedBlobs = "untriangulated_blobs";  // 
 inline constexpr const char* kFalloffMismatch = "falloff_mismatch";          // the lens falls off otherwise
 inline constexpr const char* kClipped = "clipped";                           // saturated in every frame
 inline constexpr const char* kFalloffFitted = "falloff_fitted";              // the lens's falloff was fitted
+inline constexpr const char* kBlobNearBaseline = "blob_near_baseline";       // a lamp two views cannot place
 }  // namespace map_warning
 
 // What the build did, for logs, the map's JSON and the benchmark.
@@ -105,6 +111,8 @@ struct MapBuildStats {
   double clipped_fraction_fev2 = 0;
   int bright_blobs_fev1 = 0;            // lamps and windows (window panes) FEV1 sees
   int bright_blobs_untriangulated = 0;  // ... none of whose points has a stereo point
+  int bright_blobs_near_baseline = 0;   // ... of those, near the C1–C2 baseline (kNearBaselineDeg)
+  int blobs_by_extra_view = 0;          // ... of which a further capture position placed
   // The lens falloff check: log(FEV1 / FEV2 radiance) = slope · (θ1² − θ2²) over the
   // stereo mesh (θ in radians off each camera's axis); 0 when the falloff model fits.
   double falloff_slope = 0;

@@ -180,6 +180,8 @@ MapBuildStats stats_from_json(const json& j) {
   s.clipped_fraction_fev2 = j.value("clipped_fraction_fev2", 0.0);
   i("bright_blobs_fev1", s.bright_blobs_fev1);
   i("bright_blobs_untriangulated", s.bright_blobs_untriangulated);
+  i("bright_blobs_near_baseline", s.bright_blobs_near_baseline);
+  i("blobs_by_extra_view", s.blobs_by_extra_view);
   s.falloff_slope = j.value("falloff_slope", 0.0);
   s.falloff_slope_sigma = j.value("falloff_slope_sigma", 0.0);
   s.falloff_residual_slope = j.value("falloff_residual_slope", 0.0);
@@ -242,6 +244,8 @@ json stats_to_json(const MapBuildStats& s) {
           {"clipped_fraction_fev2", s.clipped_fraction_fev2},
           {"bright_blobs_fev1", s.bright_blobs_fev1},
           {"bright_blobs_untriangulated", s.bright_blobs_untriangulated},
+          {"bright_blobs_near_baseline", s.bright_blobs_near_baseline},
+          {"blobs_by_extra_view", s.blobs_by_extra_view},
           {"falloff_slope", s.falloff_slope},
           {"falloff_slope_sigma", s.falloff_slope_sigma},
           {"falloff_residual_slope", s.falloff_residual_slope},

@@ -312,8 +312,8 @@ Problems FisheyeSimOptions::validate() const {
   std::set<std::string> tags;
   for (std::size_t i = 0; i < positions.size(); ++i) {
     const std::string field = "positions[" + std::to_string(i) + "]";
-    if (positions[i].tag != "C1" && positions[i].tag != "C2") {
-      c.problem(field + ".tag", "must be \"C1\" or \"C2\"");
+    if (!is_capture_tag(positions[i].tag)) {
+      c.problem(field + ".tag", "must be \"C1\", \"C2\" or a further \"C3\" ... \"C9\"");
     } else if (!tags.insert(positions[i].tag).second) {
       c.problem(field + ".tag", "position " + positions[i].tag + " is given twice");
     }

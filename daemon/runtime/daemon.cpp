@@ -429,43 +429,56 @@ Status Daemon::reload(const RigConfig& next) {
 
 // ---- CaptureRig ---------------------------------------------------------------------
 
-Result<std::vector<FisheyeBracket>> Daemon::capture(const std::stop_token& stop, const ProgressFn& progress) {
-  struct Planned {
-    std::string tag;
-    std::shared_ptr<CameraWorker> worker;
-    CapturePosition position;
-  };
-  std::vector<Planned> plan;
+std::vector<std::pair<CapturePosition, std::shared_ptr<CameraWorker>>> Daemon::capture_positions() const {
+  std::vector<std::pair<CapturePosition, std::shared_ptr<CameraWorker>>> out;
   for (const auto& w : workers()) {
     if (w->options().role != CameraRole::kFisheye) continue;
-    for (const CapturePosition& p : w->options().positions) plan.push_back({p.tag, w, p});
+    for (const CapturePosition& p : w->options().positions) out.emplace_back(p, w);
   }
-  std::sort(plan.begin(), plan.end(), [](const Planned& a, const Planned& b) { return a.tag < b.tag; });
-  if (plan.size() < 2) {
-    return fail(ErrorCode::kInvalidInput, "the map needs fisheye captures at C1 and C2; the rig has " +
-                                              std::to_string(plan.size()));
-  }
-  const RigConfig config = this->config();
+  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.first.tag < b.first.tag; });
+  return out;
+}
+
+Result<std::vector<FisheyeBracket>> Daemon::capture(const std::stop_token& stop, const ProgressFn& progress) {
   std::vector<FisheyeBracket> captures;
-  for (std::size_t i = 0; i < plan.size(); ++i) {
-    const Planned& p = plan[i];
-    progress("capturing the bracket at " + p.tag + " (camera " + p.worker->options().name + ")",
-             static_cast<double>(i) / static_cast<double>(plan.size()));
-    Result<BracketPlanning> planning = bracket_planning(p.worker->options(), config);
-    if (!planning) return fail(planning.error().code, "bracket at " + p.tag + ": " + planning.error().message);
-    auto future = p.worker->capture_bracket(p.tag, std::move(planning).value());
-    Result<TakenBracket> taken = await(future, stop);
-    if (!taken) {
-      return fail(taken.error().code, "bracket at " + p.tag + ": " + taken.error().message);
+  const char* pair[] = {"C1", "C2"};
+  for (std::size_t i = 0; i < 2; ++i) {
+    progress(std::string("capturing the bracket at ") + pair[i], static_cast<double>(i) / 2);
+    Result<FisheyeBracket> bracket = capture_position(pair[i], stop);
+    if (!bracket) {
+      if (bracket.error().code == ErrorCode::kNotFound) {
+        return fail(ErrorCode::kInvalidInput, "the map needs fisheye captures at C1 and C2: " + bracket.error().message);
+      }
+      return bracket.error();
     }
-    logger()->info("camera '{}': {}", p.worker->options().name, describe_bracket(*taken, p.tag));
-    if (!taken->frames.empty()) {
-      metering_exposure_us_[p.worker->options().name] = taken->frames[taken->frames.size() / 2].exposure_us;
-    }
-    captures.push_back({p.worker->options().name, p.position, std::move(taken->frames)});
+    captures.push_back(std::move(bracket).value());
   }
   progress("brackets captured", 1.0);
   return captures;
+}
+
+std::vector<std::string> Daemon::extra_positions() {
+  std::vector<std::string> tags;
+  for (const auto& [position, worker] : capture_positions()) {
+    if (position.tag != "C1" && position.tag != "C2") tags.push_back(position.tag);
+  }
+  return tags;
+}
+
+Result<FisheyeBracket> Daemon::capture_position(const std::string& tag, const std::stop_token& stop) {
+  for (const auto& [position, worker] : capture_positions()) {
+    if (position.tag != tag) continue;
+    const std::string camera = worker->options().name;
+    Result<BracketPlanning> planning = bracket_planning(worker->options(), config());
+    if (!planning) return fail(planning.error().code, "bracket at " + tag + ": " + planning.error().message);
+    auto future = worker->capture_bracket(tag, std::move(planning).value());
+    Result<TakenBracket> taken = await(future, stop);
+    if (!taken) return fail(taken.error().code, "bracket at " + tag + ": " + taken.error().message);
+    logger()->info("camera '{}': {}", camera, describe_bracket(*taken, tag));
+    if (!taken->frames.empty()) metering_exposure_us_[camera] = taken->frames[taken->frames.size() / 2].exposure_us;
+    return FisheyeBracket{camera, position, std::move(taken->frames)};
+  }
+  return fail(ErrorCode::kNotFound, "no fisheye camera has a capture position " + tag);
 }
 
 Result<BracketPlanning> Daemon::bracket_planning(const CameraOptions& fisheye, const RigConfig& config) {

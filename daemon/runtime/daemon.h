@@ -116,11 +116,15 @@ class Daemon final : public ControlHandler, private CaptureRig {
  private:
   // CaptureRig (map builder thread).
   Result<std::vector<FisheyeBracket>> capture(const std::stop_token& stop, const ProgressFn& progress) override;
+  std::vector<std::string> extra_positions() override;
+  Result<FisheyeBracket> capture_position(const std::string& tag, const std::stop_token& stop) override;
   std::optional<double> meter(const std::stop_token& stop) override;
   std::shared_ptr<const Frame> viewport_frame() override;
   Result<Frame> board_frame(const std::stop_token& stop) override;
 
   std::shared_ptr<CameraWorker> make_worker(const CameraOptions& options);
+  // Every fisheye capture position with the camera that takes it, by tag.
+  std::vector<std::pair<CapturePosition, std::shared_ptr<CameraWorker>>> capture_positions() const;
   // How a bracket of this fisheye camera is planned: [hdr] and its lens's field within
   // map.theta_max_deg (kept per lens; map builder thread).
   Result<BracketPlanning> bracket_planning(const CameraOptions& fisheye, const RigConfig& config);

@@ -194,7 +194,8 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
         built = captures.error();
       } else {
         BuildInput input{std::move(captures).value(), rig_.viewport_frame(), trigger,
-                         [this, &stop] { return rig_.board_frame(stop); }};
+                         [this, &stop] { return rig_.board_frame(stop); }, rig_.extra_positions(),
+                         [this, &stop](const std::string& tag) { return rig_.capture_position(tag, stop); }};
         built = pipeline->build(input, previous ? previous->state.get() : nullptr, scaled(report, 0.3, 1.0), stop);
       }
     }

@@ -42,6 +42,12 @@ class CaptureRig {
   virtual ~CaptureRig() = default;
   // The brackets at C1 and C2, in that order. kCancelled soon after `stop`.
   virtual Result<std::vector<FisheyeBracket>> capture(const std::stop_token& stop, const ProgressFn& progress) = 0;
+  // The further capture positions the rig has (C3 ...), in order; none by default.
+  virtual std::vector<std::string> extra_positions() { return {}; }
+  // The bracket at one of them; kNotFound for a position the rig does not have.
+  virtual Result<FisheyeBracket> capture_position(const std::string& tag, const std::stop_token& /*stop*/) {
+    return fail(ErrorCode::kNotFound, "the rig has no capture position " + tag);
+  }
   // A metering reading (mean log-radiance); nullopt when none can be had now.
   virtual std::optional<double> meter(const std::stop_token& stop) = 0;
   // The newest live viewport frame; null before the first.

@@ -53,7 +53,7 @@ class MapState {
 // One bracket of a fisheye camera at one of the paper's capture positions.
 struct FisheyeBracket {
   std::string camera;         // CameraOptions::name
-  CapturePosition position;   // where it was taken ("C1" or "C2") and the pose
+  CapturePosition position;   // where it was taken ("C1", "C2", ...) and the pose
   std::vector<Frame> bracket;  // one frame per exposure, increasing, tagged as applied
 };
 
@@ -64,6 +64,10 @@ struct BuildInput {
   // Takes a live viewport frame of the board auto-exposed for it, for a calibration from
   // the board (called only then, on the builder's thread); empty: the rig cannot.
   std::function<Result<Frame>()> board_frame;
+  // The further capture positions (C3 ...) and how to take a bracket at one, for a map
+  // that asks for a third view (a lamp along the C1–C2 baseline); on the builder's thread.
+  std::vector<std::string> extra_positions;
+  std::function<Result<FisheyeBracket>(const std::string& tag)> capture_extra;
 };
 
 // Reports a build's progress: the current phase and the fraction of the whole in [0, 1].

@@ -243,11 +243,10 @@ class SatoPipeline final : public MapPipeline {
       throw Error(ErrorCode::kInvalidInput, "the map needs brackets at C1 and C2, got " +
                                                 std::to_string(input.captures.size()));
     }
-    std::optional<FisheyeCapture> captures[2];
+    std::vector<FisheyeCapture> captures;
     nlohmann::json merge_stats = nlohmann::json::array();
     std::optional<ResponseCurve> curve = fixed_curve_;
-    for (int k = 0; k < 2; ++k) {
-      const FisheyeBracket& capture = input.captures[k];
+    const auto merge = [&](const FisheyeBracket& capture) {
       const std::string where = "cameras." + capture.camera + " at " + capture.position.tag;
       const RecordedBracket bracket = bracket_from_frames(capture.bracket, where).value();
       const HdrImage image = merge_position(bracket, config_.hdr, curve, {intrinsics_.width, intrinsics_.height},
@@ -256,19 +255,40 @@ class SatoPipeline final : public MapPipeline {
                              {"frames", capture.bracket.size()},
                              {"clipped_pixels", image.clipped_pixels},
                              {"dark_pixels", image.dark_pixels}});
-      captures[k] = FisheyeCapture{image.radiance,
-                                   FisheyeCamera(intrinsics_, CameraPose::from_config(capture.position.position_m,
-                                                                                      capture.position.rotation_deg)),
-                                   image.mask};
+      captures.emplace_back(image.radiance,
+                            FisheyeCamera(intrinsics_, CameraPose::from_config(capture.position.position_m,
+                                                                               capture.position.rotation_deg)),
+                            image.mask);
+    };
+    for (int k = 0; k < 2; ++k) {
+      merge(input.captures[k]);
       report(progress, "merge", 0.1 + 0.1 * (k + 1), stop);
     }
     stage_ms["merge"] = ms_since(t);
 
-    // 3. Omni-directional stereo, mesh and radiance.
+    // 3. Omni-directional stereo, mesh and radiance; a lamp along the C1–C2 baseline
+    // asks for the rig's further positions, one at a time, while it has no depth.
     report(progress, "map", 0.3, stop);
     t = Clock::now();
     MapBuildTrace trace;
-    RadianceMap map = map_builder_->build(*captures[0], *captures[1], config_.map, &trace);
+    RadianceMap map = map_builder_->build(captures[0], captures[1], config_.map, &trace);
+    for (const std::string& tag : input.extra_positions) {
+      if (map.stats.bright_blobs_near_baseline <= map.stats.blobs_by_extra_view || !input.capture_extra) break;
+      report(progress, "capture", 0.3, stop);
+      module_logger("daemon")->info("a lamp lies along the C1–C2 baseline: taking the bracket at {}", tag);
+      const Clock::time_point extra_start = Clock::now();
+      Result<FisheyeBracket> bracket = input.capture_extra(tag);
+      if (!bracket) {
+        if (bracket.error().code == ErrorCode::kCancelled) throw Cancelled();
+        module_logger("daemon")->warn("no bracket at {} for the lamps along the baseline: {}", tag,
+                                      bracket.error().message);
+        break;
+      }
+      merge(*bracket);
+      stage_ms["capture." + tag] = ms_since(extra_start);
+      map = map_builder_->build(captures[0], captures[1], config_.map, &trace,
+                                std::span<const FisheyeCapture>(captures).subspan(2));
+    }
     if (map.triangles.empty()) throw Error(ErrorCode::kRuntime, "the radiance map has no triangles");
     parts.debug = draw_map_debug(map, trace);
     parts.map = std::make_shared<const RadianceMap>(std::move(map));

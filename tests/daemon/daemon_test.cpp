@@ -88,6 +88,29 @@ TEST_F(DaemonTest, RunsToMaxFramesWithTheStartupMapAndWritesOutputsAndState) {
   EXPECT_TRUE(fs::exists(store.generations()[0].dir / "fake_state.json"));
 }
 
+// A further capture position (C3) is offered to the pipeline, which takes it only when it
+// asks (a lamp along the C1–C2 baseline), through the same camera.
+TEST_F(DaemonTest, AFurtherPositionIsTakenOnlyWhenThePipelineAsks) {
+  const fs::path recording = work_ / "recording-c3";
+  ASSERT_NO_FATAL_FAILURE(testing::write_test_recording(recording, true));
+  RigConfig config = testing::test_rig(recording, work_);
+  config.cameras[1].positions.push_back(testing::position("C3", 0.0));
+  for (const bool ask : {false, true}) {
+    SCOPED_TRACE(ask ? "asked" : "not asked");
+    control_->ask_extra = ask;
+    RuntimeOptions o;
+    o.max_frames = 3;
+    o.load_state = false;
+    auto daemon = make(config, o);
+    ASSERT_TRUE(daemon->start());
+    ASSERT_TRUE(daemon->wait_finished(10s));
+    EXPECT_EQ(control_->captures_seen.load(), 2) << "the build starts from C1 and C2";
+    EXPECT_EQ(control_->extra_positions_seen.load(), 1);
+    EXPECT_EQ(control_->extra_frames_taken.load(), ask ? static_cast<int>(testing::kBracketUs.size()) : 0);
+    EXPECT_TRUE(daemon->stop(kStopBudget));
+  }
+}
+
 TEST_F(DaemonTest, StartsFromTheSavedStateBeforeTheStartupBuildEnds) {
   {
     RuntimeOptions o;

@@ -54,6 +54,9 @@ struct FakeControl {
   std::atomic<int> build_ms{0};        // how long build() takes (stops early on a stop request)
   std::atomic<int> captures_seen{0};   // captures of the last build
   std::atomic<int> bracket_frames_seen{0};
+  std::atomic<bool> ask_extra{false};       // build() asks for every further position
+  std::atomic<int> extra_positions_seen{0};  // further positions the last build was offered
+  std::atomic<int> extra_frames_taken{0};    // bracket frames it took at them
 };
 
 class FakePipeline final : public MapPipeline {
@@ -67,6 +70,15 @@ class FakePipeline final : public MapPipeline {
     int frames = 0;
     for (const FisheyeBracket& capture : input.captures) frames += static_cast<int>(capture.bracket.size());
     c_->bracket_frames_seen = frames;
+    c_->extra_positions_seen = static_cast<int>(input.extra_positions.size());
+    c_->extra_frames_taken = 0;
+    if (c_->ask_extra && input.capture_extra) {
+      for (const std::string& tag : input.extra_positions) {
+        Result<FisheyeBracket> extra = input.capture_extra(tag);
+        if (!extra) return extra.error();
+        c_->extra_frames_taken += static_cast<int>(extra->bracket.size());
+      }
+    }
     progress("fake build", 0.5);
     const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(c_->build_ms.load());
     while (std::chrono::steady_clock::now() < until) {
@@ -126,8 +138,8 @@ inline CapturePosition position(const std::string& tag, double x) {
 }
 
 // A recording with `kViewportFrames` viewport frames at 30 Hz (grey 100 with the frame
-// number in pixel (47, 63)) and a fisheye bracket at C1 and C2.
-inline void write_test_recording(const std::filesystem::path& dir) {
+// number in pixel (47, 63)) and a fisheye bracket at C1 and C2 (and C3 with `third`).
+inline void write_test_recording(const std::filesystem::path& dir, bool third = false) {
   auto writer = RecordingWriter::create(dir, "omnilux runtime tests");
   ASSERT_TRUE(writer.ok()) << writer.error().message;
   RecordedCamera viewport;
@@ -142,6 +154,7 @@ inline void write_test_recording(const std::filesystem::path& dir) {
   fisheye.width = kFisheyeSize;
   fisheye.height = kFisheyeSize;
   fisheye.positions = {position("C1", -0.25), position("C2", 0.25)};
+  if (third) fisheye.positions.push_back(position("C3", 0.0));
   ASSERT_TRUE(writer->add_camera(fisheye));
 
   std::uint64_t sequence = 0;
@@ -158,7 +171,8 @@ inline void write_test_recording(const std::filesystem::path& dir) {
     auto added = writer->add_frame(f, FrameRole::kViewport);
     ASSERT_TRUE(added.ok()) << added.error().message;
   }
-  for (const char* tag : {"C1", "C2"}) {
+  for (const CapturePosition& p : fisheye.positions) {
+    const std::string& tag = p.tag;
     for (double e : kBracketUs) {
       Frame f;
       f.image = cv::Mat(kFisheyeSize, kFisheyeSize, CV_8UC3, cv::Scalar::all(std::min(250.0, e / 20)));

@@ -150,5 +150,40 @@ TEST(MapHardCases, ARowOfIdenticalLampsAlongTheBaselineIsMatchedLampByLamp) {
   EXPECT_GT(map.stats.matched_by_depth_prior, 0);
 }
 
+// A wall lamp on the C1–C2 baseline: the two views' rays are 0.6° apart and give it no
+// depth, which the map says by name; a third view off the baseline places it.
+TEST(MapHardCases, ALampOnTheBaselineIsPlacedFromAThirdView) {
+  const FullRig full("baseline_lamp");
+  MapOptions options;
+  options.ground_height_m = full.rig.options().room.min_m[2];
+  const Eigen::Vector3d c1 = full.rig.fisheye_camera("C1").pose().position_m;
+  const auto worst_corner_rel = [&](const RadianceMap& map) {
+    double worst = 0;
+    for (const EmitterTruth& e : full.rig.scene().emitters()) {
+      if (e.name != "baseline") continue;
+      for (const Eigen::Vector3d& corner : e.corners) {
+        double best = std::numeric_limits<double>::infinity();
+        for (const Eigen::Vector3d& v : map.vertices) best = std::min(best, (v - corner).norm());
+        worst = std::max(worst, best / (corner - c1).norm());
+      }
+    }
+    return worst;
+  };
+  constexpr double kLampCornerRel = 0.01;  // the matrix's goal
+  RadianceMapBuilder builder(LensFalloff::sato1999());
+  const RadianceMap two = builder.build(full.capture("C1"), full.capture("C2"), options);
+  EXPECT_GE(two.stats.bright_blobs_near_baseline, 1);
+  EXPECT_TRUE(two.stats.warned(map_warning::kBlobNearBaseline));
+  EXPECT_GT(worst_corner_rel(two), kLampCornerRel);
+
+  const std::vector<FisheyeCapture> third = {full.capture("C3")};
+  const RadianceMap three = builder.build(full.capture("C1"), full.capture("C2"), options, nullptr, third);
+  EXPECT_EQ(three.stats.blobs_by_extra_view, two.stats.bright_blobs_near_baseline);
+  EXPECT_FALSE(three.stats.warned(map_warning::kBlobNearBaseline));
+  EXPECT_LT(worst_corner_rel(three), kLampCornerRel);
+  // The mesh is the two views' still: only the lamp comes from the third.
+  EXPECT_EQ(three.stats.points, two.stats.points);
+}
+
 }  // namespace
 }  // namespace omnilux
