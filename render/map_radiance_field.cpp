@@ -137,7 +137,7 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
   std::vector<double> solid_angles;
   std::vector<Pool> surface_pools, distant_pools;
   std::vector<std::uint16_t> lamp_of;  // per ray: 1 + the lamp owning its pixel, 0: none
-  const int bw = (image.cols + block - 1) / block, bh = (image.rows + block - 1) / block;
+  const int bw = (image.cols + block - 1) / block;
   std::vector<std::size_t> block_of;
   for (int y = 0; y < image.rows; ++y) {
     const cv::Vec3f* row = image.ptr<cv::Vec3f>(y);
