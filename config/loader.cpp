@@ -124,6 +124,10 @@ const Schema<CameraOptions>& camera_schema() {
             "Longest exposure a bracket is planned with, µs; 0: the camera's.");
     s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::gain, "gain", "Linear analogue gain.");
+    s.value(&CameraOptions::max_gain, "max_gain",
+            "Highest gain a planned bracket raises the gain to when its longest exposure leaves the room dark; 0: "
+            "the camera's (1 when it does not say).");
+    s.only_if(is_fisheye, "role = \"fisheye\"");
     s.value(&CameraOptions::frame_rate_hz, "frame_rate_hz", "Frame rate to request.");
     s.table_array(&CameraOptions::positions, "positions", config::capture_position_schema(),
                   "Capture positions of a fisheye camera ([[cameras.positions]]).");

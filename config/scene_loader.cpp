@@ -204,6 +204,9 @@ const Schema<FisheyeSimOptions>& fisheye_schema() {
     s.value(&FisheyeSimOptions::min_exposure_us, "min_exposure_us", "The camera's shortest exposure, µs.");
     s.value(&FisheyeSimOptions::max_exposure_us, "max_exposure_us", "The camera's longest exposure, µs.");
     s.value(&FisheyeSimOptions::gain, "gain", "Linear analogue gain.");
+    s.value(&FisheyeSimOptions::max_gain, "max_gain",
+            "The camera's highest analogue gain, which a planned bracket raises the gain to as far as its longest "
+            "exposure needs.");
     s.value(&FisheyeSimOptions::supersampling, "supersampling", "n × n rays per pixel.");
     s.value(&FisheyeSimOptions::edge_supersampling, "edge_supersampling", kEdgeSupersamplingDoc);
     sensor_keys(s, [](auto& o) -> auto& { return o.sensor; });

@@ -63,6 +63,7 @@ struct CameraCapabilities {
   // The exposures the device takes, µs (what a bracket is planned within); 0: not known.
   double min_exposure_us = 0;
   double max_exposure_us = 0;
+  double max_gain = 0;  // the highest analogue gain; 0: not known
 };
 
 // A control value as the device took it.

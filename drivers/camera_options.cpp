@@ -81,6 +81,11 @@ Problems CameraOptions::validate() const {
   } else if (max_exposure_us > 0 && min_exposure_us > max_exposure_us) {
     problem("max_exposure_us", "must be at least min_exposure_us");
   }
+  if (!(max_gain >= 0) || !std::isfinite(max_gain)) {
+    problem("max_gain", "must be a finite non-negative gain (0: the camera's)");
+  } else if (max_gain > 0 && max_gain < gain) {
+    problem("max_gain", "must be at least gain");
+  }
 
   const FaultOptions& f = faults;
   for (auto [value, field] : {std::pair{f.drop_frame, "faults.drop_frame"}, {f.corrupt_frame, "faults.corrupt_frame"},

@@ -74,6 +74,9 @@ struct CameraOptions {
   double min_exposure_us = 0;
   double max_exposure_us = 0;
   double gain = 1.0;                   // linear analogue gain
+  // The highest gain a planned bracket may raise the gain to when its longest exposure is
+  // not enough (a dim room); 0: the camera's (1, never, when it does not say).
+  double max_gain = 0;
   double frame_rate_hz = 30.0;
   std::vector<CapturePosition> positions;  // fisheye only
   std::string intrinsics_file;             // calibration JSON; empty: calibrate at start

@@ -78,9 +78,11 @@ Range measure(const cv::Mat& frame, double seconds, const ResponseCurve& curve, 
 
 void check_limits(const ExposureLimits& limits) {
   if (!(limits.min_exposure_us > 0 && limits.min_exposure_us <= limits.max_exposure_us &&
-        std::isfinite(limits.max_exposure_us) && limits.max_frames >= 1)) {
+        std::isfinite(limits.max_exposure_us) && limits.max_frames >= 1 && limits.max_gain >= 1 &&
+        std::isfinite(limits.max_gain))) {
     throw Error(ErrorCode::kInvalidArgument,
-                "exposure limits need 0 < min_exposure_us <= max_exposure_us (finite) and max_frames >= 1");
+                "exposure limits need 0 < min_exposure_us <= max_exposure_us (finite), max_frames >= 1 and "
+                "a finite max_gain >= 1");
   }
 }
 
@@ -148,6 +150,14 @@ BracketPlan plan_from(const Range& bright, double short_us, const Range& dark, d
     plan.short_end_limited = true;
     shortest = limits.min_exposure_us;
   }
+  // Past the longest exposure, the gain: one for the whole bracket, as high as the dark
+  // end needs and the shortest exposure (at the camera's shortest, divided by it) allows.
+  if (longest > limits.max_exposure_us) {
+    const double room = std::max(1.0, std::min(limits.max_gain, shortest / limits.min_exposure_us));
+    plan.gain = std::min(room, longest / limits.max_exposure_us);
+    shortest /= plan.gain;
+    longest /= plan.gain;
+  }
   if (longest > limits.max_exposure_us) {
     plan.long_end_limited = true;
     longest = limits.max_exposure_us;
@@ -209,18 +219,23 @@ MeteredPlan plan_bracket_metered(const MeterFn& meter, double first_exposure_us,
     out.plan = plan_from(bright->second, bright->first, dark->second, dark->first, curve, options, limits);
     if (static_cast<int>(out.metered_us.size()) >= kMaxMeterings) break;
     // Meter again where the plan does not know its end, unless the camera cannot go
-    // further (or that frame was taken already).
-    if (out.plan.short_end_unknown && !metered_near(out.plan.exposures_us.front()) &&
-        out.plan.exposures_us.front() < short_us) {
-      take(out.plan.exposures_us.front());
-    } else if (out.plan.long_end_unknown && !metered_near(out.plan.exposures_us.back()) &&
-               out.plan.exposures_us.back() > long_us) {
-      take(out.plan.exposures_us.back());
+    // further (or that frame was taken already); metering is at the configured gain.
+    const double plan_short = out.plan.exposures_us.front() * out.plan.gain;
+    const double plan_long = out.plan.exposures_us.back() * out.plan.gain;
+    if (out.plan.short_end_unknown && !metered_near(plan_short) && plan_short < short_us) {
+      take(plan_short);
+    } else if (out.plan.long_end_unknown && !metered_near(plan_long) && plan_long > long_us) {
+      take(plan_long);
     } else {
       break;
     }
   }
   return out;
+}
+
+ShutterAndGain shutter_and_gain(double exposure_us, const ExposureLimits& limits) {
+  if (exposure_us <= limits.max_exposure_us) return {exposure_us, 1};
+  return {limits.max_exposure_us, std::min(limits.max_gain, exposure_us / limits.max_exposure_us)};
 }
 
 ResponseCurve planning_curve(const HdrOptions& hdr, const cv::Mat& frame) {

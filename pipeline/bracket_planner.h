@@ -26,12 +26,22 @@ struct ExposureLimits {
   double min_exposure_us = 10;
   double max_exposure_us = 1e6;
   int max_frames = 16;
+  // How far the analogue gain may be raised above the camera's configured one when the
+  // longest exposure still leaves the region black (1: never). The gain lifts a dim
+  // room's signal above the read noise and the quantisation, which a longer exposure
+  // can no longer do; photons, and so shot noise, stay as they are.
+  double max_gain = 1;
 
   bool operator==(const ExposureLimits&) const = default;
 };
 
 struct BracketPlan {
-  std::vector<double> exposures_us;  // increasing
+  std::vector<double> exposures_us;  // increasing, each taken at `gain`
+  // The gain every frame of the bracket is taken at, over the configured one (1 up to
+  // limits.max_gain): raised when the longest exposure would exceed max_exposure_us, as
+  // far as the shortest exposure allows (one gain for the bracket, so that its frames
+  // differ only in their exposure).
+  double gain = 1;
   bool short_end_unknown = false;    // the metering frame saturates in the region: meter again at the shortest
   bool long_end_unknown = false;     // the metering frame is black in the region: meter again at the longest
   bool short_end_limited = false;    // the camera's shortest exposure still saturates the brightest pixel
@@ -47,13 +57,25 @@ struct BracketPlan {
 BracketPlan plan_bracket(const cv::Mat& metering, double metering_exposure_us, const ResponseCurve& curve,
                          const HdrOptions& options, const ExposureLimits& limits, const cv::Mat& roi = cv::Mat());
 
-// A metering frame as the merge takes it, and the exposure the camera applied.
+// A metering frame as the merge takes it, and the exposure the camera applied, times the
+// gain it applied over the configured one.
 struct MeteringFrame {
   cv::Mat image;
   double exposure_us = 0;
 };
-// Takes a metering frame at (about) the exposure asked for; throws to abandon the plan.
+// Takes a metering frame at (about) the exposure asked for, µs at the configured gain:
+// beyond limits.max_exposure_us, at max_exposure_us with the gain raised by the rest
+// (shutter_and_gain); throws to abandon the plan.
 using MeterFn = std::function<MeteringFrame(double exposure_us)>;
+
+// An exposure at the configured gain as the camera takes it: the shutter alone up to
+// max_exposure_us, beyond it max_exposure_us with the gain raised by the rest (at most
+// limits.max_gain).
+struct ShutterAndGain {
+  double exposure_us = 0;
+  double gain = 1;  // over the configured one
+};
+ShutterAndGain shutter_and_gain(double exposure_us, const ExposureLimits& limits);
 
 struct MeteredPlan {
   BracketPlan plan;

@@ -324,6 +324,7 @@ Problems FisheyeSimOptions::validate() const {
   if (!(max_exposure_us >= min_exposure_us) || !std::isfinite(max_exposure_us)) {
     c.problem("max_exposure_us", "must be finite and at least min_exposure_us");
   }
+  if (!(max_gain >= gain) || !std::isfinite(max_gain)) c.problem("max_gain", "must be finite and at least gain");
   for (std::size_t i = 0; i < exposures_us.size(); ++i) {
     if (!(exposures_us[i] > 0) || !std::isfinite(exposures_us[i])) {
       c.problem("exposures_us", "every exposure must be positive");

@@ -211,6 +211,9 @@ struct FisheyeSimOptions {
   double min_exposure_us = 10;   // the camera's shortest exposure (a machine-vision sensor's)
   double max_exposure_us = 1e6;  // ... and its longest
   double gain = 1.0;
+  // The camera's highest analogue gain (a machine-vision sensor's 24 dB), which a planned
+  // bracket may raise the gain to when its longest exposure is not enough.
+  double max_gain = 16.0;
   int supersampling = 2;       // n × n stratified samples per pixel (box filter)
   int edge_supersampling = 8;  // m × m for a pixel on a light's edge (0: none)
   SensorOptions sensor = {.response = {.curve = SensorCurve::kSCurve, .gamma = 2.2, .s_strength = 0.35},

@@ -16,19 +16,21 @@ SimBracket sim_fisheye_bracket(const SimRig& rig, const std::string& tag) {
   const FisheyeSimOptions& f = rig.options().fisheye;
   SimBracket out;
   const FisheyeCamera& camera = rig.fisheye_camera(tag);
+  out.gain = f.gain;
   if (!f.exposures_us.empty()) {
     out.exposures_us = f.exposures_us;
     return out;
   }
   BracketPlanning planning;
-  planning.limits = {f.min_exposure_us, f.max_exposure_us, ExposureLimits{}.max_frames};
+  planning.limits = {f.min_exposure_us, f.max_exposure_us, ExposureLimits{}.max_frames, f.max_gain / f.gain};
   planning.roi = camera.field_mask(MapOptions{}.theta_max_deg * std::numbers::pi / 180.0);
   std::uint64_t index = kSimMeteringNoiseIndex;
   const MeterFn meter = [&](double exposure_us) {
+    const ShutterAndGain taken = shutter_and_gain(exposure_us, planning.limits);
     // As the merge takes the frames: B, G, R.
-    cv::Mat frame = rig.fisheye_frame(tag, index++, {exposure_us, f.gain}, f.pixel_format);
+    cv::Mat frame = rig.fisheye_frame(tag, index++, {taken.exposure_us, f.gain * taken.gain}, f.pixel_format);
     if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(frame, frame, cv::COLOR_RGB2BGR);
-    return MeteringFrame{frame, exposure_us};
+    return MeteringFrame{frame, taken.exposure_us * taken.gain};
   };
   if (pixel_format_is_bayer(f.pixel_format)) {
     planning.hdr.cfa = parse_cfa_pattern(bayer_order(f.pixel_format)).value_or(CfaPattern::kNone);
@@ -37,6 +39,7 @@ SimBracket sim_fisheye_bracket(const SimRig& rig, const std::string& tag) {
   out.planned = true;
   out.plan = metered.plan;
   out.exposures_us = metered.plan.exposures_us;
+  out.gain = f.gain * metered.plan.gain;
   out.metered_us = metered.metered_us;
   return out;
 }
@@ -69,11 +72,12 @@ double sim_live_exposure_us(const SimRig& rig) {
 }
 
 std::vector<BracketFrame> sim_bracket_frames(const SimRig& rig, const std::string& tag) {
-  const double gain = rig.options().fisheye.gain;
-  const std::vector<double> exposures = sim_fisheye_bracket(rig, tag).exposures_us;
+  const SimBracket bracket = sim_fisheye_bracket(rig, tag);
   std::vector<BracketFrame> frames;
-  for (std::size_t k = 0; k < exposures.size(); ++k) {
-    frames.push_back({rig.fisheye_frame(tag, k, {exposures[k], gain}, PixelFormat::kBgr8), exposures[k],
+  for (std::size_t k = 0; k < bracket.exposures_us.size(); ++k) {
+    // As the daemon merges them: exposure × gain (daemon/runtime/recorded_bracket.h).
+    const double exposure = bracket.exposures_us[k];
+    frames.push_back({rig.fisheye_frame(tag, k, {exposure, bracket.gain}, PixelFormat::kBgr8), exposure * bracket.gain,
                       tag + "/" + std::to_string(k)});
   }
   return frames;

@@ -1,7 +1,7 @@
 // The exposures the rig would take the simulated scene at. The fisheye's brackets: the
 // scene's fixed exposures when it lists them, else the plan the daemon makes from
 // metering frames (pipeline/bracket_planner.h, BracketPlanning): the merge's default
-// options, the sRGB stand-in response, the fisheye's exposure limits, the lens's field
+// options, the sRGB stand-in response, the fisheye's exposure and gain limits, the lens's field
 // within the map's θ_max, the first metering at the middle of the limits. The viewport's
 // calibration frame: the scene's calibration_exposure_us, else auto-exposed on the
 // board (pipeline/auto_exposure.h) from the live exposure (the middle of the range when
@@ -20,6 +20,7 @@ namespace omnilux {
 
 struct SimBracket {
   std::vector<double> exposures_us;  // increasing
+  double gain = 1;                   // every frame's: the scene's, raised by the plan's gain
   bool planned = false;              // false: the scene's exposures_us
   BracketPlan plan;                  // planned only: the plan with its flags
   std::vector<double> metered_us;    // planned only: the metering frames' exposures

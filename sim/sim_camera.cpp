@@ -56,6 +56,7 @@ CameraCapabilities SimCamera::query_capabilities() const {
   if (!is_viewport(options())) {
     c.min_exposure_us = scene_.fisheye.min_exposure_us;
     c.max_exposure_us = scene_.fisheye.max_exposure_us;
+    c.max_gain = scene_.fisheye.max_gain;
   }
   return c;
 }

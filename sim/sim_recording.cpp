@@ -90,14 +90,15 @@ Result<RecordingManifest> write_sim_recording(const SimRig& rig, const std::file
     }
     for (std::size_t k = 0; k < bracket.exposures_us.size(); ++k) {
       const double exposure = bracket.exposures_us[k];
-      Frame frame = make_frame(f.name, rig.fisheye_frame(tag, k, {exposure, f.gain}, f.pixel_format), f.pixel_format,
-                               exposure, f.gain, t, fisheye_sequence++);
+      Frame frame = make_frame(f.name, rig.fisheye_frame(tag, k, {exposure, bracket.gain}, f.pixel_format),
+                               f.pixel_format, exposure, bracket.gain, t, fisheye_sequence++);
       if (auto added = writer.add_frame(frame, FrameRole::kBracket, tag); !added) return added.error();
       t += std::max(static_cast<std::int64_t>(std::llround(exposure * 1e3)), period_ns(f.frame_rate_hz));
     }
     if (bracket.planned) {
-      log->info("fisheye: bracket of {} exposures at {}, {:g} to {:g} us, planned from {} metering frames{}{}", bracket.exposures_us.size(),
-                tag, bracket.exposures_us.front(), bracket.exposures_us.back(), bracket.metered_us.size(),
+      log->info("fisheye: bracket of {} exposures at {}, {:g} to {:g} us at gain {:g}, planned from {} metering frames{}{}",
+                bracket.exposures_us.size(), tag, bracket.exposures_us.front(), bracket.exposures_us.back(),
+                bracket.gain, bracket.metered_us.size(),
                 bracket.plan.short_end_limited && bracket.plan.short_end_unknown ? "; the shortest exposure still saturates" : "",
                 bracket.plan.long_end_limited && bracket.plan.long_end_unknown ? "; the longest still leaves black pixels" : "");
     } else {

@@ -37,8 +37,8 @@ struct LoadedBracket {
 };
 
 // A recording's bracket as merge input: each frame's applied exposure (the manifest's
-// exposure_us, scaled by its applied gain relative to the first frame's when gains are
-// known), images in the merge's layout (colour as B, G, R; Bayer as the mosaic).
+// exposure_us, times its applied gain when known), images in the merge's layout (colour
+// as B, G, R; Bayer as the mosaic).
 Result<LoadedBracket> load_recording_bracket(const fs::path& dir, std::string camera, std::string position) {
   Result<Recording> recording = Recording::open(dir);
   if (!recording.ok()) return recording.error();
@@ -127,6 +127,8 @@ class HdrCommand : public Command {
     app.add_option("--min-exposure-us", limits_.min_exposure_us, "Planning: the camera's shortest exposure, µs");
     app.add_option("--max-exposure-us", limits_.max_exposure_us, "Planning: the camera's longest exposure, µs");
     app.add_option("--max-frames", limits_.max_frames, "Planning: the most frames a bracket may have");
+    app.add_option("--max-gain", limits_.max_gain,
+                   "Planning: how far the gain may be raised over the metering image's past the longest exposure");
     app.footer(
         "Merge: omnilux hdr --bracket DIR --out fev1.exr [--response curve.json] [--save-response curve.json]\n"
         "Plan:  omnilux hdr --plan metering.png --metering-exposure-us 2000 [--response curve.json | --linear]\n"
@@ -265,6 +267,7 @@ class HdrCommand : public Command {
       auto note = [](bool on, const char* text) {
         if (on) std::fprintf(stderr, "note: %s\n", text);
       };
+      if (plan.gain > 1) std::fprintf(stderr, "note: every frame at %.3g times the metering image's gain\n", plan.gain);
       note(plan.short_end_unknown, "the metering image saturates: meter again at the shortest exposure");
       note(plan.long_end_unknown, "the metering image is black: meter again at the longest exposure");
       note(plan.short_end_limited, "the shortest exposure the camera allows still saturates");

@@ -31,7 +31,6 @@ Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, co
   }
   RecordedBracket out;
   out.cfa = cfa_of(format).value_or(CfaPattern::kNone);
-  const double reference_gain = frames.front().gain;
   for (const Frame& f : frames) {
     const std::string name = where + ": frame " + std::to_string(f.sequence);
     if (f.pixel_format != format) {
@@ -40,7 +39,7 @@ Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, co
     cv::Mat bgr = f.image;
     if (f.pixel_format == PixelFormat::kRgb8) cv::cvtColor(f.image, bgr, cv::COLOR_RGB2BGR);
     double exposure_us = f.exposure_us;
-    if (reference_gain > 0 && f.gain > 0) exposure_us *= f.gain / reference_gain;
+    if (f.gain > 0) exposure_us *= f.gain;
     if (f.requested_exposure_us > 0 &&
         std::abs(f.exposure_us / f.requested_exposure_us - 1) > kExposureMismatchNote) {
       module_logger("daemon")->info("{}: applied exposure {} µs, requested {} µs: merging with the applied one",

@@ -33,8 +33,9 @@ struct RecordedBracket {
 Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, const std::string& where);
 
 // The bracket of `camera` at capture position `position`. Each frame's exposure is the
-// applied one (exposure_us), scaled by its applied gain relative to the first frame's
-// when gains are known. Fails with kInvalidInput naming the manifest when there is no
+// applied one (exposure_us) times its applied gain when that is known: the merged
+// radiance is per µs × gain, the same for brackets taken at different gains (C1 and C2
+// planned apart). Fails with kInvalidInput naming the manifest when there is no
 // such bracket, kUnsupported for YUYV (its chroma is subsampled: not a merge input),
 // and with the reader's message when an image is bad.
 Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const std::string& camera,

@@ -103,6 +103,45 @@ TEST(BracketCapture, TheConfigsRangeNarrowsTheCamerasAndAListIsTakenAsItIs) {
   EXPECT_EQ(taken->frames[1].exposure_us, 2000);
 }
 
+TEST(BracketCapture, PastTheCamerasLongestExposureTheGainIsRaisedAndSetBack) {
+  SceneOptions scene = testing::tiny_lab();
+  const SimBracket free = sim_fisheye_bracket(SimRig(scene), "C1");
+  ASSERT_TRUE(free.planned);
+  ASSERT_EQ(free.gain, 1);
+  // A camera that cannot expose as long as the room's dark end needs: a quarter of it.
+  constexpr double kShortfall = 4;
+  scene.fisheye.max_exposure_us = free.exposures_us.back() / kShortfall;
+  ASSERT_GT(free.exposures_us.front() / kShortfall, scene.fisheye.min_exposure_us);
+  const SimRig rig(scene);
+  const SimBracket recorded = sim_fisheye_bracket(rig, "C1");
+  EXPECT_LE(std::abs(std::log2(recorded.gain / kShortfall)), kPlanAgreementStops);
+
+  std::unique_ptr<Camera> camera = open_sim(sim_fisheye(), scene);
+  ASSERT_TRUE(camera);
+  Result<TakenBracket> taken = take_bracket(*camera, "C1", lens_planning(rig), kPatient);
+  ASSERT_TRUE(taken) << taken.error().message;
+  ASSERT_TRUE(taken->plan);
+  const double gain = taken->plan->plan.gain;
+  EXPECT_LE(std::abs(std::log2(gain / kShortfall)), kPlanAgreementStops);
+  for (const Frame& f : taken->frames) {
+    EXPECT_LE(f.exposure_us, scene.fisheye.max_exposure_us);
+    EXPECT_DOUBLE_EQ(f.gain, gain);  // the configured gain is 1
+  }
+  EXPECT_EQ(camera->configuration().gain, 1);  // set back for the stream
+  EXPECT_NE(describe_bracket(*taken, "C1").find("gain raised"), std::string::npos) << describe_bracket(*taken, "C1");
+
+  // The config holds the gain where it is.
+  CameraOptions fixed = sim_fisheye();
+  fixed.max_gain = 1;
+  camera = open_sim(fixed, scene);
+  ASSERT_TRUE(camera);
+  taken = take_bracket(*camera, "C1", lens_planning(rig), kPatient);
+  ASSERT_TRUE(taken) << taken.error().message;
+  EXPECT_EQ(taken->plan->plan.gain, 1);
+  EXPECT_TRUE(taken->plan->plan.long_end_limited);
+  for (const Frame& f : taken->frames) EXPECT_EQ(f.gain, 1);
+}
+
 TEST(BracketCapture, AReplayTakesTheRecordedBracket) {
   const fs::path dir = fs::temp_directory_path() / ("omnilux-bracket-capture-" + std::to_string(::getpid()));
   fs::remove_all(dir);

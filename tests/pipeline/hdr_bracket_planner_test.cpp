@@ -115,6 +115,61 @@ TEST(BracketPlanner, StaysWithinTheCameraAndSaysSo) {
   EXPECT_TRUE(few.frames_limited);
 }
 
+TEST(BracketPlanner, PastTheLongestExposureTheGainRisesAsFarAsTheShortestAllows) {
+  const SyntheticCamera camera = noiseless_linear();
+  const cv::Mat radiance = synthetic_radiance(120, 90, 3.0, 1.0, 1);  // three decades
+  const double metering_us = 900;
+  const cv::Mat meter = shoot_frame(radiance, metering_us, camera, 3);
+  const HdrOptions options = every_sample();
+  const BracketPlan free = plan_bracket(meter, metering_us, linear_curve(), options, ExposureLimits{});
+  ASSERT_FALSE(free.long_end_limited);
+  ASSERT_GE(free.exposures_us.size(), 2u);
+  const double shortest = free.exposures_us.front(), longest = free.exposures_us.back();
+
+  // A camera whose longest exposure is an eighth of what the dark end needs and whose
+  // shortest leaves room: the same frames, at an eighth of the exposure and 8x the gain.
+  ExposureLimits dim{shortest / 16, longest / 8, 16, 32};
+  BracketPlan plan = plan_bracket(meter, metering_us, linear_curve(), options, dim);
+  EXPECT_NEAR(plan.gain, 8, 8 * kStopTol);
+  EXPECT_FALSE(plan.long_end_limited);
+  ASSERT_EQ(plan.exposures_us.size(), free.exposures_us.size());
+  for (std::size_t k = 0; k < plan.exposures_us.size(); ++k) {
+    EXPECT_NEAR(plan.exposures_us[k] * plan.gain / free.exposures_us[k], 1, kStopTol) << k;
+  }
+
+  // The shortest exposure allows only 4x: the gain stops there and the long end is short.
+  dim.min_exposure_us = shortest / 4;
+  plan = plan_bracket(meter, metering_us, linear_curve(), options, dim);
+  EXPECT_NEAR(plan.gain, 4, 4 * kStopTol);
+  EXPECT_TRUE(plan.long_end_limited);
+  EXPECT_NEAR(plan.exposures_us.front(), dim.min_exposure_us, dim.min_exposure_us * kStopTol);
+  EXPECT_NEAR(plan.exposures_us.back(), dim.max_exposure_us, dim.max_exposure_us * kStopTol);
+
+  // The camera's gain allows only 2x.
+  dim.min_exposure_us = shortest / 16;
+  dim.max_gain = 2;
+  plan = plan_bracket(meter, metering_us, linear_curve(), options, dim);
+  EXPECT_NEAR(plan.gain, 2, 2 * kStopTol);
+  EXPECT_TRUE(plan.long_end_limited);
+
+  // Without gain (the default), the exposure stops at the camera's longest.
+  dim.max_gain = 1;
+  plan = plan_bracket(meter, metering_us, linear_curve(), options, dim);
+  EXPECT_EQ(plan.gain, 1);
+  EXPECT_TRUE(plan.long_end_limited);
+  dim.max_gain = 0.5;  // a gain below the configured one is no limit
+  EXPECT_THROW(plan_bracket(meter, metering_us, linear_curve(), options, dim), Error);
+}
+
+TEST(BracketPlanner, AnExposurePastTheLongestIsTakenWithGain) {
+  const ExposureLimits limits{10, 1000, 16, 8};
+  EXPECT_EQ(shutter_and_gain(500, limits).exposure_us, 500);
+  EXPECT_EQ(shutter_and_gain(500, limits).gain, 1);
+  EXPECT_EQ(shutter_and_gain(4000, limits).exposure_us, 1000);
+  EXPECT_EQ(shutter_and_gain(4000, limits).gain, 4);
+  EXPECT_EQ(shutter_and_gain(1e6, limits).gain, 8);  // the camera's most
+}
+
 TEST(BracketPlanner, NarrowSceneNeedsOneFrame) {
   const SyntheticCamera camera = noiseless_linear();
   const cv::Mat radiance = synthetic_radiance(60, 40, 0.3, 100.0, 5);  // a factor of two
