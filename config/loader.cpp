@@ -322,6 +322,19 @@ const Schema<OutputOptions>& output_schema() {
   return s;
 }
 
+const Schema<PhotometryOptions>& photometry_schema() {
+  static const Schema<PhotometryOptions> s = [] {
+    Schema<PhotometryOptions> s;
+    s.value(&PhotometryOptions::sensitivity, "sensitivity",
+            "R, G, B: the viewport's linear value per µs × gain of its frame per unit of the fisheye's merged "
+            "radiance (itself per µs × gain), as a build with nothing clipped measures it (/status: "
+            "map.summary.photometric_link.sensitivity); lets a build whose fisheye saturates at its shortest "
+            "exposure estimate the clipped light. All zero: not calibrated.");
+    return s;
+  }();
+  return s;
+}
+
 const Schema<RigConfig>& rig_schema() {
   static const Schema<RigConfig> s = [] {
     Schema<RigConfig> s;
@@ -332,6 +345,7 @@ const Schema<RigConfig>& rig_schema() {
     s.table(&RigConfig::map, "map", map_schema(), "The radiance-map build.");
     s.table_array(&RigConfig::objects, "objects", object_schema(), "Virtual objects ([[objects]]).");
     s.table(&RigConfig::render, "render", render_schema(), "The renderer.");
+    s.table(&RigConfig::photometry, "photometry", photometry_schema(), "The rig's photometric calibration.");
     s.table_array(&RigConfig::outputs, "outputs", output_schema(), "Outputs ([[outputs]]).");
     return s;
   }();

@@ -76,6 +76,7 @@ Problems RigConfig::validate() const {
   append_problems(problems, "hdr", hdr.validate());
   append_problems(problems, "map", map.validate());
   append_problems(problems, "render", render.validate());
+  append_problems(problems, "photometry", photometry.validate());
 
   std::map<std::string, std::size_t> names;
   std::map<std::string, std::size_t> position_owner;

@@ -63,6 +63,7 @@ struct RigConfig {
   MapOptions map;
   std::vector<ObjectOptions> objects;
   RenderOptions render;
+  PhotometryOptions photometry;
   std::vector<OutputOptions> outputs;
 
   bool operator==(const RigConfig&) const = default;

@@ -8,6 +8,7 @@
 #include <numbers>
 #include <set>
 #include <string>
+#include <tuple>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -27,6 +28,7 @@ constexpr int kFewPoints = 30;
 // the shortest exposure can hold) is worth a warning: the light it stands for is
 // measured short.
 constexpr double kClippedWarnFraction = 1e-3;
+// ... as are those that hold kClippedShareOfNote of the light (radiance_map.h).
 // A falloff slope (radiance_map.h) is worth a warning when it is this many standard
 // errors from 0 and would make the map more than 18 % too dark or bright at 80° off the
 // axis (θ² = 1.95 rad²: 0.1 per rad²). On the sim's scenes through the lens the model
@@ -114,6 +116,27 @@ std::vector<int> blobs_near_baseline(const std::vector<Feature>& f1, const std::
     if (ray && std::abs(ray->direction.dot(baseline)) >= cos_near) near.insert(f.blob);
   }
   return {near.begin(), near.end()};
+}
+
+// The share of the light FEV1 measures (luminance times solid angle, sin θ / θ per
+// pixel of an equidistant lens) in its clipped pixels, at their lower bound.
+double clipped_flux_share(const MaskedImage& image, const cv::Mat& clipped, const cv::Mat& theta) {
+  if (clipped.empty()) return 0;
+  double all = 0, in_clipped = 0;
+  for (int y = 0; y < image.image.rows; ++y) {
+    const auto* v = image.image.ptr<cv::Vec3f>(y);
+    const auto* m = image.mask.ptr<uchar>(y);
+    const auto* c = clipped.ptr<uchar>(y);
+    const auto* t = theta.ptr<float>(y);
+    for (int x = 0; x < image.image.cols; ++x) {
+      if (!m[x]) continue;
+      const double w = t[x] > 0 ? std::sin(t[x]) / t[x] : 1.0;
+      const double flux = w * luminance(Eigen::Vector3f(v[x][2], v[x][1], v[x][0]));
+      all += flux;
+      if (c[x]) in_clipped += flux;
+    }
+  }
+  return all > 0 ? in_clipped / all : 0;
 }
 
 // Lens tables kept per builder: FEV1 and FEV2 share one lens, a reload may change
@@ -298,6 +321,8 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
   const auto [clipped2, clipped_fraction2] = clipped_pixels(fev2, c2.mask);
   stats.clipped_fraction_fev1 = clipped_fraction1;
   stats.clipped_fraction_fev2 = clipped_fraction2;
+  map.fev1_clipped = clipped1;
+  stats.clipped_flux_share_fev1 = clipped_flux_share(c1, clipped1, tables[0]->theta);
   std::vector<FalloffSample> falloff_samples;
   texture_and_confidence(c2.image, c2.mask, map, clipped1, clipped2, &falloff_samples);
   if (options.falloff_fit == FalloffFit::kAlways || (options.falloff_fit == FalloffFit::kAuto && falloff_mismatch(stats))) {
@@ -364,13 +389,16 @@ RadianceMap RadianceMapBuilder::build(const FisheyeCapture& fev1, const FisheyeC
                   100 * std::abs(std::expm1(slope * kCheckThetaRad * kCheckThetaRad)), slope < 0 ? "dark" : "bright");
     stats.warnings.push_back({map_warning::kFalloffMismatch, text});
   }
-  for (const auto& [tag, fraction] : {std::pair{"FEV1", clipped_fraction1}, std::pair{"FEV2", clipped_fraction2}}) {
-    if (fraction <= kClippedWarnFraction) continue;
-    char text[200];
+  for (const auto& [tag, fraction, share] : {std::tuple{"FEV1", clipped_fraction1, stats.clipped_flux_share_fev1},
+                                              std::tuple{"FEV2", clipped_fraction2, 0.0}}) {
+    if (fraction <= kClippedWarnFraction && share <= kClippedShareOfNote) continue;
+    char share_text[80] = "";
+    if (share > 0) std::snprintf(share_text, sizeof share_text, ", %.0f %% of what FEV1 measures at least", 100 * share);
+    char text[300];
     std::snprintf(text, sizeof text,
-                  "%s: %.2f %% of the field is saturated in every frame: the light there is a lower bound "
-                  "(a shorter exposure would measure it)",
-                  tag, 100 * fraction);
+                  "%s: %.3f %% of the field is saturated in every frame (its shortest exposure included): the light "
+                  "there is a lower bound%s",
+                  tag, 100 * fraction, share_text);
     stats.warnings.push_back({map_warning::kClipped, text});
   }
   auto log = module_logger("pipeline");

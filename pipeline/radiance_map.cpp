@@ -87,6 +87,29 @@ std::optional<Eigen::Vector3f> sample_rgb(const cv::Mat& bgr, const cv::Mat& mas
   return (sum / weight).cast<float>();
 }
 
+void scale_clipped_radiance(RadianceMap& map, const Eigen::Vector3d& factor) {
+  if (map.fev1_clipped.empty() || map.fev1_radiance.empty()) return;
+  map.fev1_radiance = map.fev1_radiance.clone();  // its Mat may be shared with the capture
+  const cv::Vec3f bgr(static_cast<float>(factor[2]), static_cast<float>(factor[1]), static_cast<float>(factor[0]));
+  for (int y = 0; y < map.fev1_radiance.rows; ++y) {
+    auto* v = map.fev1_radiance.ptr<cv::Vec3f>(y);
+    const auto* clipped = map.fev1_clipped.ptr<std::uint8_t>(y);
+    for (int x = 0; x < map.fev1_radiance.cols; ++x) {
+      if (clipped[x]) v[x] = v[x].mul(bgr);
+    }
+  }
+  if (map.fev1) {
+    for (std::size_t v = 0; v < map.vertices.size() && v < map.vertex_radiance_rgb.size(); ++v) {
+      const auto pixel = map.fev1->project_world(map.vertices[v]);
+      if (!pixel) continue;
+      const int x = static_cast<int>(std::lround(pixel->x())), y = static_cast<int>(std::lround(pixel->y()));
+      if (x < 0 || y < 0 || x >= map.fev1_clipped.cols || y >= map.fev1_clipped.rows) continue;
+      if (map.fev1_clipped.at<std::uint8_t>(y, x)) map.vertex_radiance_rgb[v].array() *= factor.cast<float>().array();
+    }
+  }
+  for (int c = 0; c < 3; ++c) map.stats.clipped_flux_factor[c] = factor[c];
+}
+
 std::optional<Eigen::Vector3f> RadianceMap::environment_radiance(const Eigen::Vector3d& direction_world) const {
   if (!fev1 || fev1_radiance.empty()) return std::nullopt;
   const auto pixel = fev1->project(fev1->pose().world_from_camera.transpose() * direction_world);
@@ -151,6 +174,9 @@ void RadianceMap::check_consistent() const {
     if (fev1_radiance.cols != fev1->intrinsics().width || fev1_radiance.rows != fev1->intrinsics().height) {
       bad("fev1_radiance", "size differs from FEV1's intrinsics");
     }
+  }
+  if (!fev1_clipped.empty() && (fev1_clipped.type() != CV_8UC1 || fev1_clipped.size() != fev1_radiance.size())) {
+    bad("fev1_clipped", "expected CV_8UC1 of FEV1's size");
   }
   if (!fev1_lamp.empty()) {
     if (fev1_lamp.type() != CV_16UC1 || fev1_lamp.size() != fev1_radiance.size()) bad("fev1_lamp", "expected CV_16UC1 of FEV1's size");

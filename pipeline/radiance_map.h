@@ -11,6 +11,7 @@
 // everywhere in omnilux. Radiance is linear, in the HDR merge's relative units.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -62,6 +63,11 @@ struct MapWarning {
   bool operator==(const MapWarning&) const = default;
 };
 
+// Clipped pixels that hold more than this share of the light FEV1 measures (a bare bulb a
+// few pixels across that lights the table) are worth a warning, and their flux an
+// estimate.
+inline constexpr double kClippedShareOfNote = 0.01;
+
 // A bright blob within this angle of the C1–C2 baseline, seen from C1, gets no depth
 // from the two views: at 3 m, 20° off a 0.5 m baseline still gives 3° of parallax, 10°
 // only 1.6°, near the 1° the stereo needs.
@@ -109,6 +115,10 @@ struct MapBuildStats {
   double mean_confidence = 0;     // over stereo triangles FEV2 sees
   double clipped_fraction_fev1 = 0;  // of the field within θ_max, saturated in every frame
   double clipped_fraction_fev2 = 0;
+  double clipped_flux_share_fev1 = 0;  // of the light FEV1 measures, in its clipped pixels, at their bound
+  // R, G, B: what the clipped pixels' radiance was multiplied by, their flux estimated
+  // from the board (render/photometric_link.h); 0: not estimated (the bound).
+  std::array<double, 3> clipped_flux_factor = {0, 0, 0};
   int bright_blobs_fev1 = 0;            // lamps and windows (window panes) FEV1 sees
   int bright_blobs_untriangulated = 0;  // ... none of whose points has a stereo point
   int bright_blobs_near_baseline = 0;   // ... of those, near the C1–C2 baseline (kNearBaselineDeg)
@@ -164,6 +174,9 @@ struct RadianceMap {
   cv::Mat fev1_mask;      // CV_8UC1, 255 where fev1_radiance is valid
   // Applied to both images before the texture (fev1_radiance is corrected).
   FalloffCorrection falloff_correction;
+  // FEV1's pixels saturated in every frame of the bracket (CV_8UC1, non-zero; empty:
+  // none known): their radiance is a lower bound.
+  cv::Mat fev1_clipped;
   // The reconstructed lamps and, per FEV1 pixel, 1 + the index of the lamp that owns it
   // (CV_16UC1; 0 or empty: none).
   std::vector<MapLamp> lamps;
@@ -216,5 +229,9 @@ inline double luminance(const Eigen::Vector3f& rgb) { return 0.2126 * rgb[0] + 0
 // Bilinear sample of a CV_32FC3 BGR image at a pixel, over the pixels `mask` marks
 // valid (weights renormalised); empty when none of the four neighbours is valid.
 std::optional<Eigen::Vector3f> sample_rgb(const cv::Mat& bgr, const cv::Mat& mask, const Eigen::Vector2d& pixel);
+
+// Multiplies the radiance of FEV1's clipped pixels by `factor` (R, G, B), and the vertex
+// radiance read from them, and records it in the stats: their flux estimated.
+void scale_clipped_radiance(RadianceMap& map, const Eigen::Vector3d& factor);
 
 }  // namespace omnilux

@@ -178,6 +178,8 @@ MapBuildStats stats_from_json(const json& j) {
   s.mean_confidence = j.value("mean_confidence", 0.0);
   s.clipped_fraction_fev1 = j.value("clipped_fraction_fev1", 0.0);
   s.clipped_fraction_fev2 = j.value("clipped_fraction_fev2", 0.0);
+  s.clipped_flux_share_fev1 = j.value("clipped_flux_share_fev1", 0.0);
+  s.clipped_flux_factor = j.value("clipped_flux_factor", std::array<double, 3>{0, 0, 0});
   i("bright_blobs_fev1", s.bright_blobs_fev1);
   i("bright_blobs_untriangulated", s.bright_blobs_untriangulated);
   i("bright_blobs_near_baseline", s.bright_blobs_near_baseline);
@@ -242,6 +244,8 @@ json stats_to_json(const MapBuildStats& s) {
           {"mean_confidence", s.mean_confidence},
           {"clipped_fraction_fev1", s.clipped_fraction_fev1},
           {"clipped_fraction_fev2", s.clipped_fraction_fev2},
+          {"clipped_flux_share_fev1", s.clipped_flux_share_fev1},
+          {"clipped_flux_factor", s.clipped_flux_factor},
           {"bright_blobs_fev1", s.bright_blobs_fev1},
           {"bright_blobs_untriangulated", s.bright_blobs_untriangulated},
           {"bright_blobs_near_baseline", s.bright_blobs_near_baseline},
@@ -342,6 +346,11 @@ Status save_radiance_map(const fs::path& dir, const RadianceMap& map) {
       map.fev1_lamp.convertTo(lamp, CV_32F);  // lamp indices, exact in float up to 2^24
       exr.planes.push_back({"lamp", lamp});
     }
+    if (!map.fev1_clipped.empty()) {
+      cv::Mat clipped = map.fev1_clipped != 0;
+      clipped.convertTo(clipped, CV_32F, 1.0 / 255);
+      exr.planes.push_back({"clipped", clipped});
+    }
     if (auto s = write_exr(dir / kFev1File, exr); !s) return s;
   }
   json j = {{"format", "omnilux radiance map"},
@@ -441,6 +450,7 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
     mask->values.convertTo(m, CV_8U, 255);
     map.fev1_mask = m;
     if (const ExrPlane* lamp = exr->plane("lamp")) lamp->values.convertTo(map.fev1_lamp, CV_16U);
+    if (const ExrPlane* clipped = exr->plane("clipped")) clipped->values.convertTo(map.fev1_clipped, CV_8U, 255);
   }
   try {
     map.check_consistent();

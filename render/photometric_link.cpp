@@ -115,4 +115,40 @@ Result<PhotometricLink> photometric_link_from_board(const cv::Mat& frame, const 
   return link;
 }
 
+std::pair<BoardIrradiance, BoardIrradiance> map_board_irradiance_split(const RadianceMap& map,
+                                                                       const Eigen::Vector2d& half_extent_m) {
+  const BoardIrradiance at_bound = map_board_irradiance(map, half_extent_m);
+  BoardIrradiance unclipped = at_bound, clipped = BoardIrradiance::uniform(half_extent_m, Eigen::Vector3d::Zero());
+  if (map.fev1_clipped.empty() || cv::countNonZero(map.fev1_clipped) == 0) return {unclipped, clipped};
+  // Irradiance is linear in the radiance: twice the clipped pixels' adds E_c once more.
+  RadianceMap doubled = map;
+  doubled.fev1_radiance = map.fev1_radiance.clone();
+  cv::add(doubled.fev1_radiance, map.fev1_radiance, doubled.fev1_radiance, map.fev1_clipped);
+  const BoardIrradiance twice = map_board_irradiance(doubled, half_extent_m);
+  for (std::size_t k = 0; k < at_bound.grid.size(); ++k) {
+    clipped.grid[k] = (twice.grid[k] - at_bound.grid[k]).cwiseMax(0.0);
+    unclipped.grid[k] = at_bound.grid[k] - clipped.grid[k];
+  }
+  return {unclipped, clipped};
+}
+
+Eigen::Vector3d link_sensitivity(const PhotometricLink& link, double board_exposure) {
+  if (!(board_exposure > 0)) return Eigen::Vector3d::Zero();
+  return Eigen::Vector3d(link.scale[0], link.scale[1], link.scale[2]) / board_exposure;
+}
+
+Eigen::Vector3d clipped_flux_factor(const PhotometricLink& at_bound, const Eigen::Vector3d& expected_scale,
+                                    const BoardIrradiance& unclipped, const BoardIrradiance& clipped) {
+  Eigen::Vector3d f = Eigen::Vector3d::Ones();
+  const Eigen::Vector3d& ec = clipped.centre();
+  const Eigen::Vector3d eb = unclipped.centre() + ec;
+  for (int c = 0; c < 3; ++c) {
+    // A channel the clipped pixels add next to nothing to is measured in it.
+    constexpr double kNoClippedShare = 1e-6;
+    if (!(ec[c] > kNoClippedShare * eb[c]) || !(expected_scale[c] > 0)) continue;
+    f[c] = 1 + (at_bound.scale[c] / expected_scale[c] - 1) * eb[c] / ec[c];
+  }
+  return f;
+}
+
 }  // namespace omnilux

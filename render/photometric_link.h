@@ -13,6 +13,8 @@
 #pragma once
 
 #include <array>
+#include <string>
+#include <utility>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -69,5 +71,28 @@ inline constexpr int kMinBoardPixels = 50;
 Result<PhotometricLink> photometric_link_from_board(const cv::Mat& frame, const ResponseLut& response,
                                                     const TsaiCamera& viewport, double albedo,
                                                     const BoardIrradiance& irradiance);
+
+// The flux of FEV1's clipped pixels (saturated at the shortest exposure: their radiance
+// a lower bound). Only the board's absolute brightness can tell it: the light the board
+// receives is E_u + f E_c, E_c the clipped pixels' share at their bound, and the link
+// read at the bound gives s_b = V / (ρ E_b / π), E_b = E_u + E_c. A rig whose
+// photometric sensitivity is known (the link a build without clipped light measured,
+// per unit of the board frame's exposure × gain; the merge's radiance is per µs × gain
+// of the fisheye's frames: PhotometryOptions) expects s; then E / E_b = s_b / s, and f = 1 + (s_b / s − 1) E_b / E_c
+// per channel, at the board's centre.
+
+// E_u and E_c of the map's clipped FEV1 pixels at the board (importance, as the link).
+std::pair<BoardIrradiance, BoardIrradiance> map_board_irradiance_split(const RadianceMap& map,
+                                                                       const Eigen::Vector2d& half_extent_m);
+
+// The sensitivity a link shows (R, G, B): its scale over the board frame's exposure ×
+// gain (µs). Zero when the exposure is not known.
+Eigen::Vector3d link_sensitivity(const PhotometricLink& link, double board_exposure);
+
+// f per channel (above) from the link read at the bound and the scale the rig's
+// sensitivity expects for that board frame; 1 where the clipped pixels add no light.
+// Not clamped: below 1 the sensitivity or the map disagrees with the board.
+Eigen::Vector3d clipped_flux_factor(const PhotometricLink& at_bound, const Eigen::Vector3d& expected_scale,
+                                    const BoardIrradiance& unclipped, const BoardIrradiance& clipped);
 
 }  // namespace omnilux

@@ -1,5 +1,6 @@
 #include "render/render_options.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace omnilux {
@@ -16,6 +17,17 @@ Problems RenderOptions::validate() const {
   const bool unbounded = e[0] == 0 && e[1] == 0 && e[2] == 0 && e[3] == 0;
   if (!unbounded && !(e[0] < e[2] && e[1] < e[3] && e[0] <= 0 && e[2] >= 0 && e[1] <= 0 && e[3] >= 0)) {
     problems.push_back({"table_extent_m", "must be [xmin, ymin, xmax, ymax] around the board's origin, or all 0"});
+  }
+  return problems;
+}
+
+Problems PhotometryOptions::validate() const {
+  Problems problems;
+  const bool all_zero = sensitivity == std::array<double, 3>{0, 0, 0};
+  const bool all_positive =
+      std::all_of(sensitivity.begin(), sensitivity.end(), [](double v) { return v > 0 && std::isfinite(v); });
+  if (!all_zero && !all_positive) {
+    problems.push_back({"sensitivity", "must be three positive finite numbers, or all zero (not calibrated)"});
   }
   return problems;
 }

@@ -33,4 +33,20 @@ struct RenderOptions {
   Problems validate() const;
 };
 
+// The rig's photometric calibration: [photometry] in the config.
+struct PhotometryOptions {
+  // R, G, B: the viewport's linear value per µs × gain of its frame, per unit of the
+  // fisheye's merged radiance (itself per µs × gain) — what a photometric link measures on
+  // a build with no clipped light (/status: the map's photometric_link.sensitivity).
+  // Lets a build whose fisheye saturates even at its shortest exposure estimate the
+  // clipped light's flux (render/photometric_link.h). Holds while the cameras, their
+  // lenses' apertures and the fisheye's response stay. All zero: not calibrated.
+  std::array<double, 3> sensitivity = {0, 0, 0};
+
+  bool operator==(const PhotometryOptions&) const = default;
+  bool calibrated() const { return sensitivity[0] > 0; }
+
+  Problems validate() const;
+};
+
 }  // namespace omnilux

@@ -57,6 +57,7 @@ struct SatoParts {
   // (taken as equal).
   double board_exposure = 0;
   double live_exposure = 0;
+  bool board_taken_now = false;  // the board image is under this build's light (not the state's)
   std::shared_ptr<const RadianceMap> map;
   MapDebugImages debug;        // empty images for a loaded state
   cv::Mat calibration_overlay;  // empty unless calibrated from the board in this process
@@ -290,6 +291,7 @@ class SatoPipeline final : public MapPipeline {
                                 std::span<const FisheyeCapture>(captures).subspan(2));
     }
     if (map.triangles.empty()) throw Error(ErrorCode::kRuntime, "the radiance map has no triangles");
+    estimate_clipped_flux(map, parts);
     parts.debug = draw_map_debug(map, trace);
     parts.map = std::make_shared<const RadianceMap>(std::move(map));
     stage_ms["map"] = ms_since(t);
@@ -336,6 +338,7 @@ class SatoPipeline final : public MapPipeline {
       BoardImage board = recorded_calibration_frame(recording, viewport_.name).value();
       parts.board_image = std::move(board.bgr);
       parts.board_exposure = board.exposure;
+      parts.board_taken_now = true;
       return recording.path_of(kManifestFile).string() + " (calibration frame)";
     }
     if (input.board_frame) {
@@ -343,6 +346,7 @@ class SatoPipeline final : public MapPipeline {
       if (frame.ok()) {
         parts.board_image = viewport_bgr(*frame);
         parts.board_exposure = frame_exposure(frame->exposure_us, frame->gain);
+        parts.board_taken_now = true;
         return "the live viewport frame " + std::to_string(frame->sequence) + " (auto-exposed for the board)";
       }
       if (frame.error().code == ErrorCode::kCancelled) throw Cancelled();
@@ -351,6 +355,7 @@ class SatoPipeline final : public MapPipeline {
     if (input.viewport_frame) {
       parts.board_image = viewport_bgr(*input.viewport_frame);
       parts.board_exposure = frame_exposure(input.viewport_frame->exposure_us, input.viewport_frame->gain);
+      parts.board_taken_now = true;
       return "the live viewport frame " + std::to_string(input.viewport_frame->sequence);
     }
     throw Error(ErrorCode::kRuntime,
@@ -442,8 +447,64 @@ class SatoPipeline final : public MapPipeline {
     report(progress, "render", from + 0.9 * (1 - from), stop);
   }
 
+  // The flux of the light FEV1 saturates on even at its shortest exposure, when it holds a
+  // share worth it: from the board under this light and the rig's photometric
+  // sensitivity (render/photometric_link.h). The map's clipped warning says what was done.
+  void estimate_clipped_flux(RadianceMap& map, const SatoParts& parts) const {
+    if (!(map.stats.clipped_flux_share_fev1 > kClippedShareOfNote)) return;
+    // Below this the board is darker than the calibration expects even with the clipped
+    // light at its bound: the sensitivity no longer holds (f − 1 is the board's few per
+    // cent of repeatability over the clipped share of its light).
+    constexpr double kMinFluxFactor = 0.8;
+    const PhotometryOptions& photometry = config_.photometry;
+    std::string outcome;
+    if (!photometry.calibrated()) {
+      outcome = "not estimated: the rig has no photometric calibration ([photometry] sensitivity, as a build with "
+                "nothing clipped measures it)";
+    } else if (parts.board_image.empty() || !parts.board_taken_now) {
+      outcome = "not estimated: no image of the board under this light";
+    } else if (!(parts.board_exposure > 0)) {
+      outcome = "not estimated: the board frame's exposure is not known";
+    } else {
+      const BoardOptions& board = config_.board;
+      const auto [unclipped, clipped] = map_board_irradiance_split(map, board_half_extent_m(board));
+      BoardIrradiance at_bound = unclipped;
+      for (std::size_t k = 0; k < at_bound.grid.size(); ++k) at_bound.grid[k] += clipped.grid[k];
+      const Result<PhotometricLink> link =
+          photometric_link_from_board(parts.board_image, response_, parts.viewport, board.albedo, at_bound);
+      if (!link.ok()) {
+        outcome = "not estimated: " + link.error().message;
+      } else {
+        const Eigen::Vector3d expected =
+            Eigen::Vector3d(photometry.sensitivity[0], photometry.sensitivity[1], photometry.sensitivity[2]) *
+            parts.board_exposure;
+        const Eigen::Vector3d f = clipped_flux_factor(*link, expected, unclipped, clipped);
+        char text[200];
+        if (!f.allFinite() || f.minCoeff() < kMinFluxFactor) {
+          std::snprintf(text, sizeof text,
+                        "not estimated: the board is darker than [photometry] sensitivity expects even with the "
+                        "clipped light at its bound (x%.2f): recalibrate it",
+                        f.minCoeff());
+        } else {
+          const Eigen::Vector3d factor = f.cwiseMax(1.0);
+          scale_clipped_radiance(map, factor);
+          std::snprintf(text, sizeof text,
+                        "its flux estimated from the board and [photometry] sensitivity: x%.2f, x%.2f, x%.2f (R, G, B)",
+                        factor[0], factor[1], factor[2]);
+        }
+        outcome = text;
+      }
+    }
+    module_logger("daemon")->info("clipped light ({:.0f} % of FEV1's at its bound): {}",
+                                  100 * map.stats.clipped_flux_share_fev1, outcome);
+    for (MapWarning& w : map.stats.warnings) {
+      if (w.name == map_warning::kClipped) w.message += "; " + outcome;
+    }
+  }
+
   // Scale from map radiance to viewport linear values: the board's white against the
   // map's irradiance at the board; kept from the state in use when the board is gone.
+  // Records the rig's photometric sensitivity the link shows, for [photometry].
   void link_photometry(SatoParts& parts, const SatoState* previous) const {
     const BoardOptions& board = config_.board;
     const Eigen::Vector2d half = board_half_extent_m(board);
@@ -453,6 +514,16 @@ class SatoPipeline final : public MapPipeline {
                                          map_board_irradiance(*parts.map, half));
     }
     if (link.ok()) {
+      const MapBuildStats& stats = parts.map->stats;
+      const Eigen::Vector3d sensitivity = link_sensitivity(*link, parts.board_exposure);
+      // A calibration only from a board under the map's own light, nothing clipped.
+      const bool calibrates = parts.board_taken_now && !(stats.clipped_flux_share_fev1 > kClippedShareOfNote) &&
+                              sensitivity.minCoeff() > 0;
+      parts.summary["photometric_link"] = {{"scale_board", link->scale},
+                                           {"board_exposure_us", parts.board_exposure},
+                                           {"sensitivity", std::array<double, 3>{sensitivity[0], sensitivity[1],
+                                                                                 sensitivity[2]}},
+                                           {"calibrates", calibrates}};
       // Linear values scale with exposure × gain: the link read on a board metered apart
       // holds for the live frames by their ratio.
       const double ratio = exposure_ratio(parts.live_exposure, parts.board_exposure);

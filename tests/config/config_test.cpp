@@ -109,6 +109,22 @@ TEST(Config, OutOfRangeNamesKeyAndLine) {
   EXPECT_NE(d->message.find("[1, 128]"), std::string::npos);
 }
 
+TEST(Config, APhotometricSensitivityIsThreePositiveNumbersOrNone) {
+  for (const char* sensitivity : {"[1e-7, 0.0, 1e-7]", "[-1e-7, -1e-7, -1e-7]", "[1e-7, 1e-7, inf]", "[nan, 0.0, 0.0]"}) {
+    const ConfigLoad load =
+        parse_config(std::string(kValidRig) + "\n[photometry]\nsensitivity = " + sensitivity + "\n", "rig.toml");
+    const auto* d = find_diagnostic(load, "photometry.sensitivity");
+    ASSERT_TRUE(d) << sensitivity;
+    EXPECT_EQ(d->where.line, 27) << sensitivity;
+    EXPECT_NE(d->message.find("all zero"), std::string::npos) << d->message;
+  }
+  for (const char* sensitivity : {"[0.0, 0.0, 0.0]", "[2.7e-7, 2.6e-7, 2.8e-7]"}) {
+    const ConfigLoad load =
+        parse_config(std::string(kValidRig) + "\n[photometry]\nsensitivity = " + sensitivity + "\n", "rig.toml");
+    EXPECT_TRUE(load.ok()) << sensitivity << ": " << load.report();
+  }
+}
+
 TEST(Config, ATableExtentMustEncloseTheBoard) {
   for (const char* extent : {"[0.8, -0.3, -0.8, 0.6]", "[0.1, 0.1, 0.8, 0.6]"}) {
     const ConfigLoad load =

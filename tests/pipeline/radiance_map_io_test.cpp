@@ -66,6 +66,23 @@ TEST(RadianceMapIo, RoundTrip) {
   fs::remove_all(dir);
 }
 
+TEST(RadianceMapIo, ClippedPixelsAndTheirFluxRoundTrip) {
+  RadianceMap map = built_map();
+  map.fev1_clipped = cv::Mat::zeros(map.fev1_radiance.size(), CV_8UC1);
+  map.fev1_clipped(cv::Rect(100, 120, 6, 3)).setTo(255);
+  map.stats.clipped_flux_share_fev1 = 0.25;
+  scale_clipped_radiance(map, {2.5, 2, 1.5});
+  const fs::path dir = temp_dir("clipped");
+  ASSERT_TRUE(save_radiance_map(dir, map).ok());
+  auto loaded = load_radiance_map(dir);
+  ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+  EXPECT_EQ(cv::norm(loaded->fev1_clipped, map.fev1_clipped, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(loaded->fev1_radiance, map.fev1_radiance, cv::NORM_INF), 0);
+  EXPECT_EQ(loaded->stats.clipped_flux_factor, map.stats.clipped_flux_factor);
+  EXPECT_EQ(loaded->stats.clipped_flux_share_fev1, 0.25);
+  fs::remove_all(dir);
+}
+
 // Warnings keep their names through map.json; a map saved when warnings were plain
 // strings still loads, its warnings without a name.
 TEST(RadianceMapIo, WarningsRoundTripByName) {

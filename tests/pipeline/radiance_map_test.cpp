@@ -93,6 +93,30 @@ TEST(RadianceMap, BelowTheHorizonIsTheColumnFev1LastSaw) {
   EXPECT_FALSE(map.horizon_radiance(c1 - Eigen::Vector3d(0.01, 0, 2)));
 }
 
+TEST(RadianceMap, ScalingTheClippedPixelsTouchesThemAlone) {
+  RadianceMap map = small_map();
+  const cv::Mat shared = map.fev1_radiance;  // as the capture holds it
+  const cv::Mat before = shared.clone();
+  map.fev1_clipped = cv::Mat::zeros(64, 64, CV_8UC1);
+  map.fev1_clipped(cv::Rect(30, 30, 4, 4)).setTo(255);
+  // A vertex straight above C1 is seen at the image centre, in the clipped square.
+  map.vertices = {{0.5, 0, 2}, {0.5, 2, 0.1}};
+  map.vertex_radiance_rgb = {{1, 2, 3}, {1, 2, 3}};
+  scale_clipped_radiance(map, {2, 3, 4});  // R, G, B
+  for (int y = 0; y < 64; ++y) {
+    for (int x = 0; x < 64; ++x) {
+      const cv::Vec3f b = before.at<cv::Vec3f>(y, x), v = map.fev1_radiance.at<cv::Vec3f>(y, x);
+      const cv::Vec3f expected = map.fev1_clipped.at<std::uint8_t>(y, x) ? cv::Vec3f(4 * b[0], 3 * b[1], 2 * b[2]) : b;
+      ASSERT_EQ(v, expected) << x << ", " << y;
+    }
+  }
+  EXPECT_EQ(cv::norm(shared, before, cv::NORM_INF), 0);  // the capture's image is left alone
+  EXPECT_EQ(map.vertex_radiance_rgb[0], Eigen::Vector3f(2, 6, 12));
+  EXPECT_EQ(map.vertex_radiance_rgb[1], Eigen::Vector3f(1, 2, 3));
+  EXPECT_EQ(map.stats.clipped_flux_factor, (std::array<double, 3>{2, 3, 4}));
+  EXPECT_NO_THROW(map.check_consistent());
+}
+
 TEST(RadianceMap, ConsistencyCheckNamesTheField) {
   RadianceMap map = small_map();
   map.vertices = {{0, 0, 1}, {1, 0, 1}, {0, 1, 1}};

@@ -546,19 +546,15 @@ RadianceMap map_with_fev1() {
 
 }  // namespace strip_lamp
 
-TEST(PhotometricLink, AnUnevenlyLitBoardGivesTheScaleOfEveryPixel) {
-  const TsaiCamera camera = look_at_camera({0, -0.5, 0.5}, {0, 0, 0}, {0, 0, 1}, 300, 320, 240);
-  const ResponseLut srgb = ResponseLut::srgb();
-  // E rises by 40 % from the board's near edge to its far one (a lamp beyond it); the
-  // white's radiance follows it, and the dots (a twentieth of the white) sit on a grid.
-  BoardIrradiance e;
-  e.half_extent_m = {0.1, 0.1};
-  for (int j = 0; j < 3; ++j) {
-    for (int i = 0; i < 3; ++i) e.grid[3 * j + i] = Eigen::Vector3d(2, 3, 4) * (1 + 0.2 * (j - 1));
-  }
-  constexpr double kAlbedo = 0.8, kDotAlbedo = 0.04;
-  const Eigen::Vector3d scale(0.3, 0.25, 0.2);  // R, G, B
-  cv::Mat frame(240, 320, CV_8UC3, cv::Scalar(30, 30, 30));
+namespace board_frame {
+
+constexpr double kAlbedo = 0.8, kDotAlbedo = 0.04;
+
+// The viewport's image of a 20 cm board of dots (a twentieth of the white, on a 2.5 cm
+// grid) lit by `e`, its linear values `scale` (R, G, B) times the radiance.
+cv::Mat render(const TsaiCamera& camera, const ResponseLut& response, const BoardIrradiance& e,
+               const Eigen::Vector3d& scale) {
+  cv::Mat frame(camera.intrinsics.height, camera.intrinsics.width, CV_8UC3, cv::Scalar(30, 30, 30));
   for (int y = 0; y < frame.rows; ++y) {
     for (int x = 0; x < frame.cols; ++x) {
       const Ray ray = camera.ray_through_pixel({x, y});
@@ -566,9 +562,27 @@ TEST(PhotometricLink, AnUnevenlyLitBoardGivesTheScaleOfEveryPixel) {
       if (std::abs(p.x()) > 0.11 || std::abs(p.y()) > 0.11) continue;
       const bool dot = std::hypot(std::remainder(p.x(), 0.025), std::remainder(p.y(), 0.025)) < 0.006;
       const Eigen::Vector3d linear = scale.cwiseProduct(e.at(p.head<2>())) * (dot ? kDotAlbedo : kAlbedo) / std::numbers::pi;
-      for (int c = 0; c < 3; ++c) frame.at<cv::Vec3b>(y, x)[2 - c] = srgb.encode(static_cast<float>(linear[c]));
+      for (int c = 0; c < 3; ++c) frame.at<cv::Vec3b>(y, x)[2 - c] = response.encode(static_cast<float>(linear[c]));
     }
   }
+  return frame;
+}
+
+}  // namespace board_frame
+
+TEST(PhotometricLink, AnUnevenlyLitBoardGivesTheScaleOfEveryPixel) {
+  using board_frame::kAlbedo;
+  const TsaiCamera camera = look_at_camera({0, -0.5, 0.5}, {0, 0, 0}, {0, 0, 1}, 300, 320, 240);
+  const ResponseLut srgb = ResponseLut::srgb();
+  // E rises by 40 % from the board's near edge to its far one (a lamp beyond it); the
+  // white's radiance follows it.
+  BoardIrradiance e;
+  e.half_extent_m = {0.1, 0.1};
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) e.grid[3 * j + i] = Eigen::Vector3d(2, 3, 4) * (1 + 0.2 * (j - 1));
+  }
+  const Eigen::Vector3d scale(0.3, 0.25, 0.2);  // R, G, B
+  const cv::Mat frame = board_frame::render(camera, srgb, e, scale);
   const Result<PhotometricLink> link = photometric_link_from_board(frame, srgb, camera, kAlbedo, e);
   ASSERT_TRUE(link.ok()) << link.error().message;
   // Half an 8-bit code of sRGB near the white's level (codes 180-230) is 0.4-0.5 % of
@@ -613,6 +627,64 @@ TEST(PhotometricLink, TheBoardsIrradianceTakesAThinLampFromFev1) {
   EXPECT_LT(worst, kAgainstTheReference);
   // A ν = 32 dome (what the link used to take) lands on the strip or misses it.
   EXPECT_GT(worst_coarse, 3 * kAgainstTheReference);
+}
+
+TEST(PhotometricLink, TheClippedLightsFluxFollowsFromTheRigsSensitivity) {
+  using namespace strip_lamp;
+  const TsaiCamera camera = look_at_camera({0, -0.5, 0.5}, {0, 0, 0}, {0, 0, 1}, 300, 320, 240);
+  const ResponseLut srgb = ResponseLut::srgb();
+  const Eigen::Vector2d half(0.1, 0.1);
+  const RadianceMap truth = map_with_fev1();
+  // The strip saturates FEV1 at a fifth of its radiance: its pixels hold the bound.
+  constexpr float kBound = kLampRadiance / 5;
+  RadianceMap map = truth;
+  map.fev1_radiance = truth.fev1_radiance.clone();
+  map.fev1_clipped = cv::Mat::zeros(map.fev1_radiance.size(), CV_8UC1);
+  for (int y = 0; y < map.fev1_radiance.rows; ++y) {
+    for (int x = 0; x < map.fev1_radiance.cols; ++x) {
+      cv::Vec3f& v = map.fev1_radiance.at<cv::Vec3f>(y, x);
+      if (v[1] <= kBound) continue;
+      v = cv::Vec3f(kBound, kBound, kBound);
+      map.fev1_clipped.at<std::uint8_t>(y, x) = 255;
+    }
+  }
+  ASSERT_GT(cv::countNonZero(map.fev1_clipped), 0);
+  // The board under the true light, as a rig of known sensitivity sees it.
+  const Eigen::Vector3d scale(0.3, 0.25, 0.2);  // R, G, B
+  const BoardIrradiance e_true = map_board_irradiance(truth, half);
+  const cv::Mat frame = board_frame::render(camera, srgb, e_true, scale);
+
+  const auto [unclipped, clipped] = map_board_irradiance_split(map, half);
+  BoardIrradiance at_bound = unclipped;
+  for (std::size_t k = 0; k < at_bound.grid.size(); ++k) at_bound.grid[k] += clipped.grid[k];
+  // The split is the map's own irradiance; the strip at its bound is a quarter of it.
+  const BoardIrradiance e_bound = map_board_irradiance(map, half);
+  constexpr double kSumTol = 1e-9;  // relative: one sum against its two parts
+  EXPECT_NEAR(at_bound.centre().y() / e_bound.centre().y(), 1, kSumTol);
+  EXPECT_GT(clipped.centre().y(), 0.25 * e_bound.centre().y());
+  // At the bound the board looks far brighter than the map says: 1.7 times.
+  const Result<PhotometricLink> link = photometric_link_from_board(frame, srgb, camera, board_frame::kAlbedo, at_bound);
+  ASSERT_TRUE(link.ok()) << link.error().message;
+  EXPECT_GT(link->scale[1] / scale[1], 1.6);
+
+  const Eigen::Vector3d f = clipped_flux_factor(*link, scale, unclipped, clipped);
+  // One factor for pixels whose truth is 1 to 5 times the bound (the strip's edges are
+  // part covered): between the two.
+  EXPECT_GT(f.minCoeff(), 1);
+  EXPECT_LT(f.maxCoeff(), 5);
+  scale_clipped_radiance(map, f);
+  const BoardIrradiance e_estimated = map_board_irradiance(map, half);
+  // The link's rounding of 8-bit codes (0.5 %, AnUnevenlyLitBoardGivesTheScaleOfEveryPixel)
+  // and the one factor for the strip's edge and core spread over the board.
+  constexpr double kEstimateTol = 0.02;
+  for (std::size_t k = 0; k < e_true.grid.size(); ++k) {
+    EXPECT_NEAR(e_estimated.grid[k].y() / e_true.grid[k].y(), 1, kEstimateTol) << k;
+    EXPECT_LT(e_bound.grid[k].y() / e_true.grid[k].y(), 0.6) << k;
+  }
+  // The sensitivity of a link: its scale per µs × gain of the board frame.
+  const Eigen::Vector3d sensitivity = link_sensitivity(*link, 2000);
+  EXPECT_DOUBLE_EQ(sensitivity.y(), static_cast<double>(link->scale[1]) / 2000);
+  EXPECT_EQ(link_sensitivity(*link, 0), Eigen::Vector3d::Zero());  // exposure unknown
 }
 
 TEST(LightIntegrator, ImportanceTakesAThinLampsFluxFromFev1sPixels) {
