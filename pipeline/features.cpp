@@ -44,6 +44,9 @@ constexpr double kFlatPatchNorm = 1e-6;
 constexpr int kBackgroundCellPx = 8;
 constexpr int kBackgroundCells = 5;
 constexpr double kBrightBlobMinOverMedian = 3.0;
+// A blob grows into the pixels connected to it above this fraction of the threshold: a
+// lamp's own pixels are all near its radiance, the step to its surroundings steep.
+constexpr double kBlobGrowFraction = 0.5;
 // A polygon corner from its sides (corners_from_sides): contour points from
 // kSideSkipPx (the corner's rounding by the pixel grid) to kSideFitPx from the vertex,
 // at least kSideMinPoints of them on each side, sides at least kSideMinSine apart.
@@ -213,7 +216,8 @@ std::vector<cv::Point2f> corners_from_sides(const std::vector<cv::Point>& contou
 
 // Per pixel, the luminance above which it is part of a bright blob: kBrightBlobContrast
 // times its surroundings (the median over a neighbourhood kBackgroundCellPx² cells wide,
-// on a reduced image) or the image's median, whichever is less, and at least
+// on a reduced image) or the image's median, whichever is less, or
+// kBrightBlobLocalContrast times the surroundings, whichever is less again, and at least
 // kBrightBlobMinOverMedian times the image's median. Against the image's median alone, a
 // daylit window that lights the room makes its lamps too dim to count.
 cv::Mat bright_threshold(const cv::Mat& y, float median) {
@@ -223,10 +227,42 @@ cv::Mat bright_threshold(const cv::Mat& y, float median) {
   cv::Mat background;
   cv::medianBlur(small, background, kBackgroundCells);
   cv::resize(background, background, y.size(), 0, 0, cv::INTER_LINEAR);
+  cv::Mat local = background * kBrightBlobLocalContrast;
   cv::min(background, median, background);
   cv::Mat threshold = background * kBrightBlobContrast;
+  cv::min(threshold, local, threshold);
   cv::max(threshold, median * kBrightBlobMinOverMedian, threshold);
   return threshold;
+}
+
+// The pixels of bright blobs (CV_8UC1, 255): those above bright_threshold, grown into
+// the pixels connected to them above kBlobGrowFraction of it (a hysteresis, as Canny's),
+// so that a strip lamp whose surroundings brighten along it (towards a daylit window)
+// is not cut short where they do.
+cv::Mat bright_pixels(const cv::Mat& y, float median) {
+  const cv::Mat threshold = bright_threshold(y, median);
+  const cv::Mat seed = y > threshold;
+  cv::Mat low_threshold = threshold * kBlobGrowFraction;
+  cv::max(low_threshold, median * kBrightBlobMinOverMedian, low_threshold);
+  const cv::Mat low = y > low_threshold;
+  cv::Mat labels;
+  const int n = cv::connectedComponents(low, labels, 8, CV_32S);
+  std::vector<std::uint8_t> seeded(static_cast<std::size_t>(n), 0);
+  for (int r = 0; r < y.rows; ++r) {
+    const auto* s = seed.ptr<std::uint8_t>(r);
+    const auto* l = labels.ptr<int>(r);
+    for (int c = 0; c < y.cols; ++c) {
+      if (s[c]) seeded[static_cast<std::size_t>(l[c])] = 1;
+    }
+  }
+  seeded[0] = 0;  // the background of `low`
+  cv::Mat out(y.size(), CV_8U, cv::Scalar(0));
+  for (int r = 0; r < y.rows; ++r) {
+    const auto* l = labels.ptr<int>(r);
+    auto* o = out.ptr<std::uint8_t>(r);
+    for (int c = 0; c < y.cols; ++c) o[c] = seeded[static_cast<std::size_t>(l[c])] ? 255 : 0;
+  }
+  return out;
 }
 
 }  // namespace
@@ -284,7 +320,7 @@ std::vector<Feature> detect_features(const cv::Mat& radiance, const cv::Mat& mas
     cv::erode(mask, blob_field, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * kBlobMaskMarginPx + 1, 2 * kBlobMaskMarginPx + 1}));
     const int clear = kBlobMaskMarginPx + kBlobEdgeClearancePx;
     cv::erode(mask, clear_of_edge, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * clear + 1, 2 * clear + 1}));
-    cv::Mat bright = (y > bright_threshold(y, median)) & blob_field;
+    cv::Mat bright = bright_pixels(y, median) & blob_field;
     cv::Mat labels, stats, centroids;
     const int n = cv::connectedComponentsWithStats(bright, labels, stats, centroids, 8, CV_32S);
     if (blob_labels) *blob_labels = labels;

@@ -40,9 +40,12 @@ float patch_ncc(const Feature& a, const Feature& b);
 
 // A blob is "bright" when its luminance exceeds this many times its surroundings (or
 // the image's median, whichever is less): lamps and daylit windows are one to three
-// orders of magnitude above the walls, and lamps still several times the walls a daylit
-// window lights.
+// orders of magnitude above the walls.
 inline constexpr double kBrightBlobContrast = 10.0;
+// ... or this many times its immediate surroundings alone: a lamp in a room a daylit
+// window lights is only several times the walls (and the median), but still that much
+// above the ceiling right around it, where a lit wall is not above its own.
+inline constexpr double kBrightBlobLocalContrast = 4.0;
 
 // Where features are looked for within `mask` (CV_8UC1): the mask eroded so that the
 // edge of the masked rim (a strong, curved log edge) is never inside a corner window.
