@@ -1,6 +1,7 @@
 #include "bench/map_accuracy.h"
 
 #include <algorithm>
+#include <numbers>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -22,6 +23,11 @@ namespace {
 // ends this close to its aim.
 constexpr double kCornerVisibleM = 0.01;
 constexpr double kCornerInsetM = 0.001;
+// A lamp's corner is compared with what surrounds it within this many pixels of C1's
+// true image (a background cell of the blob detector, pipeline/features.cpp, and more),
+// and stands out as a lamp when it is at least this much brighter.
+constexpr int kSurroundPx = 20;
+constexpr double kLampStandsOut = 2.0;
 // Table points of the irradiance error: a grid of offsets from the table's centre
 // (metres), inside the lab's 1.6 × 0.9 m top.
 const std::vector<double> kTableOffsetsX = {-0.5, 0.0, 0.5};
@@ -149,10 +155,48 @@ MapTruth sim_map_truth(std::shared_ptr<const SimRig> rig, const FisheyeCamera& c
     const Eigen::Vector3d centre = (e.corners[0] + e.corners[1] + e.corners[2] + e.corners[3]) / 4;
     return Eigen::Vector3d(corner + kCornerInsetM * (centre - corner).normalized());
   };
+  // A lamp that C1 sees against a surface brighter than itself (the ceiling a sunlit
+  // window lights) is, to any measurement of radiance, part of that surface: its corners
+  // are no lamp's to find.
+  const cv::Mat& image = rig->fisheye_radiance("C1");
+  const auto outshone = [&](const EmitterTruth& e, const Eigen::Vector3d& corner) {
+    const auto px = cam1.project_world(corner);
+    if (!px) return false;
+    const Eigen::Vector3d& normal = e.normal;  // the corners run counter-clockwise about it
+    const auto on_lamp = [&](const Eigen::Vector3d& p) {
+      if (std::abs((p - e.corners[0]).dot(normal)) > kCornerVisibleM) return false;
+      for (int k = 0; k < 4; ++k) {
+        const Eigen::Vector3d edge = e.corners[(k + 1) % 4] - e.corners[k];
+        if (edge.cross(p - e.corners[k]).dot(normal) < -kCornerVisibleM * edge.norm()) return false;
+      }
+      return true;
+    };
+    std::vector<double> lamp, around;
+    for (int dy = -kSurroundPx; dy <= kSurroundPx; ++dy) {
+      for (int dx = -kSurroundPx; dx <= kSurroundPx; ++dx) {
+        const Eigen::Vector2d q = *px + Eigen::Vector2d(dx, dy);
+        const int x = static_cast<int>(std::lround(q.x())), y = static_cast<int>(std::lround(q.y()));
+        if (x < 0 || y < 0 || x >= image.cols || y >= image.rows) continue;
+        const std::optional<Ray> ray = cam1.ray(q);
+        if (!ray) continue;
+        const Eigen::Vector3d hit = t.hit(*ray);
+        if (!hit.allFinite()) continue;
+        const cv::Vec3f v = image.at<cv::Vec3f>(y, x);
+        (on_lamp(hit) ? lamp : around).push_back(0.2126 * v[2] + 0.7152 * v[1] + 0.0722 * v[0]);  // Rec. 709
+      }
+    }
+    if (lamp.empty() || around.empty()) return false;
+    return median(std::move(around)) * kLampStandsOut > median(std::move(lamp));
+  };
   for (const EmitterTruth& e : scene->emitters()) {
     if (e.kind != "lamp") continue;
     for (const auto& corner : e.corners) {
-      if (seen(cam1, inside(e, corner)) && seen(cam2, inside(e, corner))) t.lamp_corners.push_back(corner);
+      if (!seen(cam1, inside(e, corner)) || !seen(cam2, inside(e, corner))) continue;
+      if (outshone(e, corner)) {
+        ++t.lamp_corners_outshone;
+      } else {
+        t.lamp_corners.push_back(corner);
+      }
     }
   }
   const RoomOptions& room = scene->options().room;
@@ -194,6 +238,21 @@ double table_irradiance_rel(const RadianceMap& map, const MapTruth& truth, doubl
                                     : sum_rel / static_cast<double>(truth.table_points.size());
 }
 
+double clipped_flux_rel(const RadianceMap& map, const cv::Mat& ideal, double scale) {
+  double mapped = 0, true_flux = 0;
+  for (int y = 0; !map.fev1_clipped.empty() && y < map.fev1_clipped.rows; ++y) {
+    const auto* c = map.fev1_clipped.ptr<std::uint8_t>(y);
+    const auto* m = map.fev1_radiance.ptr<cv::Vec3f>(y);
+    const auto* i = ideal.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < map.fev1_clipped.cols; ++x) {
+      if (!c[x]) continue;
+      mapped += scale * luminance(Eigen::Vector3d(m[x][2], m[x][1], m[x][0]));
+      true_flux += luminance(Eigen::Vector3d(i[x][2], i[x][1], i[x][0]));
+    }
+  }
+  return true_flux > 0 ? std::abs(mapped / true_flux - 1) : std::numeric_limits<double>::quiet_NaN();
+}
+
 double room_size_rel(const RadianceMap& map, const MapTruth& truth, const Eigen::Vector3d& c1) {
   std::array<std::vector<double>, 6> coord;  // -x, +x, -y, +y, (floor), ceiling
   for (std::size_t t = 0; t < map.triangles.size(); ++t) {
@@ -222,16 +281,27 @@ double room_size_rel(const RadianceMap& map, const MapTruth& truth, const Eigen:
   return std::max(worst, std::isfinite(height) ? std::abs(height - truth_h) / truth_h : 1.0);
 }
 
-LampCornerError lamp_corner_rel(const RadianceMap& map, const MapTruth& truth, const Eigen::Vector3d& c1) {
+LampCornerError lamp_corner_rel(const RadianceMap& map, const MapTruth& truth, const Eigen::Vector3d& c1,
+                                const Eigen::Vector3d& c2) {
+  const Eigen::Vector3d baseline = (c2 - c1).normalized();
+  const double cos_near = std::cos(kNearBaselineDeg * std::numbers::pi / 180.0);
   std::vector<double> lamp;
+  LampCornerError e;
+  e.worst_off_baseline = std::numeric_limits<double>::quiet_NaN();
   for (const auto& corner : truth.lamp_corners) {
     double best = std::numeric_limits<double>::infinity();
     for (const auto& v : map.vertices) best = std::min(best, (v - corner).norm());
     lamp.push_back(best / (corner - c1).norm());
+    if (lamp.size() == 1 || lamp.back() > e.worst) {
+      e.worst = lamp.back();
+      e.worst_corner_m = corner;
+    }
+    if (std::abs((corner - c1).normalized().dot(baseline)) < cos_near) {
+      e.worst_off_baseline = std::isfinite(e.worst_off_baseline) ? std::max(e.worst_off_baseline, lamp.back()) : lamp.back();
+    }
   }
-  LampCornerError e;
   e.corners = static_cast<int>(lamp.size());
-  e.worst = lamp.empty() ? std::numeric_limits<double>::quiet_NaN() : *std::max_element(lamp.begin(), lamp.end());
+  if (lamp.empty()) e.worst = std::numeric_limits<double>::quiet_NaN();
   e.median = median(std::move(lamp));
   return e;
 }

@@ -11,6 +11,9 @@
 //                         up), the map's field and the truth's summed alike
 //                         (render/reference_irradiance.h), the map's radiance times a
 //                         scale into the scene's units
+//   clipped_flux_rel      the relative error of the light in FEV1's clipped pixels
+//                         (luminance), their bound or estimate times the scale against
+//                         the scene's radiance there
 #pragma once
 
 #include <functional>
@@ -38,6 +41,7 @@ struct MapTruth {
   std::function<Eigen::Vector3d(const Ray&)> hit;  // the true surface point along a ray (NaN: none)
   std::shared_ptr<const RadianceField> field;      // the true light
   std::vector<Eigen::Vector3d> lamp_corners;       // those both cameras see, within θ_max
+  int lamp_corners_outshone = 0;  // ... left out: C1 sees them against a brighter surface
   Eigen::Vector3d room_min = Eigen::Vector3d::Zero(), room_max = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3d> table_points;       // on the table top, facing up, nothing right above
   std::vector<double> table_luminance;             // the true irradiance there (luminance)
@@ -47,8 +51,10 @@ struct MapTruth {
 // about the origin).
 MapTruth synthetic_map_truth(std::shared_ptr<const SyntheticRoom> room);
 
-// A simulated scene's truth, the lamp corners those that `cam1` and `cam2` both see
-// within `theta_max_rad` of their axes. Keeps the rig alive.
+// A simulated scene's truth, the lamp corners those that `cam1` (at C1) and `cam2` both
+// see within `theta_max_rad` of their axes, except those C1 sees outshone by their
+// surroundings (less than twice as bright as the median around them). Keeps the rig
+// alive.
 MapTruth sim_map_truth(std::shared_ptr<const SimRig> rig, const FisheyeCamera& cam1, const FisheyeCamera& cam2,
                        double theta_max_rad);
 
@@ -62,12 +68,19 @@ cv::Mat ideal_capture(const SimRig& rig, const std::string& tag);
 double merged_scale(const cv::Mat& merged, const cv::Mat& ideal, const FisheyeCamera& camera, double theta_max_rad);
 
 double table_irradiance_rel(const RadianceMap& map, const MapTruth& truth, double scale);
+// NaN when the map has no clipped pixel.
+double clipped_flux_rel(const RadianceMap& map, const cv::Mat& ideal, double scale);
 double room_size_rel(const RadianceMap& map, const MapTruth& truth, const Eigen::Vector3d& c1);
 
 struct LampCornerError {
   double worst = 0, median = 0;  // NaN when the truth has no corner both cameras see
+  // The worst of the corners more than kNearBaselineDeg off the C1–C2 baseline, seen
+  // from C1 (radiance_map.h: two views give those no depth); NaN when none is.
+  double worst_off_baseline = 0;
   int corners = 0;
+  Eigen::Vector3d worst_corner_m = Eigen::Vector3d::Zero();  // the true corner of `worst`
 };
-LampCornerError lamp_corner_rel(const RadianceMap& map, const MapTruth& truth, const Eigen::Vector3d& c1);
+LampCornerError lamp_corner_rel(const RadianceMap& map, const MapTruth& truth, const Eigen::Vector3d& c1,
+                                const Eigen::Vector3d& c2);
 
 }  // namespace omnilux::bench

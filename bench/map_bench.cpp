@@ -126,7 +126,7 @@ nlohmann::json accuracy(const RadianceMap& map, const MapBuildTrace& trace, cons
     const double tol = kSamePointRel * (p1 - c1).norm();
     matchable += std::any_of(hits2.begin(), hits2.end(), [&](const Eigen::Vector3d& p2) { return (p1 - p2).norm() < tol; });
   }
-  const LampCornerError lamp = lamp_corner_rel(map, truth, c1);
+  const LampCornerError lamp = lamp_corner_rel(map, truth, c1, cam2.pose().position_m);
   // Where the error comes from: each corner's image against the nearest blob corner found
   // (localisation, pixels), and whether a match of that feature made it into the map.
   double corner_px = 0;

@@ -1,7 +1,7 @@
 // The accuracy goals every scene of the hard-case matrix (bench scenes) is held to, and
 // the check of one scene's errors against them. A goal a scene misses for a physical
 // reason that the map itself detects and names (a MapWarning) counts as explained, not
-// missed: the reason is the warning's.
+// missed, when the rest of the scene meets it: the reason is the warning's.
 #pragma once
 
 #include <string>
@@ -20,12 +20,18 @@ inline constexpr double kObjectPsnrGoalDb = 35;       // psnr_object_db at least
 inline constexpr double kShadowPsnrGoalDb = 35;       // psnr_shadow_db at least
 inline constexpr double kShadowRatioMaeGoal = 0.02;   // shadow_ratio_mae at most
 
+// A map warning that explains a miss by a physical limit of the rig, when the goal still
+// holds on `remaining`: the error measured without what the warning names.
+struct GoalExplanation {
+  std::string warning;
+  std::string remaining;
+};
+
 struct SceneGoal {
   std::string error;      // the key in a row's errors
   bool at_most = true;    // the value must not exceed `bound` (else: not fall below it)
   double bound = 0;
-  // Map warnings that explain a miss of this goal by a physical limit of the rig.
-  std::vector<std::string> explained_by;
+  std::vector<GoalExplanation> explained_by;
 };
 const std::vector<SceneGoal>& scene_goals();
 

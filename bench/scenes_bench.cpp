@@ -15,10 +15,18 @@
 //                               against the same frame composited with the layers of the
 //                               scene's true light (sim/truth_lighting.h) for the rig's
 //                               true viewport camera
+//                               with lamp_corner_rel_off_baseline (the corners more than
+//                               kNearBaselineDeg off the C1–C2 baseline) and, when FEV1
+//                               clips, clipped_flux_rel
 // time_ms is the map's build (merge and map) and the layers' render; every row's params
 // carry each stage's time (capture: the recorded brackets on the rig's clock), the
 // map's named warnings, the goals it misses and their reasons. A scene the daemon cannot
 // build has its message in params.failure and no errors.
+//
+// A scene whose light the fisheye clips at its shortest exposure (more than
+// kClippedShareOfNote of FEV1's) is run as a lab with such a light runs its rig:
+// photometrically calibrated once, with that light dimmed ([photometry] sensitivity,
+// params.photometry, with the map's errors at the bound for comparison).
 //
 // --quick scales the viewport to half its size (the board still calibrates; the layers
 // render in a quarter of the time) and keeps the fisheye's.
@@ -137,6 +145,38 @@ nlohmann::json stage_times(const nlohmann::json& summary, double capture) {
   return out;
 }
 
+// The share of FEV1's light clipped at the shortest exposure, from a build's summary.
+double clipped_share(const MapState& state) {
+  const nlohmann::json summary = state.summary();
+  const nlohmann::json map = summary.is_object() ? summary.value("map", nlohmann::json::object()) : nlohmann::json();
+  return map.is_object() ? map.value("clipped_flux_share_fev1", 0.0) : 0.0;
+}
+
+// The lab's photometric calibration of its rig, done once: the scene with every lamp and
+// window dimmed to at most kCalibrationRadiance (the lab's strips: nothing clips at the
+// fisheye's shortest exposure), built by the daemon, its link's sensitivity.
+constexpr double kCalibrationRadiance = 1000;
+
+std::array<double, 3> photometric_calibration(SceneOptions scene, const fs::path& dir) {
+  const auto dim = [](Rgb& radiance) {
+    const double top = *std::max_element(radiance.begin(), radiance.end());
+    if (top > kCalibrationRadiance) {
+      for (double& c : radiance) c *= kCalibrationRadiance / top;
+    }
+  };
+  for (LampOptions& lamp : scene.lamps) dim(lamp.radiance);
+  for (WindowOptions& window : scene.windows) dim(window.radiance);
+  const auto rig = std::make_shared<const SimRig>(scene);
+  const Result<RecordingManifest> written = write_sim_recording(*rig, dir / "recording", SimRecordingOptions{});
+  if (!written.ok()) throw Error(written.error().code, "bench scenes: " + scene.name + ": " + written.error().message);
+  const Built built = build_with_daemon(replay_rig(scene, dir / "recording", dir / "state", paper_test_objects()));
+  const std::string what = "bench scenes: " + scene.name + ", dimmed for the photometric calibration: ";
+  if (!built.state) throw Error(ErrorCode::kRuntime, what + built.record.error);
+  const nlohmann::json link = built.state->summary().value("photometric_link", nlohmann::json::object());
+  if (!link.value("calibrates", false)) throw Error(ErrorCode::kRuntime, what + "its link does not calibrate the rig");
+  return link.at("sensitivity").get<std::array<double, 3>>();
+}
+
 std::vector<std::string> warning_names(const RadianceMap& map) {
   std::vector<std::string> names;
   for (const MapWarning& w : map.stats.warnings) names.push_back(w.name);
@@ -157,14 +197,54 @@ std::string run_scene(const fs::path& file, const Options& options, const fs::pa
   if (!written.ok()) throw Error(written.error().code, "bench scenes: " + name + ": " + written.error().message);
   const double sim_ms = ms_since(t);
 
-  const RigConfig config = replay_rig(scene, dir / "recording", dir / "state", paper_test_objects());
+  RigConfig config = replay_rig(scene, dir / "recording", dir / "state", paper_test_objects());
   nlohmann::json params = {{"scene", name},
                            {"file", file.filename().string()},
                            {"viewport_px", fmt::format("{}x{}", scene.viewport.width, scene.viewport.height)},
                            {"fisheye_px", fmt::format("{}x{}", scene.fisheye.width, scene.fisheye.height)},
                            {"positions", scene.fisheye.positions.size()},
                            {"sim_ms", sim_ms}};
-  const Built built = build_with_daemon(config);
+  // The map of a state as the daemon saved it, against the scene's truth.
+  const double theta_max = config.map.theta_max_deg * std::numbers::pi / 180.0;
+  const FisheyeCamera& cam1 = rig->fisheye_camera("C1");
+  const Eigen::Vector3d c1 = cam1.pose().position_m, c2 = rig->fisheye_camera("C2").pose().position_m;
+  const MapTruth truth = sim_map_truth(rig, cam1, rig->fisheye_camera("C2"), theta_max);
+  const auto saved_state = [&](const MapState& state, const fs::path& saved) {
+    fs::create_directories(saved);
+    if (Status s = state.save(saved); !s.ok()) throw Error(s.error().code, "bench scenes: " + s.error().message);
+  };
+  const auto map_errors = [&](const RadianceMap& map) {
+    const double scale = merged_scale(map.fev1_radiance, rig->fisheye_radiance("C1"), *map.fev1, theta_max);
+    const LampCornerError lamp = lamp_corner_rel(map, truth, c1, c2);
+    nlohmann::json errors = {{"room_size_rel", room_size_rel(map, truth, c1)},
+                             {"lamp_corner_worst_m", std::array<double, 3>{lamp.worst_corner_m.x(), lamp.worst_corner_m.y(),
+                                                                            lamp.worst_corner_m.z()}},
+                             {"lamp_corner_rel", lamp.worst},
+                             {"lamp_corner_rel_median", lamp.median},
+                             {"lamp_corner_rel_off_baseline", lamp.worst_off_baseline},
+                             {"lamp_corners", lamp.corners},
+                             {"lamp_corners_outshone", truth.lamp_corners_outshone},
+                             {"table_irradiance_rel", table_irradiance_rel(map, truth, scale)}};
+    if (const double clipped = clipped_flux_rel(map, rig->fisheye_radiance("C1"), scale); std::isfinite(clipped)) {
+      errors["clipped_flux_rel"] = clipped;
+    }
+    return errors;
+  };
+
+  Built built = build_with_daemon(config);
+  if (built.state && clipped_share(*built.state) > kClippedShareOfNote && !config.photometry.calibrated()) {
+    // The rig as a lab with such a light runs it: photometrically calibrated. The map at
+    // the bound is kept for the comparison.
+    saved_state(*built.state, dir / "at_bound");
+    const nlohmann::json at_bound = map_errors(load_radiance_map(dir / "at_bound" / "radiance_map").value());
+    t = Clock::now();
+    config.photometry.sensitivity = photometric_calibration(scene, dir / "photometry");
+    params["photometry"] = {{"sensitivity", config.photometry.sensitivity},
+                            {"calibration_ms", ms_since(t)},
+                            {"at_bound", {{"table_irradiance_rel", at_bound["table_irradiance_rel"]},
+                                          {"clipped_flux_rel", at_bound.value("clipped_flux_rel", nlohmann::json())}}}};
+    built = build_with_daemon(config);
+  }
   params["stage_ms"] = stage_times(built.record.summary, capture_ms(*written));
   if (!built.state) {
     params["failure"] = built.record.error;
@@ -178,22 +258,13 @@ std::string run_scene(const fs::path& file, const Options& options, const fs::pa
 
   // The state as the daemon saved it: the map and the layers.
   const fs::path saved = dir / "saved";
-  fs::create_directories(saved);
-  if (Status s = built.state->save(saved); !s.ok()) throw Error(s.error().code, "bench scenes: " + s.error().message);
+  saved_state(*built.state, saved);
   const RadianceMap map = load_radiance_map(saved / "radiance_map").value();
   const Layers layers = load_layers(saved / "layers.exr").value();
-
-  // The map against the scene's truth.
-  const double theta_max = config.map.theta_max_deg * std::numbers::pi / 180.0;
-  const FisheyeCamera& cam1 = rig->fisheye_camera("C1");
-  const MapTruth truth = sim_map_truth(rig, cam1, rig->fisheye_camera("C2"), theta_max);
-  const double scale = merged_scale(map.fev1_radiance, rig->fisheye_radiance("C1"), *map.fev1, theta_max);
-  const LampCornerError lamp = lamp_corner_rel(map, truth, cam1.pose().position_m);
-  const nlohmann::json map_error = {{"room_size_rel", room_size_rel(map, truth, cam1.pose().position_m)},
-                                    {"lamp_corner_rel", lamp.worst},
-                                    {"lamp_corner_rel_median", lamp.median},
-                                    {"lamp_corners", lamp.corners},
-                                    {"table_irradiance_rel", table_irradiance_rel(map, truth, scale)}};
+  nlohmann::json map_error = map_errors(map);
+  // Where the worst lamp corner is, a position rather than an error.
+  params["lamp_corner_worst_m"] = map_error["lamp_corner_worst_m"];
+  map_error.erase("lamp_corner_worst_m");
 
   // A background frame composited by the daemon's state and by the truth.
   const ViewportSimOptions& v = scene.viewport;
@@ -241,7 +312,7 @@ std::string run_scene(const fs::path& file, const Options& options, const fs::pa
   for (const std::string& g : goals.missed) missed += (missed.empty() ? "" : ", ") + g;
   return fmt::format("{:<22} {:>8} {:>9} {:>9} {:>7.1f} {:>7.1f} {:>7.4f}  {:>6.1f} {:>6.1f} {:>6.1f} {:>6.1f} {:>6.1f} "
                      "{:>7.1f}  {}\n",
-                     name, pct(map_error["room_size_rel"]), pct(lamp.worst), pct(map_error["table_irradiance_rel"]),
+                     name, pct(map_error["room_size_rel"]), pct(map_error["lamp_corner_rel"]), pct(map_error["table_irradiance_rel"]),
                      m.psnr_object_db, m.psnr_shadow_db, m.shadow_ratio_mae, stage_ms("capture") / 1e3,
                      stage_ms("calibration") / 1e3, stage_ms("merge") / 1e3, stage_ms("map") / 1e3,
                      stage_ms("photometric_link") / 1e3, stage_ms("render") / 1e3,

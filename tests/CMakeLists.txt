@@ -1,15 +1,18 @@
 include(GoogleTest)
 
-# omnilux_test(NAME SOURCES ... LINKS ...): one GoogleTest executable, its tests
+# omnilux_test(NAME SOURCES ... LINKS ... [TIMEOUT s]): one GoogleTest executable, its tests
 # registered with ctest one by one. Tests find the source tree through
 # OMNILUX_SOURCE_DIR and external data through $OMNILUX_TEST_DATA.
 function(omnilux_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LINKS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LINKS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LINKS} GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_definitions(${name} PRIVATE OMNILUX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   omnilux_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT})
 endfunction()
 
 add_subdirectory(core)

@@ -55,14 +55,22 @@ TEST(SceneGoals, AWarningThatNamesTheLimitExplainsTheMiss) {
   for (const SceneGoal& goal : scene_goals()) {
     if (goal.explained_by.empty()) continue;
     SCOPED_TRACE(goal.error);
+    const GoalExplanation& why = goal.explained_by.front();
     nlohmann::json errors = all_met();
-    errors[goal.error] = goal.at_most ? 2 * goal.bound + 1 : goal.bound - 10;
-    const GoalCheck explained = check_scene_goals(errors, {{goal.explained_by.front(), "why"}});
+    const double missing = goal.at_most ? 2 * goal.bound + 1 : goal.bound - 10;
+    errors[goal.error] = missing;
+    errors[why.remaining] = goal.bound;  // the rest of the scene meets the goal
+    const GoalCheck explained = check_scene_goals(errors, {{why.warning, "why"}});
     EXPECT_TRUE(explained.missed.empty());
     ASSERT_EQ(explained.explained.size(), 1u);
-    EXPECT_EQ(explained.explained.front(), goal.error + ": " + goal.explained_by.front());
+    EXPECT_EQ(explained.explained.front(), goal.error + ": " + why.warning);
     // Another warning explains nothing.
     EXPECT_EQ(check_scene_goals(errors, {{"unrelated", "why"}}).missed.size(), 1u);
+    // Nor does the warning when the rest of the scene misses the goal too.
+    errors[why.remaining] = missing;
+    EXPECT_EQ(check_scene_goals(errors, {{why.warning, "why"}}).missed.size(), 1u);
+    errors.erase(why.remaining);
+    EXPECT_EQ(check_scene_goals(errors, {{why.warning, "why"}}).missed.size(), 1u);
   }
 }
 
