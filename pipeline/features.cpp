@@ -44,8 +44,9 @@ constexpr double kFlatPatchNorm = 1e-6;
 constexpr int kBackgroundCellPx = 8;
 constexpr int kBackgroundCells = 5;
 constexpr double kBrightBlobMinOverMedian = 3.0;
-// A blob grows into the pixels connected to it above this fraction of the threshold: a
-// lamp's own pixels are all near its radiance, the step to its surroundings steep.
+// A blob grows into the pixels connected to it above this fraction of the local rule's
+// threshold (bright_thresholds): a lamp's own pixels are all near its radiance, the
+// step to its surroundings steep.
 constexpr double kBlobGrowFraction = 0.5;
 // A polygon corner from its sides (corners_from_sides): contour points from
 // kSideSkipPx (the corner's rounding by the pixel grid) to kSideFitPx from the vertex,
@@ -214,37 +215,44 @@ std::vector<cv::Point2f> corners_from_sides(const std::vector<cv::Point>& contou
   return corners;
 }
 
-// Per pixel, the luminance above which it is part of a bright blob: kBrightBlobContrast
-// times its surroundings (the median over a neighbourhood kBackgroundCellPx² cells wide,
-// on a reduced image) or the image's median, whichever is less, or
-// kBrightBlobLocalContrast times the surroundings, whichever is less again, and at least
-// kBrightBlobMinOverMedian times the image's median. Against the image's median alone, a
-// daylit window that lights the room makes its lamps too dim to count.
-cv::Mat bright_threshold(const cv::Mat& y, float median) {
+// The luminance above which a pixel seeds a bright blob: kBrightBlobContrast times its
+// surroundings (the median over a neighbourhood kBackgroundCellPx² cells wide, on a
+// reduced image) or the image's median, whichever is less, or kBrightBlobLocalContrast
+// times the surroundings, whichever is less again, and at least kBrightBlobMinOverMedian
+// times the image's median (against the image's median alone, a daylit window that
+// lights the room makes its lamps too dim to count); and the one above which a blob
+// grows: kBlobGrowFraction of the local rule's.
+struct BrightThresholds {
+  cv::Mat seed;
+  cv::Mat grow;
+};
+BrightThresholds bright_thresholds(const cv::Mat& y, float median) {
   cv::Mat small;
   cv::resize(y, small, cv::Size(std::max(1, y.cols / kBackgroundCellPx), std::max(1, y.rows / kBackgroundCellPx)), 0, 0,
              cv::INTER_AREA);
   cv::Mat background;
   cv::medianBlur(small, background, kBackgroundCells);
   cv::resize(background, background, y.size(), 0, 0, cv::INTER_LINEAR);
-  cv::Mat local = background * kBrightBlobLocalContrast;
+  BrightThresholds t;
+  const cv::Mat local = background * kBrightBlobLocalContrast;
+  t.grow = local * kBlobGrowFraction;
+  cv::max(t.grow, median * kBrightBlobMinOverMedian, t.grow);
   cv::min(background, median, background);
-  cv::Mat threshold = background * kBrightBlobContrast;
-  cv::min(threshold, local, threshold);
-  cv::max(threshold, median * kBrightBlobMinOverMedian, threshold);
-  return threshold;
+  t.seed = background * kBrightBlobContrast;
+  cv::min(t.seed, local, t.seed);
+  cv::max(t.seed, median * kBrightBlobMinOverMedian, t.seed);
+  return t;
 }
 
-// The pixels of bright blobs (CV_8UC1, 255): those above bright_threshold, grown into
-// the pixels connected to them above kBlobGrowFraction of it (a hysteresis, as Canny's),
-// so that a strip lamp whose surroundings brighten along it (towards a daylit window)
-// is not cut short where they do.
+// The pixels of bright blobs (CV_8UC1, 255): those above the seed threshold, grown into
+// the pixels connected to them above the growth one (a hysteresis, as Canny's), so that
+// a strip lamp whose surroundings brighten along it (towards a daylit window) is not
+// cut short where they do. The growth is by the local rule alone: a lit wall around a
+// window (seeded against the median) does not grow over the lamps beside it.
 cv::Mat bright_pixels(const cv::Mat& y, float median) {
-  const cv::Mat threshold = bright_threshold(y, median);
-  const cv::Mat seed = y > threshold;
-  cv::Mat low_threshold = threshold * kBlobGrowFraction;
-  cv::max(low_threshold, median * kBrightBlobMinOverMedian, low_threshold);
-  const cv::Mat low = y > low_threshold;
+  const BrightThresholds t = bright_thresholds(y, median);
+  const cv::Mat seed = y > t.seed;
+  const cv::Mat low = (y > t.grow) | seed;
   cv::Mat labels;
   const int n = cv::connectedComponents(low, labels, 8, CV_32S);
   std::vector<std::uint8_t> seeded(static_cast<std::size_t>(n), 0);
