@@ -55,14 +55,14 @@ Result<TakenBracket> take_bracket(Camera& camera, const std::string& tag, Bracke
     planning.limits = bracket_limits(camera.options(), camera.capabilities());
     const std::string where = "cameras." + camera.name() + " at " + tag;
     const MeterFn meter = [&](double exposure_us) {
-      const ShutterAndGain taken = shutter_and_gain(exposure_us, planning.limits);
-      Result<std::vector<Frame>> frames = capture_at_gain(camera, {taken.exposure_us}, taken.gain, bracket);
+      const ShutterAndGain shot = shutter_and_gain(exposure_us, planning.limits);
+      Result<std::vector<Frame>> frames = capture_at_gain(camera, {shot.exposure_us}, shot.gain, bracket);
       if (!frames) throw Error(frames.error().code, frames.error().message);
       const Frame& f = frames->front();
       const RecordedBracket input = bracket_from_frames(*frames, where + ": metering").value();
       // What the frame was taken with, at the configured gain.
-      const double gain = f.gain > 0 && camera.options().gain > 0 ? f.gain / camera.options().gain : taken.gain;
-      return MeteringFrame{input.frames.front().image, (f.exposure_us > 0 ? f.exposure_us : taken.exposure_us) * gain};
+      const double gain = f.gain > 0 && camera.options().gain > 0 ? f.gain / camera.options().gain : shot.gain;
+      return MeteringFrame{input.frames.front().image, (f.exposure_us > 0 ? f.exposure_us : shot.exposure_us) * gain};
     };
     try {
       if (const auto frame_cfa = cfa_of(camera.configuration().pixel_format)) planning.hdr.cfa = *frame_cfa;
