@@ -81,8 +81,10 @@ Problems CameraOptions::validate() const {
   } else if (max_exposure_us > 0 && min_exposure_us > max_exposure_us) {
     problem("max_exposure_us", "must be at least min_exposure_us");
   }
-  if (!(max_gain >= 0) || !std::isfinite(max_gain)) {
-    problem("max_gain", "must be a finite non-negative gain (0: the camera's)");
+  // 80 dB: above any sensor's analogue gain, a typo rather than a camera.
+  constexpr double kMaxGain = 1e4;
+  if (!(max_gain >= 0) || !(max_gain <= kMaxGain)) {
+    problem("max_gain", "must be a gain from 0 (the camera's) to 10000");
   } else if (max_gain > 0 && max_gain < gain) {
     problem("max_gain", "must be at least gain");
   }

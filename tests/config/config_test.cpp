@@ -125,6 +125,21 @@ TEST(Config, APhotometricSensitivityIsThreePositiveNumbersOrNone) {
   }
 }
 
+TEST(Config, AFisheyesGainCeilingIsAGainFromItsOwnTo80Db) {
+  for (const char* gain : {"nan", "inf", "-1.0", "0.5", "1e300"}) {
+    const ConfigLoad load =
+        parse_config(replace_line(kValidRig, 13, std::string("role = \"fisheye\"\nmax_gain = ") + gain), "rig.toml");
+    const auto* d = find_diagnostic(load, "cameras[1].max_gain");
+    ASSERT_TRUE(d) << gain << ": " << load.report();
+    EXPECT_EQ(d->where.line, 14) << gain;
+  }
+  for (const char* gain : {"0.0", "1.0", "16.0"}) {
+    const ConfigLoad load =
+        parse_config(replace_line(kValidRig, 13, std::string("role = \"fisheye\"\nmax_gain = ") + gain), "rig.toml");
+    EXPECT_TRUE(load.ok()) << gain << ": " << load.report();
+  }
+}
+
 TEST(Config, ATableExtentMustEncloseTheBoard) {
   for (const char* extent : {"[0.8, -0.3, -0.8, 0.6]", "[0.1, 0.1, 0.8, 0.6]"}) {
     const ConfigLoad load =

@@ -31,6 +31,14 @@ constexpr double kScale = 0.25;
 // than the builder's few-points warning level (30).
 constexpr int kLabMinPoints = 30;
 
+// A true lamp corner's distance to the map's nearest vertex, over its distance from C1
+// (the matrix's lamp_corner_rel for one corner).
+double corner_rel(const RadianceMap& map, const Eigen::Vector3d& corner, const Eigen::Vector3d& c1) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Eigen::Vector3d& v : map.vertices) best = std::min(best, (v - corner).norm());
+  return best / (corner - c1).norm();
+}
+
 RadianceMap map_of(const fs::path& file, RadianceMapBuilder& builder) {
   SceneOptions scene = scaled_scene(load_scene(file).value(), kScale);
   // Direct light on a coarse lightmap: the map needs contrast, not a converged bake.
@@ -140,9 +148,7 @@ TEST(MapHardCases, ARowOfIdenticalLampsAlongTheBaselineIsMatchedLampByLamp) {
   for (const EmitterTruth& e : full.rig.scene().emitters()) {
     if (e.kind != "lamp") continue;
     for (const Eigen::Vector3d& corner : e.corners) {
-      double best = std::numeric_limits<double>::infinity();
-      for (const Eigen::Vector3d& v : map.vertices) best = std::min(best, (v - corner).norm());
-      EXPECT_LT(best / (corner - c1).norm(), kLampCornerRel) << e.name << " corner at " << corner.transpose();
+      EXPECT_LT(corner_rel(map, corner, c1), kLampCornerRel) << e.name << " corner at " << corner.transpose();
       ++corners;
     }
   }
@@ -162,9 +168,7 @@ TEST(MapHardCases, ALampOnTheBaselineIsPlacedFromAThirdView) {
     for (const EmitterTruth& e : full.rig.scene().emitters()) {
       if (e.name != "baseline") continue;
       for (const Eigen::Vector3d& corner : e.corners) {
-        double best = std::numeric_limits<double>::infinity();
-        for (const Eigen::Vector3d& v : map.vertices) best = std::min(best, (v - corner).norm());
-        worst = std::max(worst, best / (corner - c1).norm());
+        worst = std::max(worst, corner_rel(map, corner, c1));
       }
     }
     return worst;
