@@ -31,6 +31,7 @@ omnilux_library(pipeline
     stereo.cpp
     strip_lamp.cpp
     synthetic_board.cpp
+    multiview_calibration.cpp
     tsai_calibration.cpp
     tsai_camera.cpp
     willson_files.cpp

@@ -1,6 +1,9 @@
 #include "pipeline/board_calibration.h"
 
+#include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
 
 namespace omnilux {
 
@@ -32,6 +35,54 @@ BoardCalibration calibrate_board(BoardDetection detection, const BoardOptions& b
 BoardCalibration calibrate_board_image(const cv::Mat& image, const BoardOptions& board, const TsaiIntrinsics& initial,
                                        const BoardCalibrationOptions& options) {
   return calibrate_board(detect_board(image, board, options.detection), board, initial, options);
+}
+
+BoardViewsCalibration calibrate_board_views(const std::vector<BoardImageView>& images, const BoardOptions& board,
+                                            const TsaiIntrinsics& initial, const MultiViewOptions& options,
+                                            bool correct_centre_bias, bool with_leave_one_out) {
+  BoardViewsCalibration out;
+  for (const BoardImageView& view : images) {
+    try {
+      out.detections.push_back(detect_board(view.image, board));
+    } catch (const Error& e) {
+      throw Error(e.code(), view.name + ": " + e.what());
+    }
+    if (view.image.cols != initial.width || view.image.rows != initial.height) {
+      throw Error(ErrorCode::kInvalidInput, fmt::format("{}: {} x {} px, but the views are {} x {}: one camera's views "
+                                                        "share one image size",
+                                                        view.name, view.image.cols, view.image.rows, initial.width,
+                                                        initial.height));
+    }
+    out.views.push_back({view.name, out.detections.back().points()});
+  }
+  out.calibration = calibrate_views(out.views, initial, options);
+  const bool circles = board.pattern != BoardPattern::kChessboard;
+  if (circles && correct_centre_bias) {
+    // As for one view: one correction through each view's calibrated camera suffices.
+    // Views the fit left out are corrected through the shared intrinsics' fit of them alone.
+    for (size_t v = 0; v < out.views.size(); ++v) {
+      const ViewFit* fit = nullptr;
+      for (const ViewFit& f : out.calibration.views) {
+        if (f.name == out.views[v].name) fit = &f;
+      }
+      if (fit == nullptr) continue;
+      CalibrationPoints& points = out.views[v].points;
+      for (size_t i = 0; i < points.size(); ++i) {
+        points[i].pixel -= circle_centre_bias(fit->camera, out.detections[v].features[i].feature);
+      }
+    }
+    out.calibration = calibrate_views(out.views, initial, options);
+  }
+  if (with_leave_one_out) {
+    std::vector<CalibrationView> used;
+    for (const ViewFit& f : out.calibration.views) {
+      for (const CalibrationView& v : out.views) {
+        if (v.name == f.name) used.push_back(v);
+      }
+    }
+    out.leave_one_out = leave_one_out(used, initial, options);
+  }
+  return out;
 }
 
 cv::Mat draw_calibration_overlay(const cv::Mat& image, const BoardCalibration& result, const BoardOptions& board) {

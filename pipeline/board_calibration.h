@@ -12,12 +12,15 @@
 // measured centres and calibrating again (Heikkilä 2000).
 #pragma once
 
+#include <optional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
 #include "pipeline/board_detection.h"
+#include "pipeline/multiview_calibration.h"
 #include "pipeline/tsai_calibration.h"
 
 namespace omnilux {
@@ -42,6 +45,24 @@ BoardCalibration calibrate_board(BoardDetection detection, const BoardOptions& b
 // Detects the board in `image`, then calibrates. Throws like detect_board and calibrate_tsai.
 BoardCalibration calibrate_board_image(const cv::Mat& image, const BoardOptions& board, const TsaiIntrinsics& initial,
                                        const BoardCalibrationOptions& options = {});
+
+// The intrinsics from several images of the board (multiview_calibration.h): each is
+// detected, the views calibrated together, then the circle centres' perspective bias
+// removed through each view's camera and the views calibrated again.
+struct BoardImageView {
+  std::string name;  // for reports and errors
+  cv::Mat image;
+};
+struct BoardViewsCalibration {
+  std::vector<BoardDetection> detections;  // per input view
+  std::vector<CalibrationView> views;      // the points the final calibration used
+  MultiViewCalibration calibration;
+  std::optional<LeaveOneOut> leave_one_out;  // with `with_leave_one_out`
+};
+// Throws Error naming the view when one is not found or cannot be used.
+BoardViewsCalibration calibrate_board_views(const std::vector<BoardImageView>& images, const BoardOptions& board,
+                                            const TsaiIntrinsics& initial, const MultiViewOptions& options = {},
+                                            bool correct_centre_bias = true, bool with_leave_one_out = false);
 
 // Detected centres, reprojected centres and the board's axes (x red, y green, z blue,
 // one pitch × 3 long, from the origin) drawn over `image` (8-bit, grey or colour).

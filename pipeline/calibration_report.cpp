@@ -23,6 +23,26 @@ double rad_to_deg(double rad) { return rad * 180.0 / std::numbers::pi; }
 
 }  // namespace
 
+double residual_correlation(const CalibrationPoints& points, const std::vector<Eigen::Vector2d>& residuals) {
+  const size_t n = points.size();
+  double cross = 0, norm_a = 0, norm_b = 0;
+  for (size_t i = 0; i < n; ++i) {
+    double nearest2 = kInfinity;
+    for (size_t j = 0; j < n; ++j) {
+      if (j != i) nearest2 = std::min(nearest2, (points[j].world - points[i].world).squaredNorm());
+    }
+    // The grid's neighbours: within half a spacing more than the nearest (diagonals excluded).
+    constexpr double kNeighbourFactor2 = 1.5 * 1.5;
+    for (size_t j = i + 1; j < n; ++j) {
+      if ((points[j].world - points[i].world).squaredNorm() > kNeighbourFactor2 * nearest2) continue;
+      cross += residuals[i].dot(residuals[j]);
+      norm_a += residuals[i].squaredNorm();
+      norm_b += residuals[j].squaredNorm();
+    }
+  }
+  return norm_a > 0 && norm_b > 0 ? cross / std::sqrt(norm_a * norm_b) : 0.0;
+}
+
 Problems CalibrationQualityOptions::validate() const {
   Problems problems;
   if (!(min_tilt_deg >= 0 && min_tilt_deg < 90)) problems.push_back({"min_tilt_deg", "must be in [0, 90)"});
@@ -34,6 +54,9 @@ Problems CalibrationQualityOptions::validate() const {
     problems.push_back({"ill_f_rel_uncertainty", "must be at least weak_f_rel_uncertainty"});
   }
   if (!(noise_floor_px >= 0)) problems.push_back({"noise_floor_px", "must not be negative"});
+  if (!(max_residual_correlation >= 0 && max_residual_correlation < 1)) {
+    problems.push_back({"max_residual_correlation", "must be in [0, 1)"});
+  }
   if (!(weak_rms_px > 0)) problems.push_back({"weak_rms_px", "must be positive"});
   if (!(ill_rms_px >= weak_rms_px)) problems.push_back({"ill_rms_px", "must be at least weak_rms_px"});
   if (weak_point_count < 0) problems.push_back({"weak_point_count", "must not be negative"});
@@ -120,7 +143,14 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
   for (int j = 0; j < m; ++j) J.col(j) = full_jacobian.col(free[j]);
   const int dof = 2 * n - m;
   report.noise_px = dof > 0 ? std::sqrt(residuals.squaredNorm() / dof) : kInfinity;
-  const double sigma = std::max(report.noise_px, options.noise_floor_px);
+  // Residuals a smooth model error leaves (distortion beyond κ1, a board not quite flat)
+  // are correlated between neighbouring dots, so they carry fewer independent
+  // measurements than their count: the uncertainty grows by (1 + ρ) / (1 - ρ), the
+  // factor of a separable first-order autoregressive field on the grid's two axes.
+  report.residual_correlation = std::clamp(residual_correlation(points, report.residuals_px), 0.0,
+                                           options.max_residual_correlation);
+  const double rho = report.residual_correlation;
+  const double sigma = std::max(report.noise_px, options.noise_floor_px) * (1 + rho) / (1 - rho);
   Eigen::VectorXd sigmas = Eigen::VectorXd::Constant(m, kInfinity);
   if (dof > 0) {
     Eigen::VectorXd scale = J.colwise().norm().transpose();
@@ -214,7 +244,9 @@ nlohmann::json calibration_report_to_json(const CalibrationReport& report) {
   r["normalized_calibration_error"] = {{"mean", number(report.nce_mean)}, {"stddev", number(report.nce_stddev)}};
   if (report.coplanar) r["tilt_deg"] = number(report.tilt_deg);
   r["noise_px"] = number(report.noise_px);
+  r["residual_correlation"] = number(report.residual_correlation);
   r["f_rel_uncertainty"] = number(report.f_rel_uncertainty);
+  r["f_jackknife_rel"] = number(report.f_jackknife_rel);
   r["tz_rel_uncertainty"] = number(report.tz_rel_uncertainty);
   r["kappa1_sigma"] = number(report.kappa1_sigma);
   r["cx_sigma_px"] = number(report.cx_sigma_px);
@@ -224,6 +256,8 @@ nlohmann::json calibration_report_to_json(const CalibrationReport& report) {
   r["iterations"] = report.iterations;
   r["centre_estimated"] = report.centre_estimated;
   if (!report.centre_prior.empty()) r["centre_prior"] = report.centre_prior;
+  if (!report.stage.empty()) r["stage"] = report.stage;
+  if (!report.fallback.empty()) r["fallback"] = report.fallback;
   if (!std::isnan(report.centre_prior_px)) r["centre_prior_px"] = report.centre_prior_px;
   nlohmann::json residuals = nlohmann::json::array();
   for (size_t i = 0; i < report.residuals_px.size(); ++i) {

@@ -40,6 +40,10 @@ struct CalibrationQualityOptions {
   // f's uncertainty is propagated from max(residual noise, this): noise-free points
   // must not make an ill-posed geometry look certain.
   double noise_floor_px = 0.05;
+  // The residuals' correlation between neighbouring points is clamped to this before it
+  // inflates the uncertainties: beyond it the residuals are a smooth field that the
+  // points no longer average at all.
+  double max_residual_correlation = 0.9;
   double weak_rms_px = 1.0;
   double ill_rms_px = 5.0;  // the model does not fit: correspondences wrong or out of order
   int weak_point_count = 11;  // Willson: the full optimisation needs at least 11 points
@@ -62,7 +66,11 @@ struct CalibrationReport {
   double nce_mean = 0, nce_stddev = 0;         // Weng et al. 1992, as in Willson's release
   double tilt_deg = 0;  // angle between the board and the image plane (coplanar data)
   double noise_px = 0;  // residual noise per coordinate, sqrt(cost / (2n - parameters))
-  double f_rel_uncertainty = 0;  // one sigma, from the Jacobian at the optimum
+  // Of the residuals of neighbouring points (residual_correlation), clamped to [0,
+  // max_residual_correlation]; it inflates the uncertainties.
+  double residual_correlation = 0;
+  double f_rel_uncertainty = 0;  // one sigma: from the Jacobian at the optimum, or the jackknife's if larger
+  double f_jackknife_rel = NAN;  // the delete-a-row jackknife's (TsaiCalibrationOptions::jackknife)
   double kappa1_sigma = 0, cx_sigma_px = 0, cy_sigma_px = 0, tz_rel_uncertainty = 0;
   double cost_image_px2 = 0;  // the two costs of tsai_cost, at this camera
   double cost_sensor = 0;
@@ -73,11 +81,21 @@ struct CalibrationReport {
   // estimated sigma of 0 held the centre at its start.
   std::string centre_prior;
   double centre_prior_px = NAN;
+  // The stage whose solution this is ("basic", "no-centre", "full"), and, when the full
+  // stage was asked for but its solution ran away or was worse conditioned than the
+  // fixed-centre fit's, why that one was kept.
+  std::string stage;
+  std::string fallback;
   std::vector<Eigen::Vector2d> residuals_px;  // projected minus measured, per point
   std::vector<double> object_errors;          // per point, world units
   CalibrationVerdict verdict = CalibrationVerdict::kOk;
   std::string reason;  // what decided the verdict
 };
+
+// The correlation of the residual vectors of neighbouring points (each point's nearest
+// in the world, and any as near within a factor 1.5): near 0 for image noise, towards 1
+// for a smooth model error.
+double residual_correlation(const CalibrationPoints& points, const std::vector<Eigen::Vector2d>& residuals);
 
 // Everything but `iterations`, from the camera and the points it was calibrated on.
 CalibrationReport evaluate_calibration(const TsaiCamera& camera, const CalibrationPoints& points,

@@ -209,11 +209,13 @@ struct CentrePriorTerm {
 // One Levenberg–Marquardt stage over the parameters `free`; returns its iterations.
 template <int N>
 int optimise(const CalibrationPoints& points, const TsaiIntrinsics& constants, Params& p, const std::array<int, N>& free,
-             const Params& scale_of, TsaiCost cost, int max_iterations, const CentrePriorTerm* prior = nullptr) {
+             const Params& scale_of, TsaiCost cost, int max_iterations, const Region& region,
+             const CentrePriorTerm* prior = nullptr) {
   std::array<double, N> scale;
   for (int i = 0; i < N; ++i) scale[i] = scale_of[free[i]];
   using Functor = Residuals<N>;
   Functor functor(points, constants, p, free, scale, cost);
+  functor.set_region(region);
   if (prior != nullptr) functor.set_centre_prior(prior->cx0, prior->cy0, prior->weight);
   ceres::TinySolverAutoDiffFunction<Functor, Eigen::Dynamic, N> function(functor);
   Eigen::Matrix<double, N, 1> x;
@@ -327,17 +329,29 @@ void check_input(const CalibrationPoints& points, const TsaiIntrinsics& initial,
   }
 }
 
-TsaiCalibration inseparable_result(size_t point_count, double tilt_deg, const TsaiCalibrationOptions& options) {
+// An ill-conditioned result without a camera: f is not determined by the points.
+TsaiCalibration undetermined_result(size_t point_count, double tilt_deg, std::string reason) {
   TsaiCalibration result;
   result.report.point_count = static_cast<int>(point_count);
   result.report.coplanar = true;
   result.report.tilt_deg = tilt_deg;
   result.report.verdict = CalibrationVerdict::kIllConditioned;
-  result.report.reason =
-      fmt::format("the board is {:.2f}° from parallel to the image plane: f and Tz are inseparable (tilt it by {:.0f}° "
-                  "or more)",
-                  tilt_deg, options.quality.weak_tilt_deg);
+  result.report.reason = std::move(reason);
   return result;
+}
+
+// The linear stage found no f: "parallel" only when the board is.
+TsaiCalibration inseparable_result(size_t point_count, double tilt_deg, const TsaiCalibrationOptions& options) {
+  const std::string why =
+      tilt_deg < options.quality.min_tilt_deg
+          ? fmt::format("the board is {:.2f}° from parallel to the image plane: f and Tz are inseparable", tilt_deg)
+          : fmt::format("Tsai's linear stage finds no positive f for a board {:.1f}° from parallel to the image "
+                        "plane: f and Tz are not separated",
+                        tilt_deg);
+  return undetermined_result(point_count, tilt_deg,
+                             fmt::format("{} (tilt it by {:.0f}° or more, or calibrate the intrinsics from several "
+                                         "views)",
+                                         why, options.quality.weak_tilt_deg));
 }
 
 // The Levenberg–Marquardt stages from `camera`, a camera of the world shifted by
@@ -364,82 +378,211 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   scale[kCx] = std::max(1.0, static_cast<double>(std::max(constants.width, constants.height)));
   scale[kCy] = scale[kCx];
 
+  const Region region = physical_region(points, constants);
+  // A linear start outside the region (f of a nearly orthographic view) starts at its edge.
+  p[kF] = std::clamp(p[kF], region.f_min * kEdgeFactor, region.f_max / kEdgeFactor);
+
   const TsaiStages last = options.stages;
   auto runs = [&](TsaiStages stage) { return last == stage || (every_stage && last > stage); };
   int iterations = 0;
-  if (runs(TsaiStages::kBasic)) {
-    iterations += optimise<3>(shifted, constants, p, {kTz, kF, kKappa1}, scale, options.cost, options.max_iterations);
+  auto stage = [&]<size_t N>(Params& q, const std::array<int, N>& free, const CentrePriorTerm* prior = nullptr) {
+    iterations += optimise<static_cast<int>(N)>(shifted, constants, q, free, scale, options.cost, options.max_iterations, region, prior);
+  };
+  if (runs(TsaiStages::kBasic)) stage(p, std::array<int, 3>{kTz, kF, kKappa1});
+  auto no_centre_stage = [&](Params& q) {
+    if (coplanar) {
+      stage(q, std::array<int, 8>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1});
+    } else {
+      stage(q, std::array<int, 9>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx});
+    }
+  };
+  auto full_stage = [&](Params& q, const CentrePriorTerm* prior) {
+    if (coplanar) {
+      stage(q, std::array<int, 10>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy}, prior);
+    } else {
+      stage(q, std::array<int, 11>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx, kCx, kCy}, prior);
+    }
+  };
+  // The camera of parameters q in the caller's world frame, and whether it ran to the
+  // region's edge or put a point behind it.
+  auto camera_of = [&](const Params& q) {
+    TsaiCamera c = camera_from_params(q, constants);
+    c.T -= c.R * offset;  // x_c = R (x_w - o) + T'
+    return c;
+  };
+  auto collapsed = [&](const Params& q) {
+    if (!(q[kF] > region.f_min * kEdgeFactor && q[kF] < region.f_max / kEdgeFactor)) return true;
+    const TsaiCamera c = camera_of(q);
+    return std::any_of(points.begin(), points.end(), [&](const CalibrationPoint& point) {
+      return !((c.R * point.world + c.T).z() > 0);
+    });
+  };
+
+  if (runs(TsaiStages::kNoCentre)) no_centre_stage(p);
+  // The fixed-centre fit, which the full stage is compared with.
+  std::optional<Params> fixed_centre;
+  if (last == TsaiStages::kFull) {
+    if (every_stage) {
+      fixed_centre = p;
+    } else {
+      fixed_centre = p;
+      (*fixed_centre)[kCx] = constants.cx;
+      (*fixed_centre)[kCy] = constants.cy;
+      no_centre_stage(*fixed_centre);
+    }
   }
-  auto no_centre_stage = [&] {
-    if (coplanar) {
-      iterations += optimise<8>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1}, scale, options.cost,
-                                options.max_iterations);
-    } else {
-      iterations += optimise<9>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx}, scale,
-                                options.cost, options.max_iterations);
-    }
-  };
-  if (runs(TsaiStages::kNoCentre)) no_centre_stage();
-  auto full_stage = [&](const CentrePriorTerm* prior) {
-    if (coplanar) {
-      iterations += optimise<10>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy}, scale,
-                                 options.cost, options.max_iterations, prior);
-    } else {
-      iterations += optimise<11>(shifted, constants, p, {kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx, kCx, kCy},
-                                 scale, options.cost, options.max_iterations, prior);
-    }
-  };
-  if (runs(TsaiStages::kFull)) full_stage(nullptr);
+  if (runs(TsaiStages::kFull)) full_stage(p, nullptr);
   double centre_prior_px = NAN;
   if (last == TsaiStages::kFull && options.centre_prior != CentrePrior::kNone) {
+    // A free fit at the region's edge says nothing about the centre: it is held.
+    const bool free_collapsed = collapsed(p);
     const CentreFit free_fit = centre_fit(shifted, constants, p, coplanar, options.cost);
-    centre_prior_px = options.centre_prior == CentrePrior::kSigma
-                          ? options.centre_prior_px
-                          : std::sqrt(estimated_prior_variance(free_fit.offset, free_fit.covariance));
-    if (centre_prior_px > 0) {
+    centre_prior_px = options.centre_prior == CentrePrior::kSigma ? options.centre_prior_px
+                      : free_collapsed ? 0.0
+                                       : std::sqrt(estimated_prior_variance(free_fit.offset, free_fit.covariance));
+    const CentrePriorTerm prior{constants.cx, constants.cy, free_fit.noise / centre_prior_px};
+    if (centre_prior_px > 0 && prior.weight > 0 && std::isfinite(prior.weight)) {
       // The prior's weight is the free fit's noise per residual over the prior's sigma:
-      // the maximum a posteriori centre under Gaussian image noise.
-      const CentrePriorTerm prior{constants.cx, constants.cy, free_fit.noise / centre_prior_px};
-      if (prior.weight > 0 && std::isfinite(prior.weight)) full_stage(&prior);
+      // the maximum a posteriori centre under Gaussian image noise. A free fit that ran
+      // away starts the prior's stage from the fixed-centre one.
+      if (free_collapsed) p = *fixed_centre;
+      full_stage(p, &prior);
     } else {
       // The points explain none of the offset: the centre stays where it started.
-      p[kCx] = constants.cx;
-      p[kCy] = constants.cy;
-      no_centre_stage();
+      p = *fixed_centre;
     }
   }
 
-  TsaiCamera result_camera = camera_from_params(p, constants);
-  result_camera.T -= result_camera.R * offset;  // x_c = R (x_w - o) + T'
-  bool collapsed = !(result_camera.intrinsics.f > 0);
-  for (const CalibrationPoint& point : points) {
-    if (!((result_camera.R * point.world + result_camera.T).z() > 0)) collapsed = true;
-  }
-  if (collapsed) {
-    // Along the flat f/Tz valley of a nearly fronto-parallel board the optimum can run
-    // off to f -> 0 (orthographic); elsewhere a collapse means the points are wrong.
-    if (coplanar && start_tilt_deg < options.quality.weak_tilt_deg) {
-      return inseparable_result(points.size(), start_tilt_deg, options);
+  EstimatedParameters estimated;
+  estimated.centre = last == TsaiStages::kFull;
+  estimated.sx = !coplanar && last != TsaiStages::kBasic;
+  // The full stage's result unless it ran away or is worse conditioned than the fixed
+  // centre's and not to be trusted.
+  std::string fallback;
+  std::optional<CalibrationReport> fixed_report;
+  auto fixed_centre_report = [&]() -> const CalibrationReport& {
+    if (!fixed_report) {
+      EstimatedParameters fixed = estimated;
+      fixed.centre = false;
+      fixed_report = evaluate_calibration(camera_of(*fixed_centre), points, fixed, options.quality);
     }
-    reject("the optimisation ended with f <= 0 or points behind the camera: the correspondences are inconsistent");
+    return *fixed_report;
+  };
+  std::optional<CalibrationReport> report;
+  if (fixed_centre && !(p == *fixed_centre) && !collapsed(*fixed_centre)) {
+    if (collapsed(p)) {
+      fallback = fmt::format("the full stage ran to f = {:.4g} px, the edge of the physical region: kept the fit "
+                             "with the centre fixed at its start",
+                             p[kF] / constants.dpy);
+    } else {
+      report = evaluate_calibration(camera_of(p), points, estimated, options.quality);
+      // The fixed centre is an alternative only where the points do not reject it: its
+      // cost exceeds the full stage's by no more than chi-square with two degrees of
+      // freedom allows at 99.9 %, in units of the full stage's noise.
+      constexpr double kCentreChiSquare = 13.8;
+      const double noise2 = std::max(report->noise_px * report->noise_px, std::numeric_limits<double>::min());
+      const bool centre_compatible =
+          (fixed_centre_report().cost_image_px2 - report->cost_image_px2) / noise2 <= kCentreChiSquare;
+      // Willson's free centre (no prior) is kept unless it ran away.
+      if (options.centre_prior != CentrePrior::kNone && report->verdict == CalibrationVerdict::kIllConditioned &&
+          centre_compatible &&
+          fixed_centre_report().f_rel_uncertainty < report->f_rel_uncertainty) {
+        fallback = fmt::format("the full stage's f is determined only to {}: kept the fit with the centre fixed at "
+                               "its start, better conditioned",
+                               std::isfinite(report->f_rel_uncertainty)
+                                   ? fmt::format("±{:.1f}%", 100 * report->f_rel_uncertainty)
+                                   : std::string("nothing (singular Jacobian)"));
+      }
+    }
+    if (!fallback.empty()) {
+      p = *fixed_centre;
+      estimated.centre = false;
+      report = fixed_centre_report();
+    }
+  }
+
+  const TsaiCamera result_camera = camera_of(p);
+  if (collapsed(p)) {
+    // Along the flat f/Tz valley of a weakly tilted board the optimum can run off to
+    // f -> 0 or f -> infinity (orthographic); elsewhere a collapse means the points are
+    // wrong. Either way no such camera is returned.
+    if (coplanar && start_tilt_deg < options.quality.weak_tilt_deg) {
+      return undetermined_result(
+          points.size(), start_tilt_deg,
+          fmt::format("the optimisation ran to f = {:.4g} px (the edge of the physical region: an orthographic or "
+                      "collapsed camera) from a board {:.1f}° from parallel to the image plane: this view does not "
+                      "determine f and Tz (tilt it by {:.0f}° or more, or calibrate the intrinsics from several views)",
+                      p[kF] / constants.dpy, start_tilt_deg, options.quality.weak_tilt_deg));
+    }
+    reject(fmt::format("the optimisation ended at f = {:.4g} px or with points behind the camera: the "
+                       "correspondences are inconsistent",
+                       p[kF] / constants.dpy));
   }
   if (coplanar && options.camera_side == PlaneSide::kAbove && !(result_camera.centre().z() > 0)) {
     reject("the camera comes out below the board plane (z < 0): the board or the world points are mirrored "
            "(a left-handed world frame?)");
   }
-  EstimatedParameters estimated;
-  estimated.centre = last == TsaiStages::kFull;
-  estimated.sx = !coplanar && last != TsaiStages::kBasic;
   TsaiCalibration result;
-  result.report = evaluate_calibration(result_camera, points, estimated, options.quality);
+  result.report = report ? *report : evaluate_calibration(result_camera, points, estimated, options.quality);
   result.report.iterations = iterations;
   result.report.centre_prior_px = centre_prior_px;
   if (!std::isnan(centre_prior_px)) result.report.centre_prior = centre_prior_name(options.centre_prior);
+  result.report.stage = estimated.centre ? "full" : last == TsaiStages::kBasic ? "basic" : "no-centre";
+  result.report.fallback = fallback;
+  if (!fallback.empty()) {
+    result.report.reason += "; " + fallback;
+  }
   result.camera = result_camera;
   module_logger("pipeline")->debug("Tsai calibration: {} points, f {:.6g}, kappa1 {:.6g}, RMS {:.4f} px, {} ({})",
                                    points.size(), result_camera.intrinsics.f, result_camera.intrinsics.kappa1,
                                    result.report.rms_px, verdict_name(result.report.verdict), result.report.reason);
   return result;
+}
+
+// f's delete-a-group jackknife (Efron 1982): the calibration again without each row of
+// the grid, then without each column. A model error the residuals do not show (it is
+// absorbed by f, Tz and the centre) moves f when part of the board is left out, as
+// noise does; the Jacobian sees only the noise. The report's f uncertainty is the larger.
+void jackknife_f(const CalibrationPoints& points, const TsaiIntrinsics& initial, const TsaiCalibrationOptions& options,
+                 TsaiCalibration& result) {
+  TsaiCalibrationOptions inner = options;
+  inner.jackknife = false;
+  const double f = result.camera->intrinsics.f;
+  double worst = 0;
+  for (int axis = 0; axis < 2; ++axis) {
+    std::vector<double> keys;
+    for (const CalibrationPoint& p : points) keys.push_back(p.world[axis]);
+    std::sort(keys.begin(), keys.end());
+    // Grid lines: coordinates equal to a relative 1e-9 of the board's extent.
+    const double tolerance = 1e-9 * std::max(1.0, std::abs(keys.back() - keys.front()));
+    keys.erase(std::unique(keys.begin(), keys.end(), [&](double a, double b) { return b - a <= tolerance; }),
+               keys.end());
+    constexpr size_t kMinGroups = 4, kMaxGroups = 30;  // a grid's rows; scattered points are not grouped
+    if (keys.size() < kMinGroups || keys.size() > kMaxGroups) continue;
+    std::vector<double> fs;
+    for (double key : keys) {
+      CalibrationPoints rest;
+      for (const CalibrationPoint& p : points) {
+        if (std::abs(p.world[axis] - key) > tolerance) rest.push_back(p);
+      }
+      try {
+        const TsaiCalibration c = calibrate_tsai(rest, initial, inner);
+        fs.push_back(c.camera ? c.camera->intrinsics.f : std::numeric_limits<double>::infinity());
+      } catch (const Error&) {
+        fs.push_back(std::numeric_limits<double>::infinity());
+      }
+    }
+    const double g = static_cast<double>(fs.size());
+    double mean = 0;
+    for (double v : fs) mean += v / g;
+    double sum2 = 0;
+    for (double v : fs) sum2 += (v - mean) * (v - mean);
+    worst = std::max(worst, std::sqrt((g - 1) / g * sum2) / f);
+  }
+  result.report.f_jackknife_rel = worst;
+  if (!(worst <= result.report.f_rel_uncertainty)) {
+    result.report.f_rel_uncertainty = worst;
+  }
 }
 
 }  // namespace
@@ -512,7 +655,9 @@ TsaiCalibration calibrate_tsai(const CalibrationPoints& points, const TsaiIntrin
   camera.intrinsics.sx = start.sx;
   camera.R = start.R;
   camera.T = start.T;
-  return optimise_stages(points, shifted, offset, camera, coplanar, options, /*every_stage=*/true);
+  TsaiCalibration result = optimise_stages(points, shifted, offset, camera, coplanar, options, /*every_stage=*/true);
+  if (result.camera && options.jackknife) jackknife_f(points, initial, options, result);
+  return result;
 }
 
 TsaiCalibration refine_tsai(const CalibrationPoints& points, const TsaiCamera& start,

@@ -63,6 +63,9 @@ struct TsaiCalibrationOptions {
   // moves its f by 7 %.
   double centre_prior_px = 0;
   PlaneSide camera_side = PlaneSide::kAny;  // coplanar points only
+  // calibrate_tsai: f's uncertainty is also the delete-a-row (and -column) jackknife's
+  // of a grid's points, when that is the larger.
+  bool jackknife = true;
   CalibrationQualityOptions quality;
 
   bool operator==(const TsaiCalibrationOptions&) const = default;

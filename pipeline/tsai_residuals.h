@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include <ceres/jet.h>
@@ -49,6 +50,62 @@ inline TsaiCamera camera_from_params(const Params& p, const TsaiIntrinsics& cons
   return camera;
 }
 
+// The cameras that are physically possible for a set of points: f (sensor units) and the
+// image centre (pixels) within bounds. A trial step that leaves it is rejected, so that
+// the optimiser cannot run along the flat f / Tz valley of a weakly tilted board to an
+// orthographic (f -> infinity) or collapsed (f -> 0) camera.
+struct Region {
+  double f_min = 0, f_max = std::numeric_limits<double>::infinity();
+  double cx_min = -std::numeric_limits<double>::infinity(), cx_max = std::numeric_limits<double>::infinity();
+  double cy_min = -std::numeric_limits<double>::infinity(), cy_max = std::numeric_limits<double>::infinity();
+
+  bool contains(double f, double cx, double cy) const {
+    return f > f_min && f < f_max && cx >= cx_min && cx <= cx_max && cy >= cy_min && cy <= cy_max;
+  }
+};
+
+// The physically possible cameras for these points (Region): f in pixels between
+// kMinFocalRatio and kMaxFocalRatio times the image's larger side, the image centre in
+// the image. Without an image size, the points' extent stands for the image, and the
+// centre may lie within that extent again on each side.
+inline constexpr double kMinFocalRatio = 0.05;  // a pinhole's field of view of 170° across the image
+inline constexpr double kMaxFocalRatio = 200;   // 0.3°: Willson's long lens is 19 times its image width
+// A result within this factor of an f bound ran to the region's edge: the optimum lies
+// outside, at f -> 0 or f -> infinity.
+inline constexpr double kEdgeFactor = 2;
+
+inline Region physical_region(const CalibrationPoints& points, const TsaiIntrinsics& k) {
+  Region region;
+  double size = 0;
+  if (k.width > 0 && k.height > 0) {
+    region.cx_min = 0;
+    region.cx_max = k.width - 1;
+    region.cy_min = 0;
+    region.cy_max = k.height - 1;
+    size = std::max(k.width, k.height);
+  } else {
+    Eigen::Vector2d lo = points.front().pixel, hi = lo;
+    for (const CalibrationPoint& p : points) {
+      lo = lo.cwiseMin(p.pixel);
+      hi = hi.cwiseMax(p.pixel);
+    }
+    const Eigen::Vector2d extent = hi - lo;
+    region.cx_min = lo.x() - extent.x();
+    region.cx_max = hi.x() + extent.x();
+    region.cy_min = lo.y() - extent.y();
+    region.cy_max = hi.y() + extent.y();
+    size = std::max(extent.x(), extent.y());
+  }
+  // The start is inside, whatever the user gave.
+  region.cx_min = std::min(region.cx_min, k.cx);
+  region.cx_max = std::max(region.cx_max, k.cx);
+  region.cy_min = std::min(region.cy_min, k.cy);
+  region.cy_max = std::max(region.cy_max, k.cy);
+  region.f_min = kMinFocalRatio * size * k.dpy;
+  region.f_max = kMaxFocalRatio * size * k.dpy;
+  return region;
+}
+
 inline double scalar_part(double v) { return v; }
 template <typename T, int N>
 double scalar_part(const ceres::Jet<T, N>& v) {
@@ -89,6 +146,8 @@ class Residuals {
     prior_weight_ = weight;
   }
 
+  void set_region(const Region& region) { region_ = region; }
+
   int NumResiduals() const { return 2 * static_cast<int>(points_.size()) + (prior_ ? 2 : 0); }
 
   template <typename T>
@@ -101,9 +160,13 @@ class Residuals {
     const T& cx = p[kCx];
     const T& cy = p[kCy];
     const T& sx = p[kSx];
-    // A trial step that puts a point behind the camera costs so much that the
-    // optimiser rejects it.
+    // A trial step that puts a point behind the camera, or leaves the region, costs so
+    // much that the optimiser rejects it.
     constexpr double kBehindCamera = 1e10;
+    if (!region_.contains(scalar_part(f), scalar_part(cx), scalar_part(cy))) {
+      for (int i = 0; i < NumResiduals(); ++i) residuals[i] = T(kBehindCamera);
+      return true;
+    }
     // The rotation once per evaluation, not its sines per point.
     T R[9];
     ceres::AngleAxisToRotationMatrix(&p[kRx], ceres::RowMajorAdapter3x3(R));
@@ -148,6 +211,7 @@ class Residuals {
   std::array<int, N> free_;
   std::array<double, N> scale_;
   TsaiCost space_;
+  Region region_;
   bool prior_ = false;
   double cx0_ = 0, cy0_ = 0, prior_weight_ = 0;
 };

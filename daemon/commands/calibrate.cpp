@@ -14,6 +14,7 @@
 #include "core/strings.h"
 #include "daemon/command.h"
 #include "pipeline/board_calibration.h"
+#include "pipeline/multiview_calibration.h"
 #include "pipeline/willson_files.h"
 
 namespace omnilux {
@@ -89,7 +90,14 @@ Status apply_board_spec(const std::string& text, BoardOptions& board) {
 class CalibrateCommand : public Command {
  public:
   void configure(CLI::App& app) override {
-    app.add_option("--image", image_, "Image of the board on the table");
+    app.add_option("--image", images_,
+                   "Image of the board on the table; given three or more times, views of the board at different "
+                   "tilts, from which the intrinsics are calibrated together (the pose from --pose-from)");
+    app.add_option("--pose-from", pose_from_,
+                   "Several --image: the image of the board lying on the table, whose pose is the world's (default: "
+                   "the last --image)");
+    app.add_flag("--drop-inconsistent", drop_inconsistent_,
+                 "Several --image: leave out views that do not share the others' intrinsics, the worst first");
     app.add_option("--points", points_, "Correspondences, one 'xw yw zw Xf Yf' per line (Willson's format)");
     app.add_option("--out", out_, "Calibration JSON to write (f, kappa1, cx, cy, sx, R, T, rms_px, verdict, ...)");
     app.add_option("--board", board_spec_, "Board ROWSxCOLS:PITCH_M, as 9x9:0.025 (default: the config's [board])");
@@ -120,11 +128,13 @@ class CalibrateCommand : public Command {
     app.add_flag("--force", force_, "Write the JSON even when the verdict is ill-conditioned");
     app.footer(
         "omnilux calibrate --image board.png --board 9x9:0.025 --out viewport.json [--overlay out.png]\n"
+        "omnilux calibrate --image tilt1.png --image tilt2.png --image tilt3.png --image table.png --board 9x9:0.025 "
+        "--out viewport.json\n"
         "omnilux calibrate --points cc_cd.dat --sensor ncx=576,nfx=576,dx=0.023,dy=0.023,cx=288,cy=192 --out c.json");
   }
 
   int run() override {
-    if (image_.empty() == points_.empty() || out_.empty()) {
+    if (images_.empty() == points_.empty() || out_.empty()) {
       std::fprintf(stderr, "omnilux calibrate: give --out and one of --image and --points (see --help)\n");
       return 2;
     }
@@ -151,10 +161,25 @@ class CalibrateCommand : public Command {
       return 2;
     }
     if (cost_ == "sensor") tsai.cost = TsaiCost::kUndistortedSensor;
+    if (images_.size() == 2) {
+      std::fprintf(stderr, "omnilux calibrate: --image: two views; give one, or three or more at different tilts\n");
+      return 2;
+    }
+    if (!pose_from_.empty() && std::find(images_.begin(), images_.end(), pose_from_) == images_.end()) {
+      std::fprintf(stderr, "omnilux calibrate: --pose-from: '%s' is not one of the --image files\n", pose_from_.c_str());
+      return 2;
+    }
+    if (images_.size() < 3 && (!pose_from_.empty() || drop_inconsistent_)) {
+      std::fprintf(stderr, "omnilux calibrate: --pose-from and --drop-inconsistent need three or more --image views\n");
+      return 2;
+    }
+    if (images_.size() == 1) image_ = images_.front();
     try {
+      if (images_.size() >= 3) return run_views();
       return image_.empty() ? run_points(tsai) : run_image(tsai);
     } catch (const Error& e) {
-      return report(fail(e.code(), (image_.empty() ? points_ : image_) + ": " + e.what()));
+      // Multi-view errors name their view.
+      return report(fail(e.code(), images_.size() >= 3 ? e.what() : (image_.empty() ? points_ : image_) + ": " + e.what()));
     }
   }
 
@@ -234,16 +259,17 @@ class CalibrateCommand : public Command {
     return finish(calibration, {{"source", {{"points", points_}}}});
   }
 
-  int run_image(const TsaiCalibrationOptions& tsai) const {
+  // The board of --config, --board, --pattern and --marker.
+  Result<BoardOptions> board_options() const {
     BoardOptions board;
     if (!config_.empty()) {
       Result<RigConfig> rig = load_config(config_);
-      if (!rig.ok()) return report(rig.error());
+      if (!rig.ok()) return rig.error();
       board = rig->board;
     }
     if (!board_spec_.empty()) {
       const Status s = apply_board_spec(board_spec_, board);
-      if (!s.ok()) return report(s.error());
+      if (!s.ok()) return s.error();
     }
     if (pattern_ == "asymmetric_circles") board.pattern = BoardPattern::kAsymmetricCircles;
     if (pattern_ == "chessboard") board.pattern = BoardPattern::kChessboard;
@@ -251,10 +277,24 @@ class CalibrateCommand : public Command {
     if (marker_ == "corner") board.marker = BoardMarker::kCorner;
     if (marker_ == "none") board.marker = BoardMarker::kNone;
     if (const Problems p = board.validate(); !p.empty()) {
-      return report(fail(ErrorCode::kInvalidArgument, "board." + p.front().field + ": " + p.front().message));
+      return fail(ErrorCode::kInvalidArgument, "board." + p.front().field + ": " + p.front().message);
     }
-    const cv::Mat image = cv::imread(image_, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
-    if (image.empty()) return report(fail(ErrorCode::kInvalidInput, image_ + ": not a readable image"));
+    return board;
+  }
+
+  static Result<cv::Mat> read_image(const std::string& path) {
+    const cv::Mat image = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+    if (image.empty()) return fail(ErrorCode::kInvalidInput, path + ": not a readable image");
+    return image;
+  }
+
+  int run_image(const TsaiCalibrationOptions& tsai) const {
+    Result<BoardOptions> board_or = board_options();
+    if (!board_or.ok()) return report(board_or.error());
+    const BoardOptions& board = *board_or;
+    Result<cv::Mat> image_or = read_image(image_);
+    if (!image_or.ok()) return report(image_or.error());
+    const cv::Mat& image = *image_or;
     Result<TsaiIntrinsics> k =
         initial(image.cols, image.rows, Eigen::Vector2d(0.5 * (image.cols - 1), 0.5 * (image.rows - 1)));
     if (!k.ok()) return report(k.error());
@@ -287,6 +327,70 @@ class CalibrateCommand : public Command {
     return finish(result.calibration, extra);
   }
 
+  // Several views: the intrinsics from all of them, the pose from --pose-from's.
+  int run_views() const {
+    Result<BoardOptions> board = board_options();
+    if (!board.ok()) return report(board.error());
+    std::vector<BoardImageView> views;
+    for (const std::string& path : images_) {
+      Result<cv::Mat> image = read_image(path);
+      if (!image.ok()) return report(image.error());
+      views.push_back({path, *image});
+    }
+    const cv::Mat& first = views.front().image;
+    Result<TsaiIntrinsics> k =
+        initial(first.cols, first.rows, Eigen::Vector2d(0.5 * (first.cols - 1), 0.5 * (first.rows - 1)));
+    if (!k.ok()) return report(k.error());
+    MultiViewOptions options;
+    options.drop_inconsistent = drop_inconsistent_;
+    const BoardViewsCalibration result =
+        calibrate_board_views(views, *board, *k, options, !no_bias_correction_, /*with_leave_one_out=*/true);
+    const MultiViewCalibration& c = result.calibration;
+    const std::string pose_view = pose_from_.empty() ? images_.back() : pose_from_;
+    const ViewFit* pose = nullptr;
+    for (const ViewFit& v : c.views) {
+      if (v.name == pose_view) pose = &v;
+    }
+    for (const ViewFit& v : c.views) {
+      std::printf("%s: %d points, RMS %.3f px (alone %.3f px, f %.1f px), tilt %.1f deg%s%s\n", v.name.c_str(),
+                  v.point_count, v.rms_px, v.single_view_rms_px, v.single_view_f_px, v.tilt_deg,
+                  v.consistent ? "" : ", INCONSISTENT", v.name == pose_view ? ", the pose view" : "");
+    }
+    for (const ViewFit& v : c.dropped) {
+      std::printf("%s: left out (RMS %.3f px in the joint fit, %.3f px alone)\n", v.name.c_str(), v.rms_px,
+                  v.single_view_rms_px);
+    }
+    const TsaiIntrinsics& in = c.intrinsics;
+    const LeaveOneOut& loo = *result.leave_one_out;
+    std::printf("%zu views, %d points: f %.6g (+-%.3g %%), kappa1 %.6g, centre (%.3f, %.3f) +-(%.2f, %.2f) px, sx %.6g\n",
+                c.views.size(), c.point_count, in.f, 100 * c.f_rel_uncertainty, in.kappa1, in.cx, in.cy,
+                c.cx_sigma_px, c.cy_sigma_px, in.sx);
+    std::printf("RMS %.4f px (OpenCV's start %.4f px); leave-one-out f spread %.3g %% (jackknife sigma %.3g %%): %s (%s)\n",
+                c.rms_px, c.opencv_rms_px, 100 * loo.spread_rel, 100 * loo.stddev_rel,
+                std::string(verdict_name(c.verdict)).c_str(), c.reason.c_str());
+    if (pose == nullptr) {
+      return report(fail(ErrorCode::kInvalidInput,
+                         pose_view + ": the pose view was left out as inconsistent; nothing written"));
+    }
+    nlohmann::json json = multiview_report_to_json(c);
+    json["pose_from"] = pose_view;
+    nlohmann::json loo_f = nlohmann::json::array();
+    for (double f : loo.f_px) loo_f.push_back(std::isfinite(f) ? nlohmann::json(f) : nlohmann::json(nullptr));
+    json["leave_one_out"] = {{"f_px", loo_f}, {"spread_rel", loo.spread_rel}, {"stddev_rel", loo.stddev_rel}};
+    json["board"] = {{"rows", board->rows}, {"cols", board->cols}, {"pitch_m", board->pitch_m}};
+    const bool ill = c.verdict == CalibrationVerdict::kIllConditioned;
+    if (ill && !force_) {
+      return report(fail(ErrorCode::kInvalidInput, "ill-conditioned: " + c.reason + "; nothing written (--force writes it)"));
+    }
+    if (const Status saved = save_tsai_camera(out_, pose->camera, json); !saved.ok()) return report(saved.error());
+    std::printf("-> %s (the pose of %s)\n", out_.c_str(), pose_view.c_str());
+    if (ill) return report(fail(ErrorCode::kInvalidInput, "ill-conditioned: " + c.reason));
+    return 0;
+  }
+
+  std::vector<std::string> images_;
+  std::string pose_from_;
+  bool drop_inconsistent_ = false;
   std::string image_, points_, out_, board_spec_, pattern_, marker_, config_, sensor_, image_size_, overlay_;
   std::string stages_ = "full", cost_ = "pixels";
   std::string centre_prior_;  // empty: sigma with --centre-prior-px, else estimated

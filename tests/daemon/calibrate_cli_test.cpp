@@ -80,13 +80,17 @@ TEST_F(CalibrateCli, CentrePriorHoldsTheCentreNearItsStart) {
   auto calibrate = [&](const std::string& prior_px) {
     const fs::path out = dir_ / ("prior-" + prior_px + ".json");
     std::vector<std::string> args = {"calibrate", "--points", points, "--sensor", sensor, "--out", out.string()};
+    // Willson's coplanar f trades against Tz and the centre: leaving out a row of the
+    // grid moves f by 10 % and more, so the verdict is ill-conditioned (f to ±12 %, the
+    // truth 5 % from the published f); --force writes it for the comparison.
+    args.push_back("--force");
     if (prior_px.empty()) {
       args.insert(args.end(), {"--centre-prior", "none"});
     } else {
       args.insert(args.end(), {"--centre-prior-px", prior_px});
     }
     const CliRun r = run(args);
-    EXPECT_EQ(r.status, 0) << r.err;
+    EXPECT_TRUE(fs::exists(out)) << r.err;
     return read_json(out);
   };
   const nlohmann::json free = calibrate(""), loose = calibrate("20"), tight = calibrate("1");

@@ -18,5 +18,7 @@ omnilux_test(omnilux_pipeline_tests
     response_recovery_test.cpp
     stereo_test.cpp
     tsai_calibration_test.cpp
+    tsai_hard_boards_test.cpp
+    multiview_calibration_test.cpp
     tsai_camera_test.cpp
   LINKS omnilux::pipeline Ceres::ceres)

@@ -244,7 +244,11 @@ TEST(TsaiCalibration, NearlyFrontoParallelBoardIsIllConditioned) {
     const CalibrationPoints points = synthetic_points(truth, board_layout(default_board()), 0.1, 3);
     const TsaiCalibration result = calibrate_tsai(points, pixel_constants());
     EXPECT_EQ(result.report.verdict, CalibrationVerdict::kIllConditioned);
-    EXPECT_THAT(result.report.reason, HasSubstr("f and Tz are inseparable"));
+    // The linear stage finds no f, or the optimisation runs to the region's edge from it:
+    // either way no camera is returned.
+    EXPECT_FALSE(result.camera);
+    EXPECT_THAT(result.report.reason,
+                ::testing::AnyOf(HasSubstr("f and Tz are inseparable"), HasSubstr("does not determine f and Tz")));
   }
   // 3°: it can, but f's uncertainty under 0.3 px of noise is far beyond 10%.
   {
