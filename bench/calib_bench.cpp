@@ -2,7 +2,12 @@
 // OpenCV's calibrateCamera on the same points, over image noise and board tilt.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <numbers>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include <Eigen/Geometry>
 #include <opencv2/calib3d.hpp>
@@ -10,7 +15,9 @@
 
 #include "bench/stages.h"
 #include "core/error.h"
+#include "pipeline/board_calibration.h"
 #include "pipeline/board_layout.h"
+#include "pipeline/multiview_calibration.h"
 #include "pipeline/synthetic_board.h"
 #include "pipeline/tsai_calibration.h"
 
@@ -122,6 +129,151 @@ Estimate opencv(const CalibrationPoints& points, bool fixed_principal_point) {
   return e;
 }
 
+// OpenCV's calibrateCamera over several views of one camera: k1 only (Tsai's κ1's
+// counterpart), or its default five-coefficient model; f in pixels along y and the RMS.
+std::pair<double, double> opencv_views(const std::vector<CalibrationView>& views, cv::Size size, bool k1_only,
+                                       bool fixed_principal_point = false) {
+  std::vector<std::vector<cv::Point3f>> object(views.size());
+  std::vector<std::vector<cv::Point2f>> image(views.size());
+  for (size_t v = 0; v < views.size(); ++v) {
+    for (const CalibrationPoint& p : views[v].points) {
+      object[v].emplace_back(float(p.world.x()), float(p.world.y()), 0.0f);
+      image[v].emplace_back(float(p.pixel.x()), float(p.pixel.y()));
+    }
+  }
+  cv::Mat K = cv::initCameraMatrix2D(object, image, size, 1.0), dist = cv::Mat::zeros(5, 1, CV_64F);
+  K.at<double>(0, 2) = 0.5 * (size.width - 1);
+  K.at<double>(1, 2) = 0.5 * (size.height - 1);
+  std::vector<cv::Mat> rvecs, tvecs;
+  int flags = cv::CALIB_USE_INTRINSIC_GUESS;
+  if (k1_only) flags |= cv::CALIB_ZERO_TANGENT_DIST | cv::CALIB_FIX_K2 | cv::CALIB_FIX_K3;
+  if (fixed_principal_point) flags |= cv::CALIB_FIX_PRINCIPAL_POINT | cv::CALIB_FIX_ASPECT_RATIO;
+  try {
+    const double rms = cv::calibrateCamera(object, image, size, K, dist, rvecs, tvecs, flags);
+    return {K.at<double>(1, 1), rms};
+  } catch (const cv::Exception&) {
+    return {NAN, NAN};
+  }
+}
+
+// Real photographs of circle grids (OpenCV's test images): the views of each camera
+// calibrated together, and every view alone against that, with OpenCV's calibrateCamera
+// on the same detected points. circles/ holds two 640 × 480 cameras.
+void bench_circles_real(Report& report, const std::filesystem::path& root, int repeats) {
+  struct Camera {
+    const char* name;
+    const char* folder;
+    const char* prefix;
+    BoardPattern pattern;
+    int rows, cols;
+    std::vector<int> ids;
+  };
+  const Camera cameras[] = {
+      {"circles-A", "circles", "circles", BoardPattern::kSymmetricCircles, 7, 7, {6, 7, 8, 9, 10, 11}},
+      {"circles-B", "circles", "circles", BoardPattern::kSymmetricCircles, 7, 7, {2, 3, 4, 5}},
+      {"acircles-13x7", "asymmetric_circles", "acircles", BoardPattern::kAsymmetricCircles, 13, 7, {1, 2, 3}},
+  };
+  for (const Camera& camera : cameras) {
+    BoardOptions board;
+    board.pattern = camera.pattern;
+    board.marker = BoardMarker::kNone;
+    board.rows = camera.rows;
+    board.cols = camera.cols;
+    board.pitch_m = 0.02;
+    board.dot_diameter_m = 0.01;
+    std::vector<BoardImageView> images;
+    for (int id : camera.ids) {
+      const std::string name = fmt::format("{}{}.png", camera.prefix, id);
+      images.push_back({name, cv::imread((root / camera.folder / name).string(), cv::IMREAD_GRAYSCALE)});
+      if (images.back().image.empty()) return;  // not this data set
+    }
+    const cv::Size size = images.front().image.size();
+    TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(1, 1, 1, 1, size.width, size.height);
+    initial.cx = 0.5 * (size.width - 1);
+    initial.cy = 0.5 * (size.height - 1);
+    BoardViewsCalibration multi;
+    try {
+      multi = calibrate_board_views(images, board, initial, {}, true, true);
+    } catch (const Error& e) {
+      report.add({"omnilux-multiview", {{"dataset", "circles-real"}, {"camera", camera.name}, {"failed", e.what()}},
+                  NAN, {{"failures", 1}}});
+      continue;
+    }
+    const MultiViewCalibration& c = multi.calibration;
+    const double f_ref = c.intrinsics.f;
+    const double ref_sigma = std::max(c.f_rel_uncertainty, multi.leave_one_out->stddev_rel);
+    const nlohmann::json base = {{"dataset", "circles-real"}, {"camera", camera.name}, {"views", camera.ids.size()}};
+    const double t_multi = median_time_ms(repeats, [&] { (void)calibrate_board_views(images, board, initial); });
+    nlohmann::json params = base;
+    params["verdict"] = verdict_name(c.verdict);
+    report.add({"omnilux-multiview", params, t_multi,
+                {{"f_px", f_ref},
+                 {"f_rel_uncertainty", c.f_rel_uncertainty},
+                 {"leave_one_out_spread_rel", multi.leave_one_out->spread_rel},
+                 {"leave_one_out_stddev_rel", multi.leave_one_out->stddev_rel},
+                 {"cx", c.intrinsics.cx},
+                 {"cy", c.intrinsics.cy},
+                 {"reproj_rms_px", c.rms_px}}});
+    for (const bool k1_only : {true, false}) {
+      std::pair<double, double> cv_result;
+      const double t = median_time_ms(repeats, [&] { cv_result = opencv_views(multi.views, size, k1_only); });
+      report.add({k1_only ? "opencv-calibrateCamera-multiview" : "opencv-calibrateCamera-multiview-k5", base, t,
+                  {{"f_px", cv_result.first},
+                   {"f_rel_vs_omnilux", cv_result.first / f_ref - 1},
+                   {"reproj_rms_px", cv_result.second}}});
+    }
+    // Every view alone, against the views together.
+    for (size_t v = 0; v < images.size(); ++v) {
+      struct Single {
+        const char* name;
+        TsaiStages stages;
+      };
+      for (const Single m : {Single{"omnilux-tsai", TsaiStages::kFull}, Single{"omnilux-tsai-no-centre", TsaiStages::kNoCentre}}) {
+        BoardCalibrationOptions options;
+        options.tsai.stages = m.stages;
+        BoardCalibration single;
+        bool failed = false;
+        const double t = median_time_ms(repeats, [&] {
+          try {
+            single = calibrate_board(multi.detections[v], board, initial, options);
+          } catch (const Error&) {
+            failed = true;
+          }
+        });
+        nlohmann::json p = base;
+        p["view"] = images[v].name;
+        const CalibrationReport& r = single.calibration.report;
+        p["verdict"] = failed ? "rejected" : std::string(verdict_name(r.verdict));
+        p["stage"] = r.stage;
+        if (failed || !single.calibration.camera) {
+          report.add({m.name, p, t, {{"failures", 1}}});
+          continue;
+        }
+        const double f = single.calibration.camera->intrinsics.f;
+        const double sigma = std::hypot(r.f_rel_uncertainty, ref_sigma);
+        report.add({m.name, p, t,
+                    {{"f_px", f},
+                     {"f_rel", std::abs(f / f_ref - 1)},
+                     {"f_rel_uncertainty", r.f_rel_uncertainty},
+                     {"sigmas_from_multiview", std::abs(f / f_ref - 1) / sigma},
+                     {"tilt_deg", r.tilt_deg},
+                     {"reproj_rms_px", r.rms_px},
+                     {"failures", 0}}});
+      }
+      std::pair<double, double> cv_single;
+      const double t = median_time_ms(repeats, [&] {
+        cv_single = opencv_views({multi.views[v]}, size, true, /*fixed_principal_point=*/true);
+      });
+      nlohmann::json p = base;
+      p["view"] = images[v].name;
+      report.add({"opencv-calibrateCamera-fixed-pp", p, t,
+                  {{"f_px", cv_single.first},
+                   {"f_rel", std::abs(cv_single.first / f_ref - 1)},
+                   {"reproj_rms_px", cv_single.second}}});
+    }
+  }
+}
+
 }  // namespace
 
 Report run_calib_bench(const Options& options) {
@@ -163,7 +315,8 @@ Report run_calib_bench(const Options& options) {
           for (const CalibrationPoints& p : draws) errors.add(m.run(p), truth);
           const double t = median_time_ms(repeats, [&] { (void)m.run(draws.front()); });
           report.add({m.name,
-                      {{"noise_px", noise},
+                      {{"dataset", "synthetic"},
+                       {"noise_px", noise},
                        {"tilt_deg", tilt},
                        {"centre_offset_px", std::round(10 * centre_offset.norm()) / 10},
                        {"points", layout.size()},
@@ -173,6 +326,9 @@ Report run_calib_bench(const Options& options) {
         }
       }
     }
+  }
+  if (const char* data = std::getenv("OMNILUX_TEST_DATA"); data != nullptr && *data != '\0') {
+    bench_circles_real(report, std::filesystem::path(data) / "circle-grids", repeats);
   }
   return report;
 }
