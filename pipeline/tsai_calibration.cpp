@@ -469,11 +469,21 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
     return *fixed_report;
   };
   std::optional<CalibrationReport> report;
+  // A centre within this of the image's border ran to the region's edge.
+  constexpr double kCentreEdgePx = 0.5;
+  auto centre_at_edge = [&](const Params& q) {
+    return q[kCx] < region.cx_min + kCentreEdgePx || q[kCx] > region.cx_max - kCentreEdgePx ||
+           q[kCy] < region.cy_min + kCentreEdgePx || q[kCy] > region.cy_max - kCentreEdgePx;
+  };
   if (fixed_centre && !(p == *fixed_centre) && !collapsed(*fixed_centre)) {
     if (collapsed(p)) {
       fallback = fmt::format("the full stage ran to f = {:.4g} px, the edge of the physical region: kept the fit "
                              "with the centre fixed at its start",
                              p[kF] / constants.dpy);
+    } else if (centre_at_edge(p)) {
+      fallback = fmt::format("the full stage ran the image centre to ({:.1f}, {:.1f}), the image's border: kept the "
+                             "fit with the centre fixed at its start",
+                             p[kCx], p[kCy]);
     } else {
       report = evaluate_calibration(camera_of(p), points, estimated, options.quality);
       // The fixed centre is an alternative only where the points do not reject it: its
