@@ -158,7 +158,9 @@ RecordedFrame frame_from_json(const json& j, const std::string& path) {
   f.camera = r.string("camera");
   const std::string role = r.string("role");
   const std::optional<FrameRole> parsed = parse_frame_role(role);
-  if (!parsed) throw FieldError{r.path("role"), "must be \"viewport\", \"calibration\" or \"bracket\""};
+  if (!parsed) {
+    throw FieldError{r.path("role"), "must be \"viewport\", \"calibration_view\", \"calibration\" or \"bracket\""};
+  }
   f.role = *parsed;
   f.position = r.string("position", "");
   f.requested_exposure_us = r.number("requested_exposure_us");
@@ -222,6 +224,7 @@ bool is_within(const fs::path& path, const fs::path& root) {
 std::string_view frame_role_name(FrameRole role) {
   switch (role) {
     case FrameRole::kViewport: return "viewport";
+    case FrameRole::kCalibrationView: return "calibration_view";
     case FrameRole::kCalibration: return "calibration";
     case FrameRole::kBracket: return "bracket";
   }
@@ -229,7 +232,8 @@ std::string_view frame_role_name(FrameRole role) {
 }
 
 std::optional<FrameRole> parse_frame_role(std::string_view name) {
-  for (FrameRole r : {FrameRole::kViewport, FrameRole::kCalibration, FrameRole::kBracket}) {
+  for (FrameRole r :
+       {FrameRole::kViewport, FrameRole::kCalibrationView, FrameRole::kCalibration, FrameRole::kBracket}) {
     if (frame_role_name(r) == name) return r;
   }
   return std::nullopt;
@@ -399,7 +403,7 @@ Status validate_manifest(const RecordingManifest& m) {
       return problem(path + ".role", "a fisheye camera records bracket frames");
     }
     if (c->role == CameraRole::kViewport && f.role == FrameRole::kBracket) {
-      return problem(path + ".role", "a viewport camera records viewport and calibration frames");
+      return problem(path + ".role", "a viewport camera records viewport, calibration_view and calibration frames");
     }
     if (f.role == FrameRole::kBracket) {
       if (f.position.empty()) return problem(path + ".position", "a bracket frame needs its capture position");
@@ -411,6 +415,11 @@ Status validate_manifest(const RecordingManifest& m) {
     }
     if (f.role == FrameRole::kCalibration && ++calibration_frames[f.camera] > 1) {
       return problem(path + ".role", "camera '" + f.camera + "' has more than one calibration frame");
+    }
+    // The views come first; the board then lies on the table for the calibration frame.
+    if (f.role == FrameRole::kCalibrationView && calibration_frames[f.camera] > 0) {
+      return problem(path + ".role", "camera '" + f.camera +
+                                         "': a calibration_view frame after the calibration frame (views come first)");
     }
     if (f.pixel_format != c->pixel_format) {
       return problem(path + ".pixel_format", fmt::format("is {}, camera '{}' records {}", pixel_format_name(f.pixel_format),

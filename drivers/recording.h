@@ -26,10 +26,12 @@ inline constexpr int kRecordingVersion = 1;
 inline constexpr const char* kRecordingFormat = "omnilux-recording";
 inline constexpr const char* kManifestFile = "manifest.json";
 
-// What a frame is for. Viewport cameras record `viewport` frames (the live background)
-// and one `calibration` frame (the board on the table); fisheye cameras record one
-// bracket of `bracket` frames per capture position.
-enum class FrameRole { kViewport, kCalibration, kBracket };
+// What a frame is for. Viewport cameras record `viewport` frames (the live background),
+// optionally `calibration_view` frames (the board held at different tilts, for the
+// camera's intrinsics from several views; all before the calibration frame, in view
+// order) and one `calibration` frame (the board on the table: the world pose); fisheye
+// cameras record one bracket of `bracket` frames per capture position.
+enum class FrameRole { kViewport, kCalibrationView, kCalibration, kBracket };
 std::string_view frame_role_name(FrameRole role);
 std::optional<FrameRole> parse_frame_role(std::string_view name);
 

@@ -50,6 +50,19 @@ Result<RecordedIntrinsics> fisheye_lens(const CameraOptions& fisheye) {
                             "an ideal equidistant 180° lens"};
 }
 
+namespace {
+
+Result<BoardImage> board_image(const Recording& recording, const RecordedFrame& f) {
+  Result<cv::Mat> image = recording.load_image(f);
+  if (!image.ok()) return image.error();
+  const std::string source = recording.path_of(f.file).string();
+  Result<cv::Mat> bgr = to_bgr8(*image, f.pixel_format);
+  if (!bgr.ok()) return fail(bgr.error().code, source + ": " + bgr.error().message);
+  return BoardImage{std::move(*bgr), frame_exposure(f.exposure_us, f.gain), source};
+}
+
+}  // namespace
+
 Result<BoardImage> recorded_calibration_frame(const Recording& recording, const std::string& camera) {
   const RecordingManifest& m = recording.manifest();
   const std::vector<std::size_t> frames = m.frames_of(camera, FrameRole::kCalibration);
@@ -57,12 +70,18 @@ Result<BoardImage> recorded_calibration_frame(const Recording& recording, const 
     return fail(ErrorCode::kNotFound, recording.path_of(kManifestFile).string() + ": frames: camera '" + camera +
                                           "' has no calibration frame");
   }
-  const RecordedFrame& f = m.frames[frames.front()];
-  Result<cv::Mat> image = recording.load_image(f);
-  if (!image.ok()) return image.error();
-  Result<cv::Mat> bgr = to_bgr8(*image, f.pixel_format);
-  if (!bgr.ok()) return bgr.error();
-  return BoardImage{std::move(*bgr), frame_exposure(f.exposure_us, f.gain)};
+  return board_image(recording, m.frames[frames.front()]);
+}
+
+Result<std::vector<BoardImage>> recorded_calibration_views(const Recording& recording, const std::string& camera) {
+  const RecordingManifest& m = recording.manifest();
+  std::vector<BoardImage> views;
+  for (std::size_t i : m.frames_of(camera, FrameRole::kCalibrationView)) {
+    Result<BoardImage> view = board_image(recording, m.frames[i]);
+    if (!view.ok()) return view.error();
+    views.push_back(std::move(view).value());
+  }
+  return views;
 }
 
 double frame_exposure(double exposure_us, double gain) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -29,14 +30,25 @@ Result<RecordedIntrinsics> recorded_fisheye_intrinsics(const Recording& recordin
 // the configured frame. Fails naming the file or the field.
 Result<RecordedIntrinsics> fisheye_lens(const CameraOptions& fisheye);
 
-// The calibration frame of viewport camera `camera` as 8-bit B, G, R, with the exposure
-// it was recorded at (exposure_us × gain, µs; 0 when the recording does not say).
-// kNotFound naming the manifest when there is none.
+// A recorded image of the board as 8-bit B, G, R, with the exposure it was recorded at
+// (exposure_us × gain, µs; 0 when the recording does not say) and the path of its file
+// (the recording's folder / the frame's file, "DIR/frames/viewport/calibration_0000.png"),
+// which error messages and reports name it by.
 struct BoardImage {
   cv::Mat bgr;
   double exposure = 0;
+  std::string source;
 };
+
+// The calibration frame of viewport camera `camera` (the board on the table: the world
+// pose). kNotFound naming the manifest when there is none.
 Result<BoardImage> recorded_calibration_frame(const Recording& recording, const std::string& camera);
+
+// The calibration views of viewport camera `camera` (the board held at different tilts,
+// for the intrinsics), in view order (the manifest's); empty when the recording has
+// none (recordings made before views, or with `omnilux record --calibration-views 0`).
+// Fails naming the file when an image does not load.
+Result<std::vector<BoardImage>> recorded_calibration_views(const Recording& recording, const std::string& camera);
 
 // A frame's exposure × gain (µs), the factor its linear values scale with; 0 when the
 // frame does not say.

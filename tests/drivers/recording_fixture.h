@@ -1,6 +1,6 @@
 // Small recordings written by RecordingWriter for the driver tests: a viewport camera
-// with viewport frames and a calibration frame, and a fisheye camera with a bracket at
-// C1 and C2, in temporary folders removed afterwards.
+// with viewport frames, optionally calibration views, and a calibration frame, and a
+// fisheye camera with a bracket at C1 and C2, in temporary folders removed afterwards.
 #pragma once
 
 #include <unistd.h>
@@ -41,6 +41,7 @@ struct RecordingSpec {
   PixelFormat viewport_format = PixelFormat::kRgb8;
   PixelFormat fisheye_format = PixelFormat::kMono16;
   int viewport_frames = 3;
+  int calibration_views = 0;  // before the calibration frame, sequences 50, 51, ...
   double viewport_rate_hz = 30;
   std::vector<double> exposures_us = {250, 1000, 4000};
 };
@@ -97,6 +98,10 @@ inline void write_recording(const std::filesystem::path& dir, const RecordingSpe
     check(w->add_frame(make_frame("viewport", spec.viewport_format, spec.width, spec.height, i, i * period_ns, 0,
                                   seed++),
                        FrameRole::kViewport));
+  }
+  for (int i = 0; i < spec.calibration_views; ++i) {
+    check(w->add_frame(make_frame("viewport", spec.viewport_format, spec.width, spec.height, 50 + i, 0, 0, seed++),
+                       FrameRole::kCalibrationView));
   }
   check(w->add_frame(make_frame("viewport", spec.viewport_format, spec.width, spec.height, 100, 0, 0, seed++),
                      FrameRole::kCalibration));

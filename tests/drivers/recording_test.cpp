@@ -5,6 +5,8 @@
 #include <functional>
 #include <random>
 
+#include <fmt/format.h>
+
 #include "drivers/frame_png.h"
 #include "drivers/recording.h"
 #include "drivers/recording_writer.h"
@@ -64,6 +66,85 @@ TEST(Recording, ManifestRoundTripsThroughJson) {
   Result<RecordingManifest> again = manifest_from_json(manifest_to_json(m));
   ASSERT_TRUE(again.ok()) << again.error().message;
   EXPECT_EQ(*again, m);
+}
+
+TEST(Recording, CalibrationViewsRoundTripInOrderBeforeTheCalibrationFrame) {
+  TempDir dir("rec-views");
+  RecordingSpec spec;
+  spec.calibration_views = 4;
+  write_recording(dir.path(), spec);
+  const json written = read_json(dir.path() / kManifestFile);
+  Result<Recording> rec = Recording::open(dir.path());
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  const RecordingManifest& m = rec->manifest();
+  const std::vector<std::size_t> views = m.frames_of("viewport", FrameRole::kCalibrationView);
+  ASSERT_EQ(views.size(), 4u);
+  const std::vector<std::size_t> calibration = m.frames_of("viewport", FrameRole::kCalibration);
+  ASSERT_EQ(calibration.size(), 1u);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    const RecordedFrame& f = m.frames[views[i]];
+    EXPECT_EQ(views[i], static_cast<std::size_t>(spec.viewport_frames) + i) << "after the viewport frames, in order";
+    EXPECT_LT(views[i], calibration[0]);
+    EXPECT_EQ(f.sequence, 50 + i);
+    EXPECT_EQ(f.file, fmt::format("frames/viewport/calibration_view_{:04}.png", i));
+    EXPECT_EQ(written["frames"][views[i]]["role"], "calibration_view");
+    EXPECT_FALSE(written["frames"][views[i]].contains("position"));
+    // The images are the fixture's, seeded in the order the frames were written.
+    Result<cv::Mat> image = rec->load_image(f);
+    ASSERT_TRUE(image.ok()) << image.error().message;
+    EXPECT_TRUE(same_pixels(*image, testing::pattern_image(f.pixel_format, f.width, f.height,
+                                                           static_cast<int>(views[i]))));
+  }
+  EXPECT_EQ(parse_frame_role("calibration_view").value_or(FrameRole::kViewport), FrameRole::kCalibrationView);
+  EXPECT_EQ(frame_role_name(FrameRole::kCalibrationView), "calibration_view");
+  Result<RecordingManifest> again = manifest_from_json(manifest_to_json(m));
+  ASSERT_TRUE(again.ok()) << again.error().message;
+  EXPECT_EQ(*again, m);
+}
+
+// A recording made before calibration views (the fixture's default has none) reads as it
+// did: the role is optional.
+TEST(Recording, AManifestWithoutViewsStillLoads) {
+  TempDir dir("rec-no-views");
+  write_recording(dir.path());
+  const json written = read_json(dir.path() / kManifestFile);
+  for (const json& f : written["frames"]) EXPECT_NE(f["role"], "calibration_view");
+  Result<Recording> rec = Recording::open(dir.path());
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  EXPECT_TRUE(rec->manifest().frames_of("viewport", FrameRole::kCalibrationView).empty());
+  EXPECT_EQ(rec->manifest().frames_of("viewport", FrameRole::kCalibration).size(), 1u);
+}
+
+TEST(Recording, WriterRefusesAViewAfterTheCalibrationFrameOrFromAFisheye) {
+  TempDir dir("rec-views-writer");
+  Result<RecordingWriter> w = RecordingWriter::create(dir.path(), "test");
+  ASSERT_TRUE(w.ok());
+  ASSERT_TRUE(w->add_camera({"view", CameraRole::kViewport, PixelFormat::kMono8, 8, 8, 30, {}}).ok());
+  ASSERT_TRUE(w->add_camera({"fish", CameraRole::kFisheye, PixelFormat::kMono8, 8, 8, 30, testing::rig_positions()})
+                  .ok());
+  ASSERT_TRUE(w->add_frame(testing::make_frame("view", PixelFormat::kMono8, 8, 8, 0, 0, 0, 1),
+                           FrameRole::kCalibrationView)
+                  .ok());
+  Result<std::string> fisheye = w->add_frame(testing::make_frame("fish", PixelFormat::kMono8, 8, 8, 0, 0, 100, 2),
+                                             FrameRole::kCalibrationView);
+  ASSERT_FALSE(fisheye.ok());
+  EXPECT_THAT(fisheye.error().message, HasSubstr("frames[1].role: a fisheye camera records bracket frames"));
+  Result<std::string> with_position = w->add_frame(
+      testing::make_frame("view", PixelFormat::kMono8, 8, 8, 1, 0, 0, 3), FrameRole::kCalibrationView, "C1");
+  ASSERT_FALSE(with_position.ok());
+  EXPECT_THAT(with_position.error().message,
+              HasSubstr("frames[1].position: only bracket frames have a capture position"));
+  ASSERT_TRUE(w->add_frame(testing::make_frame("view", PixelFormat::kMono8, 8, 8, 5, 0, 0, 4), FrameRole::kCalibration)
+                  .ok());
+  Result<std::string> late = w->add_frame(testing::make_frame("view", PixelFormat::kMono8, 8, 8, 6, 0, 0, 5),
+                                          FrameRole::kCalibrationView);
+  ASSERT_FALSE(late.ok());
+  EXPECT_THAT(late.error().message,
+              HasSubstr("frames[2].role: camera 'view': a calibration_view frame after the calibration frame"));
+  ASSERT_TRUE(w->finish().ok());
+  Result<Recording> rec = Recording::open(dir.path());
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  EXPECT_EQ(rec->manifest().frames_of("view", FrameRole::kCalibrationView).size(), 1u);
 }
 
 TEST(Recording, EveryPixelFormatRoundTripsBitForBit) {
@@ -220,6 +301,21 @@ std::vector<Corruption> corruptions() {
       {"bracket frame without position",
        [](const fs::path& d) { edit_manifest(d, [](json& j) { j["frames"][4].erase("position"); }); },
        "manifest.json: frames[4].position: a bracket frame needs its capture position"},
+      {"unknown role",
+       [](const fs::path& d) { edit_manifest(d, [](json& j) { j["frames"][0]["role"] = "calibration_views"; }); },
+       "manifest.json: frames[0].role: must be \"viewport\", \"calibration_view\", \"calibration\" or "
+       "\"bracket\""},
+      {"calibration view of a fisheye",
+       [](const fs::path& d) { edit_manifest(d, [](json& j) { j["frames"][5]["role"] = "calibration_view"; }); },
+       "manifest.json: frames[5].role: a fisheye camera records bracket frames"},
+      {"calibration view after the calibration frame",
+       [](const fs::path& d) {
+         edit_manifest(d, [](json& j) {
+           j["frames"][2]["role"] = "calibration";
+           j["frames"][3]["role"] = "calibration_view";
+         });
+       },
+       "manifest.json: frames[3].role: camera 'viewport': a calibration_view frame after the calibration frame"},
       {"sequence going back",
        [](const fs::path& d) { edit_manifest(d, [](json& j) { j["frames"][2]["sequence"] = 0; }); },
        "manifest.json: frames[2].sequence: 0 does not follow 1 of the same stream"},
