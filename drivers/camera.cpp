@@ -84,6 +84,8 @@ Result<AppliedControl> Camera::set_gain_device(double) {
 
 Status Camera::select_position_device(const CapturePosition&) { return {}; }
 
+Status Camera::select_calibration_view_device(int) { return {}; }
+
 // ---- lifecycle ----------------------------------------------------------------------------
 
 Status Camera::open() {
@@ -447,6 +449,24 @@ Status Camera::select_position(const std::string& tag) {
   return device_error(ErrorCode::kInvalidArgument,
                       fmt::format("has no capture position '{}' (configured: {})", tag,
                                   tags.empty() ? std::string("none") : join(tags, ", ")));
+}
+
+Status Camera::select_calibration_view(int index) {
+  if (Status s = require_state({CameraState::kOpened, CameraState::kConfigured, CameraState::kStreaming},
+                               "select_calibration_view");
+      !s) {
+    return s;
+  }
+  if (options_.role != CameraRole::kViewport) {
+    return device_error(ErrorCode::kUnsupported, "calibration views are taken by a viewport camera");
+  }
+  if (index < kBoardOnTable) {
+    return device_error(ErrorCode::kInvalidArgument,
+                        fmt::format("calibration view {} (views count from 0; {} is the board on the table)", index,
+                                    kBoardOnTable));
+  }
+  if (Status s = select_calibration_view_device(index); !s) return named(s.error());
+  return {};
 }
 
 const CapturePosition* Camera::position() const {

@@ -60,6 +60,10 @@ struct CameraCapabilities {
   // The backend puts itself at a capture position (replay, sim); for a physical camera
   // the operator moves it and select_position() only records where it is.
   bool selects_position = false;
+  // The backend holds the calibration board at the pose of each calibration view itself
+  // (sim); for a physical camera the operator moves the board and
+  // select_calibration_view() only notes the view.
+  bool poses_board = false;
   // The exposures the device takes, µs (what a bracket is planned within); 0: not known.
   double min_exposure_us = 0;
   double max_exposure_us = 0;
@@ -140,6 +144,15 @@ class Camera {
   Status select_position(const std::string& tag);
   const CapturePosition* position() const;
 
+  // The calibration board for view `index` (0, 1, ...) of a multi-view calibration of a
+  // viewport camera: a camera that poses the board (capabilities().poses_board, the sim)
+  // holds it at that view's pose from its next frame on; a physical camera accepts and
+  // does nothing (the operator moves the board). kBoardOnTable puts the board back on the
+  // table, for the calibration frame. kInvalidArgument for an index below
+  // kBoardOnTable; a fisheye camera refuses (kUnsupported). Camera must be open.
+  static constexpr int kBoardOnTable = -1;
+  Status select_calibration_view(int index);
+
   // A camera that replays what was recorded has its bracket at capture position `tag`
   // already: its exposures, increasing. nullopt for a camera that takes any exposure
   // asked for (a bracket is then configured or planned). Camera must be open.
@@ -172,6 +185,7 @@ class Camera {
   virtual Result<AppliedControl> set_exposure_device(double exposure_us) = 0;
   virtual Result<AppliedControl> set_gain_device(double gain);  // default: unsupported control
   virtual Status select_position_device(const CapturePosition& position);  // default: accepted
+  virtual Status select_calibration_view_device(int index);  // default: accepted (the operator moves the board)
   virtual std::optional<std::vector<double>> recorded_bracket_device(const std::string& /*tag*/) const {
     return std::nullopt;
   }

@@ -3,6 +3,7 @@
 omnilux_library(sim
   SOURCES
     board_print.cpp
+    calibration_views.cpp
     frame_format.cpp
     image_renderer.cpp
     lighting.cpp

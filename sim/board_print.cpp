@@ -37,8 +37,8 @@ BoardPrint::BoardPrint(const SimBoardOptions& options) : options_(options) {
   }
   // A chessboard's outer squares reach one pitch beyond its inner corners; dots reach a
   // radius beyond their centres (the marker's, at most).
-  const double reach = b.pattern == BoardPattern::kChessboard ? p : *std::max_element(radii_.begin(), radii_.end());
-  half_size_ = (hi - lo) / 2 + Eigen::Vector2d::Constant(reach + options.margin_m);
+  reach_ = b.pattern == BoardPattern::kChessboard ? p : *std::max_element(radii_.begin(), radii_.end());
+  half_size_ = (hi - lo) / 2 + Eigen::Vector2d::Constant(reach_ + options.margin_m);
 }
 
 std::optional<float> BoardPrint::reflectance(double x, double y) const {

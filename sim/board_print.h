@@ -18,6 +18,20 @@
 
 namespace omnilux {
 
+// Where the card is in the world: world = rotation · board + translation, the board's
+// frame as above (x, y in the printed face, z out of it; right-handed). Lying on the
+// table the two frames are one (the identity); held in the air for a calibration view,
+// sim/calibration_views.h gives the pose.
+struct BoardPose {
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  // world_from_board: the board's axes, as columns
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();   // the board's origin (its centre) in the world
+
+  Eigen::Vector3d to_world(const Eigen::Vector3d& board_point) const { return rotation * board_point + translation; }
+  Eigen::Vector3d to_board(const Eigen::Vector3d& world_point) const {
+    return rotation.transpose() * (world_point - translation);
+  }
+};
+
 class BoardPrint {
  public:
   explicit BoardPrint(const SimBoardOptions& options);
@@ -26,6 +40,9 @@ class BoardPrint {
   const std::vector<Eigen::Vector3d>& features() const { return features_; }
   // Half extents of the card in x and y.
   Eigen::Vector2d half_size() const { return half_size_; }
+  // How far the print reaches beyond a feature: a dot's radius (the marker's, at most),
+  // a chessboard's outer squares one pitch beyond its inner corners.
+  double reach() const { return reach_; }
   // Reflectance of the print at world (x, y) on z = 0, or nullopt outside the card.
   std::optional<float> reflectance(double x, double y) const;
 
@@ -34,6 +51,7 @@ class BoardPrint {
   std::vector<Eigen::Vector3d> features_;
   std::vector<double> radii_;  // per feature: dot radius (the marker's is larger)
   Eigen::Vector2d half_size_;
+  double reach_ = 0;
   Eigen::Vector2d grid_origin_;  // asymmetric layout: world position of OpenCV's (0, 0)
 };
 

@@ -59,7 +59,7 @@ void render_pixels(const SimScene& scene, const PixelRayFunction& ray_of, const 
   stratified_rays(ray_of, y, xs, n, o.seed, stream, rays, owner);
   std::vector<Eigen::Vector3f>& radiance = scratch.radiance;
   radiance.resize(rays.size());
-  scene.trace(rays, radiance, o.board, /*coherent=*/true);
+  scene.trace(rays, radiance, o.board, /*coherent=*/true, o.held_board);
   std::vector<Eigen::Vector3d>& sum = scratch.sum;
   std::vector<int>& count = scratch.count;
   sum.assign(xs.size(), Eigen::Vector3d::Zero());

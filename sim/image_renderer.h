@@ -32,6 +32,7 @@ struct RadianceRenderOptions {
   int edge_supersampling = 0;  // m: m × m samples for a high-contrast pixel; ≤ n: none
   double edge_contrast = 16;   // brightest over darkest first sample (green) about a pixel that makes it one
   bool board = false;          // the calibration board lies on the table
+  const HeldBoard* held_board = nullptr;  // the calibration board held in the air (SimScene::hold_board)
   std::uint64_t seed = 0;      // the jitter of the samples
 };
 

@@ -143,6 +143,13 @@ double cell_size(const Panel& panel, const LightingOptions& o) {
   return panel.role == PanelRole::kTableTop || panel.role == PanelRole::kOnTable ? o.table_cell_m : o.cell_m;
 }
 
+// The lightmap of a panel: cells of about `cell` metres along each edge.
+cv::Mat empty_lightmap(const Panel& p, double cell) {
+  const int cols = std::max(1, static_cast<int>(std::ceil(p.edge_u.norm() / cell)));
+  const int rows = std::max(1, static_cast<int>(std::ceil(p.edge_v.norm() / cell)));
+  return cv::Mat(rows, cols, CV_32FC3, cv::Scalar::all(0));
+}
+
 cv::Vec3f to_bgr(const Eigen::Vector3d& rgb) {
   return cv::Vec3f(static_cast<float>(rgb.z()), static_cast<float>(rgb.y()), static_cast<float>(rgb.x()));
 }
@@ -151,6 +158,13 @@ cv::Vec3f to_bgr(const Eigen::Vector3d& rgb) {
 // take the Monte Carlo grain below what a corner detector responds to, far less than
 // the distance over which indirect light changes.
 constexpr double kIndirectBlurCells = 1.0;
+
+// A panel's irradiance: the direct light plus the low-pass filtered indirect light.
+cv::Mat lightmap(const cv::Mat& direct, const cv::Mat& indirect) {
+  cv::Mat smooth;
+  cv::GaussianBlur(indirect, smooth, cv::Size(5, 5), kIndirectBlurCells, kIndirectBlurCells, cv::BORDER_REPLICATE);
+  return direct + smooth;
+}
 
 struct Cell {
   int panel;
@@ -172,14 +186,11 @@ BakeStats bake_lighting(std::vector<Panel>& panels, const EmbreeScene& geometry,
     Panel& p = panels[i];
     p.irradiance.release();
     if (!p.reflects()) continue;
-    const double cell = cell_size(p, options);
-    const int cols = std::max(1, static_cast<int>(std::ceil(p.edge_u.norm() / cell)));
-    const int rows = std::max(1, static_cast<int>(std::ceil(p.edge_v.norm() / cell)));
-    direct[i] = cv::Mat(rows, cols, CV_32FC3, cv::Scalar::all(0));
-    indirect[i] = cv::Mat(rows, cols, CV_32FC3, cv::Scalar::all(0));
+    direct[i] = empty_lightmap(p, cell_size(p, options));
+    indirect[i] = direct[i].clone();
     const bool on_table = p.role == PanelRole::kTableTop || p.role == PanelRole::kOnTable;
-    for (int r = 0; r < rows; ++r) {
-      for (int c = 0; c < cols; ++c) {
+    for (int r = 0; r < direct[i].rows; ++r) {
+      for (int c = 0; c < direct[i].cols; ++c) {
         all_cells.push_back({static_cast<int>(i), c, r});
         if (on_table) table_cells.push_back({static_cast<int>(i), c, r});
       }
@@ -209,11 +220,7 @@ BakeStats bake_lighting(std::vector<Panel>& panels, const EmbreeScene& geometry,
     std::vector<bool> touched(panels.size(), false);
     for (const Cell& cell : cells) touched[cell.panel] = true;
     for (std::size_t i = 0; i < panels.size(); ++i) {
-      if (!touched[i]) continue;
-      cv::Mat smooth;
-      cv::GaussianBlur(indirect[i], smooth, cv::Size(5, 5), kIndirectBlurCells, kIndirectBlurCells,
-                       cv::BORDER_REPLICATE);
-      panels[i].irradiance = direct[i] + smooth;
+      if (touched[i]) panels[i].irradiance = lightmap(direct[i], indirect[i]);
     }
   };
 
@@ -236,6 +243,28 @@ Eigen::Vector3d gather_irradiance(const std::vector<Panel>& panels, const Embree
                      .gather(point, n.normalized(), -1, {options.emitter_samples, options.table_hemisphere_samples},
                              sim::RandomStream(seed), rays);
   return e.direct + e.indirect;
+}
+
+cv::Mat gather_lightmap(const std::vector<Panel>& panels, const EmbreeScene& geometry, const Panel& panel,
+                        const LightingOptions& options, std::uint64_t seed) {
+  cv::Mat direct = empty_lightmap(panel, options.table_cell_m);
+  cv::Mat indirect = direct.clone();
+  const Gatherer gatherer(panels, geometry);
+  const Eigen::Vector3d n = panel.normal();
+  cv::parallel_for_(cv::Range(0, direct.rows), [&](const cv::Range& rows) {
+    std::size_t rays = 0;
+    for (int r = rows.start; r < rows.end; ++r) {
+      for (int c = 0; c < direct.cols; ++c) {
+        const double u = (c + 0.5) / direct.cols, v = 1.0 - (r + 0.5) / direct.rows;
+        const sim::RandomStream rng(sim::hash(sim::hash(seed, 0xCA4D), r * 65536ull + c));
+        const auto e = gatherer.gather(panel.point(u, v), n, -1,
+                                       {options.emitter_samples, options.table_hemisphere_samples}, rng, rays);
+        direct.at<cv::Vec3f>(r, c) = to_bgr(e.direct);
+        indirect.at<cv::Vec3f>(r, c) = to_bgr(e.indirect);
+      }
+    }
+  });
+  return lightmap(direct, indirect);
 }
 
 }  // namespace omnilux

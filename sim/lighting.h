@@ -40,4 +40,12 @@ Eigen::Vector3d gather_irradiance(const std::vector<Panel>& panels, const Embree
                                   const Eigen::Vector3d& point, const Eigen::Vector3d& n,
                                   const LightingOptions& options, std::uint64_t seed);
 
+// The irradiance lightmap (laid out as Panel::irradiance) of a reflecting panel that is
+// not part of `geometry`, such as the calibration board held in the air: it neither
+// shadows nor lights the scene. Gathered as the bake's last pass gathers the table's
+// (cells of table_cell_m, emitter_samples, table_hemisphere_samples, the indirect part
+// low-pass filtered), from the panels' light as baked.
+cv::Mat gather_lightmap(const std::vector<Panel>& panels, const EmbreeScene& geometry, const Panel& panel,
+                        const LightingOptions& options, std::uint64_t seed);
+
 }  // namespace omnilux

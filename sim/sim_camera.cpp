@@ -53,6 +53,7 @@ CameraCapabilities SimCamera::query_capabilities() const {
   c.exposure_latency_frames = 0;
   c.gain_control = true;
   c.selects_position = !is_viewport(options());
+  c.poses_board = is_viewport(options());
   if (!is_viewport(options())) {
     c.min_exposure_us = scene_.fisheye.min_exposure_us;
     c.max_exposure_us = scene_.fisheye.max_exposure_us;
@@ -69,6 +70,7 @@ Status SimCamera::open_device() {
   }
   std::lock_guard lock(mutex_);
   frames_since_open_ = 0;
+  board_view_.reset();
   return {};
 }
 
@@ -120,6 +122,7 @@ Result<Frame> SimCamera::acquire_frame_device(const std::stop_token& stop) {
   Frame frame;
   std::uint64_t index = 0;
   CapturePosition position;
+  std::optional<int> board_view;
   {
     // The sequence and the controls are taken together: a setting applies exactly from
     // the first frame numbered after it.
@@ -129,14 +132,18 @@ Result<Frame> SimCamera::acquire_frame_device(const std::stop_token& stop) {
     frame.exposure_us = exposure_us_;
     frame.gain = gain_;
     position = position_;
+    board_view = board_view_;
     const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
         std::chrono::duration<double>(1.0 / stream_.frame_rate_hz));
     next_due_ = std::max(next_due_ + period, std::chrono::steady_clock::now());
   }
   const ExposureSettings settings{frame.exposure_us, frame.gain};
   try {
-    if (is_viewport(options())) {
-      const bool board = static_cast<double>(index) < kBoardSeconds * stream_.frame_rate_hz;
+    if (is_viewport(options()) && board_view && *board_view >= 0) {
+      frame.image = rig_->viewport_view_frame(*board_view, index, settings, stream_.pixel_format);
+    } else if (is_viewport(options())) {
+      const bool board = board_view ? *board_view == kBoardOnTable
+                                    : static_cast<double>(index) < kBoardSeconds * stream_.frame_rate_hz;
       frame.image = rig_->viewport_frame(index, settings, board, stream_.pixel_format);
     } else {
       frame.image = rig_->fisheye_frame_at(position, index, settings, stream_.pixel_format);
@@ -171,6 +178,19 @@ Status SimCamera::select_position_device(const CapturePosition& position) {
   if (is_viewport(options())) return fail(ErrorCode::kUnsupported, "a viewport camera has no capture positions");
   std::lock_guard lock(mutex_);
   position_ = position;
+  return {};
+}
+
+Status SimCamera::select_calibration_view_device(int index) {
+  if (index >= 0) {
+    try {
+      rig_->viewport_view_radiance(index);  // rendered here, so that the stream does not stall on it
+    } catch (const Error& e) {
+      return fail(e.code(), "calibration view " + std::to_string(index) + ": " + e.what());
+    }
+  }
+  std::lock_guard lock(mutex_);
+  board_view_ = index;
   return {};
 }
 

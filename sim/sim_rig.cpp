@@ -3,6 +3,7 @@
 #include <numbers>
 
 #include "core/log.h"
+#include "sim/calibration_views.h"
 #include "sim/frame_format.h"
 #include "sim/image_renderer.h"
 #include "sim/random.h"
@@ -14,6 +15,11 @@ namespace {
 // Noise streams of the two kinds of camera, apart for every seed.
 constexpr std::uint64_t kViewportNoise = 0x71E3;
 constexpr std::uint64_t kFisheyeNoise = 0xF15E;
+// Calibration views' streams (gather, render, noise) start here, apart from the board's
+// (1) and the background's (0).
+constexpr std::uint64_t kCalibrationViewStreams = 0x1000;
+
+std::string view_key(int view) { return "viewport/view" + std::to_string(view); }
 
 std::uint64_t tag_key(const std::string& tag) {
   std::uint64_t h = 0;
@@ -64,20 +70,36 @@ const cv::Mat& SimRig::cached(const std::string& key, const std::function<cv::Ma
   return it->second;
 }
 
+cv::Mat SimRig::render_viewport(bool board, const HeldBoard* held, std::uint64_t seed) const {
+  const ViewportSimOptions& v = options().viewport;
+  RadianceRenderOptions r;
+  r.width = v.width;
+  r.height = v.height;
+  r.supersampling = board || held ? v.calibration_supersampling : v.supersampling;
+  r.edge_supersampling = v.edge_supersampling;
+  r.board = board;
+  r.held_board = held;
+  r.seed = seed;
+  const TsaiCamera& camera = viewport_;
+  return render_radiance(
+      scene_, [&camera](const Eigen::Vector2d& px) -> std::optional<Ray> { return camera.ray_through_pixel(px); }, r);
+}
+
 const cv::Mat& SimRig::viewport_radiance(bool board) const {
-  return cached(board ? "viewport/board" : "viewport", [&] {
-    const ViewportSimOptions& v = options().viewport;
-    RadianceRenderOptions r;
-    r.width = v.width;
-    r.height = v.height;
-    r.supersampling = board ? v.calibration_supersampling : v.supersampling;
-    r.edge_supersampling = v.edge_supersampling;
-    r.board = board;
-    r.seed = sim::hash(seed(), kViewportNoise, board ? 1 : 0);
-    const TsaiCamera& camera = viewport_;
-    return render_radiance(
-        scene_, [&camera](const Eigen::Vector2d& px) -> std::optional<Ray> { return camera.ray_through_pixel(px); },
-        r);
+  return cached(board ? "viewport/board" : "viewport",
+                [&] { return render_viewport(board, nullptr, sim::hash(seed(), kViewportNoise, board ? 1 : 0)); });
+}
+
+BoardPose SimRig::calibration_view_pose(int view) const {
+  return omnilux::calibration_view_pose(viewport_, scene_.board(), view);
+}
+
+const cv::Mat& SimRig::viewport_view_radiance(int view) const {
+  const BoardPose pose = calibration_view_pose(view);  // throws for a bad view before the cache is locked
+  return cached(view_key(view), [&] {
+    const std::uint64_t key = kCalibrationViewStreams + static_cast<std::uint64_t>(view);
+    const HeldBoard held = scene_.hold_board(pose, sim::hash(seed(), kViewportNoise, key));
+    return render_viewport(false, &held, sim::hash(seed(), kViewportNoise, key + 1));
   });
 }
 
@@ -148,6 +170,13 @@ cv::Mat SimRig::viewport_frame(std::uint64_t index, const ExposureSettings& sett
                                PixelFormat format) const {
   return record(board ? "viewport/board" : "viewport", viewport_radiance(board), cv::Mat(), options().viewport.sensor,
                 settings, sim::hash(seed(), kViewportNoise + (board ? 1 : 0), index), format);
+}
+
+cv::Mat SimRig::viewport_view_frame(int view, std::uint64_t index, const ExposureSettings& settings,
+                                    PixelFormat format) const {
+  const std::uint64_t key = kCalibrationViewStreams + static_cast<std::uint64_t>(view);
+  return record(view_key(view), viewport_view_radiance(view), cv::Mat(), options().viewport.sensor, settings,
+                sim::hash(seed(), kViewportNoise + key, index), format);
 }
 
 cv::Mat SimRig::fisheye_frame(const std::string& tag, std::uint64_t index, const ExposureSettings& settings,

@@ -42,6 +42,13 @@ class SimRig {
 
   // Mean radiance over each pixel (CV_32FC3, B, G, R), rendered on first use.
   const cv::Mat& viewport_radiance(bool board) const;
+  // The same with the board held in the air at calibration view `view` (≥ 0,
+  // sim/calibration_views.h) instead of on the table, rendered as the calibration frame
+  // is (calibration_supersampling), its light gathered on first use.
+  const cv::Mat& viewport_view_radiance(int view) const;
+  // Where the board is held for that view. Throws omnilux::Error (kInvalidArgument) for
+  // a negative view.
+  BoardPose calibration_view_pose(int view) const;
   const cv::Mat& fisheye_radiance(const std::string& tag) const;
   // The fisheye lens's relative response per pixel (CV_32FC1): falloff × vignetting.
   const cv::Mat& fisheye_factor(const std::string& tag) const;
@@ -52,6 +59,9 @@ class SimRig {
   // 8-bit sensor.
   cv::Mat viewport_frame(std::uint64_t index, const ExposureSettings& settings, bool board,
                          PixelFormat format = PixelFormat::kRgb8) const;
+  // The viewport with the board held at calibration view `view`.
+  cv::Mat viewport_view_frame(int view, std::uint64_t index, const ExposureSettings& settings,
+                              PixelFormat format = PixelFormat::kRgb8) const;
   cv::Mat fisheye_frame(const std::string& tag, std::uint64_t index, const ExposureSettings& settings,
                         PixelFormat format = PixelFormat::kRgb8) const;
   // The same from any pose: the scene's fisheye moved to `position` (a pose equal to the
@@ -61,6 +71,7 @@ class SimRig {
 
  private:
   const cv::Mat& cached(const std::string& key, const std::function<cv::Mat()>& render) const;
+  cv::Mat render_viewport(bool board, const HeldBoard* held, std::uint64_t seed) const;
   // The cache key and camera of a pose: the tag for the scene's own poses.
   std::pair<std::string, const FisheyeCamera*> posed_fisheye(const CapturePosition& position) const;
   const cv::Mat& radiance_of(const std::string& key, const FisheyeCamera& camera) const;

@@ -1,7 +1,9 @@
 #include "sim/sim_scene.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -293,18 +295,65 @@ Eigen::Vector3f SimScene::shade(const TraceRay& ray, const RayHit& hit, bool boa
   return panel.radiance(uv.x(), uv.y());
 }
 
+namespace {
+
+// The radiance of the held card where `ray` meets it before `t_hit` (the scene's first
+// hit), or nothing where the ray passes it. Its back (not printed, never turned to the
+// viewport) is black, as a panel's.
+std::optional<Eigen::Vector3f> held_board_radiance(const HeldBoard& held, const BoardPrint& print,
+                                                   const TraceRay& ray, float t_hit) {
+  const Eigen::Vector3d o = ray.origin.cast<double>(), d = ray.direction.cast<double>();
+  const Eigen::Vector3d n = held.pose.rotation.col(2);
+  const double facing = n.dot(d);
+  if (facing == 0) return std::nullopt;
+  const double t = n.dot(held.pose.translation - o) / facing;
+  if (!(t > ray.t_near) || !(t < std::min(ray.t_far, t_hit))) return std::nullopt;
+  const Eigen::Vector3d q = held.pose.to_board(o + t * d);
+  const Eigen::Vector2d half = print.half_size();
+  if (std::abs(q.x()) > half.x() || std::abs(q.y()) > half.y()) return std::nullopt;
+  if (facing > 0) return Eigen::Vector3f::Zero();
+  const std::optional<float> r = print.reflectance(q.x(), q.y());
+  if (!r) return std::nullopt;
+  const double u = (q.x() + half.x()) / (2 * half.x()), v = (q.y() + half.y()) / (2 * half.y());
+  return Eigen::Vector3f(held.card.irradiance_at(u, v) * (*r * static_cast<float>(std::numbers::inv_pi)));
+}
+
+}  // namespace
+
 void SimScene::trace(std::span<const TraceRay> rays, std::span<Eigen::Vector3f> radiance, bool board,
-                     bool coherent) const {
+                     bool coherent, const HeldBoard* held) const {
   if (radiance.size() != rays.size()) {
     throw Error(ErrorCode::kInvalidArgument, "SimScene::trace: as many radiance values as rays are needed");
   }
   std::vector<RayHit> hits(rays.size());
   geometry_.intersect(rays, hits, coherent);
-  for (std::size_t i = 0; i < rays.size(); ++i) radiance[i] = shade(rays[i], hits[i], board);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    const std::optional<Eigen::Vector3f> card = held ? held_board_radiance(*held, board_, rays[i], hits[i].t)
+                                                     : std::nullopt;
+    radiance[i] = card ? *card : shade(rays[i], hits[i], board);
+  }
 }
 
-Eigen::Vector3f SimScene::trace(const TraceRay& ray, bool board) const {
-  return shade(ray, geometry_.intersect(ray), board);
+Eigen::Vector3f SimScene::trace(const TraceRay& ray, bool board, const HeldBoard* held) const {
+  const RayHit hit = geometry_.intersect(ray);
+  if (held) {
+    if (const std::optional<Eigen::Vector3f> card = held_board_radiance(*held, board_, ray, hit.t)) return *card;
+  }
+  return shade(ray, hit, board);
+}
+
+HeldBoard SimScene::hold_board(const BoardPose& pose, std::uint64_t seed) const {
+  HeldBoard held;
+  held.pose = pose;
+  const Eigen::Vector2d half = board_.half_size();
+  Panel& card = held.card;
+  card.name = "held_board";
+  card.origin = pose.to_world(Eigen::Vector3d(-half.x(), -half.y(), 0));
+  card.edge_u = pose.rotation.col(0) * (2 * half.x());
+  card.edge_v = pose.rotation.col(1) * (2 * half.y());
+  card.albedo = Eigen::Vector3f::Ones();  // the print's reflectance is applied where the card is seen
+  card.irradiance = gather_lightmap(panels_, geometry_, card, options_.lighting, seed);
+  return held;
 }
 
 }  // namespace omnilux

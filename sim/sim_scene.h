@@ -28,6 +28,16 @@ struct EmitterTruth {
   Eigen::Vector3d radiance;                // of the emitting part (linear RGB)
 };
 
+// The calibration board held in the air (sim/calibration_views.h gives its poses): the
+// card as a panel facing where the print faces (U along the board's +x, V along its +y,
+// so its normal is the board's +z), the light it receives gathered as the table's is.
+// The viewport sees it in front of the room; it shadows nothing (it is not part of the
+// geometry the light and the other cameras see).
+struct HeldBoard {
+  BoardPose pose;
+  Panel card;
+};
+
 class SimScene {
  public:
   // Validates (omnilux::Error kInvalidInput listing every problem), paints, builds and
@@ -44,13 +54,18 @@ class SimScene {
 
   // Radiance arriving along each ray: that of the first surface it meets (front faces;
   // a back face or nothing gives zero). With `board`, the calibration board lies on the
-  // table. `coherent`: the rays are neighbours (a pixel row).
+  // table; with `held`, the board held in the air is met too, when it is nearer.
+  // `coherent`: the rays are neighbours (a pixel row).
   void trace(std::span<const TraceRay> rays, std::span<Eigen::Vector3f> radiance, bool board,
-             bool coherent = true) const;
-  Eigen::Vector3f trace(const TraceRay& ray, bool board) const;
+             bool coherent = true, const HeldBoard* held = nullptr) const;
+  Eigen::Vector3f trace(const TraceRay& ray, bool board, const HeldBoard* held = nullptr) const;
 
-  // The radiance a hit sees (as trace does).
+  // The radiance a hit sees (as trace does, without a held board).
   Eigen::Vector3f shade(const TraceRay& ray, const RayHit& hit, bool board) const;
+
+  // The board held at `pose`: the card with its light gathered (`seed`: the gather's
+  // samples). Takes a fraction of a second.
+  HeldBoard hold_board(const BoardPose& pose, std::uint64_t seed) const;
 
  private:
   SceneOptions options_;

@@ -1,5 +1,6 @@
 omnilux_test(omnilux_sim_tests
   SOURCES
+    calibration_views_test.cpp
     image_renderer_test.cpp
     map_hard_cases_test.cpp
     projection_test.cpp
