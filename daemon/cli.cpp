@@ -19,7 +19,9 @@ const std::vector<CommandInfo>& command_table() {
       {"run", "Run the daemon: live capture, background map rebuilds, live composite.", make_run_command},
       {"sim", "Render a recording of the simulated lab rig, with ground truth.", make_sim_command},
       {"cameras", "List the cameras each backend sees, with their exposure and gain ranges.", make_cameras_command},
-      {"record", "Record viewport frames, a calibration frame and fisheye brackets from the configured cameras.",
+      {"record",
+       "Record viewport frames, calibration views, a calibration frame and fisheye brackets from the configured "
+       "cameras.",
        make_record_command},
       {"calibrate", "Calibrate the viewport camera from a board image or from point correspondences (Tsai).",
        make_calibrate_command},

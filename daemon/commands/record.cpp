@@ -1,16 +1,21 @@
 // omnilux record: records a recording (drivers/recording.h) from the configured cameras:
-// viewport frames and a calibration frame from the viewport camera, one bracket per
-// capture position from each fisheye camera, all through the drivers' Camera interface
-// and RecordingWriter, so whatever any backend delivers reads back through replay.
+// viewport frames, optionally calibration views (the board held at different tilts) and
+// a calibration frame from the viewport camera, one bracket per capture position from
+// each fisheye camera, all through the drivers' Camera interface and RecordingWriter, so
+// whatever any backend delivers reads back through replay.
 #include <unistd.h>
 
+#include <charconv>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -42,12 +47,36 @@ constexpr std::size_t kPlannedBracketGuess = 5;
 // Invalid frames a viewport stream may deliver in a row before recording gives up: a
 // corrupt transfer now and then is skipped (and counted), a broken stream is not.
 constexpr int kMaxInvalidViewportFrames = 5;
+// Calibration views: enough for any multi-view calibration, few enough to hold the board for.
+constexpr int kMaxCalibrationViews = 50;
+// Without prompts, the operator has this long to move the board before each view.
+constexpr double kMaxViewIntervalS = 600;
 
 struct RecordSettings {
   int viewport_frames = 30;
+  int calibration_views = 0;  // the board held at new tilts, before the calibration frame
+  std::chrono::duration<double> view_interval{3.0};
   std::chrono::milliseconds frame_timeout{3000};
   bool prompt = false;  // wait for Enter where the operator has to act (board, moving the fisheye)
 };
+
+// A whole number from `lo` to `hi`, the whole text; nullopt otherwise.
+std::optional<int> parse_whole(const std::string& text, int lo, int hi) {
+  int value = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || end != text.data() + text.size() || value < lo || value > hi) return std::nullopt;
+  return value;
+}
+
+// A finite number from `lo` to `hi`, the whole text; nullopt otherwise.
+std::optional<double> parse_finite(const std::string& text, double lo, double hi) {
+  double value = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || end != text.data() + text.size() || !std::isfinite(value) || value < lo || value > hi) {
+    return std::nullopt;
+  }
+  return value;
+}
 
 struct OpenCamera {
   CameraOptions options;
@@ -74,7 +103,7 @@ class Recorder {
     int total = 0;
     for (const OpenCamera& c : cameras) {
       if (c.options.role == CameraRole::kViewport) {
-        total += settings_.viewport_frames + 1;
+        total += settings_.viewport_frames + settings_.calibration_views + 1;
       } else {
         // A planned bracket's length is known once it is planned: count the default's.
         const std::size_t frames = c.options.exposures_us.empty() ? kPlannedBracketGuess : c.options.exposures_us.size();
@@ -102,6 +131,16 @@ class Recorder {
     std::fflush(stdout);
     std::string line;
     return static_cast<bool>(std::getline(std::cin, line));
+  }
+
+  // Where the operator moves the board: waits for Enter when prompting, else the view
+  // interval; false when stdin ended.
+  bool wait_for_board(const Camera& camera, const std::string& what) {
+    if (settings_.prompt) return wait_for_operator(what);
+    module_logger("daemon")->info("camera '{}': {} (taken in {:g} s)", camera.name(), what,
+                                  settings_.view_interval.count());
+    std::this_thread::sleep_for(settings_.view_interval);
+    return true;
   }
 
   Status add(const Frame& frame, FrameRole role, const std::string& position, const std::string& label) {
@@ -135,19 +174,24 @@ class Recorder {
         return s;
       }
     }
-    if (!wait_for_operator(fmt::format("Lay the calibration board on the table in view of '{}'", camera.name()))) {
-      return fail(ErrorCode::kCancelled, "stopped at the prompt (end of input)");
-    }
-    // Frames queued before the board was laid down show the table without it.
-    if (settings_.prompt) {
-      camera.stop();
-      if (Status s = camera.start(); !s) return s;
+    if (Status s = record_calibration_views(camera); !s) return s;
+    // The board on the table for the calibration frame: a camera that poses the board
+    // lays it there itself; otherwise the operator does.
+    if (Status s = camera.select_calibration_view(Camera::kBoardOnTable); !s) return s;
+    if (!camera.capabilities().poses_board) {
+      const std::string what = fmt::format("Lay the calibration board on the table in view of '{}'", camera.name());
+      if (!(settings_.calibration_views > 0 ? wait_for_board(camera, what) : wait_for_operator(what))) {
+        return fail(ErrorCode::kCancelled, "stopped at the prompt (end of input)");
+      }
+      // Frames queued before the board was laid down show the table without it.
+      if (settings_.prompt) {
+        camera.stop();
+        if (Status s = camera.start(); !s) return s;
+      }
     }
     // Exposed for the board (its white must not clip for the photometric link); the
     // frame carries its exposure, which the link relates to the live frames'.
-    BracketOptions wait;
-    wait.frame_timeout = settings_.frame_timeout;
-    Result<AutoExposedFrame> calibration = take_auto_exposed_frame(camera, wait);
+    Result<AutoExposedFrame> calibration = take_auto_exposed_frame(camera, board_wait());
     if (!calibration.ok()) return calibration.error();
     module_logger("daemon")->info("camera '{}': calibration frame auto-exposed at {:g} us in {} frames{}",
                                   camera.name(), calibration->frame.exposure_us, calibration->tried_us.size(),
@@ -156,6 +200,39 @@ class Recorder {
       return s;
     }
     camera.stop();
+    return {};
+  }
+
+  BracketOptions board_wait() const {
+    BracketOptions wait;
+    wait.frame_timeout = settings_.frame_timeout;
+    return wait;
+  }
+
+  // The board held at a new tilt for each view, auto-exposed as the calibration frame is.
+  // The metering frames are taken after the board is in place (Camera::capture_bracket
+  // discards frames exposed before its exposure was set), so none shows the last pose.
+  Status record_calibration_views(Camera& camera) {
+    const int n = settings_.calibration_views;
+    for (int i = 0; i < n; ++i) {
+      if (Status s = camera.select_calibration_view(i); !s) return s;
+      if (!camera.capabilities().poses_board &&
+          !wait_for_board(camera, fmt::format("Hold the calibration board in view of '{}' at a new tilt (view {}/{}), "
+                                              "20-45 degrees from the image plane",
+                                              camera.name(), i + 1, n))) {
+        return fail(ErrorCode::kCancelled, "stopped at the prompt (end of input)");
+      }
+      Result<AutoExposedFrame> view = take_auto_exposed_frame(camera, board_wait());
+      if (!view.ok()) return view.error();
+      module_logger("daemon")->info("camera '{}': calibration view {}/{} auto-exposed at {:g} us in {} frames{}",
+                                    camera.name(), i + 1, n, view->frame.exposure_us, view->tried_us.size(),
+                                    view->converged ? "" : " (not converged)");
+      if (Status s = add(view->frame, FrameRole::kCalibrationView, "",
+                         fmt::format("{} calibration view {}/{}", camera.name(), i + 1, n));
+          !s) {
+        return s;
+      }
+    }
     return {};
   }
 
@@ -233,12 +310,26 @@ class RecordCommand : public Command {
     app.add_option("--viewport-frames", settings_.viewport_frames, "Viewport frames to record before the calibration frame")
         ->check(CLI::Range(0, 100000))
         ->capture_default_str();
+    app.add_option("--calibration-views", calibration_views_,
+                   fmt::format("Views of the board held at different tilts (20-45 degrees) to record before the "
+                               "calibration frame, for the viewport's intrinsics from several views (0 to {})",
+                               kMaxCalibrationViews))
+        ->type_name("N")
+        ->capture_default_str();
+    app.add_option("--view-interval-s", view_interval_s_,
+                   fmt::format("Without prompts, seconds the operator has to move the board before each view and "
+                               "before the calibration frame after views (0 to {:g}; a camera that poses the board "
+                               "itself, the sim, does not wait)",
+                               kMaxViewIntervalS))
+        ->type_name("S")
+        ->capture_default_str();
     app.add_option("--frame-timeout-ms", timeout_ms_, "Longest wait for any one frame")
         ->check(CLI::Range(1, 600000))
         ->capture_default_str();
     app.add_flag("--no-prompt", no_prompt_,
-                 "Never wait for Enter (by default, on a terminal, it waits before the calibration frame and "
-                 "before each position a fisheye camera cannot move to by itself)");
+                 "Never wait for Enter (by default, on a terminal, it waits before each calibration view and the "
+                 "calibration frame where the operator moves the board, and before each position a fisheye camera "
+                 "cannot move to by itself)");
     app.footer(
         "Writes DIR/manifest.json last: a folder without one is an unfinished recording. A progress bar is drawn "
         "when the output is a terminal.\nExit status: 0 recorded; 2 bad usage, a bad config or output folder, "
@@ -246,6 +337,18 @@ class RecordCommand : public Command {
   }
 
   int run() override {
+    const std::optional<int> views = parse_whole(calibration_views_, 0, kMaxCalibrationViews);
+    if (!views) {
+      return usage(fmt::format("--calibration-views must be a whole number from 0 to {}, not '{}'",
+                               kMaxCalibrationViews, calibration_views_));
+    }
+    const std::optional<double> interval = parse_finite(view_interval_s_, 0, kMaxViewIntervalS);
+    if (!interval) {
+      return usage(fmt::format("--view-interval-s must be a number of seconds from 0 to {:g}, not '{}'",
+                               kMaxViewIntervalS, view_interval_s_));
+    }
+    settings_.calibration_views = *views;
+    settings_.view_interval = std::chrono::duration<double>(*interval);
     const ConfigLoad load = load_config_file(config_file_);
     if (!load.ok()) {
       const std::string report = load.report();
@@ -292,11 +395,18 @@ class RecordCommand : public Command {
     std::fprintf(stderr, "omnilux record: %s\n", failure.message.c_str());
     return exit_status(failure.code);
   }
+  int usage(const std::string& message) {
+    std::fprintf(stderr, "omnilux record: %s\n", message.c_str());
+    return 2;
+  }
 
   std::string config_file_;
   std::string out_dir_;
   RecordSettings settings_;
   int timeout_ms_ = 3000;
+  // Parsed in run(), so that a bad value is one line like every other usage error.
+  std::string calibration_views_ = "0";
+  std::string view_interval_s_ = "3";
   bool no_prompt_ = false;
 };
 
