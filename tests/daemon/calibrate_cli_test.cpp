@@ -14,6 +14,7 @@
 
 #include "tests/daemon/cli_run.h"
 #include "pipeline/synthetic_board.h"
+#include "pipeline/tsai_camera.h"
 #include "tests/test_data.h"
 
 namespace omnilux {
@@ -122,6 +123,48 @@ TEST_F(CalibrateCli, BoardImageWithOverlay) {
   EXPECT_TRUE(j["centre_bias_px"]["corrected"].get<bool>());
   const cv::Mat drawn = cv::imread(overlay.string());
   EXPECT_EQ(drawn.size(), cv::Size(1280, 960));
+}
+
+TEST_F(CalibrateCli, SeveralViewsGiveTheIntrinsicsAndTheTableViewsPose) {
+  // Three tilted views and the board on the table, one 1280 × 960 camera.
+  const double tilts[] = {30, 40, 25, 15};
+  const double azimuths[] = {60, 170, 280, 12};
+  std::vector<std::string> args = {"calibrate", "--board", "9x9:0.025"};
+  TsaiCamera table;
+  for (int i = 0; i < 4; ++i) {
+    TsaiCamera truth = board_viewing_camera(tilts[i], 0.45, 1400.0, 1280, 960, -4e-8, azimuths[i]);
+    const fs::path image = dir_ / ("view" + std::to_string(i) + ".png");
+    ASSERT_TRUE(cv::imwrite(image.string(), render_board_image(truth, BoardOptions{})));
+    args.insert(args.end(), {"--image", image.string()});
+    table = truth;
+  }
+  const fs::path out = dir_ / "viewport.json";
+  args.insert(args.end(), {"--out", out.string()});
+  const CliRun r = run(args);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = read_json(out);
+  // Noise-free renderings: the views together pin f tighter than one view at 45°.
+  constexpr double kRenderedFRel = 0.003;
+  EXPECT_NEAR(j["f"].get<double>(), 1400.0, kRenderedFRel * 1400.0);
+  EXPECT_TRUE(j["report"]["multi_view"].get<bool>());
+  EXPECT_EQ(j["report"]["views"].size(), 4u);
+  EXPECT_EQ(j["pose_from"], (dir_ / "view3.png").string());
+  EXPECT_EQ(j["leave_one_out"]["f_px"].size(), 4u);
+  // The file is a camera the daemon loads through cameras[].intrinsics_file: the table view's pose.
+  const Result<TsaiCamera> camera = load_tsai_camera(out.string());
+  ASSERT_TRUE(camera.ok()) << camera.error().message;
+  constexpr double kPoseRel = 0.005;  // of the camera's distance, from rendered dots
+  EXPECT_LT((camera->centre() - table.centre()).norm(), kPoseRel * table.centre().norm());
+  // Two views, a --pose-from that is not a view, and a view given twice are refused.
+  EXPECT_EQ(run({"calibrate", "--image", args[4], "--image", args[6], "--out", out.string()}).status, 2);
+  EXPECT_EQ(run({"calibrate", "--image", args[4], "--image", args[6], "--image", args[8], "--pose-from", "x.png",
+                 "--out", out.string()})
+                .status,
+            2);
+  const CliRun twice =
+      run({"calibrate", "--image", args[4], "--image", args[4], "--image", args[8], "--out", out.string()});
+  EXPECT_EQ(twice.status, 2);
+  EXPECT_NE(twice.err.find("given twice"), std::string::npos) << twice.err;
 }
 
 TEST_F(CalibrateCli, BadInputExitsTwoWithOneLine) {
