@@ -14,9 +14,13 @@ BoardCalibration calibrate_board(BoardDetection detection, const BoardOptions& b
   out.points = out.detection.points();
   TsaiCalibrationOptions tsai = options.tsai;
   tsai.camera_side = PlaneSide::kAbove;
-  out.calibration = calibrate_tsai(out.points, initial, tsai);
   const bool circles = board.pattern != BoardPattern::kChessboard;
-  if (circles && options.correct_centre_bias && out.calibration.camera) {
+  const bool correct = circles && options.correct_centre_bias;
+  // The uncertainty of the first pass is not reported when the bias correction follows.
+  TsaiCalibrationOptions first = tsai;
+  if (correct) first.jackknife = false;
+  out.calibration = calibrate_tsai(out.points, initial, first);
+  if (correct && out.calibration.camera) {
     // One correction suffices: the bias changes by a small fraction of itself when the
     // camera moves by the amount the bias moved it.
     out.centre_bias_px.reserve(out.points.size());

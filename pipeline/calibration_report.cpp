@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <tuple>
 
 #include <Eigen/SVD>
 #include <fmt/format.h>
@@ -182,49 +183,62 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
   report.cy_sigma_px = sigma_of(tsai_detail::kCy);
   report.tz_rel_uncertainty = sigma_of(tsai_detail::kTz) / std::abs(camera.T.z());
 
-  // The verdict: the worst finding decides, every finding is named.
-  std::vector<std::string> ill, weak;
-  if (report.coplanar && report.tilt_deg < options.min_tilt_deg) {
-    ill.push_back(fmt::format("the board is {:.2f}° from parallel to the image plane: f and Tz are inseparable",
-                              report.tilt_deg));
-  } else if (report.coplanar && report.tilt_deg < options.weak_tilt_deg) {
-    weak.push_back(fmt::format("the board is only {:.1f}° from parallel to the image plane ({:.0f}° or more "
-                               "separates f from Tz well)",
-                               report.tilt_deg, options.weak_tilt_deg));
+  judge_calibration(report, options);
+  return report;
+}
+
+void VerdictFindings::add_f_uncertainty(double f_rel, const CalibrationQualityOptions& options,
+                                        std::string_view what) {
+  if (!(f_rel <= options.ill_f_rel_uncertainty)) {
+    ill.push_back(std::isfinite(f_rel) ? fmt::format("f is determined only to ±{:.1f}%", 100 * f_rel)
+                                       : fmt::format("f is not determined by {} (singular Jacobian)", what));
+  } else if (f_rel > options.weak_f_rel_uncertainty) {
+    weak.push_back(fmt::format("f is determined only to ±{:.2f}%", 100 * f_rel));
   }
-  if (!(report.f_rel_uncertainty <= options.ill_f_rel_uncertainty)) {
-    ill.push_back(std::isfinite(report.f_rel_uncertainty)
-                      ? fmt::format("f is determined only to ±{:.1f}%", 100 * report.f_rel_uncertainty)
-                      : std::string("f is not determined by these points (singular Jacobian)"));
-  } else if (report.f_rel_uncertainty > options.weak_f_rel_uncertainty) {
-    weak.push_back(fmt::format("f is determined only to ±{:.2f}%", 100 * report.f_rel_uncertainty));
-  }
-  if (report.rms_px > options.ill_rms_px) {
+}
+
+void VerdictFindings::add_rms(double rms_px, const CalibrationQualityOptions& options) {
+  if (rms_px > options.ill_rms_px) {
     ill.push_back(fmt::format("the model does not fit the points (RMS {:.2f} px): are the correspondences right "
                               "and in order?",
-                              report.rms_px));
-  } else if (report.rms_px > options.weak_rms_px) {
-    weak.push_back(fmt::format("reprojection RMS {:.2f} px", report.rms_px));
+                              rms_px));
+  } else if (rms_px > options.weak_rms_px) {
+    weak.push_back(fmt::format("reprojection RMS {:.2f} px", rms_px));
   }
-  if (n < options.weak_point_count) weak.push_back(fmt::format("only {} points", n));
+}
+
+std::pair<CalibrationVerdict, std::string> VerdictFindings::decide(std::string ok_reason) const {
   auto join = [](const std::vector<std::string>& parts) {
     std::string out;
     for (const std::string& part : parts) out += (out.empty() ? "" : "; ") + part;
     return out;
   };
   if (!ill.empty()) {
-    report.verdict = CalibrationVerdict::kIllConditioned;
-    report.reason = join(ill);
-    if (!weak.empty()) report.reason += "; also " + join(weak);
-  } else if (!weak.empty()) {
-    report.verdict = CalibrationVerdict::kWeak;
-    report.reason = join(weak);
-  } else {
-    report.verdict = CalibrationVerdict::kOk;
-    report.reason = fmt::format("RMS {:.3f} px, f to ±{:.3f}%, board tilted {:.1f}°", report.rms_px,
-                                100 * report.f_rel_uncertainty, report.tilt_deg);
+    return {CalibrationVerdict::kIllConditioned, join(ill) + (weak.empty() ? "" : "; also " + join(weak))};
   }
-  return report;
+  if (!weak.empty()) return {CalibrationVerdict::kWeak, join(weak)};
+  return {CalibrationVerdict::kOk, std::move(ok_reason)};
+}
+
+void judge_calibration(CalibrationReport& report, const CalibrationQualityOptions& options) {
+  VerdictFindings findings;
+  if (report.coplanar && report.tilt_deg < options.min_tilt_deg) {
+    findings.ill.push_back(fmt::format(
+        "the board is {:.2f}° from parallel to the image plane: f and Tz are inseparable", report.tilt_deg));
+  } else if (report.coplanar && report.tilt_deg < options.weak_tilt_deg) {
+    findings.weak.push_back(fmt::format("the board is only {:.1f}° from parallel to the image plane ({:.0f}° or more "
+                                        "separates f from Tz well)",
+                                        report.tilt_deg, options.weak_tilt_deg));
+  }
+  findings.add_f_uncertainty(report.f_rel_uncertainty, options, "these points");
+  findings.add_rms(report.rms_px, options);
+  if (report.point_count < options.weak_point_count) {
+    findings.weak.push_back(fmt::format("only {} points", report.point_count));
+  }
+  std::tie(report.verdict, report.reason) =
+      findings.decide(fmt::format("RMS {:.3f} px, f to ±{:.3f}%, board tilted {:.1f}°", report.rms_px,
+                                  100 * report.f_rel_uncertainty, report.tilt_deg));
+  if (!report.fallback.empty()) report.reason += "; " + report.fallback;
 }
 
 nlohmann::json calibration_report_to_json(const CalibrationReport& report) {

@@ -4,6 +4,7 @@
 
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -101,6 +102,21 @@ double residual_correlation(const CalibrationPoints& points, const std::vector<E
 CalibrationReport evaluate_calibration(const TsaiCamera& camera, const CalibrationPoints& points,
                                        const EstimatedParameters& estimated,
                                        const CalibrationQualityOptions& options = {});
+
+// The verdict and its reason from the report's tilt, f uncertainty, RMS and point count
+// (the worst finding decides, every finding is named; a fallback is appended). Again
+// after anything changes them.
+void judge_calibration(CalibrationReport& report, const CalibrationQualityOptions& options);
+
+// The findings a verdict is made of, shared by the single- and multi-view calibrations.
+struct VerdictFindings {
+  std::vector<std::string> ill, weak;
+  // `what` the Jacobian is of, for an undetermined f: "these points", "these views".
+  void add_f_uncertainty(double f_rel, const CalibrationQualityOptions& options, std::string_view what);
+  void add_rms(double rms_px, const CalibrationQualityOptions& options);
+  // The worst finding's verdict, and the reason naming every one; `ok_reason` without any.
+  std::pair<CalibrationVerdict, std::string> decide(std::string ok_reason) const;
+};
 
 // The report's keys: rms_px and verdict at the top, the rest beside them.
 nlohmann::json calibration_report_to_json(const CalibrationReport& report);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <tuple>
 
 #include <Eigen/SVD>
 #include <ceres/jet.h>
@@ -294,6 +295,7 @@ void single_view_fits(const std::vector<const CalibrationView*>& views, const Ts
     try {
       TsaiCalibrationOptions single;
       single.camera_side = PlaneSide::kAbove;
+      single.jackknife = false;  // its RMS and f only
       const TsaiCalibration c = calibrate_tsai(views[v]->points, initial, single);
       if (c.camera) {
         out.views[v].single_view_rms_px = c.report.rms_px;
@@ -323,8 +325,7 @@ int worst_inconsistent(MultiViewCalibration& out, const MultiViewOptions& option
 }
 
 void judge(MultiViewCalibration& out, const MultiViewOptions& options) {
-  const CalibrationQualityOptions& q = options.quality;
-  std::vector<std::string> ill, weak;
+  VerdictFindings findings;
   std::string inconsistent;
   for (const ViewFit& view : out.views) {
     if (view.consistent) continue;
@@ -332,45 +333,22 @@ void judge(MultiViewCalibration& out, const MultiViewOptions& options) {
                                 view.name, view.rms_px, view.single_view_rms_px);
   }
   if (!inconsistent.empty()) {
-    ill.push_back("views that do not share the others' intrinsics (another camera, or the zoom or focus changed): " +
-                  inconsistent);
+    findings.ill.push_back(
+        "views that do not share the others' intrinsics (another camera, or the zoom or focus changed): " +
+        inconsistent);
   }
-  if (!(out.f_rel_uncertainty <= q.ill_f_rel_uncertainty)) {
-    ill.push_back(std::isfinite(out.f_rel_uncertainty)
-                      ? fmt::format("f is determined only to ±{:.1f}%", 100 * out.f_rel_uncertainty)
-                      : std::string("f is not determined by these views (singular Jacobian)"));
-  } else if (out.f_rel_uncertainty > q.weak_f_rel_uncertainty) {
-    weak.push_back(fmt::format("f is determined only to ±{:.2f}%", 100 * out.f_rel_uncertainty));
-  }
-  if (out.rms_px > q.ill_rms_px) {
-    ill.push_back(fmt::format("the model does not fit the views (RMS {:.2f} px)", out.rms_px));
-  } else if (out.rms_px > q.weak_rms_px) {
-    weak.push_back(fmt::format("reprojection RMS {:.2f} px", out.rms_px));
-  }
+  findings.add_f_uncertainty(out.f_rel_uncertainty, options.quality, "these views");
+  findings.add_rms(out.rms_px, options.quality);
   if (static_cast<int>(out.views.size()) < kMinViews) {
-    ill.push_back(fmt::format("only {} consistent views", out.views.size()));
+    findings.ill.push_back(fmt::format("only {} consistent views", out.views.size()));
   }
   if (!out.dropped.empty()) {
     std::string names;
     for (const ViewFit& d : out.dropped) names += (names.empty() ? "" : ", ") + d.name;
-    weak.push_back("left out as inconsistent: " + names);
+    findings.weak.push_back("left out as inconsistent: " + names);
   }
-  auto join = [](const std::vector<std::string>& parts) {
-    std::string s;
-    for (const std::string& p : parts) s += (s.empty() ? "" : "; ") + p;
-    return s;
-  };
-  if (!ill.empty()) {
-    out.verdict = CalibrationVerdict::kIllConditioned;
-    out.reason = join(ill) + (weak.empty() ? "" : "; also " + join(weak));
-  } else if (!weak.empty()) {
-    out.verdict = CalibrationVerdict::kWeak;
-    out.reason = join(weak);
-  } else {
-    out.verdict = CalibrationVerdict::kOk;
-    out.reason = fmt::format("{} views, RMS {:.3f} px, f to ±{:.3f}%", out.views.size(), out.rms_px,
-                             100 * out.f_rel_uncertainty);
-  }
+  std::tie(out.verdict, out.reason) = findings.decide(fmt::format(
+      "{} views, RMS {:.3f} px, f to ±{:.3f}%", out.views.size(), out.rms_px, 100 * out.f_rel_uncertainty));
 }
 
 }  // namespace

@@ -422,10 +422,8 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   // The fixed-centre fit, which the full stage is compared with.
   std::optional<Params> fixed_centre;
   if (last == TsaiStages::kFull) {
-    if (every_stage) {
-      fixed_centre = p;
-    } else {
-      fixed_centre = p;
+    fixed_centre = p;
+    if (!every_stage) {  // a refinement: the fixed-centre fit from the start
       (*fixed_centre)[kCx] = constants.cx;
       (*fixed_centre)[kCy] = constants.cy;
       no_centre_stage(*fixed_centre);
@@ -539,9 +537,7 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
   if (!std::isnan(centre_prior_px)) result.report.centre_prior = centre_prior_name(options.centre_prior);
   result.report.stage = estimated.centre ? "full" : last == TsaiStages::kBasic ? "basic" : "no-centre";
   result.report.fallback = fallback;
-  if (!fallback.empty()) {
-    result.report.reason += "; " + fallback;
-  }
+  judge_calibration(result.report, options.quality);
   result.camera = result_camera;
   module_logger("pipeline")->debug("Tsai calibration: {} points, f {:.6g}, kappa1 {:.6g}, RMS {:.4f} px, {} ({})",
                                    points.size(), result_camera.intrinsics.f, result_camera.intrinsics.kappa1,
@@ -575,12 +571,18 @@ void jackknife_f(const CalibrationPoints& points, const TsaiIntrinsics& initial,
       for (const CalibrationPoint& p : points) {
         if (std::abs(p.world[axis] - key) > tolerance) rest.push_back(p);
       }
+      // A part of the board without which f is undetermined leaves f undetermined.
+      double f_without = std::numeric_limits<double>::infinity();
       try {
         const TsaiCalibration c = calibrate_tsai(rest, initial, inner);
-        fs.push_back(c.camera ? c.camera->intrinsics.f : std::numeric_limits<double>::infinity());
+        if (c.camera) f_without = c.camera->intrinsics.f;
       } catch (const Error&) {
-        fs.push_back(std::numeric_limits<double>::infinity());
       }
+      fs.push_back(f_without);
+    }
+    if (!std::all_of(fs.begin(), fs.end(), [](double v) { return std::isfinite(v); })) {
+      worst = std::numeric_limits<double>::infinity();
+      break;
     }
     const double g = static_cast<double>(fs.size());
     double mean = 0;
@@ -592,6 +594,7 @@ void jackknife_f(const CalibrationPoints& points, const TsaiIntrinsics& initial,
   result.report.f_jackknife_rel = worst;
   if (!(worst <= result.report.f_rel_uncertainty)) {
     result.report.f_rel_uncertainty = worst;
+    judge_calibration(result.report, options.quality);
   }
 }
 

@@ -1,6 +1,7 @@
 // omnilux calibrate: Tsai calibration of the viewport camera from one image of the
 // board, or from world ↔ pixel correspondences in Willson's format.
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <optional>
 
@@ -112,7 +113,7 @@ class CalibrateCommand : public Command {
     app.add_option("--overlay", overlay_, "--image: PNG with detected dots, reprojected dots and the world axes");
     app.add_option("--stages", stages_, "basic (f, Tz, kappa1), no-centre, or full (the image centre too)")
         ->check(CLI::IsMember({"basic", "no-centre", "full"}));
-    app.add_option("--centre-prior", centre_prior_,
+    centre_prior_option_ = app.add_option("--centre-prior", centre_prior_,
                    "How the full stage holds the image centre near its start: estimated (a Gaussian prior whose "
                    "sigma the points estimate), none (free: Willson's full optimisation), or sigma "
                    "(--centre-prior-px)")
@@ -121,7 +122,7 @@ class CalibrateCommand : public Command {
                    "The sigma (px) of --centre-prior sigma, which it implies: for a lens whose centre is known "
                    "that well")
         ->check(CLI::PositiveNumber);
-    app.add_option("--cost", cost_, "pixels (image plane) or sensor (Willson's undistorted sensor plane)")
+    cost_option_ = app.add_option("--cost", cost_, "pixels (image plane) or sensor (Willson's undistorted sensor plane)")
         ->check(CLI::IsMember({"pixels", "sensor"}));
     app.add_flag("--no-bias-correction", no_bias_correction_,
                  "--image: keep the centroids of the imaged dots (no perspective-bias correction)");
@@ -167,6 +168,13 @@ class CalibrateCommand : public Command {
     }
     if (!pose_from_.empty() && std::find(images_.begin(), images_.end(), pose_from_) == images_.end()) {
       std::fprintf(stderr, "omnilux calibrate: --pose-from: '%s' is not one of the --image files\n", pose_from_.c_str());
+      return 2;
+    }
+    if (images_.size() >= 3 &&
+        (stages_ == "basic" || centre_prior_option_->count() > 0 || centre_prior_px_ > 0 || cost_option_->count() > 0)) {
+      std::fprintf(stderr,
+                   "omnilux calibrate: several --image views fit every parameter in image pixels; --stages basic, "
+                   "--centre-prior and --cost apply to one view\n");
       return 2;
     }
     if (images_.size() < 3 && (!pose_from_.empty() || drop_inconsistent_)) {
@@ -283,6 +291,8 @@ class CalibrateCommand : public Command {
   }
 
   static Result<cv::Mat> read_image(const std::string& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return fail(ErrorCode::kInvalidInput, path + ": no such file");
     const cv::Mat image = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
     if (image.empty()) return fail(ErrorCode::kInvalidInput, path + ": not a readable image");
     return image;
@@ -343,6 +353,7 @@ class CalibrateCommand : public Command {
     if (!k.ok()) return report(k.error());
     MultiViewOptions options;
     options.drop_inconsistent = drop_inconsistent_;
+    options.estimate_centre = stages_ != "no-centre";  // --stages no-centre holds it at the middle (or --sensor's)
     const BoardViewsCalibration result =
         calibrate_board_views(views, *board, *k, options, !no_bias_correction_, /*with_leave_one_out=*/true);
     const MultiViewCalibration& c = result.calibration;
@@ -388,6 +399,8 @@ class CalibrateCommand : public Command {
     return 0;
   }
 
+  CLI::Option* centre_prior_option_ = nullptr;
+  CLI::Option* cost_option_ = nullptr;
   std::vector<std::string> images_;
   std::string pose_from_;
   bool drop_inconsistent_ = false;

@@ -67,6 +67,16 @@ CalibrationPoints hard_points(const TsaiCamera& camera, const HardCase& c, uint6
   return points;
 }
 
+// The calibration as `omnilux calibrate --image` runs it: the centre starts in the middle.
+TsaiCalibration calibrate_default(const CalibrationPoints& points) {
+  TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(kWidth, kWidth, 1.0, 1.0, kWidth, kHeight);
+  initial.cx = 0.5 * (kWidth - 1);
+  initial.cy = 0.5 * (kHeight - 1);
+  TsaiCalibrationOptions options;
+  options.camera_side = PlaneSide::kAbove;
+  return calibrate_tsai(points, initial, options);
+}
+
 std::vector<HardCase> hard_cases() {
   return {
       {"barrel beyond kappa1", -0.12, 0.05, 0, 0.2, {}},
@@ -90,15 +100,10 @@ TEST(TsaiHardBoards, ConvergeWithinTheStatedUncertaintyOrSayIllConditionedNeverC
         truth.intrinsics.cx += c.centre_offset_px.x();
         truth.intrinsics.cy += c.centre_offset_px.y();
         const CalibrationPoints points = hard_points(truth, c, static_cast<uint64_t>(seed));
-        TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(kWidth, kWidth, 1.0, 1.0, kWidth, kHeight);
-        initial.cx = 0.5 * (kWidth - 1);
-        initial.cy = 0.5 * (kHeight - 1);
-        TsaiCalibrationOptions options;
-        options.camera_side = PlaneSide::kAbove;
         const std::string what = fmt::format("{}, tilt {}°, seed {}", c.name, tilt, seed);
         TsaiCalibration result;
         try {
-          result = calibrate_tsai(points, initial, options);
+          result = calibrate_default(points);
         } catch (const Error& e) {
           ADD_FAILURE() << what << ": " << e.what();
           continue;
@@ -154,13 +159,7 @@ TEST(TsaiHardBoards, AFlatValleyNeverEndsAtAnOrthographicCamera) {
   for (double tilt : {3.0, 5.0, 8.0}) {
     for (int seed = 1; seed <= 5; ++seed) {
       TsaiCamera truth = board_viewing_camera(tilt, 1.5, 3.0 * kFocalPx, kWidth, kHeight, 0.0, 30.0);
-      const CalibrationPoints points = hard_points(truth, c, static_cast<uint64_t>(seed));
-      TsaiIntrinsics initial = TsaiIntrinsics::from_sensor(kWidth, kWidth, 1.0, 1.0, kWidth, kHeight);
-      initial.cx = 0.5 * (kWidth - 1);
-      initial.cy = 0.5 * (kHeight - 1);
-      TsaiCalibrationOptions options;
-      options.camera_side = PlaneSide::kAbove;
-      const TsaiCalibration result = calibrate_tsai(points, initial, options);
+      const TsaiCalibration result = calibrate_default(hard_points(truth, c, static_cast<uint64_t>(seed)));
       const std::string what = fmt::format("tilt {}°, seed {}", tilt, seed);
       if (!result.camera) {
         EXPECT_EQ(result.report.verdict, CalibrationVerdict::kIllConditioned) << what;
