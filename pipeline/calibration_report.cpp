@@ -151,7 +151,19 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
   report.residual_correlation = std::clamp(residual_correlation(points, report.residuals_px), 0.0,
                                            options.max_residual_correlation);
   const double rho = report.residual_correlation;
-  const double sigma = std::max(report.noise_px, options.noise_floor_px) * (1 + rho) / (1 - rho);
+  // The correlation is the residuals' own: residuals under the noise floor (rounding)
+  // carry none worth inflating.
+  const double sigma = std::max(report.noise_px * (1 + rho) / (1 - rho), options.noise_floor_px);
+  if (estimated.centre && estimated.centre_prior_px > 0) {
+    // Prior rows: JᵀJ / sigma² gains 1 / sigma_c² on the centre's diagonal.
+    const Eigen::Index rows = J.rows();
+    J.conservativeResize(rows + 2, Eigen::NoChange);
+    J.bottomRows(2).setZero();
+    for (int j = 0; j < m; ++j) {
+      if (free[j] == tsai_detail::kCx) J(rows, j) = sigma / estimated.centre_prior_px;
+      if (free[j] == tsai_detail::kCy) J(rows + 1, j) = sigma / estimated.centre_prior_px;
+    }
+  }
   Eigen::VectorXd sigmas = Eigen::VectorXd::Constant(m, kInfinity);
   if (dof > 0) {
     Eigen::VectorXd scale = J.colwise().norm().transpose();

@@ -57,6 +57,9 @@ struct CalibrationQualityOptions {
 struct EstimatedParameters {
   bool centre = true;
   bool sx = false;
+  // The centre (when estimated) known to this sigma (px) beforehand: its uncertainty
+  // then enters f's as a prior's would; 0: from the points alone.
+  double centre_prior_px = 0;
 };
 
 struct CalibrationReport {

@@ -467,6 +467,9 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
     return *fixed_report;
   };
   std::optional<CalibrationReport> report;
+  bool centre_rejected = false;  // the fixed centre is kept although the points reject it
+  // A lens's centre lies within a few per cent of the image's size from its middle.
+  constexpr double kLensCentreSpread = 0.03;
   // A centre within this of the image's border ran to the region's edge.
   constexpr double kCentreEdgePx = 0.5;
   auto centre_at_edge = [&](const Params& q) {
@@ -491,21 +494,36 @@ TsaiCalibration optimise_stages(const CalibrationPoints& points, const Calibrati
       const double noise2 = std::max(report->noise_px * report->noise_px, std::numeric_limits<double>::min());
       const bool centre_compatible =
           (fixed_centre_report().cost_image_px2 - report->cost_image_px2) / noise2 <= kCentreChiSquare;
-      // Willson's free centre (no prior) is kept unless it ran away.
+      // Willson's free centre (no prior) is kept unless it ran away. Otherwise an
+      // ill-conditioned full stage gives way to a better-conditioned fixed centre that the
+      // points do not reject, or that is itself to be trusted (then the reason says that
+      // the points put the centre elsewhere).
+      const CalibrationReport& fixed = fixed_centre_report();
       if (options.centre_prior != CentrePrior::kNone && report->verdict == CalibrationVerdict::kIllConditioned &&
-          centre_compatible &&
-          fixed_centre_report().f_rel_uncertainty < report->f_rel_uncertainty) {
+          fixed.f_rel_uncertainty < report->f_rel_uncertainty &&
+          (centre_compatible || fixed.verdict != CalibrationVerdict::kIllConditioned)) {
         fallback = fmt::format("the full stage's f is determined only to {}: kept the fit with the centre fixed at "
-                               "its start, better conditioned",
+                               "its start, better conditioned{}",
                                std::isfinite(report->f_rel_uncertainty)
                                    ? fmt::format("±{:.1f}%", 100 * report->f_rel_uncertainty)
-                                   : std::string("nothing (singular Jacobian)"));
+                                   : std::string("nothing (singular Jacobian)"),
+                               centre_compatible ? "" : " (the points put the centre elsewhere: f may be biased)");
+        centre_rejected = !centre_compatible;
       }
     }
     if (!fallback.empty()) {
       p = *fixed_centre;
       estimated.centre = false;
       report = fixed_centre_report();
+      if (centre_rejected) {
+        // The centre held where the points do not put it: f is as uncertain as a lens's
+        // centre is, which a prior of that spread says.
+        EstimatedParameters marginal = estimated;
+        marginal.centre = true;
+        marginal.centre_prior_px = kLensCentreSpread * std::max(constants.width, constants.height);
+        report->f_rel_uncertainty =
+            evaluate_calibration(camera_of(p), points, marginal, options.quality).f_rel_uncertainty;
+      }
     }
   }
 
