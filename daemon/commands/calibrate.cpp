@@ -14,6 +14,8 @@
 #include "core/error.h"
 #include "core/strings.h"
 #include "daemon/command.h"
+#include "daemon/runtime/rig_inputs.h"
+#include "drivers/recording.h"
 #include "pipeline/board_calibration.h"
 #include "pipeline/multiview_calibration.h"
 #include "pipeline/willson_files.h"
@@ -94,6 +96,10 @@ class CalibrateCommand : public Command {
     app.add_option("--image", images_,
                    "Image of the board on the table; given three or more times, views of the board at different "
                    "tilts, from which the intrinsics are calibrated together (the pose from --pose-from)");
+    app.add_option("--recording", recording_,
+                   "Recording (omnilux record --calibration-views N): its calibration views and its calibration "
+                   "frame, the pose view, calibrated together as several --image");
+    app.add_option("--camera", camera_, "--recording: the viewport camera (default: the recording's only one)");
     app.add_option("--pose-from", pose_from_,
                    "Several --image: the image of the board lying on the table, whose pose is the world's (default: "
                    "the last --image)");
@@ -135,9 +141,22 @@ class CalibrateCommand : public Command {
   }
 
   int run() override {
-    if (images_.empty() == points_.empty() || out_.empty()) {
-      std::fprintf(stderr, "omnilux calibrate: give --out and one of --image and --points (see --help)\n");
+    if (int(!images_.empty()) + int(!points_.empty()) + int(!recording_.empty()) != 1 || out_.empty()) {
+      std::fprintf(stderr,
+                   "omnilux calibrate: give --out and one of --image, --points and --recording (see --help)\n");
       return 2;
+    }
+    if (!camera_.empty() && recording_.empty()) {
+      std::fprintf(stderr, "omnilux calibrate: --camera applies to --recording\n");
+      return 2;
+    }
+    if (!recording_.empty()) {
+      if (!pose_from_.empty()) {
+        std::fprintf(stderr, "omnilux calibrate: --recording: the pose is its calibration frame's (no --pose-from)\n");
+        return 2;
+      }
+      const Status loaded = load_recording_views();
+      if (!loaded.ok()) return report(loaded.error());
     }
     TsaiCalibrationOptions tsai;
     if (stages_ == "basic") tsai.stages = TsaiStages::kBasic;
@@ -341,11 +360,13 @@ class CalibrateCommand : public Command {
   int run_views() const {
     Result<BoardOptions> board = board_options();
     if (!board.ok()) return report(board.error());
-    std::vector<BoardImageView> views;
-    for (const std::string& path : images_) {
-      Result<cv::Mat> image = read_image(path);
-      if (!image.ok()) return report(image.error());
-      views.push_back({path, *image});
+    std::vector<BoardImageView> views = recorded_views_;
+    if (views.empty()) {
+      for (const std::string& path : images_) {
+        Result<cv::Mat> image = read_image(path);
+        if (!image.ok()) return report(image.error());
+        views.push_back({path, *image});
+      }
     }
     const cv::Mat& first = views.front().image;
     Result<TsaiIntrinsics> k =
@@ -401,6 +422,44 @@ class CalibrateCommand : public Command {
 
   CLI::Option* centre_prior_option_ = nullptr;
   CLI::Option* cost_option_ = nullptr;
+  // --recording: the viewport's calibration views, then its calibration frame (the pose
+  // view, last), as if each were an --image.
+  Status load_recording_views() {
+    Result<Recording> recording = Recording::open(recording_);
+    if (!recording.ok()) return recording.error();
+    std::string camera = camera_;
+    if (camera.empty()) {
+      for (const RecordedCamera& c : recording->manifest().cameras) {
+        if (c.role != CameraRole::kViewport) continue;
+        if (!camera.empty()) {
+          return fail(ErrorCode::kInvalidArgument,
+                      recording_ + ": several viewport cameras ('" + camera + "', '" + c.name + "'): give --camera");
+        }
+        camera = c.name;
+      }
+    }
+    Result<std::vector<BoardImage>> views = recorded_calibration_views(*recording, camera);
+    if (!views.ok()) return views.error();
+    Result<BoardImage> table = recorded_calibration_frame(*recording, camera);
+    if (!table.ok()) return table.error();
+    if (views->size() < 2) {
+      return fail(ErrorCode::kInvalidInput,
+                  fmt::format("{}: camera '{}' has {} calibration view(s); the intrinsics need at least 2 besides the "
+                              "calibration frame (omnilux record --calibration-views N)",
+                              recording_, camera, views->size()));
+    }
+    views->push_back(std::move(*table));
+    images_.clear();
+    recorded_views_.clear();
+    for (BoardImage& v : *views) {
+      images_.push_back(v.source);
+      recorded_views_.push_back({v.source, std::move(v.bgr)});
+    }
+    return {};
+  }
+
+  std::vector<BoardImageView> recorded_views_;
+  std::string recording_, camera_;
   std::vector<std::string> images_;
   std::string pose_from_;
   bool drop_inconsistent_ = false;

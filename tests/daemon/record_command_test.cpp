@@ -246,6 +246,21 @@ TEST(RecordCommand, SimRecordsCalibrationViewsThatDetectAtDistinctTilts) {
   const BoardDetection on_table = detect_board(table->bgr, board);
   ASSERT_EQ(on_table.features.size(), static_cast<std::size_t>(board.rows * board.cols));
   EXPECT_LT(angle_deg(board_normal(on_table, camera), camera.R * Eigen::Vector3d::UnitZ()), kNormalTolDeg);
+
+  // calibrate --recording: the views and the calibration frame together give the sim's
+  // lens, and the pose of the board on the table, as a file the daemon loads.
+  const auto viewport_json = tmp.path() / "viewport.json";
+  const CliRun calibrated = run({"calibrate", "--recording", out_dir.string(), "--out", viewport_json.string()});
+  ASSERT_EQ(calibrated.status, 0) << calibrated.err << calibrated.out;
+  const Result<TsaiCamera> fitted = load_tsai_camera(viewport_json.string());
+  ASSERT_TRUE(fitted.ok()) << fitted.error().message;
+  // Rendered, noisy 640 × 480 views: f to half a per cent, the camera's place to 1 %.
+  constexpr double kFocalRel = 0.005, kPlaceRel = 0.01;
+  EXPECT_NEAR(fitted->focal_px_y(), camera.focal_px_y(), kFocalRel * camera.focal_px_y());
+  EXPECT_LT((fitted->centre() - camera.centre()).norm(), kPlaceRel * camera.centre().norm());
+  // A recording without enough views is refused with the reason.
+  EXPECT_EQ(run({"calibrate", "--recording", (tmp.path() / "nope").string(), "--out", viewport_json.string()}).status,
+            2);
 }
 
 // A camera that cannot pose the board (a replay here, as a physical camera): with
