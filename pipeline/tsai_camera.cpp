@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include <Eigen/Geometry>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
@@ -49,6 +50,21 @@ Problems TsaiIntrinsics::validate() const {
   if (!positive_finite(nfx)) problems.push_back({"nfx", "must be a positive number"});
   if (width < 0) problems.push_back({"width", "must not be negative"});
   if (height < 0) problems.push_back({"height", "must not be negative"});
+  if (width > 0 && height > 0 && problems.empty()) {
+    // With an image size, a camera that images it: f no longer than the longest lens,
+    // and a distortion that keeps the image's corner on its own side of the centre
+    // (|κ1| rd² < 1 there; strong barrel lenses reach about 0.5).
+    const double size = std::max(width, height);
+    if (f / dpy > kMaxFocalImageRatio * size) {
+      problems.push_back({"f", fmt::format("{:g} px is more than {:g} times the {} x {} image (a field of view under "
+                                           "0.3°)",
+                                           f / dpy, kMaxFocalImageRatio, width, height)});
+    }
+    const double corner2 = std::pow(0.5 * width * dpx / sx, 2) + std::pow(0.5 * height * dpy, 2);
+    if (!(std::abs(kappa1) * corner2 < 1)) {
+      problems.push_back({"kappa1", fmt::format("{:g} distorts the image's corner by more than its radius", kappa1)});
+    }
+  }
   return problems;
 }
 

@@ -25,6 +25,12 @@
 
 namespace omnilux {
 
+// The physically possible focal lengths, in pixels, as multiples of the image's larger
+// side: a pinhole's field of view of 170° across the image, and of 0.3° (Willson's long
+// lens is 19 times its image width).
+inline constexpr double kMinFocalImageRatio = 0.05;
+inline constexpr double kMaxFocalImageRatio = 200;
+
 struct TsaiIntrinsics {
   double f = 1.0;       // effective focal length (sensor units)
   double kappa1 = 0.0;  // first-order radial distortion (sensor units⁻²)

@@ -65,11 +65,9 @@ struct Region {
 };
 
 // The physically possible cameras for these points (Region): f in pixels between
-// kMinFocalRatio and kMaxFocalRatio times the image's larger side, the image centre in
+// kMinFocalImageRatio and kMaxFocalImageRatio times the image's larger side, the image centre in
 // the image. Without an image size, the points' extent stands for the image, and the
 // centre may lie within that extent again on each side.
-inline constexpr double kMinFocalRatio = 0.05;  // a pinhole's field of view of 170° across the image
-inline constexpr double kMaxFocalRatio = 200;   // 0.3°: Willson's long lens is 19 times its image width
 // A result within this factor of an f bound ran to the region's edge: the optimum lies
 // outside, at f -> 0 or f -> infinity.
 inline constexpr double kEdgeFactor = 2;
@@ -101,8 +99,8 @@ inline Region physical_region(const CalibrationPoints& points, const TsaiIntrins
   region.cx_max = std::max(region.cx_max, k.cx);
   region.cy_min = std::min(region.cy_min, k.cy);
   region.cy_max = std::max(region.cy_max, k.cy);
-  region.f_min = kMinFocalRatio * size * k.dpy;
-  region.f_max = kMaxFocalRatio * size * k.dpy;
+  region.f_min = kMinFocalImageRatio * size * k.dpy;
+  region.f_max = kMaxFocalImageRatio * size * k.dpy;
   return region;
 }
 

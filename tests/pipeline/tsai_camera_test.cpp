@@ -291,6 +291,11 @@ TEST_F(TsaiCameraFile, RejectsMalformedFilesNamingFileAndField) {
   with("sensor dpx", [](nlohmann::json& j) { j["sensor"]["dpx"] = 0.0; }, "sensor.dpx: must be a positive number");
   with("sx zero", [](nlohmann::json& j) { j["sx"] = 0.0; }, "sx: must be a positive number");
   with("image size", [](nlohmann::json& j) { j["image_size"] = {640.5, 480}; }, "image_size: must be two");
+  // With an image size, a camera must be one that images it.
+  with("f beyond any lens", [](nlohmann::json& j) { j["image_size"] = {640, 480}, j["f"] = 1e300; },
+       "f: 1e+302 px is more than 200 times");  // f / dpy, dpy = 0.01
+  with("kappa1 folds the image", [](nlohmann::json& j) { j["image_size"] = {640, 480}, j["kappa1"] = 1e30; },
+       "kappa1: 1e+30 distorts the image's corner");
   for (const Case& c : cases) {
     const std::string path = write("bad.json", c.json);
     const Result<TsaiCamera> loaded = load_tsai_camera(path);
