@@ -38,6 +38,10 @@ struct CapturePosition {
 struct ReplayOptions {
   bool loop = false;   // start the viewport frames over at the end of the recording
   bool paced = true;   // at the recorded rate; false: as fast as they are asked for
+  // Where on the timeline of a recording whose light changes the replay starts, seconds:
+  // the states timed before it (at_s) are in force from the start. Taken from the first
+  // replay camera of the recording to open (they share one clock).
+  double start_s = 0;
   bool operator==(const ReplayOptions&) const = default;
 };
 

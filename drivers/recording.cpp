@@ -1,5 +1,6 @@
 #include "drivers/recording.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -152,6 +153,24 @@ RecordedCamera camera_from_json(const json& j, const std::string& path) {
   return c;
 }
 
+RecordedState state_from_json(const json& j, const std::string& path) {
+  ObjectReader r(j, path);
+  RecordedState s;
+  s.index = static_cast<int>(r.integer("state"));
+  if (r.optional("at_s")) s.at_s = r.number("at_s");
+  if (r.optional("at_frame")) s.at_frame = r.integer("at_frame");
+  s.scene = r.string("scene", "");
+  const json& frames = r.required("frames");
+  const auto index = [](const json& v) { return v.is_number_integer() && (v.is_number_unsigned() || v.get<std::int64_t>() >= 0); };
+  if (!frames.is_array() || frames.size() != 2 || !index(frames[0]) || !index(frames[1])) {
+    throw FieldError{r.path("frames"), "must be [first, end]: two frame indices, the state's frames[first] to frames[end - 1]"};
+  }
+  s.first_frame = frames[0].get<std::size_t>();
+  s.end_frame = frames[1].get<std::size_t>();
+  r.finish();
+  return s;
+}
+
 RecordedFrame frame_from_json(const json& j, const std::string& path) {
   ObjectReader r(j, path);
   RecordedFrame f;
@@ -159,7 +178,8 @@ RecordedFrame frame_from_json(const json& j, const std::string& path) {
   const std::string role = r.string("role");
   const std::optional<FrameRole> parsed = parse_frame_role(role);
   if (!parsed) {
-    throw FieldError{r.path("role"), "must be \"viewport\", \"calibration_view\", \"calibration\" or \"bracket\""};
+    throw FieldError{r.path("role"),
+                     "must be \"viewport\", \"calibration_view\", \"calibration\", \"bracket\" or \"metering\""};
   }
   f.role = *parsed;
   f.position = r.string("position", "");
@@ -227,13 +247,15 @@ std::string_view frame_role_name(FrameRole role) {
     case FrameRole::kCalibrationView: return "calibration_view";
     case FrameRole::kCalibration: return "calibration";
     case FrameRole::kBracket: return "bracket";
+    case FrameRole::kMetering: return "metering";
   }
   return "?";
 }
 
 std::optional<FrameRole> parse_frame_role(std::string_view name) {
   for (FrameRole r :
-       {FrameRole::kViewport, FrameRole::kCalibrationView, FrameRole::kCalibration, FrameRole::kBracket}) {
+       {FrameRole::kViewport, FrameRole::kCalibrationView, FrameRole::kCalibration, FrameRole::kBracket,
+        FrameRole::kMetering}) {
     if (frame_role_name(r) == name) return r;
   }
   return std::nullopt;
@@ -253,10 +275,27 @@ const RecordedCamera* RecordingManifest::find_camera(const std::string& name) co
   return nullptr;
 }
 
+std::string state_scene_file(int state) { return fmt::format("truth/states/{}/scene.toml", state); }
+
+std::vector<RecordedState> recorded_timeline(const RecordingManifest& manifest) {
+  if (!manifest.timeline.empty()) return manifest.timeline;
+  RecordedState only;
+  only.end_frame = manifest.frames.size();
+  return {only};
+}
+
 std::vector<std::size_t> RecordingManifest::frames_of(const std::string& camera, FrameRole role,
-                                                      const std::string& position) const {
+                                                      const std::string& position, int state) const {
   std::vector<std::size_t> out;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
+  std::size_t first = 0, end = frames.size();
+  if (!timeline.empty()) {
+    if (state < 0 || static_cast<std::size_t>(state) >= timeline.size()) return out;
+    first = std::min(timeline[state].first_frame, frames.size());
+    end = std::min(timeline[state].end_frame, frames.size());
+  } else if (state != 0) {
+    return out;
+  }
+  for (std::size_t i = first; i < end; ++i) {
     const RecordedFrame& f = frames[i];
     if (f.camera == camera && f.role == role && f.position == position) out.push_back(i);
   }
@@ -306,6 +345,18 @@ json manifest_to_json(const RecordingManifest& m) {
   out["cameras"] = std::move(cameras);
   out["frames"] = std::move(frames);
   out["truth"] = std::move(truth);
+  if (!m.timeline.empty()) {
+    json timeline = json::array();
+    for (const RecordedState& state : m.timeline) {
+      json js = {{"state", state.index}};
+      if (state.at_s) js["at_s"] = *state.at_s;
+      if (state.at_frame) js["at_frame"] = *state.at_frame;
+      if (!state.scene.empty()) js["scene"] = state.scene;
+      js["frames"] = {state.first_frame, state.end_frame};
+      timeline.push_back(std::move(js));
+    }
+    out["timeline"] = std::move(timeline);
+  }
   return out;
 }
 
@@ -345,6 +396,8 @@ Result<RecordingManifest> manifest_from_json(const json& j) {
       t.finish();
       m.truth.push_back(std::move(file));
     }
+    const json& timeline = r.array("timeline", false);
+    for (std::size_t i = 0; i < timeline.size(); ++i) m.timeline.push_back(state_from_json(timeline[i], index_path("timeline", i)));
     r.finish();
     return m;
   } catch (const FieldError& e) {
@@ -384,7 +437,46 @@ Status validate_manifest(const RecordingManifest& m) {
     }
   }
 
-  // Order within each stream: the frames of one camera, role and position.
+  // The timeline: the state of each frame, and the states' own rules.
+  std::vector<int> state_of(m.frames.size(), 0);
+  for (std::size_t i = 0; i < m.timeline.size(); ++i) {
+    const std::string path = index_path("timeline", i);
+    const RecordedState& s = m.timeline[i];
+    if (s.index != static_cast<int>(i)) return problem(path + ".state", fmt::format("must be {} (states count from 0, in order)", i));
+    if (i == 0) {
+      if (s.at_s || s.at_frame) {
+        return problem(path + (s.at_s ? ".at_s" : ".at_frame"), "the first state is the light at the start: it has no time");
+      }
+      if (s.first_frame != 0) return problem(path + ".frames", "the first state's frames start at frames[0]");
+    } else {
+      const RecordedState& before = m.timeline[i - 1];
+      if (s.at_s.has_value() == s.at_frame.has_value()) {
+        return problem(path + ".at_s", "a later state begins at exactly one of at_s (seconds) and at_frame (viewport frames)");
+      }
+      if (s.at_s && !(*s.at_s > 0)) return problem(path + ".at_s", "must be after the start (> 0 s)");
+      if (s.at_frame && *s.at_frame <= 0) return problem(path + ".at_frame", "must be after the first frame (> 0)");
+      if (i > 1 && s.at_s.has_value() != before.at_s.has_value()) {
+        return problem(path + (s.at_s ? ".at_s" : ".at_frame"), "the states are timed on one clock, and timeline[1] uses " +
+                                                                    std::string(m.timeline[1].at_s ? "at_s" : "at_frame"));
+      }
+      if (i > 1 && (s.at_s ? !(*s.at_s > *before.at_s) : !(*s.at_frame > *before.at_frame))) {
+        return problem(path + (s.at_s ? ".at_s" : ".at_frame"), "must come after the previous state's");
+      }
+      if (s.first_frame != before.end_frame) {
+        return problem(path + ".frames", fmt::format("must start where timeline[{}]'s end, at frames[{}]", i - 1, before.end_frame));
+      }
+    }
+    if (s.end_frame < s.first_frame) return problem(path + ".frames", "ends before it starts");
+    if (i + 1 == m.timeline.size() && s.end_frame != m.frames.size()) {
+      return problem(path + ".frames", fmt::format("the last state's frames must end with frames[] ({} frames)", m.frames.size()));
+    }
+    if (!s.scene.empty() && std::none_of(m.truth.begin(), m.truth.end(), [&](const TruthFile& t) { return t.file == s.scene; })) {
+      return problem(path + ".scene", "'" + s.scene + "' is not listed in truth[]");
+    }
+    for (std::size_t f = s.first_frame; f < std::min(s.end_frame, m.frames.size()); ++f) state_of[f] = static_cast<int>(i);
+  }
+
+  // Order within each stream: the frames of one camera, role and position in one state.
   struct StreamState {
     std::uint64_t sequence = 0;
     std::int64_t timestamp_ns = 0;
@@ -399,19 +491,24 @@ Status validate_manifest(const RecordingManifest& m) {
     const RecordedFrame& f = m.frames[i];
     const RecordedCamera* c = m.find_camera(f.camera);
     if (!c) return problem(path + ".camera", "no camera '" + f.camera + "' in cameras");
-    if (c->role == CameraRole::kFisheye && f.role != FrameRole::kBracket) {
-      return problem(path + ".role", "a fisheye camera records bracket frames");
+    const bool fisheye_role = f.role == FrameRole::kBracket || f.role == FrameRole::kMetering;
+    if (c->role == CameraRole::kFisheye && !fisheye_role) {
+      return problem(path + ".role", "a fisheye camera records bracket and metering frames");
     }
-    if (c->role == CameraRole::kViewport && f.role == FrameRole::kBracket) {
+    if (c->role == CameraRole::kViewport && fisheye_role) {
       return problem(path + ".role", "a viewport camera records viewport, calibration_view and calibration frames");
     }
-    if (f.role == FrameRole::kBracket) {
-      if (f.position.empty()) return problem(path + ".position", "a bracket frame needs its capture position");
+    if (state_of[i] > 0 && (f.role == FrameRole::kCalibration || f.role == FrameRole::kCalibrationView)) {
+      return problem(path + ".role", fmt::format("the calibration frames belong to the first light state, not to timeline[{}]",
+                                                 state_of[i]));
+    }
+    if (fisheye_role) {
+      if (f.position.empty()) return problem(path + ".position", "a " + std::string(frame_role_name(f.role)) + " frame needs its capture position");
       if (!c->find_position(f.position)) {
         return problem(path + ".position", "camera '" + c->name + "' has no position '" + f.position + "'");
       }
     } else if (!f.position.empty()) {
-      return problem(path + ".position", "only bracket frames have a capture position");
+      return problem(path + ".position", "only bracket and metering frames have a capture position");
     }
     if (f.role == FrameRole::kCalibration && ++calibration_frames[f.camera] > 1) {
       return problem(path + ".role", "camera '" + f.camera + "' has more than one calibration frame");
@@ -429,10 +526,10 @@ Status validate_manifest(const RecordingManifest& m) {
       return problem(path + ".width", fmt::format("frame is {}x{}, camera '{}' records {}x{}", f.width, f.height,
                                                   c->name, c->width, c->height));
     }
-    if (f.role == FrameRole::kBracket) {
-      if (!(f.exposure_us > 0)) return problem(path + ".exposure_us", "must be positive in a bracket");
+    if (fisheye_role) {
+      if (!(f.exposure_us > 0)) return problem(path + ".exposure_us", "must be positive in a bracket or metering frame");
       if (!(f.requested_exposure_us > 0)) {
-        return problem(path + ".requested_exposure_us", "must be positive in a bracket");
+        return problem(path + ".requested_exposure_us", "must be positive in a bracket or metering frame");
       }
     } else {
       if (f.exposure_us < 0) return problem(path + ".exposure_us", "must not be negative (0: unknown)");
@@ -443,7 +540,8 @@ Status validate_manifest(const RecordingManifest& m) {
     if (f.gain < 0) return problem(path + ".gain", "must not be negative (0: unknown)");
     if (f.timestamp_ns < 0) return problem(path + ".timestamp_ns", "must not be negative");
 
-    StreamState& s = streams[f.camera + "/" + std::string(frame_role_name(f.role)) + "/" + f.position];
+    StreamState& s =
+        streams[fmt::format("{}/{}/{}/{}", f.camera, frame_role_name(f.role), f.position, state_of[i])];
     if (s.any) {
       if (f.sequence <= s.sequence) {
         return problem(path + ".sequence", fmt::format("{} does not follow {} of the same stream", f.sequence,
@@ -452,7 +550,7 @@ Status validate_manifest(const RecordingManifest& m) {
       if (f.timestamp_ns < s.timestamp_ns) {
         return problem(path + ".timestamp_ns", "goes back in time within the same stream");
       }
-      if (f.role == FrameRole::kBracket && !(f.exposure_us > s.exposure_us)) {
+      if (fisheye_role && !(f.exposure_us > s.exposure_us)) {
         return problem(path + ".exposure_us",
                        fmt::format("{} us does not increase on {} us: a bracket's exposures increase strictly",
                                    f.exposure_us, s.exposure_us));

@@ -30,8 +30,11 @@ inline constexpr const char* kManifestFile = "manifest.json";
 // optionally `calibration_view` frames (the board held at different tilts, for the
 // camera's intrinsics from several views; all before the calibration frame, in view
 // order) and one `calibration` frame (the board on the table: the world pose); fisheye
-// cameras record one bracket of `bracket` frames per capture position.
-enum class FrameRole { kViewport, kCalibrationView, kCalibration, kBracket };
+// cameras record one bracket of `bracket` frames per capture position, and optionally
+// `metering` frames there: frames at exposures outside the bracket that a rig reads the
+// light at (a later light state's recording has them at its earlier states' bracket
+// exposures, so a daemon metering as it did before the change finds them).
+enum class FrameRole { kViewport, kCalibrationView, kCalibration, kBracket, kMetering };
 std::string_view frame_role_name(FrameRole role);
 std::optional<FrameRole> parse_frame_role(std::string_view name);
 
@@ -51,7 +54,7 @@ struct RecordedCamera {
 struct RecordedFrame {
   std::string camera;
   FrameRole role = FrameRole::kViewport;
-  std::string position;  // bracket frames: the capture position tag; otherwise empty
+  std::string position;  // bracket and metering frames: the capture position tag; otherwise empty
   double requested_exposure_us = 0;
   double exposure_us = 0;  // applied; bracket frames > 0, others 0 when unknown
   double gain = 0;         // applied; 0 when unknown
@@ -76,6 +79,27 @@ struct TruthFile {
   bool operator==(const TruthFile&) const = default;
 };
 
+// One state of the light of a recording whose light changes while it runs (a simulated
+// scene with events, sim/scene_options.h): state 0 is the light at the start, state i
+// the light from the i-th change on. Each state's frames are a block of frames[], in
+// state order; the calibration frames belong to state 0, and a later state repeats the
+// viewport frames and the brackets under its light.
+struct RecordedState {
+  int index = 0;
+  // States >= 1: when the state begins on the replay's clock, exactly one of: seconds
+  // from the replay's start, or viewport frames streamed before it (all states alike).
+  std::optional<double> at_s;
+  std::optional<std::int64_t> at_frame;
+  std::string scene;  // its truth, a static scene file under truth/ (state_scene_file()); empty: none
+  std::size_t first_frame = 0;  // frames[first_frame, end_frame)
+  std::size_t end_frame = 0;
+
+  bool operator==(const RecordedState&) const = default;
+};
+
+// Where a simulated recording keeps the truth scene of light state `state`.
+std::string state_scene_file(int state);
+
 struct RecordingManifest {
   int version = kRecordingVersion;
   std::string created_by;  // "omnilux record 0.1.0"
@@ -85,14 +109,20 @@ struct RecordingManifest {
   std::vector<RecordedCamera> cameras;
   std::vector<RecordedFrame> frames;
   std::vector<TruthFile> truth;
+  // The states of the light; empty: it never changes (one state of every frame).
+  std::vector<RecordedState> timeline;
 
   bool operator==(const RecordingManifest&) const = default;
 
   const RecordedCamera* find_camera(const std::string& name) const;
-  // Indices into frames, in manifest order.
-  std::vector<std::size_t> frames_of(const std::string& camera, FrameRole role,
-                                     const std::string& position = "") const;
+  // Indices into frames of light state `state`, in manifest order. State 0's are what a
+  // recording without a timeline has: a reader that knows no timeline sees those.
+  std::vector<std::size_t> frames_of(const std::string& camera, FrameRole role, const std::string& position = "",
+                                     int state = 0) const;
 };
+
+// The manifest's timeline; for a recording without one, its single state of every frame.
+std::vector<RecordedState> recorded_timeline(const RecordingManifest& manifest);
 
 // The manifest as JSON, and back. from_json checks structure and types only (unknown
 // or missing keys, wrong types); its failure message is "FIELD: what is wrong".
@@ -102,7 +132,9 @@ Result<RecordingManifest> manifest_from_json(const nlohmann::json& json);
 // The rules a manifest obeys, beyond its types: names, roles, positions, sizes and
 // formats against the camera, exposures positive and increasing within a bracket,
 // sequence and time order, file paths relative, inside the folder, unique, and .png
-// for frames, under truth/ for truth. Failure message: "FIELD: what is wrong".
+// for frames, under truth/ for truth; a timeline's states numbered in order, timed on
+// one clock in increasing order, their blocks of frames covering frames[] in order,
+// their scenes listed truth. Failure message: "FIELD: what is wrong".
 Status validate_manifest(const RecordingManifest& manifest);
 
 struct ReadOptions {

@@ -66,17 +66,26 @@ Result<std::string> RecordingWriter::add_frame(const Frame& frame, FrameRole rol
   f.pixel_format = frame.pixel_format;
   f.width = frame.width;
   f.height = frame.height;
+  // A later light state's frames in a folder of their own; the first state's keep the names
+  // of a recording without a timeline.
+  const std::size_t state = manifest_.timeline.empty() ? 0 : manifest_.timeline.size() - 1;
+  const std::string folder = state == 0 ? f.camera : fmt::format("{}/state_{}", f.camera, state);
   std::string stem = std::string(frame_role_name(role)) + (f.position.empty() ? "" : "_" + f.position);
-  int& counter = counters_[f.camera + "/" + stem];
-  f.file = fmt::format("frames/{}/{}_{:04}.png", f.camera, stem, counter);
+  int& counter = counters_[folder + "/" + stem];
+  f.file = fmt::format("frames/{}/{}_{:04}.png", folder, stem, counter);
 
   manifest_.frames.push_back(f);
-  if (Status s = validate_manifest(manifest_); !s.ok()) {
+  if (!manifest_.timeline.empty()) manifest_.timeline.back().end_frame = manifest_.frames.size();
+  const auto unlist = [this] {
     manifest_.frames.pop_back();
+    if (!manifest_.timeline.empty()) manifest_.timeline.back().end_frame = manifest_.frames.size();
+  };
+  if (Status s = validate_manifest(manifest_); !s.ok()) {
+    unlist();
     return fail(ErrorCode::kInvalidArgument, dir_.string() + ": " + s.error().message);
   }
   if (frame.image.cols != frame.width || frame.image.rows != frame.height) {
-    manifest_.frames.pop_back();
+    unlist();
     return fail(ErrorCode::kInvalidArgument,
                 fmt::format("{}: frame {} of camera '{}' says {}x{} but its image is {}x{}", dir_.string(),
                             frame.sequence, frame.camera, frame.width, frame.height, frame.image.cols,
@@ -86,11 +95,34 @@ Result<std::string> RecordingWriter::add_frame(const Frame& frame, FrameRole rol
   std::error_code ec;
   fs::create_directories(path.parent_path(), ec);
   if (Status s = write_frame_png(path, frame.image, frame.pixel_format); !s.ok()) {
-    manifest_.frames.pop_back();
+    unlist();
     return s.error();
   }
   ++counter;
   return f.file;
+}
+
+Status RecordingWriter::begin_state(std::optional<double> at_s, std::optional<std::int64_t> at_frame,
+                                    std::string_view scene_toml) {
+  RecordedState state;
+  state.index = static_cast<int>(manifest_.timeline.size());
+  state.at_s = at_s;
+  state.at_frame = at_frame;
+  state.first_frame = state.end_frame = manifest_.frames.size();
+  if (!scene_toml.empty()) {
+    state.scene = state_scene_file(state.index);
+    if (Status s = add_truth_bytes(state.scene.substr(std::string_view("truth/").size()), scene_toml,
+                                   fmt::format("the scene of light state {}: its truth, a static scene", state.index));
+        !s) {
+      return s;
+    }
+  }
+  manifest_.timeline.push_back(std::move(state));
+  if (Status s = validate_manifest(manifest_); !s.ok()) {
+    manifest_.timeline.pop_back();
+    return fail(ErrorCode::kInvalidArgument, dir_.string() + ": " + s.error().message);
+  }
+  return {};
 }
 
 Result<fs::path> RecordingWriter::list_truth(const std::string& name, std::string description) {

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -34,6 +35,13 @@ class RecordingWriter {
   // with its role (and capture position for a bracket frame). Returns the file's
   // relative path. kInvalidArgument when the frame breaks a rule of the manifest.
   Result<std::string> add_frame(const Frame& frame, FrameRole role, const std::string& position = "");
+
+  // Starts the next state of the light (RecordedState): the frames added from now on are
+  // its own. The first call starts state 0, before any frame, with neither time; each
+  // later one gives exactly one of at_s and at_frame. `scene_toml`, when not empty, is
+  // the state's truth and is written as state_scene_file(i). Without a call the
+  // recording has no timeline.
+  Status begin_state(std::optional<double> at_s, std::optional<std::int64_t> at_frame, std::string_view scene_toml);
 
   // Ground truth under truth/NAME (NAME relative, may have folders), listed with its
   // description: raw bytes, a JSON document, or a float image as EXR.

@@ -33,6 +33,102 @@ std::string exposure_list(const std::vector<double>& exposures) {
   return join(parts, ", ") + " us";
 }
 
+// The light timeline of one recording as its replay cameras in this process play it.
+class ReplayTimeline {
+ public:
+  ReplayTimeline(std::string name, std::vector<RecordedState> states, double start_s)
+      : name_(std::move(name)), states_(std::move(states)), start_(Clock::now()), start_s_(start_s),
+        since_(states_.size()) {
+    since_[0] = start_;
+    update(start_);
+  }
+
+  // The state now.
+  int current() {
+    std::lock_guard lock(mutex_);
+    return update(Clock::now());
+  }
+  // The state of the next viewport frame, counted as streamed.
+  int next_viewport_frame() {
+    std::lock_guard lock(mutex_);
+    const int state = update(Clock::now());
+    ++viewport_frames_;
+    return state;
+  }
+  std::optional<Clock::time_point> since(int state) {
+    std::lock_guard lock(mutex_);
+    update(Clock::now());
+    if (state < 0 || static_cast<std::size_t>(state) >= since_.size()) return std::nullopt;
+    return since_[state];
+  }
+
+ private:
+  // mutex_ held. States only advance.
+  int update(Clock::time_point now) {
+    const double t_s = start_s_ + std::chrono::duration<double>(now - start_).count();
+    while (static_cast<std::size_t>(state_) + 1 < states_.size()) {
+      const RecordedState& next = states_[state_ + 1];
+      if (next.at_s ? *next.at_s > t_s : *next.at_frame > viewport_frames_) break;
+      ++state_;
+      const auto at = next.at_s ? start_ + std::chrono::duration_cast<Clock::duration>(
+                                               std::chrono::duration<double>(std::max(0.0, *next.at_s - start_s_)))
+                                : now;
+      since_[state_] = at;
+      if (next.at_s) {
+        module_logger("drivers")->info("replay {}: light state {} from t = {:.1f} s", name_, state_, *next.at_s);
+      } else {
+        module_logger("drivers")->info("replay {}: light state {} from viewport frame {}", name_, state_,
+                                       *next.at_frame);
+      }
+    }
+    return state_;
+  }
+
+  std::mutex mutex_;
+  const std::string name_;
+  const std::vector<RecordedState> states_;
+  const Clock::time_point start_;
+  const double start_s_;
+  std::int64_t viewport_frames_ = 0;
+  int state_ = 0;
+  std::vector<std::optional<Clock::time_point>> since_;
+};
+
+// The timelines of the recordings replayed in this process, by canonical folder, while a
+// replay camera of them lives.
+std::mutex timelines_mutex;
+std::map<std::filesystem::path, std::weak_ptr<ReplayTimeline>>& timelines() {
+  static std::map<std::filesystem::path, std::weak_ptr<ReplayTimeline>> map;
+  return map;
+}
+
+std::optional<std::filesystem::path> timeline_key(const std::filesystem::path& recording) {
+  std::error_code ec;
+  std::filesystem::path key = std::filesystem::canonical(recording, ec);
+  if (ec) return std::nullopt;
+  return key;
+}
+
+std::shared_ptr<ReplayTimeline> find_timeline(const std::filesystem::path& recording) {
+  const std::optional<std::filesystem::path> key = timeline_key(recording);
+  if (!key) return nullptr;
+  std::lock_guard lock(timelines_mutex);
+  const auto it = timelines().find(*key);
+  return it == timelines().end() ? nullptr : it->second.lock();
+}
+
+std::shared_ptr<ReplayTimeline> shared_timeline(const Recording& recording, double start_s) {
+  const std::filesystem::path key = timeline_key(recording.dir()).value_or(recording.dir());
+  std::lock_guard lock(timelines_mutex);
+  std::weak_ptr<ReplayTimeline>& slot = timelines()[key];
+  std::shared_ptr<ReplayTimeline> timeline = slot.lock();
+  if (!timeline) {
+    timeline = std::make_shared<ReplayTimeline>(recording.dir().string(), recorded_timeline(recording.manifest()), start_s);
+    slot = timeline;
+  }
+  return timeline;
+}
+
 class ReplayCamera final : public Camera {
  public:
   explicit ReplayCamera(CameraOptions options) : Camera(std::move(options)) {}
@@ -45,6 +141,8 @@ class ReplayCamera final : public Camera {
     Result<Recording> rec = Recording::open(options().device);
     if (!rec.ok()) return rec.error();
     recording_ = std::make_shared<const Recording>(std::move(rec).value());
+    // Kept over a close and open again: a reconnect does not restart the light's timeline.
+    if (!timeline_) timeline_ = shared_timeline(*recording_, options().replay.start_s);
     const RecordingManifest& m = recording_->manifest();
     camera_ = m.find_camera(name());
     if (!camera_) {
@@ -58,9 +156,12 @@ class ReplayCamera final : public Camera {
                           fmt::format("the recorded camera '{}' is a {} camera, the config says {}", name(),
                                       camera_role_name(camera_->role), camera_role_name(options().role)));
     }
+    state_ = timeline_->current();
     if (camera_->role == CameraRole::kViewport) {
-      stream_ = m.frames_of(name(), FrameRole::kViewport);
-      if (stream_.empty()) return device_error(ErrorCode::kInvalidInput, "the recording has no viewport frames");
+      stream_ = viewport_stream(state_);
+      if (m.frames_of(name(), FrameRole::kViewport).empty()) {
+        return device_error(ErrorCode::kInvalidInput, "the recording has no viewport frames");
+      }
     } else {
       for (const CapturePosition& wanted : options().positions) {
         const CapturePosition* recorded = camera_->find_position(wanted.tag);
@@ -74,7 +175,7 @@ class ReplayCamera final : public Camera {
       }
       const std::string first = options().positions.empty() ? camera_->positions.front().tag
                                                              : options().positions.front().tag;
-      stream_ = m.frames_of(name(), FrameRole::kBracket, first);
+      stream_ = fisheye_stream(first, state_);
       if (stream_.empty()) return device_error(ErrorCode::kNotFound, "the recording has no bracket at " + first);
     }
     std::lock_guard lock(mutex_);
@@ -153,6 +254,7 @@ class ReplayCamera final : public Camera {
       return device_error(ErrorCode::kUnsupported,
                           "unsupported control: exposure (a replayed viewport shows what was recorded)");
     }
+    follow_timeline();
     const std::optional<std::size_t> k = find_exposure(exposure_us);
     if (!k) {
       return device_error(ErrorCode::kUnsupported,
@@ -173,7 +275,7 @@ class ReplayCamera final : public Camera {
     std::lock_guard lock(mutex_);
     if (camera_->role != CameraRole::kFisheye) return std::nullopt;
     std::vector<double> exposures;
-    for (std::size_t i : recording_->manifest().frames_of(name(), FrameRole::kBracket, tag)) {
+    for (std::size_t i : state_frames(FrameRole::kBracket, tag, timeline_->current())) {
       const RecordedFrame& f = frame(i);
       exposures.push_back(f.requested_exposure_us > 0 ? f.requested_exposure_us : f.exposure_us);
     }
@@ -186,15 +288,10 @@ class ReplayCamera final : public Camera {
     if (camera_->role != CameraRole::kFisheye) {
       return device_error(ErrorCode::kUnsupported, "a viewport camera has no capture positions");
     }
-    std::vector<std::size_t> frames = recording_->manifest().frames_of(name(), FrameRole::kBracket, position.tag);
+    state_ = timeline_->current();
+    std::vector<std::size_t> frames = fisheye_stream(position.tag, state_);
     if (frames.empty()) return device_error(ErrorCode::kNotFound, "the recording has no bracket at " + position.tag);
-    const double exposure = frame(stream_[current_]).exposure_us;
-    stream_ = std::move(frames);
-    current_ = 0;
-    for (std::size_t k = 0; k < stream_.size(); ++k) {
-      if (same_exposure(frame(stream_[k]).exposure_us, exposure)) current_ = k;
-    }
-    lag_left_ = 0;
+    switch_stream(std::move(frames));
     return {};
   }
 
@@ -268,11 +365,17 @@ class ReplayCamera final : public Camera {
   // fisheye frame at the current exposure (the previous one while a lag lasts).
   std::optional<std::size_t> pick() {
     if (camera_->role == CameraRole::kFisheye) {
+      follow_timeline();
       if (lag_left_ > 0) {
         --lag_left_;
         return stream_[lagged_];
       }
       return stream_[current_];
+    }
+    const int state = timeline_->next_viewport_frame();
+    if (state != state_) {
+      state_ = state;
+      stream_ = viewport_stream(state_);
     }
     const std::size_t n = stream_.size();
     if (served_index_ >= n && !options().replay.loop) return std::nullopt;
@@ -298,6 +401,54 @@ class ReplayCamera final : public Camera {
     wake_.wait_until(lock, stop, due, [] { return false; });
   }
 
+  // The camera's frames of `role` at `tag` in light state `state`, or, when that state
+  // has none, in the nearest earlier state that has.
+  std::vector<std::size_t> state_frames(FrameRole role, const std::string& tag, int state) const {
+    const RecordingManifest& m = recording_->manifest();
+    for (; state > 0; --state) {
+      std::vector<std::size_t> frames = m.frames_of(name(), role, tag, state);
+      if (!frames.empty()) return frames;
+    }
+    return m.frames_of(name(), role, tag, 0);
+  }
+  std::vector<std::size_t> viewport_stream(int state) const { return state_frames(FrameRole::kViewport, "", state); }
+  // A position's bracket with its metering frames, by exposure.
+  std::vector<std::size_t> fisheye_stream(const std::string& tag, int state) const {
+    std::vector<std::size_t> frames = state_frames(FrameRole::kBracket, tag, state);
+    if (frames.empty()) return frames;
+    const std::vector<std::size_t> metering = recording_->manifest().frames_of(name(), FrameRole::kMetering, tag,
+                                                                               state_of(frames.front()));
+    frames.insert(frames.end(), metering.begin(), metering.end());
+    std::sort(frames.begin(), frames.end(),
+              [this](std::size_t a, std::size_t b) { return frame(a).exposure_us < frame(b).exposure_us; });
+    return frames;
+  }
+  int state_of(std::size_t index) const {
+    for (const RecordedState& s : recording_->manifest().timeline) {
+      if (index >= s.first_frame && index < s.end_frame) return s.index;
+    }
+    return 0;
+  }
+  // Fisheye, mutex_ held: into the current light state's frames at the same position
+  // and exposure.
+  void follow_timeline() {
+    const int state = timeline_->current();
+    if (state == state_) return;
+    state_ = state;
+    std::vector<std::size_t> frames = fisheye_stream(position_tag(), state_);
+    if (!frames.empty()) switch_stream(std::move(frames));
+  }
+  // Fisheye, mutex_ held: serves `frames` from now on, at the exposure served so far.
+  void switch_stream(std::vector<std::size_t> frames) {
+    const double exposure = frame(stream_[current_]).exposure_us;
+    stream_ = std::move(frames);
+    current_ = 0;
+    for (std::size_t k = 0; k < stream_.size(); ++k) {
+      if (same_exposure(frame(stream_[k]).exposure_us, exposure)) current_ = k;
+    }
+    lag_left_ = 0;
+  }
+
   Result<cv::Mat> cached_image(std::size_t index) {
     auto it = cache_.find(index);
     if (it != cache_.end()) return it->second;
@@ -310,10 +461,12 @@ class ReplayCamera final : public Camera {
 
   std::shared_ptr<const Recording> recording_;
   const RecordedCamera* camera_ = nullptr;
+  std::shared_ptr<ReplayTimeline> timeline_;
 
   mutable std::mutex mutex_;  // guards everything below: hooks run on two threads
   std::condition_variable_any wake_;  // only woken by stop requests
   std::vector<std::size_t> stream_;   // manifest indices served: viewport frames, or one position's bracket
+  int state_ = 0;                     // the light state stream_ is of
   std::size_t current_ = 0;           // fisheye: index into stream_ of the current exposure
   std::size_t lagged_ = 0;            // fisheye: the exposure still served while a lag lasts
   int lag_left_ = 0;
@@ -328,6 +481,18 @@ class ReplayCamera final : public Camera {
 };
 
 }  // namespace
+
+std::optional<Clock::time_point> replay_state_since(const std::filesystem::path& recording, int state) {
+  const std::shared_ptr<ReplayTimeline> timeline = find_timeline(recording);
+  if (!timeline) return std::nullopt;
+  return timeline->since(state);
+}
+
+std::optional<int> replay_state(const std::filesystem::path& recording) {
+  const std::shared_ptr<ReplayTimeline> timeline = find_timeline(recording);
+  if (!timeline) return std::nullopt;
+  return timeline->current();
+}
 
 Result<std::unique_ptr<Camera>> make_replay_camera(const CameraOptions& options) {
   if (options.device.empty()) {

@@ -5,6 +5,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -44,6 +45,14 @@ struct RecordingSpec {
   int calibration_views = 0;  // before the calibration frame, sequences 50, 51, ...
   double viewport_rate_hz = 30;
   std::vector<double> exposures_us = {250, 1000, 4000};
+  // Later states of the light (a timeline): each repeats the viewport frames and the
+  // brackets, at at_frame = state × state_every_frames, or at_s = state × 10 s.
+  int later_states = 0;
+  bool timed_by_frame = true;
+  int state_every_frames = 2;
+  // The later states' brackets (empty: exposures_us), with metering frames at the
+  // exposures_us they lack.
+  std::vector<double> later_exposures_us;
 };
 
 // An image whose pixels encode the frame: the test can tell every frame apart and
@@ -92,6 +101,7 @@ inline void write_recording(const std::filesystem::path& dir, const RecordingSpe
                        spec.viewport_rate_hz, {}}));
   check(w->add_camera({"fisheye", CameraRole::kFisheye, spec.fisheye_format, spec.width, spec.height, 30,
                        rig_positions()}));
+  if (spec.later_states > 0) check(w->begin_state(std::nullopt, std::nullopt, "name = \"first\"\n"));
   int seed = 0;
   const auto period_ns = static_cast<std::int64_t>(1e9 / spec.viewport_rate_hz);
   for (int i = 0; i < spec.viewport_frames; ++i) {
@@ -105,13 +115,46 @@ inline void write_recording(const std::filesystem::path& dir, const RecordingSpe
   }
   check(w->add_frame(make_frame("viewport", spec.viewport_format, spec.width, spec.height, 100, 0, 0, seed++),
                      FrameRole::kCalibration));
-  for (const CapturePosition& p : rig_positions()) {
-    std::uint64_t sequence = 0;
-    for (double e : spec.exposures_us) {
-      check(w->add_frame(make_frame("fisheye", spec.fisheye_format, spec.width, spec.height, sequence,
-                                    static_cast<std::int64_t>(sequence) * 40'000'000, e, seed++),
-                         FrameRole::kBracket, p.tag));
-      sequence += 3;
+  const auto add_brackets = [&](const std::vector<double>& bracket, const std::vector<double>& metering) {
+    for (const CapturePosition& p : rig_positions()) {
+      std::uint64_t fisheye_sequence = 0;
+      for (double e : metering) {
+        check(w->add_frame(make_frame("fisheye", spec.fisheye_format, spec.width, spec.height, fisheye_sequence,
+                                      static_cast<std::int64_t>(fisheye_sequence) * 40'000'000, e, seed++),
+                           FrameRole::kMetering, p.tag));
+        fisheye_sequence += 3;
+      }
+      for (double e : bracket) {
+        check(w->add_frame(make_frame("fisheye", spec.fisheye_format, spec.width, spec.height, fisheye_sequence,
+                                      static_cast<std::int64_t>(fisheye_sequence) * 40'000'000, e, seed++),
+                           FrameRole::kBracket, p.tag));
+        fisheye_sequence += 3;
+      }
+    }
+  };
+  add_brackets(spec.exposures_us, {});
+  for (int state = 1; state <= spec.later_states; ++state) {
+    if (spec.timed_by_frame) {
+      check(w->begin_state(std::nullopt, state * spec.state_every_frames, "name = \"later\"\n"));
+    } else {
+      check(w->begin_state(10.0 * state, std::nullopt, "name = \"later\"\n"));
+    }
+    for (int i = 0; i < spec.viewport_frames; ++i) {
+      check(w->add_frame(make_frame("viewport", spec.viewport_format, spec.width, spec.height, 1000 * state + i,
+                                    i * period_ns, 0, seed++),
+                         FrameRole::kViewport));
+    }
+    if (spec.later_exposures_us.empty()) {
+      add_brackets(spec.exposures_us, {});
+    } else {
+      std::vector<double> metering;
+      for (double e : spec.exposures_us) {
+        if (std::find(spec.later_exposures_us.begin(), spec.later_exposures_us.end(), e) ==
+            spec.later_exposures_us.end()) {
+          metering.push_back(e);
+        }
+      }
+      add_brackets(spec.later_exposures_us, metering);
     }
   }
   check(w->add_truth_json("scene.json", {{"lamps", 2}}, "the scene"));

@@ -128,12 +128,12 @@ TEST(Recording, WriterRefusesAViewAfterTheCalibrationFrameOrFromAFisheye) {
   Result<std::string> fisheye = w->add_frame(testing::make_frame("fish", PixelFormat::kMono8, 8, 8, 0, 0, 100, 2),
                                              FrameRole::kCalibrationView);
   ASSERT_FALSE(fisheye.ok());
-  EXPECT_THAT(fisheye.error().message, HasSubstr("frames[1].role: a fisheye camera records bracket frames"));
+  EXPECT_THAT(fisheye.error().message, HasSubstr("frames[1].role: a fisheye camera records bracket and metering frames"));
   Result<std::string> with_position = w->add_frame(
       testing::make_frame("view", PixelFormat::kMono8, 8, 8, 1, 0, 0, 3), FrameRole::kCalibrationView, "C1");
   ASSERT_FALSE(with_position.ok());
   EXPECT_THAT(with_position.error().message,
-              HasSubstr("frames[1].position: only bracket frames have a capture position"));
+              HasSubstr("frames[1].position: only bracket and metering frames have a capture position"));
   ASSERT_TRUE(w->add_frame(testing::make_frame("view", PixelFormat::kMono8, 8, 8, 5, 0, 0, 4), FrameRole::kCalibration)
                   .ok());
   Result<std::string> late = w->add_frame(testing::make_frame("view", PixelFormat::kMono8, 8, 8, 6, 0, 0, 5),
@@ -303,11 +303,11 @@ std::vector<Corruption> corruptions() {
        "manifest.json: frames[4].position: a bracket frame needs its capture position"},
       {"unknown role",
        [](const fs::path& d) { edit_manifest(d, [](json& j) { j["frames"][0]["role"] = "calibration_views"; }); },
-       "manifest.json: frames[0].role: must be \"viewport\", \"calibration_view\", \"calibration\" or "
-       "\"bracket\""},
+       "manifest.json: frames[0].role: must be \"viewport\", \"calibration_view\", \"calibration\", \"bracket\" or "
+       "\"metering\""},
       {"calibration view of a fisheye",
        [](const fs::path& d) { edit_manifest(d, [](json& j) { j["frames"][5]["role"] = "calibration_view"; }); },
-       "manifest.json: frames[5].role: a fisheye camera records bracket frames"},
+       "manifest.json: frames[5].role: a fisheye camera records bracket and metering frames"},
       {"calibration view after the calibration frame",
        [](const fs::path& d) {
          edit_manifest(d, [](json& j) {
@@ -338,6 +338,123 @@ TEST(Recording, EachCorruptionIsRejectedWithItsMessage) {
     std::error_code ec;
     fs::remove(dir.path().parent_path() / (dir.path().filename().string() + "-outside.png"), ec);
   }
+}
+
+TEST(Recording, ATimelineSplitsTheFramesIntoLightStates) {
+  TempDir dir("rec-timeline");
+  RecordingSpec spec;
+  spec.later_states = 1;  // at viewport frame 2
+  write_recording(dir.path(), spec);
+  Result<Recording> rec = Recording::open(dir.path());
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  const RecordingManifest& m = rec->manifest();
+  const std::vector<RecordedState> timeline = recorded_timeline(m);
+  ASSERT_EQ(timeline.size(), 2u);
+  EXPECT_EQ(timeline[0].index, 0);
+  EXPECT_FALSE(timeline[0].at_s || timeline[0].at_frame);
+  EXPECT_EQ(timeline[0].scene, "truth/states/0/scene.toml");
+  EXPECT_EQ(timeline[0].first_frame, 0u);
+  EXPECT_EQ(timeline[0].end_frame, 10u);  // 3 viewport, the calibration frame, 2 brackets of 3
+  EXPECT_EQ(timeline[1].at_frame, 2);
+  EXPECT_EQ(timeline[1].scene, state_scene_file(1));
+  EXPECT_EQ(timeline[1].end_frame, m.frames.size());
+  EXPECT_EQ(read_text(dir.path() / timeline[1].scene), "name = \"later\"\n");
+  // State 0 is what a reader that knows no timeline sees, with the names it always had.
+  const std::vector<std::size_t> first = m.frames_of("viewport", FrameRole::kViewport);
+  ASSERT_EQ(first.size(), 3u);
+  EXPECT_EQ(m.frames[first[0]].file, "frames/viewport/viewport_0000.png");
+  const std::vector<std::size_t> later = m.frames_of("viewport", FrameRole::kViewport, "", 1);
+  ASSERT_EQ(later.size(), 3u);
+  EXPECT_EQ(m.frames[later[0]].file, "frames/viewport/state_1/viewport_0000.png");
+  EXPECT_EQ(m.frames_of("fisheye", FrameRole::kBracket, "C2", 1).size(), 3u);
+  EXPECT_TRUE(m.frames_of("viewport", FrameRole::kCalibration, "", 1).empty());
+  EXPECT_TRUE(m.frames_of("viewport", FrameRole::kViewport, "", 2).empty());
+
+  Result<RecordingManifest> again = manifest_from_json(manifest_to_json(m));
+  ASSERT_TRUE(again.ok()) << again.error().message;
+  EXPECT_EQ(*again, m);
+}
+
+TEST(Recording, WithoutATimelineTheRecordingIsOneStateOfEveryFrame) {
+  TempDir dir("rec-one-state");
+  write_recording(dir.path());
+  Result<Recording> rec = Recording::open(dir.path());
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  EXPECT_FALSE(read_json(dir.path() / kManifestFile).contains("timeline"));
+  const std::vector<RecordedState> timeline = recorded_timeline(rec->manifest());
+  ASSERT_EQ(timeline.size(), 1u);
+  EXPECT_EQ(timeline[0].end_frame, rec->manifest().frames.size());
+  EXPECT_TRUE(timeline[0].scene.empty());
+}
+
+TEST(Recording, EachBadTimelineIsRejectedWithItsField) {
+  const auto timeline = [](const std::function<void(json&)>& edit) {
+    return [edit](const fs::path& d) { edit_manifest(d, [&](json& j) { edit(j["timeline"]); }); };
+  };
+  const std::vector<Corruption> bad = {
+      {"states out of order", timeline([](json& t) { t[1]["state"] = 2; }),
+       "manifest.json: timeline[1].state: must be 1 (states count from 0, in order)"},
+      {"a time for the first state", timeline([](json& t) { t[0]["at_s"] = 1.0; }),
+       "manifest.json: timeline[0].at_s: the first state is the light at the start: it has no time"},
+      {"two times", timeline([](json& t) { t[1]["at_s"] = 3.0; }),
+       "manifest.json: timeline[1].at_s: a later state begins at exactly one of at_s (seconds) and at_frame"},
+      {"no time", timeline([](json& t) { t[1].erase("at_frame"); }),
+       "manifest.json: timeline[1].at_s: a later state begins at exactly one of at_s (seconds) and at_frame"},
+      {"frame 0", timeline([](json& t) { t[1]["at_frame"] = 0; }),
+       "manifest.json: timeline[1].at_frame: must be after the first frame (> 0)"},
+      {"a time that is not a number", timeline([](json& t) { t[1].erase("at_frame"), t[1]["at_s"] = "soon"; }),
+       "manifest.json: timeline[1].at_s: must be a number"},
+      {"a gap between the states", timeline([](json& t) { t[1]["frames"] = {11, 19}; }),
+       "manifest.json: timeline[1].frames: must start where timeline[0]'s end, at frames[10]"},
+      {"frames left over", timeline([](json& t) { t[1]["frames"] = {10, 18}; }),
+       "manifest.json: timeline[1].frames: the last state's frames must end with frames[] (19 frames)"},
+      {"frames not a pair", timeline([](json& t) { t[1]["frames"] = 10; }),
+       "manifest.json: timeline[1].frames: must be [first, end]"},
+      {"a scene not listed", timeline([](json& t) { t[1]["scene"] = "truth/other.toml"; }),
+       "manifest.json: timeline[1].scene: 'truth/other.toml' is not listed in truth[]"},
+      {"an unknown key", timeline([](json& t) { t[1]["when"] = "later"; }), "manifest.json: timeline[1].when: unknown key"},
+      {"a calibration frame in a later state",
+       timeline([](json& t) {
+         t[0]["frames"] = {0, 3};
+         t[1]["frames"] = {3, 19};
+       }),
+       "manifest.json: frames[3].role: the calibration frames belong to the first light state, not to timeline[1]"},
+      {"not an array", [](const fs::path& d) { edit_manifest(d, [](json& j) { j["timeline"] = 1; }); },
+       "manifest.json: timeline: must be an array"},
+  };
+  for (const Corruption& c : bad) {
+    SCOPED_TRACE(c.name);
+    TempDir dir("rec-bad-timeline");
+    RecordingSpec spec;
+    spec.later_states = 1;
+    write_recording(dir.path(), spec);
+    ASSERT_TRUE(Recording::open(dir.path()).ok());
+    c.apply(dir.path());
+    Result<Recording> rec = Recording::open(dir.path());
+    ASSERT_FALSE(rec.ok());
+    EXPECT_EQ(rec.error().code, ErrorCode::kInvalidInput);
+    EXPECT_THAT(rec.error().message, HasSubstr(c.expected));
+    EXPECT_THAT(rec.error().message, HasSubstr(dir.path().string()));
+    EXPECT_EQ(rec.error().message.find('\n'), std::string::npos);
+  }
+}
+
+TEST(Recording, WriterRefusesABadState) {
+  TempDir dir("rec-bad-state");
+  Result<RecordingWriter> w = RecordingWriter::create(dir.path(), "test");
+  ASSERT_TRUE(w.ok());
+  ASSERT_TRUE(w->add_camera({"viewport", CameraRole::kViewport, PixelFormat::kMono8, 8, 8, 30, {}}).ok());
+  Status timed_first = w->begin_state(5.0, std::nullopt, "");
+  ASSERT_FALSE(timed_first.ok());
+  EXPECT_THAT(timed_first.error().message, HasSubstr("timeline[0].at_s: the first state is the light at the start"));
+  ASSERT_TRUE(w->begin_state(std::nullopt, std::nullopt, "").ok());
+  ASSERT_TRUE(w->begin_state(5.0, std::nullopt, "").ok());
+  Status backwards = w->begin_state(4.0, std::nullopt, "");
+  ASSERT_FALSE(backwards.ok());
+  EXPECT_THAT(backwards.error().message, HasSubstr("timeline[2].at_s: must come after the previous state's"));
+  Status other_clock = w->begin_state(std::nullopt, 100, "");
+  ASSERT_FALSE(other_clock.ok());
+  EXPECT_THAT(other_clock.error().message, HasSubstr("timeline[2].at_frame: the states are timed on one clock"));
 }
 
 TEST(Recording, MissingFolderOrManifestIsNotFound) {

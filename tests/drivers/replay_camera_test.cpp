@@ -283,5 +283,109 @@ TEST_F(ReplayCameraTest, WrongCameraOrRoleOrFolderIsNamed) {
   EXPECT_THAT(s.error().message, HasSubstr("no recording folder there"));
 }
 
+
+// A recording whose light changes once: its second state repeats the three viewport
+// frames and the brackets (seeds as write_recording() adds them).
+class ReplayTimelineTest : public ReplayCameraTest {
+ protected:
+  void SetUp() override {}
+  void write(testing::RecordingSpec spec) {
+    spec.later_states = 1;
+    testing::write_recording(dir_.path(), spec);
+  }
+  // State 1's frames follow state 0's ten (3 viewport, 1 calibration, 2 × 3 bracket).
+  static constexpr int kFirstLaterViewportSeed = 10;
+  static constexpr int kFirstLaterC1Seed = 13;
+};
+
+TEST_F(ReplayTimelineTest, AtFrameSwitchesTheViewportAndTheFisheyeTogether) {
+  write({});  // state 1 from viewport frame 2
+  auto viewport_camera = open(viewport());
+  auto fisheye_camera = open(fisheye());
+  ASSERT_TRUE(viewport_camera && fisheye_camera);
+  EXPECT_EQ(replay_state(dir_.path()), 0);
+  EXPECT_FALSE(replay_state_since(dir_.path(), 1));
+  ASSERT_TRUE(fisheye_camera->select_position("C1").ok());
+  Result<std::vector<Frame>> before = fisheye_camera->capture_bracket({1000});
+  ASSERT_TRUE(before.ok()) << before.error().message;
+  EXPECT_TRUE(shows(before->front(), kFirstC1Seed + 1));
+
+  ASSERT_TRUE(viewport_camera->start().ok());
+  // Frames 0 and 1 are the first light's, frame 2 the second's (its third frame).
+  for (int i = 0; i < 3; ++i) {
+    Result<Frame> f = viewport_camera->next_frame(kFrameTimeout);
+    ASSERT_TRUE(f.ok()) << f.error().message;
+    EXPECT_TRUE(shows(*f, i < 2 ? kFirstViewportSeed + i : kFirstLaterViewportSeed + i)) << "frame " << i;
+  }
+  EXPECT_EQ(replay_state(dir_.path()), 1);
+  const auto since = replay_state_since(dir_.path(), 1);
+  ASSERT_TRUE(since);
+  EXPECT_LE(*since, std::chrono::steady_clock::now());
+  // The fisheye, another camera on the same recording, serves the second light now.
+  Result<std::vector<Frame>> after = fisheye_camera->capture_bracket({250, 1000, 4000});
+  ASSERT_TRUE(after.ok()) << after.error().message;
+  for (int k = 0; k < 3; ++k) EXPECT_TRUE(shows((*after)[k], kFirstLaterC1Seed + k)) << k;
+}
+
+TEST_F(ReplayTimelineTest, StartSPutsTheReplayWhereItsTimelineSays) {
+  testing::RecordingSpec spec;
+  spec.timed_by_frame = false;  // state 1 from t = 10 s
+  write(spec);
+  CameraOptions o = viewport();
+  o.replay.start_s = 10;
+  auto camera = open(o);
+  ASSERT_TRUE(camera);
+  EXPECT_EQ(replay_state(dir_.path()), 1);
+  ASSERT_TRUE(camera->start().ok());
+  Result<Frame> f = camera->next_frame(kFrameTimeout);
+  ASSERT_TRUE(f.ok()) << f.error().message;
+  EXPECT_TRUE(shows(*f, kFirstLaterViewportSeed));
+  // In force from the start of the replay: the switch time is its start.
+  const auto since = replay_state_since(dir_.path(), 1);
+  ASSERT_TRUE(since);
+  EXPECT_EQ(*since, replay_state_since(dir_.path(), 0));
+}
+
+TEST_F(ReplayTimelineTest, TheTimelineClockEndsWithTheLastCameraOfTheRecording) {
+  testing::RecordingSpec spec;
+  spec.timed_by_frame = false;
+  write(spec);
+  CameraOptions o = viewport();
+  o.replay.start_s = 10;
+  {
+    auto camera = open(o);
+    ASSERT_TRUE(camera);
+    EXPECT_EQ(replay_state(dir_.path()), 1);
+  }
+  EXPECT_FALSE(replay_state(dir_.path()));
+  // A new replay starts its own clock, here at the start of the timeline.
+  auto camera = open(viewport());
+  ASSERT_TRUE(camera);
+  EXPECT_EQ(replay_state(dir_.path()), 0);
+}
+
+TEST_F(ReplayTimelineTest, ALaterStateMetersAtTheEarlierBracketsExposures) {
+  testing::RecordingSpec spec;
+  spec.later_exposures_us = {500, 1000, 8000};  // metering frames at 250 and 4000 us
+  write(spec);
+  CameraOptions o = viewport();
+  auto viewport_camera = open(o);
+  auto fisheye_camera = open(fisheye());
+  ASSERT_TRUE(viewport_camera && fisheye_camera);
+  ASSERT_TRUE(fisheye_camera->select_position("C1").ok());
+  EXPECT_EQ(fisheye_camera->recorded_bracket("C1"), (std::vector<double>{250, 1000, 4000}));
+  ASSERT_TRUE(viewport_camera->start().ok());
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(viewport_camera->next_frame(kFrameTimeout).ok());
+  ASSERT_EQ(replay_state(dir_.path()), 1);
+  // The daemon takes the recorded bracket of the light now, and meters where it did.
+  EXPECT_EQ(fisheye_camera->recorded_bracket("C1"), (std::vector<double>{500, 1000, 8000}));
+  Result<std::vector<Frame>> metering = fisheye_camera->capture_bracket({4000});
+  ASSERT_TRUE(metering.ok()) << metering.error().message;
+  EXPECT_TRUE(shows(metering->front(), kFirstLaterC1Seed + 1));  // C1's metering frames: 250, 4000 us
+  Result<std::vector<Frame>> bracket = fisheye_camera->capture_bracket({500, 1000, 8000});
+  ASSERT_TRUE(bracket.ok()) << bracket.error().message;
+  for (int k = 0; k < 3; ++k) EXPECT_TRUE(shows((*bracket)[k], kFirstLaterC1Seed + 2 + k)) << k;
+}
+
 }  // namespace
 }  // namespace omnilux
