@@ -55,6 +55,11 @@ nlohmann::json record_json(const RebuildRecord& r) {
           {"error", r.error},
           {"generation", r.generation},
           {"saved_generation", r.saved_generation},
+          {"interim_generation", r.interim_generation},
+          {"relight_ms", optional_number(r.relight_ms)},
+          {"relight_estimated_rel_error", optional_number(r.relight_estimated_rel_error)},
+          {"relight_latency_s", optional_number(r.relight_latency_s)},
+          {"full_latency_s", optional_number(r.full_latency_s)},
           {"statistics", r.summary}};
 }
 
@@ -655,6 +660,8 @@ nlohmann::json Daemon::status() {
                   {"trigger", map->trigger},
                   {"built_unix_ms", map->built_unix_ms},
                   {"age_s", 1e-3 * static_cast<double>(now_ms - map->built_unix_ms)},
+                  {"relit", summary_relit(map->summary)},
+                  {"estimated_rel_error", summary_relit_error(map->summary)},
                   {"summary", map->summary}};
   } else {
     out["map"] = nullptr;
@@ -670,6 +677,8 @@ nlohmann::json Daemon::status() {
                     {"queued", b.queued},
                     {"builds_ok", b.builds_ok},
                     {"builds_failed", b.builds_failed},
+                    {"relit", b.relit},
+                    {"interim_generation", b.interim_generation},
                     {"last", b.last ? record_json(*b.last) : nlohmann::json()},
                     {"last_ok", b.last_ok ? record_json(*b.last_ok) : nlohmann::json()},
                     {"light", {{"baseline", optional_number(b.light_baseline)},
@@ -737,6 +746,12 @@ std::string Daemon::metrics() {
   w.gauge("map_build_progress", "Fraction of the running build done.", b.fraction);
   w.gauge("map_last_build_seconds", "Wall time of the last successful build; 0 none.",
           b.last_ok ? b.last_ok->duration_s : 0);
+  w.gauge("map_relit", "1 while the map in use is an interim relit state.", map && summary_relit(map->summary) ? 1 : 0);
+  w.gauge("map_relight_latency_seconds",
+          "From the last successful build's capture to its first relit composite; -1 none.",
+          b.last_ok ? b.last_ok->relight_latency_s.value_or(-1) : -1);
+  w.gauge("map_full_latency_seconds", "From the last successful build's capture to its first full composite; -1 none.",
+          b.last_ok ? b.last_ok->full_latency_s.value_or(-1) : -1);
 
   {
     std::lock_guard lock(outputs_mutex_);

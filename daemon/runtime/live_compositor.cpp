@@ -92,6 +92,12 @@ bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64
   std::shared_ptr<const Composite> shared = composite;
   output_.publish(shared);
   for (const auto& sink : *sinks_.load()) sink->consume(shared);
+  // The first composite a state reaches the outputs with: the end of the builder's latency.
+  if (shared->with_layers && map->generation != stamped_generation_) {
+    stamped_generation_ = map->generation;
+    std::int64_t unset = 0;
+    if (map->shown_ns) map->shown_ns->compare_exchange_strong(unset, steady_ns(), std::memory_order_acq_rel);
+  }
   {
     std::lock_guard lock(mutex_);
     ++status_.composites;

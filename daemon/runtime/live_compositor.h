@@ -3,7 +3,8 @@
 // current map state, and hands each composite to the outputs. It sends the systemd
 // watchdog ping every turn and READY=1 after the first composite. With no new frame (a
 // stale camera) it keeps the last composite on show, and re-composites the last live
-// frame when a new map state is published.
+// frame when a new map state is published. It notes when each state is first shown
+// (PublishedMap::shown_ns), for the builder's latency.
 #pragma once
 
 #include <atomic>
@@ -94,6 +95,7 @@ class LiveCompositor {
   std::uint64_t last_sequence_ = 0;
   std::int64_t last_frame_ns_ = 0;
   std::uint64_t last_generation_ = 0;
+  std::uint64_t stamped_generation_ = 0;  // the last state whose first showing was noted
   std::uint64_t index_ = 0;
 
   mutable std::mutex mutex_;

@@ -29,6 +29,30 @@ Clock::duration seconds(double s) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
 }
 
+std::int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count();
+}
+
+// From `from_ns` to the time in `shown` (steady clock), once it is set.
+std::optional<double> latency_s(std::int64_t from_ns, const std::shared_ptr<const std::atomic<std::int64_t>>& shown) {
+  if (from_ns <= 0 || !shown) return std::nullopt;
+  const std::int64_t at = shown->load(std::memory_order_acquire);
+  if (at <= 0) return std::nullopt;
+  return 1e-9 * static_cast<double>(at - from_ns);
+}
+
+void fill_latencies(RebuildRecord& r) {
+  r.relight_latency_s = latency_s(r.capture_end_ns, r.interim_shown_ns);
+  r.full_latency_s = latency_s(r.capture_end_ns, r.full_shown_ns);
+}
+
+// summary.layers[key] when it is a number.
+std::optional<double> layers_number(const nlohmann::json& summary, const char* key) {
+  if (!summary.is_object() || !summary.contains("layers") || !summary["layers"].is_object()) return std::nullopt;
+  const nlohmann::json& v = summary["layers"].value(key, nlohmann::json());
+  return v.is_number() ? std::optional<double>(v.get<double>()) : std::nullopt;
+}
+
 }  // namespace
 
 MapBuilder::MapBuilder(CaptureRig& rig, MapSlot& maps, ErrorLog& errors, ServiceNotifier& notifier,
@@ -109,6 +133,8 @@ MapBuilderStatus MapBuilder::status() const {
   std::lock_guard lock(mutex_);
   MapBuilderStatus s = status_;
   if (s.running) s.elapsed_s = std::chrono::duration<double>(Clock::now() - job_started_).count();
+  if (s.last) fill_latencies(*s.last);
+  if (s.last_ok) fill_latencies(*s.last_ok);
   return s;
 }
 
@@ -149,6 +175,25 @@ void MapBuilder::take_metering(const std::stop_token& stop, bool rebase) {
   if (changed) request(Job::kBuild, "light");
 }
 
+void MapBuilder::publish_interim(std::shared_ptr<const MapState> state, RebuildRecord& record) {
+  if (!state) return;
+  const auto published = maps_.publish(std::move(state), "relight", record.trigger, unix_now_ms());
+  record.interim_generation = published->generation;
+  record.interim_shown_ns = published->shown_ns;
+  record.relight_ms = layers_number(published->summary, "relight_ms");
+  record.relight_estimated_rel_error = layers_number(published->summary, "estimated_rel_error");
+  {
+    std::lock_guard lock(mutex_);
+    ++status_.relit;
+    status_.interim_generation = published->generation;
+  }
+  logger()->info("map generation {} published (relit after {}, estimated error {:.1f} %, {:.0f} ms after the capture); "
+                 "the full render goes on",
+                 published->generation, record.trigger, 100 * record.relight_estimated_rel_error.value_or(0),
+                 record.capture_end_ns > 0 ? 1e-6 * static_cast<double>(steady_ns() - record.capture_end_ns) : 0.0);
+  notifier_.status(fmt::format("live: map generation {} (relit), rendering in full", published->generation));
+}
+
 void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_token& stop) {
   std::shared_ptr<MapPipeline> pipeline;
   std::shared_ptr<StateStore> store;
@@ -162,6 +207,7 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
     status_.trigger = trigger;
     status_.phase.clear();
     status_.fraction = 0;
+    status_.interim_generation = 0;
     job_started_ = Clock::now();
   }
   const auto started = Clock::now();
@@ -189,13 +235,28 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
       status_.kind = job == Job::kBuild ? "build" : "rerender";
     }
     if (pipeline && job == Job::kBuild) {
+      const auto capture_start = Clock::now();
       Result<std::vector<FisheyeBracket>> captures = rig_.capture(stop, scaled(report, 0.0, 0.3));
+      record.capture_end_ns = steady_ns();
       if (!captures) {
         built = captures.error();
       } else {
-        BuildInput input{std::move(captures).value(), rig_.viewport_frame(), trigger,
-                         [this, &stop] { return rig_.board_frame(stop); }, rig_.extra_positions(),
-                         [this, &stop](const std::string& tag) { return rig_.capture_position(tag, stop); }};
+        BuildInput input;
+        input.captures = std::move(captures).value();
+        input.viewport_frame = rig_.viewport_frame();
+        input.trigger = trigger;
+        input.board_frame = [this, &stop] { return rig_.board_frame(stop); };
+        input.extra_positions = rig_.extra_positions();
+        // A further bracket moves the capture's end: the latency runs from the last one.
+        input.capture_extra = [this, &stop, &record](const std::string& tag) {
+          Result<FisheyeBracket> bracket = rig_.capture_position(tag, stop);
+          if (bracket) record.capture_end_ns = steady_ns();
+          return bracket;
+        };
+        input.capture_ms = std::chrono::duration<double, std::milli>(Clock::now() - capture_start).count();
+        input.publish_interim = [this, &record](std::shared_ptr<const MapState> state) {
+          publish_interim(std::move(state), record);
+        };
         built = pipeline->build(input, previous ? previous->state.get() : nullptr, scaled(report, 0.3, 1.0), stop);
       }
     }
@@ -214,6 +275,7 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
     record.ok = true;
     record.generation = published->generation;
     record.summary = published->summary;
+    record.full_shown_ns = published->shown_ns;
     logger()->info("map generation {} published ({} after {}, {:.1f} s)", published->generation, record.kind, trigger,
                    record.duration_s);
     if (store) {
@@ -235,11 +297,17 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
     notifier_.status(fmt::format("live: map generation {}", published->generation));
   } else if (cancelled) {
     record.error = "cancelled";
-    logger()->info("map {} cancelled by shutdown", record.kind);
+    logger()->info("map {} cancelled by shutdown{}", record.kind,
+                   record.interim_generation > 0 ? fmt::format(" (the relit generation {} stays in use, unsaved)",
+                                                               record.interim_generation)
+                                                 : std::string());
   } else {
     record.error = built.error().message;
-    const std::string kept =
-        previous ? fmt::format("keeping map generation {}", previous->generation) : std::string("no map to keep");
+    // The map in use: the previous one, or the interim state this job published.
+    const std::shared_ptr<const PublishedMap> in_use = maps_.current();
+    const std::string kept = in_use ? fmt::format("keeping map generation {}{}", in_use->generation,
+                                                  in_use->origin == "relight" ? " (relit)" : "")
+                                    : std::string("no map to keep");
     errors_.report("rebuild", fmt::format("map {} ({}) failed after {:.1f} s, {}: {}", record.kind, trigger,
                                           record.duration_s, kept, record.error));
     notifier_.status(fmt::format("map {} failed, {}", record.kind, kept));
@@ -250,6 +318,7 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
     status_.running = false;
     status_.phase.clear();
     status_.fraction = 0;
+    status_.interim_generation = 0;
     if (!cancelled) {
       if (record.ok) {
         ++status_.builds_ok;

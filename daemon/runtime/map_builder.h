@@ -7,11 +7,17 @@
 // re-render when only objects or render options changed). A request while a build runs
 // queues one more; further requests join that one.
 //
+// A build whose pipeline can relight the layers in use under the new light publishes
+// that interim state at once (not saved), then its full one, which replaces it. The
+// latency from the end of the bracket capture to the first composite with each is in
+// the job's record.
+//
 // A failed build keeps the map in use, is reported (/status, the log, the error list)
 // and the next trigger tries again. Nothing the pipeline does, not even an exception,
 // leaves this thread.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -76,6 +82,21 @@ struct RebuildRecord {
   nlohmann::json summary;  // the new state's summary when ok
   std::uint64_t generation = 0;  // the map generation it published
   std::uint64_t saved_generation = 0;  // the state generation on disk; 0 not saved
+  // A build that relit the layers first: the interim state's generation (0: none), the
+  // relight's own time and its estimated relative error (its summary's layers section).
+  std::uint64_t interim_generation = 0;
+  std::optional<double> relight_ms;
+  std::optional<double> relight_estimated_rel_error;
+  // From the end of the build's bracket capture to the first composite the compositor
+  // emitted with the interim (relit) state and with the full one; set by status() once
+  // shown, so unset until then (and for re-renders, which capture nothing).
+  std::optional<double> relight_latency_s;
+  std::optional<double> full_latency_s;
+  // What those are measured from: steady-clock ns, and the states' shown-time cells
+  // (PublishedMap::shown_ns).
+  std::int64_t capture_end_ns = 0;
+  std::shared_ptr<const std::atomic<std::int64_t>> interim_shown_ns;
+  std::shared_ptr<const std::atomic<std::int64_t>> full_shown_ns;
 };
 
 struct MapBuilderStatus {
@@ -88,6 +109,8 @@ struct MapBuilderStatus {
   bool queued = false;  // another job waits
   std::uint64_t builds_ok = 0;
   std::uint64_t builds_failed = 0;
+  std::uint64_t relit = 0;                  // interim (relit) states published
+  std::uint64_t interim_generation = 0;     // the running job's interim state; 0: none yet
   std::optional<RebuildRecord> last;     // the last one that ended, ok or not
   std::optional<RebuildRecord> last_ok;  // the last that succeeded
   std::optional<double> light_baseline;
@@ -123,6 +146,7 @@ class MapBuilder {
  private:
   void run(const std::stop_token& stop);
   void execute(Job job, const std::string& trigger, const std::stop_token& stop);
+  void publish_interim(std::shared_ptr<const MapState> state, RebuildRecord& record);
   void progress(const std::string& phase, double fraction);
   void take_metering(const std::stop_token& stop, bool rebase);
 

@@ -47,6 +47,7 @@ class MapState {
 
   // What it was built from and the build's statistics, for /status and the state's
   // manifest: {"calibration": {...}, "map": {...}, "layers": {...}, "stage_ms": {...}}.
+  // A relit state's "layers" has "relit": true and "estimated_rel_error".
   virtual nlohmann::json summary() const = 0;
 };
 
@@ -68,6 +69,13 @@ struct BuildInput {
   // that asks for a third view (a lamp along the C1–C2 baseline); on the builder's thread.
   std::vector<std::string> extra_positions;
   std::function<Result<FisheyeBracket>(const std::string& tag)> capture_extra;
+  // How long the brackets at C1 and C2 took, ms: the build's first stage.
+  double capture_ms = 0;
+  // Publishes a state before build() returns (the layers relit under the new light while
+  // the full render runs), as the builder publishes any (a new generation, /status) but
+  // not saved: the state build() returns replaces it and is saved. On the builder's
+  // thread; empty: the builder takes no early state.
+  std::function<void(std::shared_ptr<const MapState>)> publish_interim;
 };
 
 // Reports a build's progress: the current phase and the fraction of the whole in [0, 1].
@@ -78,8 +86,9 @@ class MapPipeline {
   virtual ~MapPipeline() = default;
 
   // Builds a new state from fresh captures. `previous` (null when there is none) is the
-  // state in use, whose calibration may be reused. Returns kCancelled soon after `stop`
-  // is requested.
+  // state in use, whose calibration (and light transfer) may be reused. Returns
+  // kCancelled soon after `stop` is requested, whether or not an interim state was
+  // published.
   virtual Result<std::shared_ptr<const MapState>> build(const BuildInput& input, const MapState* previous,
                                                         const ProgressFn& progress, const std::stop_token& stop) = 0;
 

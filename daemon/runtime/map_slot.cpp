@@ -16,4 +16,28 @@ std::shared_ptr<const PublishedMap> MapSlot::publish(std::shared_ptr<const MapSt
   return out;
 }
 
+namespace {
+
+const nlohmann::json* layers_section(const nlohmann::json& summary) {
+  if (!summary.is_object()) return nullptr;
+  const auto it = summary.find("layers");
+  return it != summary.end() && it->is_object() ? &*it : nullptr;
+}
+
+}  // namespace
+
+bool summary_relit(const nlohmann::json& summary) {
+  const nlohmann::json* layers = layers_section(summary);
+  if (layers == nullptr) return false;
+  const auto it = layers->find("relit");
+  return it != layers->end() && it->is_boolean() && it->get<bool>();
+}
+
+nlohmann::json summary_relit_error(const nlohmann::json& summary) {
+  if (!summary_relit(summary)) return nullptr;
+  const nlohmann::json* layers = layers_section(summary);
+  const auto it = layers->find("estimated_rel_error");
+  return it != layers->end() && it->is_number() ? *it : nlohmann::json();
+}
+
 }  // namespace omnilux

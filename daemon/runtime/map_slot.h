@@ -18,10 +18,19 @@ struct PublishedMap {
   std::shared_ptr<const MapState> state;
   std::uint64_t generation = 0;    // 1, 2, ... within this run
   std::int64_t built_unix_ms = 0;  // when it was built (a loaded state: when it was saved)
-  std::string origin;              // "build", "rerender" or "loaded"
+  std::string origin;              // "build", "relight" (an interim state), "rerender" or "loaded"
   std::string trigger;             // what asked for it
   nlohmann::json summary;          // state->summary(), taken once
+  // When the compositor first emitted a composite with it (steady clock, ns; 0: not
+  // yet): set once by the compositor, read by the builder for its latency. A cell of its
+  // own so that the builder can keep it without keeping the state.
+  std::shared_ptr<std::atomic<std::int64_t>> shown_ns = std::make_shared<std::atomic<std::int64_t>>(0);
 };
+
+// Whether a published state's layers were relit (its summary's layers.relit) and their
+// estimated relative error (null when not relit).
+bool summary_relit(const nlohmann::json& summary);
+nlohmann::json summary_relit_error(const nlohmann::json& summary);
 
 class MapSlot {
  public:

@@ -291,6 +291,56 @@ TEST_F(DaemonTest, AFilesOutputChangeOnReloadTakesEffect) {
   EXPECT_TRUE(daemon->stop(kStopBudget));
 }
 
+// A light change relit at once: /status says the map in use is relit and with what error,
+// the full build replaces it, and the latency from the capture's end to the first
+// composite with each state is measured.
+TEST_F(DaemonTest, ARelitStateShowsInStatusAndBothLatenciesAreMeasured) {
+  auto daemon = make(rig());
+  ASSERT_TRUE(daemon->start());
+  auto last_number = [&](const char* key) {
+    const nlohmann::json last = daemon->status()["rebuild"]["last"];
+    return last.is_object() && last[key].is_number() ? last[key].get<double>() : -1.0;
+  };
+  // A plain build: a full latency, no relit one.
+  ASSERT_TRUE(eventually([&] { return last_number("full_latency_s") > 0; }));
+  EXPECT_TRUE(daemon->status()["rebuild"]["last"]["relight_latency_s"].is_null());
+  EXPECT_EQ(daemon->status()["map"]["relit"], false);
+  EXPECT_TRUE(daemon->status()["map"]["estimated_rel_error"].is_null());
+
+  control_->relight = true;
+  control_->hold_full = true;
+  daemon->request_rebuild();
+  const int relit_marker = 102 + testing::kRelitMarkerOffset;
+  ASSERT_TRUE(eventually([&] {
+    const auto c = daemon->composites().latest();
+    return c && marker_of(*c) == relit_marker;
+  }));
+  nlohmann::json status = daemon->status();
+  EXPECT_EQ(status["map"]["relit"], true);
+  EXPECT_EQ(status["map"]["origin"], "relight");
+  EXPECT_EQ(status["map"]["estimated_rel_error"], testing::kFakeRelightError);
+  EXPECT_EQ(status["rebuild"]["interim_generation"], 2);
+  EXPECT_EQ(status["rebuild"]["running"], true);
+  EXPECT_NE(daemon->metrics().find("omnilux_map_relit 1"), std::string::npos);
+
+  control_->hold_full = false;
+  ASSERT_TRUE(eventually([&] {
+    const auto c = daemon->composites().latest();
+    return daemon->builder_status().builds_ok == 2 && c && marker_of(*c) == 102 && last_number("full_latency_s") > 0;
+  }));
+  status = daemon->status();
+  EXPECT_EQ(status["map"]["relit"], false);
+  EXPECT_EQ(status["map"]["generation"], 3);
+  const nlohmann::json last = status["rebuild"]["last"];
+  EXPECT_EQ(last["interim_generation"], 2);
+  EXPECT_EQ(last["relight_estimated_rel_error"], testing::kFakeRelightError);
+  ASSERT_TRUE(last["relight_latency_s"].is_number()) << last.dump();
+  EXPECT_GT(last["relight_latency_s"].get<double>(), 0);
+  // The full state was released only after the relit one was on show.
+  EXPECT_LT(last["relight_latency_s"].get<double>(), last["full_latency_s"].get<double>());
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
 TEST_F(DaemonTest, StopIsBoundedWhileABuildRunsAndCamerasStream) {
   control_->build_ms = 30000;
   auto daemon = make(rig());

@@ -1,8 +1,12 @@
 // The map builder's triggers and failure handling, with a fake rig and a fake pipeline.
 #include "daemon/runtime/map_builder.h"
 
+#include <unistd.h>
+
 #include <atomic>
 #include <chrono>
+#include <filesystem>
+#include <fstream>
 
 #include <gtest/gtest.h>
 
@@ -140,6 +144,119 @@ TEST(MapBuilder, AReRenderWithoutAMapBecomesABuild) {
   EXPECT_EQ(f.builder.status().last->kind, "rerender");
   EXPECT_EQ(f.maps.current()->summary["value"], 102);  // the built 101, re-rendered
   EXPECT_EQ(f.rig.captures.load(), 1);                  // no new brackets for a re-render
+}
+
+// A first build (nothing to relight), then a build whose relight `control` steers.
+void build_twice(Fixture& f) {
+  f.builder.start();
+  f.builder.request(MapBuilder::Job::kBuild, "startup");
+  ASSERT_TRUE(eventually([&] { return f.builder.status().builds_ok == 1 && !f.builder.status().running; }));
+  f.control->relight = true;
+  f.builder.request(MapBuilder::Job::kBuild, "light");
+}
+
+TEST(MapBuilder, AnInterimRelitStateIsPublishedFirstThenReplacedByTheFullOne) {
+  Fixture f(no_triggers());
+  const auto work = std::filesystem::temp_directory_path() / ("omnilux-builder-test-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(work);
+  auto store = std::make_shared<StateStore>(work);
+  ASSERT_TRUE(store->prepare());
+  f.builder.set_store(store);
+  f.control->hold_full = true;
+  ASSERT_NO_FATAL_FAILURE(build_twice(f));
+
+  ASSERT_TRUE(eventually([&] { return f.maps.current()->generation == 2; }));
+  const auto interim = f.maps.current();
+  EXPECT_EQ(interim->origin, "relight");
+  EXPECT_EQ(interim->trigger, "light");
+  EXPECT_TRUE(summary_relit(interim->summary));
+  EXPECT_EQ(summary_relit_error(interim->summary), testing::kFakeRelightError);
+  MapBuilderStatus running = f.builder.status();
+  EXPECT_TRUE(running.running);
+  EXPECT_EQ(running.interim_generation, 2U);
+  EXPECT_EQ(running.relit, 1U);
+
+  f.control->hold_full = false;
+  ASSERT_TRUE(eventually([&] { return f.builder.status().builds_ok == 2 && !f.builder.status().running; }));
+  const auto full = f.maps.current();
+  EXPECT_EQ(full->generation, 3U);
+  EXPECT_EQ(full->origin, "build");
+  EXPECT_FALSE(summary_relit(full->summary));
+  EXPECT_EQ(full->summary["value"], 102);
+  const MapBuilderStatus done = f.builder.status();
+  ASSERT_TRUE(done.last);
+  EXPECT_EQ(done.last->generation, 3U);
+  EXPECT_EQ(done.last->interim_generation, 2U);
+  ASSERT_TRUE(done.last->relight_estimated_rel_error);
+  EXPECT_EQ(*done.last->relight_estimated_rel_error, testing::kFakeRelightError);
+  EXPECT_TRUE(done.last->relight_ms);
+  EXPECT_EQ(done.interim_generation, 0U);
+  EXPECT_GT(done.last->capture_end_ns, 0);
+  // Only full states are saved: the two builds, not the interim between them.
+  const std::vector<StateGeneration> saved = store->generations();
+  ASSERT_EQ(saved.size(), 2U);
+  for (const StateGeneration& g : saved) {
+    std::ifstream in(g.dir / "fake_state.json");
+    const int value = nlohmann::json::parse(in)["value"].get<int>();
+    EXPECT_LT(value, testing::kRelitMarkerOffset + 101) << g.dir;
+  }
+  f.builder.request_stop();
+  f.builder.join();
+  std::filesystem::remove_all(work);
+}
+
+TEST(MapBuilder, ARefusedRelightFallsBackToTheFullBuild) {
+  Fixture f(no_triggers());
+  f.control->relight_refused = true;
+  ASSERT_NO_FATAL_FAILURE(build_twice(f));
+  ASSERT_TRUE(eventually([&] { return f.builder.status().builds_ok == 2 && !f.builder.status().running; }));
+  EXPECT_EQ(f.maps.current()->generation, 2U);
+  EXPECT_EQ(f.maps.current()->origin, "build");
+  const MapBuilderStatus s = f.builder.status();
+  EXPECT_EQ(s.relit, 0U);
+  EXPECT_EQ(s.last->interim_generation, 0U);
+  EXPECT_FALSE(s.last->relight_ms);
+  EXPECT_EQ(f.errors.total(), 0U);  // a refusal is no failure
+}
+
+TEST(MapBuilder, AStopDuringTheRelightKeepsTheStateInUse) {
+  Fixture f(no_triggers());
+  f.control->hold_relight = true;
+  ASSERT_NO_FATAL_FAILURE(build_twice(f));
+  ASSERT_TRUE(eventually([&] { return f.builder.status().phase == "relight"; }));
+  f.builder.request_stop();
+  EXPECT_TRUE(f.builder.join_until(std::chrono::steady_clock::now() + 1s));
+  EXPECT_EQ(f.maps.current()->generation, 1U);
+  EXPECT_EQ(f.builder.status().builds_failed, 0U);
+  EXPECT_EQ(f.errors.total(), 0U);
+}
+
+TEST(MapBuilder, AStopAfterTheInterimKeepsTheRelitState) {
+  Fixture f(no_triggers());
+  f.control->hold_full = true;
+  ASSERT_NO_FATAL_FAILURE(build_twice(f));
+  ASSERT_TRUE(eventually([&] { return f.maps.current()->generation == 2; }));
+  f.builder.request_stop();
+  EXPECT_TRUE(f.builder.join_until(std::chrono::steady_clock::now() + 1s));
+  EXPECT_EQ(f.maps.current()->generation, 2U);
+  EXPECT_TRUE(summary_relit(f.maps.current()->summary));
+  EXPECT_EQ(f.builder.status().builds_failed, 0U);
+  EXPECT_EQ(f.builder.status().builds_ok, 1U);
+}
+
+TEST(MapBuilder, AFullBuildFailingAfterTheInterimKeepsTheRelitState) {
+  Fixture f(no_triggers());
+  f.control->hold_full = true;
+  ASSERT_NO_FATAL_FAILURE(build_twice(f));
+  ASSERT_TRUE(eventually([&] { return f.maps.current()->generation == 2; }));
+  f.control->fail = true;
+  f.control->hold_full = false;
+  ASSERT_TRUE(eventually([&] { return f.builder.status().builds_failed == 1; }));
+  EXPECT_EQ(f.maps.current()->generation, 2U);
+  EXPECT_EQ(f.builder.status().last->interim_generation, 2U);
+  ASSERT_EQ(f.errors.recent().size(), 1U);
+  EXPECT_NE(f.errors.recent().back().message.find("keeping map generation 2 (relit)"), std::string::npos)
+      << f.errors.recent().back().message;
 }
 
 TEST(MapBuilder, StopCancelsARunningBuildPromptly) {

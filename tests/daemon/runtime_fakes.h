@@ -24,9 +24,14 @@ namespace omnilux::testing {
 // The marker a fake state paints: its value in the top-left corner square.
 inline constexpr int kMarkerSize = 8;
 
+// The marker of an interim (relit) state is its full state's value plus this.
+inline constexpr int kRelitMarkerOffset = 100;
+// The estimated error a fake relight reports.
+inline constexpr double kFakeRelightError = 0.03;
+
 class FakeState final : public MapState {
  public:
-  explicit FakeState(int value) : value_(value) {}
+  explicit FakeState(int value, bool relit = false) : value_(value), relit_(relit) {}
   int value() const { return value_; }
 
   Status composite(const cv::Mat& frame, cv::Mat& out) const override {
@@ -38,11 +43,25 @@ class FakeState final : public MapState {
     std::ofstream(dir / "fake_state.json") << nlohmann::json{{"value", value_}}.dump();
     return {};
   }
-  nlohmann::json summary() const override { return {{"value", value_}}; }
+  nlohmann::json summary() const override {
+    nlohmann::json out = {{"value", value_}};
+    if (relit_) out["layers"] = {{"relit", true}, {"estimated_rel_error", kFakeRelightError}, {"relight_ms", 1.0}};
+    return out;
+  }
 
  private:
   int value_;
+  bool relit_;
 };
+
+// Until `released` (or a stop request): a build's stage a test holds. false when stopped.
+inline bool hold_while(const std::atomic<bool>& held, const std::stop_token& stop) {
+  while (held) {
+    if (stop.stop_requested()) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return !stop.stop_requested();
+}
 
 // What a test steers and observes of its FakePipeline (shared, as the daemon owns the pipeline).
 struct FakeControl {
@@ -57,14 +76,21 @@ struct FakeControl {
   std::atomic<bool> ask_extra{false};       // build() asks for every further position
   std::atomic<int> extra_positions_seen{0};  // further positions the last build was offered
   std::atomic<int> extra_frames_taken{0};    // bracket frames it took at them
+  // With a state in use, build() relights it first: publishes an interim state (marker
+  // the full value + kRelitMarkerOffset) unless the relight is refused.
+  std::atomic<bool> relight{false};
+  std::atomic<bool> relight_refused{false};
+  std::atomic<bool> hold_relight{false};  // build() waits inside the relight until cleared
+  std::atomic<bool> hold_full{false};     // build() waits after the interim until cleared
+  std::atomic<int> relights_published{0};
 };
 
 class FakePipeline final : public MapPipeline {
  public:
   explicit FakePipeline(std::shared_ptr<FakeControl> control) : c_(std::move(control)) {}
 
-  Result<std::shared_ptr<const MapState>> build(const BuildInput& input, const MapState*, const ProgressFn& progress,
-                                                const std::stop_token& stop) override {
+  Result<std::shared_ptr<const MapState>> build(const BuildInput& input, const MapState* previous,
+                                                const ProgressFn& progress, const std::stop_token& stop) override {
     ++c_->builds;
     c_->captures_seen = static_cast<int>(input.captures.size());
     int frames = 0;
@@ -80,6 +106,15 @@ class FakePipeline final : public MapPipeline {
       }
     }
     progress("fake build", 0.5);
+    if (c_->relight && previous != nullptr && input.publish_interim) {
+      progress("relight", 0.6);
+      if (!hold_while(c_->hold_relight, stop)) return fail(ErrorCode::kCancelled, "stopped");
+      if (!c_->relight_refused) {
+        input.publish_interim(std::make_shared<FakeState>(c_->next_value + kRelitMarkerOffset, true));
+        ++c_->relights_published;
+      }
+      if (!hold_while(c_->hold_full, stop)) return fail(ErrorCode::kCancelled, "stopped");
+    }
     const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(c_->build_ms.load());
     while (std::chrono::steady_clock::now() < until) {
       if (stop.stop_requested()) return fail(ErrorCode::kCancelled, "stopped");
