@@ -28,6 +28,9 @@
 // photometrically calibrated once, with that light dimmed ([photometry] sensitivity,
 // params.photometry, with the map's errors at the bound for comparison).
 //
+// A scene whose light changes ([[events]]) runs in its first state, the light as the
+// file writes it (params.light_states: how many states it has).
+//
 // --quick scales the viewport to half its size (the board still calibrates; the layers
 // render in a quarter of the time) and keeps the fisheye's.
 #include <algorithm>
@@ -185,7 +188,11 @@ std::vector<std::string> warning_names(const RadianceMap& map) {
 
 // One scene through the daemon, its two rows added to `report`; a line of the summary.
 std::string run_scene(const fs::path& file, const Options& options, const fs::path& work, Report& report) {
-  SceneOptions scene = load_scene(file.string()).value();
+  const SceneOptions as_written = load_scene(file.string()).value();
+  // A scene whose light changes runs in its first state: the goals hold a map to one
+  // light, and a build does not outlast it.
+  const std::vector<SceneState> states = scene_states(as_written);
+  SceneOptions scene = states.front().scene;
   if (options.quick) scene = with_viewport_scaled(std::move(scene), kQuickViewportScale);
   const std::string name = scene.name;
   const fs::path dir = work / name;
@@ -204,6 +211,7 @@ std::string run_scene(const fs::path& file, const Options& options, const fs::pa
                            {"fisheye_px", fmt::format("{}x{}", scene.fisheye.width, scene.fisheye.height)},
                            {"positions", scene.fisheye.positions.size()},
                            {"sim_ms", sim_ms}};
+  if (states.size() > 1) params["light_states"] = states.size();
   // The map of a state as the daemon saved it, against the scene's truth.
   const double theta_max = config.map.theta_max_deg * std::numbers::pi / 180.0;
   const FisheyeCamera& cam1 = rig->fisheye_camera("C1");

@@ -69,6 +69,9 @@ const Schema<ReplayOptions>& replay_schema() {
     Schema<ReplayOptions> s;
     s.value(&ReplayOptions::loop, "loop", "Start the viewport frames over at the end of the recording.");
     s.value(&ReplayOptions::paced, "paced", "Serve frames at the recorded rate; false: as fast as they are asked for.");
+    s.value(&ReplayOptions::start_s, "start_s",
+            "Where the replay starts on the light timeline of a recording whose light changes, seconds (the states "
+            "timed before it are in force at once); the first replay camera of the recording to open sets it.");
     return s;
   }();
   return s;

@@ -150,6 +150,24 @@ const Schema<BoxOptions>& object_schema() {
   return s;
 }
 
+const Schema<SceneEvent>& event_schema() {
+  static const Schema<SceneEvent> s = [] {
+    Schema<SceneEvent> s;
+    s.optional_value(&SceneEvent::at_s, "at_s",
+                     "When the light changes: seconds from the start of the replay (> 0); or at_frame.");
+    s.optional_value(&SceneEvent::at_frame, "at_frame",
+                     "When the light changes: the viewport frame (counted from 0) it first shows in; or at_s.");
+    s.value(&SceneEvent::target, "target", "The name of the lamp or window whose light changes.");
+    s.required();
+    s.optional_value(&SceneEvent::radiance, "radiance", "Its new radiance, linear RGB; or scale, or on.");
+    s.optional_value(&SceneEvent::scale, "scale", "Its current radiance times this factor; or radiance, or on.");
+    s.optional_value(&SceneEvent::on, "on",
+                     "false: switched off (radiance 0); true: back to its radiance in the scene as written.");
+    return s;
+  }();
+  return s;
+}
+
 constexpr const char* kEdgeSupersamplingDoc =
     "m × m rays for a pixel whose first rays differ 16-fold (a light's edge); 0: none.";
 
@@ -253,6 +271,9 @@ const Schema<SceneOptions>& scene_schema() {
     s.table(&SceneOptions::viewport, "viewport", viewport_schema(), "The viewport camera (Tsai).");
     s.table(&SceneOptions::fisheye, "fisheye", fisheye_schema(), "The fisheye camera (equidistant).");
     s.table(&SceneOptions::lighting, "lighting", lighting_schema(), "Quality of the light bake.");
+    s.table_array(&SceneOptions::events, "events", event_schema(),
+                  "Changes of the light while the rig runs ([[events]]); events at the same time are one change. "
+                  "A recording holds every state of the light; the replay plays them in time.");
     return s;
   }();
   return s;

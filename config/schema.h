@@ -155,6 +155,7 @@ class Schema {
     bool required = false;
     std::function<bool(const T&)> applies;  // empty: always applies
     std::string applies_note;               // e.g. role = "fisheye"
+    std::function<bool(const T&)> is_set;   // optional keys: written only when set
     // Reads the node into the struct, reporting type errors under `path`.
     std::function<void(T&, const toml::node&, const std::string& path, Reader&)> read;
     // Value fields: the literal. Tables: writes headers and keys under `toml_path`.
@@ -185,6 +186,26 @@ class Schema {
   template <class V>
   Schema& value(V T::*member, std::string key, std::string doc) {
     return value_at<V>(std::move(key), [member](auto& t) -> auto& { return t.*member; }, std::move(doc));
+  }
+
+  // A key that may be left out (std::nullopt), e.g. one of several alternatives that
+  // validate() chooses between; the effective configuration writes it only when set.
+  template <class V>
+  Schema& optional_value(std::optional<V> T::*member, std::string key, std::string doc) {
+    Field f;
+    f.key = key;
+    f.read = [member](T& out, const toml::node& n, const std::string& path, Reader& r) {
+      std::string why;
+      if (auto v = Codec<V>::read(n, why)) out.*member = std::move(*v);
+      else r.report(path, location_of(n.source()), why);
+    };
+    f.literal = [member](const T& in) { return Codec<V>::write((in.*member).value()); };
+    f.is_set = [member](const T& in) { return (in.*member).has_value(); };
+    f.document = [key, doc](const std::string& prefix, std::vector<DocRow>& rows) {
+      rows.push_back({join_path(prefix, key), Codec<V>::kType, "none", doc});
+    };
+    fields_.push_back(std::move(f));
+    return *this;
   }
 
   // A string key that names one of an enumeration's values.
@@ -360,7 +381,9 @@ class Schema {
 
   void write_table(const T& in, const std::string& toml_path, Emitter& e) const {
     for (const Field& f : fields_) {
-      if (f.kind == Kind::kValue && (!f.applies || f.applies(in))) e.assign(f.key, f.literal(in));
+      if (f.kind == Kind::kValue && (!f.applies || f.applies(in)) && (!f.is_set || f.is_set(in))) {
+        e.assign(f.key, f.literal(in));
+      }
     }
     for (const Field& f : fields_) {
       if (f.kind != Kind::kValue && (!f.applies || f.applies(in))) f.write_nested(in, join_path(toml_path, f.key), e);

@@ -1,5 +1,6 @@
 #include "sim/scene_options.h"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <tuple>
@@ -199,6 +200,28 @@ Problems BoxOptions::validate() const {
   return problems;
 }
 
+Problems SceneEvent::validate() const {
+  Problems problems;
+  Checker c(problems);
+  if (at_s.has_value() == at_frame.has_value()) {
+    c.problem(at_s ? "at_frame" : "at_s", "give exactly one of at_s (seconds) and at_frame (viewport frames)");
+  } else if (at_s && !(*at_s > 0 && std::isfinite(*at_s))) {
+    c.problem("at_s", "must be a finite time after the start (> 0 s)");
+  } else if (at_frame && *at_frame <= 0) {
+    c.problem("at_frame", "must be a viewport frame after the first (> 0)");
+  }
+  if (target.empty()) c.problem("target", "name the lamp or window that changes");
+  const int changes = radiance.has_value() + scale.has_value() + on.has_value();
+  if (changes != 1) {
+    c.problem(changes == 0 ? "radiance" : (on ? "on" : "scale"), "give exactly one of radiance, scale and on");
+  }
+  if (radiance) c.non_negative("radiance", *radiance);
+  if (scale && !(*scale >= 0 && std::isfinite(*scale))) c.problem("scale", "must be finite and non-negative");
+  return problems;
+}
+
+double SceneEvent::time() const { return at_s ? *at_s : at_frame.value_or(0); }
+
 const std::vector<std::pair<std::string, SensorCurve>>& sensor_curve_names() {
   static const std::vector<std::pair<std::string, SensorCurve>> names = {
       {"srgb", SensorCurve::kSrgb},
@@ -372,6 +395,23 @@ Problems SceneOptions::validate() const {
   c.nested("viewport", viewport.validate());
   c.nested("fisheye", fisheye.validate());
   c.nested("lighting", lighting.validate());
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    const std::string field = "events[" + std::to_string(i) + "]";
+    c.nested(field, events[i].validate());
+    const SceneEvent& e = events[i];
+    const bool lamp = std::any_of(lamps.begin(), lamps.end(), [&](const LampOptions& l) { return l.name == e.target; });
+    const bool window =
+        std::any_of(windows.begin(), windows.end(), [&](const WindowOptions& w) { return w.name == e.target; });
+    if (!e.target.empty() && !lamp && !window) {
+      c.problem(field + ".target", "no lamp or window named '" + e.target + "'");
+    }
+    // Times on two clocks would not order.
+    if (i > 0 && e.at_s.has_value() != events[0].at_s.has_value() && (e.at_s || e.at_frame)) {
+      c.problem(field + (e.at_s ? ".at_s" : ".at_frame"),
+                std::string("the events of a scene all use one clock, and events[0] uses ") +
+                    (events[0].at_s ? "at_s" : "at_frame"));
+    }
+  }
   if (!problems.empty()) return problems;
 
   // Checks across sections, on values already known to be sane.
@@ -451,6 +491,51 @@ std::vector<BoxOptions> SceneOptions::default_objects() {
   box.yaw_deg = -25;
   box.albedo = {0.6, 0.18, 0.12};
   return {book, box};
+}
+
+namespace {
+
+Rgb* radiance_of(SceneOptions& scene, const std::string& name) {
+  for (LampOptions& l : scene.lamps) {
+    if (l.name == name) return &l.radiance;
+  }
+  for (WindowOptions& w : scene.windows) {
+    if (w.name == name) return &w.radiance;
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+std::vector<SceneState> scene_states(const SceneOptions& scene) {
+  SceneState first;
+  first.scene = scene;
+  first.scene.events.clear();
+  std::vector<SceneState> states = {first};
+  std::vector<SceneEvent> events = scene.events;
+  std::stable_sort(events.begin(), events.end(),
+                   [](const SceneEvent& a, const SceneEvent& b) { return a.time() < b.time(); });
+  std::optional<double> last_time;
+  for (const SceneEvent& e : events) {
+    if (e.time() != last_time) {
+      SceneState next = states.back();
+      next.index = static_cast<int>(states.size());
+      next.at_s = e.at_s;
+      next.at_frame = e.at_frame;
+      states.push_back(std::move(next));
+      last_time = e.time();
+    }
+    Rgb* radiance = radiance_of(states.back().scene, e.target);
+    if (!radiance) continue;  // validate() names it
+    if (e.radiance) {
+      *radiance = *e.radiance;
+    } else if (e.scale) {
+      for (double& v : *radiance) v *= *e.scale;
+    } else if (e.on) {
+      *radiance = *e.on ? *radiance_of(first.scene, e.target) : Rgb{0, 0, 0};
+    }
+  }
+  return states;
 }
 
 SceneOptions scaled_scene(SceneOptions scene, double factor) {

@@ -14,6 +14,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -237,6 +238,26 @@ struct LightingOptions {
   Problems validate() const;
 };
 
+// A change of the light while the rig runs: at one moment, one lamp's or window's
+// radiance changes. The moment is on the replay's clock: exactly one of `at_s` (seconds
+// from its start) and `at_frame` (viewport frames streamed before it); all the events
+// of a scene use the same one. The change is exactly one of `radiance` (the new
+// radiance), `scale` (the current radiance times it) and `on` (false: radiance 0; true:
+// back to the radiance of the scene as written).
+struct SceneEvent {
+  std::optional<double> at_s = std::nullopt;
+  std::optional<int> at_frame = std::nullopt;
+  std::string target;  // the name of a lamp or a window of the scene
+  std::optional<Rgb> radiance = std::nullopt;
+  std::optional<double> scale = std::nullopt;
+  std::optional<bool> on = std::nullopt;
+  bool operator==(const SceneEvent&) const = default;
+  // The event alone; its target is checked by SceneOptions::validate().
+  Problems validate() const;
+  // at_s or at_frame, whichever it has.
+  double time() const;
+};
+
 struct SceneOptions {
   std::string name = "lab";
   std::string description =
@@ -254,6 +275,8 @@ struct SceneOptions {
   ViewportSimOptions viewport;
   FisheyeSimOptions fisheye;
   LightingOptions lighting;
+  // The light's timeline, in any order; none: the light never changes.
+  std::vector<SceneEvent> events;
 
   bool operator==(const SceneOptions&) const = default;
   // Every problem, including the ones that span sections (the table inside the room,
@@ -265,6 +288,21 @@ struct SceneOptions {
   static std::vector<WindowOptions> default_windows();
   static std::vector<BoxOptions> default_objects();
 };
+
+// One state of the light: state 0 is the scene as written, state i the light after the
+// i-th distinct time of its events (events at the same time are one change, applied in
+// the order the scene lists them).
+struct SceneState {
+  int index = 0;
+  std::optional<double> at_s;   // states >= 1: when the state begins, on the clock its
+  std::optional<int> at_frame;  // events use (the other one is unset)
+  // The scene with this state's radiances and no events: a static scene, the state's truth.
+  SceneOptions scene;
+};
+
+// Every state of the scene's light, in time order; a scene without events has one.
+// Expects a scene that validates.
+std::vector<SceneState> scene_states(const SceneOptions& scene);
 
 // Scales the image sizes (and the pixel pitch, so the field of view stays) of both
 // cameras by `factor`; for quick renders. Throws omnilux::Error for factor <= 0.

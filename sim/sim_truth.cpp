@@ -61,7 +61,7 @@ json response_table(const ResponseOptions& response) {
   return table;
 }
 
-json sim_truth_json(const SimRig& rig) {
+json sim_truth_json(const SimRig& rig, std::optional<double> state_live_exposure_us) {
   const SceneOptions& o = rig.options();
   const SimScene& scene = rig.scene();
   json j;
@@ -78,10 +78,12 @@ json sim_truth_json(const SimRig& rig) {
   viewport["position_m"] = vec(v.centre());
   viewport["look_at_m"] = o.viewport.look_at_m;
   viewport["pixel_format"] = pixel_format_name(o.viewport.pixel_format);
-  viewport["exposure_us"] = sim_live_exposure_us(rig);  // of the live frames (0 in the scene: auto-exposed)
+  // Of the live frames (0 in the scene: auto-exposed).
+  viewport["exposure_us"] = state_live_exposure_us ? *state_live_exposure_us : sim_live_exposure_us(rig);
   viewport["gain"] = o.viewport.gain;
   viewport["sensor"] = sensor_json(o.viewport.sensor);
-  viewport["radiance_files"] = {{"background", "viewport_background.exr"}, {"calibration", "viewport_calibration.exr"}};
+  viewport["radiance_files"] = {{"background", "viewport_background.exr"}};
+  if (!state_live_exposure_us) viewport["radiance_files"]["calibration"] = "viewport_calibration.exr";
   j["viewport"] = viewport;
 
   json fisheye;
@@ -159,12 +161,14 @@ json sim_truth_json(const SimRig& rig) {
   return j;
 }
 
-std::vector<TruthImage> sim_truth_images(const SimRig& rig) {
+std::vector<TruthImage> sim_truth_images(const SimRig& rig, bool calibration) {
   std::vector<TruthImage> images;
   images.push_back({"viewport_background.exr", "true radiance of the viewport's background frames",
                     {rig.viewport_radiance(false).clone(), {}}});
-  images.push_back({"viewport_calibration.exr", "true radiance of the viewport's calibration frame",
-                    {rig.viewport_radiance(true).clone(), {}}});
+  if (calibration) {
+    images.push_back({"viewport_calibration.exr", "true radiance of the viewport's calibration frame",
+                      {rig.viewport_radiance(true).clone(), {}}});
+  }
   for (const std::string& tag : rig.position_tags()) {
     ExrImage image{rig.fisheye_radiance(tag).clone(), {{"lens_factor", rig.fisheye_factor(tag).clone()}}};
     images.push_back({"fisheye_" + tag + ".exr",

@@ -9,8 +9,11 @@
 //                              relative response (falloff × vignetting), so the sensor's
 //                              signal is radiance × lens_factor × exposure × gain × sensitivity
 //   table_irradiance.exr       irradiance E on the table top (z = 0), row 0 at max y
+//   states/<i>/…               a scene whose light changes: the same (but the calibration
+//                              image) under light state i >= 1 (sim/sim_recording.h)
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -23,8 +26,9 @@ namespace omnilux {
 
 inline constexpr int kSimTruthVersion = 1;
 
-// truth.json's content.
-nlohmann::json sim_truth_json(const SimRig& rig);
+// truth.json's content. A later light state's (sim/sim_recording.h) gives the live
+// exposure of the recording, locked in its first state, and names no calibration image.
+nlohmann::json sim_truth_json(const SimRig& rig, std::optional<double> state_live_exposure_us = std::nullopt);
 
 struct TruthImage {
   std::string name;  // file name under truth/
@@ -32,8 +36,9 @@ struct TruthImage {
   ExrImage image;
 };
 
-// The EXR images of the truth (renders the radiance images not rendered yet).
-std::vector<TruthImage> sim_truth_images(const SimRig& rig);
+// The EXR images of the truth (renders the radiance images not rendered yet); without
+// the calibration frame's when `calibration` is false.
+std::vector<TruthImage> sim_truth_images(const SimRig& rig, bool calibration = true);
 
 // The response as a table: for v = k / 255, k = 0..255, the normalised signal x with
 // response(x) = v (x = 0 at and below the black level).

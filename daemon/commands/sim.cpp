@@ -32,8 +32,9 @@ class SimCommand : public Command {
     app.add_flag("--reference", reference_, "Print the reference of every scene key (Markdown) and exit");
     app.footer(
         "Writes manifest.json, frames/ (a calibration frame, background viewport frames, a fisheye bracket at each "
-        "capture position) and truth/ (see the README's \"Recordings\"). Exit status: 0 written, 2 bad scene or "
-        "usage, 1 failure while rendering or writing.");
+        "capture position) and truth/ (see the README's \"Recordings\"); a scene with [[events]] also records "
+        "every later state of its light, its truth scene in truth/states/<i>/scene.toml. Exit status: 0 written, 2 "
+        "bad scene or usage, 1 failure while rendering or writing.");
   }
 
   int run() override {
@@ -84,6 +85,7 @@ class SimCommand : public Command {
     options.source = {{"scene_file", source_name}};
     if (size_) options.source["size"] = *size_;
     options.extra_truth.push_back({"scene.toml", scene_to_toml(scene), "the effective scene (defaults filled in)"});
+    options.scene_toml = scene_to_toml;
     options.extra_truth.push_back({"scene_source.toml", source_text, "the scene file as read"});
     Result<RecordingManifest> written = write_sim_recording(rig, out_dir_, options);
     if (!written) {

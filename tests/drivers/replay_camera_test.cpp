@@ -293,6 +293,15 @@ class ReplayTimelineTest : public ReplayCameraTest {
     spec.later_states = 1;
     testing::write_recording(dir_.path(), spec);
   }
+  // State 1 from t = 10 s; a viewport whose replay starts there.
+  CameraOptions viewport_from_10_s() {
+    testing::RecordingSpec spec;
+    spec.timed_by_frame = false;
+    write(spec);
+    CameraOptions o = viewport();
+    o.replay.start_s = 10;
+    return o;
+  }
   // State 1's frames follow state 0's ten (3 viewport, 1 calibration, 2 × 3 bracket).
   static constexpr int kFirstLaterViewportSeed = 10;
   static constexpr int kFirstLaterC1Seed = 13;
@@ -328,12 +337,7 @@ TEST_F(ReplayTimelineTest, AtFrameSwitchesTheViewportAndTheFisheyeTogether) {
 }
 
 TEST_F(ReplayTimelineTest, StartSPutsTheReplayWhereItsTimelineSays) {
-  testing::RecordingSpec spec;
-  spec.timed_by_frame = false;  // state 1 from t = 10 s
-  write(spec);
-  CameraOptions o = viewport();
-  o.replay.start_s = 10;
-  auto camera = open(o);
+  auto camera = open(viewport_from_10_s());
   ASSERT_TRUE(camera);
   EXPECT_EQ(replay_state(dir_.path()), 1);
   ASSERT_TRUE(camera->start().ok());
@@ -347,11 +351,7 @@ TEST_F(ReplayTimelineTest, StartSPutsTheReplayWhereItsTimelineSays) {
 }
 
 TEST_F(ReplayTimelineTest, TheTimelineClockEndsWithTheLastCameraOfTheRecording) {
-  testing::RecordingSpec spec;
-  spec.timed_by_frame = false;
-  write(spec);
-  CameraOptions o = viewport();
-  o.replay.start_s = 10;
+  const CameraOptions o = viewport_from_10_s();
   {
     auto camera = open(o);
     ASSERT_TRUE(camera);

@@ -6,6 +6,8 @@ omnilux_test(omnilux_sim_tests
     projection_test.cpp
     scene_files_test.cpp
     sim_camera_test.cpp
+    scene_events_test.cpp
     sim_recording_test.cpp
+    sim_timeline_test.cpp
     truth_lighting_test.cpp
   LINKS omnilux::sim omnilux::config)
