@@ -8,6 +8,7 @@ omnilux_library(render
     geodesic_dome.cpp
     layer_renderer.cpp
     layers.cpp
+    light_basis.cpp
     light_integrator.cpp
     map_radiance_field.cpp
     method_choice.cpp
@@ -18,6 +19,7 @@ omnilux_library(render
     probe.cpp
     radiance_field.cpp
     reference_irradiance.cpp
+    relight.cpp
     render_options.cpp
     response_lut.cpp
     spherical_harmonics.cpp

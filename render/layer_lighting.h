@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 
+#include "render/light_basis.h"
 #include "render/object_scene.h"
 
 namespace omnilux {
@@ -19,15 +20,19 @@ class LayerLighting {
   virtual ~LayerLighting() = default;
 
   // E1 of Eq. 17: the irradiance at table point p (unit normal n) without the objects.
-  // Each adds the rays it traced to *rays.
+  // Each adds the rays it traced to *rays, and with a `split` (sized to basis()->size()
+  // and zeroed) adds each light component's part of the sum to it.
   virtual Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                           std::size_t* rays = nullptr) const = 0;
+                                           std::size_t* rays = nullptr, LightSplit* split = nullptr) const = 0;
   // E1 - E2: the part of E1 the virtual objects block.
   virtual Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                             std::size_t* rays = nullptr) const = 0;
+                                             std::size_t* rays = nullptr, LightSplit* split = nullptr) const = 0;
   // Eq. 15: the radiance an object's surface point sends towards v (unit, towards the
   // viewer), with the objects' shadows.
-  virtual Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr) const = 0;
+  virtual Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr,
+                                LightSplit* split = nullptr) const = 0;
+  // The basis a split is over; null: this lighting does not split its sums.
+  virtual const LightBasis* basis() const { return nullptr; }
 };
 
 }  // namespace omnilux

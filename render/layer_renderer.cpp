@@ -1,15 +1,19 @@
 #include "render/layer_renderer.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <thread>
 #include <vector>
 
 #include "core/error.h"
 #include "core/log.h"
+#include "render/light_transfer.h"
 #include "render/map_radiance_field.h"
+#include "render/relight.h"
 
 namespace omnilux {
 
@@ -48,7 +52,7 @@ void parallel_rows(int rows, int threads, const std::stop_token& stop, Fn&& fn) 
 
 Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects, const TsaiCamera& viewport,
                      const RenderOptions& options, RenderStats* stats, const std::optional<cv::Rect>& region,
-                     const std::stop_token& stop) {
+                     const std::stop_token& stop, LightTransfer* transfer) {
   const auto start = std::chrono::steady_clock::now();
   const int width = viewport.intrinsics.width, height = viewport.intrinsics.height;
   if (width <= 0 || height <= 0) {
@@ -56,23 +60,50 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   }
   const int threads = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
   const cv::Rect shaded = region ? (*region & cv::Rect(0, 0, width, height)) : cv::Rect(0, 0, width, height);
+  const LightBasis* basis = integrator.basis();
+  if (transfer && !basis) throw Error(ErrorCode::kInternal, "render_layers: a transfer needs a lighting with a basis");
+  const std::size_t components = basis ? basis->size() : 0;
   Layers layers = Layers::empty({width, height});
-  std::atomic<std::size_t> rays{0}, object_pixels{0}, edge_pixels{0};
+  std::atomic<std::size_t> rays{0}, object_pixels{0}, edge_pixels{0}, interpolated{0};
+  // Per part, summed over the threads under a lock once per row.
+  RenderStats parts;
+  std::mutex parts_mutex;
+  auto add_part = [&](RenderPartStats RenderStats::*part, const RenderPartStats& local) {
+    const std::lock_guard lock(parts_mutex);
+    RenderPartStats& p = parts.*part;
+    p.rays += local.rays;
+    p.samples += local.samples;
+    p.cpu_seconds += local.cpu_seconds;
+  };
+  using Clock = std::chrono::steady_clock;
+  auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
 
   // Pass 1: what the centre ray of each pixel hits.
   cv::Mat id(height, width, CV_32SC1);
   parallel_rows(height, threads, stop, [&](int y) {
+    const auto t0 = Clock::now();
     int* row = id.ptr<int>(y);
     for (int x = 0; x < width; ++x) {
       const Ray ray = viewport.ray_through_pixel({x, y});
       const auto hit = objects.intersect(ray);
       row[x] = hit ? static_cast<int>(hit->object) : (ray.direction.z() < 0 ? -1 : -2);
     }
+    add_part(&RenderStats::classify, {static_cast<std::size_t>(width), static_cast<std::size_t>(width), since(t0)});
   });
 
   // E1 on a coarse grid over the table (normal +z), for the shadow ratio.
-  const int gw = (width + kE1GridStep - 1) / kE1GridStep + 1, gh = (height + kE1GridStep - 1) / kE1GridStep + 1;
-  std::vector<Eigen::Vector3d> e1_grid(static_cast<std::size_t>(gw) * gh, Eigen::Vector3d::Zero());
+  E1Grid e1_grid(width, height, kE1GridStep);
+  const int gw = e1_grid.width, gh = e1_grid.height;
+  // With a transfer: each image row's (or grid row's) transfer rows, joined in order.
+  std::vector<TransferRows> e1_rows(transfer ? static_cast<std::size_t>(gh) : 0);
+  std::vector<TransferRows> object_rows(transfer ? static_cast<std::size_t>(height) : 0);
+  std::vector<TransferRows> blocked_rows(transfer ? static_cast<std::size_t>(height) : 0);
+  if (transfer) {
+    transfer->size = {width, height};
+    transfer->table_pixels = cv::Mat::zeros(height, width, CV_8UC1);
+    transfer->e1_shape = E1Grid(width, height, kE1GridStep);
+    transfer->e1_shape.values.clear();
+  }
   auto table_point = [&](const Ray& ray) -> std::optional<Eigen::Vector3d> {
     if (ray.direction.z() >= 0) return std::nullopt;
     const double t = -ray.origin.z() / ray.direction.z();
@@ -84,86 +115,208 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   const int gx_begin = shaded.x / kE1GridStep, gx_end = std::min(gw, (shaded.x + shaded.width) / kE1GridStep + 2);
   const int gy_begin = shaded.y / kE1GridStep, gy_end = std::min(gh, (shaded.y + shaded.height) / kE1GridStep + 2);
   parallel_rows(std::max(0, gy_end - gy_begin), threads, stop, [&](int row) {
+    const auto t0 = Clock::now();
     const int gy = gy_begin + row;
-    std::size_t local = 0;
+    std::size_t local = 0, nodes = 0;
+    thread_local LightSplit split;
     for (int gx = gx_begin; gx < gx_end; ++gx) {
       const Ray ray = viewport.ray_through_pixel({gx * kE1GridStep, gy * kE1GridStep});
       if (auto p = table_point(ray)) {
-        e1_grid[static_cast<std::size_t>(gy) * gw + gx] = integrator.table_irradiance(*p, Eigen::Vector3d::UnitZ(), &local);
+        if (transfer) split.reset(components);
+        e1_grid.at_node(gx, gy) =
+            integrator.table_irradiance(*p, Eigen::Vector3d::UnitZ(), &local, transfer ? &split : nullptr);
+        if (transfer) e1_rows[static_cast<std::size_t>(gy)].append(static_cast<std::uint32_t>(gy * gw + gx), split, 1.0);
+        ++nodes;
       }
     }
     rays += local;
+    add_part(&RenderStats::e1_grid, {local, nodes, since(t0)});
   });
-  double e1_max = 0;
-  for (const auto& e : e1_grid) e1_max = std::max(e1_max, e.maxCoeff());
-  const double e1_floor = kMinRelativeE1 * e1_max;
-  // Returns a vector, not an Eigen expression of the corner temporaries.
-  auto e1_at = [&](double x, double y) -> Eigen::Vector3d {
-    const double fx = x / kE1GridStep, fy = y / kE1GridStep;
-    const int x0 = std::clamp(static_cast<int>(fx), 0, gw - 2), y0 = std::clamp(static_cast<int>(fy), 0, gh - 2);
-    const double ax = std::clamp(fx - x0, 0.0, 1.0), ay = std::clamp(fy - y0, 0.0, 1.0);
-    auto g = [&](int i, int j) -> const Eigen::Vector3d& { return e1_grid[static_cast<std::size_t>(j) * gw + i]; };
-    return (1 - ay) * ((1 - ax) * g(x0, y0) + ax * g(x0 + 1, y0)) + ay * ((1 - ax) * g(x0, y0 + 1) + ax * g(x0 + 1, y0 + 1));
-  };
+  const double e1_floor = kMinRelativeE1 * e1_grid.max_coeff();
+  auto e1_at = [&](double x, double y) { return e1_grid.at(x, y); };
 
   // Pass 2: shade. The samples of a pixel: its centre, or an n × n stratified grid on
   // edges (n² >= edge_samples).
   const int n_edge = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(options.edge_samples))));
-  parallel_rows(shaded.height, threads, stop, [&](int row) {
-    const int y = shaded.y + row;
-    std::size_t local_rays = 0, local_objects = 0, local_edges = 0;
-    cv::Vec3f* radiance_row = layers.object_radiance.ptr<cv::Vec3f>(y);
-    float* coverage_row = layers.coverage.ptr<float>(y);
-    cv::Vec3f* ratio_row = layers.shadow_ratio.ptr<cv::Vec3f>(y);
-    for (int x = shaded.x; x < shaded.x + shaded.width; ++x) {
-      const int centre_id = id.at<int>(y, x);
-      bool edge = false;
-      for (const auto& [dx, dy] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}}) {
-        const int nx = x + dx, ny = y + dy;
-        if (nx >= 0 && ny >= 0 && nx < width && ny < height && id.at<int>(ny, nx) != centre_id) edge = true;
-      }
-      const bool any_object = centre_id >= 0 || edge;
-      if (!any_object && centre_id == -2) continue;  // above the horizon, nothing to do
-      const int n = edge && n_edge > 1 ? n_edge : 1;
-      if (edge && n > 1) ++local_edges;
-      Eigen::Vector3d radiance_sum = Eigen::Vector3d::Zero(), ratio_sum = Eigen::Vector3d::Zero();
-      int hits = 0, table_samples = 0;
-      for (int sy = 0; sy < n; ++sy) {
-        for (int sx = 0; sx < n; ++sx) {
-          const Eigen::Vector2d pixel = n == 1 ? Eigen::Vector2d(x, y)
-                                               : Eigen::Vector2d(x - 0.5 + (sx + 0.5) / n, y - 0.5 + (sy + 0.5) / n);
-          const Ray ray = viewport.ray_through_pixel(pixel);
-          if (auto hit = objects.intersect(ray)) {
-            radiance_sum += integrator.shade(*hit, -ray.direction, &local_rays);
-            ++hits;
-          } else if (auto p = table_point(ray)) {
-            const Eigen::Vector3d blocked = integrator.blocked_irradiance(*p, Eigen::Vector3d::UnitZ(), &local_rays);
-            ratio_sum += shadow_ratio(e1_at(pixel.x(), pixel.y()), blocked, e1_floor);
-            ++table_samples;
+  auto is_edge = [&](int x, int y) {
+    const int centre_id = id.at<int>(y, x);
+    for (const auto& [dx, dy] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}}) {
+      const int nx = x + dx, ny = y + dy;
+      if (nx >= 0 && ny >= 0 && nx < width && ny < height && id.at<int>(ny, nx) != centre_id) return true;
+    }
+    return false;
+  };
+  // What one thread counts over a row.
+  struct RowWork {
+    std::size_t rays = 0, objects = 0, edges = 0;
+    RenderPartStats object_part, table_part;
+  };
+  auto shade_pixel = [&](int x, int y, RowWork& work) {
+    thread_local LightSplit object_split, table_split;
+    LightSplit* object_out = transfer ? &object_split : nullptr;
+    LightSplit* table_out = transfer ? &table_split : nullptr;
+    const int centre_id = id.at<int>(y, x);
+    const bool edge = is_edge(x, y);
+    if (centre_id == -2 && !edge) return;  // above the horizon, nothing to do
+    const int n = edge && n_edge > 1 ? n_edge : 1;
+    if (edge && n > 1) ++work.edges;
+    const auto t0 = Clock::now();
+    std::size_t& local_rays = work.rays;
+    const std::size_t rays_before = local_rays;
+    std::size_t object_rays = 0;
+    if (transfer) object_split.reset(components);
+    const std::size_t first_sample_row = transfer ? blocked_rows[static_cast<std::size_t>(y)].rows() : 0;
+    Eigen::Vector3d radiance_sum = Eigen::Vector3d::Zero(), ratio_sum = Eigen::Vector3d::Zero();
+    int hits = 0, table_samples = 0;
+    for (int sy = 0; sy < n; ++sy) {
+      for (int sx = 0; sx < n; ++sx) {
+        const Eigen::Vector2d pixel = n == 1 ? Eigen::Vector2d(x, y)
+                                             : Eigen::Vector2d(x - 0.5 + (sx + 0.5) / n, y - 0.5 + (sy + 0.5) / n);
+        const Ray ray = viewport.ray_through_pixel(pixel);
+        if (auto hit = objects.intersect(ray)) {
+          const std::size_t before = local_rays;
+          radiance_sum += integrator.shade(*hit, -ray.direction, &local_rays, object_out);
+          object_rays += local_rays - before;
+          ++hits;
+        } else if (auto p = table_point(ray)) {
+          if (transfer) table_split.reset(components);
+          const Eigen::Vector3d blocked =
+              integrator.blocked_irradiance(*p, Eigen::Vector3d::UnitZ(), &local_rays, table_out);
+          const Eigen::Vector3d e1 = e1_at(pixel.x(), pixel.y());
+          // Each sample's own row: the ratio of the sample's sums is what is averaged.
+          // A sample whose blocked part is below kMinTransferRatio of its E1 keeps no
+          // row (its ratio relights to 1): most of the table sees the objects as a
+          // speck, and its rows would be most of the transfer.
+          if (transfer && !table_split.touched().empty() && blocked.maxCoeff() > kMinTransferRatio * e1.maxCoeff()) {
+            TransferRows& rows = blocked_rows[static_cast<std::size_t>(y)];
+            rows.append(static_cast<std::uint32_t>(y * width + x), table_split, 1.0);
+            rows.sample_at.emplace_back(static_cast<float>(pixel.x()), static_cast<float>(pixel.y()));
+            rows.sample_weight.push_back(1.0f);
           }
+          ratio_sum += shadow_ratio(e1, blocked, e1_floor);
+          ++table_samples;
         }
       }
-      const int total = n * n;
-      if (hits > 0) {
-        const Eigen::Vector3d r = radiance_sum / hits;
-        radiance_row[x] = cv::Vec3f(static_cast<float>(r.z()), static_cast<float>(r.y()), static_cast<float>(r.x()));
-        coverage_row[x] = static_cast<float>(hits) / static_cast<float>(total);
-        ++local_objects;
-      }
-      if (table_samples > 0) {
-        const Eigen::Vector3d s = ratio_sum / table_samples;
-        ratio_row[x] = cv::Vec3f(static_cast<float>(s.z()), static_cast<float>(s.y()), static_cast<float>(s.x()));
+    }
+    // A pixel's time goes to the part that traced most of its rays.
+    const std::size_t pixel_rays = local_rays - rays_before;
+    RenderPartStats& part = 2 * object_rays >= pixel_rays && hits > 0 ? work.object_part : work.table_part;
+    part.cpu_seconds += since(t0);
+    ++part.samples;
+    work.object_part.rays += object_rays;
+    work.table_part.rays += pixel_rays - object_rays;
+    const int total = n * n;
+    if (hits > 0) {
+      const Eigen::Vector3d r = radiance_sum / hits;
+      layers.object_radiance.at<cv::Vec3f>(y, x) =
+          cv::Vec3f(static_cast<float>(r.z()), static_cast<float>(r.y()), static_cast<float>(r.x()));
+      layers.coverage.at<float>(y, x) = static_cast<float>(hits) / static_cast<float>(total);
+      ++work.objects;
+      if (transfer) {
+        object_rows[static_cast<std::size_t>(y)].append(static_cast<std::uint32_t>(y * width + x), object_split, hits);
       }
     }
-    rays += local_rays;
-    object_pixels += local_objects;
-    edge_pixels += local_edges;
+    if (table_samples > 0) {
+      const Eigen::Vector3d s = ratio_sum / table_samples;
+      layers.shadow_ratio.at<cv::Vec3f>(y, x) =
+          cv::Vec3f(static_cast<float>(s.z()), static_cast<float>(s.y()), static_cast<float>(s.x()));
+      if (transfer) {
+        transfer->table_pixels.at<std::uint8_t>(y, x) = 1;
+        TransferRows& rows = blocked_rows[static_cast<std::size_t>(y)];
+        for (std::size_t r = first_sample_row; r < rows.rows(); ++r) rows.sample_weight[r] = 1.0f / table_samples;
+      }
+    }
+  };
+  auto finish_row = [&](const RowWork& work) {
+    rays += work.rays;
+    object_pixels += work.objects;
+    edge_pixels += work.edges;
+    add_part(&RenderStats::objects, work.object_part);
+    add_part(&RenderStats::table, work.table_part);
+  };
+  // 2a. The coarsest lattice (render/light_transfer.h): shaded.
+  const int step = kLatticeStep;
+  auto first_on = [](int from, int h) { return (from + h - 1) / h * h; };
+  const int lattice_y0 = first_on(shaded.y, step), lattice_x0 = first_on(shaded.x, step);
+  const int lattice_rows = std::max(0, (shaded.y + shaded.height - lattice_y0 + step - 1) / step);
+  parallel_rows(lattice_rows, threads, stop, [&](int row) {
+    const int y = lattice_y0 + step * row;
+    RowWork work;
+    for (int x = lattice_x0; x < shaded.x + shaded.width; x += step) shade_pixel(x, y, work);
+    finish_row(work);
   });
+  // 2b. Each finer lattice: the mean of a pixel's coarser neighbours where those agree
+  // (within kLatticeRatioSpread on the table, kLatticeRadianceSpread on an object) and
+  // are whole pixels of what the pixel sees, else shaded.
+  auto lattice_mean = [&](int x, int y, int h) -> bool {
+    const int centre_id = id.at<int>(y, x);
+    if (centre_id == -2 || is_edge(x, y)) return false;
+    std::array<std::pair<int, int>, 4> at;
+    const int count = lattice_neighbours(x, y, h, at);
+    for (int k = 0; k < count; ++k) {
+      const auto [nx, ny] = at[static_cast<std::size_t>(k)];
+      if (!shaded.contains({nx, ny}) || id.at<int>(ny, nx) != centre_id || is_edge(nx, ny)) return false;
+    }
+    cv::Mat& plane = centre_id >= 0 ? layers.object_radiance : layers.shadow_ratio;
+    cv::Vec3f low = plane.at<cv::Vec3f>(at[0].second, at[0].first), high = low, sum(0, 0, 0);
+    for (int k = 0; k < count; ++k) {
+      const cv::Vec3f v = plane.at<cv::Vec3f>(at[static_cast<std::size_t>(k)].second, at[static_cast<std::size_t>(k)].first);
+      for (int c = 0; c < 3; ++c) low[c] = std::min(low[c], v[c]), high[c] = std::max(high[c], v[c]);
+      sum += v;
+    }
+    const float spread = centre_id >= 0 ? static_cast<float>(kLatticeRadianceSpread) * std::max({high[0], high[1], high[2]})
+                                        : static_cast<float>(kLatticeRatioSpread);
+    for (int c = 0; c < 3; ++c) {
+      if (!(high[c] - low[c] <= spread)) return false;
+    }
+    plane.at<cv::Vec3f>(y, x) = sum / static_cast<float>(count);
+    if (centre_id >= 0) layers.coverage.at<float>(y, x) = 1.0f;
+    if (transfer) transfer->lattice_mean.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(h);
+    return true;
+  };
+  if (transfer) transfer->lattice_mean = cv::Mat::zeros(height, width, CV_8UC1);
+  for (int h = step / 2; h >= 1; h /= 2) {
+    const int y0 = first_on(shaded.y, h), x0 = first_on(shaded.x, h);
+    const int rows_h = std::max(0, (shaded.y + shaded.height - y0 + h - 1) / h);
+    parallel_rows(rows_h, threads, stop, [&](int row) {
+      const int y = y0 + h * row;
+      RowWork work;
+      for (int x = x0; x < shaded.x + shaded.width; x += h) {
+        if (x % (2 * h) == 0 && y % (2 * h) == 0) continue;  // on the coarser lattice
+        if (lattice_mean(x, y, h)) {
+          if (id.at<int>(y, x) >= 0) ++work.objects;
+          ++interpolated;
+          continue;
+        }
+        shade_pixel(x, y, work);
+      }
+      finish_row(work);
+    });
+  }
   layers.update_bounds();
+  if (transfer) {
+    transfer->coverage = layers.coverage.clone();
+    transfer->objects = {};
+    transfer->blocked = {};
+    transfer->e1 = {};
+    for (const TransferRows& r : object_rows) transfer->objects.append(r);
+    for (const TransferRows& r : blocked_rows) transfer->blocked.append(r);
+    for (const TransferRows& r : e1_rows) transfer->e1.append(r);
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (stats) *stats = {rays.load(), object_pixels.load(), edge_pixels.load(), seconds};
-  module_logger("render")->info("layers {}x{}: {} object pixels, {} edge pixels resampled, {} rays, {:.2f} s", width,
-                                height, object_pixels.load(), edge_pixels.load(), rays.load(), seconds);
+  parts.rays = rays.load();
+  parts.object_pixels = object_pixels.load();
+  parts.edge_pixels = edge_pixels.load();
+  parts.lattice_mean_pixels = interpolated.load();
+  parts.seconds = seconds;
+  if (stats) *stats = parts;
+  module_logger("render")->info(
+      "layers {}x{}: {} object pixels, {} edge pixels resampled, {} from their neighbours, {} rays, {:.2f} s (CPU "
+      "s / M rays: classify "
+      "{:.2f}, E1 grid {:.2f} / {:.1f}, objects {:.2f} / {:.1f}, table {:.2f} / {:.1f})",
+      width, height, parts.object_pixels, parts.edge_pixels, parts.lattice_mean_pixels, parts.rays, seconds, parts.classify.cpu_seconds,
+      parts.e1_grid.cpu_seconds, parts.e1_grid.rays * 1e-6, parts.objects.cpu_seconds, parts.objects.rays * 1e-6,
+      parts.table.cpu_seconds, parts.table.rays * 1e-6);
   return layers;
 }
 
@@ -179,8 +332,20 @@ ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewpor
   const ObjectScene scene(std::move(objects));
   ViewportRender out;
   out.choice = choose_methods(field, scene, options);
-  const LightIntegrator integrator(field, scene, out.choice.dome_frequency, out.choice.methods);
-  out.layers = render_layers(integrator, scene, viewport, options, &out.stats, std::nullopt, stop);
+  std::shared_ptr<LightTransfer> transfer;
+  std::shared_ptr<const LightBasis> basis;
+  if (options.relight && !scene.empty()) {
+    transfer = std::make_shared<LightTransfer>();
+    basis = measure_light_for_transfer(*transfer, field, scene);
+  }
+  const LightIntegrator integrator(field, scene, out.choice.dome_frequency, out.choice.methods, basis.get());
+  out.layers = render_layers(integrator, scene, viewport, options, &out.stats, std::nullopt, stop, transfer.get());
+  if (transfer) {
+    module_logger("render")->info("light transfer kept: {} components ({} bright), {} object and {} table rows, {:.1f} MB",
+                                  basis->size(), basis->bright_count(), transfer->objects.rows(), transfer->blocked.rows(),
+                                  transfer->bytes() / 1e6);
+  }
+  out.transfer = std::move(transfer);
   return out;
 }
 

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <stop_token>
 #include <string>
@@ -26,16 +27,38 @@
 namespace omnilux {
 
 // E1 is traced at every kE1GridStep-th pixel in x and y and interpolated bilinearly.
-inline constexpr int kE1GridStep = 8;
+inline constexpr int kE1GridStep = 16;
 // Below this fraction of the largest E1 over the table, the shadow ratio is 1: E1 → 0
 // (a table point that sees no light) has no shadow to cast.
 inline constexpr double kMinRelativeE1 = 1e-6;
+// The pixels of a coarse lattice are shaded (render/light_transfer.h: kLatticeStep); a
+// pixel of a finer one between lattice pixels that agree (their ratios within
+// kLatticeRatioSpread, their radiances within kLatticeRadianceSpread of the largest) and
+// see what it sees, whole, is their mean. Soft shadows and matte shading are smooth at
+// that scale; an edge, a penumbra's hard side or a highlight is shaded pixel by pixel.
+inline constexpr double kLatticeRatioSpread = 1e-2;
+inline constexpr double kLatticeRadianceSpread = 5e-3;
+// A table sample whose blocked part is below this fraction of its E1 keeps no light
+// transfer (a tenth of the shadow ratio Layers::update_bounds composites).
+inline constexpr double kMinTransferRatio = 1e-4;
+
+// Rays and time of one part of the render. Time is summed over the threads (CPU
+// seconds), so the parts add up to about threads × the render's wall time.
+struct RenderPartStats {
+  std::size_t rays = 0;
+  std::size_t samples = 0;  // pixels (or grid nodes) the part shaded
+  double cpu_seconds = 0;
+};
 
 struct RenderStats {
   std::size_t rays = 0;            // field and shadow rays traced
   std::size_t object_pixels = 0;   // pixels with coverage > 0
   std::size_t edge_pixels = 0;     // resampled for antialiasing
+  std::size_t lattice_mean_pixels = 0;  // the mean of their lattice neighbours
   double seconds = 0;
+  // The parts: what each pixel's centre ray hits, E1 on the grid, the objects' shading,
+  // the table's blocked part.
+  RenderPartStats classify, e1_grid, objects, table;
 };
 
 // Renders the layers of `objects` lit by `lighting` (a LightIntegrator over a radiance
@@ -46,9 +69,13 @@ struct RenderStats {
 // another render found something.
 // A stop requested on `stop` ends the render within a row per thread: it throws
 // omnilux::Error (kCancelled).
+// With `transfer` (the lighting must have a basis), each pixel's and grid node's sums
+// split over the basis are kept there (render/light_transfer.h), for relight().
+class LightTransfer;
 Layers render_layers(const LayerLighting& lighting, const ObjectScene& objects, const TsaiCamera& viewport,
                      const RenderOptions& options, RenderStats* stats = nullptr,
-                     const std::optional<cv::Rect>& region = std::nullopt, const std::stop_token& stop = {});
+                     const std::optional<cv::Rect>& region = std::nullopt, const std::stop_token& stop = {},
+                     LightTransfer* transfer = nullptr);
 
 // The ratio of Eq. 17 per channel with its guard: 1 where e1 is at or below `floor`.
 Eigen::Vector3d shadow_ratio(const Eigen::Vector3d& e1, const Eigen::Vector3d& blocked, double floor);
@@ -61,6 +88,8 @@ struct ViewportRender {
   Layers layers;
   RenderStats stats;
   MethodChoice choice;
+  // With options.relight: what relight() needs to relight these layers (render/relight.h).
+  std::shared_ptr<const LightTransfer> transfer;
 };
 // `table`: the table top the objects' undersides see (render/table_patch.h); without
 // it, they see what the map holds below the horizon. `stop` cancels as for render_layers.

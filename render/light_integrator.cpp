@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <numbers>
 
 #include "core/error.h"
@@ -56,6 +57,10 @@ DomeView view_from(const RadianceField& field, const GeodesicDome& dome, const E
 
 }  // namespace
 
+float importance_threshold(const RadianceField& field, const Eigen::Vector3d& origin) {
+  return view_from(field, GeodesicDome(kImportanceBrightFrequency), origin).bright_threshold;
+}
+
 std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, std::span<const Eigen::Vector3d> points,
                                                   const Eigen::Vector3d& n) {
   std::vector<Eigen::Vector3d> out;
@@ -93,8 +98,8 @@ std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, s
 }
 
 LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
-                                 std::vector<IrradianceMethod> methods)
-    : field_(field), objects_(objects), dome_(dome_frequency), methods_(std::move(methods)) {
+                                 std::vector<IrradianceMethod> methods, const LightBasis* basis)
+    : field_(field), objects_(objects), dome_(dome_frequency), methods_(std::move(methods)), basis_(basis) {
   if (methods_.size() != objects_.objects().size()) {
     throw Error(ErrorCode::kInvalidArgument, "LightIntegrator: one method per object");
   }
@@ -122,6 +127,15 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
     for (std::size_t i = 0; i < dome_.size(); ++i) {
       centre.sh9.accumulate(dome_.directions()[i], centre.radiance[i].cast<double>(), dome_.solid_angles()[i]);
     }
+    if (basis_) {
+      centre.node_component.resize(dome_.size());
+      centre.sh9_parts.assign(basis_->size(), Sh9{});
+      for (std::size_t i = 0; i < dome_.size(); ++i) {
+        centre.node_component[i] = basis_->of_hit(hits[i]);
+        centre.sh9_parts[centre.node_component[i]].accumulate(dome_.directions()[i], centre.radiance[i].cast<double>(),
+                                                              dome_.solid_angles()[i]);
+      }
+    }
     if (methods_[k] != IrradianceMethod::kImportance) continue;
 
     // The view from the centre on the bright dome: the bright patches.
@@ -129,14 +143,19 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
     const DomeView view = view_from(field_, fine, c);
     const std::vector<FieldHit>& fine_hits = view.hits;
     const std::vector<Eigen::Vector3f>& fine_radiance = view.radiance;
-    centre.bright_threshold = view.bright_threshold;
+    centre.bright_threshold = basis_ ? basis_->bright_threshold() : view.bright_threshold;
     const GeodesicDome& lobe = *lobe_dome_;
+    std::map<std::pair<std::uint32_t, std::uint16_t>, std::uint32_t> shadow_cluster_of;
     auto add_patch = [&](BrightPatch b) {
       double best = -2;
       for (std::size_t j = 0; j < lobe.size(); ++j) {
         const double d = lobe.directions()[j].dot(b.direction);
         if (d > best) best = d, b.cluster = static_cast<std::uint32_t>(j);
       }
+      b.component = basis_ ? basis_->of_patch(b) : std::uint16_t{0};
+      const auto [it, fresh] = shadow_cluster_of.try_emplace({b.cluster, b.component}, centre.shadow_clusters);
+      if (fresh) ++centre.shadow_clusters;
+      b.shadow_cluster = it->second;
       centre.bright.push_back(b);
     };
     if (const auto measured = field_.bright_patches(centre.bright_threshold)) {
@@ -146,6 +165,7 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
         BrightPatch b;
         b.radiance = s.radiance;
         b.size = s.size;
+        b.group = s.group;
         if (s.normal.isZero()) {
           b.direction = s.direction;
         } else {
@@ -173,6 +193,58 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
         add_patch(b);
       }
     }
+    // The cull cells: the patches sorted into runs of one cell each.
+    {
+      const GeodesicDome cull(kCullFrequency);
+      std::vector<std::uint32_t> cell(centre.bright.size());
+      for (std::size_t i = 0; i < centre.bright.size(); ++i) {
+        double best = -2;
+        for (std::size_t j = 0; j < cull.size(); ++j) {
+          const double d = cull.directions()[j].dot(centre.bright[i].direction);
+          if (d > best) best = d, cell[i] = static_cast<std::uint32_t>(j);
+        }
+        // Distant patches in cells of their own.
+        if (centre.bright[i].normal.isZero()) cell[i] += static_cast<std::uint32_t>(cull.size());
+      }
+      std::vector<std::size_t> order(centre.bright.size());
+      for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return cell[a] < cell[b]; });
+      std::vector<BrightPatch> sorted;
+      sorted.reserve(order.size());
+      for (std::size_t i : order) sorted.push_back(centre.bright[i]);
+      centre.bright = std::move(sorted);
+      for (std::size_t i = 0; i < order.size();) {
+        std::size_t j = i;
+        while (j < order.size() && cell[order[j]] == cell[order[i]]) ++j;
+        Centre::CullCell c;
+        c.begin = static_cast<std::uint32_t>(i);
+        c.end = static_cast<std::uint32_t>(j);
+        c.distant = centre.bright[i].normal.isZero();
+        if (c.distant) {
+          Eigen::Vector3d axis = Eigen::Vector3d::Zero();
+          for (std::size_t k = i; k < j; ++k) axis += centre.bright[k].direction;
+          c.centre = axis.normalized();
+          double cos_min = 1;
+          for (std::size_t k = i; k < j; ++k) {
+            // A distant patch spans about the radius of a disc of its solid angle.
+            const double half = std::sqrt(centre.bright[k].size / std::numbers::pi);
+            cos_min = std::min(cos_min, std::cos(std::acos(std::clamp(c.centre.dot(centre.bright[k].direction), -1.0, 1.0)) + half));
+          }
+          c.radius = std::sqrt(std::max(0.0, 1 - cos_min * cos_min));
+          if (cos_min < 0) c.radius = 2;  // wider than a hemisphere: always tested
+        } else {
+          for (std::size_t k = i; k < j; ++k) c.centre += centre.bright[k].point;
+          c.centre /= static_cast<double>(j - i);
+          for (std::size_t k = i; k < j; ++k) {
+            // A patch reaches about the radius of a disc of its area.
+            const double reach = std::sqrt(centre.bright[k].size / std::numbers::pi);
+            c.radius = std::max(c.radius, (centre.bright[k].point - c.centre).norm() + reach);
+          }
+        }
+        centre.cull_cells.push_back(c);
+        i = j;
+      }
+    }
     // The dim rest on the dim dome.
     const GeodesicDome& dim = *dim_dome_;
     std::vector<Ray> dim_rays(dim.size());
@@ -184,6 +256,10 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
     for (std::size_t i = 0; i < dim.size(); ++i) {
       centre.fine_dim[i] =
           dim_radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : dim_radiance[i];
+    }
+    if (basis_) {
+      centre.fine_component.resize(dim.size());
+      for (std::size_t i = 0; i < dim.size(); ++i) centre.fine_component[i] = basis_->of_hit(dim_hits[i]);
     }
     centre.coarse_dim.resize(dome_.size());
     centre.coarse_distance.resize(dome_.size());
@@ -198,7 +274,7 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
 void LightIntegrator::trace_nodes(const GeodesicDome& dome, const Eigen::Vector3d& p,
                                   const std::vector<std::uint32_t>& nodes, bool shadowed,
                                   std::vector<Eigen::Vector3f>& radiance, std::vector<std::uint8_t>& blocked,
-                                  std::size_t* rays) const {
+                                  std::size_t* rays, std::vector<std::uint16_t>* components) const {
   thread_local std::vector<Ray> ray_buffer;
   thread_local std::vector<FieldHit> hit_buffer;
   thread_local std::vector<float> t_far;
@@ -209,6 +285,10 @@ void LightIntegrator::trace_nodes(const GeodesicDome& dome, const Eigen::Vector3
   for (std::size_t i = 0; i < nodes.size(); ++i) ray_buffer[i] = Ray{p, dome.directions()[nodes[i]]};
   field_.trace(ray_buffer, hit_buffer, radiance);
   if (rays) *rays += nodes.size();
+  if (components) {
+    components->resize(nodes.size());
+    for (std::size_t i = 0; i < nodes.size(); ++i) (*components)[i] = basis_->of_hit(hit_buffer[i]);
+  }
   if (!shadowed || objects_.empty()) return;
   t_far.resize(nodes.size());
   for (std::size_t i = 0; i < nodes.size(); ++i) t_far[i] = hit_buffer[i].distance;
@@ -235,15 +315,19 @@ std::vector<LightIntegrator::Cone> LightIntegrator::object_cones(const Eigen::Ve
 }
 
 Eigen::Vector3d LightIntegrator::irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
-                                            std::size_t* rays) const {
+                                            std::size_t* rays, LightSplit* split) const {
   const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
   thread_local std::vector<Eigen::Vector3f> radiance;
   thread_local std::vector<std::uint8_t> blocked;
-  trace_nodes(dome_, p + kRayOffsetM * n, nodes, shadowed, radiance, blocked, rays);
+  thread_local std::vector<std::uint16_t> components;
+  trace_nodes(dome_, p + kRayOffsetM * n, nodes, shadowed, radiance, blocked, rays, split ? &components : nullptr);
   Eigen::Vector3d e = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     if (blocked[i]) continue;
-    e += radiance[i].cast<double>() * (dome_.directions()[nodes[i]].dot(n) * dome_.solid_angles()[nodes[i]]);
+    const Eigen::Vector3d v =
+        radiance[i].cast<double>() * (dome_.directions()[nodes[i]].dot(n) * dome_.solid_angles()[nodes[i]]);
+    e += v;
+    if (split) split->add(components[i], v);
   }
   return e;
 }
@@ -251,7 +335,7 @@ Eigen::Vector3d LightIntegrator::irradiance(const Eigen::Vector3d& p, const Eige
 template <class Weight>
 Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                                 bool shadowed, const Weight& weight, const std::optional<Cone>& skip,
-                                                std::size_t* rays) const {
+                                                std::size_t* rays, LightSplit* split) const {
   const Centre& centre = centre_[object];
   const GeodesicDome& fine = *dim_dome_;
   const Eigen::Vector3d origin = p + kRayOffsetM * n;
@@ -261,37 +345,49 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
   auto in_cones = [&](const Eigen::Vector3d& d) {
     return std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(d); });
   };
+  // A patch is one direction: its cone needs no dome cell's margin.
+  const std::vector<Cone> patch_cones = shadows ? object_cones(origin, 0.0, object) : std::vector<Cone>{};
+  auto in_patch_cones = [&](const Eigen::Vector3d& d) {
+    return std::any_of(patch_cones.begin(), patch_cones.end(), [&](const Cone& c) { return c.contains(d); });
+  };
   auto skipped = [&](const Eigen::Vector3d& d) { return skip && skip->contains(d); };
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  auto add = [&](std::uint16_t component, const Eigen::Vector3d& value) {
+    sum += value;
+    if (split) split->add(component, value);
+  };
 
   // 1. The bright patches, reprojected to p; one shadow ray per cluster of patches
   // where an object may block them (towards the cluster's first patch).
   thread_local std::vector<Ray> shadow_rays;
   thread_local std::vector<float> shadow_far;
   thread_local std::vector<Eigen::Vector3d> shadow_value;
+  thread_local std::vector<std::uint16_t> shadow_component;
   thread_local std::vector<std::uint8_t> occluded;
   thread_local std::vector<int> slot_of_cluster;
   shadow_rays.clear();
   shadow_far.clear();
   shadow_value.clear();
-  slot_of_cluster.assign(lobe_dome_->size(), -1);
+  shadow_component.clear();
+  slot_of_cluster.assign(centre.shadow_clusters, -1);
   for (const BrightPatch& b : centre.bright) {
     Eigen::Vector3d l;
     double omega, distance;
     if (!b.seen_from(origin, l, omega, distance)) continue;
     if (l.dot(n) <= 0) continue;  // inside the lobe too: its traced nodes leave the bright part out
     const Eigen::Vector3d value = weight(l).cwiseProduct(b.radiance) * omega;
-    if (shadows && in_cones(l)) {
-      int& slot = slot_of_cluster[b.cluster];
+    if (shadows && in_patch_cones(l)) {
+      int& slot = slot_of_cluster[b.shadow_cluster];
       if (slot < 0) {
         slot = static_cast<int>(shadow_rays.size());
         shadow_rays.push_back(Ray{origin, l});
         shadow_far.push_back(static_cast<float>(distance));
         shadow_value.push_back(Eigen::Vector3d::Zero());
+        shadow_component.push_back(b.component);
       }
       shadow_value[slot] += value;
     } else {
-      sum += value;
+      add(b.component, value);
     }
   }
   if (!shadow_rays.empty()) {
@@ -299,7 +395,7 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
     objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
     if (rays) *rays += shadow_rays.size();
     for (std::size_t i = 0; i < shadow_rays.size(); ++i) {
-      if (!occluded[i]) sum += shadow_value[i];
+      if (!occluded[i]) add(shadow_component[i], shadow_value[i]);
     }
   }
 
@@ -307,7 +403,12 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
   for (std::size_t i = 0; i < fine.size(); ++i) {
     const Eigen::Vector3d& d = fine.directions()[i];
     if (d.dot(n) <= 0 || skipped(d) || centre.fine_dim[i].isZero()) continue;
-    sum += weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
+    const Eigen::Vector3d value = weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
+    if (split) {
+      add(centre.fine_component[i], value);
+    } else {
+      sum += value;
+    }
   }
 
   // 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)) where
@@ -344,7 +445,13 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
     for (std::size_t i = 0; i < kept.size(); ++i) {
       if (!occluded[i]) continue;
       const Eigen::Vector3d& d = dome_.directions()[kept[i]];
-      sum -= weight(d).cwiseProduct(centre.coarse_dim[kept[i]].cast<double>()) * dome_.solid_angles()[kept[i]];
+      const Eigen::Vector3d value =
+          weight(d).cwiseProduct(centre.coarse_dim[kept[i]].cast<double>()) * dome_.solid_angles()[kept[i]];
+      if (split) {
+        add(centre.node_component[kept[i]], -value);
+      } else {
+        sum -= value;
+      }
     }
   }
   if (nodes.empty()) return sum;
@@ -383,7 +490,13 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
                                       ? Eigen::Vector3d::Zero().eval()
                                       : node_radiance[i].cast<double>().eval();
     const Eigen::Vector3d seen = occluded[i] ? Eigen::Vector3d::Zero().eval() : dim_p;
-    sum += weight(d).cwiseProduct(seen - centre.coarse_dim[node].cast<double>()) * dome_.solid_angles()[node];
+    const Eigen::Vector3d w = weight(d) * dome_.solid_angles()[node];
+    if (split) {
+      add(basis_->of_hit(node_hits[i]), w.cwiseProduct(seen));
+      add(centre.node_component[node], -w.cwiseProduct(centre.coarse_dim[node].cast<double>()));
+    } else {
+      sum += w.cwiseProduct(seen - centre.coarse_dim[node].cast<double>());
+    }
   }
   return sum;
 }
@@ -421,35 +534,67 @@ Eigen::Vector3d LightIntegrator::irradiance_by_method(std::size_t object, const 
 }
 
 Eigen::Vector3d LightIntegrator::table_importance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                                  bool blocked_only, std::size_t* rays) const {
+                                                  bool blocked_only, std::size_t* rays, LightSplit* split) const {
   const Centre& centre = centre_[*table_object_];
   const Eigen::Vector3d origin = p + kRayOffsetM * n;
   const std::vector<Cone> cones = object_cones(origin, dome_.mean_spacing_rad());
   auto in_cones = [&](const Eigen::Vector3d& d) {
     return std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(d); });
   };
+  // A patch is one direction: its cone needs no dome cell's margin.
+  const std::vector<Cone> patch_cones = object_cones(origin, 0.0);
+  auto in_patch_cones = [&](const Eigen::Vector3d& d) {
+    return std::any_of(patch_cones.begin(), patch_cones.end(), [&](const Cone& c) { return c.contains(d); });
+  };
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  auto add = [&](std::uint16_t component, const Eigen::Vector3d& value) {
+    sum += value;
+    if (split) split->add(component, value);
+  };
   thread_local std::vector<Ray> shadow_rays;
   thread_local std::vector<float> shadow_far;
   thread_local std::vector<Eigen::Vector3d> shadow_value;
+  thread_local std::vector<std::uint16_t> shadow_component;
   thread_local std::vector<std::uint8_t> occluded;
   shadow_rays.clear();
   shadow_far.clear();
   shadow_value.clear();
-  // 1. The bright patches, one shadow ray each where an object may block them.
-  for (const BrightPatch& b : centre.bright) {
-    Eigen::Vector3d l;
-    double omega, distance;
-    if (!b.seen_from(origin, l, omega, distance)) continue;
-    const double cos_theta = l.dot(n);
-    if (cos_theta <= 0) continue;
-    const Eigen::Vector3d value = b.radiance * (cos_theta * omega);
-    if (!blocked_only) {
-      sum += value;  // E1: unshadowed
-    } else if (!objects_.empty() && in_cones(l)) {
-      shadow_rays.push_back(Ray{origin, l});
-      shadow_far.push_back(static_cast<float>(distance));
-      shadow_value.push_back(value);
+  shadow_component.clear();
+  // 1. The bright patches, one shadow ray each where an object may block them; for the
+  // blocked part only those of the cull cells an object's cone may meet.
+  auto cell_may_be_blocked = [&](const Centre::CullCell& c) {
+    Eigen::Vector3d u = c.centre;
+    double sin_a = c.radius;
+    if (!c.distant) {
+      u = c.centre - origin;
+      const double d = u.norm();
+      if (!(d > c.radius)) return true;
+      u /= d;
+      sin_a = c.radius / d;
+    }
+    if (sin_a >= 1) return true;
+    const double cos_a = std::sqrt(1 - sin_a * sin_a);
+    return std::any_of(patch_cones.begin(), patch_cones.end(),
+                       [&](const Cone& cone) { return cone.meets(u, sin_a, cos_a); });
+  };
+  for (const Centre::CullCell& cell : centre.cull_cells) {
+    if (blocked_only && (objects_.empty() || !cell_may_be_blocked(cell))) continue;
+    for (std::uint32_t i = cell.begin; i < cell.end; ++i) {
+      const BrightPatch& b = centre.bright[i];
+      Eigen::Vector3d l;
+      double omega, distance;
+      if (!b.seen_from(origin, l, omega, distance)) continue;
+      const double cos_theta = l.dot(n);
+      if (cos_theta <= 0) continue;
+      const Eigen::Vector3d value = b.radiance * (cos_theta * omega);
+      if (!blocked_only) {
+        add(b.component, value);  // E1: unshadowed
+      } else if (in_patch_cones(l)) {
+        shadow_rays.push_back(Ray{origin, l});
+        shadow_far.push_back(static_cast<float>(distance));
+        shadow_value.push_back(value);
+        shadow_component.push_back(b.component);
+      }
     }
   }
   if (!shadow_rays.empty()) {
@@ -457,7 +602,7 @@ Eigen::Vector3d LightIntegrator::table_importance(const Eigen::Vector3d& p, cons
     objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
     if (rays) *rays += shadow_rays.size();
     for (std::size_t i = 0; i < shadow_rays.size(); ++i) {
-      if (occluded[i]) sum += shadow_value[i];
+      if (occluded[i]) add(shadow_component[i], shadow_value[i]);
     }
   }
   // 2. The dim rest on the dome at p (the bright part of it is the patches').
@@ -472,20 +617,21 @@ Eigen::Vector3d LightIntegrator::table_importance(const Eigen::Vector3d& p, cons
   if (nodes.empty()) return sum;
   thread_local std::vector<Eigen::Vector3f> radiance;
   thread_local std::vector<std::uint8_t> blocked;
-  trace_nodes(dome_, origin, nodes, blocked_only, radiance, blocked, rays);
+  thread_local std::vector<std::uint16_t> components;
+  trace_nodes(dome_, origin, nodes, blocked_only, radiance, blocked, rays, split ? &components : nullptr);
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     if (blocked_only && !blocked[i]) continue;
     if (radiance[i].maxCoeff() > centre.bright_threshold) continue;
     const Eigen::Vector3d& d = dome_.directions()[nodes[i]];
-    sum += radiance[i].cast<double>() * (d.dot(n) * dome_.solid_angles()[nodes[i]]);
+    add(split ? components[i] : std::uint16_t{0}, radiance[i].cast<double>() * (d.dot(n) * dome_.solid_angles()[nodes[i]]));
   }
   return sum;
 }
 
 Eigen::Vector3d LightIntegrator::blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                                    std::size_t* rays) const {
+                                                    std::size_t* rays, LightSplit* split) const {
   if (objects_.empty()) return Eigen::Vector3d::Zero();
-  if (table_object_) return table_importance(p, n, true, rays);
+  if (table_object_) return table_importance(p, n, true, rays, split);
   // Nodes within an object's bounding cone (widened by the spacing of the dome so no
   // node whose cell reaches the object is missed).
   const Eigen::Vector3d origin = p + kRayOffsetM * n;
@@ -515,28 +661,33 @@ Eigen::Vector3d LightIntegrator::blocked_irradiance(const Eigen::Vector3d& p, co
   thread_local std::vector<std::uint32_t> blocked_nodes;
   thread_local std::vector<Eigen::Vector3f> radiance;
   thread_local std::vector<std::uint8_t> still_blocked;
+  thread_local std::vector<std::uint16_t> components;
   blocked_nodes.clear();
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     if (blocked[i]) blocked_nodes.push_back(nodes[i]);
   }
   if (blocked_nodes.empty()) return Eigen::Vector3d::Zero();
-  trace_nodes(dome_, origin, blocked_nodes, true, radiance, still_blocked, rays);
+  trace_nodes(dome_, origin, blocked_nodes, true, radiance, still_blocked, rays, split ? &components : nullptr);
   Eigen::Vector3d e = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < blocked_nodes.size(); ++i) {
     if (!still_blocked[i]) continue;
     const std::uint32_t node = blocked_nodes[i];
-    e += radiance[i].cast<double>() * (dome_.directions()[node].dot(n) * dome_.solid_angles()[node]);
+    const Eigen::Vector3d value =
+        radiance[i].cast<double>() * (dome_.directions()[node].dot(n) * dome_.solid_angles()[node]);
+    e += value;
+    if (split) split->add(components[i], value);
   }
   return e;
 }
 
 Eigen::Vector3d LightIntegrator::table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                                  std::size_t* rays) const {
-  if (table_object_) return table_importance(p, n, false, rays);
-  return irradiance(p, n, false, rays);
+                                                  std::size_t* rays, LightSplit* split) const {
+  if (table_object_) return table_importance(p, n, false, rays, split);
+  return irradiance(p, n, false, rays, split);
 }
 
-Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays) const {
+Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
+                                       LightSplit* split) const {
   const TorranceSparrow& model = objects_.model(hit.object);
   const Eigen::Vector3d& n = hit.normal;
   const IrradianceMethod method = methods_[hit.object];
@@ -544,10 +695,23 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
   auto weight = [&](const Eigen::Vector3d& l) { return model.weight(n, v, l); };
   if (method == IrradianceMethod::kSh9) {
     const Eigen::Vector3d kd(model.material().kd[0], model.material().kd[1], model.material().kd[2]);
-    return kd.cwiseProduct(centre_[hit.object].sh9.irradiance(n)).cwiseMax(0.0) / std::numbers::pi;
+    const Eigen::Vector3d unclamped = kd.cwiseProduct(centre_[hit.object].sh9.irradiance(n)) / std::numbers::pi;
+    if (split) {
+      // The clamp at zero is not linear: a channel it clamps has no part.
+      const auto& parts = centre_[hit.object].sh9_parts;
+      for (std::size_t k = 0; k < parts.size(); ++k) {
+        Eigen::Vector3d part = kd.cwiseProduct(parts[k].irradiance(n)) / std::numbers::pi;
+        for (int c = 0; c < 3; ++c) {
+          if (!(unclamped[c] > 0)) part[c] = 0;
+        }
+        split->add(static_cast<std::uint16_t>(k), part);
+      }
+    }
+    return unclamped.cwiseMax(0.0);
   }
   thread_local std::vector<Eigen::Vector3f> radiance;
   thread_local std::vector<std::uint8_t> blocked;
+  thread_local std::vector<std::uint16_t> components;
   if (method == IrradianceMethod::kImportance) {
     Eigen::Vector3d out = Eigen::Vector3d::Zero();
     std::optional<Cone> lobe;
@@ -566,19 +730,22 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
         const Eigen::Vector3d& d = fine.directions()[i];
         if (d.dot(n) > 0 && lobe->contains(d)) lobe_nodes.push_back(static_cast<std::uint32_t>(i));
       }
-      trace_nodes(fine, origin, lobe_nodes, true, radiance, blocked, rays);
+      trace_nodes(fine, origin, lobe_nodes, true, radiance, blocked, rays, split ? &components : nullptr);
       const float bright = centre_[hit.object].bright_threshold;
       for (std::size_t i = 0; i < lobe_nodes.size(); ++i) {
         if (blocked[i] || radiance[i].maxCoeff() > bright) continue;
         const Eigen::Vector3d& l = fine.directions()[lobe_nodes[i]];
-        out += weight(l).cwiseProduct(radiance[i].cast<double>()) * fine.solid_angles()[lobe_nodes[i]];
+        const Eigen::Vector3d value =
+            weight(l).cwiseProduct(radiance[i].cast<double>()) * fine.solid_angles()[lobe_nodes[i]];
+        out += value;
+        if (split) split->add(components[i], value);
       }
     }
-    return out + importance_sum(hit.object, hit.point, n, true, weight, lobe, rays);
+    return out + importance_sum(hit.object, hit.point, n, true, weight, lobe, rays, split);
   }
   const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
   if (method == IrradianceMethod::kUniformDome) {
-    trace_nodes(dome_, origin, nodes, true, radiance, blocked, rays);
+    trace_nodes(dome_, origin, nodes, true, radiance, blocked, rays, split ? &components : nullptr);
   } else {
     // Distant environment: the centre's radiance, the point's own shadow rays.
     thread_local std::vector<Ray> ray_buffer;
@@ -587,9 +754,11 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
     t_far.assign(nodes.size(), std::numeric_limits<float>::infinity());
     radiance.resize(nodes.size());
     blocked.resize(nodes.size());
+    if (split) components.resize(nodes.size());
     for (std::size_t i = 0; i < nodes.size(); ++i) {
       ray_buffer[i] = Ray{origin, dome_.directions()[nodes[i]]};
       radiance[i] = centre_[hit.object].radiance[nodes[i]];
+      if (split) components[i] = centre_[hit.object].node_component[nodes[i]];
     }
     objects_.occluded(ray_buffer, 0.0, t_far, blocked);
     if (rays) *rays += nodes.size();
@@ -598,7 +767,9 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     if (blocked[i]) continue;
     const Eigen::Vector3d& l = dome_.directions()[nodes[i]];
-    out += weight(l).cwiseProduct(radiance[i].cast<double>()) * dome_.solid_angles()[nodes[i]];
+    const Eigen::Vector3d value = weight(l).cwiseProduct(radiance[i].cast<double>()) * dome_.solid_angles()[nodes[i]];
+    out += value;
+    if (split) split->add(components[i], value);
   }
   return out;
 }

@@ -39,6 +39,7 @@
 //                        self-shadowing (exact only for convex objects).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -69,6 +70,9 @@ inline constexpr double kRayOffsetM = 1e-4;
 inline constexpr int kImportanceBrightFrequency = 64;
 inline constexpr int kImportanceDimFrequency = 32;
 inline constexpr int kImportanceLobeFrequency = 32;
+// kImportance: the cells the table's bright patches are culled by, against the objects'
+// cones (ν = 16: 2562 cells, 0.07 rad apart).
+inline constexpr int kCullFrequency = 16;
 // kImportance: a node is bright when its largest channel exceeds this many times the
 // mean over the sphere: lamps are tens to thousands of times the walls.
 inline constexpr double kBrightFactor = 4.0;
@@ -87,14 +91,19 @@ inline constexpr double kMaxTracedLobeRad = 0.5;
 std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, std::span<const Eigen::Vector3d> points,
                                                   const Eigen::Vector3d& n);
 
+// kImportance's threshold seen from `origin`: kBrightFactor times the mean radiance
+// over the ν = kImportanceBrightFrequency dome there (infinite for a black view).
+float importance_threshold(const RadianceField& field, const Eigen::Vector3d& origin);
+
 class LightIntegrator : public LayerLighting {
  public:
   // `field` and `objects` must outlive the integrator. The environment seen from each
   // object's centre (for the distant methods, importance and the error estimates) is
   // traced here, once per object. Throws omnilux::Error (kInvalidArgument) for kSh9 on
   // an object with a specular part, or a method count that is not the object count.
+  // With a `basis` (which must outlive the integrator), the sums can be split over it.
   LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
-                  std::vector<IrradianceMethod> methods);
+                  std::vector<IrradianceMethod> methods, const LightBasis* basis = nullptr);
 
   const GeodesicDome& dome() const { return dome_; }
   IrradianceMethod method(std::size_t object) const { return methods_[object]; }
@@ -102,7 +111,7 @@ class LightIntegrator : public LayerLighting {
   // Eq. 14 at p with unit normal n, by the uniform dome, from the field traced at p;
   // with the objects' shadows when `shadowed`. Adds the rays it traced to *rays.
   Eigen::Vector3d irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
-                             std::size_t* rays = nullptr) const;
+                             std::size_t* rays = nullptr, LightSplit* split = nullptr) const;
   // Eq. 14 at a point of (or near) object k by that object's method.
   Eigen::Vector3d irradiance_by_method(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                        bool shadowed, std::size_t* rays = nullptr) const;
@@ -113,15 +122,17 @@ class LightIntegrator : public LayerLighting {
   // shadow ray where an object may block it (a penumbra is made of them; the objects'
   // per-cluster rays were measured 0.07 off the converged ratio in one), the dim rest
   // on the uniform dome at p. Otherwise by the uniform dome.
-  Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                     std::size_t* rays = nullptr) const override;
+  Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, std::size_t* rays = nullptr,
+                                     LightSplit* split = nullptr) const override;
   // E1 for the shadow ratio, unshadowed, by the same sum as the blocked part (so that
   // the two agree): importance or the uniform dome, as blocked_irradiance says.
-  Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                   std::size_t* rays = nullptr) const override;
+  Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, std::size_t* rays = nullptr,
+                                   LightSplit* split = nullptr) const override;
   // Eq. 15 at an object's surface point seen from direction v (unit, towards the
   // viewer), by the object's method.
-  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr) const override;
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr,
+                        LightSplit* split = nullptr) const override;
+  const LightBasis* basis() const override { return basis_; }
 
   // The relative error of kDistantEnvironment for an object: the largest relative
   // difference of its irradiance against the near-field sum at six points on its
@@ -138,7 +149,11 @@ class LightIntegrator : public LayerLighting {
  private:
   // `direction` is from the object's centre.
   struct BrightPatch : SurfacePatch {
-    std::uint32_t cluster = 0;  // shadow cluster (node of the lobe dome nearest its direction)
+    std::uint32_t cluster = 0;  // node of the lobe dome nearest its direction
+    std::uint16_t component = 0;  // in the basis
+    // Its shadow cluster: one per lobe-dome node and component (dense from 0), so that
+    // the patches sharing a shadow ray share a component.
+    std::uint32_t shadow_cluster = 0;
   };
   struct Centre {
     std::vector<Eigen::Vector3f> radiance;  // per dome node
@@ -148,18 +163,45 @@ class LightIntegrator : public LayerLighting {
     std::vector<Eigen::Vector3f> fine_dim;    // per node of the dim dome; zero where bright
     std::vector<Eigen::Vector3f> coarse_dim;  // per dome node; zero where bright
     std::vector<float> coarse_distance;       // per dome node, to the field's surface (inf: distant)
-    std::vector<BrightPatch> bright;
+    std::vector<BrightPatch> bright;  // in runs of one cull cell
+    std::uint32_t shadow_clusters = 0;
+    // The runs of `bright` by cull cell (a node of a ν = kCullFrequency dome about its
+    // direction), each with a sphere (or, distant, a cone) holding its patches: the
+    // table's shadow rays go only to the cells an object's cone may meet.
+    struct CullCell {
+      std::uint32_t begin = 0, end = 0;
+      Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // of the sphere; distant: unit direction
+      double radius = 0;                                 // metres; distant: sine of the cone's half-angle
+      bool distant = false;
+    };
+    std::vector<CullCell> cull_cells;
+    // With a basis: the component of each dome node's light (radiance), of each dim
+    // dome node's (fine_dim), and the SH9 of each component.
+    std::vector<std::uint16_t> node_component;
+    std::vector<std::uint16_t> fine_component;
+    std::vector<Sh9> sh9_parts;
   };
   struct Cone {
     Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
     double cos_half = -1;  // -1: every direction
     bool contains(const Eigen::Vector3d& d) const { return d.dot(axis) >= cos_half; }
+    // Whether it may hold a direction within an angle of sine sin_a (cosine cos_a) of
+    // unit u.
+    bool meets(const Eigen::Vector3d& u, double sin_a, double cos_a) const {
+      if (cos_half <= -1) return true;
+      const double sin_half = std::sqrt(std::max(0.0, 1 - cos_half * cos_half));
+      // cos(half + a); past π every direction is within.
+      const double cos_sum = cos_half * cos_a - sin_half * sin_a;
+      if (sin_half * cos_a + cos_half * sin_a < 0 && cos_sum < 0) return true;
+      return u.dot(axis) >= cos_sum;
+    }
   };
 
   // Near-field radiance at p for the given nodes, with the objects' occlusion.
+  // With `components`, also the basis component of each node's light.
   void trace_nodes(const GeodesicDome& dome, const Eigen::Vector3d& p, const std::vector<std::uint32_t>& nodes,
                    bool shadowed, std::vector<Eigen::Vector3f>& radiance, std::vector<std::uint8_t>& blocked,
-                   std::size_t* rays) const;
+                   std::size_t* rays, std::vector<std::uint16_t>* components = nullptr) const;
   // The objects' bounding cones seen from `origin`, widened by `margin` radians.
   // A convex `on_object` (the point lies on its surface) casts no cone.
   std::vector<Cone> object_cones(const Eigen::Vector3d& origin, double margin,
@@ -170,12 +212,13 @@ class LightIntegrator : public LayerLighting {
   // the object's surface, with weight(l) the per-channel factor (cos θ for irradiance).
   template <class Weight>
   Eigen::Vector3d importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
-                                 const Weight& weight, const std::optional<Cone>& skip, std::size_t* rays) const;
+                                 const Weight& weight, const std::optional<Cone>& skip, std::size_t* rays,
+                                 LightSplit* split = nullptr) const;
 
   // The table by importance (see blocked_irradiance): the sum over what the objects
   // block, or E1 unshadowed.
   Eigen::Vector3d table_importance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool blocked_only,
-                                   std::size_t* rays) const;
+                                   std::size_t* rays, LightSplit* split) const;
 
   const RadianceField& field_;
   const ObjectScene& objects_;
@@ -184,6 +227,7 @@ class LightIntegrator : public LayerLighting {
   std::optional<GeodesicDome> dim_dome_;
   std::optional<GeodesicDome> lobe_dome_;
   std::vector<IrradianceMethod> methods_;
+  const LightBasis* basis_ = nullptr;
   std::vector<Centre> centre_;
   // The object whose bright patches light the table by importance, if any.
   std::optional<std::size_t> table_object_;

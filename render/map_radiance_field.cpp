@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/radiance_texture.h"
 #include "render/embree_scene.h"
@@ -113,11 +114,28 @@ void MapRadianceField::radiance(std::span<const FieldHit> hits, std::span<Eigen:
   }
 }
 
+cv::Mat bright_region_labels(const RadianceMap& map, float threshold, int* count) {
+  const cv::Mat& image = map.fev1_radiance;
+  cv::Mat bright(image.size(), CV_8UC1, cv::Scalar(0));
+  for (int y = 0; y < image.rows; ++y) {
+    const cv::Vec3f* row = image.ptr<cv::Vec3f>(y);
+    const std::uint8_t* valid = map.fev1_mask.ptr<std::uint8_t>(y);
+    std::uint8_t* out = bright.ptr<std::uint8_t>(y);
+    for (int x = 0; x < image.cols; ++x) {
+      const cv::Vec3f& v = row[x];
+      if (valid[x] && std::max({v[0], v[1], v[2]}) > threshold) out[x] = 1;
+    }
+  }
+  cv::Mat labels;
+  const int n = cv::connectedComponents(bright, labels, 8, CV_32S);
+  if (count) *count = n - 1;
+  return labels;
+}
+
 std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float threshold) const {
   if (!map_.fev1 || map_.fev1_radiance.empty()) return std::nullopt;
   const FisheyeCamera& camera = *map_.fev1;
   const cv::Mat& image = map_.fev1_radiance;
-  const cv::Mat& mask = map_.fev1_mask;
   const Eigen::Matrix3d& R = camera.pose().world_from_camera;
   const Eigen::Vector3d c1 = camera.pose().position_m;
   auto direction = [&](double x, double y) -> std::optional<Eigen::Vector3d> {
@@ -130,6 +148,7 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
     Eigen::Vector3d flux = Eigen::Vector3d::Zero();  // Σ L · size
     Eigen::Vector3d point = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::Zero();
     double size = 0;
+    std::uint32_t group = 0;
   };
   const int block = std::max(1, kBrightPatchBlockPx * image.cols / 256);
   std::vector<Ray> rays;
@@ -137,14 +156,17 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
   std::vector<double> solid_angles;
   std::vector<Pool> surface_pools, distant_pools;
   std::vector<std::uint16_t> lamp_of;  // per ray: 1 + the lamp owning its pixel, 0: none
+  std::vector<std::uint32_t> group_of;  // per ray: its bright region
   const int bw = (image.cols + block - 1) / block;
   std::vector<std::size_t> block_of;
+  int groups = 0;
+  const cv::Mat labels = bright_region_labels(map_, threshold, &groups);
   for (int y = 0; y < image.rows; ++y) {
     const cv::Vec3f* row = image.ptr<cv::Vec3f>(y);
-    const std::uint8_t* valid = mask.ptr<std::uint8_t>(y);
+    const std::int32_t* label = labels.ptr<std::int32_t>(y);
     for (int x = 0; x < image.cols; ++x) {
       const cv::Vec3f& v = row[x];
-      if (!valid[x] || !(std::max({v[0], v[1], v[2]}) > threshold)) continue;
+      if (label[x] == 0) continue;
       const auto d = direction(x, y);
       const auto dx0 = direction(x - 0.5, y), dx1 = direction(x + 0.5, y);
       const auto dy0 = direction(x, y - 0.5), dy1 = direction(x, y + 0.5);
@@ -158,6 +180,7 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
       solid_angles.push_back(omega);
       block_of.push_back(static_cast<std::size_t>(y / block) * bw + x / block);
       lamp_of.push_back(map_.fev1_lamp.empty() ? std::uint16_t{0} : map_.fev1_lamp.at<std::uint16_t>(y, x));
+      group_of.push_back(static_cast<std::uint32_t>(label[x]));
     }
   }
   std::vector<FieldHit> hits(rays.size());
@@ -174,16 +197,18 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
     h.distance = static_cast<float>((*p - rays[i].origin).norm());
     if (h.distant()) h.primitive = 0;  // a surface now (its primitive is not looked up here)
   }
-  // Pools per block and lamp: one lamp's pixels are pooled with no other surface's.
+  // Pools per block, lamp and region: one lamp's pixels are pooled with no other
+  // surface's, one region's with no other region's (each is relit on its own).
   std::map<std::size_t, int> surface_pool_of, distant_pool_of;
   for (std::size_t i = 0; i < rays.size(); ++i) {
     const FieldHit& h = hits[i];
     const bool distant = h.distant() || !std::isfinite(h.distance);
     std::vector<Pool>& pools = distant ? distant_pools : surface_pools;
-    const std::size_t key = block_of[i] * (std::size_t{1} << 16) + lamp_of[i];
+    const std::size_t key = (block_of[i] * (std::size_t{1} << 16) + lamp_of[i]) * (std::size_t{1} << 24) + group_of[i];
     auto [it, fresh] = (distant ? distant_pool_of : surface_pool_of).try_emplace(key, static_cast<int>(pools.size()));
     if (fresh) pools.emplace_back();
     Pool& pool = pools[static_cast<std::size_t>(it->second)];
+    pool.group = group_of[i];
     double size = solid_angles[i];
     if (!distant) {
       const Eigen::Vector3d normal = h.normal.cast<double>();
@@ -207,6 +232,7 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
     p.direction = (p.point - c1).normalized();
     p.radiance = pool.flux / pool.size;
     p.size = pool.size;
+    p.group = pool.group;
     patches.push_back(p);
   }
   for (const Pool& pool : distant_pools) {
@@ -214,6 +240,7 @@ std::optional<std::vector<SurfacePatch>> MapRadianceField::bright_patches(float 
     p.direction = pool.direction.normalized();
     p.radiance = pool.flux / pool.size;
     p.size = pool.size;
+    p.group = pool.group;
     patches.push_back(p);
   }
   return patches;

@@ -23,6 +23,11 @@ namespace omnilux {
 // Bright pixels are pooled in square blocks of this many pixels per 256 of FEV1's width.
 inline constexpr int kBrightPatchBlockPx = 1;
 
+// FEV1's connected bright regions (8-connected valid pixels whose largest channel is
+// above `threshold`), labelled 1 .. count, 0 elsewhere (CV_32SC1); `count` is set when
+// given. The groups of bright_patches(threshold).
+cv::Mat bright_region_labels(const RadianceMap& map, float threshold, int* count = nullptr);
+
 class MapRadianceField : public RadianceField {
  public:
   // Keeps a reference to `map`, which must outlive the field. Throws omnilux::Error
@@ -31,6 +36,7 @@ class MapRadianceField : public RadianceField {
   ~MapRadianceField() override;
 
   const RadianceMap& map() const { return map_; }
+  bool has_table() const { return table_.has_value(); }
 
   void intersect(std::span<const Ray> rays, std::span<FieldHit> hits) const override;
   void radiance(std::span<const FieldHit> hits, std::span<Eigen::Vector3f> radiance) const override;

@@ -88,13 +88,15 @@ void ObjectScene::occluded(std::span<const Ray> rays, double t_near, std::span<c
     return;
   }
   constexpr std::size_t kChunk = 256;
-  std::vector<TraceRay> trace(std::min(kChunk, rays.size()));
+  thread_local std::vector<TraceRay> trace;
+  trace.resize(std::min(kChunk, rays.size()));
   for (std::size_t start = 0; start < rays.size(); start += kChunk) {
     const std::size_t n = std::min(kChunk, rays.size() - start);
     for (std::size_t i = 0; i < n; ++i) {
       trace[i] = TraceRay::from(rays[start + i], t_near, t_far[start + i]);
     }
-    impl_->scene.occluded(std::span(trace.data(), n), occluded.subspan(start, n));
+    // The callers' rays leave one point: coherent.
+    impl_->scene.occluded(std::span(trace.data(), n), occluded.subspan(start, n), true);
   }
 }
 

@@ -46,6 +46,9 @@ struct SurfacePatch {
   Eigen::Vector3d direction = Eigen::Vector3d::Zero();  // towards a distant patch
   Eigen::Vector3d radiance = Eigen::Vector3d::Zero();   // R, G, B
   double size = 0;  // area (m²) of a surface patch, solid angle (sr) of a distant one
+  // The bright region it belongs to (1, 2, ...: a lamp, a window; the map: FEV1's
+  // connected pixels above the threshold); 0 when the field does not say.
+  std::uint32_t group = 0;
 
   // The patch seen from `origin`: unit direction l, solid angle and distance (infinite
   // for a distant patch). False when it is at the origin.

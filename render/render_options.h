@@ -24,6 +24,9 @@ struct RenderOptions {
   IrradianceMethod method = IrradianceMethod::kImportance;
   int edge_samples = 4;  // rays per viewport pixel on object edges (antialiasing)
   int threads = 0;       // worker threads for rendering; 0: all cores
+  // Keep each full render's light transfer so that a change of the light's intensities
+  // alone relights the layers without tracing (render/relight.h); costs memory.
+  bool relight = true;
   // The table top {xmin, ymin, xmax, ymax} in the board's frame (metres): what the
   // objects' undersides see (render/table_patch.h). All zero: unbounded.
   std::array<double, 4> table_extent_m = {0, 0, 0, 0};

@@ -184,18 +184,19 @@ Eigen::Vector3d TruthLighting::irradiance(const Eigen::Vector3d& p, const Eigen:
 }
 
 Eigen::Vector3d TruthLighting::table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                                std::size_t* rays) const {
+                                                std::size_t* rays, LightSplit* /*split: no basis*/) const {
   return irradiance(p, n, false, rays);
 }
 
 Eigen::Vector3d TruthLighting::blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                                  std::size_t* rays) const {
+                                                  std::size_t* rays, LightSplit* /*split: no basis*/) const {
   const Eigen::Vector3d unit = n.normalized();
   auto cosine = [&](const Eigen::Vector3d& l) -> Eigen::Vector3d { return Eigen::Vector3d::Constant(unit.dot(l)); };
   return gather(p, unit, Mode::kBlockedOnly, cosine, rays);
 }
 
-Eigen::Vector3d TruthLighting::shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays) const {
+Eigen::Vector3d TruthLighting::shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
+                                     LightSplit* /*split: no basis*/) const {
   const TorranceSparrow& model = objects_.model(hit.object);
   auto brdf = [&](const Eigen::Vector3d& l) -> Eigen::Vector3d { return model.weight(hit.normal, v, l); };
   return gather(hit.point, hit.normal, Mode::kShadowed, brdf, rays);

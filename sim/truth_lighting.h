@@ -59,10 +59,10 @@ class TruthLighting : public LayerLighting {
                              std::size_t* rays = nullptr) const;
 
   Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                   std::size_t* rays = nullptr) const override;
+                                   std::size_t* rays = nullptr, LightSplit* split = nullptr) const override;
   Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                     std::size_t* rays = nullptr) const override;
-  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr) const override;
+                                     std::size_t* rays = nullptr, LightSplit* split = nullptr) const override;
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays = nullptr, LightSplit* split = nullptr) const override;
 
   std::size_t emitter_samples() const { return samples_.size(); }
 

@@ -58,6 +58,9 @@ class CompositeCommand : public Command {
     app.add_option("--truth-scene", truth_scene_,
                    "Measure the composite against the true light of this sim scene file (implies --truth)");
     app.add_option("--truth-out", truth_out_, "Also write the truth composite (PNG); needs --truth or --truth-scene");
+    app.add_option("--truth-layers", truth_layers_,
+                   "The truth's layers (EXR): read from this file when it exists, else rendered and written to it; "
+                   "for repeated measurements of one scene, objects and viewport (delete it when they change)");
     app.footer(
         "With --truth or --truth-scene the frame is also composited with the layers rendered from the scene's "
         "true light, from its own viewport camera, with its true photometric scale, and the composite is compared "
@@ -66,6 +69,10 @@ class CompositeCommand : public Command {
   }
 
   int run() override {
+    if (!truth_layers_.empty() && !truth_ && truth_scene_.empty()) {
+      std::fprintf(stderr, "omnilux composite: --truth-layers needs --truth or --truth-scene\n");
+      return 2;
+    }
     if (!truth_out_.empty() && !truth_ && truth_scene_.empty()) {
       std::fprintf(stderr, "omnilux composite: --truth-out needs --truth or --truth-scene\n");
       return 2;
@@ -229,9 +236,24 @@ class CompositeCommand : public Command {
     // The frame's own exposure (the scene may have auto-exposed its viewport).
     TruthOptions truth_options;
     truth_options.viewport_exposure_us = exposure_us;
-    const TruthRender truth =
-        render_truth_layers(scene, viewport, build_objects(config.objects, std::filesystem::path(config_file_).parent_path()),
-                            config.render, truth_options);
+    TruthRender truth;
+    if (!truth_layers_.empty() && std::filesystem::exists(truth_layers_)) {
+      Result<Layers> cached = load_layers(truth_layers_);
+      if (!cached.ok()) return failed(cached.error());
+      if (cached->size() != frame.size()) {
+        std::fprintf(stderr, "omnilux composite: %s: layers of %dx%d, but the frame is %dx%d\n", truth_layers_.c_str(),
+                     cached->size().width, cached->size().height, frame.cols, frame.rows);
+        return 2;
+      }
+      truth.layers = std::move(*cached);
+    } else {
+      truth = render_truth_layers(scene, viewport,
+                                  build_objects(config.objects, std::filesystem::path(config_file_).parent_path()),
+                                  config.render, truth_options);
+      if (!truth_layers_.empty()) {
+        if (const Status saved = save_layers(truth_layers_, truth.layers); !saved.ok()) return failed(saved.error());
+      }
+    }
     cv::Mat truth_composite;
     Compositor(truth.layers, response).composite(frame, truth_composite);
     if (!truth_out_.empty() && !cv::imwrite(truth_out_, truth_composite)) {
@@ -270,6 +292,7 @@ class CompositeCommand : public Command {
   bool truth_ = false;
   std::string truth_scene_;
   std::string truth_out_;
+  std::string truth_layers_;
 };
 
 }  // namespace

@@ -9,6 +9,7 @@ omnilux_test(omnilux_render_tests
     map_radiance_field_test.cpp
     object_mesh_test.cpp
     reference_irradiance_test.cpp
+    relight_test.cpp
     spherical_harmonics_test.cpp
     table_patch_test.cpp
     torrance_sparrow_test.cpp

@@ -439,19 +439,20 @@ class StoppingLighting final : public LayerLighting {
  public:
   StoppingLighting(const LayerLighting& inner, std::stop_source& stop, int stop_after)
       : inner_(inner), stop_(stop), stop_after_(stop_after) {}
-  Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                   std::size_t* rays) const override {
+  Eigen::Vector3d table_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, std::size_t* rays,
+                                   LightSplit* split) const override {
     count();
-    return inner_.table_irradiance(p, n, rays);
+    return inner_.table_irradiance(p, n, rays, split);
   }
-  Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                     std::size_t* rays) const override {
+  Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, std::size_t* rays,
+                                     LightSplit* split) const override {
     count();
-    return inner_.blocked_irradiance(p, n, rays);
+    return inner_.blocked_irradiance(p, n, rays, split);
   }
-  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays) const override {
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
+                        LightSplit* split) const override {
     count();
-    return inner_.shade(hit, v, rays);
+    return inner_.shade(hit, v, rays, split);
   }
   int calls() const { return calls_; }
 
@@ -494,7 +495,8 @@ TEST(RenderLayers, AStopEndsTheRenderWithinARowPerThread) {
   std::stop_source never;
   StoppingLighting whole(integrator, never, -1);
   (void)render_layers(whole, scene, camera, options, nullptr, std::nullopt, never.get_token());
-  constexpr int kStopAfter = 2000;
+  // Well before the end, further than the rows in flight from it.
+  constexpr int kStopAfter = 600;
   ASSERT_GT(whole.calls(), 2 * (kStopAfter + options.threads * kWidth));
   std::stop_source during;
   StoppingLighting counting(integrator, during, kStopAfter);
