@@ -286,6 +286,9 @@ const Schema<RenderOptions>& render_schema() {
              "environment, or SH9 (matte objects).");
     s.value(&RenderOptions::edge_samples, "edge_samples", "Rays per viewport pixel on object edges.");
     s.value(&RenderOptions::threads, "threads", "Render threads; 0: all cores.");
+    s.value(&RenderOptions::relight, "relight",
+            "Keep each full render's light transfer (in memory, not saved) so that a rebuild after a change of the "
+            "light's intensities alone shows the layers relit at once, then the full render.");
     s.value(&RenderOptions::table_extent_m, "table_extent_m",
             "The table top [xmin, ymin, xmax, ymax] in the board's frame, metres, as the objects' undersides see it "
             "(from the viewport's frame); all 0: unbounded.");

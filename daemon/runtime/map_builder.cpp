@@ -156,6 +156,8 @@ void MapBuilder::progress(const std::string& phase, double fraction) {
 void MapBuilder::take_metering(const std::stop_token& stop, bool rebase) {
   const std::optional<double> reading = rig_.meter(stop);
   if (!reading) return;
+  logger()->debug("metering: mean log-radiance {:.3f} (baseline {})", *reading,
+                  detector_.baseline() ? fmt::format("{:.3f}", *detector_.baseline()) : std::string("none"));
   bool changed = false;
   if (rebase) {
     detector_.rebase(*reading);

@@ -24,6 +24,7 @@
 #include "render/layer_renderer.h"
 #include "render/object_mesh.h"
 #include "render/photometric_link.h"
+#include "render/relight.h"
 
 namespace omnilux {
 
@@ -64,6 +65,12 @@ struct SatoParts {
   Layers layers;
   std::vector<std::string> object_names;
   nlohmann::json summary;
+  // What relight() needs to relight these layers under a new map, and the objects, render
+  // options and viewport it holds for; null when the render kept none ([render] relight
+  // off, a state loaded from disk: it is never saved).
+  std::shared_ptr<const LightTransfer> transfer;
+  std::vector<ObjectOptions> transfer_objects;
+  RenderOptions transfer_render;
 };
 
 class SatoState final : public MapState {
@@ -178,7 +185,8 @@ class SatoPipeline final : public MapPipeline {
     try {
       SatoParts parts = state->parts();
       parts.summary["stage_ms"] = nlohmann::json::object();
-      render(parts, progress, stop, 0.0);
+      parts.summary.erase("relight");
+      render(parts, table_for(parts), progress, stop, 0.0);
       return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
     } catch (const Error& e) {
       return fail(e.code(), e.what());
@@ -229,6 +237,7 @@ class SatoPipeline final : public MapPipeline {
     const Clock::time_point start = Clock::now();
     SatoParts parts;
     nlohmann::json stage_ms = nlohmann::json::object();
+    if (input.capture_ms > 0) stage_ms["capture"] = input.capture_ms;
 
     // 1. The viewport's calibration: from the config's file, else kept from the state
     //    in use, else from the board.
@@ -308,25 +317,102 @@ class SatoPipeline final : public MapPipeline {
     link_photometry(parts, previous);
     stage_ms["photometric_link"] = ms_since(t);
     if (input.viewport_frame) parts.table_image = viewport_bgr(*input.viewport_frame);
+    const std::optional<TablePatch> table = table_for(parts);
+    describe_build(parts, stage_ms, merge_stats, input.trigger);
+
+    // 5. The layers in use relit under the new map, published at once, when their
+    // transfer still holds; then the full render, which replaces them.
     t = Clock::now();
-    render(parts, progress, stop, 0.6);
+    const nlohmann::json relit = publish_relit(parts, previous, table, input, stage_ms, progress, stop);
+    if (relit.value("published", false)) stage_ms["relight"] = ms_since(t);
+    t = Clock::now();
+    render(parts, table, progress, stop, 0.6);
     stage_ms["render"] = ms_since(t);
     stage_ms["total"] = ms_since(start);
+    describe_build(parts, stage_ms, merge_stats, input.trigger);
+    parts.summary["relight"] = relit;
+    report(progress, "done", 1.0, stop);
+    return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
+  }
 
-    const MapBuildStats& s = parts.map->stats;
+  // The summary's sections of a build: the calibration, the map's own statistics (as its
+  // map.json holds them; its stage times are the daemon's stage_ms), the stages, the trigger.
+  void describe_build(SatoParts& parts, const nlohmann::json& stage_ms, const nlohmann::json& merge_stats,
+                      const std::string& trigger) const {
     parts.summary["calibration"] = parts.calibration;
-    // The map's own statistics, as its map.json holds them; its stage times are the
-    // daemon's stage_ms below.
-    nlohmann::json map_summary = stats_to_json(s);
+    nlohmann::json map_summary = stats_to_json(parts.map->stats);
     map_summary.erase("stage_ms");
     map_summary["lens"] = lens_source_;
     map_summary["merge"] = merge_stats;
     parts.summary["map"] = std::move(map_summary);
     parts.summary["stage_ms"] = stage_ms;
-    parts.summary["trigger"] = input.trigger;
+    parts.summary["trigger"] = trigger;
     parts.object_names = object_names_;
-    report(progress, "done", 1.0, stop);
-    return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
+  }
+
+  // Relights the layers of `previous` under the new map of `parts` (calibrated and linked
+  // as the full render will use them) and publishes that state through the builder. Only
+  // when its transfer holds for this config; relight()'s refusal (a moved fisheye, moved
+  // surfaces, a new lamp) or failure leaves the full render to do it. Returns what
+  // happened, for the full state's summary: {"published": bool, "reason": ...}.
+  nlohmann::json publish_relit(const SatoParts& parts, const SatoState* previous, const std::optional<TablePatch>& table,
+                               const BuildInput& input, nlohmann::json stage_ms, const ProgressFn& progress,
+                               const std::stop_token& stop) const {
+    const auto skipped = [](const std::string& reason) {
+      return nlohmann::json{{"published", false}, {"reason", reason}};
+    };
+    if (!config_.render.relight) return skipped("[render] relight is off");
+    if (!input.publish_interim) return skipped("the builder takes no interim state");
+    if (previous == nullptr) return skipped("no state in use");
+    const SatoParts& old = previous->parts();
+    if (!old.transfer) {
+      return skipped("the state in use has no light transfer (loaded from disk, or rendered with relight off)");
+    }
+    if (old.transfer_objects != config_.objects || !(old.transfer_render == config_.render) ||
+        !(old.viewport == parts.viewport)) {
+      return skipped("the state in use was rendered for other objects, render options or viewport calibration");
+    }
+    report(progress, "relight", 0.6, stop);
+    Result<RelightResult> relit = fail(ErrorCode::kInternal, "not relit");
+    try {
+      relit = relight(*old.transfer, *parts.map, table, stop);
+    } catch (const Error& e) {
+      relit = fail(e.code(), e.what());
+    } catch (const cv::Exception& e) {
+      relit = fail(ErrorCode::kInternal, std::string("OpenCV: ") + e.what());
+    }
+    if (!relit) {
+      if (relit.error().code == ErrorCode::kCancelled || stop.stop_requested()) throw Cancelled();
+      module_logger("daemon")->info("relight refused: {}; full render", relit.error().message);
+      return skipped(relit.error().message);
+    }
+    SatoParts interim = parts;
+    const std::array<float, 3> scale = parts.layers.photometric_scale;
+    interim.layers = std::move(relit->layers);
+    interim.layers.photometric_scale = scale;
+    interim.transfer = old.transfer;  // it holds for the new map as it did for the old
+    interim.transfer_objects = old.transfer_objects;
+    interim.transfer_render = old.transfer_render;
+    nlohmann::json scales = nlohmann::json::array();
+    for (const Eigen::Vector3d& k : relit->scales) scales.push_back({k[0], k[1], k[2]});
+    const nlohmann::json figures = {{"estimated_rel_error", relit->estimated_rel_error},
+                                    {"relight_ms", 1000 * relit->seconds},
+                                    {"components", transfer_components(*old.transfer)},
+                                    {"transfer_bytes", transfer_memory_bytes(*old.transfer)},
+                                    {"moved_share", relit->moved_share},
+                                    {"new_bright_share", relit->new_bright_share}};
+    interim.summary["layers"] = figures;
+    interim.summary["layers"]["relit"] = true;
+    interim.summary["layers"]["scales"] = scales;
+    interim.summary["layers"]["photometric_scale"] = scale;
+    interim.summary["layers"]["live_exposure_us"] = parts.live_exposure;
+    interim.summary["layers"]["table"] = table ? "the viewport's frame" : "none";
+    stage_ms["relight"] = 1000 * relit->seconds;
+    interim.summary["stage_ms"] = stage_ms;
+    input.publish_interim(std::make_shared<SatoState>(std::move(interim), response_));
+    nlohmann::json out = figures;
+    out["published"] = true;
+    return out;
   }
 
   // The board for the photometric link (and the calibration): the recording's
@@ -416,34 +502,53 @@ class SatoPipeline final : public MapPipeline {
                                   r.point_count, r.rms_px, std::string(verdict_name(r.verdict)));
   }
 
-  void render(SatoParts& parts, const ProgressFn& progress, const std::stop_token& stop, double from) const {
-    report(progress, "render", from, stop);
-    // The scale of the layers in use: set by link_photometry, or the state's.
-    const std::array<float, 3> scale = parts.layers.photometric_scale;
+  // The table top the objects' undersides see: the newest live frame (else the board's)
+  // through the photometric link of `parts` (set by link_photometry, or the state's).
+  std::optional<TablePatch> table_for(const SatoParts& parts) const {
     const bool live_table = !parts.table_image.empty();
     const cv::Mat& table_frame = live_table ? parts.table_image : parts.board_image;
-    std::optional<TablePatch> table;
-    if (!table_frame.empty()) {
-      // The board's frame is at its own exposure: the scale for it is the live one's
-      // over their ratio.
-      std::array<float, 3> frame_scale = scale;
-      const double ratio = live_table ? 1.0 : exposure_ratio(parts.live_exposure, parts.board_exposure);
-      for (float& c : frame_scale) c = static_cast<float>(c / ratio);
-      table = table_patch_from_frame(table_frame, response_, frame_scale, parts.viewport, config_.render.table_extent_m);
-    }
+    if (table_frame.empty()) return std::nullopt;
+    // The board's frame is at its own exposure: the scale for it is the live one's over
+    // their ratio.
+    std::array<float, 3> frame_scale = parts.layers.photometric_scale;
+    const double ratio = live_table ? 1.0 : exposure_ratio(parts.live_exposure, parts.board_exposure);
+    for (float& c : frame_scale) c = static_cast<float>(c / ratio);
+    return table_patch_from_frame(table_frame, response_, frame_scale, parts.viewport, config_.render.table_extent_m);
+  }
+
+  void render(SatoParts& parts, const std::optional<TablePatch>& table, const ProgressFn& progress,
+              const std::stop_token& stop, double from) const {
+    report(progress, "render", from, stop);
+    const std::array<float, 3> scale = parts.layers.photometric_scale;
     ViewportRender rendered = render_viewport(*parts.map, parts.viewport, objects_, config_.render, table, stop);
     parts.layers = std::move(rendered.layers);
     parts.layers.photometric_scale = scale;
     parts.object_names = object_names_;
-    parts.summary["layers"] = {{"object_pixels", rendered.stats.object_pixels},
-                               {"edge_pixels", rendered.stats.edge_pixels},
-                               {"rays", rendered.stats.rays},
-                               {"seconds", rendered.stats.seconds},
+    parts.transfer = std::move(rendered.transfer);
+    parts.transfer_objects = config_.objects;
+    parts.transfer_render = config_.render;
+    const auto part = [](const RenderPartStats& p) {
+      return nlohmann::json{{"rays", p.rays}, {"samples", p.samples}, {"cpu_s", p.cpu_seconds}};
+    };
+    const RenderStats& stats = rendered.stats;
+    parts.summary["layers"] = {{"relit", false},
+                               {"object_pixels", stats.object_pixels},
+                               {"edge_pixels", stats.edge_pixels},
+                               {"rays", stats.rays},
+                               {"seconds", stats.seconds},
+                               {"parts", {{"classify", part(stats.classify)},
+                                          {"e1_grid", part(stats.e1_grid)},
+                                          {"objects", part(stats.objects)},
+                                          {"table", part(stats.table)}}},
                                {"method", rendered.choice.summary},
                                {"budget_met", rendered.choice.met},
                                {"photometric_scale", scale},
                                {"live_exposure_us", parts.live_exposure},
                                {"table", table ? "the viewport's frame" : "none"}};
+    if (parts.transfer) {
+      parts.summary["layers"]["transfer_bytes"] = transfer_memory_bytes(*parts.transfer);
+      parts.summary["layers"]["components"] = transfer_components(*parts.transfer);
+    }
     report(progress, "render", from + 0.9 * (1 - from), stop);
   }
 

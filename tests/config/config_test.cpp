@@ -155,6 +155,24 @@ TEST(Config, ATableExtentMustEncloseTheBoard) {
   }
 }
 
+TEST(Config, RelightIsABooleanOnByDefault) {
+  EXPECT_TRUE(parse_config(kValidRig, "rig.toml").config->render.relight);
+  for (const bool on : {false, true}) {
+    const ConfigLoad load = parse_config(std::string(kValidRig) + "\n[render]\nrelight = " + (on ? "true" : "false") + "\n",
+                                         "rig.toml");
+    ASSERT_TRUE(load.ok()) << load.report();
+    EXPECT_EQ(load.config->render.relight, on);
+  }
+  for (const char* value : {"1", "\"yes\"", "[true]"}) {
+    const ConfigLoad load = parse_config(std::string(kValidRig) + "\n[render]\nrelight = " + value + "\n", "rig.toml");
+    const auto* d = find_diagnostic(load, "render.relight");
+    ASSERT_TRUE(d) << value;
+    EXPECT_EQ(d->where.line, 27) << value;
+    EXPECT_EQ(d->format().rfind("rig.toml:27:", 0), 0U) << d->format();
+    EXPECT_EQ(load.diagnostics.size(), 1U) << load.report();
+  }
+}
+
 TEST(Config, UnknownKeySuggestsTheClosest) {
   const ConfigLoad load = parse_config(replace_line(kValidRig, 9, "devise = \"rec\""), "rig.toml");
   const auto* d = find_diagnostic(load, "cameras[0].devise");

@@ -16,6 +16,7 @@ omnilux_test(omnilux_daemon_tests
     map_cli_test.cpp
     prometheus_test.cpp
     record_command_test.cpp
+    relight_pipeline_test.cpp
     replay_demo_test.cpp
     run_process_test.cpp
     service_notifier_test.cpp

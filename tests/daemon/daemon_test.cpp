@@ -280,6 +280,21 @@ TEST_F(DaemonTest, ReloadRestartsOnlyWhatChangedAndKeepsTheConfigOnFailure) {
   EXPECT_TRUE(daemon->stop(kStopBudget));
 }
 
+// [render] relight is a render option: changing it re-renders (and so keeps, or drops,
+// the light transfer), as any of them does.
+TEST_F(DaemonTest, ChangingRelightOnReloadReRenders) {
+  auto daemon = make(rig());
+  ASSERT_TRUE(daemon->start());
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok == 1; }));
+  RigConfig next = rig();
+  next.render.relight = false;
+  ASSERT_TRUE(daemon->reload(next));
+  ASSERT_TRUE(eventually([&] { return daemon->maps().current()->generation == 2; }));
+  EXPECT_EQ(daemon->maps().current()->origin, "rerender");
+  EXPECT_EQ(control_->builds.load(), 1);
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
 TEST_F(DaemonTest, AFilesOutputChangeOnReloadTakesEffect) {
   auto daemon = make(rig());
   ASSERT_TRUE(daemon->start());

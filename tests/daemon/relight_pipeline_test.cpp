@@ -1,0 +1,160 @@
+// The relight path of the real map pipeline, in the daemon, on a half-size replay of the
+// simulated lab: a rebuild under the same light relights the layers in use at once
+// (an interim state, close to them, not saved), then its full render replaces it; a
+// state loaded from disk has no light transfer, so its first rebuild renders in full.
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "bench/bench_rig.h"
+#include "config/scene_loader.h"
+#include "daemon/runtime/daemon.h"
+#include "daemon/runtime/frame_convert.h"
+#include "daemon/runtime/sato_pipeline.h"
+#include "drivers/recording.h"
+#include "render/composite_metrics.h"
+#include "sim/sim_recording.h"
+#include "sim/sim_rig.h"
+#include "tests/daemon/runtime_fakes.h"
+
+namespace omnilux {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using testing::eventually;
+
+// The recording at half size per side (640 x 480, 512²) and a coarse dome, as the
+// replay demo runs it: a build takes seconds.
+constexpr double kSceneScale = 0.5;
+constexpr int kDomeFrequency = 8;
+constexpr int kBackgroundFrames = 4;
+// A build (calibration, merge, map, render) on a loaded 2-core machine ends well within this.
+constexpr auto kBuildTimeout = 300000ms;
+// The same brackets give the same map: every component's scale is 1, so the relit
+// layers are the full render's sums regrouped; what is left is float rounding and the
+// probes' estimate, far below these.
+constexpr double kMaxRelitErrorSameLight = 0.01;
+constexpr double kMinRelitAgreementDb = 45;
+
+class RelightPipelineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    work_ = fs::temp_directory_path() / ("omnilux-relight-test-" + std::to_string(::getpid()));
+    fs::remove_all(work_);
+    SceneOptions scene = scaled_scene(builtin_lab_scene(), kSceneScale);
+    scene.frames = kBackgroundFrames;
+    const SimRig rig(scene);
+    const Result<RecordingManifest> written = write_sim_recording(rig, work_ / "recording", SimRecordingOptions{});
+    ASSERT_TRUE(written.ok()) << written.error().message;
+    config_ = bench::replay_rig(scene, work_ / "recording", work_ / "state", bench::lab_test_objects());
+    config_.render.dome_frequency = kDomeFrequency;
+    config_.map.light_change_threshold = 0;  // the rebuilds here are asked for
+    config_.outputs.clear();
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(work_);
+  }
+
+  std::unique_ptr<Daemon> start(bool load_state) {
+    RuntimeOptions runtime;
+    runtime.load_state = load_state;
+    runtime.http_port = 0;
+    RuntimeDependencies dependencies;
+    dependencies.make_pipeline = make_sato_pipeline;
+    auto daemon = std::make_unique<Daemon>(config_, runtime, dependencies);
+    EXPECT_TRUE(daemon->start());
+    return daemon;
+  }
+
+  // Asks for a rebuild after `done` builds and waits for it, holding the interim state
+  // it publishes, if any.
+  std::shared_ptr<const PublishedMap> rebuild(Daemon& daemon, std::uint64_t done) {
+    daemon.request_rebuild();
+    std::shared_ptr<const PublishedMap> interim;
+    EXPECT_TRUE(eventually(
+        [&] {
+          const auto current = daemon.maps().current();
+          if (current && current->origin == "relight") interim = current;
+          const MapBuilderStatus b = daemon.builder_status();
+          return b.builds_ok + b.builds_failed > done && !b.running;
+        },
+        kBuildTimeout));
+    return interim;
+  }
+
+  cv::Mat viewport_frame() const {
+    const Recording recording = Recording::open(work_ / "recording").value();
+    const RecordedFrame& f =
+        recording.manifest().frames[recording.manifest().frames_of(config_.cameras.front().name, FrameRole::kViewport)[0]];
+    return to_bgr8(recording.load_image(f).value(), f.pixel_format).value();
+  }
+
+  fs::path work_;
+  RigConfig config_;
+};
+
+TEST_F(RelightPipelineTest, ARebuildShowsTheRelitLayersFirstAndALoadedStateRendersInFull) {
+  std::shared_ptr<const PublishedMap> first;
+  {
+    auto daemon = start(false);
+    ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok == 1; }, kBuildTimeout));
+    first = daemon->maps().current();
+    const nlohmann::json& layers = first->summary["layers"];
+    EXPECT_EQ(layers["relit"], false);
+    EXPECT_GT(layers["transfer_bytes"].get<double>(), 0) << layers.dump(2);
+    EXPECT_GT(layers["components"].get<int>(), 0) << layers.dump(2);
+    for (const char* part : {"classify", "e1_grid", "objects", "table"}) {
+      EXPECT_TRUE(layers["parts"][part].contains("cpu_s")) << part << ": " << layers.dump(2);
+    }
+    EXPECT_GT(first->summary["stage_ms"]["capture"].get<double>(), 0);
+
+    const std::shared_ptr<const PublishedMap> interim = rebuild(*daemon, 1);
+    ASSERT_TRUE(interim) << daemon->status()["rebuild"].dump(2);
+    const MapBuilderStatus b = daemon->builder_status();
+    ASSERT_TRUE(b.last && b.last->ok) << (b.last ? b.last->error : "");
+    EXPECT_EQ(interim->generation, 2U);
+    EXPECT_EQ(b.last->generation, 3U);
+    EXPECT_EQ(b.last->interim_generation, 2U);
+    const nlohmann::json& relit = interim->summary["layers"];
+    EXPECT_EQ(relit["relit"], true);
+    EXPECT_LT(relit["estimated_rel_error"].get<double>(), kMaxRelitErrorSameLight) << relit.dump(2);
+    for (const char* key : {"relight_ms", "components", "transfer_bytes"}) EXPECT_TRUE(relit.contains(key)) << key;
+    EXPECT_EQ(b.last->summary["relight"]["published"], true) << b.last->summary["relight"].dump(2);
+    EXPECT_TRUE(b.last->summary["stage_ms"].contains("relight"));
+    ASSERT_TRUE(eventually([&] { return daemon->builder_status().last->full_latency_s.has_value(); }));
+    const RebuildRecord record = *daemon->builder_status().last;
+    ASSERT_TRUE(record.relight_latency_s);
+    EXPECT_LT(*record.relight_latency_s, *record.full_latency_s);
+
+    // The relit layers composite a frame as the layers they were relit from do.
+    const cv::Mat frame = viewport_frame();
+    cv::Mat before, after;
+    ASSERT_TRUE(first->state->composite(frame, before));
+    ASSERT_TRUE(interim->state->composite(frame, after));
+    const cv::Mat everywhere(frame.size(), CV_8UC1, cv::Scalar(255));
+    EXPECT_GT(masked_psnr_db(before, after, everywhere, composite_peak(before)), kMinRelitAgreementDb);
+    EXPECT_TRUE(daemon->stop());
+  }
+  // Only the full states were saved.
+  EXPECT_EQ(StateStore(work_ / "state").generations().size(), 2U);
+
+  // A restart loads the last full state, which has no transfer: a full render.
+  auto daemon = start(true);
+  ASSERT_EQ(daemon->maps().current()->origin, "loaded");
+  const std::uint64_t startup = 1;  // the start-up build runs too
+  ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok >= startup; }, kBuildTimeout));
+  const MapBuilderStatus after_startup = daemon->builder_status();
+  EXPECT_EQ(after_startup.relit, 0U);
+  EXPECT_EQ(after_startup.last->summary["relight"]["published"], false);
+  EXPECT_NE(after_startup.last->summary["relight"]["reason"].get<std::string>().find("no light transfer"),
+            std::string::npos)
+      << after_startup.last->summary["relight"].dump();
+  EXPECT_TRUE(daemon->stop());
+}
+
+}  // namespace
+}  // namespace omnilux
