@@ -1,37 +1,85 @@
 // omnilux bench daemon: the whole daemon on a replayed simulated rig — the live
-// latency from a frame's arrival to its composite at the viewport's 30 fps, and the wall
-// time of a rebuild (calibration kept, HDR merge, stereo map, layers).
+// latency from a frame's arrival to its composite at the viewport's 30 fps, the wall
+// time of a rebuild (calibration kept, HDR merge, stereo map, layers), and how soon a
+// change of light reaches the composite.
 //
 // The rig is a recording of the scene (the default lab, 1280 × 960 viewport, 1024²
 // fisheye) rendered by the simulator into a temporary folder, replayed at its recorded
 // rate, with the lab's two test objects on the table. Rows:
-//   rebuild           wall time of each map build (the first also calibrates)
+//   rebuild           wall time of each map build (the first also calibrates); params:
+//                     its stage_ms and the render's parts
 //   live-composite    latency p50 (time_ms) and p99 with the map's layers applied
 //   live-composite-rebuilding  the same while a rebuild runs beside it
 //   live-passthrough  the same daemon without a map: frames shown as they come (the peer:
 //                     what conversion, queueing and the sinks cost without compositing)
+//   light-change      config/scenes/lab_lights_off.toml replayed: two strips switch off
+//                     while the daemon runs, its light meter triggers a rebuild, which
+//                     relights the layers in use at once, then renders them in full.
+//                     time_ms: from the end of that build's bracket capture to the first
+//                     composite on show under the new light (the relit one; the full one,
+//                     with params.relit false, when the relight was refused); errors: the
+//                     relit and the rebuilt state against the truth of the new light.
+#include "bench/daemon_bench.h"
+
 #include <chrono>
 #include <filesystem>
 #include <thread>
 #include <unistd.h>
 
+#include <fmt/format.h>
+
 #include "bench/bench_rig.h"
+#include "bench/scenes_bench.h"
 #include "bench/stages.h"
 #include "config/scene_loader.h"
 #include "core/error.h"
 #include "daemon/runtime/daemon.h"
+#include "daemon/runtime/frame_convert.h"
 #include "daemon/runtime/sato_pipeline.h"
+#include "drivers/recording.h"
+#include "drivers/replay_camera.h"
+#include "render/composite_metrics.h"
+#include "render/compositor.h"
+#include "render/layers.h"
+#include "render/object_mesh.h"
+#include "sim/rig_cameras.h"
 #include "sim/sim_recording.h"
 #include "sim/sim_rig.h"
+#include "sim/sim_scene.h"
+#include "sim/truth_lighting.h"
 
 namespace omnilux::bench {
 namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
 
 // The viewport camera's frame rate the latency is measured at.
 constexpr double kLiveFps = 30;
+
+// The light-change row's scene, in default_scenes_dir() (or --scenes DIR).
+constexpr const char* kLightChangeScene = "lab_lights_off.toml";
+// --quick runs it at this scale per side (a 640 x 480 viewport, a 512² fisheye): the
+// truth of the new light then renders in about a quarter of its 55 s at full size.
+constexpr double kQuickLightChangeScale = 0.5;
+// At full size the daemon's first build (calibration and a 1280 x 960 render included)
+// takes 15 to 60 s on 2 cores, up to past the scene's switch at 25 s: the bench moves
+// the change to this, so that it meets a daemon with a map and a light meter's baseline.
+constexpr double kFullSizeSwitchS = 75;
+// The longest the bench waits for a build to end, and for the first composite with a
+// published state.
+constexpr auto kBuildTimeout = 15min;
+constexpr auto kShownTimeout = 30s;
+// After the switch, how long the light meter has to trigger a rebuild (its readings
+// every [metering] interval, two confirmations) before the bench asks for one.
+constexpr auto kDetectTimeout = 60s;
+// The light meter's threshold for the row: switching two of the lab's six strips off
+// moves the metering frame's mean log-radiance by 0.125, below the default 0.2.
+constexpr double kLightChangeThreshold = 0.1;
+// How often the bench looks at the daemon while it waits: fine enough to catch the
+// interim state, which stays in use for the whole full render.
+constexpr auto kPoll = 10ms;
 
 void check(const Status& s) {
   if (!s.ok()) throw Error(s.error().code, "bench daemon: " + s.error().message);
@@ -76,7 +124,206 @@ Row live_row(const char* method, const RigConfig& config, const LiveCompositorSt
            {"dropped", s.input_dropped}}};
 }
 
+// Polls `done` every kPoll until it holds; throws naming `what` after `timeout`.
+template <class Pred>
+void wait_for(Pred done, Clock::duration timeout, const std::string& what) {
+  const auto deadline = Clock::now() + timeout;
+  while (!done()) {
+    if (Clock::now() > deadline) throw Error(ErrorCode::kTimeout, "bench daemon: " + what);
+    std::this_thread::sleep_for(kPoll);
+  }
+}
+
+// Builds that ended, ok or not.
+std::uint64_t builds_ended(const Daemon& daemon) {
+  const MapBuilderStatus b = daemon.builder_status();
+  return b.builds_ok + b.builds_failed;
+}
+
+// The layers of a published state, as it saves them.
+Layers state_layers(const MapState& state, const fs::path& dir) {
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  check(state.save(dir));
+  Result<Layers> layers = load_layers(dir / "layers.exr");
+  if (!layers.ok()) throw Error(layers.error().code, "bench daemon: " + layers.error().message);
+  return std::move(*layers);
+}
+
+// The first viewport frame of light state `state` in the recording, BGR8, and its exposure.
+std::pair<cv::Mat, double> state_frame(const Recording& recording, const std::string& camera, int state) {
+  const std::vector<std::size_t> frames = recording.manifest().frames_of(camera, FrameRole::kViewport, "", state);
+  if (frames.empty()) {
+    throw Error(ErrorCode::kInvalidInput, fmt::format("bench daemon: {}: no viewport frame of light state {}",
+                                                      recording.path_of(kManifestFile).string(), state));
+  }
+  const RecordedFrame& info = recording.manifest().frames[frames.front()];
+  Result<cv::Mat> native = recording.load_image(info);
+  if (!native.ok()) throw Error(native.error().code, "bench daemon: " + native.error().message);
+  Result<cv::Mat> bgr = to_bgr8(*native, info.pixel_format);
+  if (!bgr.ok()) throw Error(bgr.error().code, "bench daemon: " + bgr.error().message);
+  return {*bgr, info.exposure_us};
+}
+
+// A state's composite of `frame` against the truth's, as `omnilux composite --truth-scene`
+// measures it.
+CompositeMetrics against_truth(const MapState& state, const Layers& layers, const cv::Mat& frame,
+                               const Layers& truth_layers, const cv::Mat& truth_composite) {
+  cv::Mat composite;
+  check(state.composite(frame, composite));
+  return compare_composites(truth_layers, truth_composite, layers, composite);
+}
+
+// The light-change row: see the top of the file.
+Row light_change_row(const Options& options, const fs::path& work) {
+  const fs::path file =
+      (options.scenes_dir.empty() ? default_scenes_dir() : fs::path(options.scenes_dir)) / kLightChangeScene;
+  SceneOptions scene = load_scene(file).value();
+  if (options.quick) {
+    scene = scaled_scene(std::move(scene), kQuickLightChangeScale);
+  } else {
+    // The whole timeline later by the same amount: its changes keep their spacing.
+    double earliest = kFullSizeSwitchS;
+    for (const SceneEvent& e : scene.events) earliest = std::min(earliest, e.at_s.value_or(kFullSizeSwitchS));
+    for (SceneEvent& e : scene.events) {
+      if (e.at_s) *e.at_s += kFullSizeSwitchS - earliest;
+    }
+  }
+  const std::vector<SceneState> states = scene_states(scene);
+  if (states.size() < 2 || !states[1].at_s) {
+    throw Error(ErrorCode::kInvalidInput, file.string() + ": events: the light-change row needs a change timed by at_s");
+  }
+  const fs::path dir = work / "light-change";
+  const fs::path recording_dir = dir / "recording";
+  const SimRig rig(scene);
+  SimRecordingOptions recording_options;
+  recording_options.scene_toml = scene_to_toml;
+  const Result<RecordingManifest> written = write_sim_recording(rig, recording_dir, recording_options);
+  if (!written.ok()) throw Error(written.error().code, "bench daemon: " + written.error().message);
+  RigConfig config = replay_rig(scene, recording_dir, dir / "state", lab_test_objects());
+  config.cameras.front().frame_rate_hz = kLiveFps;
+  config.map.light_change_threshold = kLightChangeThreshold;
+  const std::string viewport_name = config.cameras.front().name;
+
+  RuntimeOptions runtime;
+  runtime.load_state = false;
+  runtime.http_port = 0;
+  RuntimeDependencies dependencies;
+  dependencies.make_pipeline = make_sato_pipeline;
+  Daemon daemon(config, runtime, dependencies);
+  check(daemon.start());
+  wait_for([&] { return builds_ended(daemon) >= 1; }, kBuildTimeout, "the first build did not end");
+  const MapBuilderStatus first = daemon.builder_status();
+  if (!first.last_ok) throw Error(ErrorCode::kRuntime, "bench daemon: the first build failed: " + first.last->error);
+  const std::uint64_t first_generation = first.last_ok->generation;
+  const auto first_end = Clock::now();
+
+  // The rebuild the change asks for: the light meter's, unless the switch came while the
+  // first build ran (its metering then took the new light as the baseline) or the meter
+  // missed it; then a request, as an operator would make it.
+  std::string trigger = "light";
+  wait_for([&] { return replay_state_since(recording_dir, 1).has_value(); },
+           std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(*states[1].at_s)) + kBuildTimeout,
+           "the replay never switched the light");
+  const auto switched = *replay_state_since(recording_dir, 1);
+  if (switched < Clock::time_point(std::chrono::nanoseconds(first.last_ok->capture_end_ns))) {
+    throw Error(ErrorCode::kRuntime, fmt::format("bench daemon: {}: the light changed before the first build's "
+                                                 "brackets were taken; move its events later",
+                                                 file.string()));
+  }
+  const auto detect_by = std::max(switched, first_end) + kDetectTimeout;
+  while (!daemon.builder_status().running && builds_ended(daemon) < 2) {
+    if (Clock::now() > detect_by) {
+      trigger = "request";
+      daemon.request_rebuild();
+      break;
+    }
+    std::this_thread::sleep_for(kPoll);
+  }
+  // The interim state, held for its layers; it stays in use while the full render runs.
+  std::shared_ptr<const PublishedMap> interim;
+  wait_for(
+      [&] {
+        const auto current = daemon.maps().current();
+        if (current && current->generation > first_generation && current->origin == "relight") interim = current;
+        return builds_ended(daemon) >= 2 && !daemon.builder_status().running;
+      },
+      kBuildTimeout, "the light-change build did not end");
+  const MapBuilderStatus built = daemon.builder_status();
+  if (!built.last || !built.last->ok) {
+    throw Error(ErrorCode::kRuntime,
+                "bench daemon: the light-change build failed: " + (built.last ? built.last->error : std::string()));
+  }
+  wait_for([&] { return daemon.builder_status().last->full_latency_s.has_value(); }, kShownTimeout,
+           "the rebuilt state was never composited");
+  const RebuildRecord record = *daemon.builder_status().last;
+  const std::shared_ptr<const PublishedMap> full = daemon.maps().current();
+  daemon.stop();
+  if (!full || full->generation != record.generation) {
+    throw Error(ErrorCode::kRuntime, "bench daemon: another state replaced the light-change build's");
+  }
+  const bool relit = interim && record.interim_generation == interim->generation && record.relight_latency_s;
+
+  // Both states' composites of a frame of the new light against its truth's.
+  const Recording recording = Recording::open(recording_dir).value();
+  const auto [frame, exposure_us] = state_frame(recording, viewport_name, 1);
+  const fs::path truth_file = recording.path_of(state_scene_file(1));
+  const SceneOptions truth_scene = load_scene(truth_file).value();
+  TruthOptions truth_options;
+  truth_options.viewport_exposure_us = exposure_us;
+  const auto truth_start = Clock::now();
+  const TruthRender truth = render_truth_layers(SimScene(truth_scene), sim_viewport_camera(truth_scene.viewport),
+                                                build_objects(config.objects), config.render, truth_options);
+  const double truth_ms = std::chrono::duration<double, std::milli>(Clock::now() - truth_start).count();
+  cv::Mat truth_composite;
+  Compositor(truth.layers, ResponseLut::srgb()).composite(frame, truth_composite);
+  const Layers full_layers = state_layers(*full->state, dir / "rebuilt");
+  const CompositeMetrics rebuilt = against_truth(*full->state, full_layers, frame, truth.layers, truth_composite);
+
+  nlohmann::json params = {{"scene", scene.name},
+                           {"viewport", fmt::format("{}x{}", scene.viewport.width, scene.viewport.height)},
+                           {"fisheye", fmt::format("{}x{}", scene.fisheye.width, scene.fisheye.height)},
+                           {"objects", config.objects.size()},
+                           {"switch_at_s", *states[1].at_s},
+                           {"light_change_threshold", kLightChangeThreshold},
+                           {"trigger", trigger},
+                           {"relit", relit},
+                           {"full_latency_ms", 1000 * record.full_latency_s.value_or(0)},
+                           {"build_ms", 1000 * record.duration_s},
+                           {"truth_ms", truth_ms}};
+  params.update(build_params(record.summary));
+  nlohmann::json error = {{"psnr_object_db_rebuilt", rebuilt.psnr_object_db},
+                          {"psnr_shadow_db_rebuilt", rebuilt.psnr_shadow_db}};
+  double time_ms = 1000 * record.full_latency_s.value_or(0);
+  if (relit) {
+    const Layers relit_layers = state_layers(*interim->state, dir / "relit");
+    const CompositeMetrics m = against_truth(*interim->state, relit_layers, frame, truth.layers, truth_composite);
+    error["psnr_object_db_relit"] = m.psnr_object_db;
+    error["psnr_shadow_db_relit"] = m.psnr_shadow_db;
+    const nlohmann::json& layers = interim->summary["layers"];
+    for (const char* key : {"estimated_rel_error", "relight_ms", "components", "transfer_bytes"}) {
+      params[key] = layers.value(key, nlohmann::json());
+    }
+    time_ms = 1000 * *record.relight_latency_s;
+  } else {
+    const nlohmann::json why = record.summary.value("relight", nlohmann::json::object());
+    params["relight_refused"] = why.value("reason", std::string("no relit state was published"));
+  }
+  return {"light-change", params, time_ms, error};
+}
+
 }  // namespace
+
+nlohmann::json build_params(const nlohmann::json& summary) {
+  nlohmann::json out = {{"stage_ms", nlohmann::json::object()}};
+  if (!summary.is_object()) return out;
+  if (summary.contains("stage_ms") && summary["stage_ms"].is_object()) out["stage_ms"] = summary["stage_ms"];
+  const auto layers = summary.find("layers");
+  if (layers != summary.end() && layers->is_object() && layers->contains("parts")) {
+    out["render_parts"] = (*layers)["parts"];
+  }
+  return out;
+}
 
 Report run_daemon_bench(const Options& options) {
   Report report("daemon");
@@ -121,7 +368,8 @@ Report run_daemon_bench(const Options& options) {
       nlohmann::json params = size_params;
       params["build"] = k;
       params["calibrated"] = k == 0;
-      report.add({"rebuild", params, 1000 * b.last->duration_s, {{"stage_ms", b.last->summary.value("stage_ms", nlohmann::json())}}});
+      params.update(build_params(b.last->summary));
+      report.add({"rebuild", params, 1000 * b.last->duration_s, nlohmann::json::object()});
       // The state is saved after the map is published; the live rows load it.
       const auto saved_by = std::chrono::steady_clock::now() + 30s;
       while (daemon.builder_status().last->saved_generation == 0 && std::chrono::steady_clock::now() < saved_by) {
@@ -134,6 +382,7 @@ Report run_daemon_bench(const Options& options) {
   report.add(live_row("live-composite", config, run_live(config, true, live_seconds)));
   report.add(live_row("live-composite-rebuilding", config, run_live(config, true, live_seconds, true)));
   report.add(live_row("live-passthrough", config, run_live(config, false, live_seconds)));
+  report.add(light_change_row(options, work));
   fs::remove_all(work);
   return report;
 }

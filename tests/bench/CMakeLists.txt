@@ -1,5 +1,5 @@
 omnilux_test(omnilux_bench_tests
-  SOURCES bench_test.cpp scene_goals_test.cpp
+  SOURCES bench_test.cpp daemon_bench_test.cpp scene_goals_test.cpp
   LINKS omnilux::bench)
 
 # The hard-case matrix, one test per scene file: a scene's sim, build and truth take a
