@@ -311,12 +311,13 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   parts.seconds = seconds;
   if (stats) *stats = parts;
   module_logger("render")->info(
-      "layers {}x{}: {} object pixels, {} edge pixels resampled, {} from their neighbours, {} rays, {:.2f} s (CPU "
-      "s / M rays: classify "
-      "{:.2f}, E1 grid {:.2f} / {:.1f}, objects {:.2f} / {:.1f}, table {:.2f} / {:.1f})",
-      width, height, parts.object_pixels, parts.edge_pixels, parts.lattice_mean_pixels, parts.rays, seconds, parts.classify.cpu_seconds,
-      parts.e1_grid.cpu_seconds, parts.e1_grid.rays * 1e-6, parts.objects.cpu_seconds, parts.objects.rays * 1e-6,
-      parts.table.cpu_seconds, parts.table.rays * 1e-6);
+      "layers {}x{}: {} object pixels, {} edge pixels resampled, {} from their lattice neighbours, {} rays, {:.2f} s; "
+      "CPU s / k samples / M rays: classify {:.2f}, E1 grid {:.2f} / {} / {:.1f}, objects {:.2f} / {} / {:.1f}, table "
+      "{:.2f} / {} / {:.1f}",
+      width, height, parts.object_pixels, parts.edge_pixels, parts.lattice_mean_pixels, parts.rays, seconds,
+      parts.classify.cpu_seconds, parts.e1_grid.cpu_seconds, parts.e1_grid.samples / 1000, parts.e1_grid.rays * 1e-6,
+      parts.objects.cpu_seconds, parts.objects.samples / 1000, parts.objects.rays * 1e-6, parts.table.cpu_seconds,
+      parts.table.samples / 1000, parts.table.rays * 1e-6);
   return layers;
 }
 

@@ -1,6 +1,7 @@
 #include "render/light_integrator.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -53,6 +54,44 @@ DomeView view_from(const RadianceField& field, const GeodesicDome& dome, const E
   mean /= 4 * std::numbers::pi;
   if (mean > 0) view.bright_threshold = static_cast<float>(kBrightFactor * mean);
   return view;
+}
+
+// The cube map of normals of Centre::dim_irradiance: per face (±x, ±y, ±z) a grid of
+// (kNormalCells + 2)² samples at face coordinates -1 - 1/N ... 1 + 1/N (cell centres and
+// a border beyond the face's edge, on the neighbouring faces' directions).
+constexpr int kCubeSide = kNormalCells + 2;
+constexpr std::size_t kCubeSamples = 6 * kCubeSide * kCubeSide;
+
+Eigen::Vector3d cube_direction(int face, int i, int j) {
+  const int axis = face / 2, u_axis = (axis + 1) % 3, v_axis = (axis + 2) % 3;
+  Eigen::Vector3d d;
+  d[axis] = face % 2 ? -1.0 : 1.0;
+  d[u_axis] = -1 + 2 * (i - 0.5) / kNormalCells;
+  d[v_axis] = -1 + 2 * (j - 0.5) / kNormalCells;
+  return d.normalized();
+}
+
+// The four samples around unit direction d and their bilinear weights.
+struct CubeLookup {
+  std::array<std::size_t, 4> index;
+  std::array<double, 4> weight;
+};
+
+CubeLookup cube_lookup(const Eigen::Vector3d& d) {
+  const Eigen::Vector3d a = d.cwiseAbs();
+  int axis = 0;
+  if (a.y() > a[axis]) axis = 1;
+  if (a.z() > a[axis]) axis = 2;
+  const int face = 2 * axis + (d[axis] < 0 ? 1 : 0);
+  const int u_axis = (axis + 1) % 3, v_axis = (axis + 2) % 3;
+  const double m = a[axis] > 0 ? a[axis] : 1.0;
+  const double fu = std::clamp((d[u_axis] / m + 1) * kNormalCells / 2 + 0.5, 0.0, kNormalCells + 1.0);
+  const double fv = std::clamp((d[v_axis] / m + 1) * kNormalCells / 2 + 0.5, 0.0, kNormalCells + 1.0);
+  const int i0 = std::min(static_cast<int>(fu), kNormalCells), j0 = std::min(static_cast<int>(fv), kNormalCells);
+  const double au = fu - i0, av = fv - j0;
+  auto at = [&](int i, int j) { return (static_cast<std::size_t>(face) * kCubeSide + j) * kCubeSide + i; };
+  return {{at(i0, j0), at(i0 + 1, j0), at(i0, j0 + 1), at(i0 + 1, j0 + 1)},
+          {(1 - au) * (1 - av), au * (1 - av), (1 - au) * av, au * av}};
 }
 
 }  // namespace
@@ -245,6 +284,56 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
         i = j;
       }
     }
+    // The pooled clusters.
+    {
+      centre.by_cluster.resize(centre.bright.size());
+      for (std::size_t i = 0; i < centre.bright.size(); ++i) centre.by_cluster[i] = static_cast<std::uint32_t>(i);
+      std::stable_sort(centre.by_cluster.begin(), centre.by_cluster.end(), [&](std::uint32_t a, std::uint32_t b) {
+        return centre.bright[a].shadow_cluster < centre.bright[b].shadow_cluster;
+      });
+      for (std::size_t i = 0; i < centre.by_cluster.size();) {
+        std::size_t j = i;
+        const std::uint32_t id = centre.bright[centre.by_cluster[i]].shadow_cluster;
+        while (j < centre.by_cluster.size() && centre.bright[centre.by_cluster[j]].shadow_cluster == id) ++j;
+        Centre::PooledCluster cluster;
+        cluster.begin = static_cast<std::uint32_t>(i);
+        cluster.end = static_cast<std::uint32_t>(j);
+        BrightPatch& pool = cluster.pooled;
+        const BrightPatch& first = centre.bright[centre.by_cluster[i]];
+        pool.cluster = first.cluster;
+        pool.component = first.component;
+        pool.shadow_cluster = first.shadow_cluster;
+        pool.group = first.group;
+        Eigen::Vector3d flux = Eigen::Vector3d::Zero();
+        bool distant = true;
+        for (std::size_t k = i; k < j; ++k) {
+          const BrightPatch& b = centre.bright[centre.by_cluster[k]];
+          flux += b.radiance * b.size;
+          pool.size += b.size;
+          if (!b.normal.isZero()) {
+            distant = false;
+            pool.point += b.size * b.point;
+            pool.normal += b.size * b.normal;
+          }
+          pool.direction += b.size * b.direction;
+        }
+        if (pool.size > 0) pool.radiance = flux / pool.size;
+        pool.direction.normalize();
+        // A cluster of distant and surface patches both (rare) is left unpooled.
+        bool mixed = false;
+        for (std::size_t k = i; k < j; ++k) mixed |= centre.bright[centre.by_cluster[k]].normal.isZero() != distant;
+        if (!distant && pool.size > 0) {
+          pool.point /= pool.size;
+          pool.normal.normalize();
+          pool.direction = (pool.point - c).normalized();
+        }
+        double min_cos = 1;
+        for (std::size_t k = i; k < j; ++k) min_cos = std::min(min_cos, centre.bright[centre.by_cluster[k]].direction.dot(pool.direction));
+        cluster.sin_reach = mixed || !(pool.size > 0) ? 2.0 : std::sqrt(std::max(0.0, 1 - min_cos * min_cos));
+        centre.pooled.push_back(cluster);
+        i = j;
+      }
+    }
     // The dim rest on the dim dome.
     const GeodesicDome& dim = *dim_dome_;
     std::vector<Ray> dim_rays(dim.size());
@@ -260,6 +349,37 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
     if (basis_) {
       centre.fine_component.resize(dim.size());
       for (std::size_t i = 0; i < dim.size(); ++i) centre.fine_component[i] = basis_->of_hit(dim_hits[i]);
+    }
+    // The dim rest's irradiance by normal.
+    {
+      const std::size_t parts = basis_ ? basis_->size() : 0;
+      centre.dim_irradiance.assign(kCubeSamples, Eigen::Vector3f::Zero());
+      centre.dim_irradiance_parts.assign(kCubeSamples * parts * 3, 0.0f);
+      std::vector<std::uint32_t> lit;
+      for (std::size_t i = 0; i < dim.size(); ++i) {
+        if (!centre.fine_dim[i].isZero()) lit.push_back(static_cast<std::uint32_t>(i));
+      }
+      for (int face = 0; face < 6; ++face) {
+        for (int j = 0; j < kCubeSide; ++j) {
+          for (int i = 0; i < kCubeSide; ++i) {
+            const Eigen::Vector3d normal = cube_direction(face, i, j);
+            const std::size_t cell = (static_cast<std::size_t>(face) * kCubeSide + j) * kCubeSide + i;
+            Eigen::Vector3d e = Eigen::Vector3d::Zero();
+            float* part = parts ? &centre.dim_irradiance_parts[cell * parts * 3] : nullptr;
+            for (std::uint32_t node : lit) {
+              const double cos_theta = dim.directions()[node].dot(normal);
+              if (cos_theta <= 0) continue;
+              const Eigen::Vector3d value = centre.fine_dim[node].cast<double>() * (cos_theta * dim.solid_angles()[node]);
+              e += value;
+              if (part) {
+                float* p = part + 3 * centre.fine_component[node];
+                for (int c = 0; c < 3; ++c) p[c] += static_cast<float>(value[c]);
+              }
+            }
+            centre.dim_irradiance[cell] = e.cast<float>();
+          }
+        }
+      }
     }
     centre.coarse_dim.resize(dome_.size());
     centre.coarse_distance.resize(dome_.size());
@@ -335,7 +455,9 @@ Eigen::Vector3d LightIntegrator::irradiance(const Eigen::Vector3d& p, const Eige
 template <class Weight>
 Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
                                                 bool shadowed, const Weight& weight, const std::optional<Cone>& skip,
-                                                std::size_t* rays, LightSplit* split) const {
+                                                const std::optional<Cone>& exact, std::size_t* rays,
+                                                LightSplit* split, const TorranceSparrow* model,
+                                                const Eigen::Vector3d& v) const {
   const Centre& centre = centre_[object];
   const GeodesicDome& fine = *dim_dome_;
   const Eigen::Vector3d origin = p + kRayOffsetM * n;
@@ -370,11 +492,11 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
   shadow_value.clear();
   shadow_component.clear();
   slot_of_cluster.assign(centre.shadow_clusters, -1);
-  for (const BrightPatch& b : centre.bright) {
+  auto take_patch = [&](const BrightPatch& b) {
     Eigen::Vector3d l;
     double omega, distance;
-    if (!b.seen_from(origin, l, omega, distance)) continue;
-    if (l.dot(n) <= 0) continue;  // inside the lobe too: its traced nodes leave the bright part out
+    if (!b.seen_from(origin, l, omega, distance)) return;
+    if (l.dot(n) <= 0) return;  // inside the lobe too: its traced nodes leave the bright part out
     const Eigen::Vector3d value = weight(l).cwiseProduct(b.radiance) * omega;
     if (shadows && in_patch_cones(l)) {
       int& slot = slot_of_cluster[b.shadow_cluster];
@@ -389,6 +511,32 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
     } else {
       add(b.component, value);
     }
+  };
+  // Where the weight is not smooth over a cluster — the specular lobe (`exact`, widened
+  // by the cluster's own reach), the horizon of n, an object's cone edge — its patches
+  // one by one; elsewhere the pooled cluster.
+  for (const Centre::PooledCluster& cluster : centre.pooled) {
+    const BrightPatch& pool = cluster.pooled;
+    bool one_by_one = cluster.sin_reach >= kMaxPooledReach;
+    if (!one_by_one) {
+      const double cos_reach = std::sqrt(1 - cluster.sin_reach * cluster.sin_reach);
+      const Eigen::Vector3d& u = pool.direction;
+      if (exact && exact->meets(u, cluster.sin_reach, cos_reach)) one_by_one = true;
+      // Straddling the horizon: |u · n| within the reach.
+      if (std::abs(u.dot(n)) <= cluster.sin_reach) one_by_one = true;
+      if (shadows) {
+        for (const Cone& cone : patch_cones) {
+          if (cone.meets(u, cluster.sin_reach, cos_reach) && !cone.contains_all(u, cluster.sin_reach, cos_reach)) {
+            one_by_one = true;
+          }
+        }
+      }
+    }
+    if (one_by_one) {
+      for (std::uint32_t k = cluster.begin; k < cluster.end; ++k) take_patch(centre.bright[centre.by_cluster[k]]);
+    } else {
+      take_patch(pool);
+    }
   }
   if (!shadow_rays.empty()) {
     occluded.resize(shadow_rays.size());
@@ -400,14 +548,51 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
   }
 
   // 2. The dim rest from the centre, on the fine dome (no ray).
-  for (std::size_t i = 0; i < fine.size(); ++i) {
-    const Eigen::Vector3d& d = fine.directions()[i];
-    if (d.dot(n) <= 0 || skipped(d) || centre.fine_dim[i].isZero()) continue;
-    const Eigen::Vector3d value = weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
+  if (model && n.dot(v) > 0) {
+    // Its diffuse part from the irradiance table, less what the skipped lobe holds (the
+    // traced lobe has it); its specular part over the lobe's nodes.
+    const Material& material = model->material();
+    const Eigen::Vector3d kd_pi = Eigen::Vector3d(material.kd[0], material.kd[1], material.kd[2]) / std::numbers::pi;
+    const Eigen::Vector3d ks(material.ks[0], material.ks[1], material.ks[2]);
+    const CubeLookup at = cube_lookup(n);
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 4; ++k) e += at.weight[k] * centre.dim_irradiance[at.index[k]].cast<double>();
+    sum += kd_pi.cwiseProduct(e);
     if (split) {
-      add(centre.fine_component[i], value);
-    } else {
-      sum += value;
+      const std::size_t parts = basis_->size();
+      for (std::size_t c = 0; c < parts; ++c) {
+        Eigen::Vector3d part = Eigen::Vector3d::Zero();
+        for (int k = 0; k < 4; ++k) {
+          const float* p = &centre.dim_irradiance_parts[(at.index[k] * parts + c) * 3];
+          part += at.weight[k] * Eigen::Vector3d(p[0], p[1], p[2]);
+        }
+        if (!part.isZero()) split->add(static_cast<std::uint16_t>(c), kd_pi.cwiseProduct(part));
+      }
+    }
+    const bool specular = ks.maxCoeff() > 0;
+    if (skip || (specular && exact)) {
+      for (std::size_t i = 0; i < fine.size(); ++i) {
+        const Eigen::Vector3d& d = fine.directions()[i];
+        const bool in_skip = skipped(d), in_lobe = specular && exact && exact->contains(d);
+        if (!in_skip && !in_lobe) continue;
+        const double cos_theta = d.dot(n);
+        if (cos_theta <= 0 || centre.fine_dim[i].isZero()) continue;
+        const Eigen::Vector3d radiance = centre.fine_dim[i].cast<double>() * fine.solid_angles()[i];
+        const Eigen::Vector3d value = in_skip ? (-cos_theta * kd_pi).cwiseProduct(radiance).eval()
+                                              : (ks * model->specular_factor(n, v, d)).cwiseProduct(radiance).eval();
+        add(split ? centre.fine_component[i] : std::uint16_t{0}, value);
+      }
+    }
+  } else if (!model) {
+    for (std::size_t i = 0; i < fine.size(); ++i) {
+      const Eigen::Vector3d& d = fine.directions()[i];
+      if (d.dot(n) <= 0 || skipped(d) || centre.fine_dim[i].isZero()) continue;
+      const Eigen::Vector3d value = weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
+      if (split) {
+        add(centre.fine_component[i], value);
+      } else {
+        sum += value;
+      }
     }
   }
 
@@ -507,7 +692,7 @@ Eigen::Vector3d LightIntegrator::irradiance_by_method(std::size_t object, const 
   switch (methods_[object]) {
     case IrradianceMethod::kUniformDome: return irradiance(p, n, shadowed, rays);
     case IrradianceMethod::kImportance:
-      return importance_sum(object, p, n, shadowed, CosineWeight{n}, std::nullopt, rays);
+      return importance_sum(object, p, n, shadowed, CosineWeight{n}, std::nullopt, std::nullopt, rays);
     case IrradianceMethod::kSh9: return centre_[object].sh9.irradiance(n).cwiseMax(0.0);
     case IrradianceMethod::kDistantEnvironment: break;
   }
@@ -577,8 +762,29 @@ Eigen::Vector3d LightIntegrator::table_importance(const Eigen::Vector3d& p, cons
     return std::any_of(patch_cones.begin(), patch_cones.end(),
                        [&](const Cone& cone) { return cone.meets(u, sin_a, cos_a); });
   };
+  if (!blocked_only) {
+    // E1: every cluster pooled where the cosine is smooth over it (not across the
+    // horizon), unshadowed.
+    for (const Centre::PooledCluster& cluster : centre.pooled) {
+      const bool one_by_one =
+          cluster.sin_reach >= kMaxPooledReach || std::abs(cluster.pooled.direction.dot(n)) <= cluster.sin_reach;
+      auto take = [&](const BrightPatch& b) {
+        Eigen::Vector3d l;
+        double omega, distance;
+        if (!b.seen_from(origin, l, omega, distance)) return;
+        const double cos_theta = l.dot(n);
+        if (cos_theta > 0) add(b.component, b.radiance * (cos_theta * omega));
+      };
+      if (one_by_one) {
+        for (std::uint32_t k = cluster.begin; k < cluster.end; ++k) take(centre.bright[centre.by_cluster[k]]);
+      } else {
+        take(cluster.pooled);
+      }
+    }
+  }
   for (const Centre::CullCell& cell : centre.cull_cells) {
-    if (blocked_only && (objects_.empty() || !cell_may_be_blocked(cell))) continue;
+    if (!blocked_only) break;
+    if (objects_.empty() || !cell_may_be_blocked(cell)) continue;
     for (std::uint32_t i = cell.begin; i < cell.end; ++i) {
       const BrightPatch& b = centre.bright[i];
       Eigen::Vector3d l;
@@ -741,7 +947,12 @@ Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector
         if (split) split->add(components[i], value);
       }
     }
-    return out + importance_sum(hit.object, hit.point, n, true, weight, lobe, rays, split);
+    std::optional<Cone> exact;
+    if (!is_matte(model.material()) && n.dot(v) > 0) {
+      const double reach = model.lobe_radius_rad(kPooledLobeFraction);
+      exact = Cone{2 * n.dot(v) * n - v, reach < std::numbers::pi ? std::cos(reach) : -1.0};
+    }
+    return out + importance_sum(hit.object, hit.point, n, true, weight, lobe, exact, rays, split, &model, v);
   }
   const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
   if (method == IrradianceMethod::kUniformDome) {

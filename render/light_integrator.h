@@ -81,6 +81,16 @@ inline constexpr double kBrightFactor = 4.0;
 // is as smooth as the dim light, and the fine sum from the centre covers it).
 inline constexpr double kLobeFraction = 1e-2;
 inline constexpr double kMaxTracedLobeRad = 0.5;
+// kImportance: a cluster of bright patches is taken as one pooled patch at an object
+// point unless the point's weight may vary over it: within the specular lobe out to
+// where the lobe falls to kPooledLobeFraction of its peak (below the diffuse weight of
+// a shiny metal), across the point's horizon or an object's cone edge, or when the
+// cluster reaches wider than kMaxPooledReach (sine of its angular radius).
+inline constexpr double kPooledLobeFraction = 1e-4;
+// kImportance: the cube map of normals the dim rest's irradiance is tabulated on, cells
+// a face side (0.065 rad apart: the cosine-convolved light is smooth at that scale).
+inline constexpr int kNormalCells = 24;
+inline constexpr double kMaxPooledReach = 0.1;
 
 // E(p, n) of a field with no objects by importance, at a few points where a dome would
 // alias thin lamps (the photometric link's board): the field's bright patches
@@ -161,6 +171,11 @@ class LightIntegrator : public LayerLighting {
     // kImportance
     float bright_threshold = 0;
     std::vector<Eigen::Vector3f> fine_dim;    // per node of the dim dome; zero where bright
+    // E of fine_dim by normal (Σ max(0, n·d) L ω) on a cube map of normals, kNormalCells²
+    // a face and a border of one cell (so that bilinear lookups never leave a face):
+    // kImportance's diffuse part of the dim rest. With a basis, per component too.
+    std::vector<Eigen::Vector3f> dim_irradiance;
+    std::vector<float> dim_irradiance_parts;  // cell × component × 3
     std::vector<Eigen::Vector3f> coarse_dim;  // per dome node; zero where bright
     std::vector<float> coarse_distance;       // per dome node, to the field's surface (inf: distant)
     std::vector<BrightPatch> bright;  // in runs of one cull cell
@@ -175,6 +190,17 @@ class LightIntegrator : public LayerLighting {
       bool distant = false;
     };
     std::vector<CullCell> cull_cells;
+    // Each shadow cluster's patches pooled into one (flux-weighted radiance, area-weighted
+    // point and normal) with the range of its patches in `by_cluster`: an object point
+    // takes a cluster as one area light where the weight is smooth over it (off the
+    // specular lobe), its patches one by one in the lobe.
+    struct PooledCluster {
+      BrightPatch pooled;
+      std::uint32_t begin = 0, end = 0;
+      double sin_reach = 0;  // the cluster's angular radius seen from the centre (sine)
+    };
+    std::vector<PooledCluster> pooled;
+    std::vector<std::uint32_t> by_cluster;  // indices into `bright`
     // With a basis: the component of each dome node's light (radiance), of each dim
     // dome node's (fine_dim), and the SH9 of each component.
     std::vector<std::uint16_t> node_component;
@@ -195,6 +221,14 @@ class LightIntegrator : public LayerLighting {
       if (sin_half * cos_a + cos_half * sin_a < 0 && cos_sum < 0) return true;
       return u.dot(axis) >= cos_sum;
     }
+    // Whether it holds every direction within that angle of u.
+    bool contains_all(const Eigen::Vector3d& u, double sin_a, double cos_a) const {
+      if (cos_half <= -1) return true;
+      const double sin_half = std::sqrt(std::max(0.0, 1 - cos_half * cos_half));
+      // The cap fits when a <= half: cos(half - a) then.
+      if (sin_half * cos_a - cos_half * sin_a < 0) return false;
+      return u.dot(axis) >= cos_half * cos_a + sin_half * sin_a;
+    }
   };
 
   // Near-field radiance at p for the given nodes, with the objects' occlusion.
@@ -211,9 +245,13 @@ class LightIntegrator : public LayerLighting {
   // light in every direction outside `skip` (the traced specular lobe), at a point p on
   // the object's surface, with weight(l) the per-channel factor (cos θ for irradiance).
   template <class Weight>
+  // `exact`: where the weight varies too fast for a pooled cluster (the specular lobe).
+  // With `model` (the weight is its Torrance-Sparrow weight towards v), the dim rest's
+  // diffuse part comes from the tabulated irradiance and only its specular lobe is summed.
   Eigen::Vector3d importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
-                                 const Weight& weight, const std::optional<Cone>& skip, std::size_t* rays,
-                                 LightSplit* split = nullptr) const;
+                                 const Weight& weight, const std::optional<Cone>& skip,
+                                 const std::optional<Cone>& exact, std::size_t* rays, LightSplit* split = nullptr,
+                                 const TorranceSparrow* model = nullptr, const Eigen::Vector3d& v = {}) const;
 
   // The table by importance (see blocked_irradiance): the sum over what the objects
   // block, or E1 unshadowed.

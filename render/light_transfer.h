@@ -42,7 +42,7 @@ struct E1Grid {
 // multiples of kLatticeStep first, then at each halving of the step h the pixels of the
 // h-lattice that are not on the 2h one, each from its 2h-lattice neighbours at distance
 // h: the two along its row or column, or the four diagonal ones. Returns their count.
-inline constexpr int kLatticeStep = 4;
+inline constexpr int kLatticeStep = 8;
 inline int lattice_neighbours(int x, int y, int h, std::array<std::pair<int, int>, 4>& at) {
   const bool odd_x = ((x / h) & 1) != 0, odd_y = ((y / h) & 1) != 0;
   if (!odd_x && !odd_y) return 0;
@@ -97,7 +97,6 @@ class LightTransfer {
   // The old map, measured: probe rays from the objects' centres, and what they met.
   std::vector<Ray> probe_rays;
   std::vector<Eigen::Vector3f> probe_radiance;
-  std::vector<float> probe_distance;
   std::vector<std::uint16_t> probe_component;
   // The bright regions (FEV1's labels at the threshold the patches were split at) and
   // each region's radiance summed over its pixels (B, G, R as FEV1 holds it).
@@ -107,6 +106,10 @@ class LightTransfer {
   // Each labelled pixel (y·cols + x) and its old radiance, R, G, B.
   std::vector<std::uint32_t> region_pixel;
   std::vector<Eigen::Vector3f> region_radiance;
+  // The old map's surfaces (its stereo, band and ground triangles) that the new map's
+  // stereo points are checked against.
+  std::vector<Eigen::Vector3f> surface_vertices;
+  std::vector<Eigen::Vector3i> surface_triangles;
   // The fisheye poses of the old map.
   Eigen::Vector3d fev1_position = Eigen::Vector3d::Zero(), fev2_position = Eigen::Vector3d::Zero();
   Eigen::Matrix3d fev1_rotation = Eigen::Matrix3d::Identity(), fev2_rotation = Eigen::Matrix3d::Identity();

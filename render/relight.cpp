@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "render/embree_scene.h"
 #include "render/layer_renderer.h"
 #include "render/light_integrator.h"
 #include "render/light_transfer.h"
@@ -69,7 +70,9 @@ std::size_t TransferRows::bytes() const {
 std::size_t LightTransfer::bytes() const {
   return objects.bytes() + blocked.bytes() + e1.bytes() + coverage.total() * coverage.elemSize() +
          table_pixels.total() + bright_labels.total() * bright_labels.elemSize() +
-         probe_rays.size() * (sizeof(Ray) + sizeof(Eigen::Vector3f) + sizeof(float) + sizeof(std::uint16_t));
+         probe_rays.size() * (sizeof(Ray) + sizeof(Eigen::Vector3f) + sizeof(std::uint16_t)) +
+         surface_vertices.size() * sizeof(Eigen::Vector3f) + surface_triangles.size() * sizeof(Eigen::Vector3i) +
+         region_pixel.size() * (sizeof(std::uint32_t) + sizeof(Eigen::Vector3f));
 }
 
 std::size_t transfer_memory_bytes(const LightTransfer& transfer) { return transfer.bytes(); }
@@ -124,12 +127,14 @@ std::shared_ptr<const LightBasis> measure_light_for_transfer(LightTransfer& tran
   std::vector<FieldHit> hits(transfer.probe_rays.size());
   transfer.probe_radiance.resize(hits.size());
   field.trace(transfer.probe_rays, hits, transfer.probe_radiance);
-  transfer.probe_distance.resize(hits.size());
   transfer.probe_component.resize(hits.size());
   for (std::size_t i = 0; i < hits.size(); ++i) {
-    transfer.probe_distance[i] = hits[i].distant() ? std::numeric_limits<float>::infinity() : hits[i].distance;
     transfer.probe_component[i] =
         transfer.probe_radiance[i].maxCoeff() > threshold ? kBrightProbe : basis->of_hit(hits[i]);
+  }
+  for (const Eigen::Vector3d& v : map.vertices) transfer.surface_vertices.push_back(v.cast<float>());
+  for (std::size_t t = 0; t < map.triangles.size(); ++t) {
+    if (map.triangle_source[t] != TriangleSource::kLamp) transfer.surface_triangles.push_back(map.triangles[t]);
   }
   if (map.fev1) {
     transfer.fev1_position = map.fev1->pose().position_m;
@@ -161,6 +166,32 @@ Status check_pose(const char* name, const std::optional<FisheyeCamera>& camera, 
     return fail(ErrorCode::kUnsupported, text);
   }
   return {};
+}
+
+// The share of the new map's stereo points off the old map's surfaces, seen from the
+// new C1 (whose pose the caller checked).
+double moved_point_share(const LightTransfer& transfer, const RadianceMap& map) {
+  if (transfer.surface_triangles.empty() || !map.fev1) return 0;
+  std::vector<std::uint8_t> stereo(map.vertices.size(), 0);
+  for (std::size_t t = 0; t < map.triangles.size(); ++t) {
+    if (map.triangle_source[t] != TriangleSource::kStereo) continue;
+    for (int c = 0; c < 3; ++c) stereo[static_cast<std::size_t>(map.triangles[t][c])] = 1;
+  }
+  EmbreeScene scene;
+  scene.add_triangle_mesh(transfer.surface_vertices, transfer.surface_triangles);
+  scene.commit();
+  const Eigen::Vector3d c1 = map.fev1->pose().position_m;
+  std::size_t points = 0, moved = 0;
+  for (std::size_t v = 0; v < map.vertices.size(); ++v) {
+    if (!stereo[v]) continue;
+    const Eigen::Vector3d to = map.vertices[v] - c1;
+    const double d = to.norm();
+    if (!(d > 0) || !std::isfinite(d)) continue;
+    ++points;
+    const RayHit hit = scene.intersect(TraceRay::from(Ray{c1, to / d}));
+    if (!hit.hit() || !(std::abs(hit.t - d) <= kRelightMovedDistance * d)) ++moved;
+  }
+  return points > 0 ? static_cast<double>(moved) / points : 0;
 }
 
 void check_stop(const std::stop_token& stop) {
@@ -257,16 +288,9 @@ Result<RelightResult> relight_checked(const LightTransfer& transfer, const Radia
   std::vector<Eigen::Vector3f> radiance(hits.size());
   field.trace(transfer.probe_rays, hits, radiance);
   check_stop(stop);
-  double moved = 0, weight_total = 0;
   std::vector<Eigen::Vector3d> new_sum(basis.size(), Eigen::Vector3d::Zero()), old_sum = new_sum;
   Eigen::Vector3d all_new = Eigen::Vector3d::Zero(), all_old = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < hits.size(); ++i) {
-    const float before = transfer.probe_distance[i];
-    const float after = hits[i].distant() ? std::numeric_limits<float>::infinity() : hits[i].distance;
-    const double w = transfer.probe_radiance[i].cast<double>().sum();
-    weight_total += w;
-    const bool both_far = std::isinf(before) && std::isinf(after);
-    if (!both_far && !(std::abs(after - before) <= kRelightMovedDistance * before)) moved += w;
     const std::uint16_t k = transfer.probe_component[i];
     if (k == kBrightProbe) continue;
     if (!radiance[i].allFinite()) continue;
@@ -275,12 +299,12 @@ Result<RelightResult> relight_checked(const LightTransfer& transfer, const Radia
     all_new += radiance[i].cast<double>();
     all_old += transfer.probe_radiance[i].cast<double>();
   }
-  out.moved_share = weight_total > 0 ? moved / weight_total : 0;
+  out.moved_share = moved_point_share(transfer, map);
   if (out.moved_share > kRelightMaxMovedShare) {
     char text[200];
     std::snprintf(text, sizeof text,
-                  "the room's surfaces moved: %.1f %% of the light the objects see now comes from more than %.0f %% "
-                  "nearer or farther",
+                  "the room's surfaces moved: %.1f %% of the new map's stereo points lie more than %.0f %% of their "
+                  "distance off the old map's surfaces",
                   100 * out.moved_share, 100 * kRelightMovedDistance);
     return fail(ErrorCode::kUnsupported, text);
   }

@@ -16,9 +16,9 @@
 // pixel is Σ_k scale_k · transfer_k, the shadow ratio 1 − blocked / E1 of the relit sums.
 //
 // It holds while the geometry holds: relight() refuses (kUnsupported, with the reason)
-// when the fisheye poses moved, when the probe rays meet the new map's surfaces at other
-// distances (a moved lamp, new stereo points), or when the new map has bright pixels
-// outside the old bright regions (a new lamp). The daemon then falls back to the full
+// when the fisheye poses moved, when the new map's stereo points leave the old map's
+// surfaces (a moved object, a moved wall), or when the new map has bright pixels outside
+// the old bright regions (a new lamp, a moved one). The daemon then falls back to the full
 // render; meanwhile the relit layers are published with their estimated error.
 #pragma once
 
@@ -44,11 +44,14 @@ namespace omnilux {
 inline constexpr int kRelightDimFrequency = 2;
 // The probe rays from each object's centre: a dome of this frequency.
 inline constexpr int kRelightProbeFrequency = 16;
-// Geometry check: a probe ray whose hit distance changed by more than this fraction
-// counts as moved; more than kRelightMaxMovedShare of the probes' old light moved, and
-// the transfer no longer holds.
+// Geometry check: a stereo point of the new map that lies more than this fraction of
+// its distance from C1 off the old map's surface (along the ray from C1) counts as
+// moved; more than kRelightMaxMovedShare of them moved, and the transfer no longer
+// holds. Meshes of one room under two lights differ by their features, not by their
+// surfaces, but a mesh interpolates a surface between its features: the lab with two
+// strips off moves 9 % of its points by this measure, a moved object far more.
 inline constexpr double kRelightMovedDistance = 0.1;
-inline constexpr double kRelightMaxMovedShare = 0.05;
+inline constexpr double kRelightMaxMovedShare = 0.15;
 // Geometry check: the new map's bright flux outside the old bright regions (dilated by
 // kRelightBrightDilationPx) over the old bright flux; above this, a new light.
 inline constexpr double kRelightMaxNewBrightShare = 0.02;

@@ -28,7 +28,11 @@ TorranceSparrow::TorranceSparrow(const Material& material)
     : material_(material),
       normalisation_(1.0 / lobe_integral(material.sigma)),
       kd_(material.kd[0], material.kd[1], material.kd[2]),
-      ks_(material.ks[0], material.ks[1], material.ks[2]) {}
+      ks_(material.ks[0], material.ks[1], material.ks[2]) {
+  // exp(-γ² / 2σ²) = kLobeCutoff at γ = σ √(2 ln(1 / kLobeCutoff)).
+  const double gamma = material.sigma * std::sqrt(2 * std::log(1 / kLobeCutoff));
+  cos_cutoff_ = gamma < std::numbers::pi ? std::cos(gamma) : -1;
+}
 
 double TorranceSparrow::diffuse_factor(const Eigen::Vector3d& n, const Eigen::Vector3d& l) const {
   return std::max(0.0, n.dot(l)) / std::numbers::pi;
@@ -43,6 +47,7 @@ double TorranceSparrow::specular_factor(const Eigen::Vector3d& n, const Eigen::V
   const double h_norm = h_sum.norm();
   if (h_norm <= 0) return 0;  // l = -v: both cannot be above the surface; kept for safety
   const double cos_gamma = std::clamp(n.dot(h_sum) / h_norm, -1.0, 1.0);
+  if (cos_gamma < cos_cutoff_) return 0;
   const double gamma = std::acos(cos_gamma);
   const double sigma = material_.sigma;
   return normalisation_ * std::exp(-gamma * gamma / (2 * sigma * sigma)) / std::max(cos_r, kMinCosViewAngle);

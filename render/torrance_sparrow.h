@@ -24,6 +24,9 @@ namespace omnilux {
 // cos θr is not taken below this (θr ≈ 87.1°): the specular gain stays under 20.
 inline constexpr double kMinCosViewAngle = 0.05;
 
+// The specular lobe's factor below this fraction of its peak is 0.
+inline constexpr double kLobeCutoff = 1e-12;
+
 class TorranceSparrow {
  public:
   explicit TorranceSparrow(const Material& material);
@@ -49,6 +52,9 @@ class TorranceSparrow {
  private:
   Material material_;
   double normalisation_ = 0;
+  // cos γ below which the lobe is under kLobeCutoff of its peak: taken as 0, without
+  // the acos and the exp.
+  double cos_cutoff_ = -1;
   Eigen::Vector3d kd_;
   Eigen::Vector3d ks_;
 };

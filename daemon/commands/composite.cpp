@@ -23,6 +23,7 @@
 #include "render/composite_metrics.h"
 #include "render/compositor.h"
 #include "render/layer_renderer.h"
+#include "render/relight.h"
 #include "render/object_mesh.h"
 #include "render/photometric_link.h"
 #include "sim/rig_cameras.h"
@@ -44,7 +45,15 @@ class CompositeCommand : public Command {
     app.add_option("--config", config_file_, "Rig config: [[objects]], [render], [board], the viewport camera")
         ->required();
     app.add_option("--out", out_, "Composite to write (PNG)")->required();
-    app.add_option("--frame", frame_index_, "Index of the viewport frame in the recording")->check(CLI::NonNegativeNumber);
+    app.add_option("--frame", frame_index_, "Index of the viewport frame in the recording (in its light state)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--state", state_,
+                   "Light state of a recording whose light changes: its viewport frames, and with --truth its truth "
+                   "(truth/states/N/scene.toml)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--relight-from", relight_from_,
+                   "Render the layers with this radiance_map/ folder, then relight them with --map's light "
+                   "(render/relight.h) instead of rendering --map: what the daemon shows after a light change");
     app.add_option("--camera", camera_file_,
                    "Viewport calibration JSON (omnilux calibrate); default: the viewport camera's intrinsics_file");
     app.add_option("--layers", layers_file_, "Also write the layers as EXR (object radiance, coverage, shadow ratio)");
@@ -109,7 +118,7 @@ class CompositeCommand : public Command {
     const RecordedFrame* board_info = nullptr;  // the board on the table, for the photometric link
     for (const RecordedCamera& c : recording->manifest().cameras) {
       if (c.role != CameraRole::kViewport) continue;
-      const auto frames = recording->manifest().frames_of(c.name, FrameRole::kViewport);
+      const auto frames = recording->manifest().frames_of(c.name, FrameRole::kViewport, "", state_);
       if (frame_index_ < frames.size()) frame_info = &recording->manifest().frames[frames[frame_index_]];
       const auto calibration = recording->manifest().frames_of(c.name, FrameRole::kCalibration);
       if (!calibration.empty()) board_info = &recording->manifest().frames[calibration.front()];
@@ -137,6 +146,22 @@ class CompositeCommand : public Command {
 
     const Result<RadianceMap> map = load_radiance_map(map_dir_);
     if (!map.ok()) return failed(map.error());
+    std::optional<RadianceMap> old_map;
+    if (!relight_from_.empty()) {
+      Result<RadianceMap> loaded = load_radiance_map(relight_from_);
+      if (!loaded.ok()) return failed(loaded.error());
+      old_map = std::move(*loaded);
+    }
+    if (state_ > 0 && fixed_scale_ <= 0 && !old_map) {
+      // The board lay on the table in the first light only.
+      std::fprintf(stderr,
+                   "omnilux composite: --state %d: the calibration frame shows the board in the first light; give "
+                   "--relight-from with that light's map, or --photometric-scale\n",
+                   state_);
+      return 2;
+    }
+    // The board's light: the map relit from, when there is one.
+    const RadianceMap& board_map = old_map ? *old_map : *map;
     std::vector<VirtualObject> objects =
         build_objects(config->objects, std::filesystem::path(config_file_).parent_path());
     std::array<float, 3> scale{};
@@ -156,7 +181,7 @@ class CompositeCommand : public Command {
         board_frame = *bgr;
       }
       const Result<PhotometricLink> link = photometric_link_from_board(
-          board_frame, response, viewport, board.albedo, map_board_irradiance(*map, half));
+          board_frame, response, viewport, board.albedo, map_board_irradiance(board_map, half));
       if (!link.ok()) return failed(link.error());
       scale = link->scale;
       // The calibration frame may be metered apart from the live ones: linear values scale
@@ -178,7 +203,32 @@ class CompositeCommand : public Command {
     // The objects' undersides see the table as this frame shows it.
     const TablePatch table =
         table_patch_from_frame(*frame, response, scale, viewport, config->render.table_extent_m);
-    ViewportRender render = render_viewport(*map, viewport, std::move(objects), config->render, table);
+    ViewportRender render;
+    if (relight_from_.empty()) {
+      render = render_viewport(*map, viewport, std::move(objects), config->render, table);
+    } else {
+      // The old map's layers, relit with this map's light. The table top is this frame's
+      // for both: the transfer keeps which component it is, the relight its new light.
+      RenderOptions options = config->render;
+      options.relight = true;
+      const ViewportRender old_render = render_viewport(*old_map, viewport, std::move(objects), options, table);
+      if (!old_render.transfer) {
+        std::fprintf(stderr, "omnilux composite: %s: no objects to relight\n", config_file_.c_str());
+        return 2;
+      }
+      Result<RelightResult> relit = relight(*old_render.transfer, *map, table);
+      if (!relit.ok()) {
+        std::fprintf(stderr, "omnilux composite: %s: the relight does not hold: %s\n", map_dir_.c_str(),
+                     relit.error().message.c_str());
+        return 1;
+      }
+      std::printf("relit from %s in %.1f ms over %zu components (%.1f MB): estimated error %.2f %%\n",
+                  relight_from_.c_str(), 1000 * relit->seconds, transfer_components(*old_render.transfer),
+                  transfer_memory_bytes(*old_render.transfer) / 1e6, 100 * relit->estimated_rel_error);
+      render.layers = std::move(relit->layers);
+      render.stats = old_render.stats;
+      render.choice = old_render.choice;
+    }
     render.layers.photometric_scale = scale;
     const Compositor compositor(render.layers, response);
     cv::Mat out;
@@ -202,8 +252,9 @@ class CompositeCommand : public Command {
  private:
   // The scene of --truth-scene, or the recording's truth/scene.toml for --truth.
   std::filesystem::path truth_scene_file() const {
-    return truth_scene_.empty() ? std::filesystem::path(recording_dir_) / "truth" / "scene.toml"
-                                : std::filesystem::path(truth_scene_);
+    if (!truth_scene_.empty()) return truth_scene_;
+    if (state_ > 0) return std::filesystem::path(recording_dir_) / "truth" / "states" / std::to_string(state_) / "scene.toml";
+    return std::filesystem::path(recording_dir_) / "truth" / "scene.toml";
   }
 
   int load_truth_scene(std::optional<SceneOptions>& scene) const {
@@ -285,6 +336,8 @@ class CompositeCommand : public Command {
   std::string config_file_;
   std::string out_;
   std::size_t frame_index_ = 0;
+  int state_ = 0;
+  std::string relight_from_;
   std::string camera_file_;
   std::string layers_file_;
   std::string response_ = "srgb";

@@ -43,6 +43,8 @@ class MapCommand : public Command {
     app.add_option("--config", config_file_,
                    "Rig config: [map] options and the fisheye camera's intrinsics_file (default: built-in options)");
     app.add_option("--camera", camera_, "Fisheye camera of the recording (default: the one with brackets)");
+    app.add_option("--state", state_, "Light state of a recording whose light changes (its timeline): its brackets")
+        ->check(CLI::NonNegativeNumber);
     app.add_option("--intrinsics", intrinsics_file_,
                    "Fisheye calibration JSON (width, height, f_px, cx, cy, distortion); default: the config's "
                    "intrinsics_file, else the recording's truth/truth.json, else an equidistant lens of --fov-deg");
@@ -125,7 +127,7 @@ class MapCommand : public Command {
         throw Error(ErrorCode::kInvalidInput,
                     manifest_path + ": cameras." + camera.name + ".positions: no position tagged " + tags[k]);
       }
-      const RecordedBracket bracket = load_recorded_bracket(*recording, camera.name, tags[k]).value();
+      const RecordedBracket bracket = load_recorded_bracket(*recording, camera.name, tags[k], state_).value();
       const HdrImage hdr = merge_position(bracket, hdr_options, curve, {intrinsics.width, intrinsics.height},
                                           intrinsics_source_, manifest_path + ": cameras." + camera.name);
       clipped[k] = hdr.clipped_pixels;
@@ -240,6 +242,7 @@ class MapCommand : public Command {
 
   std::string recording_dir_, out_dir_, config_file_, camera_, intrinsics_file_;
   std::optional<std::string> response_;
+  int state_ = 0;
   std::string intrinsics_source_, response_source_;
   double fov_deg_ = 180;
   bool no_debug_ = false;

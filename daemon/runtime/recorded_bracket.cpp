@@ -51,15 +51,16 @@ Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, co
 }
 
 Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const std::string& camera,
-                                              const std::string& position) {
+                                              const std::string& position, int state) {
   const RecordingManifest& m = recording.manifest();
   const std::string where = recording.path_of(kManifestFile).string() + ": ";
   const RecordedCamera* cam = m.find_camera(camera);
   if (cam == nullptr) return fail(ErrorCode::kInvalidInput, where + "cameras: no camera named '" + camera + "'");
-  const std::vector<std::size_t> indices = m.frames_of(camera, FrameRole::kBracket, position);
+  const std::vector<std::size_t> indices = m.frames_of(camera, FrameRole::kBracket, position, state);
   if (indices.empty()) {
-    return fail(ErrorCode::kInvalidInput,
-                where + "frames: no bracket of camera '" + camera + "' at position '" + position + "'");
+    return fail(ErrorCode::kInvalidInput, where + "frames: no bracket of camera '" + camera + "' at position '" +
+                                              position + "'" +
+                                              (state > 0 ? " in light state " + std::to_string(state) : ""));
   }
   if (cam->pixel_format == PixelFormat::kYuyv) {
     return fail(ErrorCode::kUnsupported, where + "cameras." + camera + ".pixel_format: yuyv brackets cannot be merged");

@@ -37,9 +37,10 @@ Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, co
 // radiance is per µs × gain, the same for brackets taken at different gains (C1 and C2
 // planned apart). Fails with kInvalidInput naming the manifest when there is no
 // such bracket, kUnsupported for YUYV (its chroma is subsampled: not a merge input),
-// and with the reader's message when an image is bad.
+// and with the reader's message when an image is bad. `state`: the light state of a
+// recording with a timeline (drivers/recording.h).
 Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const std::string& camera,
-                                              const std::string& position);
+                                              const std::string& position, int state = 0);
 
 // The response `options` ask for: linear from the sensor levels, recovered from
 // `frames` (Debevec & Malik), or read from options.response_file. Channels: 3 for colour
