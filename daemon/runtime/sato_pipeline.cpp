@@ -611,6 +611,20 @@ class SatoPipeline final : public MapPipeline {
   // map's irradiance at the board; kept from the state in use when the board is gone.
   // Records the rig's photometric sensitivity the link shows, for [photometry].
   void link_photometry(SatoParts& parts, const SatoState* previous) const {
+    if (previous != nullptr && !parts.board_taken_now) {
+      // The board image is of an earlier light: against this map it would link a light
+      // that is no longer there (the lamps switched off: the objects as bright as under
+      // the old light). The cameras have not changed, so the last link holds, at the live
+      // frames' exposure.
+      const SatoParts& last = previous->parts();
+      const double ratio = exposure_ratio(parts.live_exposure, last.live_exposure);
+      parts.layers.photometric_scale = last.layers.photometric_scale;
+      for (float& c : parts.layers.photometric_scale) c = static_cast<float>(c * ratio);
+      nlohmann::json link = last.summary.value("photometric_link", nlohmann::json::object());
+      link["kept_from_generation_before"] = true;
+      parts.summary["photometric_link"] = link;
+      return;
+    }
     const BoardOptions& board = config_.board;
     const Eigen::Vector2d half = board_half_extent_m(board);
     Result<PhotometricLink> link = fail(ErrorCode::kNotFound, "no image of the board");

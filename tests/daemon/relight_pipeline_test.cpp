@@ -125,6 +125,11 @@ TEST_F(RelightPipelineTest, ARebuildShowsTheRelitLayersFirstAndALoadedStateRende
     for (const char* key : {"relight_ms", "components", "transfer_bytes"}) EXPECT_TRUE(relit.contains(key)) << key;
     EXPECT_EQ(b.last->summary["relight"]["published"], true) << b.last->summary["relight"].dump(2);
     EXPECT_TRUE(b.last->summary["stage_ms"].contains("relight"));
+    // The board image is the first build's: under another light it would link wrongly,
+    // so the rebuild keeps the first link (the live exposure is locked: the same scale).
+    EXPECT_EQ(b.last->summary["photometric_link"].value("kept_from_generation_before", false), true)
+        << b.last->summary["photometric_link"].dump(2);
+    EXPECT_EQ(b.last->summary["layers"]["photometric_scale"], layers["photometric_scale"]);
     ASSERT_TRUE(eventually([&] { return daemon->builder_status().last->full_latency_s.has_value(); }));
     const RebuildRecord record = *daemon->builder_status().last;
     ASSERT_TRUE(record.relight_latency_s);
