@@ -329,6 +329,7 @@ ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewpor
     throw Error(ErrorCode::kInvalidArgument, "render_viewport: render." + problems.front().field + ": " +
                                                  problems.front().message);
   }
+  const auto start = std::chrono::steady_clock::now();
   const MapRadianceField field(map, table);
   const ObjectScene scene(std::move(objects));
   ViewportRender out;
@@ -338,9 +339,14 @@ ViewportRender render_viewport(const RadianceMap& map, const TsaiCamera& viewpor
   if (options.relight && !scene.empty()) {
     transfer = std::make_shared<LightTransfer>();
     basis = measure_light_for_transfer(*transfer, field, scene);
+    if (!basis) transfer.reset();
   }
   const LightIntegrator integrator(field, scene, out.choice.dome_frequency, out.choice.methods, basis.get());
+  const double setup = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.layers = render_layers(integrator, scene, viewport, options, &out.stats, std::nullopt, stop, transfer.get());
+  out.stats.setup_seconds = setup;
+  module_logger("render")->info("render set up in {:.2f} s (the field, the method choice, the basis, each object's view)",
+                                setup);
   if (transfer) {
     module_logger("render")->info("light transfer kept: {} components ({} bright), {} object and {} table rows, {:.1f} MB",
                                   basis->size(), basis->bright_count(), transfer->objects.rows(), transfer->blocked.rows(),

@@ -56,6 +56,9 @@ struct RenderStats {
   std::size_t edge_pixels = 0;     // resampled for antialiasing
   std::size_t lattice_mean_pixels = 0;  // the mean of their lattice neighbours
   double seconds = 0;
+  // render_viewport: before the pixels, the wall time of building the field, choosing
+  // the methods, measuring the light basis and tracing each object's view.
+  double setup_seconds = 0;
   // The parts: what each pixel's centre ray hits, E1 on the grid, the objects' shading,
   // the table's blocked part.
   RenderPartStats classify, e1_grid, objects, table;

@@ -4,7 +4,11 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <atomic>
+#include <exception>
 #include <map>
+#include <mutex>
+#include <thread>
 #include <numbers>
 
 #include "core/error.h"
@@ -148,14 +152,17 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
     dim_dome_.emplace(kImportanceDimFrequency);
     lobe_dome_.emplace(kImportanceLobeFrequency);
   }
-  centre_.resize(methods_.size());
-  std::vector<Ray> rays(dome_.size());
-  std::vector<FieldHit> hits(dome_.size());
   for (std::size_t k = 0; k < methods_.size(); ++k) {
     if (methods_[k] == IrradianceMethod::kSh9 && !is_matte(objects_.objects()[k].material)) {
       throw Error(ErrorCode::kInvalidArgument, "LightIntegrator: SH9 shading is for matte objects (ks = 0), not '" +
                                                    objects_.objects()[k].name + "'");
     }
+  }
+  centre_.resize(methods_.size());
+  // Each object's view of the field, on its own thread: they share only the field.
+  auto build = [&](std::size_t k) {
+    std::vector<Ray> rays(dome_.size());
+    std::vector<FieldHit> hits(dome_.size());
     const Eigen::Vector3d c = objects_.bounds(k).centre;
     for (std::size_t i = 0; i < dome_.size(); ++i) rays[i] = Ray{c, dome_.directions()[i]};
     Centre& centre = centre_[k];
@@ -175,7 +182,7 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
                                                               dome_.solid_angles()[i]);
       }
     }
-    if (methods_[k] != IrradianceMethod::kImportance) continue;
+    if (methods_[k] != IrradianceMethod::kImportance) return;
 
     // The view from the centre on the bright dome: the bright patches.
     const GeodesicDome& fine = *bright_dome;
@@ -198,7 +205,7 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
       centre.bright.push_back(b);
     };
     if (const auto measured = field_.bright_patches(centre.bright_threshold)) {
-      if (!table_object_) table_object_ = k;
+      centre.measured_patches = true;
       // The field's own bright patches (the map: FEV1's pixels), flux as measured.
       for (const SurfacePatch& s : *measured) {
         BrightPatch b;
@@ -387,6 +394,32 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
       centre.coarse_distance[i] = hits[i].distant() ? std::numeric_limits<float>::infinity() : hits[i].distance;
       centre.coarse_dim[i] =
           centre.radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : centre.radiance[i];
+    }
+  };
+  const std::size_t threads =
+      std::min<std::size_t>(methods_.size(), std::max(1u, std::thread::hardware_concurrency()));
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  auto work = [&] {
+    for (std::size_t k = next++; k < methods_.size(); k = next++) {
+      try {
+        build(k);
+      } catch (...) {
+        const std::lock_guard lock(failure_mutex);
+        if (!failure) failure = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+  for (std::size_t k = 0; k < centre_.size(); ++k) {
+    if (centre_[k].measured_patches) {
+      table_object_ = k;
+      break;
     }
   }
 }

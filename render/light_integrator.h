@@ -180,6 +180,7 @@ class LightIntegrator : public LayerLighting {
     std::vector<float> coarse_distance;       // per dome node, to the field's surface (inf: distant)
     std::vector<BrightPatch> bright;  // in runs of one cull cell
     std::uint32_t shadow_clusters = 0;
+    bool measured_patches = false;  // the field's own (the map's FEV1 pixels)
     // The runs of `bright` by cull cell (a node of a ν = kCullFrequency dome about its
     // direction), each with a sphere (or, distant, a cone) holding its patches: the
     // table's shadow rays go only to the cells an object's cone may meet.

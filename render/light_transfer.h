@@ -121,7 +121,8 @@ class MapRadianceField;
 class ObjectScene;
 // Measures the old map for `transfer` (its probes, bright regions and poses) and returns
 // the basis the render splits over: centred on the objects' centroid, at the importance
-// threshold seen from there.
+// threshold seen from there. Null (and no transfer) when the field has more bright
+// regions than kMaxBrightRegions.
 std::shared_ptr<const LightBasis> measure_light_for_transfer(LightTransfer& transfer, const MapRadianceField& field,
                                                              const ObjectScene& objects);
 

@@ -113,6 +113,13 @@ std::shared_ptr<const LightBasis> measure_light_for_transfer(LightTransfer& tran
     }
   }
   transfer.bright_threshold = threshold;
+  if (groups > kMaxBrightRegions) {
+    module_logger("render")->warn(
+        "no light transfer kept: FEV1 has {} bright regions above the importance threshold (at most {}); a change of "
+        "light will be rendered in full",
+        groups, kMaxBrightRegions);
+    return nullptr;
+  }
   const std::optional<std::uint32_t> table =
       field.has_table() ? std::optional<std::uint32_t>(field.table_primitive()) : std::nullopt;
   auto basis = std::make_shared<const LightBasis>(centroid, kRelightDimFrequency, static_cast<std::uint32_t>(groups),

@@ -42,6 +42,9 @@ namespace omnilux {
 
 // The dim components' direction bins: nodes of a geodesic dome of this frequency.
 inline constexpr int kRelightDimFrequency = 2;
+// More bright regions than this (a speckled field, not lamps and windows) and no
+// transfer is kept: each region is a component of every object pixel's transfer.
+inline constexpr int kMaxBrightRegions = 1000;
 // The probe rays from each object's centre: a dome of this frequency.
 inline constexpr int kRelightProbeFrequency = 16;
 // Geometry check: a stereo point of the new map that lies more than this fraction of

@@ -1,6 +1,10 @@
 #include "daemon/runtime/map_builder.h"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -95,7 +99,14 @@ void MapBuilder::set_on_failure(std::function<void(const RebuildRecord&)> on_fai
 
 void MapBuilder::start() {
   if (thread_.running()) return;
-  thread_.start([this](const std::stop_token& stop) { run(stop); });
+  thread_.start([this](const std::stop_token& stop) {
+    // The builder and the threads it starts (the render's, which inherit this) yield
+    // the cores to the live feed: the compositor's latency must not depend on a rebuild.
+    if (::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), kBuilderNice) != 0) {
+      module_logger("daemon")->debug("map builder: cannot lower its priority (errno {})", errno);
+    }
+    run(stop);
+  });
 }
 
 void MapBuilder::request_stop() {

@@ -117,6 +117,11 @@ struct MapBuilderStatus {
   std::optional<double> light_last;
 };
 
+// The map builder's thread runs at this nice value (and the render threads it starts
+// with it): under load the scheduler gives the live compositor about ten times its
+// share of a core.
+inline constexpr int kBuilderNice = 10;
+
 class MapBuilder {
  public:
   enum class Job { kBuild, kRerender };

@@ -536,6 +536,8 @@ class SatoPipeline final : public MapPipeline {
                                {"edge_pixels", stats.edge_pixels},
                                {"rays", stats.rays},
                                {"seconds", stats.seconds},
+                               {"setup_seconds", stats.setup_seconds},
+                               {"lattice_mean_pixels", stats.lattice_mean_pixels},
                                {"parts", {{"classify", part(stats.classify)},
                                           {"e1_grid", part(stats.e1_grid)},
                                           {"objects", part(stats.objects)},
