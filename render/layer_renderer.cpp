@@ -235,7 +235,7 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
     add_part(&RenderStats::table, work.table_part);
   };
   // 2a. The coarsest lattice (render/light_transfer.h): shaded.
-  const int step = kLatticeStep;
+  const int step = options.lattice ? kLatticeStep : 1;
   auto first_on = [](int from, int h) { return (from + h - 1) / h * h; };
   const int lattice_y0 = first_on(shaded.y, step), lattice_x0 = first_on(shaded.x, step);
   const int lattice_rows = std::max(0, (shaded.y + shaded.height - lattice_y0 + step - 1) / step);

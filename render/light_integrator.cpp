@@ -335,7 +335,13 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
           pool.direction = (pool.point - c).normalized();
         }
         double min_cos = 1;
-        for (std::size_t k = i; k < j; ++k) min_cos = std::min(min_cos, centre.bright[centre.by_cluster[k]].direction.dot(pool.direction));
+        for (std::size_t k = i; k < j; ++k) {
+          const BrightPatch& b = centre.bright[centre.by_cluster[k]];
+          min_cos = std::min(min_cos, b.direction.dot(pool.direction));
+          // A patch's solid angle at a point goes with its own normal: patches that face
+          // apart (a cluster over two surfaces, or grazing ones) are not one patch.
+          if (!distant && !(b.normal.dot(pool.normal) >= kPooledNormalCos)) mixed = true;
+        }
         cluster.sin_reach = mixed || !(pool.size > 0) ? 2.0 : std::sqrt(std::max(0.0, 1 - min_cos * min_cos));
         centre.pooled.push_back(cluster);
         i = j;

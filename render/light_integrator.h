@@ -91,6 +91,8 @@ inline constexpr double kPooledLobeFraction = 1e-4;
 // a face side (0.065 rad apart: the cosine-convolved light is smooth at that scale).
 inline constexpr int kNormalCells = 24;
 inline constexpr double kMaxPooledReach = 0.1;
+// ... and only patches whose normals agree (cosine to the pooled normal at least this).
+inline constexpr double kPooledNormalCos = 0.99;
 
 // E(p, n) of a field with no objects by importance, at a few points where a dome would
 // alias thin lamps (the photometric link's board): the field's bright patches

@@ -27,6 +27,9 @@ struct RenderOptions {
   // Keep each full render's light transfer so that a change of the light's intensities
   // alone relights the layers without tracing (render/relight.h); costs memory.
   bool relight = true;
+  // Shade a coarse lattice and take the pixels between lattice pixels that agree as
+  // their mean (render/layer_renderer.h); false shades every pixel (a reference).
+  bool lattice = true;
   // The table top {xmin, ymin, xmax, ymax} in the board's frame (metres): what the
   // objects' undersides see (render/table_patch.h). All zero: unbounded.
   std::array<double, 4> table_extent_m = {0, 0, 0, 0};

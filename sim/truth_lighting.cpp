@@ -218,7 +218,10 @@ TruthRender render_truth_layers(const SimScene& scene, const TsaiCamera& viewpor
   const ObjectScene object_scene(std::move(objects));
   const TruthLighting lighting(scene, object_scene, truth);
   TruthRender out;
-  out.layers = render_layers(lighting, object_scene, viewport, options, &out.stats, region);
+  // The truth shades every pixel: it is what the lattice's means are measured against.
+  RenderOptions every_pixel = options;
+  every_pixel.lattice = false;
+  out.layers = render_layers(lighting, object_scene, viewport, every_pixel, &out.stats, region);
   out.layers.photometric_scale = sim_viewport_scale(
       scene.options(), truth.viewport_exposure_us > 0 ? truth.viewport_exposure_us : scene.options().viewport.exposure_us);
   return out;
