@@ -169,6 +169,19 @@ TEST(Relight, AMovedLampIsANewLightAndRefused) {
   EXPECT_NE(relit.error().message.find("a new light"), std::string::npos) << relit.error().message;
 }
 
+TEST(Relight, MovedWallsAreRefused) {
+  const SyntheticRoom room;
+  SyntheticRoom wider = room;
+  wider.min_m.x() *= 1.6;
+  wider.max_m.x() *= 1.6;
+  wider.max_m.y() *= 1.6;
+  const ViewportRender rendered = render_viewport(room_map(room), viewport(), test_objects(), render_options());
+  Result<RelightResult> relit = relight(*rendered.transfer, room_map(wider), std::nullopt);
+  ASSERT_FALSE(relit.ok());
+  EXPECT_EQ(relit.error().code, ErrorCode::kUnsupported);
+  EXPECT_NE(relit.error().message.find("surfaces moved"), std::string::npos) << relit.error().message;
+}
+
 TEST(Relight, AMovedFisheyeIsRefused) {
   const SyntheticRoom room;
   const ViewportRender rendered = render_viewport(room_map(room), viewport(), test_objects(), render_options());
