@@ -30,6 +30,11 @@
 //                          (the bright patches in it stay area lights).
 //                        A convex object casts no shadow on its own surface: points on it
 //                        trace shadow rays only towards the other objects.
+//                        What is smooth is summed once: a cluster of bright patches is one
+//                        pooled patch off the specular lobe, and the dim rest's diffuse part
+//                        comes from its irradiance tabulated over normals (only its lobe is
+//                        summed node by node); the table's shadow rays go only to the
+//                        patches of cells an object's cone meets.
 //   kDistantEnvironment  L(p, d) ≈ L(c, d): the field is traced once per node from c;
 //                        per point only shadow rays. Its error grows with the parallax,
 //                        the object's size against its distance to the map
