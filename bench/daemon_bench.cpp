@@ -57,6 +57,8 @@ using Clock = std::chrono::steady_clock;
 
 // The viewport camera's frame rate the latency is measured at.
 constexpr double kLiveFps = 30;
+// The live frames a rebuild must run beside for its row: a second's worth.
+constexpr std::uint64_t kMinRebuildingComposites = 30;
 
 // The light-change row's scene, in default_scenes_dir() (or --scenes DIR).
 constexpr const char* kLightChangeScene = "lab_lights_off.toml";
@@ -86,7 +88,8 @@ void check(const Status& s) {
 }
 
 // Runs the daemon for `seconds` of live frames and returns the compositor's status;
-// with `rebuilding`, a start-up rebuild runs beside the live frames all that time.
+// with `rebuilding`, a start-up rebuild runs beside the live frames, which are measured
+// until it ends (or `seconds` pass).
 LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double seconds, bool rebuilding = false) {
   RuntimeOptions runtime;
   runtime.startup_rebuild = rebuilding;
@@ -102,10 +105,22 @@ LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double s
     if (std::chrono::steady_clock::now() > first_by) throw Error(ErrorCode::kRuntime, "bench daemon: no frame composited");
     std::this_thread::sleep_for(20ms);
   }
-  std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
-  const LiveCompositorStatus status = daemon.compositor().status();
-  if (rebuilding && !daemon.builder_status().running) {
-    throw Error(ErrorCode::kRuntime, "bench daemon: the rebuild ended before the live frames were measured");
+  if (!rebuilding) {
+    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+    const LiveCompositorStatus status = daemon.compositor().status();
+    daemon.stop();
+    return status;
+  }
+  // While the rebuild runs, for `seconds` at most: the status last read before it ended.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  LiveCompositorStatus status = daemon.compositor().status();
+  while (std::chrono::steady_clock::now() < until && daemon.builder_status().running) {
+    status = daemon.compositor().status();
+    std::this_thread::sleep_for(20ms);
+  }
+  if (status.composites < kMinRebuildingComposites) {
+    throw Error(ErrorCode::kRuntime, "bench daemon: the rebuild ended after " + std::to_string(status.composites) +
+                                         " live frames, too few to measure");
   }
   daemon.stop();
   return status;

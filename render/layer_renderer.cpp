@@ -92,7 +92,8 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   });
 
   // E1 on a coarse grid over the table (normal +z), for the shadow ratio.
-  E1Grid e1_grid(width, height, kE1GridStep);
+  const int e1_step = e1_grid_step(width);
+  E1Grid e1_grid(width, height, e1_step);
   const int gw = e1_grid.width, gh = e1_grid.height;
   // With a transfer: each image row's (or grid row's) transfer rows, joined in order.
   std::vector<TransferRows> e1_rows(transfer ? static_cast<std::size_t>(gh) : 0);
@@ -101,7 +102,7 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   if (transfer) {
     transfer->size = {width, height};
     transfer->table_pixels = cv::Mat::zeros(height, width, CV_8UC1);
-    transfer->e1_shape = E1Grid(width, height, kE1GridStep);
+    transfer->e1_shape = E1Grid(width, height, e1_step);
     transfer->e1_shape.values.clear();
   }
   auto table_point = [&](const Ray& ray) -> std::optional<Eigen::Vector3d> {
@@ -112,15 +113,15 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   };
   // The grid nodes around the shaded region (bilinear interpolation reads the cell's
   // four corners).
-  const int gx_begin = shaded.x / kE1GridStep, gx_end = std::min(gw, (shaded.x + shaded.width) / kE1GridStep + 2);
-  const int gy_begin = shaded.y / kE1GridStep, gy_end = std::min(gh, (shaded.y + shaded.height) / kE1GridStep + 2);
+  const int gx_begin = shaded.x / e1_step, gx_end = std::min(gw, (shaded.x + shaded.width) / e1_step + 2);
+  const int gy_begin = shaded.y / e1_step, gy_end = std::min(gh, (shaded.y + shaded.height) / e1_step + 2);
   parallel_rows(std::max(0, gy_end - gy_begin), threads, stop, [&](int row) {
     const auto t0 = Clock::now();
     const int gy = gy_begin + row;
     std::size_t local = 0, nodes = 0;
     thread_local LightSplit split;
     for (int gx = gx_begin; gx < gx_end; ++gx) {
-      const Ray ray = viewport.ray_through_pixel({gx * kE1GridStep, gy * kE1GridStep});
+      const Ray ray = viewport.ray_through_pixel({gx * e1_step, gy * e1_step});
       if (auto p = table_point(ray)) {
         if (transfer) split.reset(components);
         e1_grid.at_node(gx, gy) =

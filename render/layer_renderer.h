@@ -7,9 +7,10 @@
 // coverage is fractional there and rims do not fringe. The shadow ratio is computed as
 // 1 - blocked / E1: the blocked part traces only the dome nodes inside the objects'
 // bounding cones, and E1, which the objects do not change and which varies slowly over
-// the table, is traced on a grid of every kE1GridStep-th pixel and interpolated.
+// the table, is traced on a coarse grid (e1_grid_step) and interpolated.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -26,8 +27,12 @@
 
 namespace omnilux {
 
-// E1 is traced at every kE1GridStep-th pixel in x and y and interpolated bilinearly.
-inline constexpr int kE1GridStep = 16;
+// E1 is traced on a grid of kE1GridCells cells across the image's width (at least
+// kMinE1GridStep pixels a cell) and interpolated bilinearly: it varies with the view's
+// scale of the table, not with its pixels.
+inline constexpr int kE1GridCells = 40;
+inline constexpr int kMinE1GridStep = 8;
+inline int e1_grid_step(int width) { return std::max(kMinE1GridStep, width / kE1GridCells); }
 // Below this fraction of the largest E1 over the table, the shadow ratio is 1: E1 → 0
 // (a table point that sees no light) has no shadow to cast.
 inline constexpr double kMinRelativeE1 = 1e-6;
@@ -36,8 +41,8 @@ inline constexpr double kMinRelativeE1 = 1e-6;
 // kLatticeRatioSpread, their radiances within kLatticeRadianceSpread of the largest) and
 // see what it sees, whole, is their mean. Soft shadows and matte shading are smooth at
 // that scale; an edge, a penumbra's hard side or a highlight is shaded pixel by pixel.
-inline constexpr double kLatticeRatioSpread = 1e-2;
-inline constexpr double kLatticeRadianceSpread = 5e-3;
+inline constexpr double kLatticeRatioSpread = 2e-2;
+inline constexpr double kLatticeRadianceSpread = 1e-2;
 // A table sample whose blocked part is below this fraction of its E1 keeps no light
 // transfer (a tenth of the shadow ratio Layers::update_bounds composites).
 inline constexpr double kMinTransferRatio = 1e-4;
