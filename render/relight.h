@@ -8,8 +8,9 @@
 //   - the bright components: the map's bright regions (FEV1's connected pixels above
 //     the importance threshold: a lamp, a window), one each, carried by their patches;
 //   - the dim components: the rest of the field, binned by the direction of the surface
-//     it leaves, seen from the objects' centroid, on a geodesic dome of `dim_frequency`
-//     (ν = 1: 12 bins), and the table top the objects' undersides see.
+//     it leaves, seen from the objects' centroid, to the nodes of a geodesic dome of
+//     kRelightDimFrequency (ν = 2: 42 bins), and the table top the objects' undersides
+//     see.
 // A new map is projected on that basis: a bright component's scale is its pixels' new
 // radiance over their old (same FEV1 pixels), a dim component's the new radiance over
 // the old along the probe rays from the objects' centres that land in it. The relit
@@ -51,8 +52,9 @@ inline constexpr int kRelightProbeFrequency = 16;
 // its distance from C1 off the old map's surface (along the ray from C1) counts as
 // moved; more than kRelightMaxMovedShare of them moved, and the transfer no longer
 // holds. Meshes of one room under two lights differ by their features, not by their
-// surfaces, but a mesh interpolates a surface between its features: the lab with two
-// strips off moves 9 % of its points by this measure, a moved object far more.
+// surfaces, but a mesh interpolates a surface between its features, so a share of the
+// points of an unchanged room always moves by this measure (a lamp switched off takes
+// its own points, and the mesh across it changes); a moved object or wall moves more.
 inline constexpr double kRelightMovedDistance = 0.1;
 inline constexpr double kRelightMaxMovedShare = 0.15;
 // Geometry check: the new map's bright flux outside the old bright regions (dilated by
