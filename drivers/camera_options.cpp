@@ -89,8 +89,8 @@ Problems CameraOptions::validate() const {
     problem("max_gain", "must be at least gain");
   }
 
-  if (!(replay.start_s >= 0) || !std::isfinite(replay.start_s)) {
-    problem("replay.start_s", "must be a finite non-negative time (seconds on the recording's light timeline)");
+  if (!(replay.start_s >= 0) || !(replay.start_s <= kMaxTimelineS)) {
+    problem("replay.start_s", "must be a finite non-negative time of at most 1e7 s (seconds on the recording's light timeline)");
   }
   const FaultOptions& f = faults;
   for (auto [value, field] : {std::pair{f.drop_frame, "faults.drop_frame"}, {f.corrupt_frame, "faults.corrupt_frame"},

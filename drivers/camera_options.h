@@ -35,6 +35,10 @@ struct CapturePosition {
 };
 
 // How the replay driver serves its recording.
+// The longest time a light timeline may name (seconds, about 115 days): a time past it
+// is a typo, and it must stay well inside a steady clock's range once added to a start.
+inline constexpr double kMaxTimelineS = 1e7;
+
 struct ReplayOptions {
   bool loop = false;   // start the viewport frames over at the end of the recording
   bool paced = true;   // at the recorded rate; false: as fast as they are asked for

@@ -453,7 +453,9 @@ Status validate_manifest(const RecordingManifest& m) {
       if (s.at_s.has_value() == s.at_frame.has_value()) {
         return problem(path + ".at_s", "a later state begins at exactly one of at_s (seconds) and at_frame (viewport frames)");
       }
-      if (s.at_s && !(*s.at_s > 0)) return problem(path + ".at_s", "must be after the start (> 0 s)");
+      if (s.at_s && !(*s.at_s > 0 && *s.at_s <= kMaxTimelineS)) {
+        return problem(path + ".at_s", "must be after the start (> 0 s) and at most 1e7 s");
+      }
       if (s.at_frame && *s.at_frame <= 0) return problem(path + ".at_frame", "must be after the first frame (> 0)");
       if (i > 1 && s.at_s.has_value() != before.at_s.has_value()) {
         return problem(path + (s.at_s ? ".at_s" : ".at_frame"), "the states are timed on one clock, and timeline[1] uses " +

@@ -101,7 +101,6 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
   std::vector<TransferRows> blocked_rows(transfer ? static_cast<std::size_t>(height) : 0);
   if (transfer) {
     transfer->size = {width, height};
-    transfer->table_pixels = cv::Mat::zeros(height, width, CV_8UC1);
     transfer->e1_shape = E1Grid(width, height, e1_step);
     transfer->e1_shape.values.clear();
   }
@@ -222,7 +221,6 @@ Layers render_layers(const LayerLighting& integrator, const ObjectScene& objects
       layers.shadow_ratio.at<cv::Vec3f>(y, x) =
           cv::Vec3f(static_cast<float>(s.z()), static_cast<float>(s.y()), static_cast<float>(s.x()));
       if (transfer) {
-        transfer->table_pixels.at<std::uint8_t>(y, x) = 1;
         TransferRows& rows = blocked_rows[static_cast<std::size_t>(y)];
         for (std::size_t r = first_sample_row; r < rows.rows(); ++r) rows.sample_weight[r] = 1.0f / table_samples;
       }

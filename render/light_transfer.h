@@ -89,7 +89,6 @@ class LightTransfer {
   cv::Mat coverage;       // CV_32FC1, as rendered
   TransferRows objects;   // object radiance, per pixel with coverage > 0
   TransferRows blocked;   // the table's blocked part, per table sample where it is not zero
-  cv::Mat table_pixels;   // CV_8UC1: 1 where the pixel took a shadow ratio
   cv::Mat lattice_mean;   // CV_8UC1: h where the pixel is its lattice neighbours' mean at distance h, else 0
   E1Grid e1_shape;        // the grid's geometry (values unused)
   TransferRows e1;        // per grid node on the table

@@ -69,7 +69,7 @@ std::size_t TransferRows::bytes() const {
 
 std::size_t LightTransfer::bytes() const {
   return objects.bytes() + blocked.bytes() + e1.bytes() + coverage.total() * coverage.elemSize() +
-         table_pixels.total() + bright_labels.total() * bright_labels.elemSize() +
+         lattice_mean.total() + bright_labels.total() * bright_labels.elemSize() +
          probe_rays.size() * (sizeof(Ray) + sizeof(Eigen::Vector3f) + sizeof(std::uint16_t)) +
          surface_vertices.size() * sizeof(Eigen::Vector3f) + surface_triangles.size() * sizeof(Eigen::Vector3i) +
          region_pixel.size() * (sizeof(std::uint32_t) + sizeof(Eigen::Vector3f));

@@ -205,8 +205,8 @@ Problems SceneEvent::validate() const {
   Checker c(problems);
   if (at_s.has_value() == at_frame.has_value()) {
     c.problem(at_s ? "at_frame" : "at_s", "give exactly one of at_s (seconds) and at_frame (viewport frames)");
-  } else if (at_s && !(*at_s > 0 && std::isfinite(*at_s))) {
-    c.problem("at_s", "must be a finite time after the start (> 0 s)");
+  } else if (at_s && !(*at_s > 0 && *at_s <= kMaxTimelineS)) {
+    c.problem("at_s", "must be a finite time after the start (> 0 s) of at most 1e7 s");
   } else if (at_frame && *at_frame <= 0) {
     c.problem("at_frame", "must be a viewport frame after the first (> 0)");
   }

@@ -35,7 +35,14 @@ TEST(ReplayOptions, ANegativeStartSIsOneLineNamingTheKey) {
   EXPECT_EQ(load.diagnostics[0].path, "cameras[1].replay.start_s");
   EXPECT_EQ(load.diagnostics[0].where.line, kReplayKeyLine);
   EXPECT_EQ(load.diagnostics[0].message,
-            "must be a finite non-negative time (seconds on the recording's light timeline)");
+            "must be a finite non-negative time of at most 1e7 s (seconds on the recording's light timeline)");
+}
+
+TEST(ReplayOptions, AStartSPastTheLongestTimelineIsRefused) {
+  const ConfigLoad load = parse_config(rig_with_replay("start_s = 1e300\n"), "rig.toml");
+  ASSERT_FALSE(load.ok());
+  ASSERT_EQ(load.diagnostics.size(), 1u) << load.report();
+  EXPECT_EQ(load.diagnostics[0].path, "cameras[1].replay.start_s");
 }
 
 }  // namespace
