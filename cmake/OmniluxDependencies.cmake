@@ -33,8 +33,9 @@ find_package(embree 3 QUIET)
 omnilux_require(embree_FOUND "Embree 3" libembree-dev)
 find_package(assimp QUIET)
 omnilux_require(assimp_FOUND "assimp" libassimp-dev)
-pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
-omnilux_require(HTTPLIB_FOUND "cpp-httplib" libcpp-httplib-dev)
+# Boost.Beast and Boost.Asio (header-only) for the control API's HTTP server.
+find_package(Boost 1.74 QUIET CONFIG)
+omnilux_require(Boost_FOUND "Boost 1.74 (Beast, Asio)" libboost1.74-dev)
 pkg_check_modules(SYSTEMD QUIET IMPORTED_TARGET libsystemd)
 omnilux_require(SYSTEMD_FOUND "libsystemd" libsystemd-dev)
 
@@ -43,6 +44,9 @@ if(BUILD_TESTING)
   omnilux_require(GTest_FOUND "GoogleTest" "libgtest-dev libgmock-dev")
   find_package(benchmark QUIET)
   omnilux_require(benchmark_FOUND "Google Benchmark" libbenchmark-dev)
+  # The daemon tests' HTTP client.
+  pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
+  omnilux_require(HTTPLIB_FOUND "cpp-httplib" libcpp-httplib-dev)
 endif()
 
 # Optional backends.

@@ -26,7 +26,7 @@ omnilux_library(runtime
   PUBLIC_LINKS
     omnilux::config nlohmann_json::nlohmann_json
   PRIVATE_LINKS
-    PkgConfig::HTTPLIB PkgConfig::SYSTEMD)
+    Boost::headers PkgConfig::SYSTEMD)
 if(OMNILUX_HAVE_GLFW)
   target_link_libraries(omnilux_runtime PRIVATE glfw OpenGL::GL)
 endif()

@@ -1,8 +1,17 @@
 #include "daemon/runtime/control_server.h"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <chrono>
+#include <memory>
+#include <string_view>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <httplib.h>
@@ -13,9 +22,125 @@ namespace {
 
 using namespace std::chrono_literals;
 
+// The longest a test waits for something the server owes (an answer, a close, a
+// counter): reached only when the test fails, so generous for a loaded machine.
+constexpr auto kOwed = 10s;
+// How often a test looks at the server's counters while it waits for them.
+constexpr auto kPoll = 5ms;
+
+template <class Pred>
+bool eventually(Pred done) {
+  const auto deadline = std::chrono::steady_clock::now() + kOwed;
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    std::this_thread::sleep_for(kPoll);
+  }
+  return true;
+}
+
+// A client on 127.0.0.1 over a plain socket, sending exactly the bytes a test gives.
+class RawClient {
+ public:
+  // `receive_buffer` > 0: SO_RCVBUF, set before connecting (a client that reads little).
+  explicit RawClient(int port, int receive_buffer = 0) : fd_(::socket(AF_INET, SOCK_STREAM, 0)) {
+    if (receive_buffer > 0) ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &receive_buffer, sizeof receive_buffer);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<std::uint16_t>(port));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    connected_ = fd_ >= 0 && ::connect(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0;
+  }
+  ~RawClient() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  RawClient(const RawClient&) = delete;
+  RawClient& operator=(const RawClient&) = delete;
+
+  bool connected() const { return connected_; }
+
+  // False once the server has closed (or reset) the connection.
+  bool send(std::string_view bytes) {
+    while (!bytes.empty()) {
+      const ssize_t n = ::send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL);
+      if (n <= 0) return false;
+      bytes.remove_prefix(static_cast<std::size_t>(n));
+    }
+    return true;
+  }
+
+  // Everything the server sends until it closes the connection (or kOwed passes).
+  std::string read_until_closed() { return read_until(""); }
+
+  // What the server sends until `needle` is in it (empty: until it closes), it closes,
+  // or kOwed passes.
+  std::string read_until(std::string_view needle) {
+    std::string got;
+    const auto deadline = std::chrono::steady_clock::now() + kOwed;
+    char chunk[4096];
+    while (std::chrono::steady_clock::now() < deadline &&
+           (needle.empty() || got.find(needle) == std::string::npos)) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, static_cast<int>(std::chrono::milliseconds(kPoll * 20).count())) <= 0) continue;
+      const ssize_t n = ::recv(fd_, chunk, sizeof chunk, 0);
+      if (n <= 0) {
+        closed_ = true;
+        break;
+      }
+      got.append(chunk, static_cast<std::size_t>(n));
+    }
+    return got;
+  }
+  bool closed() const { return closed_; }
+
+ private:
+  int fd_;
+  bool connected_ = false;
+  bool closed_ = false;
+};
+
+// Clients that send a request line, then a header one byte at a time, never ending it.
+class SlowClients {
+ public:
+  // One byte per client this often: far slower than any real client sends a header.
+  static constexpr auto kByteInterval = 100ms;
+
+  SlowClients(int port, int count) {
+    for (int i = 0; i < count; ++i) {
+      clients_.push_back(std::make_unique<RawClient>(port));
+      clients_.back()->send("GET /status HTTP/1.1\r\nX-Slow: ");
+    }
+    trickle_ = std::jthread([this](std::stop_token stop) {
+      while (!stop.stop_requested()) {
+        for (auto& c : clients_) c->send("a");
+        std::this_thread::sleep_for(kByteInterval);
+      }
+    });
+  }
+  bool all_connected() const {
+    for (const auto& c : clients_) {
+      if (!c->connected()) return false;
+    }
+    return true;
+  }
+  std::vector<std::unique_ptr<RawClient>>& clients() { return clients_; }
+
+ private:
+  std::vector<std::unique_ptr<RawClient>> clients_;
+  std::jthread trickle_;  // last: stopped and joined before the clients close
+};
+
+// The status line's code of a raw response, 0 when there is none.
+int status_of(const std::string& response) {
+  if (response.rfind("HTTP/1.", 0) != 0 || response.size() < 12) return 0;
+  return std::stoi(response.substr(9, 3));
+}
+
 class FakeHandler : public ControlHandler {
  public:
-  nlohmann::json status() override { return {{"state", "running"}, {"frames", frames_.load()}}; }
+  nlohmann::json status() override {
+    if (throw_on_status_) throw std::runtime_error("the status broke");
+    return {{"state", "running"}, {"frames", frames_.load()}};
+  }
   std::string metrics() override { return "# TYPE omnilux_up gauge\nomnilux_up 1\n"; }
   nlohmann::json request_rebuild() override {
     ++rebuilds_;
@@ -28,12 +153,16 @@ class FakeHandler : public ControlHandler {
   const CompositeSlot& composites() override { return slot_; }
 
   void publish(std::uint64_t index) {
+    publish(index, cv::Mat(24, 32, CV_8UC3, cv::Scalar(10, 20, static_cast<double>(index % 250))));
+  }
+  void publish(std::uint64_t index, cv::Mat image) {
     auto c = std::make_shared<Composite>();
-    c->image = cv::Mat(24, 32, CV_8UC3, cv::Scalar(10, 20, static_cast<double>(index % 250)));
+    c->image = std::move(image);
     c->index = index;
     slot_.publish(std::move(c));
   }
 
+  std::atomic<bool> throw_on_status_{false};
   std::atomic<int> rebuilds_{0};
   std::atomic<int> frames_{0};
   CompositeSlot slot_;
@@ -130,6 +259,11 @@ TEST(ControlServer, TokenRequiredWhenConfigured) {
   auto good = client.Get("/status", httplib::Headers{{"Authorization", "Bearer s3cret"}});
   ASSERT_TRUE(good);
   EXPECT_EQ(good->status, 200);
+  EXPECT_EQ((*server)->stats().unauthorized, 2U);
+  auto metrics = client.Get("/metrics", httplib::Headers{{"Authorization", "Bearer s3cret"}});
+  ASSERT_TRUE(metrics);
+  EXPECT_NE(metrics->body.find("omnilux_http_rejected_total{reason=\"unauthorized\"} 2\n"), std::string::npos)
+      << metrics->body;
 }
 
 TEST(BearerToken, ExactMatchOnly) {
@@ -183,6 +317,282 @@ TEST(ControlServer, StreamSendsJpegPartsAndStopEndsItPromptly) {
   constexpr auto kStopBudget = 1500ms;
   EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
   producing = false;
+}
+
+TEST(ControlServer, WrongMethodIs405UnknownPathIs404AndAHandlerThrowIs500) {
+  FakeHandler handler;
+  auto server = ControlServer::start(local(), handler);
+  ASSERT_TRUE(server.ok());
+  httplib::Client client("127.0.0.1", (*server)->port());
+  auto post_status = client.Post("/status");
+  ASSERT_TRUE(post_status);
+  EXPECT_EQ(post_status->status, 405);
+  EXPECT_EQ(post_status->get_header_value("Allow"), "GET");
+  auto get_rebuild = client.Get("/rebuild");
+  ASSERT_TRUE(get_rebuild);
+  EXPECT_EQ(get_rebuild->status, 405);
+  EXPECT_EQ(handler.rebuilds_.load(), 0);
+  auto missing = client.Get("/status/more?x=1");
+  ASSERT_TRUE(missing);
+  EXPECT_EQ(missing->status, 404);
+  EXPECT_EQ(nlohmann::json::parse(missing->body)["error"], "no such endpoint: /status/more");
+
+  handler.throw_on_status_ = true;
+  auto broken = client.Get("/status");
+  ASSERT_TRUE(broken);
+  EXPECT_EQ(broken->status, 500);
+  EXPECT_EQ(nlohmann::json::parse(broken->body)["error"], "the status broke");
+  handler.throw_on_status_ = false;
+  auto again = client.Get("/status");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->status, 200);
+}
+
+TEST(ControlServer, PipelinedRequestsOnOneConnectionAreAnsweredInOrder) {
+  FakeHandler handler;
+  auto server = ControlServer::start(local(), handler);
+  ASSERT_TRUE(server.ok());
+  RawClient client((*server)->port());
+  ASSERT_TRUE(client.send("GET /status HTTP/1.1\r\nHost: a\r\n\r\n"
+                          "POST /rebuild HTTP/1.1\r\nHost: a\r\nContent-Length: 2\r\n\r\n{}"
+                          "GET /metrics HTTP/1.1\r\nHost: a\r\nConnection: close\r\n\r\n"));
+  const std::string got = client.read_until_closed();
+  EXPECT_TRUE(client.closed());
+  const auto status_at = got.find("HTTP/1.1 200");
+  const auto rebuild_at = got.find("HTTP/1.1 202");
+  const auto metrics_at = got.find("omnilux_up 1");
+  ASSERT_NE(status_at, std::string::npos) << got;
+  ASSERT_NE(rebuild_at, std::string::npos) << got;
+  ASSERT_NE(metrics_at, std::string::npos) << got;
+  EXPECT_LT(status_at, rebuild_at);
+  EXPECT_LT(rebuild_at, metrics_at);
+  EXPECT_EQ(handler.rebuilds_.load(), 1);
+  EXPECT_EQ((*server)->stats().requests, 3U);
+}
+
+TEST(ControlServer, SlowClientsDoNotHoldTheServerAndAreRefusedAtTheHeaderDeadline) {
+  // Slowloris: many clients trickling a header that never ends.
+  constexpr int kSlowClients = 50;
+  // Long beside a /status answer on loopback (a millisecond; many times that on a loaded
+  // machine), short enough for the test to take a couple of seconds.
+  constexpr auto kHeaderTimeout = 2000ms;
+  FakeHandler handler;
+  ControlServerOptions options = local(false);
+  options.header_timeout = kHeaderTimeout;
+  auto server = ControlServer::start(options, handler);
+  ASSERT_TRUE(server.ok());
+  const int port = (*server)->port();
+
+  SlowClients slow(port, kSlowClients);
+  ASSERT_TRUE(slow.all_connected());
+  // Every slow client accepted and being served before the status request.
+  ASSERT_TRUE(eventually([&] { return (*server)->stats().open_connections == static_cast<std::uint64_t>(kSlowClients); }));
+
+  httplib::Client client("127.0.0.1", port);
+  auto status = client.Get("/status");
+  ASSERT_TRUE(status);
+  EXPECT_EQ(status->status, 200);
+  // ... answered while every slow client was still open.
+  EXPECT_EQ((*server)->stats().header_timeout, 0U);
+
+  // At the deadline each slow client gets a 408 and the connection ends.
+  for (auto& c : slow.clients()) {
+    const std::string got = c->read_until_closed();
+    EXPECT_EQ(status_of(got), 408) << got;
+    EXPECT_TRUE(c->closed());
+  }
+  EXPECT_EQ((*server)->stats().header_timeout, static_cast<std::uint64_t>(kSlowClients));
+  auto metrics = client.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_NE(metrics->body.find("omnilux_http_rejected_total{reason=\"header_timeout\"} 50\n"), std::string::npos)
+      << metrics->body;
+  EXPECT_NE(metrics->body.find("# TYPE omnilux_http_requests_total counter\n"), std::string::npos);
+}
+
+TEST(ControlServer, OversizeHeaderIs431OversizeBodyIs413MalformedIs400) {
+  FakeHandler handler;
+  auto server = ControlServer::start(local(), handler);
+  ASSERT_TRUE(server.ok());
+  const int port = (*server)->port();
+  auto answer = [&](const std::string& request) {
+    RawClient c(port);
+    c.send(request);
+    return c.read_until_closed();
+  };
+  // Past the 8 KiB header limit.
+  const std::string big_header = answer("GET /status HTTP/1.1\r\nX-Big: " + std::string(9000, 'a') + "\r\n\r\n");
+  EXPECT_EQ(status_of(big_header), 431) << big_header;
+  EXPECT_NE(big_header.find("\"error\""), std::string::npos);
+  // Past the 64 KiB body limit, declared and sent: refused at the header, and the body
+  // read and dropped so that the answer is not lost to a reset.
+  const std::string big_body = answer("POST /rebuild HTTP/1.1\r\nContent-Length: 70000\r\n\r\n" + std::string(70000, 'b'));
+  EXPECT_EQ(status_of(big_body), 413) << big_body;
+  // Chunked, the limit reached while reading.
+  std::string chunked = "POST /rebuild HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\n";
+  for (int i = 0; i < 20; ++i) chunked += "1000\r\n" + std::string(0x1000, 'c') + "\r\n";
+  chunked += "0\r\n\r\n";
+  EXPECT_EQ(status_of(answer(chunked)), 413);
+  EXPECT_EQ(handler.rebuilds_.load(), 0);
+
+  for (const char* bad : {"NOT AN HTTP REQUEST\r\n\r\n", "GET / FTP/1.1\r\n\r\n", "GET\r\n\r\n",
+                                "G@T / HTTP/1.1\r\n\r\n", "GET / HTTP/1.1\r\nNo colon here\r\n\r\n"}) {
+    const std::string got = answer(bad);
+    EXPECT_EQ(status_of(got), 400) << bad << " -> " << got;
+  }
+  const ControlServerStats stats = (*server)->stats();
+  EXPECT_EQ(stats.header_too_large, 1U);
+  EXPECT_EQ(stats.body_too_large, 2U);
+  EXPECT_EQ(stats.malformed, 5U);
+  EXPECT_EQ(stats.requests, 0U);
+}
+
+TEST(ControlServer, ConnectionsBeyondTheCapGet503AndASlotFreedIsTakenAgain) {
+  FakeHandler handler;
+  ControlServerOptions options = local(false);
+  // Longer than the test: the idle clients stay open throughout.
+  options.header_timeout = 60s;
+  auto server = ControlServer::start(options, handler);
+  ASSERT_TRUE(server.ok());
+  const int port = (*server)->port();
+  const int cap = options.max_connections;
+  std::vector<std::unique_ptr<RawClient>> idle;
+  for (int i = 0; i < cap; ++i) idle.push_back(std::make_unique<RawClient>(port));
+  ASSERT_TRUE(eventually([&] { return (*server)->stats().open_connections == static_cast<std::uint64_t>(cap); }));
+
+  RawClient over(port);
+  over.send("GET /status HTTP/1.1\r\nHost: a\r\n\r\n");
+  const std::string refused = over.read_until_closed();
+  EXPECT_EQ(status_of(refused), 503) << refused;
+  EXPECT_TRUE(over.closed());
+  EXPECT_EQ((*server)->stats().too_many_connections, 1U);
+
+  idle.pop_back();
+  ASSERT_TRUE(eventually([&] { return (*server)->stats().open_connections == static_cast<std::uint64_t>(cap - 1); }));
+  RawClient next(port);
+  next.send("GET /status HTTP/1.1\r\nHost: a\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(status_of(next.read_until_closed()), 200);
+}
+
+TEST(ControlServer, KeptAliveConnectionIsClosedAfterTheIdleTimeout) {
+  FakeHandler handler;
+  ControlServerOptions options = local(false);
+  options.idle_timeout = 200ms;  // the test waits for it to pass
+  auto server = ControlServer::start(options, handler);
+  ASSERT_TRUE(server.ok());
+  RawClient client((*server)->port());
+  client.send("GET /status HTTP/1.1\r\nHost: a\r\n\r\n");
+  const std::string got = client.read_until_closed();
+  EXPECT_EQ(status_of(got), 200);
+  EXPECT_TRUE(client.closed());
+  const ControlServerStats stats = (*server)->stats();
+  EXPECT_EQ(stats.header_timeout, 0U);  // idle is not a refusal
+  EXPECT_EQ(stats.requests, 1U);
+}
+
+TEST(ControlServer, StreamClientThatStopsReadingIsDroppedAndItsSlotFreed) {
+  FakeHandler handler;
+  ControlServerOptions options = local();
+  options.max_streams = 1;
+  // Long beside a part's write to a reading client, short for the test.
+  options.write_timeout = 300ms;
+  auto server = ControlServer::start(options, handler);
+  ASSERT_TRUE(server.ok());
+  const int port = (*server)->port();
+
+  // Noise compresses badly: large parts fill the socket buffers within a second.
+  std::jthread producer([&](const std::stop_token& stop) {
+    cv::RNG rng(7);
+    for (std::uint64_t i = 1; !stop.stop_requested(); ++i) {
+      cv::Mat noise(480, 640, CV_8UC3);
+      rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
+      handler.publish(i, noise);
+      std::this_thread::sleep_for(10ms);
+    }
+  });
+  // The smallest receive buffer the kernel allows: the client takes nothing.
+  constexpr int kTinyReceiveBuffer = 1024;
+  RawClient stalled(port, kTinyReceiveBuffer);
+  stalled.send("GET /stream.mjpg HTTP/1.1\r\nHost: a\r\n\r\n");
+  ASSERT_TRUE(eventually([&] { return (*server)->stats().write_timeout == 1; }));
+
+  // The only stream slot is free again.
+  RawClient next(port);
+  next.send("GET /stream.mjpg HTTP/1.1\r\nHost: a\r\n\r\n");
+  const std::string got = next.read_until("Content-Type: image/jpeg");
+  EXPECT_EQ(status_of(got), 200) << got.substr(0, 200);
+  EXPECT_NE(got.find("Content-Type: image/jpeg"), std::string::npos);
+  EXPECT_EQ((*server)->stats().too_many_streams, 0U);
+}
+
+TEST(ControlServer, StopWithSlowClientsOpenReturnsPromptly) {
+  constexpr int kSlowClients = 20;
+  FakeHandler handler;
+  auto server = ControlServer::start(local(false), handler);
+  ASSERT_TRUE(server.ok());
+  SlowClients slow((*server)->port(), kSlowClients);
+  ASSERT_TRUE(eventually([&] { return (*server)->stats().open_connections == static_cast<std::uint64_t>(kSlowClients); }));
+  const auto t0 = std::chrono::steady_clock::now();
+  (*server)->stop();
+  // As in the stream test: well under the daemon's 2 s shutdown budget.
+  constexpr auto kStopBudget = 1500ms;
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
+  for (auto& c : slow.clients()) {
+    c->read_until_closed();
+    EXPECT_TRUE(c->closed());
+  }
+}
+
+TEST(ControlServer, ASecondServerOnTheSamePortCannotBind) {
+  FakeHandler handler;
+  auto first = ControlServer::start(local(false), handler);
+  ASSERT_TRUE(first.ok());
+  ControlServerOptions same = local(false);
+  same.port = (*first)->port();
+  auto second = ControlServer::start(same, handler);
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.error().code, ErrorCode::kIo);
+  EXPECT_NE(second.error().message.find("cannot bind (address in use"), std::string::npos) << second.error().message;
+  // Once the first has stopped, the port is free for a restart at once.
+  (*first)->stop();
+  auto restarted = ControlServer::start(same, handler);
+  ASSERT_TRUE(restarted.ok()) << restarted.error().message;
+  EXPECT_EQ((*restarted)->port(), same.port);
+}
+
+TEST(ControlServer, BadOptionsAreRefused) {
+  FakeHandler handler;
+  ControlServerOptions options = local(false);
+  options.header_timeout = 0ms;
+  auto server = ControlServer::start(options, handler);
+  ASSERT_FALSE(server.ok());
+  EXPECT_EQ(server.error().code, ErrorCode::kInvalidInput);
+  EXPECT_NE(server.error().message.find("header_timeout must be positive"), std::string::npos);
+}
+
+TEST(RespondToRequestBytes, RoutesOneRequestWithTheServersLimits) {
+  FakeHandler handler;
+  ControlServerOptions options = local();
+  const std::string status = respond_to_request_bytes("GET /status HTTP/1.1\r\nHost: a\r\n\r\n", handler, options);
+  EXPECT_EQ(status_of(status), 200);
+  EXPECT_NE(status.find("\"state\": \"running\""), std::string::npos);
+  EXPECT_EQ(status_of(respond_to_request_bytes("POST /rebuild HTTP/1.1\r\nContent-Length: 2\r\n\r\n{}", handler,
+                                               options)),
+            202);
+  EXPECT_EQ(handler.rebuilds_.load(), 1);
+  EXPECT_EQ(status_of(respond_to_request_bytes("GET /status HTTP/1.1\r\nHost:", handler, options)), 400);
+  EXPECT_EQ(status_of(respond_to_request_bytes("", handler, options)), 400);
+  EXPECT_EQ(status_of(respond_to_request_bytes("\x01\x02\r\n\r\n", handler, options)), 400);
+  EXPECT_EQ(status_of(respond_to_request_bytes("GET / HTTP/1.1\r\nX: " + std::string(9000, 'a') + "\r\n\r\n",
+                                               handler, options)),
+            431);
+  EXPECT_EQ(status_of(respond_to_request_bytes("POST /save HTTP/1.1\r\nContent-Length: 999999\r\n\r\n", handler,
+                                               options)),
+            413);
+  const std::string stream = respond_to_request_bytes("GET /stream.mjpg HTTP/1.1\r\n\r\n", handler, options);
+  EXPECT_EQ(status_of(stream), 200);
+  EXPECT_NE(stream.find("multipart/x-mixed-replace; boundary=omnilux-frame"), std::string::npos);
+  options.token = "s3cret";
+  EXPECT_EQ(status_of(respond_to_request_bytes("GET /status HTTP/1.1\r\n\r\n", handler, options)), 401);
 }
 
 }  // namespace
