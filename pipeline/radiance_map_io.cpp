@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -14,6 +15,7 @@
 
 #include "core/error.h"
 #include "core/exr_io.h"
+#include "core/json_file.h"
 #include "core/rotation.h"
 
 namespace omnilux {
@@ -33,6 +35,12 @@ constexpr const char* kVertexProperties[] = {"float x",          "float y",     
                                              "uchar red",        "uchar green",      "uchar blue",
                                              "float radiance_r", "float radiance_g", "float radiance_b"};
 constexpr const char* kFaceProperties[] = {"list uchar int vertex_indices", "float confidence", "uchar source"};
+// Bytes of one vertex and one face of that layout: a header's counts are checked against
+// the file's size before anything is allocated for them.
+constexpr std::uintmax_t kPlyVertexBytes = 3 * 4 + 3 + 3 * 4;
+constexpr std::uintmax_t kPlyFaceBytes = 1 + 3 * 4 + 4 + 1;
+// Far above any sensor; keeps a lens's pixel arithmetic inside int.
+constexpr std::int64_t kMaxImageSide = 1 << 16;
 
 const char* source_name(TriangleSource s) {
   switch (s) {
@@ -118,6 +126,14 @@ Status read_ply(const fs::path& path, RadianceMap& map) {
   for (const char* p : kFaceProperties) {
     if (header[h++] != std::string("property ") + p) return bad("header: expected property " + std::string(p));
   }
+  std::error_code ec;
+  const std::uintmax_t file_bytes = fs::file_size(path, ec);
+  const auto offset = static_cast<std::streamoff>(in.tellg());
+  const std::uintmax_t body = ec || offset < 0 ? 0 : file_bytes - std::min<std::uintmax_t>(file_bytes, offset);
+  if (nv > body / kPlyVertexBytes || nf > (body - nv * kPlyVertexBytes) / kPlyFaceBytes) {
+    return bad("truncated: the header's " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
+               " faces do not fit in the file");
+  }
   map.vertices.resize(nv);
   map.vertex_radiance_rgb.resize(nv);
   for (std::size_t i = 0; i < nv; ++i) {
@@ -148,9 +164,19 @@ Status read_ply(const fs::path& path, RadianceMap& map) {
 }
 
 
+// Throws JsonFieldError naming the field under "stats".
 MapBuildStats stats_from_json(const json& j) {
   MapBuildStats s;
-  auto i = [&](const char* key, int& v) { v = j.value(key, 0); };
+  json_object(j, "stats");
+  auto i = [&](const char* key, int& v) {
+    if (const json* x = json_member(j, "stats", key)) {
+      v = static_cast<int>(json_integer(*x, json_field("stats", key), std::numeric_limits<int>::min(),
+                                        std::numeric_limits<int>::max()));
+    }
+  };
+  auto d = [&](const char* key, double& v) {
+    if (const json* x = json_member(j, "stats", key)) v = json_number(*x, json_field("stats", key));
+  };
   i("features_fev1", s.features_fev1);
   i("features_fev2", s.features_fev2);
   i("blob_points_fev1", s.blob_points_fev1);
@@ -175,39 +201,51 @@ MapBuildStats stats_from_json(const json& j) {
   i("lamps_inconsistent", s.lamps_inconsistent);
   i("triangles_lamp", s.triangles_lamp);
   i("triangles_before_lamps", s.triangles_before_lamps);
-  s.mean_confidence = j.value("mean_confidence", 0.0);
-  s.clipped_fraction_fev1 = j.value("clipped_fraction_fev1", 0.0);
-  s.clipped_fraction_fev2 = j.value("clipped_fraction_fev2", 0.0);
-  s.clipped_flux_share_fev1 = j.value("clipped_flux_share_fev1", 0.0);
-  s.clipped_flux_factor = j.value("clipped_flux_factor", std::array<double, 3>{0, 0, 0});
+  d("mean_confidence", s.mean_confidence);
+  d("clipped_fraction_fev1", s.clipped_fraction_fev1);
+  d("clipped_fraction_fev2", s.clipped_fraction_fev2);
+  d("clipped_flux_share_fev1", s.clipped_flux_share_fev1);
+  if (const json* x = json_member(j, "stats", "clipped_flux_factor")) {
+    s.clipped_flux_factor = json_numbers_n<3>(*x, "stats.clipped_flux_factor");
+  }
   i("bright_blobs_fev1", s.bright_blobs_fev1);
   i("bright_blobs_untriangulated", s.bright_blobs_untriangulated);
   i("bright_blobs_near_baseline", s.bright_blobs_near_baseline);
   i("blobs_by_extra_view", s.blobs_by_extra_view);
-  s.falloff_slope = j.value("falloff_slope", 0.0);
-  s.falloff_slope_sigma = j.value("falloff_slope_sigma", 0.0);
-  s.falloff_residual_slope = j.value("falloff_residual_slope", 0.0);
-  s.falloff_residual_sigma = j.value("falloff_residual_sigma", 0.0);
-  if (j.contains("stage_ms") && j["stage_ms"].is_object()) {
-    for (const auto& [k, v] : j["stage_ms"].items()) s.stage_ms.emplace_back(k, v.get<double>());
+  d("falloff_slope", s.falloff_slope);
+  d("falloff_slope_sigma", s.falloff_slope_sigma);
+  d("falloff_residual_slope", s.falloff_residual_slope);
+  d("falloff_residual_sigma", s.falloff_residual_sigma);
+  if (const json* stages = json_member(j, "stats", "stage_ms"); stages != nullptr && stages->is_object()) {
+    for (const auto& [k, v] : stages->items()) s.stage_ms.emplace_back(k, json_number(v, "stats.stage_ms." + k));
   }
-  if (j.contains("warnings")) {
+  if (const json* list = json_member(j, "stats", "warnings")) {
     // {"name", "message"} objects; a plain string is a map saved before warnings had names.
-    const json& list = j["warnings"];
-    if (!list.is_array()) throw Error(ErrorCode::kInvalidInput, "stats.warnings: not an array");
-    for (std::size_t k = 0; k < list.size(); ++k) {
-      const json& w = list[k];
+    if (!list->is_array()) throw JsonFieldError{"stats.warnings", "must be an array"};
+    for (std::size_t k = 0; k < list->size(); ++k) {
+      const json& w = (*list)[k];
       if (w.is_string()) {
         s.warnings.push_back({"", w.get<std::string>()});
       } else if (w.is_object() && w.value("name", json()).is_string() && w.value("message", json()).is_string()) {
         s.warnings.push_back({w["name"].get<std::string>(), w["message"].get<std::string>()});
       } else {
-        throw Error(ErrorCode::kInvalidInput,
-                    "stats.warnings[" + std::to_string(k) + "]: a warning is a string or {\"name\", \"message\"}");
+        throw JsonFieldError{json_index("stats.warnings", k), "a warning is a string or {\"name\", \"message\"}"};
       }
     }
   }
   return s;
+}
+
+// A file of the map's folder named in map.json: a plain name, so that the map reads
+// nothing outside its folder.
+std::string folder_file(const json& j, const char* key, const std::string& fallback) {
+  const json* v = json_member(j, "", key);
+  if (v == nullptr) return fallback;
+  const std::string name = json_string(*v, key);
+  if (name.find('/') != std::string::npos || name == "." || name == "..") {
+    throw JsonFieldError{key, "must be the name of a file in the map's folder"};
+  }
+  return name;
 }
 
 }  // namespace
@@ -278,38 +316,42 @@ json fisheye_camera_to_json(const FisheyeCamera& camera) {
 
 Result<FisheyeIntrinsics> fisheye_intrinsics_from_json(const json& j, const std::string& source) {
   try {
-    if (j.value("model", std::string("equidistant")).rfind("equidistant", 0) != 0) {
+    if (const json* model = json_member(j, "", "model");
+        model != nullptr && json_string(*model, "model").rfind("equidistant", 0) != 0) {
       return fail(ErrorCode::kInvalidInput, source + ": model: expected \"equidistant\"");
     }
     FisheyeIntrinsics in;
-    in.width = j.at("width").get<int>();
-    in.height = j.at("height").get<int>();
-    in.f_px = j.at("f_px").get<double>();
-    in.cx = j.at("cx").get<double>();
-    in.cy = j.at("cy").get<double>();
-    in.distortion = j.value("distortion", std::vector<double>{});
+    in.width = static_cast<int>(json_integer(json_required(j, "", "width"), "width", 1, kMaxImageSide));
+    in.height = static_cast<int>(json_integer(json_required(j, "", "height"), "height", 1, kMaxImageSide));
+    in.f_px = json_number(json_required(j, "", "f_px"), "f_px");
+    in.cx = json_number(json_required(j, "", "cx"), "cx");
+    in.cy = json_number(json_required(j, "", "cy"), "cy");
+    if (const json* d = json_member(j, "", "distortion")) in.distortion = json_numbers(*d, "distortion");
     const Problems problems = in.validate();
     if (!problems.empty()) {
       return fail(ErrorCode::kInvalidInput, source + ": " + problems.front().field + ": " + problems.front().message);
     }
     return in;
-  } catch (const json::exception& e) {
-    return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
+  } catch (const JsonFieldError& e) {
+    return fail(ErrorCode::kInvalidInput, source + ": " + e.text());
   }
 }
 
 Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string& source) {
-  if (!j.contains("model")) return fail(ErrorCode::kInvalidInput, source + ": model: missing");
+  if (!j.is_object() || !j.contains("model")) return fail(ErrorCode::kInvalidInput, source + ": model: missing");
   Result<FisheyeIntrinsics> in = fisheye_intrinsics_from_json(j, source);
   if (!in) return in.error();
   try {
     CameraPose pose;
-    const auto p = j.at("position_m").get<std::array<double, 3>>();
+    const auto p = json_numbers_n<3>(json_required(j, "", "position_m"), "position_m");
     pose.position_m = Eigen::Vector3d(p[0], p[1], p[2]);
-    if (j.contains("world_from_camera")) {
-      const auto r = j.at("world_from_camera").get<std::array<std::array<double, 3>, 3>>();
+    if (const json* rows = json_member(j, "", "world_from_camera")) {
+      if (!rows->is_array() || rows->size() != 3) {
+        throw JsonFieldError{"world_from_camera", "must be 3 rows of 3 finite numbers"};
+      }
       for (int a = 0; a < 3; ++a) {
-        for (int b = 0; b < 3; ++b) pose.world_from_camera(a, b) = r[a][b];
+        const auto row = json_numbers_n<3>((*rows)[a], json_index("world_from_camera", a));
+        for (int b = 0; b < 3; ++b) pose.world_from_camera(a, b) = row[b];
       }
       constexpr double kOrthonormalTol = 1e-6;  // a rotation written with full precision
       if ((pose.world_from_camera * pose.world_from_camera.transpose() - Eigen::Matrix3d::Identity()).norm() > kOrthonormalTol ||
@@ -317,10 +359,13 @@ Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string&
         return fail(ErrorCode::kInvalidInput, source + ": world_from_camera: not a rotation");
       }
     } else {
-      pose.world_from_camera = rotation_from_euler_deg(j.at("rotation_deg").get<std::array<double, 3>>());
+      pose.world_from_camera =
+          rotation_from_euler_deg(json_numbers_n<3>(json_required(j, "", "rotation_deg"), "rotation_deg"));
     }
     return FisheyeCamera(*in, pose);
-  } catch (const json::exception& e) {
+  } catch (const JsonFieldError& e) {
+    return fail(ErrorCode::kInvalidInput, source + ": " + e.text());
+  } catch (const Error& e) {
     return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
   }
 }
@@ -389,48 +434,55 @@ Status save_radiance_map(const fs::path& dir, const RadianceMap& map) {
 
 Result<RadianceMap> load_radiance_map(const fs::path& dir) {
   const fs::path json_path = dir / kJsonFile;
-  std::ifstream in(json_path);
-  if (!in) return fail(ErrorCode::kNotFound, json_path.string() + ": cannot open");
-  json j;
-  try {
-    j = json::parse(in);
-  } catch (const json::exception& e) {
-    return fail(ErrorCode::kInvalidInput, json_path.string() + ": " + e.what());
-  }
+  Result<json> read = read_json_file(json_path);
+  if (!read.ok()) return read.error();
+  const json& j = *read;
   const std::string source = json_path.string();
-  if (j.value("version", 0) != kRadianceMapFormatVersion) {
-    return fail(ErrorCode::kInvalidInput, source + ": version: expected " + std::to_string(kRadianceMapFormatVersion));
-  }
   RadianceMap map;
+  std::string mesh_file, fev1_file;
   try {
-    map.ground_height_m = j.at("ground_height_m").get<double>();
-    map.stats = stats_from_json(j.value("stats", json::object()));
-    if (j.contains("lamps")) {
-      for (const json& l : j["lamps"]) {
+    const json* version = json_member(j, "", "version");
+    if (version == nullptr || !version->is_number_integer() || *version != kRadianceMapFormatVersion) {
+      return fail(ErrorCode::kInvalidInput,
+                  source + ": version: expected " + std::to_string(kRadianceMapFormatVersion));
+    }
+    map.ground_height_m = json_number(json_required(j, "", "ground_height_m"), "ground_height_m");
+    if (const json* stats = json_member(j, "", "stats")) map.stats = stats_from_json(*stats);
+    if (const json* lamps = json_member(j, "", "lamps")) {
+      if (!lamps->is_array()) throw JsonFieldError{"lamps", "must be an array"};
+      for (std::size_t i = 0; i < lamps->size(); ++i) {
+        const json& l = (*lamps)[i];
+        const std::string at = json_index("lamps", i);
         MapLamp lamp;
-        const auto p = l.at("point_m").get<std::array<double, 3>>();
-        const auto n = l.at("normal").get<std::array<double, 3>>();
-        const auto b = l.at("background_rgb").get<std::array<float, 3>>();
+        const auto p = json_numbers_n<3>(json_required(l, at, "point_m"), json_field(at, "point_m"));
+        const auto n = json_numbers_n<3>(json_required(l, at, "normal"), json_field(at, "normal"));
+        const auto b = json_numbers_n<3>(json_required(l, at, "background_rgb"), json_field(at, "background_rgb"));
         lamp.point = Eigen::Vector3d(p[0], p[1], p[2]);
         lamp.normal = Eigen::Vector3d(n[0], n[1], n[2]);
-        lamp.background_rgb = Eigen::Vector3f(b[0], b[1], b[2]);
-        lamp.points = l.value("points", 0);
+        lamp.background_rgb = Eigen::Vector3d(b[0], b[1], b[2]).cast<float>();
+        if (const json* points = json_member(l, at, "points")) {
+          lamp.points = static_cast<int>(
+              json_integer(*points, json_field(at, "points"), 0, std::numeric_limits<int>::max()));
+        }
         map.lamps.push_back(lamp);
       }
     }
-    if (j.contains("falloff_correction")) {
-      const json& c = j["falloff_correction"];
-      map.falloff_correction.log_coefficients = c.at("log_coefficients").get<std::vector<double>>();
-      map.falloff_correction.sigma = c.value("sigma", std::vector<double>{});
-      map.falloff_correction.samples = c.value("samples", 0);
-      for (double a : map.falloff_correction.log_coefficients) {
-        if (!std::isfinite(a)) throw Error(ErrorCode::kInvalidInput, "falloff_correction.log_coefficients: not finite");
+    if (const json* c = json_member(j, "", "falloff_correction")) {
+      const std::string at = "falloff_correction";
+      map.falloff_correction.log_coefficients =
+          json_numbers(json_required(*c, at, "log_coefficients"), json_field(at, "log_coefficients"));
+      if (const json* sigma = json_member(*c, at, "sigma")) {
+        map.falloff_correction.sigma = json_numbers(*sigma, json_field(at, "sigma"));
+      }
+      if (const json* samples = json_member(*c, at, "samples")) {
+        map.falloff_correction.samples = static_cast<int>(
+            json_integer(*samples, json_field(at, "samples"), 0, std::numeric_limits<int>::max()));
       }
     }
-  } catch (const json::exception& e) {
-    return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
-  } catch (const Error& e) {
-    return fail(ErrorCode::kInvalidInput, source + ": " + e.what());
+    mesh_file = folder_file(j, "mesh", kMeshFile);
+    fev1_file = folder_file(j, "fev1_radiance", "");
+  } catch (const JsonFieldError& e) {
+    return fail(ErrorCode::kInvalidInput, source + ": " + e.text());
   }
   for (const char* key : {"fev1", "fev2"}) {
     if (!j.contains(key)) continue;
@@ -438,8 +490,7 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
     if (!camera) return camera.error();
     (std::string(key) == "fev1" ? map.fev1 : map.fev2) = *camera;
   }
-  if (auto s = read_ply(dir / j.value("mesh", std::string(kMeshFile)), map); !s) return s.error();
-  const std::string fev1_file = j.value("fev1_radiance", std::string());
+  if (auto s = read_ply(dir / mesh_file, map); !s) return s.error();
   if (!fev1_file.empty()) {
     auto exr = read_exr(dir / fev1_file);
     if (!exr) return exr.error();

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/json_file.h"
 
 namespace omnilux {
 namespace {
@@ -142,35 +143,56 @@ Result<ResponseCurve> response_from_json(const std::string& text, const std::str
   try {
     j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
-    return fail(ErrorCode::kInvalidInput, where + "not JSON: " + e.what());
+    return fail(ErrorCode::kInvalidInput, where + "not JSON: a syntax error at byte " + std::to_string(e.byte));
+  } catch (const nlohmann::json::exception&) {
+    return fail(ErrorCode::kInvalidInput, where + "not JSON: a number out of range");
   }
   auto bad = [&](const std::string& field, const std::string& what) {
     return fail(ErrorCode::kInvalidInput, where + field + ": " + what);
   };
   if (!j.is_object()) return bad("(root)", "must be an object");
-  if (j.value("format", std::string()) != kFormat) return bad("format", std::string("must be \"") + kFormat + "\"");
-  if (!j.contains("version") || !j["version"].is_number_integer() || j["version"].get<int>() != kVersion) {
+  if (!j.contains("format") || j["format"] != kFormat) return bad("format", std::string("must be \"") + kFormat + "\"");
+  if (!j.contains("version") || !j["version"].is_number_integer() || j["version"] != kVersion) {
     return bad("version", "must be " + std::to_string(kVersion));
   }
   try {
     SensorLevels levels;
-    levels.bit_depth = j.at("bit_depth").get<int>();
-    if (levels.bit_depth < 8 || levels.bit_depth > 16) return bad("bit_depth", "must be in [8, 16]");
-    levels.black_level = j.at("black_level").get<double>();
-    levels.saturation_level = j.at("saturation_level").get<double>();
+    constexpr int kMinBits = 8, kMaxBits = 16;  // the containers frames come in
+    levels.bit_depth =
+        static_cast<int>(json_integer(json_required(j, "", "bit_depth"), "bit_depth", kMinBits, kMaxBits));
+    levels.black_level = json_number(json_required(j, "", "black_level"), "black_level");
+    levels.saturation_level = json_number(json_required(j, "", "saturation_level"), "saturation_level");
     if (!(levels.black_level >= 0 && levels.black_level < levels.saturation_level &&
           levels.saturation_level <= levels.max_value())) {
       return bad("saturation_level", "levels must satisfy 0 <= black_level < saturation_level <= 2^bit_depth - 1");
     }
-    const auto names = j.at("channels").get<std::vector<std::string>>();
+    const nlohmann::json& channel_list = json_required(j, "", "channels");
+    std::vector<std::string> names;
+    if (channel_list.is_array()) {
+      for (std::size_t c = 0; c < channel_list.size(); ++c) {
+        names.push_back(json_string(channel_list[c], json_index("channels", c)));
+      }
+    }
     if (names != channel_names(1) && names != channel_names(3)) {
       return bad("channels", "must be [\"B\", \"G\", \"R\"] or [\"Y\"]");
     }
     const int channels = static_cast<int>(names.size());
-    const std::string model = j.at("model").get<std::string>();
+    const std::string model = json_string(json_required(j, "", "model"), "model");
     if (model == "linear") return ResponseCurve::linear(levels, channels);
     if (model != "recovered") return bad("model", "must be \"linear\" or \"recovered\"");
-    auto table = j.at("log_exposure").get<std::vector<std::vector<double>>>();
+    const nlohmann::json& tables = json_required(j, "", "log_exposure");
+    if (!tables.is_array()) return bad("log_exposure", "must be an array of tables");
+    std::vector<std::vector<double>> table;
+    // exp(g) is the exposure: beyond this it is no longer a finite double.
+    constexpr double kMaxLogExposure = 700;
+    for (std::size_t c = 0; c < tables.size(); ++c) {
+      table.push_back(json_numbers(tables[c], json_index("log_exposure", c)));
+      for (double g : table.back()) {
+        if (std::abs(g) > kMaxLogExposure) {
+          return bad(json_index("log_exposure", c), "values must lie within -700 and 700 (the log of an exposure)");
+        }
+      }
+    }
     if (static_cast<int>(table.size()) != channels) return bad("log_exposure", "needs one table per channel");
     for (const auto& g : table) {
       if (g.size() < 2 || g.size() != table[0].size() || g.size() > std::size_t(levels.max_value()) + 1) {
@@ -181,8 +203,8 @@ Result<ResponseCurve> response_from_json(const std::string& text, const std::str
       }
     }
     return ResponseCurve::recovered(levels, std::move(table));
-  } catch (const nlohmann::json::exception& e) {
-    return fail(ErrorCode::kInvalidInput, where + "malformed: " + e.what());
+  } catch (const JsonFieldError& e) {
+    return fail(ErrorCode::kInvalidInput, where + e.text());
   } catch (const Error& e) {
     return fail(ErrorCode::kInvalidInput, where + e.what());
   }

@@ -124,7 +124,7 @@ TEST(ResponseCurve, JsonErrorsNameTheFileAndField) {
             std::string::npos);
   EXPECT_NE(error(replaced("\"model\": \"recovered\"", "\"model\": \"film\"")).find("model"), std::string::npos);
   EXPECT_NE(error(replaced("\"G\",", "")).find("channels"), std::string::npos);
-  EXPECT_NE(error(replaced("\"model\"", "\"modul\"")).find("malformed"), std::string::npos);
+  EXPECT_NE(error(replaced("\"model\"", "\"modul\"")).find("curve.json: model: missing"), std::string::npos);
   // A falling table is not a response.
   ResponseCurve falling = ResponseCurve::recovered(SensorLevels{}, {{0.0, 1.0, 0.5}});
   EXPECT_NE(error(response_to_json(falling)).find("non-decreasing"), std::string::npos);
