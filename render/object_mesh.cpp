@@ -162,9 +162,12 @@ TriangleMesh load_mesh_file(const std::filesystem::path& path) {
     throw Error(ErrorCode::kNotFound, path.string() + ": mesh file not found");
   }
   Assimp::Importer importer;
+  // ValidateDataStructure runs before the other steps, which trust the importer's face
+  // indices (a PLY face naming a vertex past the end crashed JoinIdenticalVertices).
   const aiScene* scene = importer.ReadFile(
-      path.string(), aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_GenSmoothNormals |
-                         aiProcess_PreTransformVertices | aiProcess_SortByPType | aiProcess_FindInvalidData);
+      path.string(), aiProcess_ValidateDataStructure | aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
+                         aiProcess_GenSmoothNormals | aiProcess_PreTransformVertices | aiProcess_SortByPType |
+                         aiProcess_FindInvalidData);
   if (!scene || (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE)) {
     throw Error(ErrorCode::kInvalidInput, path.string() + ": cannot read the mesh: " + importer.GetErrorString());
   }
@@ -184,6 +187,12 @@ TriangleMesh load_mesh_file(const std::filesystem::path& path) {
     for (unsigned f = 0; f < in->mNumFaces; ++f) {
       const aiFace& face = in->mFaces[f];
       if (face.mNumIndices != 3) continue;
+      for (unsigned k = 0; k < 3; ++k) {
+        if (face.mIndices[k] >= in->mNumVertices) {
+          throw Error(ErrorCode::kInvalidInput, path.string() + ": mesh " + std::to_string(m) + ", face " +
+                                                    std::to_string(f) + ": vertex index out of range");
+        }
+      }
       mesh.triangles.emplace_back(base + static_cast<int>(face.mIndices[0]), base + static_cast<int>(face.mIndices[1]),
                                   base + static_cast<int>(face.mIndices[2]));
     }
