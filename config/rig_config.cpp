@@ -5,6 +5,7 @@
 #include <map>
 #include <set>
 
+#include "core/checks.h"
 #include "core/log.h"
 
 namespace omnilux {
@@ -119,6 +120,7 @@ Problems RigConfig::validate() const {
                                              ": omni-directional stereo needs C1 and C2"});
         }
       }
+      check_stereo_baseline(problems);
     }
   }
 
@@ -150,6 +152,32 @@ Problems RigConfig::validate() const {
     }
   }
   return problems;
+}
+
+void RigConfig::check_stereo_baseline(Problems& problems) const {
+  // Depth from two views errs as distance² / baseline: below a centimetre, a room a few
+  // metres away is no longer triangulated but guessed.
+  constexpr double kMinBaselineM = 0.01;
+  const CapturePosition* c1 = nullptr;
+  const CapturePosition* c2 = nullptr;
+  std::string c2_field;
+  for (std::size_t i = 0; i < cameras.size(); ++i) {
+    for (std::size_t k = 0; k < cameras[i].positions.size(); ++k) {
+      const CapturePosition& p = cameras[i].positions[k];
+      if (p.tag == "C1" && !c1) c1 = &p;
+      if (p.tag == "C2" && !c2) {
+        c2 = &p;
+        c2_field = "cameras[" + std::to_string(i) + "].positions[" + std::to_string(k) + "].position_m";
+      }
+    }
+  }
+  if (!c1 || !c2) return;
+  double d2 = 0;
+  for (std::size_t a = 0; a < 3; ++a) d2 += (c1->position_m[a] - c2->position_m[a]) * (c1->position_m[a] - c2->position_m[a]);
+  if (!(std::sqrt(d2) >= kMinBaselineM)) {
+    problems.push_back({c2_field, "C2 must be at least " + check::format_number(kMinBaselineM) +
+                                      " m from C1 (the stereo baseline), is " + check::format_number(std::sqrt(d2)) + " m"});
+  }
 }
 
 const CameraOptions* RigConfig::find_camera(const std::string& name) const {

@@ -73,6 +73,9 @@ struct RigConfig {
   Problems validate() const;
 
   const CameraOptions* find_camera(const std::string& name) const;
+
+ private:
+  void check_stereo_baseline(Problems& problems) const;
 };
 
 // True for 127.0.0.0/8, ::1 and localhost.

@@ -6,6 +6,8 @@
 #include <limits>
 #include <sstream>
 
+#include "core/checks.h"
+
 namespace omnilux::config {
 
 std::string Diagnostic::format() const {
@@ -109,7 +111,12 @@ std::optional<int> Codec<int>::read(const toml::node& n, std::string& why) {
 }
 
 std::optional<double> Codec<double>::read(const toml::node& n, std::string& why) {
-  if (const auto* f = n.as_floating_point()) return f->get();
+  if (const auto* f = n.as_floating_point()) {
+    // TOML spells nan and inf; no key of a config or a scene means either.
+    if (std::isfinite(f->get())) return f->get();
+    why = "must be a finite number, is " + check::format_number(f->get());
+    return std::nullopt;
+  }
   if (const auto* i = n.as_integer()) return static_cast<double>(i->get());
   why = "must be a number";
   return std::nullopt;
@@ -132,10 +139,10 @@ std::optional<std::vector<double>> read_numbers(const toml::node& n, std::string
   std::vector<double> out;
   out.reserve(a->size());
   for (const toml::node& item : *a) {
-    std::string ignored;
-    auto v = Codec<double>::read(item, ignored);
+    std::string element_why;
+    auto v = Codec<double>::read(item, element_why);
     if (!v) {
-      why = "must be " + what + " (element " + std::to_string(out.size()) + " is not a number)";
+      why = "must be " + what + " (element " + std::to_string(out.size()) + " " + element_why + ")";
       return std::nullopt;
     }
     out.push_back(*v);

@@ -1,6 +1,7 @@
 omnilux_library(core
   SOURCES
     atomic_file.cpp
+    checks.cpp
     error.cpp
     exr_io.cpp
     json_file.cpp

@@ -34,6 +34,7 @@ endif()
 omnilux_library(daemon
   SOURCES
     cli.cpp
+    cli_checks.cpp
     commands/bench.cpp
     commands/calibrate.cpp
     commands/cameras.cpp

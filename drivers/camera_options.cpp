@@ -5,6 +5,8 @@
 #include <cmath>
 #include <set>
 
+#include "core/checks.h"
+
 namespace omnilux {
 
 const std::vector<std::string>& capture_tags() {
@@ -46,12 +48,13 @@ Problems CameraOptions::validate() const {
     problems.push_back({std::move(field), std::move(message)});
   };
   if (!valid_name(name)) problem("name", "must be a non-empty word of letters, digits, '_' or '-'");
-  if (width < 0) problem("width", "must be positive, or 0 for the driver's default");
-  if (height < 0) problem("height", "must be positive, or 0 for the driver's default");
+  check::integer(problems, "width", width, 0, check::kMaxImageSidePx, "px (0: the driver's default)");
+  check::integer(problems, "height", height, 0, check::kMaxImageSidePx, "px (0: the driver's default)");
   if ((width == 0) != (height == 0)) problem(width == 0 ? "width" : "height", "set width and height together");
-  if (!(exposure_us >= 0) || !std::isfinite(exposure_us)) problem("exposure_us", "must be a finite non-negative time");
+  check::number(problems, "exposure_us", exposure_us, kExposureUs);
   if (!(gain > 0) || !std::isfinite(gain)) problem("gain", "must be positive");
-  if (!(frame_rate_hz > 0) || !std::isfinite(frame_rate_hz)) problem("frame_rate_hz", "must be positive");
+  // Past 1 kHz no camera of a rig streams, and the frame period would be below the clock's tick.
+  check::number(problems, "frame_rate_hz", frame_rate_hz, {0, 1000, "Hz", true});
   if (centre_prior == "sigma") {
     if (!(centre_prior_px > 0) || !std::isfinite(centre_prior_px)) {
       problem("centre_prior_px", "must be a positive sigma in pixels with centre_prior = \"sigma\"");
@@ -63,8 +66,8 @@ Problems CameraOptions::validate() const {
   }
 
   for (std::size_t i = 0; i < exposures_us.size(); ++i) {
-    if (!(exposures_us[i] > 0) || !std::isfinite(exposures_us[i])) {
-      problem("exposures_us", "every exposure must be positive");
+    if (!check::number(problems, "exposures_us[" + std::to_string(i) + "]", exposures_us[i],
+                       {0, kExposureUs.hi, "µs", true})) {
       break;
     }
     if (i > 0 && !(exposures_us[i] > exposures_us[i - 1])) {
@@ -73,12 +76,9 @@ Problems CameraOptions::validate() const {
     }
   }
 
-  if (!(min_exposure_us >= 0) || !std::isfinite(min_exposure_us)) {
-    problem("min_exposure_us", "must be a finite non-negative time (0: the camera's)");
-  }
-  if (!(max_exposure_us >= 0) || !std::isfinite(max_exposure_us)) {
-    problem("max_exposure_us", "must be a finite non-negative time (0: the camera's)");
-  } else if (max_exposure_us > 0 && min_exposure_us > max_exposure_us) {
+  const bool min_ok = check::number(problems, "min_exposure_us", min_exposure_us, kExposureUs);
+  const bool max_ok = check::number(problems, "max_exposure_us", max_exposure_us, kExposureUs);
+  if (min_ok && max_ok && max_exposure_us > 0 && min_exposure_us > max_exposure_us) {
     problem("max_exposure_us", "must be at least min_exposure_us");
   }
   // 80 dB: above any sensor's analogue gain, a typo rather than a camera.
@@ -89,15 +89,14 @@ Problems CameraOptions::validate() const {
     problem("max_gain", "must be at least gain");
   }
 
-  if (!(replay.start_s >= 0) || !(replay.start_s <= kMaxTimelineS)) {
-    problem("replay.start_s", "must be a finite non-negative time of at most 1e7 s (seconds on the recording's light timeline)");
-  }
+  check::number(problems, "replay.start_s", replay.start_s, check::kTimelineS);
   const FaultOptions& f = faults;
   for (auto [value, field] : {std::pair{f.drop_frame, "faults.drop_frame"}, {f.corrupt_frame, "faults.corrupt_frame"},
                               {f.disconnect_frame, "faults.disconnect_frame"}, {f.delay_frame, "faults.delay_frame"}}) {
     if (value < -1) problem(field, "must be a frame number (from 0), or -1 for none");
   }
-  if (!(f.delay_ms >= 0) || !std::isfinite(f.delay_ms)) problem("faults.delay_ms", "must be a non-negative time");
+  // A delay past a minute is no late frame but a dead camera: faults.disconnect_frame says that.
+  check::number(problems, "faults.delay_ms", f.delay_ms, {0, 60000, "ms"});
   if (f.delay_frame >= 0 && f.delay_ms == 0) problem("faults.delay_ms", "set the delay of faults.delay_frame");
   if (f.exposure_lag_frames < 0) problem("faults.exposure_lag_frames", "must not be negative");
   if (driver != DriverKind::kReplay && (f.any() || replay != ReplayOptions{})) {
@@ -113,18 +112,8 @@ Problems CameraOptions::validate() const {
     const CapturePosition& p = positions[i];
     if (!is_capture_tag(p.tag)) problem(field + ".tag", "must be \"C1\", \"C2\" or a further \"C3\" ... \"C9\"");
     else if (!tags.insert(p.tag).second) problem(field + ".tag", "position " + p.tag + " is given twice");
-    for (double v : p.position_m) {
-      if (!std::isfinite(v)) {
-        problem(field + ".position_m", "must be finite");
-        break;
-      }
-    }
-    for (double v : p.rotation_deg) {
-      if (!std::isfinite(v)) {
-        problem(field + ".rotation_deg", "must be finite");
-        break;
-      }
-    }
+    check::numbers(problems, field + ".position_m", p.position_m, check::kCoordinateM);
+    check::numbers(problems, field + ".rotation_deg", p.rotation_deg, check::kAngleDeg);
   }
   return problems;
 }

@@ -6,6 +6,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/checks.h"
 #include "core/problem.h"
 #include "drivers/pixel_format.h"
 
@@ -35,9 +36,11 @@ struct CapturePosition {
 };
 
 // How the replay driver serves its recording.
-// The longest time a light timeline may name (seconds, about 115 days): a time past it
-// is a typo, and it must stay well inside a steady clock's range once added to a start.
-inline constexpr double kMaxTimelineS = 1e7;
+// Exposures in µs (0: the camera's setting). A sensor that integrates for more than
+// 100 s is not filming a room.
+inline constexpr check::Range kExposureUs{0, 1e8, "µs"};
+// The longest time a light timeline may name.
+inline constexpr double kMaxTimelineS = check::kTimelineS.hi;
 
 struct ReplayOptions {
   bool loop = false;   // start the viewport frames over at the end of the recording

@@ -202,6 +202,13 @@ class ReplayCamera final : public Camera {
   }
 
   Status validate_device(StreamConfig& config) const override {
+    // A recording cannot be rescaled: a size it was not recorded at is the wrong recording.
+    if (config.width > 0 && (config.width != camera_->width || config.height != camera_->height)) {
+      return fail(ErrorCode::kInvalidInput,
+                  fmt::format("{}: camera '{}' was recorded at {} x {}, the config asks for {} x {} (width, height)",
+                              options().device, camera_->name, camera_->width, camera_->height, config.width,
+                              config.height));
+    }
     config.pixel_format = camera_->pixel_format;
     config.width = camera_->width;
     config.height = camera_->height;

@@ -2,13 +2,18 @@
 
 #include <cmath>
 
+#include "core/checks.h"
+
 namespace omnilux {
 
 Problems BoardOptions::validate() const {
   Problems problems;
-  if (rows < 3) problems.push_back({"rows", "must be at least 3"});
-  if (cols < 3) problems.push_back({"cols", "must be at least 3"});
-  if (!(pitch_m > 0) || !std::isfinite(pitch_m)) problems.push_back({"pitch_m", "must be positive"});
+  // A printed board of more dots per side than this does not fit one image's detector.
+  constexpr int kMaxDotsPerSide = 100;
+  check::integer(problems, "rows", rows, 3, kMaxDotsPerSide);
+  check::integer(problems, "cols", cols, 3, kMaxDotsPerSide);
+  // The board lies on the table: a pitch of a metre is already more than the table.
+  check::number(problems, "pitch_m", pitch_m, {0, 1, "m", true});
   if (pattern != BoardPattern::kChessboard) {
     if (!(dot_diameter_m > 0) || !std::isfinite(dot_diameter_m)) {
       problems.push_back({"dot_diameter_m", "must be positive"});

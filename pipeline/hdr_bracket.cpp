@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/log.h"
 
 namespace omnilux {
 namespace {
@@ -135,6 +136,9 @@ Result<std::vector<BracketFrame>> read_bracket_folder(const fs::path& dir) {
       }
       const auto s = parse_seconds(seconds);
       if (!s) return fail(ErrorCode::kInvalidInput, where + "exposure '" + seconds + "' must be a positive time in seconds");
+      for (const auto& [file, _] : entries) {
+        if (file == dir / name) return fail(ErrorCode::kInvalidInput, where + name + " is listed twice");
+      }
       entries.emplace_back(dir / name, *s);
     }
     if (entries.empty()) return fail(ErrorCode::kInvalidInput, listed.string() + ": lists no image");
@@ -162,6 +166,18 @@ Result<std::vector<BracketFrame>> read_bracket_folder(const fs::path& dir) {
     return fail(ErrorCode::kNotFound, dir.string() + ": no exposures.txt (one 'FILENAME SECONDS' per line)");
   }
 
+  // Frames at one exposure are averaged by the merge: less noise, no more range. Say
+  // so, since a folder that lists one exposure twice is as often a slip as a choice.
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    for (std::size_t k = 0; k < i; ++k) {
+      if (entries[k].second == entries[i].second) {
+        module_logger("pipeline")->warn("{}: {} and {} have the same exposure ({} s): they are averaged, and add no range",
+                       dir.string(), entries[k].first.filename().string(), entries[i].first.filename().string(),
+                       entries[i].second);
+        break;
+      }
+    }
+  }
   std::vector<BracketFrame> frames;
   for (const auto& [file, seconds] : entries) {
     Result<cv::Mat> image = read_image(file);

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "core/checks.h"
+
 namespace omnilux {
 
 Problems MapOptions::validate() const {
@@ -27,10 +29,10 @@ Problems MapOptions::validate() const {
   if (!(theta_max_deg > 0 && theta_max_deg <= 120)) problems.push_back({"theta_max_deg", "must be in (0, 120] degrees"});
   if (!(ground_height_m < 0) || !std::isfinite(ground_height_m)) {
     problems.push_back({"ground_height_m", "must be negative: the floor is below the table top (z = 0)"});
+  } else {
+    check::number(problems, "ground_height_m", ground_height_m, check::kCoordinateM);
   }
-  if (!(rebuild_interval_s >= 0) || !std::isfinite(rebuild_interval_s)) {
-    problems.push_back({"rebuild_interval_s", "must be non-negative (0 disables periodic rebuilds)"});
-  }
+  check::number(problems, "rebuild_interval_s", rebuild_interval_s, check::kTimelineS);
   positive("light_change_threshold", light_change_threshold);
   return problems;
 }

@@ -133,6 +133,17 @@ std::uint32_t EmbreeScene::add_triangle_mesh(std::span<const Eigen::Vector3f> ve
       }
     }
   }
+  // Embree asserts on a non-finite vertex, and its float bounds overflow far before
+  // float's range ends: the inputs are checked upstream, this is the last wall.
+  constexpr float kMaxVertexM = 1e7f;
+  for (std::size_t i = 0; i < vertices.size(); ++i) {
+    const Eigen::Vector3f& v = vertices[i];
+    if (!v.allFinite() || v.cwiseAbs().maxCoeff() > kMaxVertexM) {
+      throw Error(ErrorCode::kInvalidInput, "EmbreeScene: vertex " + std::to_string(i) + " (" + std::to_string(v.x()) +
+                                                ", " + std::to_string(v.y()) + ", " + std::to_string(v.z()) +
+                                                ") is not finite or more than 1e7 m from the origin");
+    }
+  }
   RTCGeometry geometry = rtcNewGeometry(impl_->device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
   // Embree pads these buffers as its SIMD loads need.
   auto* vertex_data = static_cast<float*>(rtcSetNewGeometryBuffer(

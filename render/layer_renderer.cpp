@@ -5,7 +5,9 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <mutex>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -34,17 +36,36 @@ struct Sample {
 };
 
 // Runs fn(row) for every row, rows handed out one at a time to `threads` threads; a
-// stop requested on `stop` hands out no more rows and throws kCancelled.
+// stop requested on `stop` hands out no more rows and throws kCancelled. A row that
+// throws stops the others, and its exception is rethrown here once every thread has
+// joined. A thread the system cannot start leaves its rows to the others.
 template <class Fn>
 void parallel_rows(int rows, int threads, const std::stop_token& stop, Fn&& fn) {
   std::atomic<int> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr first_error;
+  std::mutex error_mutex;
   auto work = [&] {
-    for (int r = next++; r < rows && !stop.stop_requested(); r = next++) fn(r);
+    try {
+      for (int r = next++; r < rows && !stop.stop_requested() && !failed.load(); r = next++) fn(r);
+    } catch (...) {
+      const std::lock_guard lock(error_mutex);
+      if (!first_error) first_error = std::current_exception();
+      failed = true;
+    }
   };
   std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+  const int wanted = std::min(threads, rows);
+  for (int t = 1; t < wanted; ++t) {
+    try {
+      pool.emplace_back(work);
+    } catch (const std::system_error&) {
+      break;
+    }
+  }
   work();
   for (auto& t : pool) t.join();
+  if (first_error) std::rethrow_exception(first_error);
   if (stop.stop_requested()) throw Error(ErrorCode::kCancelled, "the render was cancelled");
 }
 

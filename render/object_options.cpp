@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "core/checks.h"
+
 namespace omnilux {
 
 Problems ObjectOptions::validate() const {
@@ -13,19 +15,9 @@ Problems ObjectOptions::validate() const {
   if (primitive != Primitive::kMesh && !mesh_file.empty()) {
     problems.push_back({"mesh_file", "only used with primitive = \"mesh\""});
   }
-  for (double v : position_m) {
-    if (!std::isfinite(v)) {
-      problems.push_back({"position_m", "must be finite"});
-      break;
-    }
-  }
-  for (double v : rotation_deg) {
-    if (!std::isfinite(v)) {
-      problems.push_back({"rotation_deg", "must be finite"});
-      break;
-    }
-  }
-  if (!(scale_m > 0) || !std::isfinite(scale_m)) problems.push_back({"scale_m", "must be positive"});
+  check::numbers(problems, "position_m", position_m, check::kCoordinateM);
+  check::numbers(problems, "rotation_deg", rotation_deg, check::kAngleDeg);
+  check::number(problems, "scale_m", scale_m, check::kPositiveLengthM);
   auto in_unit = [](const std::array<double, 3>& v) {
     for (double x : v) {
       if (!(x >= 0 && x <= 1)) return false;

@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/checks.h"
 #include "core/error.h"
 #include "render/environment_map.h"
 
@@ -16,6 +17,11 @@ ExrImage render_probe(const RadianceField& field, const Eigen::Vector3d& at, con
     throw Error(ErrorCode::kInvalidArgument, "render_probe: width must be even and positive");
   }
   if (options.samples_per_axis < 1) throw Error(ErrorCode::kInvalidArgument, "render_probe: samples_per_axis < 1");
+  for (int i = 0; i < 3; ++i) {
+    if (auto why = check::violation(at[i], check::kCoordinateM)) {
+      throw Error(ErrorCode::kInvalidArgument, "render_probe: the point's " + std::string(1, "xyz"[i]) + " " + *why);
+    }
+  }
   const cv::Size size(options.width, options.width / 2);
   const int n = options.samples_per_axis;
   ExrImage image;

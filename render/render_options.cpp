@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/checks.h"
+
 namespace omnilux {
 
 Problems RenderOptions::validate() const {
@@ -12,8 +14,9 @@ Problems RenderOptions::validate() const {
     problems.push_back({"irradiance_rel_error", "must be in [0, 1) (0 uses dome_frequency as is)"});
   }
   if (edge_samples < 1 || edge_samples > 64) problems.push_back({"edge_samples", "must be in [1, 64]"});
-  if (threads < 0) problems.push_back({"threads", "must be non-negative (0: all cores)"});
+  check::integer(problems, "threads", threads, 0, check::kMaxThreads, "(0: all cores)");
   const auto& e = table_extent_m;
+  if (!check::numbers(problems, "table_extent_m", e, check::kCoordinateM)) return problems;
   const bool unbounded = e[0] == 0 && e[1] == 0 && e[2] == 0 && e[3] == 0;
   if (!unbounded && !(e[0] < e[2] && e[1] < e[3] && e[0] <= 0 && e[2] >= 0 && e[1] <= 0 && e[3] >= 0)) {
     problems.push_back({"table_extent_m", "must be [xmin, ymin, xmax, ymax] around the board's origin, or all 0"});

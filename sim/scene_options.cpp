@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <set>
 #include <tuple>
 
+#include "core/checks.h"
 #include "core/error.h"
 #include "sim/board_print.h"
 #include "sim/frame_format.h"
@@ -35,6 +37,11 @@ class Checker {
     }
     return true;
   }
+  // Bounded quantities (core/checks.h): a scene is a room, not a planet.
+  template <class Array>
+  bool within(const std::string& field, const Array& values, const check::Range& range) {
+    return check::numbers(problems_, field, values, range);
+  }
   void positive(const std::string& field, double v) {
     if (!(v > 0) || !std::isfinite(v)) problem(field, "must be positive");
   }
@@ -43,15 +50,6 @@ class Checker {
     for (double v : values) {
       if (!(v > 0) || !std::isfinite(v)) {
         problem(field, "every element must be positive");
-        return;
-      }
-    }
-  }
-  template <class Array>
-  void non_negative(const std::string& field, const Array& values) {
-    for (double v : values) {
-      if (!(v >= 0) || !std::isfinite(v)) {
-        problem(field, "every element must be finite and non-negative");
         return;
       }
     }
@@ -94,6 +92,9 @@ bool inside(const std::array<double, 3>& p, const std::array<double, 3>& lo, con
   return true;
 }
 
+// A camera's analogue gain: past 80 dB a typo rather than a sensor.
+constexpr check::Range kSimGain{0, 1e4, "", true};
+
 // The checks both cameras share.
 void check_camera(Checker& c, const std::string& name, PixelFormat format, double frame_rate_hz,
                   const SensorOptions& sensor) {
@@ -108,10 +109,10 @@ void check_camera(Checker& c, const std::string& name, PixelFormat format, doubl
 template <class Emitter>
 void check_emitter(Checker& c, const Emitter& e) {
   c.word("name", e.name);
-  c.finite("center_m", e.center_m);
-  c.all_positive("size_m", e.size_m);
-  c.finite("rotation_deg", e.rotation_deg);
-  c.non_negative("radiance", e.radiance);
+  c.within("center_m", e.center_m, check::kCoordinateM);
+  c.within("size_m", e.size_m, check::kPositiveLengthM);
+  c.within("rotation_deg", e.rotation_deg, check::kAngleDeg);
+  c.within("radiance", e.radiance, check::kRadiance);
 }
 
 // A list of the scene's named things ([[lamps]], [[windows]], [[objects]]): each valid,
@@ -129,13 +130,35 @@ void check_list(Checker& c, const std::string& list, const std::vector<Item>& it
   }
 }
 
+// The textures and light maps a scene bakes grow with its size over its cells: bound
+// their sides before an allocation of terabytes is asked of OpenCV.
+void check_image_sizes(Checker& c, const RoomOptions& room, const TableOptions& table, const LightingOptions& lighting) {
+  // 16384 texels a side: 805 MB for one 8-bit RGB texture.
+  constexpr double kMaxTexelsPerSide = 16384;
+  // Light-map cells per side: each is traced with hemisphere samples per bounce.
+  constexpr double kMaxCellsPerSide = 2048;
+  const double room_side = *std::max_element(room.size_m.begin(), room.size_m.end());
+  const double table_side = std::max(table.size_m[0], table.size_m[1]);
+  auto bound = [&](const std::string& field, double side_m, double cell_m, double limit, const char* what) {
+    if (side_m / cell_m > limit) {
+      c.problem(field, "is too fine for the scene: " + Checker::format(side_m) + " m at " + Checker::format(cell_m) +
+                           " m per " + what + " needs more than " + Checker::format(limit) + " per side");
+    }
+  };
+  bound("lighting.texel_m", room_side, lighting.texel_m, kMaxTexelsPerSide, "texel");
+  bound("lighting.cell_m", room_side, lighting.cell_m, kMaxCellsPerSide, "cell");
+  bound("lighting.table_cell_m", table_side, lighting.table_cell_m, kMaxCellsPerSide, "cell");
+  // The table's wood is painted finer than the walls (sim_scene.cpp).
+  bound("table.size_m", table_side, std::min(lighting.texel_m, kTableTexelM), kMaxTexelsPerSide, "texel");
+}
+
 }  // namespace
 
 Problems RoomOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  c.finite("min_m", min_m);
-  c.all_positive("size_m", size_m);
+  c.within("min_m", min_m, check::kCoordinateM);
+  c.within("size_m", size_m, check::kPositiveLengthM);
   c.unit_interval("wall_albedo", wall_albedo);
   c.unit_interval("ceiling_albedo", ceiling_albedo);
   c.unit_interval("floor_albedo", floor_albedo);
@@ -168,9 +191,9 @@ Problems WindowOptions::validate() const {
 Problems TableOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  c.finite("center_m", center_m);
-  c.all_positive("size_m", size_m);
-  c.positive("thickness_m", thickness_m);
+  c.within("center_m", center_m, check::kCoordinateM);
+  c.within("size_m", size_m, check::kPositiveLengthM);
+  check::number(problems, "thickness_m", thickness_m, check::kPositiveLengthM);
   c.unit_interval("albedo", albedo);
   return problems;
 }
@@ -193,9 +216,9 @@ Problems BoxOptions::validate() const {
   Problems problems;
   Checker c(problems);
   c.word("name", name);
-  c.finite("center_m", center_m);
-  c.all_positive("size_m", size_m);
-  if (!std::isfinite(yaw_deg)) c.problem("yaw_deg", "must be finite");
+  c.within("center_m", center_m, check::kCoordinateM);
+  c.within("size_m", size_m, check::kPositiveLengthM);
+  check::number(problems, "yaw_deg", yaw_deg, check::kAngleDeg);
   c.unit_interval("albedo", albedo);
   return problems;
 }
@@ -215,8 +238,8 @@ Problems SceneEvent::validate() const {
   if (changes != 1) {
     c.problem(changes == 0 ? "radiance" : (on ? "on" : "scale"), "give exactly one of radiance, scale and on");
   }
-  if (radiance) c.non_negative("radiance", *radiance);
-  if (scale && !(*scale >= 0 && std::isfinite(*scale))) c.problem("scale", "must be finite and non-negative");
+  if (radiance) c.within("radiance", *radiance, check::kRadiance);
+  if (scale) check::number(problems, "scale", *scale, {0, check::kRadiance.hi, ""});
   return problems;
 }
 
@@ -256,8 +279,8 @@ Problems SensorOptions::validate() const {
   Checker c(problems);
   c.nested("", response.validate());  // flat in [viewport] / [fisheye]
   if (bit_depth != 8 && bit_depth != 12 && bit_depth != 16) c.problem("bit_depth", "must be 8, 12 or 16");
-  c.positive("sensitivity", sensitivity);
-  c.positive("full_well_e", full_well_e);
+  check::number(problems, "sensitivity", sensitivity, {0, 1e6, "full scale per radiance unit per second", true});
+  check::number(problems, "full_well_e", full_well_e, {0, 1e7, "e⁻", true});
   if (!(read_noise_e >= 0) || !std::isfinite(read_noise_e)) c.problem("read_noise_e", "must be non-negative");
   return problems;
 }
@@ -268,13 +291,13 @@ Problems ViewportSimOptions::validate() const {
   check_camera(c, name, pixel_format, frame_rate_hz, sensor);
   c.int_range("width", width, 8, 16384);
   c.int_range("height", height, 8, 16384);
-  c.positive("focal_mm", focal_mm);
+  check::number(problems, "focal_mm", focal_mm, {0, 1000, "mm", true});
   if (!std::isfinite(kappa1_per_mm2)) c.problem("kappa1_per_mm2", "must be finite");
   c.positive("sx", sx);
   c.all_positive("pixel_size_mm", pixel_size_mm);
   c.finite("center_offset_px", center_offset_px);
-  c.finite("position_m", position_m);
-  c.finite("look_at_m", look_at_m);
+  c.within("position_m", position_m, check::kCoordinateM);
+  c.within("look_at_m", look_at_m, check::kCoordinateM);
   const double dx = look_at_m[0] - position_m[0];
   const double dy = look_at_m[1] - position_m[1];
   const double dz = look_at_m[2] - position_m[2];
@@ -291,7 +314,7 @@ Problems ViewportSimOptions::validate() const {
   if (!(max_exposure_us >= min_exposure_us) || !std::isfinite(max_exposure_us)) {
     c.problem("max_exposure_us", "must be finite and at least min_exposure_us");
   }
-  c.positive("gain", gain);
+  check::number(problems, "gain", gain, kSimGain);
   c.int_range("supersampling", supersampling, 1, 16);
   c.int_range("calibration_supersampling", calibration_supersampling, 1, 32);
   c.int_range("edge_supersampling", edge_supersampling, 0, 32);
@@ -314,7 +337,26 @@ Problems FisheyeSimOptions::validate() const {
   c.int_range("height", height, 8, 16384);
   c.in_range("fov_deg", fov_deg, 60, 270);
   c.finite("center_offset_px", center_offset_px);
-  c.finite("distortion", distortion);
+  if (c.finite("distortion", distortion)) {
+    // θ_d(θ) must grow over the whole field of view, or two directions image to one radius.
+    constexpr int kSteps = 360;
+    const double theta_max = 0.5 * fov_deg * std::numbers::pi / 180;
+    for (int i = 1; i <= kSteps; ++i) {
+      const double t = theta_max * i / kSteps;
+      double slope = 1, power = 1;
+      int order = 3;
+      for (double k : distortion) {
+        power *= t * t;
+        slope += order * k * power;
+        order += 2;
+      }
+      if (!(slope > 0)) {
+        c.problem("distortion", "folds the image over itself at " + Checker::format(t * 180 / std::numbers::pi) +
+                                    "° off the axis (θ_d stops growing with θ)");
+        break;
+      }
+    }
+  }
   if (c.finite("vignetting", vignetting)) {
     // The vignetting factor must stay positive over the image circle, or the truth
     // would ask for a division by zero where nothing is dark.
@@ -340,8 +382,8 @@ Problems FisheyeSimOptions::validate() const {
     } else if (!tags.insert(positions[i].tag).second) {
       c.problem(field + ".tag", "position " + positions[i].tag + " is given twice");
     }
-    c.finite(field + ".position_m", positions[i].position_m);
-    c.finite(field + ".rotation_deg", positions[i].rotation_deg);
+    c.within(field + ".position_m", positions[i].position_m, check::kCoordinateM);
+    c.within(field + ".rotation_deg", positions[i].rotation_deg, check::kAngleDeg);
   }
   c.positive("min_exposure_us", min_exposure_us);
   if (!(max_exposure_us >= min_exposure_us) || !std::isfinite(max_exposure_us)) {
@@ -358,7 +400,7 @@ Problems FisheyeSimOptions::validate() const {
       break;
     }
   }
-  c.positive("gain", gain);
+  check::number(problems, "gain", gain, kSimGain);
   c.int_range("supersampling", supersampling, 1, 16);
   c.int_range("edge_supersampling", edge_supersampling, 0, 32);
   c.nested("", sensor.validate());
@@ -383,9 +425,9 @@ Problems SceneOptions::validate() const {
   Checker c(problems);
   c.word("name", name);
   if (seed < 0) c.problem("seed", "must be non-negative");
-  c.int_range("frames", frames, 1, 10000);
+  c.int_range("frames", frames, 1, kMaxSceneFrames);
   c.nested("room", room.validate());
-  c.non_negative("sky.radiance", sky.radiance);
+  c.within("sky.radiance", sky.radiance, check::kRadiance);
   std::set<std::string> names;
   check_list(c, "lamps", lamps, room, names);
   check_list(c, "windows", windows, room, names);
@@ -404,6 +446,14 @@ Problems SceneOptions::validate() const {
         std::any_of(windows.begin(), windows.end(), [&](const WindowOptions& w) { return w.name == e.target; });
     if (!e.target.empty() && !lamp && !window) {
       c.problem(field + ".target", "no lamp or window named '" + e.target + "'");
+    }
+    if (e.scale && !check::violation(*e.scale, {0, check::kRadiance.hi, ""})) {
+      Rgb before{};
+      for (const LampOptions& l : lamps) before = l.name == e.target ? l.radiance : before;
+      for (const WindowOptions& w : windows) before = w.name == e.target ? w.radiance : before;
+      for (std::size_t k = 0; k < 3; ++k) {
+        if (!check::number(problems, field + ".scale", before[k] * *e.scale, check::kRadiance)) break;
+      }
     }
     // Times on two clocks would not order.
     if (i > 0 && e.at_s.has_value() != events[0].at_s.has_value() && (e.at_s || e.at_frame)) {
@@ -449,6 +499,7 @@ Problems SceneOptions::validate() const {
   }
   if (!inside(viewport.position_m, room.min_m, room.size_m)) c.problem("viewport.position_m", "is outside the room");
   if (viewport.name == fisheye.name) c.problem("fisheye.name", "must differ from viewport.name");
+  check_image_sizes(c, room, table, lighting);
   return problems;
 }
 

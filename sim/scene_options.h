@@ -258,6 +258,13 @@ struct SceneEvent {
   double time() const;
 };
 
+// Background viewport frames a recording may hold: each is a full render.
+inline constexpr int kMaxSceneFrames = 10000;
+
+// The table's wood is painted at this texel (or the walls' texel_m, if finer): the
+// viewport sees its grain.
+inline constexpr double kTableTexelM = 0.0015;
+
 struct SceneOptions {
   std::string name = "lab";
   std::string description =

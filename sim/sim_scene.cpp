@@ -218,7 +218,7 @@ class Builder {
     Panel& top = add("table_top", PanelRole::kTableTop, {x0, y0, 0}, {t.size_m[0], 0, 0}, {0, t.size_m[1], 0});
     top.albedo = Eigen::Vector3f::Ones();
     // Finer than the walls: the viewport sees the table from a metre away.
-    top.albedo_texture = paint_wood(t.size_m[0], t.size_m[1], t.albedo, std::min(o_.lighting.texel_m, 0.0015), seed);
+    top.albedo_texture = paint_wood(t.size_m[0], t.size_m[1], t.albedo, std::min(o_.lighting.texel_m, kTableTexelM), seed);
     Panel& under = add("table_under", PanelRole::kTablePart, {x0, y0 + t.size_m[1], -t.thickness_m},
                        {t.size_m[0], 0, 0}, {0, -t.size_m[1], 0});
     under.albedo = to_vec(t.albedo) * 0.8f;

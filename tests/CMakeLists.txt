@@ -1,10 +1,11 @@
 include(GoogleTest)
 
-# omnilux_test(NAME SOURCES ... LINKS ... [TIMEOUT s]): one GoogleTest executable, its tests
-# registered with ctest one by one. Tests find the source tree through
-# OMNILUX_SOURCE_DIR and external data through $OMNILUX_TEST_DATA.
+# omnilux_test(NAME SOURCES ... LINKS ... [TIMEOUT s] [LABELS ...]): one GoogleTest
+# executable, its tests registered with ctest one by one. Tests find the source tree
+# through OMNILUX_SOURCE_DIR and external data through $OMNILUX_TEST_DATA. The label
+# "end-to-end" marks suites that render whole scenes: the sanitizer runs leave them out.
 function(omnilux_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LINKS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LINKS;LABELS" ${ARGN})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
@@ -12,12 +13,17 @@ function(omnilux_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LINKS} GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_definitions(${name} PRIVATE OMNILUX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   omnilux_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT})
+  if(ARG_LABELS)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT})
+  endif()
 endfunction()
 
 add_subdirectory(core)
 add_subdirectory(drivers)
 add_subdirectory(config)
+add_subdirectory(bad_input)
 add_subdirectory(bench)
 add_subdirectory(daemon)
 add_subdirectory(pipeline)

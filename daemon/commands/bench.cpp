@@ -7,6 +7,7 @@
 
 #include "bench/bench.h"
 #include "core/strings.h"
+#include "daemon/cli_checks.h"
 #include "daemon/command.h"
 
 namespace omnilux {
@@ -22,7 +23,7 @@ class BenchCommand : public Command {
     app.add_option("--scenes", options_.scenes_dir, "bench scenes: the folder of scene files (default: config/scenes)");
     app.add_flag("--quick", options_.quick, "Reduced run for CI");
     app.add_option("--repeats", options_.repeats, "Timed runs per row (0: the stage's default)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(within(0, kMaxCliCount));
     app.add_flag("--list", list_, "List the stages and exit");
     std::string footer = "Stages:";
     for (const auto& s : bench::stages()) footer += "\n  " + s.name + "  " + s.summary;

@@ -15,6 +15,7 @@
 #include "config/loader.h"
 #include "config/scene_loader.h"
 #include "core/error.h"
+#include "daemon/cli_checks.h"
 #include "daemon/command.h"
 #include "daemon/runtime/frame_convert.h"
 #include "daemon/runtime/rig_inputs.h"
@@ -46,11 +47,11 @@ class CompositeCommand : public Command {
         ->required();
     app.add_option("--out", out_, "Composite to write (PNG)")->required();
     app.add_option("--frame", frame_index_, "Index of the viewport frame in the recording (in its light state)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(within(0, kMaxCliCount));
     app.add_option("--state", state_,
                    "Light state of a recording whose light changes: its viewport frames, and with --truth its truth "
                    "(truth/states/N/scene.toml)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(within(0, kMaxCliCount));
     app.add_option("--relight-from", relight_from_,
                    "Render the layers with this radiance_map/ folder, then relight them with --map's light "
                    "(render/relight.h) instead of rendering --map: what the daemon shows after a light change");
@@ -61,7 +62,8 @@ class CompositeCommand : public Command {
         ->default_val("srgb");
     app.add_option("--photometric-scale", fixed_scale_,
                    "Viewport linear value per unit of map radiance; 0: derive it from the board (default)")
-        ->default_val(0.0);
+        ->default_val(0.0)
+        ->check(within({0, 1e6, ""}));
     app.add_flag("--truth", truth_,
                  "Measure the composite against the truth of a simulated recording (its truth/scene.toml)");
     app.add_option("--truth-scene", truth_scene_,

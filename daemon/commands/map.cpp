@@ -16,6 +16,7 @@
 #include "config/loader.h"
 #include "core/error.h"
 #include "core/json_file.h"
+#include "daemon/cli_checks.h"
 #include "daemon/command.h"
 #include "daemon/runtime/recorded_bracket.h"
 #include "daemon/runtime/rig_inputs.h"
@@ -44,12 +45,12 @@ class MapCommand : public Command {
                    "Rig config: [map] options and the fisheye camera's intrinsics_file (default: built-in options)");
     app.add_option("--camera", camera_, "Fisheye camera of the recording (default: the one with brackets)");
     app.add_option("--state", state_, "Light state of a recording whose light changes (its timeline): its brackets")
-        ->check(CLI::NonNegativeNumber);
+        ->check(within(0, kMaxCliCount));
     app.add_option("--intrinsics", intrinsics_file_,
                    "Fisheye calibration JSON (width, height, f_px, cx, cy, distortion); default: the config's "
                    "intrinsics_file, else the recording's truth/truth.json, else an equidistant lens of --fov-deg");
     app.add_option("--fov-deg", fov_deg_, "Field of view of the equidistant lens assumed when nothing else gives one")
-        ->check(CLI::Range(1.0, 360.0));
+        ->check(within({1, 360, "°"}));
     app.add_option("--response", response_,
                    "Camera response for the HDR merge: linear, recover (Debevec & Malik, from the C1 bracket) "
                    "or a response JSON written by omnilux hdr (default: the config's [hdr], else recover)");

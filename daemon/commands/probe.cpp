@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include "core/error.h"
+#include "daemon/cli_checks.h"
 #include "daemon/command.h"
 #include "pipeline/radiance_map_io.h"
 #include "render/environment_map.h"
@@ -21,12 +22,13 @@ class ProbeCommand : public Command {
     app.add_option("--at", at_, "Point to look from, world (board) frame, metres: X,Y,Z")
         ->required()
         ->delimiter(',')
-        ->expected(3);
+        ->expected(3)
+        ->check(within(check::kCoordinateM));
     app.add_option("--out", out_, "Equirectangular EXR to write (z up, pbrt's lat-long convention)")->required();
     app.add_option("--sh9", sh9_file_, "Also write the nine SH irradiance coefficients as JSON");
     app.add_option("--width", options_.width, "Width of the map in pixels (height: half of it)")
-        ->check(CLI::Range(2, 16384));
-    app.add_option("--samples", options_.samples_per_axis, "n x n rays per pixel")->check(CLI::Range(1, 16));
+        ->check(within(2, 16384, "px"));
+    app.add_option("--samples", options_.samples_per_axis, "n x n rays per pixel")->check(within(1, 16));
     app.footer(
         "The EXR holds linear RGB radiance in the map's units and a 'distance_m' plane (metres to the surface "
         "each pixel sees; +inf for the distant environment).");

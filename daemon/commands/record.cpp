@@ -24,6 +24,7 @@
 #include "config/loader.h"
 #include "core/error.h"
 #include "core/log.h"
+#include "daemon/cli_checks.h"
 #include "daemon/command.h"
 #include "daemon/progress_bar.h"
 #include "daemon/runtime/bracket_capture.h"
@@ -308,7 +309,7 @@ class RecordCommand : public Command {
     app.add_option("--config", config_file_, "Rig config file (TOML)")->required();
     app.add_option("--out", out_dir_, "Recording folder to create (must not exist, or be empty)")->required();
     app.add_option("--viewport-frames", settings_.viewport_frames, "Viewport frames to record before the calibration frame")
-        ->check(CLI::Range(0, 100000))
+        ->check(within(0, 100000))
         ->capture_default_str();
     app.add_option("--calibration-views", calibration_views_,
                    fmt::format("Views of the board held at different tilts (20-45 degrees) to record before the "
@@ -324,7 +325,7 @@ class RecordCommand : public Command {
         ->type_name("S")
         ->capture_default_str();
     app.add_option("--frame-timeout-ms", timeout_ms_, "Longest wait for any one frame")
-        ->check(CLI::Range(1, 600000))
+        ->check(within(1, 600000, "ms"))
         ->capture_default_str();
     app.add_flag("--no-prompt", no_prompt_,
                  "Never wait for Enter (by default, on a terminal, it waits before each calibration view and the "

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -10,6 +11,7 @@
 #include "config/scene_loader.h"
 #include "core/error.h"
 #include "core/log.h"
+#include "daemon/cli_checks.h"
 #include "daemon/command.h"
 #include "omnilux/build_config.h"
 #include "sim/sim_recording.h"
@@ -23,11 +25,12 @@ class SimCommand : public Command {
     app.add_option("--scene", scene_file_, "Scene file (TOML); default: the built-in lab (config/scenes/lab.toml)");
     app.add_option("--out", out_dir_, "Recording folder to write (must not exist or be empty)");
     app.add_option("--seed", seed_, "Seed of the textures, the light bake and the noise (overrides the scene's)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(within(0, std::numeric_limits<int>::max()));
     app.add_option("--size", size_, "Scale of both cameras' image sizes (0.25: a quarter per side; the field of "
                                     "view and the poses stay)")
-        ->check(CLI::PositiveNumber);
-    app.add_option("--frames", frames_, "Background viewport frames (overrides the scene's)")->check(CLI::PositiveNumber);
+        ->check(within({0, 4, "", true}));
+    app.add_option("--frames", frames_, "Background viewport frames (overrides the scene's)")
+        ->check(within(1, kMaxSceneFrames));
     app.add_flag("--print-scene", print_scene_, "Print the effective scene (defaults filled in) as TOML and exit");
     app.add_flag("--reference", reference_, "Print the reference of every scene key (Markdown) and exit");
     app.footer(

@@ -212,6 +212,7 @@ Status Daemon::start() {
   Result<std::unique_ptr<MapPipeline>> made = dependencies_.make_pipeline(config, options_.config_file);
   if (!made) return made.error();
   std::shared_ptr<MapPipeline> pipeline = std::move(made).value();
+  if (Status s = prepare_files_outputs(config); !s) return s;
 
   store_ = std::make_shared<StateStore>(StateStore::choose_dir(config.daemon.state_dir));
   if (Status s = store_->prepare(); !s) return s;
@@ -349,6 +350,11 @@ Status Daemon::reload(const RigConfig& next) {
       return made.error();
     }
     pipeline = std::move(made).value();
+  }
+  if (Status s = prepare_files_outputs(next); !s) {
+    reload_failed(s.error().message);
+    notifier_.reloaded(status_line());
+    return s;
   }
 
   if (next.daemon.log_level != old.daemon.log_level) {

@@ -24,6 +24,21 @@ cv::Mat linearize_bgr8(const cv::Mat& bgr8, const std::vector<float>* lut) {
   return out;
 }
 
+Status prepare_files_outputs(const RigConfig& config) {
+  for (std::size_t i = 0; i < config.outputs.size(); ++i) {
+    const OutputOptions& o = config.outputs[i];
+    if (o.kind != OutputKind::kFiles) continue;
+    const std::string field = "outputs[" + std::to_string(i) + "].dir: " + o.dir;
+    std::error_code ec;
+    if (fs::exists(o.dir, ec) && !fs::is_directory(o.dir, ec)) {
+      return fail(ErrorCode::kInvalidInput, field + " exists and is not a folder");
+    }
+    fs::create_directories(o.dir, ec);
+    if (ec) return fail(ErrorCode::kInvalidInput, field + ": cannot create the folder: " + ec.message());
+  }
+  return {};
+}
+
 FilesOutput::FilesOutput(OutputOptions options, fs::path dir, ErrorLog& errors)
     : options_(std::move(options)), dir_(std::move(dir)), errors_(errors) {
   status_.dir = dir_.string();

@@ -7,4 +7,5 @@ omnilux_test(omnilux_bench_tests
 omnilux_test(omnilux_scene_matrix_tests
   SOURCES scene_matrix_test.cpp
   LINKS omnilux::bench
-  TIMEOUT 1200)
+  TIMEOUT 1200
+  LABELS end-to-end)

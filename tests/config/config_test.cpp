@@ -110,13 +110,21 @@ TEST(Config, OutOfRangeNamesKeyAndLine) {
 }
 
 TEST(Config, APhotometricSensitivityIsThreePositiveNumbersOrNone) {
-  for (const char* sensitivity : {"[1e-7, 0.0, 1e-7]", "[-1e-7, -1e-7, -1e-7]", "[1e-7, 1e-7, inf]", "[nan, 0.0, 0.0]"}) {
+  for (const char* sensitivity : {"[1e-7, 0.0, 1e-7]", "[-1e-7, -1e-7, -1e-7]"}) {
     const ConfigLoad load =
         parse_config(std::string(kValidRig) + "\n[photometry]\nsensitivity = " + sensitivity + "\n", "rig.toml");
     const auto* d = find_diagnostic(load, "photometry.sensitivity");
     ASSERT_TRUE(d) << sensitivity;
     EXPECT_EQ(d->where.line, 27) << sensitivity;
     EXPECT_NE(d->message.find("all zero"), std::string::npos) << d->message;
+  }
+  // TOML's inf and nan are refused as they are read, whatever the key.
+  for (const char* sensitivity : {"[1e-7, 1e-7, inf]", "[nan, 0.0, 0.0]"}) {
+    const ConfigLoad load =
+        parse_config(std::string(kValidRig) + "\n[photometry]\nsensitivity = " + sensitivity + "\n", "rig.toml");
+    const auto* d = find_diagnostic(load, "photometry.sensitivity");
+    ASSERT_TRUE(d) << sensitivity;
+    EXPECT_NE(d->message.find("must be a finite number"), std::string::npos) << d->message;
   }
   for (const char* sensitivity : {"[0.0, 0.0, 0.0]", "[2.7e-7, 2.6e-7, 2.8e-7]"}) {
     const ConfigLoad load =
@@ -359,7 +367,7 @@ TEST(Config, EffectiveConfigFillsDefaultsAndOmitsInapplicableKeys) {
 TEST(Config, NumbersKeepFullPrecisionThroughThePrinter) {
   RigConfig cfg = *parse_config(kValidRig, "rig.toml").config;
   cfg.map.stereo_angle_tol_deg = 0.1 + 0.2;  // not representable in short decimal
-  cfg.cameras[1].positions[0].position_m = {1e-17, -3.0, 12345.678901234567};
+  cfg.cameras[1].positions[0].position_m = {1e-17, -3.0, 345.67890123456789};
   const ConfigLoad again = parse_config(to_toml(cfg), "printed.toml");
   ASSERT_TRUE(again.ok()) << again.report();
   EXPECT_EQ(*again.config, cfg);

@@ -34,8 +34,7 @@ TEST(ReplayOptions, ANegativeStartSIsOneLineNamingTheKey) {
   ASSERT_EQ(load.diagnostics.size(), 1u) << load.report();
   EXPECT_EQ(load.diagnostics[0].path, "cameras[1].replay.start_s");
   EXPECT_EQ(load.diagnostics[0].where.line, kReplayKeyLine);
-  EXPECT_EQ(load.diagnostics[0].message,
-            "must be a finite non-negative time of at most 1e7 s (seconds on the recording's light timeline)");
+  EXPECT_EQ(load.diagnostics[0].message, "must be in [0, 1e+07] s, is -1");
 }
 
 TEST(ReplayOptions, AStartSPastTheLongestTimelineIsRefused) {
