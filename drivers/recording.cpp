@@ -593,6 +593,9 @@ Result<Recording> Recording::open(const fs::path& dir, const ReadOptions& option
     j = json::parse(text->begin(), text->end());
   } catch (const json::parse_error& e) {
     return fail(ErrorCode::kInvalidInput, fmt::format("{}: not valid JSON at byte {}", manifest_path.string(), e.byte));
+  } catch (const json::exception&) {
+    // The parser's other refusal (out_of_range.406): a number beyond a double's range.
+    return fail(ErrorCode::kInvalidInput, manifest_path.string() + ": not valid JSON (a number out of range)");
   }
   Result<RecordingManifest> manifest = manifest_from_json(j);
   if (!manifest.ok()) return fail(ErrorCode::kInvalidInput, manifest_path.string() + ": " + manifest.error().message);
