@@ -266,27 +266,45 @@ BoardDetection detect_board(const cv::Mat& image, const BoardOptions& board, con
   } else {
     const int kind = board.pattern == BoardPattern::kAsymmetricCircles ? cv::CALIB_CB_ASYMMETRIC_GRID
                                                                        : cv::CALIB_CB_SYMMETRIC_GRID;
+    // The grid search's time grows steeply with the blobs it is given: a textured or
+    // noisy image has thousands, and a search among them runs far longer than a
+    // calibration may before it fails. A board among that many blobs is not one the
+    // search finds anyway; a scene with the board and some clutter stays below this
+    // many per dot.
+    constexpr std::size_t kMaxBlobsPerDot = 4;
+    const std::size_t max_blobs = kMaxBlobsPerDot * n;
     bool ok = false;
-    std::vector<cv::KeyPoint> blobs;
+    std::size_t most = 0;  // the largest count of a pass
     for (bool wide : {false, true}) {
+      if (options.stop.stop_requested()) throw Error(ErrorCode::kCancelled, "board: the detection was cancelled");
       const cv::Ptr<cv::SimpleBlobDetector> detector = dot_detector(grey, wide);
       std::vector<cv::KeyPoint> these;
       detector->detect(grey, these);
-      if (these.size() > blobs.size() || !wide) blobs = these;
+      most = std::max(most, these.size());
       detection.blobs_found = static_cast<int>(these.size());
-      ok = these.size() >= n && cv::findCirclesGrid(grey, pattern, found, kind, detector);
-      if (!ok && these.size() >= n) {
-        ok = cv::findCirclesGrid(grey, pattern, found, kind | cv::CALIB_CB_CLUSTERING, detector);
-      }
+      if (these.size() < n || these.size() > max_blobs) continue;
+      if (options.stop.stop_requested()) throw Error(ErrorCode::kCancelled, "board: the detection was cancelled");
+      // The blobs of this pass, searched as they are (without a detector findCirclesGrid
+      // takes the points, instead of detecting again at each attempt).
+      std::vector<cv::Point2f> centres;
+      centres.reserve(these.size());
+      for (const cv::KeyPoint& k : these) centres.push_back(k.pt);
+      ok = cv::findCirclesGrid(centres, pattern, found, kind, cv::Ptr<cv::FeatureDetector>());
+      if (!ok) ok = cv::findCirclesGrid(centres, pattern, found, kind | cv::CALIB_CB_CLUSTERING, cv::Ptr<cv::FeatureDetector>());
       if (ok) break;
     }
     if (!ok) {
-      if (blobs.size() < n) {
+      if (most < n) {
         reject(fmt::format("found {} dots of the {}'s {}: is the board partly outside the image, occluded or too "
                            "blurred?",
-                           blobs.size(), name, n));
+                           most, name, n));
       }
-      reject(fmt::format("found {} dot-like blobs but no {} among them", blobs.size(), name));
+      if (most > max_blobs) {
+        reject(fmt::format("no {} found: {} dot-like blobs, too many to be the board's {} dots and a little else "
+                           "(at most {} are searched): is the image noise or a texture?",
+                           name, most, n, max_blobs));
+      }
+      reject(fmt::format("found {} dot-like blobs but no {} among them", most, name));
     }
   }
   for (const cv::Point2f& p : found) pixels.emplace_back(p.x, p.y);

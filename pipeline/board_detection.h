@@ -22,6 +22,7 @@
 // `[board] marker = "corner"` the larger dot is row 0, column 0 instead.
 #pragma once
 
+#include <stop_token>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -61,12 +62,16 @@ struct BoardDetection {
 struct BoardDetectionOptions {
   bool refine = true;  // circles: the weighted-centroid refinement (false: the building block's centres)
   int refine_iterations = 3;
+  // Checked between the detection's passes: a request ends it with Error(kCancelled).
+  std::stop_token stop;
 };
 
 // Throws Error(kInvalidInput) when the board is not found, saying how many features
 // (blobs, for circle grids) were found and how many the board has; when the board is
 // mirrored (no right-handed assignment exists); when the marker is not the largest
-// corner dot. `image`: 8- or 16-bit, grey or colour (B, G, R).
+// corner dot; when more dot-like blobs are found than a board and some clutter give;
+// Error(kCancelled) soon after options.stop is requested. `image`: 8- or 16-bit, grey
+// or colour (B, G, R).
 BoardDetection detect_board(const cv::Mat& image, const BoardOptions& board, const BoardDetectionOptions& options = {});
 
 // Image of the centroid of the dot's disk minus the image of its centre, through

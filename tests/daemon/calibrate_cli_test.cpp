@@ -10,9 +10,12 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/daemon/cli_run.h"
+#include "core/error.h"
+#include "pipeline/board_detection.h"
 #include "pipeline/synthetic_board.h"
 #include "pipeline/tsai_camera.h"
 #include "tests/test_data.h"
@@ -24,6 +27,15 @@ namespace fs = std::filesystem;
 
 using testing_cli::CliRun;
 using testing_cli::run;
+
+// An image of uniform noise, the same on every run: thousands of dot-like blobs and no board.
+cv::Mat noise_image(int width, int height) {
+  constexpr std::uint64_t kNoiseSeed = 20240613;
+  cv::theRNG().state = kNoiseSeed;
+  cv::Mat image(height, width, CV_8UC3);
+  cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(256));
+  return image;
+}
 
 nlohmann::json read_json(const fs::path& path) {
   std::ifstream in(path);
@@ -191,6 +203,33 @@ TEST_F(CalibrateCli, BadInputExitsTwoWithOneLine) {
                                        (dir_ / "v.json").string()});
   EXPECT_EQ(sigma_without_px.status, 2);
   EXPECT_NE(sigma_without_px.err.find("needs --centre-prior-px"), std::string::npos) << sigma_without_px.err;
+}
+
+// Noise holds far more blobs than a board and some clutter: the search among them is not
+// tried, and the reason names the file and the count.
+TEST_F(CalibrateCli, AnImageOfNoiseFailsWithTheBlobCountAndNoSearch) {
+  const fs::path noise = dir_ / "noise.png";
+  ASSERT_TRUE(cv::imwrite(noise.string(), noise_image(640, 480)));
+  const CliRun r = run({"calibrate", "--image", noise.string(), "--board", "9x9:0.025", "--out",
+                        (dir_ / "v.json").string()});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(noise.string() + ": board: no 9 x 9 circle grid found: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("dot-like blobs, too many to be the board's 81 dots"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "v.json"));
+}
+
+TEST(BoardDetectionBounds, AStopRequestCancelsTheDetection) {
+  std::stop_source source;
+  source.request_stop();
+  BoardDetectionOptions options;
+  options.stop = source.get_token();
+  try {
+    detect_board(noise_image(320, 240), BoardOptions{}, options);
+    ADD_FAILURE() << "not cancelled";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kCancelled) << e.what();
+  }
 }
 
 }  // namespace
