@@ -15,6 +15,10 @@ include(CTest)
 
 option(OMNILUX_WERROR "Treat compiler warnings as errors" OFF)
 set(OMNILUX_SANITIZE "" CACHE STRING "Sanitizers: empty, 'address;undefined' or 'thread'")
+option(OMNILUX_FUZZ "Build the libFuzzer harnesses of fuzz/ (clang only; the fuzz preset)" OFF)
+if(OMNILUX_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "OMNILUX_FUZZ needs clang (libFuzzer): configure with the fuzz preset")
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -41,6 +45,11 @@ add_subdirectory(daemon)
 
 if(BUILD_TESTING)
   add_subdirectory(tests)
+endif()
+# The harnesses: libFuzzer binaries with OMNILUX_FUZZ, their corpus replay tests with
+# BUILD_TESTING (any compiler).
+if(OMNILUX_FUZZ OR BUILD_TESTING)
+  add_subdirectory(fuzz)
 endif()
 
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

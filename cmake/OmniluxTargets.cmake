@@ -26,4 +26,8 @@ function(omnilux_library name)
   target_link_libraries(omnilux_${name} PUBLIC ${ARG_PUBLIC_LINKS} PRIVATE ${ARG_PRIVATE_LINKS})
   set_target_properties(omnilux_${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
   omnilux_target_defaults(omnilux_${name})
+  if(OMNILUX_FUZZ)
+    # Coverage feedback for libFuzzer; the harnesses link its runtime (fuzz/CMakeLists.txt).
+    target_compile_options(omnilux_${name} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
 endfunction()

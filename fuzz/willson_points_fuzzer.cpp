@@ -1,0 +1,10 @@
+// A calibration data file of Willson's Tsai release (points).
+#include "fuzz_input.h"
+#include "pipeline/willson_files.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size > omnilux::fuzz::kMaxTextBytes) return 0;
+  omnilux::fuzz::check_failure(
+      omnilux::load_willson_points(omnilux::fuzz::write_scratch("points.cd", data, size).string()), data, size);
+  return 0;
+}
