@@ -8,7 +8,12 @@
 // rate, with the lab's two test objects on the table. Rows:
 //   rebuild           wall time of each map build (the first also calibrates); params:
 //                     its stage_ms and the render's parts
-//   live-composite    latency p50 (time_ms) and p99 with the map's layers applied
+//   live-composite    latency p50 (time_ms) and p99 with the map's layers applied, and
+//                     the control API's GET /status time, asked every 100 ms
+//   live-composite-slow-clients  the same with 50 slow clients (loopback) holding
+//                     connections to the control API, each trickling a header that never
+//                     ends and connecting again when refused; for at least 1.5 header
+//                     deadlines; the refusals by reason
 //   live-composite-rebuilding  the same while a rebuild runs beside it
 //   live-passthrough  the same daemon without a map: frames shown as they come (the peer:
 //                     what conversion, queueing and the sinks cost without compositing)
@@ -21,10 +26,16 @@
 //                     relit and the rebuilt state against the truth of the new light.
 #include "bench/daemon_bench.h"
 
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <optional>
 #include <thread>
-#include <unistd.h>
 
 #include <fmt/format.h>
 
@@ -35,6 +46,7 @@
 #include "core/error.h"
 #include "daemon/runtime/daemon.h"
 #include "daemon/runtime/frame_convert.h"
+#include "daemon/runtime/latency_stats.h"
 #include "daemon/runtime/sato_pipeline.h"
 #include "drivers/recording.h"
 #include "drivers/replay_camera.h"
@@ -83,17 +95,179 @@ constexpr double kLightChangeThreshold = 0.1;
 // interim state, which stays in use for the whole full render.
 constexpr auto kPoll = 10ms;
 
+// The control API of the live rows that ask it: loopback, any free port.
+constexpr const char* kLiveHttpListen = "127.0.0.1:8480";
+// How often those rows ask for /status: as a monitor might, often enough for a p99 over
+// a few seconds.
+constexpr auto kStatusInterval = 100ms;
+// A /status answer later than this counts as failed.
+constexpr auto kStatusTimeout = 10s;
+// The slow-clients row: as many slow clients as the tester's slowloris, within the
+// server's 64 connections so that the bench's own requests are served.
+constexpr int kSlowClients = 50;
+// Each slow client sends a byte this often: a header that never ends, far slower than
+// any real client sends one.
+constexpr auto kSlowByteInterval = 100ms;
+// The slow-clients row runs at least this many of the server's header deadlines, so that
+// it sees the slow clients refused and connecting again.
+constexpr double kSlowClientsDeadlines = 1.5;
+
 void check(const Status& s) {
   if (!s.ok()) throw Error(s.error().code, "bench daemon: " + s.error().message);
 }
 
-// Runs the daemon for `seconds` of live frames and returns the compositor's status;
-// with `rebuilding`, a start-up rebuild runs beside the live frames, which are measured
-// until it ends (or `seconds` pass).
-LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double seconds, bool rebuilding = false) {
+// Polls `done` every kPoll until it holds; throws naming `what` after `timeout`.
+template <class Pred>
+void wait_for(Pred done, Clock::duration timeout, const std::string& what) {
+  const auto deadline = Clock::now() + timeout;
+  while (!done()) {
+    if (Clock::now() > deadline) throw Error(ErrorCode::kTimeout, "bench daemon: " + what);
+    std::this_thread::sleep_for(kPoll);
+  }
+}
+
+// A loopback connection to `port` with the request sent; -1 when it fails.
+int send_loopback(int port, const std::string& request) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (fd < 0 || ::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0 ||
+      ::send(fd, request.data(), request.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(request.size())) {
+    if (fd >= 0) ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+// GET `path` over a new connection: the whole response, or none when it is not a 200
+// within kStatusTimeout.
+std::optional<std::string> http_get(int port, const std::string& path) {
+  const int fd = send_loopback(port, "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n");
+  if (fd < 0) return std::nullopt;
+  std::string response;
+  const auto deadline = Clock::now() + kStatusTimeout;
+  char chunk[4096];
+  bool closed = false;
+  while (!closed && Clock::now() < deadline) {
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(kPoll).count())) <= 0) {
+      continue;
+    }
+    const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
+    closed = n <= 0;
+    if (n > 0) response.append(chunk, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  if (!closed || response.rfind("HTTP/1.1 200", 0) != 0) return std::nullopt;
+  return response;
+}
+
+// A counter or gauge of /metrics text (`name` with its labels), 0 when absent.
+double metric_value(const std::string& metrics, const std::string& name) {
+  const std::size_t at = metrics.find("\n" + name + " ");
+  return at == std::string::npos ? 0 : std::stod(metrics.substr(at + name.size() + 2));
+}
+
+// Slowloris clients on the control API: each sends a request line, then a header one
+// byte at a time that never ends; one the server refuses or closes connects again.
+class SlowClients {
+ public:
+  SlowClients(int port, int count) : port_(port), fds_(static_cast<std::size_t>(count), -1) {
+    for (int& fd : fds_) fd = open();
+    thread_ = std::jthread([this](std::stop_token stop) {
+      while (!stop.stop_requested()) {
+        for (int& fd : fds_) {
+          char byte;
+          // Anything from the server (its 408) or its close ends this connection.
+          if (fd < 0 || ::recv(fd, &byte, 1, MSG_DONTWAIT | MSG_PEEK) >= 0 ||
+              ::send(fd, "a", 1, MSG_DONTWAIT | MSG_NOSIGNAL) != 1) {
+            if (fd >= 0) ::close(fd);
+            fd = open();
+            ++reconnects_;
+          }
+        }
+        std::this_thread::sleep_for(kSlowByteInterval);
+      }
+    });
+  }
+  ~SlowClients() {
+    thread_ = {};  // joined before the descriptors close
+    for (int fd : fds_) {
+      if (fd >= 0) ::close(fd);
+    }
+  }
+  std::uint64_t reconnects() const { return reconnects_; }
+
+ private:
+  int open() const { return send_loopback(port_, "GET /status HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: "); }
+
+  int port_;
+  std::vector<int> fds_;
+  std::atomic<std::uint64_t> reconnects_{0};
+  std::jthread thread_;
+};
+
+// What a live row puts beside the daemon's live frames.
+struct LiveLoad {
+  // A start-up rebuild, the frames measured until it ends (or the row's seconds pass).
+  bool rebuilding = false;
+  // GET /status every kStatusInterval, each over a new connection.
+  bool poll_status = false;
+  // Slow clients held open on the control API meanwhile (with poll_status).
+  int slow_clients = 0;
+};
+
+struct LiveRun {
+  LiveCompositorStatus compositor;
+  bool polled = false;            // poll_status: the figures below
+  std::vector<double> status_ms;  // each /status answer's time
+  std::uint64_t status_failed = 0;
+  std::string metrics;  // /metrics at the end
+  std::uint64_t slow_reconnects = 0;
+};
+
+// Asks for /status every kStatusInterval for `seconds`, with `slow_clients` slow clients
+// open (all of them accepted before the first request).
+void poll_status(const Daemon& daemon, double seconds, int slow_clients, LiveRun& run) {
+  const int port = daemon.http_port();
+  if (port <= 0) throw Error(ErrorCode::kRuntime, "bench daemon: the control API did not start");
+  std::optional<SlowClients> slow;
+  if (slow_clients > 0) {
+    slow.emplace(port, slow_clients);
+    wait_for(
+        [&] {
+          const std::optional<std::string> m = http_get(port, "/metrics");
+          return m && metric_value(*m, "omnilux_http_open_connections") >= slow_clients;
+        },
+        kShownTimeout, "the slow clients were not all accepted");
+  }
+  const auto until = Clock::now() + std::chrono::duration<double>(seconds);
+  for (auto next = Clock::now(); next < until; next += kStatusInterval) {
+    std::this_thread::sleep_until(next);
+    const auto t0 = Clock::now();
+    if (http_get(port, "/status")) {
+      run.status_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    } else {
+      ++run.status_failed;
+    }
+  }
+  run.polled = true;
+  run.metrics = http_get(port, "/metrics").value_or("");
+  if (slow) run.slow_reconnects = slow->reconnects();
+}
+
+// Runs the daemon for `seconds` of live frames and returns the compositor's status (and
+// with poll_status the control API's figures).
+LiveRun run_live(RigConfig config, bool load_state, double seconds, const LiveLoad& load = {}) {
   RuntimeOptions runtime;
-  runtime.startup_rebuild = rebuilding;
+  runtime.startup_rebuild = load.rebuilding;
   runtime.load_state = load_state;
+  if (load.poll_status) {
+    config.daemon.http_listen = kLiveHttpListen;
+    runtime.http_port = 0;
+  }
   RuntimeDependencies dependencies;
   dependencies.make_pipeline = make_sato_pipeline;
   Daemon daemon(config, runtime, dependencies);
@@ -105,11 +279,16 @@ LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double s
     if (std::chrono::steady_clock::now() > first_by) throw Error(ErrorCode::kRuntime, "bench daemon: no frame composited");
     std::this_thread::sleep_for(20ms);
   }
-  if (!rebuilding) {
-    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
-    const LiveCompositorStatus status = daemon.compositor().status();
+  LiveRun run;
+  if (!load.rebuilding) {
+    if (load.poll_status) {
+      poll_status(daemon, seconds, load.slow_clients, run);
+    } else {
+      std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+    }
+    run.compositor = daemon.compositor().status();
     daemon.stop();
-    return status;
+    return run;
   }
   // While the rebuild runs, for `seconds` at most: the status last read before it ended.
   const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
@@ -123,12 +302,14 @@ LiveCompositorStatus run_live(const RigConfig& config, bool load_state, double s
                                          " live frames, too few to measure");
   }
   daemon.stop();
-  return status;
+  run.compositor = status;
+  return run;
 }
 
-Row live_row(const char* method, const RigConfig& config, const LiveCompositorStatus& s) {
+Row live_row(const char* method, const RigConfig& config, const LiveRun& run, int slow_clients = 0) {
   const CameraOptions& viewport = config.cameras.front();
-  return {method,
+  const LiveCompositorStatus& s = run.compositor;
+  Row row{method,
           {{"width", viewport.width}, {"height", viewport.height}, {"fps", kLiveFps}},
           1000 * s.latency.p50_s,
           {{"latency_p99_ms", 1000 * s.latency.p99_s},
@@ -137,16 +318,28 @@ Row live_row(const char* method, const RigConfig& config, const LiveCompositorSt
            {"composites", s.composites},
            {"with_layers", s.with_layers},
            {"dropped", s.input_dropped}}};
-}
-
-// Polls `done` every kPoll until it holds; throws naming `what` after `timeout`.
-template <class Pred>
-void wait_for(Pred done, Clock::duration timeout, const std::string& what) {
-  const auto deadline = Clock::now() + timeout;
-  while (!done()) {
-    if (Clock::now() > deadline) throw Error(ErrorCode::kTimeout, "bench daemon: " + what);
-    std::this_thread::sleep_for(kPoll);
+  if (!run.polled) return row;
+  std::vector<double> ms = run.status_ms;
+  row.params["slow_clients"] = slow_clients;
+  row.error["status_p50_ms"] = percentile(ms, 0.5);
+  row.error["status_p99_ms"] = percentile(ms, 0.99);
+  row.error["status_max_ms"] = percentile(ms, 1.0);
+  row.error["status_answered"] = run.status_ms.size();
+  row.error["status_failed"] = run.status_failed;
+  // Every reason the server counts, as /metrics lists them.
+  static const std::string kRejected = "\nomnilux_http_rejected_total{reason=\"";
+  nlohmann::json rejected = nlohmann::json::object();
+  for (std::size_t at = run.metrics.find(kRejected); at != std::string::npos;
+       at = run.metrics.find(kRejected, at + 1)) {
+    const std::size_t reason_at = at + kRejected.size();
+    const std::size_t quote = run.metrics.find('"', reason_at);
+    if (quote == std::string::npos) break;
+    const std::string reason = run.metrics.substr(reason_at, quote - reason_at);
+    rejected[reason] = metric_value(run.metrics, kRejected.substr(1) + reason + "\"}");
   }
+  row.error["http_rejected"] = rejected;
+  if (slow_clients > 0) row.error["slow_reconnects"] = run.slow_reconnects;
+  return row;
 }
 
 // Builds that ended, ok or not.
@@ -394,8 +587,13 @@ Report run_daemon_bench(const Options& options) {
     daemon.stop();
   }
 
-  report.add(live_row("live-composite", config, run_live(config, true, live_seconds)));
-  report.add(live_row("live-composite-rebuilding", config, run_live(config, true, live_seconds, true)));
+  report.add(live_row("live-composite", config, run_live(config, true, live_seconds, {.poll_status = true})));
+  const double header_timeout_s = std::chrono::duration<double>(ControlServerOptions{}.header_timeout).count();
+  const double slow_seconds = std::max(live_seconds, kSlowClientsDeadlines * header_timeout_s);
+  report.add(live_row("live-composite-slow-clients", config,
+                      run_live(config, true, slow_seconds, {.poll_status = true, .slow_clients = kSlowClients}),
+                      kSlowClients));
+  report.add(live_row("live-composite-rebuilding", config, run_live(config, true, live_seconds, {.rebuilding = true})));
   report.add(live_row("live-passthrough", config, run_live(config, false, live_seconds)));
   report.add(light_change_row(options, work));
   fs::remove_all(work);
