@@ -18,6 +18,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -31,6 +32,33 @@ struct StateGeneration {
   std::filesystem::path dir;
   std::int64_t saved_unix_ms = 0;
   nlohmann::json meta;
+  // Why its state.json cannot be trusted, naming the file and the field; empty when it
+  // can. load_newest() passes such a generation over.
+  std::string problem;
+};
+
+// The exclusive hold of one daemon on its state folder: an flock (LOCK_EX | LOCK_NB) on
+// STATE_DIR/lock, which holds the holder's pid, kept while the object lives. The kernel
+// releases it when the process ends, however it ends.
+class StateLock {
+ public:
+  // Creates the folder if needed. kInvalidInput (a configuration problem: two daemons on
+  // one folder) naming the folder and the holder's pid when it can be read; kIo when the
+  // lock file cannot be opened.
+  static Result<StateLock> acquire(const std::filesystem::path& dir);
+
+  StateLock(StateLock&& other) noexcept : fd_(std::exchange(other.fd_, -1)), dir_(std::move(other.dir_)) {}
+  StateLock& operator=(StateLock&& other) noexcept;
+  StateLock(const StateLock&) = delete;
+  StateLock& operator=(const StateLock&) = delete;
+  ~StateLock();
+
+  const std::filesystem::path& dir() const { return dir_; }
+
+ private:
+  StateLock(int fd, std::filesystem::path dir) : fd_(fd), dir_(std::move(dir)) {}
+  int fd_ = -1;
+  std::filesystem::path dir_;
 };
 
 class StateStore {
@@ -52,7 +80,8 @@ class StateStore {
   Result<StateGeneration> save(const std::function<Status(const std::filesystem::path&)>& write,
                                const nlohmann::json& meta = nlohmann::json::object());
 
-  // The complete generations, newest first.
+  // The complete generations, newest first, each with its state.json checked (a damaged
+  // one is listed with its problem set).
   std::vector<StateGeneration> generations() const;
 
  private:
@@ -71,9 +100,11 @@ Result<T> load_newest(const StateStore& store, const std::function<Result<T>(con
   if (all.empty()) return fail(ErrorCode::kNotFound, store.dir().string() + ": no saved state");
   std::string reasons;
   for (const StateGeneration& g : all) {
-    Result<T> r = load(g);
+    Result<T> r = g.problem.empty() ? load(g) : Result<T>(fail(ErrorCode::kInvalidInput, g.problem));
     if (r.ok()) return r;
-    if (rejected) rejected->push_back(g.dir.string() + ": " + r.error().message);
+    // The folder once: a reason that names a file in it already says where.
+    const bool named = r.error().message.rfind(g.dir.string(), 0) == 0;
+    if (rejected) rejected->push_back(named ? r.error().message : g.dir.string() + ": " + r.error().message);
     reasons += (reasons.empty() ? "" : "; ") + r.error().message;
   }
   return fail(ErrorCode::kInvalidInput, store.dir().string() + ": no saved generation loads: " + reasons);

@@ -125,5 +125,63 @@ TEST_F(StateStoreTest, PrepareFailsWithIoWhereNoFolderCanBe) {
   EXPECT_EQ(s.error().code, ErrorCode::kIo);
 }
 
+TEST_F(StateStoreTest, OneLockPerFolderNamingTheHolder) {
+  Result<StateLock> first = StateLock::acquire(dir_);
+  ASSERT_TRUE(first.ok()) << first.error().message;
+  const Result<StateLock> second = StateLock::acquire(dir_);
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.error().code, ErrorCode::kInvalidInput);
+  EXPECT_NE(second.error().message.find(dir_.string()), std::string::npos) << second.error().message;
+  EXPECT_NE(second.error().message.find("(pid " + std::to_string(::getpid()) + ")"), std::string::npos)
+      << second.error().message;
+  EXPECT_EQ(second.error().message.find('\n'), std::string::npos);
+  { StateLock released = std::move(first).value(); }
+  EXPECT_TRUE(StateLock::acquire(dir_).ok());
+}
+
+// A generation's state.json that cannot be trusted: the generation is listed with the
+// problem naming the file and the field, and loading passes it over without calling the
+// loader.
+TEST_F(StateStoreTest, ADamagedManifestIsNamedAndPassedOver) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"{\"generation\": 2, \"saved_un", "not JSON"},
+      {"", "not JSON"},
+      {"\x01\x7f garbage", "not JSON"},
+      {"[1, 2]", "not a JSON object"},
+      {"{\"generation\": \"2\", \"saved_unix_ms\": 1}", "generation"},
+      {"{\"generation\": 7, \"saved_unix_ms\": 1}", "generation"},
+      {"{\"generation\": 2, \"saved_unix_ms\": \"soon\"}", "saved_unix_ms"},
+      {"{\"generation\": 2, \"saved_unix_ms\": -5}", "saved_unix_ms"},
+      {"{\"generation\": 2, \"saved_unix_ms\": 1e300}", "saved_unix_ms"},
+      {"{\"generation\": 2, \"saved_unix_ms\": 1, \"meta\": 3}", "meta"},
+      {"a folder", "not a regular file"},
+  };
+  for (const auto& [text, field] : cases) {
+    SCOPED_TRACE(text);
+    fs::remove_all(dir_);
+    StateStore store(dir_, 3);
+    ASSERT_TRUE(store.save(writes("good old")).ok());
+    ASSERT_TRUE(store.save(writes("good new")).ok());
+    const fs::path manifest = dir_ / "generations" / "000002" / "state.json";
+    fs::remove(manifest);
+    if (text == "a folder") {
+      fs::create_directories(manifest);
+    } else {
+      std::ofstream(manifest, std::ios::binary) << text;
+    }
+    const auto all = store.generations();
+    ASSERT_EQ(all.size(), 2U);
+    EXPECT_NE(all[0].problem.find(manifest.string() + ": "), std::string::npos) << all[0].problem;
+    EXPECT_NE(all[0].problem.find(field), std::string::npos) << all[0].problem;
+    EXPECT_TRUE(all[1].problem.empty()) << all[1].problem;
+    std::vector<std::string> rejected;
+    const Result<std::string> loaded = load_newest<std::string>(store, load_text, &rejected);
+    ASSERT_TRUE(loaded.ok());
+    EXPECT_EQ(*loaded, "good old");
+    ASSERT_EQ(rejected.size(), 1U);
+    EXPECT_NE(rejected[0].find("state.json"), std::string::npos) << rejected[0];
+  }
+}
+
 }  // namespace
 }  // namespace omnilux
