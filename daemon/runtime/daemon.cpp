@@ -66,7 +66,7 @@ nlohmann::json record_json(const RebuildRecord& r) {
 // What the map depends on besides the objects and the render options: a change means a
 // full build, the others only a re-render.
 bool map_inputs_differ(const RigConfig& a, const RigConfig& b) {
-  if (!(a.board == b.board) || !(a.map == b.map)) return true;
+  if (!(a.board == b.board) || !(a.map == b.map) || !(a.hdr == b.hdr) || !(a.photometry == b.photometry)) return true;
   auto camera_inputs = [](const RigConfig& c) {
     std::vector<CameraOptions> cams = c.cameras;
     for (CameraOptions& o : cams) o.exposure_us = o.gain = o.frame_rate_hz = 0;  // live-only settings
@@ -136,17 +136,30 @@ void Daemon::load_state(MapPipeline& pipeline) {
   auto loaded = load_newest<Loaded>(
       *store_,
       [&](const StateGeneration& g) -> Result<Loaded> {
-        Result<std::shared_ptr<const MapState>> state = pipeline.load(g.dir);
+        // Nothing a damaged file does may stop the start: the generation is passed over.
+        Result<std::shared_ptr<const MapState>> state = fail(ErrorCode::kInternal, "not loaded");
+        try {
+          state = pipeline.load(g.dir);
+        } catch (const std::exception& e) {
+          state = fail(ErrorCode::kInvalidInput, g.dir.string() + ": the saved state does not load: " + e.what());
+        } catch (...) {
+          state = fail(ErrorCode::kInvalidInput, g.dir.string() + ": the saved state does not load");
+        }
         if (!state) return state.error();
+        if (!state.value()) return fail(ErrorCode::kInvalidInput, g.dir.string() + ": the saved state is empty");
         return Loaded{std::move(state).value(), g.saved_unix_ms};
       },
       &rejected);
-  for (const std::string& why : rejected) errors_.report("state", "saved state not used: " + why, true);
+  // Each damaged generation once, naming its file and field; the start-up build replaces it.
+  for (const std::string& why : rejected) {
+    errors_.report("state", "saved state discarded, the start-up build replaces it: " + why, true);
+  }
   if (!loaded) {
     if (loaded.error().code == ErrorCode::kNotFound) {
       logger()->info("no saved state in {}: the first map comes from the start-up build", store_->dir().string());
     } else {
-      errors_.report("state", loaded.error().message, true);
+      logger()->info("no saved generation in {} loads: the first map comes from the start-up build",
+                     store_->dir().string());
     }
     return;
   }
@@ -215,6 +228,10 @@ Status Daemon::start() {
   if (Status s = prepare_files_outputs(config); !s) return s;
 
   store_ = std::make_shared<StateStore>(StateStore::choose_dir(config.daemon.state_dir));
+  // Before anything touches the folder: another daemon's unfinished save is not ours to clean.
+  Result<StateLock> lock = StateLock::acquire(store_->dir());
+  if (!lock) return lock.error();
+  state_lock_ = std::move(lock).value();
   if (Status s = store_->prepare(); !s) return s;
   logger()->info("state folder {}", store_->dir().string());
   if (options_.load_state) load_state(*pipeline);
@@ -226,9 +243,10 @@ Status Daemon::start() {
   builder_->set_pipeline(pipeline);
   builder_->set_store(store_);
   if (options_.max_frames > 0) {
-    // A bounded run cannot go on without a map: report and end it.
-    builder_->set_on_failure([this](const RebuildRecord&) {
-      if (!maps_.current()) finish(1);
+    // A bounded run cannot go on without a map: report and end it, with the status of
+    // the failure's kind (2: an input file cannot be used, 1: a failure at run time).
+    builder_->set_on_failure([this](const RebuildRecord& record) {
+      if (!maps_.current()) finish(omnilux::exit_status(record.error_code), record.error);
     });
   }
   build_outputs(config, nullptr);
@@ -247,11 +265,12 @@ Status Daemon::start() {
   return {};
 }
 
-void Daemon::finish(int status) {
+void Daemon::finish(int status, const std::string& why) {
   {
     std::lock_guard lock(finished_mutex_);
     if (finished_.load()) return;
     exit_status_ = status;
+    exit_reason_ = why;
     finished_ = true;
   }
   finished_cv_.notify_all();
@@ -362,11 +381,16 @@ Status Daemon::reload(const RigConfig& next) {
   }
   if (next.daemon.state_dir != old.daemon.state_dir) {
     auto store = std::make_shared<StateStore>(StateStore::choose_dir(next.daemon.state_dir));
-    if (Status s = store->prepare(); !s) {
-      errors_.report("state", s.error().message + "; keeping " + store_->dir().string());
-    } else {
-      store_ = store;
-      builder_->set_store(store);
+    if (store->dir() != store_->dir()) {  // $STATE_DIRECTORY wins over both
+      Result<StateLock> lock = StateLock::acquire(store->dir());
+      const Status s = lock ? store->prepare() : Status(lock.error());
+      if (!s) {
+        errors_.report("state", s.error().message + "; keeping " + store_->dir().string());
+      } else {
+        state_lock_ = std::move(lock).value();
+        store_ = store;
+        builder_->set_store(store);
+      }
     }
   }
 

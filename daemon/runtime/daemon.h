@@ -89,9 +89,15 @@ class Daemon final : public ControlHandler, private CaptureRig {
   RigConfig config() const;
 
   // True once the run is over by itself: max_frames reached, or (with max_frames) a
-  // rebuild failed while there is no map. exit_status() is then 0 or 1.
+  // rebuild failed while there is no map. exit_status() is then 0, or 2 when that
+  // rebuild failed on bad input and 1 when it failed at run time.
   bool finished() const { return finished_.load(); }
   int exit_status() const { return exit_status_.load(); }
+  // Why a run that finished by itself failed (one line); empty when it did not.
+  std::string exit_reason() const {
+    std::lock_guard lock(finished_mutex_);
+    return exit_reason_;
+  }
   // Waits until finished() or `timeout`; returns finished().
   bool wait_finished(std::chrono::milliseconds timeout) const;
 
@@ -133,7 +139,7 @@ class Daemon final : public ControlHandler, private CaptureRig {
   void build_outputs(const RigConfig& config, const RigConfig* previous);
   MapBuilderOptions builder_options(const RigConfig& config) const;
   void load_state(MapPipeline& pipeline);
-  void finish(int status);
+  void finish(int status, const std::string& why = {});
 
   RuntimeOptions options_;
   RuntimeDependencies dependencies_;
@@ -156,6 +162,7 @@ class Daemon final : public ControlHandler, private CaptureRig {
   std::vector<std::pair<std::pair<FisheyeIntrinsics, double>, cv::Mat>> field_masks_;
   std::map<std::string, double> metering_exposure_us_;
 
+  std::optional<StateLock> state_lock_;  // held from start() until the daemon is destroyed
   std::shared_ptr<StateStore> store_;
   std::unique_ptr<LiveCompositor> compositor_;
   std::unique_ptr<MapBuilder> builder_;
@@ -168,6 +175,7 @@ class Daemon final : public ControlHandler, private CaptureRig {
   std::atomic<bool> stopped_{false};
   std::atomic<bool> finished_{false};
   std::atomic<int> exit_status_{0};
+  std::string exit_reason_;  // finished_mutex_
   mutable std::mutex finished_mutex_;
   mutable std::condition_variable finished_cv_;
 

@@ -316,6 +316,7 @@ void MapBuilder::execute(Job job, const std::string& trigger, const std::stop_to
                                                  : std::string());
   } else {
     record.error = built.error().message;
+    record.error_code = built.error().code;
     // The map in use: the previous one, or the interim state this job published.
     const std::shared_ptr<const PublishedMap> in_use = maps_.current();
     const std::string kept = in_use ? fmt::format("keeping map generation {}{}", in_use->generation,

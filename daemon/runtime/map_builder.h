@@ -79,6 +79,9 @@ struct RebuildRecord {
   double duration_s = 0;
   bool ok = false;
   std::string error;
+  // What kind of failure it was: kInvalidInput (a recording, frame, calibration or mesh
+  // file that cannot be used) tells bad input from a failure at run time.
+  ErrorCode error_code = ErrorCode::kRuntime;
   nlohmann::json summary;  // the new state's summary when ok
   std::uint64_t generation = 0;  // the map generation it published
   std::uint64_t saved_generation = 0;  // the state generation on disk; 0 not saved

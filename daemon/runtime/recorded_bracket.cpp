@@ -27,7 +27,7 @@ Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, co
   if (frames.empty()) return fail(ErrorCode::kInvalidInput, where + ": the bracket has no frames");
   const PixelFormat format = frames.front().pixel_format;
   if (format == PixelFormat::kYuyv) {
-    return fail(ErrorCode::kUnsupported, where + ": pixel_format: yuyv brackets cannot be merged");
+    return fail(ErrorCode::kInvalidInput, where + ": pixel_format: yuyv brackets cannot be merged");
   }
   RecordedBracket out;
   out.cfa = cfa_of(format).value_or(CfaPattern::kNone);
@@ -63,7 +63,7 @@ Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const 
                                               (state > 0 ? " in light state " + std::to_string(state) : ""));
   }
   if (cam->pixel_format == PixelFormat::kYuyv) {
-    return fail(ErrorCode::kUnsupported, where + "cameras." + camera + ".pixel_format: yuyv brackets cannot be merged");
+    return fail(ErrorCode::kInvalidInput, where + "cameras." + camera + ".pixel_format: yuyv brackets cannot be merged");
   }
   std::vector<Frame> frames;
   for (std::size_t i : indices) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <optional>
 
+#include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/atomic_file.h"
@@ -145,9 +146,15 @@ class SatoPipeline final : public MapPipeline {
 
   // The parts that depend only on the config, built once: the objects (meshes read
   // here, so a bad mesh rejects the config), the fisheye lens and its falloff tables,
-  // a response from a file.
+  // a response from a file, the viewport's calibration file, every capture position's
+  // pose. What a rebuild turns the config into is made here, by the functions the
+  // rebuild uses, so that a config no rebuild could use is refused where it is given
+  // (at start, on a reload) and the daemon keeps the one it runs on.
   Status prepare() {
     try {
+      if (const Problems problems = config_.validate(); !problems.empty()) {
+        return fail(ErrorCode::kInvalidInput, problems.front().field + ": " + problems.front().message);
+      }
       objects_ = build_objects(config_.objects);
       for (const ObjectOptions& o : config_.objects) object_names_.push_back(o.name);
       const Status lens = pick_lens();
@@ -159,8 +166,21 @@ class SatoPipeline final : public MapPipeline {
         if (!curve.ok()) return curve.error();
         fixed_curve_ = *curve;
       }
+      if (!viewport_.intrinsics_file.empty()) {
+        Result<TsaiCamera> camera = configured_viewport();
+        if (!camera.ok()) return camera.error();
+        fixed_viewport_ = *camera;
+      }
+      for (const CameraOptions& c : config_.cameras) {
+        if (c.role != CameraRole::kFisheye) continue;
+        for (const CapturePosition& p : c.positions) {
+          if (Result<FisheyeCamera> camera = capture_camera(c.name, p); !camera.ok()) return camera.error();
+        }
+      }
     } catch (const Error& e) {
       return fail(e.code(), e.what());
+    } catch (const std::exception& e) {
+      return fail(ErrorCode::kInvalidInput, std::string("the config cannot be prepared for a rebuild: ") + e.what());
     }
     return {};
   }
@@ -197,13 +217,18 @@ class SatoPipeline final : public MapPipeline {
 
   Result<std::shared_ptr<const MapState>> load(const fs::path& dir) override {
     try {
+      if (Status s = check_saved_files(dir); !s.ok()) return s.error();
       SatoParts parts;
       Result<TsaiCamera> camera = load_tsai_camera((dir / kCalibrationFile).string());
       if (!camera.ok()) return camera.error();
       parts.viewport = *camera;
       if (Status s = check_viewport_size(parts.viewport, (dir / kCalibrationFile).string()); !s.ok()) return s.error();
       parts.calibration = {{"source", (dir / kCalibrationFile).string()}};
-      if (fs::exists(dir / kBoardImageFile)) parts.board_image = cv::imread((dir / kBoardImageFile).string());
+      if (Result<cv::Mat> board = read_board_image(dir / kBoardImageFile, parts.viewport); !board.ok()) {
+        return board.error();
+      } else {
+        parts.board_image = std::move(board).value();
+      }
       Result<RadianceMap> map = load_radiance_map(dir / kMapDir);
       if (!map.ok()) return map.error();
       parts.map = std::make_shared<const RadianceMap>(std::move(*map));
@@ -217,10 +242,11 @@ class SatoPipeline final : public MapPipeline {
                                                   size_text(parts.viewport.intrinsics.width,
                                                             parts.viewport.intrinsics.height));
       }
-      parts.summary = read_summary(dir / kSummaryFile);
-      parts.board_exposure = json_number(parts.summary, "calibration", "board_exposure_us");
-      parts.live_exposure = json_number(parts.summary, "layers", "live_exposure_us");
-      parts.object_names = parts.summary.value("objects", std::vector<std::string>{});
+      const fs::path summary_file = dir / kSummaryFile;
+      parts.summary = read_summary(summary_file);
+      parts.board_exposure = saved_exposure(parts.summary, summary_file, "calibration", "board_exposure_us");
+      parts.live_exposure = saved_exposure(parts.summary, summary_file, "layers", "live_exposure_us");
+      parts.object_names = saved_object_names(parts.summary, summary_file);
       parts.summary.erase("objects");
       auto state = std::make_shared<const SatoState>(std::move(parts), response_);
       // Saved for other objects: the map and calibration still hold, the layers do not.
@@ -228,6 +254,13 @@ class SatoPipeline final : public MapPipeline {
       return std::shared_ptr<const MapState>(state);
     } catch (const Error& e) {
       return fail(e.code(), e.what());
+    } catch (const nlohmann::json::exception& e) {
+      // A reader that let a JSON error through: the state is damaged, whichever file it was.
+      return fail(ErrorCode::kInvalidInput, dir.string() + ": a saved file does not read as expected: " + e.what());
+    } catch (const cv::Exception& e) {
+      return fail(ErrorCode::kInvalidInput, dir.string() + ": a saved image does not read as expected: " + e.what());
+    } catch (const std::exception& e) {
+      return fail(ErrorCode::kInvalidInput, dir.string() + ": the saved state does not load: " + e.what());
     }
   }
 
@@ -243,7 +276,7 @@ class SatoPipeline final : public MapPipeline {
     //    in use, else from the board.
     report(progress, "calibration", 0.0, stop);
     Clock::time_point t = Clock::now();
-    calibrate(parts, input, previous);
+    calibrate(parts, input, previous, stop);
     stage_ms["calibration"] = ms_since(t);
 
     // 2. HDR merge of the brackets at C1 and C2, with one response for both.
@@ -265,10 +298,7 @@ class SatoPipeline final : public MapPipeline {
                              {"frames", capture.bracket.size()},
                              {"clipped_pixels", image.clipped_pixels},
                              {"dark_pixels", image.dark_pixels}});
-      captures.emplace_back(image.radiance,
-                            FisheyeCamera(intrinsics_, CameraPose::from_config(capture.position.position_m,
-                                                                               capture.position.rotation_deg)),
-                            image.mask);
+      captures.emplace_back(image.radiance, capture_camera(capture.camera, capture.position).value(), image.mask);
     };
     for (int k = 0; k < 2; ++k) {
       merge(input.captures[k]);
@@ -448,13 +478,32 @@ class SatoPipeline final : public MapPipeline {
                 "cameras." + viewport_.name + ": no viewport frame yet to calibrate from, and no intrinsics_file");
   }
 
-  void calibrate(SatoParts& parts, const BuildInput& input, const SatoState* previous) const {
-    if (!viewport_.intrinsics_file.empty()) {
-      TsaiCamera camera = load_tsai_camera(viewport_.intrinsics_file).value();
-      if (Status s = check_viewport_size(camera, viewport_.intrinsics_file); !s.ok()) {
-        throw Error(s.error().code, s.error().message);
-      }
-      parts.viewport = camera;
+  // The viewport's calibration from cameras.NAME.intrinsics_file, of the camera's size.
+  Result<TsaiCamera> configured_viewport() const {
+    Result<TsaiCamera> camera = load_tsai_camera(viewport_.intrinsics_file);
+    if (!camera.ok()) return camera.error();
+    if (Status s = check_viewport_size(*camera, viewport_.intrinsics_file); !s.ok()) return s.error();
+    return camera;
+  }
+
+  // The fisheye camera at a capture position: the lens at the position's pose, which
+  // must be finite (the stereo's rays and the mesh start from it).
+  Result<FisheyeCamera> capture_camera(const std::string& camera, const CapturePosition& position) const {
+    const std::string field = "cameras." + camera + ".positions." + position.tag;
+    const CameraPose pose = CameraPose::from_config(position.position_m, position.rotation_deg);
+    if (!pose.position_m.allFinite()) return fail(ErrorCode::kInvalidInput, field + ".position_m: not finite");
+    if (!pose.world_from_camera.allFinite()) return fail(ErrorCode::kInvalidInput, field + ".rotation_deg: not finite");
+    try {
+      return FisheyeCamera(intrinsics_, pose);
+    } catch (const Error& e) {
+      return fail(e.code(), field + ": " + lens_source_ + ": " + e.what());
+    }
+  }
+
+  void calibrate(SatoParts& parts, const BuildInput& input, const SatoState* previous,
+                 const std::stop_token& stop) const {
+    if (fixed_viewport_) {
+      parts.viewport = *fixed_viewport_;
       parts.calibration = {{"source", viewport_.intrinsics_file}};
       if (previous != nullptr && !previous->parts().board_image.empty()) {
         parts.board_image = previous->parts().board_image;
@@ -485,10 +534,13 @@ class SatoPipeline final : public MapPipeline {
       BoardCalibrationOptions options;
       options.tsai.centre_prior = centre_prior_from_name(viewport_.centre_prior).value_or(CentrePrior::kEstimated);
       options.tsai.centre_prior_px = viewport_.centre_prior_px;
+      options.detection.stop = stop;
       result = calibrate_board_image(image, config_.board, initial, options);
     } catch (const Error& e) {
+      if (e.code() == ErrorCode::kCancelled) throw Cancelled();
       throw Error(e.code(), source + ": " + e.what());
     }
+    if (stop.stop_requested()) throw Cancelled();
     const CalibrationReport& r = result.calibration.report;
     if (!result.calibration.camera || r.verdict == CalibrationVerdict::kIllConditioned) {
       throw Error(ErrorCode::kInvalidInput, source + ": the calibration is ill-conditioned: " + r.reason);
@@ -678,17 +730,80 @@ class SatoPipeline final : public MapPipeline {
     if (progress) progress(phase, fraction);
   }
 
-  // summary[section][key] when it is a finite non-negative number, else 0 (not known).
-  static double json_number(const nlohmann::json& summary, const char* section, const char* key) {
-    if (!summary.contains(section) || !summary[section].is_object()) return 0;
-    const nlohmann::json& v = summary[section].value(key, nlohmann::json());
-    return v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0 ? v.get<double>() : 0;
-  }
 
   static nlohmann::json read_summary(const fs::path& path) {
     nlohmann::json json = read_json_file(path).value();
     if (!json.is_object()) throw Error(ErrorCode::kInvalidInput, path.string() + ": not a JSON object");
+    for (const char* section : {"calibration", "map", "layers", "stage_ms"}) {
+      if (json.contains(section) && !json[section].is_object()) {
+        throw Error(ErrorCode::kInvalidInput, path.string() + ": " + section + ": not a JSON object");
+      }
+    }
     return json;
+  }
+
+  // summary[section][key], an exposure × gain in µs: absent is 0 (not known); present, a
+  // finite number in [0, kMaxSavedExposureUs].
+  static double saved_exposure(const nlohmann::json& summary, const fs::path& path, const char* section,
+                               const char* key) {
+    // An hour: no frame of the rig is exposed longer, so more is a damaged number.
+    constexpr double kMaxSavedExposureUs = 3.6e9;
+    if (!summary.contains(section) || !summary[section].contains(key)) return 0;
+    const nlohmann::json& v = summary[section][key];
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0 ||
+        v.get<double>() > kMaxSavedExposureUs) {
+      throw Error(ErrorCode::kInvalidInput, fmt::format("{}: {}.{}: {}, expected µs in [0, {:g}]", path.string(),
+                                                        section, key, v.dump(), kMaxSavedExposureUs));
+    }
+    return v.get<double>();
+  }
+
+  static std::vector<std::string> saved_object_names(const nlohmann::json& summary, const fs::path& path) {
+    std::vector<std::string> names;
+    if (!summary.contains("objects")) return names;
+    const nlohmann::json& objects = summary["objects"];
+    const auto bad = [&] { return Error(ErrorCode::kInvalidInput, path.string() + ": objects: not a list of names"); };
+    if (!objects.is_array()) throw bad();
+    for (const nlohmann::json& name : objects) {
+      if (!name.is_string()) throw bad();
+      names.push_back(name.get<std::string>());
+    }
+    return names;
+  }
+
+  // A saved state holds regular files, and one folder, the radiance map's: anything
+  // else where a file should be (a folder, a device) is named before any reader meets it.
+  static Status check_saved_files(const fs::path& dir) {
+    std::error_code ec;
+    for (const char* name : {kCalibrationFile, kLayersFile, kSummaryFile}) {
+      if (!fs::exists(dir / name, ec)) return fail(ErrorCode::kInvalidInput, (dir / name).string() + ": missing");
+    }
+    if (!fs::is_directory(dir / kMapDir, ec)) {
+      return fail(ErrorCode::kInvalidInput, (dir / kMapDir).string() + ": not a folder");
+    }
+    for (const fs::path& folder : {dir, dir / kMapDir}) {
+      for (const auto& entry : fs::directory_iterator(folder, ec)) {
+        if (entry.path() == dir / kMapDir || entry.is_regular_file(ec)) continue;
+        return fail(ErrorCode::kInvalidInput, entry.path().string() + ": not a regular file");
+      }
+    }
+    return {};
+  }
+
+  // The saved board image: absent is none; present, a readable 8-bit image of the
+  // viewport's size (it is the viewport's view of the board).
+  static Result<cv::Mat> read_board_image(const fs::path& path, const TsaiCamera& viewport) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return cv::Mat();
+    if (!fs::is_regular_file(path, ec)) return fail(ErrorCode::kInvalidInput, path.string() + ": not a regular file");
+    cv::Mat image = cv::imread(path.string(), cv::IMREAD_COLOR);
+    if (image.empty()) return fail(ErrorCode::kInvalidInput, path.string() + ": not a readable image");
+    const int w = viewport.intrinsics.width, h = viewport.intrinsics.height;
+    if ((w > 0 && image.cols != w) || (h > 0 && image.rows != h)) {
+      return fail(ErrorCode::kInvalidInput, path.string() + ": image size: " + size_text(image.cols, image.rows) +
+                                                ", but the calibration is for " + size_text(w, h));
+    }
+    return image;
   }
 
   // The fisheye lens (rig_inputs.h).
@@ -709,6 +824,7 @@ class SatoPipeline final : public MapPipeline {
   std::string lens_source_;
   std::optional<RadianceMapBuilder> map_builder_;
   std::optional<ResponseCurve> fixed_curve_;
+  std::optional<TsaiCamera> fixed_viewport_;  // from cameras.NAME.intrinsics_file
 };
 
 }  // namespace

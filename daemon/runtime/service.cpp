@@ -184,6 +184,7 @@ int serve(const ServeOptions& options) {
     if (daemon.finished()) {
       status = daemon.exit_status();
       if (status == 0 && options.max_frames > 0) report_bounded_run(daemon);
+      if (status != 0) std::fprintf(stderr, "omnilux run: %s\n", daemon.exit_reason().c_str());
       break;
     }
     if (window && !window->update(daemon.composites().latest())) {

@@ -5,7 +5,8 @@
 // - SIGHUP: read and validate the config file again; on any problem keep the running
 //   config (logged, in /status); otherwise apply what changed.
 // A bounded run (max_frames) ends by itself once that many frames were composited with
-// the map, or with status 1 when a rebuild fails while there is no map.
+// the map, or when a rebuild fails while there is no map: status 2 when an input file
+// (a recording, a calibration frame, a mesh) cannot be used, 1 for a failure at run time.
 #pragma once
 
 #include <chrono>
@@ -26,7 +27,7 @@ struct ServeOptions {
   PipelineFactory make_pipeline;
 };
 
-// Returns the exit status: 0, 1 (runtime failure), 2 (bad config).
+// Returns the exit status: 0, 1 (runtime failure), 2 (bad config or input file).
 int serve(const ServeOptions& options);
 
 }  // namespace omnilux

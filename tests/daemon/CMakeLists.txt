@@ -20,6 +20,7 @@ omnilux_test(omnilux_daemon_tests
     replay_demo_test.cpp
     run_process_test.cpp
     service_notifier_test.cpp
+    state_faults_test.cpp
     state_store_test.cpp
   LINKS omnilux::daemon PkgConfig::HTTPLIB)
 target_include_directories(omnilux_daemon_tests PRIVATE ${PROJECT_SOURCE_DIR})

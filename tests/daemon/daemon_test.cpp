@@ -48,6 +48,19 @@ class DaemonTest : public ::testing::Test {
 
   RigConfig rig() const { return testing::test_rig(recording_, work_); }
 
+  // A started daemon whose start-up build waits in kFakePhases[phase] (its reported
+  // phase) until release_phase or a stop.
+  std::unique_ptr<Daemon> held_in(std::size_t phase) {
+    control_->hold_phase = static_cast<int>(phase);
+    control_->release_phase = false;
+    RuntimeOptions o;
+    o.load_state = false;
+    auto daemon = make(rig(), o);
+    EXPECT_TRUE(daemon->start());
+    EXPECT_TRUE(eventually([&] { return daemon->builder_status().phase == testing::kFakePhases[phase]; }));
+    return daemon;
+  }
+
   fs::path work_;
   fs::path recording_;
   std::shared_ptr<FakeControl> control_;
@@ -161,15 +174,22 @@ TEST_F(DaemonTest, AFailedRebuildKeepsTheLastGoodMapAndIsReported) {
   EXPECT_TRUE(daemon->stop(kStopBudget));
 }
 
-TEST_F(DaemonTest, ABoundedRunWithoutAnyMapEndsWithStatus1) {
-  control_->fail = true;
-  RuntimeOptions o;
-  o.max_frames = 5;
-  auto daemon = make(rig(), o);
-  ASSERT_TRUE(daemon->start());
-  ASSERT_TRUE(daemon->wait_finished(10s));
-  EXPECT_EQ(daemon->exit_status(), 1);
-  EXPECT_TRUE(daemon->stop(kStopBudget));
+// Without any map a bounded run ends: status 1 for a failure at run time, 2 when an
+// input file cannot be used, with its reason.
+TEST_F(DaemonTest, ABoundedRunWithoutAnyMapEndsWithStatus1Or2ByTheFailure) {
+  for (const bool bad_input : {false, true}) {
+    SCOPED_TRACE(bad_input ? "bad input" : "run time");
+    control_->fail = !bad_input;
+    control_->fail_input = bad_input;
+    RuntimeOptions o;
+    o.max_frames = 5;
+    auto daemon = make(rig(), o);
+    ASSERT_TRUE(daemon->start());
+    ASSERT_TRUE(daemon->wait_finished(10s));
+    EXPECT_EQ(daemon->exit_status(), bad_input ? 2 : 1);
+    if (bad_input) EXPECT_EQ(daemon->exit_reason(), testing::kFakeBadInput);
+    EXPECT_TRUE(daemon->stop(kStopBudget));
+  }
 }
 
 TEST_F(DaemonTest, ADisconnectedViewportIsRetriedWhileTheLastFrameShowsAsStale) {
@@ -364,6 +384,67 @@ TEST_F(DaemonTest, StopIsBoundedWhileABuildRunsAndCamerasStream) {
   const auto t0 = std::chrono::steady_clock::now();
   EXPECT_TRUE(daemon->stop(kStopBudget));
   EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
+}
+
+// Two daemons configured on one state folder: the second refuses to start (a
+// configuration problem, exit 2 as a process), naming the folder and the holder.
+TEST_F(DaemonTest, ASecondDaemonOnTheSameStateFolderIsRefused) {
+  auto first = make(rig());
+  ASSERT_TRUE(first->start());
+  auto second = make(rig());
+  const Status refused = second->start();
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::kInvalidInput);
+  EXPECT_EQ(exit_status(refused.error().code), 2);
+  EXPECT_NE(refused.error().message.find((work_ / "state").string()), std::string::npos) << refused.error().message;
+  EXPECT_NE(refused.error().message.find("(pid " + std::to_string(::getpid()) + ")"), std::string::npos)
+      << refused.error().message;
+  EXPECT_TRUE(second->stop(kStopBudget));
+  EXPECT_TRUE(first->stop(kStopBudget));
+  first.reset();  // the folder is free again once its daemon is gone
+  auto third = make(rig());
+  EXPECT_TRUE(third->start());
+  EXPECT_TRUE(third->stop(kStopBudget));
+}
+
+
+// A stop (SIGTERM) in each phase of a rebuild ends the daemon within its budget, the
+// build cancelled rather than failed; the test waits on the builder's reported phase.
+TEST_F(DaemonTest, AStopInEveryPhaseOfARebuildIsBounded) {
+  for (std::size_t phase = 0; phase < testing::kFakePhases.size(); ++phase) {
+    SCOPED_TRACE(testing::kFakePhases[phase]);
+    auto daemon = held_in(phase);
+    if (HasFailure()) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_TRUE(daemon->stop(kStopBudget));
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, kStopBudget);
+    EXPECT_EQ(daemon->builder_status().builds_failed, 0U);
+  }
+}
+
+// A reload (SIGHUP) in each phase of a rebuild: a good config is taken (its job queued
+// behind the running one), a config the pipeline cannot be made for is refused, and
+// the daemon goes on to publish the running build.
+TEST_F(DaemonTest, AReloadInEveryPhaseOfARebuildKeepsTheDaemonRunning) {
+  for (std::size_t phase = 0; phase < testing::kFakePhases.size(); ++phase) {
+    SCOPED_TRACE(testing::kFakePhases[phase]);
+    auto daemon = held_in(phase);
+    if (HasFailure()) return;
+    RigConfig bad = rig();
+    bad.objects.push_back(ObjectOptions{});
+    bad.objects.back().name = testing::kUnbuildableObject;
+    EXPECT_FALSE(daemon->reload(bad));
+    EXPECT_EQ(daemon->config(), rig());
+    RigConfig good = rig();
+    good.objects.push_back(ObjectOptions{});
+    good.objects.back().name = "ball";
+    EXPECT_TRUE(daemon->reload(good));
+    EXPECT_EQ(daemon->config(), good);
+    control_->release_phase = true;
+    ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok >= 1; }));
+    EXPECT_TRUE(daemon->maps().current());
+    EXPECT_TRUE(daemon->stop(kStopBudget));
+  }
 }
 
 }  // namespace

@@ -21,9 +21,13 @@ using testing::FakeControl;
 
 class FakeRig final : public CaptureRig {
  public:
-  Result<std::vector<FisheyeBracket>> capture(const std::stop_token&, const ProgressFn& progress) override {
+  Result<std::vector<FisheyeBracket>> capture(const std::stop_token& stop, const ProgressFn& progress) override {
     ++captures;
     progress("capturing", 0.5);
+    while (hold_capture) {  // a camera that takes its time, as the daemon's await does
+      if (stop.stop_requested()) return fail(ErrorCode::kCancelled, "stopped");
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
     if (fail_capture) return fail(ErrorCode::kDisconnected, "camera 'fisheye' is reconnecting");
     return std::vector<FisheyeBracket>(2);
   }
@@ -37,6 +41,7 @@ class FakeRig final : public CaptureRig {
   std::atomic<int> meterings{0};
   std::atomic<double> reading{1.0};
   std::atomic<bool> fail_capture{false};
+  std::atomic<bool> hold_capture{false};
 };
 
 struct Fixture {
@@ -268,6 +273,18 @@ TEST(MapBuilder, StopCancelsARunningBuildPromptly) {
   f.builder.request_stop();
   EXPECT_TRUE(f.builder.join_until(std::chrono::steady_clock::now() + 1s));
   EXPECT_EQ(f.builder.status().builds_failed, 0U);  // a cancel is not a failure
+  EXPECT_EQ(f.errors.total(), 0U);
+}
+
+TEST(MapBuilder, AStopDuringTheCaptureIsPromptAndNotAFailure) {
+  Fixture f(no_triggers());
+  f.rig.hold_capture = true;
+  f.builder.start();
+  f.builder.request(MapBuilder::Job::kBuild, "startup");
+  ASSERT_TRUE(eventually([&] { return f.builder.status().phase == "capturing"; }));
+  f.builder.request_stop();
+  EXPECT_TRUE(f.builder.join_until(std::chrono::steady_clock::now() + 1s));
+  EXPECT_EQ(f.builder.status().builds_failed, 0U);
   EXPECT_EQ(f.errors.total(), 0U);
 }
 

@@ -127,5 +127,62 @@ TEST_F(RunProcessTest, ABadConfigExitsWithStatus2) {
   EXPECT_NE(read_all(work_ / "run.log").find("daemon.http_listen"), std::string::npos);
 }
 
+// A second daemon configured on the running one's state folder: one line naming the
+// folder and the holder's pid, exit 2; the first runs on.
+TEST_F(RunProcessTest, ASecondInstanceOnTheSameStateFolderExitsWithStatus2) {
+  Process first({OMNILUX_BINARY, "run", "--config", config_.string()}, work_ / "run.log");
+  ASSERT_TRUE(first.ok());
+  ASSERT_TRUE(eventually([&] { return status().has_value(); })) << read_all(work_ / "run.log");
+  const fs::path other = work_ / "other.toml";
+  std::ofstream(other) << rig_toml(work_ / "recording", work_, free_port(), 5);
+  Process second({OMNILUX_BINARY, "run", "--config", other.string()}, work_ / "second.log");
+  ASSERT_TRUE(second.ok());
+  const std::optional<int> exit = second.wait_exit(10s);
+  const std::string log = read_all(work_ / "second.log");
+  ASSERT_TRUE(exit) << log;
+  EXPECT_EQ(*exit, 2) << log;
+  EXPECT_NE(log.find((work_ / "state").string() + " is in use by another omnilux daemon (pid "), std::string::npos)
+      << log;
+  EXPECT_TRUE(first.running());
+  first.signal(SIGTERM);
+  EXPECT_TRUE(first.wait_exit(kStopBudget)) << read_all(work_ / "run.log");
+}
+
+// A reload to a config the next rebuild could not use is refused naming the file and
+// the field, and the daemon runs on with the last good one. (The bounds themselves are
+// the options' validate(): render.threads and objects' position_m.)
+TEST_F(RunProcessTest, AReloadToAnUnusableConfigIsRefusedAndTheDaemonRunsOn) {
+  Process daemon({OMNILUX_BINARY, "run", "--config", config_.string()}, work_ / "run.log");
+  ASSERT_TRUE(daemon.ok());
+  ASSERT_TRUE(eventually([&] { return status().has_value(); })) << read_all(work_ / "run.log");
+  const std::string good = rig_toml(work_ / "recording", work_, port_, 5);
+  const std::pair<std::string, std::string> bad[] = {
+      {good + "\n[render]\nthreads = 100000\n", "render.threads"},
+      {good + "\n[[objects]]\nname = \"ball\"\nprimitive = \"sphere\"\nposition_m = [1e300, 0, 0]\n", "position_m"},
+  };
+  int refused = 0;
+  for (const auto& [text, field] : bad) {
+    SCOPED_TRACE(field);
+    std::ofstream(config_) << text;
+    daemon.signal(SIGHUP);
+    ++refused;
+    ASSERT_TRUE(eventually([&] {
+      auto s = status();
+      return s && (*s)["config"]["reloads_failed"] == refused;
+    })) << read_all(work_ / "run.log");
+    const auto s = status();
+    ASSERT_TRUE(s);
+    const std::string why = (*s)["config"]["last_reload_error"].get<std::string>();
+    EXPECT_NE(why.find("rig.toml"), std::string::npos) << why;
+    EXPECT_NE(why.find(field), std::string::npos) << why;
+    EXPECT_EQ((*s)["config"]["reloads_ok"], 0);
+    EXPECT_TRUE(daemon.running());
+  }
+  daemon.signal(SIGTERM);
+  const std::optional<int> exit = daemon.wait_exit(kStopBudget);
+  ASSERT_TRUE(exit) << read_all(work_ / "run.log");
+  EXPECT_EQ(*exit, 0);
+}
+
 }  // namespace
 }  // namespace omnilux

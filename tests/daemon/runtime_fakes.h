@@ -10,6 +10,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -54,6 +55,9 @@ class FakeState final : public MapState {
   bool relit_;
 };
 
+// The failure of a build with fail_input: a file and its field.
+inline constexpr const char* kFakeBadInput = "recording/frames/0007.png: image: not a readable image";
+
 // Until `released` (or a stop request): a build's stage a test holds. false when stopped.
 inline bool hold_while(const std::atomic<bool>& held, const std::stop_token& stop) {
   while (held) {
@@ -69,6 +73,7 @@ struct FakeControl {
   std::atomic<int> rerenders{0};
   std::atomic<int> next_value{101};    // the value of the next built state
   std::atomic<bool> fail{false};       // build() fails
+  std::atomic<bool> fail_input{false};  // build() fails on a recording's file it cannot use
   std::atomic<bool> throw_{false};     // build() throws
   std::atomic<int> build_ms{0};        // how long build() takes (stops early on a stop request)
   std::atomic<int> captures_seen{0};   // captures of the last build
@@ -83,7 +88,14 @@ struct FakeControl {
   std::atomic<bool> hold_relight{false};  // build() waits inside the relight until cleared
   std::atomic<bool> hold_full{false};     // build() waits after the interim until cleared
   std::atomic<int> relights_published{0};
+  // With hold_phase >= 0, build() reports the phases of kFakePhases in turn and waits in
+  // kFakePhases[hold_phase] until release_phase is set or a stop is requested.
+  std::atomic<int> hold_phase{-1};
+  std::atomic<bool> release_phase{false};
 };
+
+// The phases of a rebuild after the capture, as the real pipeline reports them.
+inline const std::vector<std::string> kFakePhases = {"calibration", "merge", "map", "relight", "render"};
 
 class FakePipeline final : public MapPipeline {
  public:
@@ -105,6 +117,16 @@ class FakePipeline final : public MapPipeline {
         c_->extra_frames_taken += static_cast<int>(extra->bracket.size());
       }
     }
+    if (c_->hold_phase >= 0) {
+      for (std::size_t i = 0; i < kFakePhases.size(); ++i) {
+        progress(kFakePhases[i], 0.3 + 0.1 * static_cast<double>(i));
+        if (static_cast<int>(i) != c_->hold_phase) continue;
+        while (!c_->release_phase) {
+          if (stop.stop_requested()) return fail(ErrorCode::kCancelled, "stopped");
+          std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
+      }
+    }
     progress("fake build", 0.5);
     if (c_->relight && previous != nullptr && input.publish_interim) {
       progress("relight", 0.6);
@@ -122,6 +144,7 @@ class FakePipeline final : public MapPipeline {
     }
     if (c_->throw_) throw std::runtime_error("fake pipeline exploded");
     if (c_->fail) return fail(ErrorCode::kRuntime, "fake build failed on purpose");
+    if (c_->fail_input) return fail(ErrorCode::kInvalidInput, std::string(kFakeBadInput));
     return std::shared_ptr<const MapState>(std::make_shared<FakeState>(c_->next_value++));
   }
 
