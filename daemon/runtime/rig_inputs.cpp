@@ -14,12 +14,18 @@ Result<RecordedIntrinsics> recorded_fisheye_intrinsics(const Recording& recordin
     const std::string path = recording.path_of(t.file).string();
     Result<nlohmann::json> read = read_json_file(path);
     if (!read.ok()) return read.error();
-    const nlohmann::json& truth = *read;
-    if (!truth.contains("fisheye") || !truth["fisheye"].contains("intrinsics") ||
-        truth["fisheye"].value("name", camera) != camera) {
-      break;
+    const nlohmann::json* intrinsics = nullptr;
+    try {
+      const nlohmann::json* fisheye = json_member(json_object(*read, ""), "", "fisheye");
+      if (!fisheye) break;
+      const nlohmann::json* name = json_member(*fisheye, "fisheye", "name");
+      if (name && json_string(*name, "fisheye.name") != camera) break;
+      intrinsics = json_member(*fisheye, "fisheye", "intrinsics");
+    } catch (const JsonFieldError& e) {
+      return fail(ErrorCode::kInvalidInput, path + ": " + e.text());
     }
-    Result<FisheyeIntrinsics> k = fisheye_intrinsics_from_json(truth["fisheye"]["intrinsics"], path + ": fisheye.intrinsics");
+    if (!intrinsics) break;
+    Result<FisheyeIntrinsics> k = fisheye_intrinsics_from_json(*intrinsics, path + ": fisheye.intrinsics");
     if (!k.ok()) return k.error();
     return RecordedIntrinsics{*k, path};
   }

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -61,6 +62,13 @@ const std::vector<std::string>& raw_library_texts() {
                                                  "terminate called", "Insufficient memory", "Assertion",
                                                  "not in range 0.000000"};
   return texts;
+}
+
+// The binary under test: the build's, or another one (an installed package's) named by
+// OMNILUX_BINARY.
+std::string binary() {
+  const char* other = std::getenv("OMNILUX_BINARY");
+  return other && *other ? other : OMNILUX_BINARY;
 }
 
 std::string base_config(const fs::path& work) {
@@ -165,6 +173,21 @@ BadInputCase bracket_case(std::string name, std::string exposures, std::vector<s
   return c;
 }
 
+// A file case: `prepare` breaks an input file; the command reads it.
+BadInputCase file_case(std::string name, std::string kind, std::function<void(const fs::path&)> prepare,
+                       std::vector<std::string> args, std::vector<std::string> mentions) {
+  BadInputCase c = cli_case(std::move(name), std::move(args), std::move(mentions));
+  c.name = kind + "_" + c.name.substr(std::string("cli_").size());
+  c.kind = std::move(kind);
+  c.prepare = std::move(prepare);
+  return c;
+}
+
+void write_file(const fs::path& file, const std::string& text) {
+  fs::create_directories(file.parent_path());
+  std::ofstream(file, std::ios::binary | std::ios::trunc) << text;
+}
+
 std::vector<BadInputCase> all_cases() {
   std::vector<BadInputCase> cases;
   const std::string ball = "position_m = [0.0, 0.0, 0.04]";
@@ -231,6 +254,63 @@ std::vector<BadInputCase> all_cases() {
                              lamp + "[5.0, 5.0, 5.0]\n[[events]]\nat_s = 5.0\ntarget = \"strip\"\nscale = 1e300\n",
                              {"events[0].scale"}));
 
+  // Recordings: the manifest, a frame, the truth the lens is read from.
+  const std::vector<std::string> map_args = {"map", "--recording", "WORK/recording", "--out", "WORK/map"};
+  cases.push_back(file_case("manifest_truncated", "recording",
+                            [](const fs::path& w) {
+                              const fs::path m = w / "recording" / "manifest.json";
+                              fs::resize_file(m, fs::file_size(m) / 2);
+                            },
+                            map_args, {"manifest.json"}));
+  cases.push_back(file_case("manifest_width_a_string", "recording",
+                            [](const fs::path& w) { replace_in(w / "recording" / "manifest.json", "\"width\": 32", "\"width\": \"32\""); },
+                            map_args, {"manifest.json", "width"}));
+  cases.push_back(file_case("frame_garbage", "recording",
+                            [](const fs::path& w) {
+                              for (const auto& e : fs::recursive_directory_iterator(w / "recording" / "frames")) {
+                                if (e.path().extension() == ".png" && e.path().string().find("fisheye") != std::string::npos) {
+                                  write_file(e.path(), "not a PNG at all");
+                                }
+                              }
+                            },
+                            map_args, {".png"}));
+  cases.push_back(file_case("truth_lens_a_string", "recording",
+                            [](const fs::path& w) {
+                              write_file(w / "recording" / "truth" / "truth.json", R"({"version": 1, "fisheye": "a lens"})");
+                              replace_in(w / "recording" / "manifest.json", "\"truth\": []",
+                                         R"("truth": [{"description": "the lens", "file": "truth/truth.json"}])");
+                            },
+                            map_args, {"truth.json", "fisheye"}));
+  // JSON and text files given to the commands.
+  cases.push_back(file_case("map_version_a_string", "json",
+                            [](const fs::path& w) { write_file(w / "map" / "map.json", R"({"version": "one"})"); },
+                            {"probe", "--map", "WORK/map", "--at", "0,0,0.1", "--out", "WORK/p.exr"},
+                            {"map.json", "version"}));
+  cases.push_back(file_case("response_format_a_number", "json",
+                            [](const fs::path& w) {
+                              write_file(w / "response.json", R"({"format": 5})");
+                              fs::create_directories(w / "bracket");
+                              for (int i = 0; i < 2; ++i) {
+                                cv::imwrite((w / "bracket" / ("f" + std::to_string(i) + ".png")).string(),
+                                            cv::Mat(16, 16, CV_8UC3, cv::Scalar::all(60 + 80 * i)));
+                              }
+                              write_file(w / "bracket" / "exposures.txt", "f0.png 0.001\nf1.png 0.004\n");
+                            },
+                            {"hdr", "--bracket", "WORK/bracket", "--out", "WORK/fev.exr", "--response", "WORK/response.json"},
+                            {"response.json", "format"}));
+  cases.push_back(file_case("willson_points_garbage", "points",
+                            [](const fs::path& w) { write_file(w / "points.txt", "1 2 3 four 5\n"); },
+                            {"calibrate", "--points", "WORK/points.txt", "--sensor", "ncx=576,nfx=576,dx=0.023,dy=0.023",
+                             "--out", "WORK/v.json"},
+                            {"points.txt:1"}));
+  cases.push_back(file_case("object_mesh_garbage", "mesh",
+                            [](const fs::path& w) {
+                              write_file(w / "garbage.ply", "ply\nformat ascii 1.0\nelement vertex 3\nend_header\n1 2\n");
+                              replace_in(w / "rig.toml", "primitive = \"sphere\"",
+                                         "primitive = \"mesh\"\nmesh_file = \"" + (w / "garbage.ply").string() + "\"");
+                            },
+                            {"run", "--config", "WORK/rig.toml", "--frames", "3"}, {"garbage.ply"}));
+
   // Plain brackets.
   cases.push_back(bracket_case("file_listed_twice", "f0.png 0.001\nf0.png 0.004\nf2.png 0.016\n", {"exposures.txt:2", "listed twice"}));
   cases.push_back(bracket_case("same_exposure_twice", "f0.png 0.001\nf1.png 0.001\nf2.png 0.016\n",
@@ -264,7 +344,7 @@ TEST_P(BadInput, IsAnsweredAsItsClassNamingTheFileAndField) {
   if (c.prepare) c.prepare(work_);
   ASSERT_FALSE(HasFailure());
   std::vector<std::string> args = c.args(work_);
-  args.insert(args.begin(), OMNILUX_BINARY);
+  args.insert(args.begin(), binary());
   testing::Process process(args, work_ / "output.log");
   ASSERT_TRUE(process.ok());
   const std::optional<int> status = process.wait_exit(kCaseTimeout);
