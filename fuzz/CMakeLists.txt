@@ -45,6 +45,7 @@ omnilux_add_fuzzer(willson_camera_fuzzer willson_camera_fuzzer.cpp omnilux::pipe
 omnilux_add_fuzzer(exposures_fuzzer exposures_fuzzer.cpp omnilux::pipeline)
 omnilux_add_fuzzer(response_fuzzer response_fuzzer.cpp omnilux::pipeline)
 omnilux_add_fuzzer(state_fuzzer state_fuzzer.cpp omnilux::runtime)
+omnilux_add_fuzzer(http_request_fuzzer http_request_fuzzer.cpp omnilux::runtime)
 omnilux_add_fuzzer(radiance_map_json_fuzzer radiance_map_json_fuzzer.cpp omnilux::pipeline)
 omnilux_add_fuzzer(radiance_map_ply_fuzzer radiance_map_ply_fuzzer.cpp omnilux::pipeline)
 omnilux_add_fuzzer(exr_fuzzer exr_fuzzer.cpp omnilux::core)
