@@ -307,17 +307,18 @@ std::string respond_to_request_bytes(std::string_view raw, ControlHandler& handl
     }
   }
   Response res;
-  if (ec) {
-    const std::optional<Refusal> refusal = refusal_for(ec);
-    res = refusal ? error_response(refusal->status, refusal->message)
-                  : error_response(http::status::bad_request, "malformed request: " + ec.message());
-  } else if (incomplete) {
-    res = error_response(http::status::bad_request, "incomplete request");
-  } else {
+  if (!ec && !incomplete) {
     Routed routed = route(parser.get(), handler, options, ControlServerStats{});
     if (routed.stream) return serialized(routed.res.base());
     res = std::move(routed.res);
     res.keep_alive(parser.get().keep_alive());
+  } else {
+    const std::optional<Refusal> refusal = ec ? refusal_for(ec) : std::nullopt;
+    res = error_response(refusal ? refusal->status : http::status::bad_request,
+                         refusal ? refusal->message
+                         : ec    ? "malformed request: " + ec.message()
+                                 : std::string("incomplete request"));
+    res.keep_alive(false);  // the server closes after a refusal
   }
   res.prepare_payload();
   return serialized(res);
