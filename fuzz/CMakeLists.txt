@@ -5,6 +5,8 @@
 #   BUILD_TESTING (any compiler): NAME_replay, the harness with replay_main.cpp, and the
 #     test FuzzCorpusReplay.NAME, which feeds it every file of corpus/NAME and
 #     regressions/NAME (the crash reproducers), so that a fixed finding stays fixed.
+# open/NAME holds reproducers of findings not fixed yet (or in a library), replayed by
+# nothing: a fix moves them to regressions/NAME.
 
 if(OMNILUX_FUZZ AND NOT TARGET fuzzers)
   add_custom_target(fuzzers)
