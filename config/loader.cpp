@@ -234,7 +234,7 @@ const Schema<MapOptions>& map_schema() {
     s.value(&MapOptions::ground_height_m, "ground_height_m", "Height of the floor below the table top (z = 0), metres.");
     s.value(&MapOptions::rebuild_interval_s, "rebuild_interval_s", "Periodic rebuild interval; 0: no periodic rebuild.");
     s.value(&MapOptions::light_change_threshold, "light_change_threshold",
-            "Change of the mean log-radiance of a metering frame that triggers a rebuild.");
+            "Change of the mean log-radiance of a metering frame that triggers a rebuild (0: no metering).");
     return s;
   }();
   return s;

@@ -33,7 +33,8 @@ Problems MapOptions::validate() const {
     check::number(problems, "ground_height_m", ground_height_m, check::kCoordinateM);
   }
   check::number(problems, "rebuild_interval_s", rebuild_interval_s, check::kTimelineS);
-  positive("light_change_threshold", light_change_threshold);
+  // 0 turns the light meter off; a change of e^100 in radiance is none a room makes.
+  check::number(problems, "light_change_threshold", light_change_threshold, {0, 100, "(0: no metering)"});
   return problems;
 }
 

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/json_file.h"
 
 namespace omnilux {
 namespace {
@@ -331,15 +332,9 @@ Status save_tsai_camera(const std::string& path, const TsaiCamera& camera, const
 }
 
 Result<TsaiCamera> load_tsai_camera(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return fail(ErrorCode::kNotFound, path + ": cannot open");
-  nlohmann::json json;
-  try {
-    in >> json;
-  } catch (const nlohmann::json::parse_error& e) {
-    return fail(ErrorCode::kInvalidInput, path + ": not valid JSON (byte " + std::to_string(e.byte) + ")");
-  }
-  return tsai_camera_from_json(json, path);
+  Result<nlohmann::json> json = read_json_file(path);
+  if (!json) return json.error();
+  return tsai_camera_from_json(*json, path);
 }
 
 }  // namespace omnilux

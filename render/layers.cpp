@@ -5,8 +5,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/checks.h"
 #include "core/error.h"
 #include "core/exr_io.h"
+#include "core/json_file.h"
 
 namespace omnilux {
 
@@ -91,13 +93,24 @@ Result<Layers> load_layers(const std::filesystem::path& exr_file) {
   json_file.replace_extension(".json");
   std::ifstream in(json_file);
   if (!in) return fail(ErrorCode::kNotFound, json_file.string() + ": missing (photometric scale and bounds)");
+  in.close();
+  Result<nlohmann::json> meta = read_json_file(json_file);
+  if (!meta) return meta.error();
   try {
-    const nlohmann::json meta = nlohmann::json::parse(in);
-    layers.photometric_scale = meta.at("photometric_scale_rgb").get<std::array<float, 3>>();
-    const auto box = meta.at("bounds").get<std::array<int, 4>>();
+    const std::array<double, 3> scale =
+        json_numbers_n<3>(json_required(*meta, "", "photometric_scale_rgb"), "photometric_scale_rgb");
+    for (std::size_t c = 0; c < 3; ++c) layers.photometric_scale[c] = static_cast<float>(scale[c]);
+    const nlohmann::json& bounds = json_required(*meta, "", "bounds");
+    if (!bounds.is_array() || bounds.size() != 4) throw JsonFieldError{"bounds", "must be an array of 4 integers"};
+    std::array<int, 4> box{};
+    for (std::size_t i = 0; i < 4; ++i) {
+      box[i] = static_cast<int>(json_integer(bounds[i], json_index("bounds", i), 0, check::kMaxImageSidePx));
+    }
     layers.bounds = cv::Rect(box[0], box[1], box[2], box[3]);
     layers.check();
-  } catch (const std::exception& e) {
+  } catch (const JsonFieldError& e) {
+    return fail(ErrorCode::kInvalidInput, json_file.string() + ": " + e.text());
+  } catch (const Error& e) {
     return fail(ErrorCode::kInvalidInput, json_file.string() + ": " + e.what());
   }
   return layers;

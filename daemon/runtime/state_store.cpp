@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "core/atomic_file.h"
+#include "core/json_file.h"
 #include "core/log.h"
 #include "daemon/runtime/error_log.h"
 
@@ -56,14 +57,9 @@ std::string manifest_problem(const fs::path& file, std::uint64_t number, StateGe
   if (!fs::is_regular_file(file, ec)) {
     return file.string() + (fs::exists(file, ec) ? ": not a regular file" : ": missing");
   }
-  std::ifstream in(file);
-  if (!in) return file.string() + ": cannot be read";
-  nlohmann::json manifest;
-  try {
-    manifest = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    return file.string() + ": not JSON (" + e.what() + ")";
-  }
+  Result<nlohmann::json> read = read_json_file(file);
+  if (!read) return read.error().message;
+  const nlohmann::json& manifest = *read;
   if (!manifest.is_object()) return file.string() + ": not a JSON object";
   const auto field = [&](const char* name) { return file.string() + ": " + name; };
   if (!manifest.contains("generation") || !manifest["generation"].is_number_unsigned()) {

@@ -187,7 +187,9 @@ TEST_F(DaemonTest, ABoundedRunWithoutAnyMapEndsWithStatus1Or2ByTheFailure) {
     ASSERT_TRUE(daemon->start());
     ASSERT_TRUE(daemon->wait_finished(10s));
     EXPECT_EQ(daemon->exit_status(), bad_input ? 2 : 1);
-    if (bad_input) EXPECT_EQ(daemon->exit_reason(), testing::kFakeBadInput);
+    if (bad_input) {
+      EXPECT_EQ(daemon->exit_reason(), testing::kFakeBadInput);
+    }
     EXPECT_TRUE(daemon->stop(kStopBudget));
   }
 }

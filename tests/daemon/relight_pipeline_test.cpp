@@ -66,7 +66,11 @@ class RelightPipelineTest : public ::testing::Test {
     RuntimeDependencies dependencies;
     dependencies.make_pipeline = make_sato_pipeline;
     auto daemon = std::make_unique<Daemon>(config_, runtime, dependencies);
-    EXPECT_TRUE(daemon->start());
+    const Status started = daemon->start();
+    if (!started) {
+      ADD_FAILURE() << started.error().message;
+      return nullptr;
+    }
     return daemon;
   }
 

@@ -144,9 +144,9 @@ TEST_F(StateStoreTest, OneLockPerFolderNamingTheHolder) {
 // loader.
 TEST_F(StateStoreTest, ADamagedManifestIsNamedAndPassedOver) {
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {"{\"generation\": 2, \"saved_un", "not JSON"},
-      {"", "not JSON"},
-      {"\x01\x7f garbage", "not JSON"},
+      {"{\"generation\": 2, \"saved_un", "not valid JSON"},
+      {"", "not valid JSON"},
+      {"\x01\x7f garbage", "not valid JSON"},
       {"[1, 2]", "not a JSON object"},
       {"{\"generation\": \"2\", \"saved_unix_ms\": 1}", "generation"},
       {"{\"generation\": 7, \"saved_unix_ms\": 1}", "generation"},
