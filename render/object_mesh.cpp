@@ -1,11 +1,22 @@
 #include "render/object_mesh.h"
 
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
+#include <cerrno>
+#include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <numbers>
+#include <string>
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
@@ -156,11 +167,9 @@ TriangleMesh make_hemisphere(int rings, int segments) {
   return mesh;
 }
 
-TriangleMesh load_mesh_file(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw Error(ErrorCode::kNotFound, path.string() + ": mesh file not found");
-  }
+namespace {
+
+TriangleMesh read_mesh_with_assimp(const std::filesystem::path& path) {
   Assimp::Importer importer;
   // ValidateDataStructure runs before the other steps, which trust the importer's face
   // indices (a PLY face naming a vertex past the end crashed JoinIdenticalVertices).
@@ -209,6 +218,141 @@ TriangleMesh load_mesh_file(const std::filesystem::path& path) {
   for (const auto& v : mesh.vertices) {
     if (!v.allFinite()) throw Error(ErrorCode::kInvalidInput, path.string() + ": the mesh has a non-finite vertex");
   }
+  return mesh;
+}
+
+// The child's answer on the pipe: a header, then the mesh's arrays or the error's text.
+struct MeshReply {
+  std::int32_t ok = 0;
+  std::int32_t code = 0;
+  std::uint64_t vertices = 0;
+  std::uint64_t triangles = 0;
+  std::uint64_t text_bytes = 0;
+};
+
+bool write_all(int fd, const void* data, std::size_t size) {
+  const char* p = static_cast<const char*>(data);
+  while (size > 0) {
+    const ssize_t n = ::write(fd, p, size);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    p += n;
+    size -= static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+// Reads `size` bytes before `deadline`; false on EOF, error or time-out.
+bool read_all(int fd, void* data, std::size_t size, std::chrono::steady_clock::time_point deadline) {
+  char* p = static_cast<char*>(data);
+  while (size > 0) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return false;
+    pollfd pfd{fd, POLLIN, 0};
+    const int ready = ::poll(&pfd, 1, static_cast<int>(std::min<std::int64_t>(left.count(), 1000)));
+    if (ready < 0 && errno == EINTR) continue;
+    if (ready < 0) return false;
+    if (ready == 0) continue;
+    const ssize_t n = ::read(fd, p, size);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    p += n;
+    size -= static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+[[noreturn]] void answer_and_exit(int fd, const std::filesystem::path& path) {
+  MeshReply reply;
+  std::string text;
+  TriangleMesh mesh;
+  try {
+    mesh = read_mesh_with_assimp(path);
+    reply.ok = 1;
+    reply.vertices = mesh.vertices.size();
+    reply.triangles = mesh.triangles.size();
+  } catch (const Error& e) {
+    reply.code = static_cast<std::int32_t>(e.code());
+    text = e.what();
+  } catch (const std::exception& e) {
+    reply.code = static_cast<std::int32_t>(ErrorCode::kInvalidInput);
+    text = path.string() + ": cannot read the mesh: " + e.what();
+  }
+  reply.text_bytes = text.size();
+  bool written = write_all(fd, &reply, sizeof reply) && write_all(fd, text.data(), text.size());
+  if (reply.ok) {
+    written = written && write_all(fd, mesh.vertices.data(), mesh.vertices.size() * sizeof(Eigen::Vector3d)) &&
+              write_all(fd, mesh.normals.data(), mesh.normals.size() * sizeof(Eigen::Vector3d)) &&
+              write_all(fd, mesh.triangles.data(), mesh.triangles.size() * sizeof(Eigen::Vector3i));
+  }
+  ::_exit(written ? 0 : 1);
+}
+
+}  // namespace
+
+// assimp reads dozens of formats and, on some broken files, asserts, leaks or loops
+// (fuzz/open/object_mesh_fuzzer): the file is read in a child process, so that a crash or
+// a hang there is an error naming the file, never the end of the daemon that reloads it.
+TriangleMesh load_mesh_file(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    throw Error(ErrorCode::kNotFound, path.string() + ": mesh file not found");
+  }
+  // A mesh that takes longer than this to parse is no mesh for a table-top object.
+  constexpr auto kMeshReadTimeout = std::chrono::seconds(30);
+  // A table-top object of more triangles than this is a scan to decimate first.
+  constexpr std::uint64_t kMaxMeshElements = 50'000'000;
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0) {
+    throw Error(ErrorCode::kIo, path.string() + ": cannot start the mesh reader: " + std::strerror(errno));
+  }
+  const pid_t child = ::fork();
+  if (child < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    throw Error(ErrorCode::kIo, path.string() + ": cannot start the mesh reader: " + std::strerror(errno));
+  }
+  if (child == 0) {
+    ::close(fds[0]);
+    answer_and_exit(fds[1], path);
+  }
+  ::close(fds[1]);
+  const auto deadline = std::chrono::steady_clock::now() + kMeshReadTimeout;
+  MeshReply reply;
+  std::string text;
+  TriangleMesh mesh;
+  bool received = read_all(fds[0], &reply, sizeof reply, deadline) && reply.text_bytes < (1u << 20) &&
+                  reply.vertices <= kMaxMeshElements && reply.triangles <= kMaxMeshElements;
+  if (received) {
+    text.resize(reply.text_bytes);
+    received = read_all(fds[0], text.data(), text.size(), deadline);
+  }
+  if (received && reply.ok) {
+    mesh.vertices.resize(reply.vertices);
+    mesh.normals.resize(reply.vertices);
+    mesh.triangles.resize(reply.triangles);
+    received = read_all(fds[0], mesh.vertices.data(), mesh.vertices.size() * sizeof(Eigen::Vector3d), deadline) &&
+               read_all(fds[0], mesh.normals.data(), mesh.normals.size() * sizeof(Eigen::Vector3d), deadline) &&
+               read_all(fds[0], mesh.triangles.data(), mesh.triangles.size() * sizeof(Eigen::Vector3i), deadline);
+  }
+  ::close(fds[0]);
+  const bool late = std::chrono::steady_clock::now() >= deadline;
+  if (!received) ::kill(child, SIGKILL);
+  int status = 0;
+  while (::waitpid(child, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (!received) {
+    if (late) {
+      throw Error(ErrorCode::kInvalidInput, path.string() + ": the mesh reader did not finish within " +
+                                                std::to_string(kMeshReadTimeout.count()) + " s");
+    }
+    if (WIFSIGNALED(status)) {
+      throw Error(ErrorCode::kInvalidInput, path.string() + ": the mesh reader crashed on this file (signal " +
+                                                std::to_string(WTERMSIG(status)) + ")");
+    }
+    throw Error(ErrorCode::kInvalidInput, path.string() + ": the mesh reader gave no usable answer");
+  }
+  if (!reply.ok) throw Error(static_cast<ErrorCode>(reply.code), text);
   return mesh;
 }
 

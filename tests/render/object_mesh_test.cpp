@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 
 #include <gtest/gtest.h>
@@ -115,6 +116,25 @@ TEST_F(MeshFileTest, ReadsAsciiPly) {
 TEST_F(MeshFileTest, QuadsAreTriangulated) {
   const TriangleMesh m = load_mesh_file(write("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n"));
   EXPECT_EQ(m.triangles.size(), 2u);
+}
+
+// A PLY file on which assimp's own triangulation asserts (found by the object-mesh
+// fuzzer): the reader runs in a child process, so the abort is an error naming the file.
+TEST_F(MeshFileTest, AFileThatCrashesTheImporterIsAnErrorNamingIt) {
+  const std::filesystem::path reproducer =
+      std::filesystem::path(OMNILUX_SOURCE_DIR) / "fuzz/regressions/object_mesh_fuzzer/assimp_triangulate_assert.ply.bin";
+  std::ifstream in(reproducer, std::ios::binary);
+  ASSERT_TRUE(in) << reproducer;
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_FALSE(bytes.empty());
+  bytes.erase(0, 1);  // the harness's format byte
+  try {
+    load_mesh_file(write("asserts.ply", bytes));
+    FAIL() << "the file read as a mesh";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kInvalidInput);
+    EXPECT_NE(std::string(e.what()).find("asserts.ply"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(MeshFileTest, MissingAndBrokenFilesNameTheFile) {
