@@ -321,20 +321,27 @@ TriangleMesh load_mesh_file(const std::filesystem::path& path) {
   MeshReply reply;
   std::string text;
   TriangleMesh mesh;
-  bool received = read_all(fds[0], &reply, sizeof reply, deadline) && reply.text_bytes < (1u << 20) &&
-                  reply.vertices <= kMaxMeshElements && reply.triangles <= kMaxMeshElements;
-  if (received) {
-    text.resize(reply.text_bytes);
-    received = read_all(fds[0], text.data(), text.size(), deadline);
-  }
-  if (received && reply.ok) {
-    mesh.vertices.resize(reply.vertices);
-    mesh.normals.resize(reply.vertices);
-    mesh.triangles.resize(reply.triangles);
-    received = read_all(fds[0], mesh.vertices.data(), mesh.vertices.size() * sizeof(Eigen::Vector3d), deadline) &&
-               read_all(fds[0], mesh.normals.data(), mesh.normals.size() * sizeof(Eigen::Vector3d), deadline) &&
-               read_all(fds[0], mesh.triangles.data(), mesh.triangles.size() * sizeof(Eigen::Vector3i), deadline);
-  }
+  // Nothing may throw before the child is reaped (an allocation can): a failure is no answer.
+  const auto receive = [&]() noexcept {
+    try {
+      if (!read_all(fds[0], &reply, sizeof reply, deadline) || reply.text_bytes >= (1u << 20) ||
+          reply.vertices > kMaxMeshElements || reply.triangles > kMaxMeshElements) {
+        return false;
+      }
+      text.resize(reply.text_bytes);
+      if (!read_all(fds[0], text.data(), text.size(), deadline)) return false;
+      if (!reply.ok) return true;
+      mesh.vertices.resize(reply.vertices);
+      mesh.normals.resize(reply.vertices);
+      mesh.triangles.resize(reply.triangles);
+      return read_all(fds[0], mesh.vertices.data(), mesh.vertices.size() * sizeof(Eigen::Vector3d), deadline) &&
+             read_all(fds[0], mesh.normals.data(), mesh.normals.size() * sizeof(Eigen::Vector3d), deadline) &&
+             read_all(fds[0], mesh.triangles.data(), mesh.triangles.size() * sizeof(Eigen::Vector3i), deadline);
+    } catch (...) {
+      return false;
+    }
+  };
+  const bool received = receive();
   ::close(fds[0]);
   const bool late = std::chrono::steady_clock::now() >= deadline;
   if (!received) ::kill(child, SIGKILL);
