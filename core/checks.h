@@ -34,9 +34,24 @@ inline constexpr Range kAngleDeg{-360, 360, "°"};
 // Radiance in the scene's linear units. Sunlight on a 1-unit white is about 1e5 of them;
 // past 1e9 the renderer's sums over a dome overflow a float image's range.
 inline constexpr Range kRadiance{0, 1e9, "radiance units"};
+// Viewport linear value per unit of map radiance (the photometric link): a camera that
+// maps a unit of radiance past a million of its own units saturates on any room light.
+inline constexpr Range kPhotometricScale{0, 1e6, ""};
 // Times on a light timeline (about 115 days): past that a time is a typo, and it must
 // stay well inside a steady clock's range once added to a start.
 inline constexpr Range kTimelineS{0, 1e7, "s"};
+// Exposures in µs (0: the camera's setting). A sensor that integrates for more than
+// 100 s is not filming a room.
+inline constexpr Range kExposureUs{0, 1e8, "µs"};
+inline constexpr Range kPositiveExposureUs{0, 1e8, "µs", true};
+// A camera's analogue gain: past 80 dB a typo rather than a sensor.
+inline constexpr Range kGain{0, 1e4, "", true};
+// Past 1 kHz no camera of a rig streams, and the frame period would be below the clock's tick.
+inline constexpr Range kFrameRateHz{0, 1000, "Hz", true};
+// Reflectances and other fractions.
+inline constexpr Range kUnitInterval{0, 1, ""};
+// A pixel offset on a frame of at most kMaxImageSidePx (below) a side.
+inline constexpr Range kPixelOffsetPx{-16384, 16384, "px"};
 // One camera frame: a side past 16384 px is no sensor, and its float image would not fit.
 inline constexpr std::int64_t kMaxImageSidePx = 16384;
 // Worker threads: beyond this many a machine runs out of stacks before it gains speed.

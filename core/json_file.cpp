@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 
 namespace omnilux {
 
@@ -48,15 +49,30 @@ double json_number(const json& v, const std::string& field) {
   return v.get<double>();
 }
 
+double json_number(const json& v, const std::string& field, const check::Range& range) {
+  if (!v.is_number()) throw JsonFieldError{field, "must be a number in " + check::describe(range)};
+  const double x = v.get<double>();
+  if (auto why = check::violation(x, range)) throw JsonFieldError{field, std::move(*why)};
+  return x;
+}
+
 std::int64_t json_integer(const json& v, const std::string& field, std::int64_t min, std::int64_t max) {
-  const std::string range = "must be an integer from " + std::to_string(min) + " to " + std::to_string(max);
-  if (!v.is_number_integer()) throw JsonFieldError{field, range};
+  const auto refuse = [&](std::int64_t shown) {
+    return JsonFieldError{field, check::violation(shown, min, max).value_or("must be an integer")};
+  };
+  if (!v.is_number_integer()) {
+    throw JsonFieldError{field, "must be an integer in [" + std::to_string(min) + ", " + std::to_string(max) + "]"};
+  }
   if (v.is_number_unsigned()) {
-    if (v.get<std::uint64_t>() > static_cast<std::uint64_t>(max < 0 ? 0 : max)) throw JsonFieldError{field, range};
-    return static_cast<std::int64_t>(v.get<std::uint64_t>());
+    const std::uint64_t u = v.get<std::uint64_t>();
+    constexpr std::int64_t kLargest = std::numeric_limits<std::int64_t>::max();
+    if (u > static_cast<std::uint64_t>(max < 0 ? 0 : max)) {
+      throw refuse(u > static_cast<std::uint64_t>(kLargest) ? kLargest : static_cast<std::int64_t>(u));
+    }
+    return static_cast<std::int64_t>(u);
   }
   const std::int64_t i = v.get<std::int64_t>();
-  if (i < min || i > max) throw JsonFieldError{field, range};
+  if (i < min || i > max) throw refuse(i);
   return i;
 }
 
@@ -66,14 +82,22 @@ std::string json_string(const json& v, const std::string& field) {
 }
 
 std::vector<double> json_numbers(const json& v, const std::string& field, std::size_t count) {
+  return json_numbers(v, field, kAnyFinite, count);
+}
+
+std::vector<double> json_numbers(const json& v, const std::string& field, const check::Range& range,
+                                 std::size_t count) {
   const std::string what = count == 0 ? "must be an array of finite numbers"
                                       : "must be an array of " + std::to_string(count) + " finite numbers";
   if (!v.is_array() || (count != 0 && v.size() != count)) throw JsonFieldError{field, what};
   std::vector<double> out;
   out.reserve(v.size());
-  for (const json& x : v) {
-    if (!x.is_number() || !std::isfinite(x.get<double>())) throw JsonFieldError{field, what};
-    out.push_back(x.get<double>());
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (!v[i].is_number()) throw JsonFieldError{field, what};
+    const double x = v[i].get<double>();
+    if (!std::isfinite(x)) throw JsonFieldError{field, what};
+    if (auto why = check::violation(x, range)) throw JsonFieldError{json_index(field, i), std::move(*why)};
+    out.push_back(x);
   }
   return out;
 }

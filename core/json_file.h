@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -9,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/checks.h"
 #include "core/result.h"
 
 namespace omnilux {
@@ -38,16 +40,24 @@ const nlohmann::json* json_member(const nlohmann::json& j, const std::string& pa
 // Member `key` of object `j`; throws when it is absent.
 const nlohmann::json& json_required(const nlohmann::json& j, const std::string& parent, const std::string& key);
 
-// The value `v` of field `field` as a finite number, an integer in [min, max], a string,
-// or an array of finite numbers (of exactly `count` of them when count is not 0).
+// The value `v` of field `field` as a finite number (in `range`, checked and described as
+// check:: does for every input), an integer in [min, max], a string, or an array of finite
+// numbers in `range` (of exactly `count` of them when count is not 0).
 double json_number(const nlohmann::json& v, const std::string& field);
+double json_number(const nlohmann::json& v, const std::string& field, const check::Range& range);
 std::int64_t json_integer(const nlohmann::json& v, const std::string& field, std::int64_t min, std::int64_t max);
 std::string json_string(const nlohmann::json& v, const std::string& field);
 std::vector<double> json_numbers(const nlohmann::json& v, const std::string& field, std::size_t count = 0);
+std::vector<double> json_numbers(const nlohmann::json& v, const std::string& field, const check::Range& range,
+                                 std::size_t count = 0);
+
+// Any finite number: what json_numbers checks when no range is given.
+inline constexpr check::Range kAnyFinite{-HUGE_VAL, HUGE_VAL, ""};
 
 template <std::size_t N>
-std::array<double, N> json_numbers_n(const nlohmann::json& v, const std::string& field) {
-  const std::vector<double> values = json_numbers(v, field, N);
+std::array<double, N> json_numbers_n(const nlohmann::json& v, const std::string& field,
+                                     const check::Range& range = kAnyFinite) {
+  const std::vector<double> values = json_numbers(v, field, range, N);
   std::array<double, N> out{};
   for (std::size_t i = 0; i < N; ++i) out[i] = values[i];
   return out;

@@ -52,13 +52,10 @@ Problems CameraOptions::validate() const {
   check::integer(problems, "height", height, 0, check::kMaxImageSidePx, "px (0: the driver's default)");
   if ((width == 0) != (height == 0)) problem(width == 0 ? "width" : "height", "set width and height together");
   check::number(problems, "exposure_us", exposure_us, kExposureUs);
-  if (!(gain > 0) || !std::isfinite(gain)) problem("gain", "must be positive");
-  // Past 1 kHz no camera of a rig streams, and the frame period would be below the clock's tick.
-  check::number(problems, "frame_rate_hz", frame_rate_hz, {0, 1000, "Hz", true});
+  check::number(problems, "gain", gain, check::kGain);
+  check::number(problems, "frame_rate_hz", frame_rate_hz, check::kFrameRateHz);
   if (centre_prior == "sigma") {
-    if (!(centre_prior_px > 0) || !std::isfinite(centre_prior_px)) {
-      problem("centre_prior_px", "must be a positive sigma in pixels with centre_prior = \"sigma\"");
-    }
+    check::number(problems, "centre_prior_px", centre_prior_px, {0, check::kPixelOffsetPx.hi, "px (a sigma)", true});
   } else if (centre_prior != "estimated" && centre_prior != "none") {
     problem("centre_prior", "must be \"estimated\", \"none\" or \"sigma\"");
   } else if (centre_prior_px != 0) {
@@ -67,7 +64,7 @@ Problems CameraOptions::validate() const {
 
   for (std::size_t i = 0; i < exposures_us.size(); ++i) {
     if (!check::number(problems, "exposures_us[" + std::to_string(i) + "]", exposures_us[i],
-                       {0, kExposureUs.hi, "µs", true})) {
+                       check::kPositiveExposureUs)) {
       break;
     }
     if (i > 0 && !(exposures_us[i] > exposures_us[i - 1])) {
@@ -81,11 +78,8 @@ Problems CameraOptions::validate() const {
   if (min_ok && max_ok && max_exposure_us > 0 && min_exposure_us > max_exposure_us) {
     problem("max_exposure_us", "must be at least min_exposure_us");
   }
-  // 80 dB: above any sensor's analogue gain, a typo rather than a camera.
-  constexpr double kMaxGain = 1e4;
-  if (!(max_gain >= 0) || !(max_gain <= kMaxGain)) {
-    problem("max_gain", "must be a gain from 0 (the camera's) to 10000");
-  } else if (max_gain > 0 && max_gain < gain) {
+  if (check::number(problems, "max_gain", max_gain, {0, check::kGain.hi, "(0: the camera's)"}) && max_gain > 0 &&
+      max_gain < gain) {
     problem("max_gain", "must be at least gain");
   }
 

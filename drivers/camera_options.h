@@ -36,9 +36,7 @@ struct CapturePosition {
 };
 
 // How the replay driver serves its recording.
-// Exposures in µs (0: the camera's setting). A sensor that integrates for more than
-// 100 s is not filming a room.
-inline constexpr check::Range kExposureUs{0, 1e8, "µs"};
+inline constexpr check::Range kExposureUs = check::kExposureUs;
 // The longest time a light timeline may name.
 inline constexpr double kMaxTimelineS = check::kTimelineS.hi;
 

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/checks.h"
 #include "core/exr_io.h"
 #include "core/json_file.h"
 #include "core/rotation.h"
@@ -343,7 +344,8 @@ Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string&
   if (!in) return in.error();
   try {
     CameraPose pose;
-    const auto p = json_numbers_n<3>(json_required(j, "", "position_m"), "position_m");
+    const auto p =
+        json_numbers_n<3>(json_required(j, "", "position_m"), "position_m", check::kCoordinateM);
     pose.position_m = Eigen::Vector3d(p[0], p[1], p[2]);
     if (const json* rows = json_member(j, "", "world_from_camera")) {
       if (!rows->is_array() || rows->size() != 3) {
@@ -360,7 +362,8 @@ Result<FisheyeCamera> fisheye_camera_from_json(const json& j, const std::string&
       }
     } else {
       pose.world_from_camera =
-          rotation_from_euler_deg(json_numbers_n<3>(json_required(j, "", "rotation_deg"), "rotation_deg"));
+          rotation_from_euler_deg(
+          json_numbers_n<3>(json_required(j, "", "rotation_deg"), "rotation_deg", check::kAngleDeg));
     }
     return FisheyeCamera(*in, pose);
   } catch (const JsonFieldError& e) {
@@ -446,7 +449,8 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
       return fail(ErrorCode::kInvalidInput,
                   source + ": version: expected " + std::to_string(kRadianceMapFormatVersion));
     }
-    map.ground_height_m = json_number(json_required(j, "", "ground_height_m"), "ground_height_m");
+    map.ground_height_m =
+        json_number(json_required(j, "", "ground_height_m"), "ground_height_m", check::kCoordinateM);
     if (const json* stats = json_member(j, "", "stats")) map.stats = stats_from_json(*stats);
     if (const json* lamps = json_member(j, "", "lamps")) {
       if (!lamps->is_array()) throw JsonFieldError{"lamps", "must be an array"};
@@ -454,11 +458,19 @@ Result<RadianceMap> load_radiance_map(const fs::path& dir) {
         const json& l = (*lamps)[i];
         const std::string at = json_index("lamps", i);
         MapLamp lamp;
-        const auto p = json_numbers_n<3>(json_required(l, at, "point_m"), json_field(at, "point_m"));
+        const auto p =
+            json_numbers_n<3>(json_required(l, at, "point_m"), json_field(at, "point_m"), check::kCoordinateM);
         const auto n = json_numbers_n<3>(json_required(l, at, "normal"), json_field(at, "normal"));
-        const auto b = json_numbers_n<3>(json_required(l, at, "background_rgb"), json_field(at, "background_rgb"));
+        const auto b = json_numbers_n<3>(json_required(l, at, "background_rgb"), json_field(at, "background_rgb"),
+                                         check::kRadiance);
         lamp.point = Eigen::Vector3d(p[0], p[1], p[2]);
         lamp.normal = Eigen::Vector3d(n[0], n[1], n[2]);
+        // Saved as a unit vector with full precision; far from one it is no direction.
+        constexpr double kUnitTolerance = 1e-3;
+        if (std::abs(lamp.normal.norm() - 1) > kUnitTolerance) {
+          throw JsonFieldError{json_field(at, "normal"), "must be a unit vector"};
+        }
+        lamp.normal.normalize();
         lamp.background_rgb = Eigen::Vector3d(b[0], b[1], b[2]).cast<float>();
         if (const json* points = json_member(l, at, "points")) {
           lamp.points = static_cast<int>(

@@ -97,8 +97,8 @@ Result<Layers> load_layers(const std::filesystem::path& exr_file) {
   Result<nlohmann::json> meta = read_json_file(json_file);
   if (!meta) return meta.error();
   try {
-    const std::array<double, 3> scale =
-        json_numbers_n<3>(json_required(*meta, "", "photometric_scale_rgb"), "photometric_scale_rgb");
+    const std::array<double, 3> scale = json_numbers_n<3>(json_required(*meta, "", "photometric_scale_rgb"),
+                                                          "photometric_scale_rgb", check::kPhotometricScale);
     for (std::size_t c = 0; c < 3; ++c) layers.photometric_scale[c] = static_cast<float>(scale[c]);
     const nlohmann::json& bounds = json_required(*meta, "", "bounds");
     if (!bounds.is_array() || bounds.size() != 4) throw JsonFieldError{"bounds", "must be an array of 4 integers"};

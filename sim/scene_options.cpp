@@ -27,57 +27,19 @@ class Checker {
     if (!ok) problem(field, "must be a non-empty word of letters, digits, '_' or '-'");
   }
 
-  template <class Array>
-  bool finite(const std::string& field, const Array& values) {
-    for (double v : values) {
-      if (!std::isfinite(v)) {
-        problem(field, "must be finite");
-        return false;
-      }
-    }
-    return true;
-  }
   // Bounded quantities (core/checks.h): a scene is a room, not a planet.
   template <class Array>
   bool within(const std::string& field, const Array& values, const check::Range& range) {
     return check::numbers(problems_, field, values, range);
   }
-  void positive(const std::string& field, double v) {
-    if (!(v > 0) || !std::isfinite(v)) problem(field, "must be positive");
+  bool number(const std::string& field, double v, const check::Range& range) {
+    return check::number(problems_, field, v, range);
   }
-  template <class Array>
-  void all_positive(const std::string& field, const Array& values) {
-    for (double v : values) {
-      if (!(v > 0) || !std::isfinite(v)) {
-        problem(field, "every element must be positive");
-        return;
-      }
-    }
-  }
-  void unit_interval(const std::string& field, const Rgb& values) {
-    for (double v : values) {
-      if (!(v >= 0 && v <= 1)) {
-        problem(field, "every element must be in [0, 1]");
-        return;
-      }
-    }
-  }
-  void in_range(const std::string& field, double v, double lo, double hi) {
-    if (!(v >= lo && v <= hi)) {
-      problem(field, "must be in [" + format(lo) + ", " + format(hi) + "]");
-    }
-  }
-  void int_range(const std::string& field, int v, int lo, int hi) {
-    if (v < lo || v > hi) problem(field, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  bool integer(const std::string& field, int v, int lo, int hi, std::string_view unit = "") {
+    return check::integer(problems_, field, v, lo, hi, unit);
   }
   void nested(const std::string& prefix, const Problems& inner) { append_problems(problems_, prefix, inner); }
 
-  static std::string format(double v) {
-    std::string s = std::to_string(v);
-    while (s.size() > 1 && s.back() == '0') s.pop_back();
-    if (!s.empty() && s.back() == '.') s.pop_back();
-    return s;
-  }
 
  private:
   Problems& problems_;
@@ -93,17 +55,31 @@ bool inside(const std::array<double, 3>& p, const std::array<double, 3>& lo, con
 }
 
 // A camera's analogue gain: past 80 dB a typo rather than a sensor.
-constexpr check::Range kSimGain{0, 1e4, "", true};
+constexpr check::Range kSimGain = check::kGain;
 
 // The checks both cameras share.
 void check_camera(Checker& c, const std::string& name, PixelFormat format, double frame_rate_hz,
                   const SensorOptions& sensor) {
   c.word("name", name);
-  c.positive("frame_rate_hz", frame_rate_hz);
+  c.number("frame_rate_hz", frame_rate_hz, check::kFrameRateHz);
   if (!sensor_supports(sensor.bit_depth, format)) {
     c.problem("pixel_format", std::string(pixel_format_name(format)) + " needs a sensor deeper than 8 bits");
   }
 }
+
+// A camera's exposure range: both ends in range, and in order.
+void check_exposure_limits(Checker& c, double min_exposure_us, double max_exposure_us) {
+  if (c.number("min_exposure_us", min_exposure_us, check::kPositiveExposureUs) &&
+      c.number("max_exposure_us", max_exposure_us, check::kPositiveExposureUs) &&
+      !(max_exposure_us >= min_exposure_us)) {
+    c.problem("max_exposure_us", "must be at least min_exposure_us");
+  }
+}
+
+// A lens polynomial's coefficients (distortion in θ, vignetting in ρ², both normalised):
+// past ±10 no lens is described, and the fold checks below would test a polynomial that
+// overflows between their samples.
+constexpr check::Range kLensCoefficient{-10, 10, ""};
 
 // The checks lamps and windows share: a named rectangle posed in the room that emits.
 template <class Emitter>
@@ -141,8 +117,8 @@ void check_image_sizes(Checker& c, const RoomOptions& room, const TableOptions& 
   const double table_side = std::max(table.size_m[0], table.size_m[1]);
   auto bound = [&](const std::string& field, double side_m, double cell_m, double limit, const char* what) {
     if (side_m / cell_m > limit) {
-      c.problem(field, "is too fine for the scene: " + Checker::format(side_m) + " m at " + Checker::format(cell_m) +
-                           " m per " + what + " needs more than " + Checker::format(limit) + " per side");
+      c.problem(field, "is too fine for the scene: " + check::format_number(side_m) + " m at " + check::format_number(cell_m) +
+                           " m per " + what + " needs more than " + check::format_number(limit) + " per side");
     }
   };
   bound("lighting.texel_m", room_side, lighting.texel_m, kMaxTexelsPerSide, "texel");
@@ -159,10 +135,10 @@ Problems RoomOptions::validate() const {
   Checker c(problems);
   c.within("min_m", min_m, check::kCoordinateM);
   c.within("size_m", size_m, check::kPositiveLengthM);
-  c.unit_interval("wall_albedo", wall_albedo);
-  c.unit_interval("ceiling_albedo", ceiling_albedo);
-  c.unit_interval("floor_albedo", floor_albedo);
-  c.int_range("posters", posters, 0, 64);
+  c.within("wall_albedo", wall_albedo, check::kUnitInterval);
+  c.within("ceiling_albedo", ceiling_albedo, check::kUnitInterval);
+  c.within("floor_albedo", floor_albedo, check::kUnitInterval);
+  c.integer("posters", posters, 0, 64);
   return problems;
 }
 
@@ -178,8 +154,8 @@ Problems WindowOptions::validate() const {
   Problems problems;
   Checker c(problems);
   check_emitter(c, *this);
-  c.int_range("pane_columns", pane_columns, 1, 16);
-  c.int_range("pane_rows", pane_rows, 1, 16);
+  c.integer("pane_columns", pane_columns, 1, 16);
+  c.integer("pane_rows", pane_rows, 1, 16);
   if (!(mullion_m >= 0)) {
     c.problem("mullion_m", "must be non-negative");
   } else if (mullion_m * (pane_columns + 1) >= size_m[0] || mullion_m * (pane_rows + 1) >= size_m[1]) {
@@ -194,7 +170,7 @@ Problems TableOptions::validate() const {
   c.within("center_m", center_m, check::kCoordinateM);
   c.within("size_m", size_m, check::kPositiveLengthM);
   check::number(problems, "thickness_m", thickness_m, check::kPositiveLengthM);
-  c.unit_interval("albedo", albedo);
+  c.within("albedo", albedo, check::kUnitInterval);
   return problems;
 }
 
@@ -202,8 +178,8 @@ Problems SimBoardOptions::validate() const {
   Problems problems;
   Checker c(problems);
   c.nested("", board.validate());
-  if (!(margin_m >= 0) || !std::isfinite(margin_m)) c.problem("margin_m", "must be non-negative");
-  c.in_range("dot_albedo", dot_albedo, 0, 1);
+  c.number("margin_m", margin_m, check::kLengthM);
+  c.number("dot_albedo", dot_albedo, check::kUnitInterval);
   if (dot_albedo >= board.albedo) c.problem("dot_albedo", "must be darker than the board's white (albedo)");
   if (!(marker_scale >= 1 && marker_scale < 3)) c.problem("marker_scale", "must be in [1, 3)");
   if (board.marker == BoardMarker::kCorner && board.dot_diameter_m * marker_scale >= board.pitch_m) {
@@ -219,7 +195,7 @@ Problems BoxOptions::validate() const {
   c.within("center_m", center_m, check::kCoordinateM);
   c.within("size_m", size_m, check::kPositiveLengthM);
   check::number(problems, "yaw_deg", yaw_deg, check::kAngleDeg);
-  c.unit_interval("albedo", albedo);
+  c.within("albedo", albedo, check::kUnitInterval);
   return problems;
 }
 
@@ -265,7 +241,7 @@ std::string sensor_curve_name(SensorCurve curve) {
 Problems ResponseOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  if (curve == SensorCurve::kGamma || curve == SensorCurve::kSCurve) c.in_range("gamma", gamma, 0.2, 5);
+  if (curve == SensorCurve::kGamma || curve == SensorCurve::kSCurve) c.number("gamma", gamma, {0.2, 5, ""});
   // Below 1 the S-curve stays strictly increasing, so the response can be recovered.
   if (curve == SensorCurve::kSCurve && !(s_strength >= 0 && s_strength < 1)) {
     c.problem("s_strength", "must be in [0, 1)");
@@ -281,7 +257,7 @@ Problems SensorOptions::validate() const {
   if (bit_depth != 8 && bit_depth != 12 && bit_depth != 16) c.problem("bit_depth", "must be 8, 12 or 16");
   check::number(problems, "sensitivity", sensitivity, {0, 1e6, "full scale per radiance unit per second", true});
   check::number(problems, "full_well_e", full_well_e, {0, 1e7, "e⁻", true});
-  if (!(read_noise_e >= 0) || !std::isfinite(read_noise_e)) c.problem("read_noise_e", "must be non-negative");
+  check::number(problems, "read_noise_e", read_noise_e, {0, 1e6, "e⁻"});
   return problems;
 }
 
@@ -289,13 +265,14 @@ Problems ViewportSimOptions::validate() const {
   Problems problems;
   Checker c(problems);
   check_camera(c, name, pixel_format, frame_rate_hz, sensor);
-  c.int_range("width", width, 8, 16384);
-  c.int_range("height", height, 8, 16384);
+  c.integer("width", width, 8, check::kMaxImageSidePx, "px");
+  c.integer("height", height, 8, check::kMaxImageSidePx, "px");
   check::number(problems, "focal_mm", focal_mm, {0, 1000, "mm", true});
-  if (!std::isfinite(kappa1_per_mm2)) c.problem("kappa1_per_mm2", "must be finite");
-  c.positive("sx", sx);
-  c.all_positive("pixel_size_mm", pixel_size_mm);
-  c.finite("center_offset_px", center_offset_px);
+  // |κ1| of a real lens is well below 0.1 /mm²; past 1 /mm² the image is no longer a lens's.
+  c.number("kappa1_per_mm2", kappa1_per_mm2, {-1, 1, "/mm²"});
+  c.number("sx", sx, {0.1, 10, "", false});
+  c.within("pixel_size_mm", pixel_size_mm, {0, 1, "mm", true});
+  c.within("center_offset_px", center_offset_px, check::kPixelOffsetPx);
   c.within("position_m", position_m, check::kCoordinateM);
   c.within("look_at_m", look_at_m, check::kCoordinateM);
   const double dx = look_at_m[0] - position_m[0];
@@ -304,20 +281,13 @@ Problems ViewportSimOptions::validate() const {
   if (dx * dx + dy * dy < 1e-12 * (1 + dz * dz)) {
     c.problem("look_at_m", "must not be straight above or below position_m (the image's up is undefined)");
   }
-  if (!(exposure_us >= 0) || !std::isfinite(exposure_us)) {
-    c.problem("exposure_us", "must be a finite non-negative time (0: auto-exposed, then locked)");
-  }
-  if (!(calibration_exposure_us >= 0) || !std::isfinite(calibration_exposure_us)) {
-    c.problem("calibration_exposure_us", "must be a finite non-negative time (0: auto-exposed)");
-  }
-  c.positive("min_exposure_us", min_exposure_us);
-  if (!(max_exposure_us >= min_exposure_us) || !std::isfinite(max_exposure_us)) {
-    c.problem("max_exposure_us", "must be finite and at least min_exposure_us");
-  }
+  c.number("exposure_us", exposure_us, {0, check::kExposureUs.hi, "µs (0: auto-exposed, then locked)"});
+  c.number("calibration_exposure_us", calibration_exposure_us, {0, check::kExposureUs.hi, "µs (0: auto-exposed)"});
+  check_exposure_limits(c, min_exposure_us, max_exposure_us);
   check::number(problems, "gain", gain, kSimGain);
-  c.int_range("supersampling", supersampling, 1, 16);
-  c.int_range("calibration_supersampling", calibration_supersampling, 1, 32);
-  c.int_range("edge_supersampling", edge_supersampling, 0, 32);
+  c.integer("supersampling", supersampling, 1, 16);
+  c.integer("calibration_supersampling", calibration_supersampling, 1, 32);
+  c.integer("edge_supersampling", edge_supersampling, 0, 32);
   c.nested("", sensor.validate());
   // Tsai's κ1 maps undistorted radius r_u to distorted r_d with r_u = r_d(1 + κ1 r_d²),
   // which is monotonic out to the image corner only when 1 + 3κ1 r_d² > 0.
@@ -333,11 +303,11 @@ Problems FisheyeSimOptions::validate() const {
   Problems problems;
   Checker c(problems);
   check_camera(c, name, pixel_format, frame_rate_hz, sensor);
-  c.int_range("width", width, 8, 16384);
-  c.int_range("height", height, 8, 16384);
-  c.in_range("fov_deg", fov_deg, 60, 270);
-  c.finite("center_offset_px", center_offset_px);
-  if (c.finite("distortion", distortion)) {
+  c.integer("width", width, 8, check::kMaxImageSidePx, "px");
+  c.integer("height", height, 8, check::kMaxImageSidePx, "px");
+  c.number("fov_deg", fov_deg, {60, 270, "°"});
+  c.within("center_offset_px", center_offset_px, check::kPixelOffsetPx);
+  if (c.within("distortion", distortion, kLensCoefficient)) {
     // θ_d(θ) must grow over the whole field of view, or two directions image to one radius.
     constexpr int kSteps = 360;
     const double theta_max = 0.5 * fov_deg * std::numbers::pi / 180;
@@ -351,13 +321,13 @@ Problems FisheyeSimOptions::validate() const {
         order += 2;
       }
       if (!(slope > 0)) {
-        c.problem("distortion", "folds the image over itself at " + Checker::format(t * 180 / std::numbers::pi) +
+        c.problem("distortion", "folds the image over itself at " + check::format_number(t * 180 / std::numbers::pi) +
                                     "° off the axis (θ_d stops growing with θ)");
         break;
       }
     }
   }
-  if (c.finite("vignetting", vignetting)) {
+  if (c.within("vignetting", vignetting, kLensCoefficient)) {
     // The vignetting factor must stay positive over the image circle, or the truth
     // would ask for a division by zero where nothing is dark.
     for (int i = 0; i <= 100; ++i) {
@@ -385,24 +355,18 @@ Problems FisheyeSimOptions::validate() const {
     c.within(field + ".position_m", positions[i].position_m, check::kCoordinateM);
     c.within(field + ".rotation_deg", positions[i].rotation_deg, check::kAngleDeg);
   }
-  c.positive("min_exposure_us", min_exposure_us);
-  if (!(max_exposure_us >= min_exposure_us) || !std::isfinite(max_exposure_us)) {
-    c.problem("max_exposure_us", "must be finite and at least min_exposure_us");
-  }
-  if (!(max_gain >= gain) || !std::isfinite(max_gain)) c.problem("max_gain", "must be finite and at least gain");
+  check_exposure_limits(c, min_exposure_us, max_exposure_us);
+  if (c.number("max_gain", max_gain, check::kGain) && !(max_gain >= gain)) c.problem("max_gain", "must be at least gain");
   for (std::size_t i = 0; i < exposures_us.size(); ++i) {
-    if (!(exposures_us[i] > 0) || !std::isfinite(exposures_us[i])) {
-      c.problem("exposures_us", "every exposure must be positive");
-      break;
-    }
+    if (!c.number("exposures_us[" + std::to_string(i) + "]", exposures_us[i], check::kPositiveExposureUs)) break;
     if (i > 0 && !(exposures_us[i] > exposures_us[i - 1])) {
       c.problem("exposures_us", "must be strictly increasing");
       break;
     }
   }
   check::number(problems, "gain", gain, kSimGain);
-  c.int_range("supersampling", supersampling, 1, 16);
-  c.int_range("edge_supersampling", edge_supersampling, 0, 32);
+  c.integer("supersampling", supersampling, 1, 16);
+  c.integer("edge_supersampling", edge_supersampling, 0, 32);
   c.nested("", sensor.validate());
   return problems;
 }
@@ -410,13 +374,13 @@ Problems FisheyeSimOptions::validate() const {
 Problems LightingOptions::validate() const {
   Problems problems;
   Checker c(problems);
-  c.int_range("bounces", bounces, 1, 8);
-  c.int_range("emitter_samples", emitter_samples, 1, 64);
-  c.int_range("hemisphere_samples", hemisphere_samples, 1, 64);
-  c.int_range("table_hemisphere_samples", table_hemisphere_samples, 1, 128);
-  c.in_range("cell_m", cell_m, 0.005, 2);
-  c.in_range("table_cell_m", table_cell_m, 0.002, 0.5);
-  c.in_range("texel_m", texel_m, 0.001, 0.1);
+  c.integer("bounces", bounces, 1, 8);
+  c.integer("emitter_samples", emitter_samples, 1, 64);
+  c.integer("hemisphere_samples", hemisphere_samples, 1, 64);
+  c.integer("table_hemisphere_samples", table_hemisphere_samples, 1, 128);
+  c.number("cell_m", cell_m, {0.005, 2, "m"});
+  c.number("table_cell_m", table_cell_m, {0.002, 0.5, "m"});
+  c.number("texel_m", texel_m, {0.001, 0.1, "m"});
   return problems;
 }
 
@@ -425,7 +389,7 @@ Problems SceneOptions::validate() const {
   Checker c(problems);
   c.word("name", name);
   if (seed < 0) c.problem("seed", "must be non-negative");
-  c.int_range("frames", frames, 1, kMaxSceneFrames);
+  c.integer("frames", frames, 1, kMaxSceneFrames);
   c.nested("room", room.validate());
   c.within("sky.radiance", sky.radiance, check::kRadiance);
   std::set<std::string> names;

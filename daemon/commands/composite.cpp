@@ -63,7 +63,7 @@ class CompositeCommand : public Command {
     app.add_option("--photometric-scale", fixed_scale_,
                    "Viewport linear value per unit of map radiance; 0: derive it from the board (default)")
         ->default_val(0.0)
-        ->check(within({0, 1e6, ""}));
+        ->check(within(check::kPhotometricScale));
     app.add_flag("--truth", truth_,
                  "Measure the composite against the truth of a simulated recording (its truth/scene.toml)");
     app.add_option("--truth-scene", truth_scene_,

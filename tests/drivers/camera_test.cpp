@@ -362,7 +362,7 @@ TEST(CameraRegistry, BuildsRegisteredBackendsAndNamesMissingOnes) {
   Result<std::unique_ptr<Camera>> invalid = make_camera(bad);
   ASSERT_FALSE(invalid.ok());
   EXPECT_EQ(invalid.error().code, ErrorCode::kInvalidArgument);
-  EXPECT_EQ(invalid.error().message, "camera 'fish': gain: must be positive");
+  EXPECT_EQ(invalid.error().message, "camera 'fish': gain: must be in (0, 10000], is -1");
 
   register_backend(DriverKind::kSim, nullptr);
   Result<std::unique_ptr<Camera>> missing = make_camera(options);

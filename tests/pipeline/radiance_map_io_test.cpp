@@ -139,5 +139,38 @@ TEST(RadianceMapIo, BadFoldersNameTheFile) {
   fs::remove_all(dir);
 }
 
+// A saved map's numbers pass the same range checks as a config's: the reason names the
+// file and the field and says the range, before any of them reaches Embree.
+TEST(RadianceMapIo, NumbersOutOfRangeAreRefusedNamingTheField) {
+  const RadianceMap map = built_map();
+  const fs::path dir = temp_dir("range");
+  ASSERT_TRUE(save_radiance_map(dir, map).ok());
+  const nlohmann::json saved = nlohmann::json::parse(std::ifstream(dir / "map.json"));
+  struct Case {
+    const char* what;
+    void (*edit)(nlohmann::json&);
+    const char* reason;
+  };
+  const Case cases[] = {
+      {"ground far below", [](nlohmann::json& j) { j["ground_height_m"] = 1e300; },
+       "map.json: ground_height_m: must be in [-1000, 1000] m, is 1e+300"},
+      {"camera far away", [](nlohmann::json& j) { j["fev2"]["position_m"][1] = -5e4; },
+       "position_m[1]: must be in [-1000, 1000] m, is -50000"},
+      {"image side huge", [](nlohmann::json& j) { j["fev1"]["width"] = 100000; },
+       "width: must be in [1, "},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    nlohmann::json j = saved;
+    c.edit(j);
+    std::ofstream(dir / "map.json") << j.dump();
+    const auto r = load_radiance_map(dir);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, ErrorCode::kInvalidInput);
+    EXPECT_NE(r.error().message.find(c.reason), std::string::npos) << r.error().message;
+  }
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace omnilux

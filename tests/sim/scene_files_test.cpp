@@ -95,6 +95,27 @@ TEST(SceneFiles, ProblemsAreReportedAtTheirLine) {
   EXPECT_NE(r.find("range.toml:3:9: fisheye.gamma: must be in [0.2, 5]"), std::string::npos) << r;
 }
 
+// Every number of a scene passes the ranges of core/checks.h: the reason says the range and
+// the value, and names the element of an array.
+TEST(SceneFiles, NumbersOutOfRangeNameTheRangeAndTheElement) {
+  const SceneLoad load = parse_scene(
+      "[viewport]\n"
+      "pixel_size_mm = [0.01, -1.0]\n"
+      "frame_rate_hz = 1e9\n"
+      "kappa1_per_mm2 = 50.0\n"
+      "[fisheye]\n"
+      "distortion = [0.0, 1e300]\n"
+      "exposures_us = [100.0, 1e12]\n",
+      "range.toml");
+  ASSERT_FALSE(load.ok());
+  const std::string r = load.report();
+  EXPECT_NE(r.find("range.toml:2:17: viewport.pixel_size_mm[1]: must be in (0, 1] mm, is -1"), std::string::npos) << r;
+  EXPECT_NE(r.find("viewport.frame_rate_hz: must be in (0, 1000] Hz, is 1e+09"), std::string::npos) << r;
+  EXPECT_NE(r.find("viewport.kappa1_per_mm2: must be in [-1, 1] /mm², is 50"), std::string::npos) << r;
+  EXPECT_NE(r.find("fisheye.distortion[1]: must be in [-10, 10], is 1e+300"), std::string::npos) << r;
+  EXPECT_NE(r.find("fisheye.exposures_us[1]: must be in (0, 1e+08] µs, is 1e+12"), std::string::npos) << r;
+}
+
 TEST(SceneFiles, AMissingFileIsNotFound) {
   Result<SceneOptions> scene = load_scene(kScenes / "no_such_scene.toml");
   ASSERT_FALSE(scene);
