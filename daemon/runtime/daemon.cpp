@@ -225,7 +225,7 @@ Status Daemon::start() {
   Result<std::unique_ptr<MapPipeline>> made = dependencies_.make_pipeline(config, options_.config_file);
   if (!made) return made.error();
   std::shared_ptr<MapPipeline> pipeline = std::move(made).value();
-  if (Status s = prepare_files_outputs(config); !s) return s;
+  if (Status s = prepare_files_outputs(config, options_.config_file); !s) return s;
 
   store_ = std::make_shared<StateStore>(StateStore::choose_dir(config.daemon.state_dir));
   // Before anything touches the folder: another daemon's unfinished save is not ours to clean.
@@ -370,7 +370,7 @@ Status Daemon::reload(const RigConfig& next) {
     }
     pipeline = std::move(made).value();
   }
-  if (Status s = prepare_files_outputs(next); !s) {
+  if (Status s = prepare_files_outputs(next, options_.config_file); !s) {
     reload_failed(s.error().message);
     notifier_.reloaded(status_line());
     return s;

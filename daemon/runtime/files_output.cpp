@@ -24,11 +24,12 @@ cv::Mat linearize_bgr8(const cv::Mat& bgr8, const std::vector<float>* lut) {
   return out;
 }
 
-Status prepare_files_outputs(const RigConfig& config) {
+Status prepare_files_outputs(const RigConfig& config, const fs::path& config_file) {
+  const std::string source = config_file.empty() ? "" : config_file.string() + ": ";
   for (std::size_t i = 0; i < config.outputs.size(); ++i) {
     const OutputOptions& o = config.outputs[i];
     if (o.kind != OutputKind::kFiles) continue;
-    const std::string field = "outputs[" + std::to_string(i) + "].dir: " + o.dir;
+    const std::string field = source + "outputs[" + std::to_string(i) + "].dir: " + o.dir;
     std::error_code ec;
     if (fs::exists(o.dir, ec) && !fs::is_directory(o.dir, ec)) {
       return fail(ErrorCode::kInvalidInput, field + " exists and is not a folder");

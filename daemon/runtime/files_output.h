@@ -30,10 +30,11 @@ struct FilesOutputStatus {
   std::string last_file;
 };
 
-// Creates the folder of every files output of `config`, or says which one cannot be
-// (kInvalidInput: "outputs[1].dir: /srv/out exists and is not a folder"). The daemon
-// calls it before it starts or reloads, so a bad folder is refused, not logged per frame.
-Status prepare_files_outputs(const RigConfig& config);
+// Creates the folder of every files output of `config` (read from `config_file`), or says
+// which one cannot be (kInvalidInput: "rig.toml: outputs[1].dir: /srv/out exists and is
+// not a folder"). The daemon calls it before it starts or reloads, so a bad folder is
+// refused, not logged per frame.
+Status prepare_files_outputs(const RigConfig& config, const std::filesystem::path& config_file);
 
 class FilesOutput final : public CompositeSink {
  public:

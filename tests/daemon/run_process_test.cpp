@@ -148,17 +148,40 @@ TEST_F(RunProcessTest, ASecondInstanceOnTheSameStateFolderExitsWithStatus2) {
   EXPECT_TRUE(first.wait_exit(kStopBudget)) << read_all(work_ / "run.log");
 }
 
+// `text` with its one `from` replaced by `to`.
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const std::size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  return at == std::string::npos ? text : text.replace(at, from.size(), to);
+}
+
 // A reload to a config the next rebuild could not use is refused naming the file and
-// the field, and the daemon runs on with the last good one. (The bounds themselves are
-// the options' validate(): render.threads and objects' position_m.)
+// the field, and the daemon runs on with the last good one: each config fault of the
+// bad-input suite (tests/bad_input) that a running daemon can be sent. (The bounds
+// themselves are the options' validate() and the files outputs' preparation.)
 TEST_F(RunProcessTest, AReloadToAnUnusableConfigIsRefusedAndTheDaemonRunsOn) {
   Process daemon({OMNILUX_BINARY, "run", "--config", config_.string()}, work_ / "run.log");
   ASSERT_TRUE(daemon.ok());
   ASSERT_TRUE(eventually([&] { return status().has_value(); })) << read_all(work_ / "run.log");
   const std::string good = rig_toml(work_ / "recording", work_, port_, 5);
+  std::ofstream(work_ / "a-file") << "a file, not a folder\n";
+  const std::string c2 = "position_m = [0.25, 0.3, 0.05]";
+  const std::string exposures = "exposures_us = [1000.0, 4000.0]";
   const std::pair<std::string, std::string> bad[] = {
       {good + "\n[render]\nthreads = 100000\n", "render.threads"},
       {good + "\n[[objects]]\nname = \"ball\"\nprimitive = \"sphere\"\nposition_m = [1e300, 0, 0]\n", "position_m"},
+      {good + "\n[[objects]]\nname = \"ball\"\nprimitive = \"sphere\"\nposition_m = [nan, 0, 0]\n", "position_m"},
+      {good + "\n[render]\ntable_extent_m = [-1e300, -0.3, 0.8, 0.6]\n", "render.table_extent_m[0]"},
+      {good + "\n[map]\nrebuild_interval_s = 1e300\n", "map.rebuild_interval_s"},
+      {replaced(good, c2, "position_m = [-0.25, 0.3, 0.05]"), "cameras[1].positions[1].position_m"},
+      {replaced(good, c2, "position_m = [1e300, 0.3, 0.05]"), "cameras[1].positions[1].position_m[0]"},
+      {replaced(good, "width = 64\nheight = 48", "width = 100000\nheight = 100000"), "cameras[0].width"},
+      {replaced(good, "height = 48", "height = 48\nframe_rate_hz = 1e300"), "cameras[0].frame_rate_hz"},
+      {replaced(good, "[cameras.replay]", "[cameras.faults]\ndelay_frame = 3\ndelay_ms = 1e300\n[cameras.replay]"),
+       "cameras[0].faults.delay_ms"},
+      {replaced(good, exposures, "exposures_us = [1000.0, inf]"), "cameras[1].exposures_us"},
+      {replaced(good, exposures, "exposures_us = [1000.0, 1e300]"), "cameras[1].exposures_us[1]"},
+      {replaced(good, "dir = \"out\"", "dir = \"" + (work_ / "a-file").string() + "\""), "outputs[0].dir"},
   };
   int refused = 0;
   for (const auto& [text, field] : bad) {
