@@ -22,6 +22,7 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include "core/checks.h"
 #include "core/error.h"
 #include "core/rotation.h"
 #include "render/geodesic_dome.h"
@@ -293,13 +294,11 @@ bool read_all(int fd, void* data, std::size_t size, std::chrono::steady_clock::t
 // assimp reads dozens of formats and, on some broken files, asserts, leaks or loops
 // (fuzz/open/object_mesh_fuzzer): the file is read in a child process, so that a crash or
 // a hang there is an error naming the file, never the end of the daemon that reloads it.
-TriangleMesh load_mesh_file(const std::filesystem::path& path) {
+TriangleMesh load_mesh_file(const std::filesystem::path& path, std::chrono::milliseconds timeout) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) {
     throw Error(ErrorCode::kNotFound, path.string() + ": mesh file not found");
   }
-  // A mesh that takes longer than this to parse is no mesh for a table-top object.
-  constexpr auto kMeshReadTimeout = std::chrono::seconds(30);
   // A table-top object of more triangles than this is a scan to decimate first.
   constexpr std::uint64_t kMaxMeshElements = 50'000'000;
   int fds[2];
@@ -317,7 +316,7 @@ TriangleMesh load_mesh_file(const std::filesystem::path& path) {
     answer_and_exit(fds[1], path);
   }
   ::close(fds[1]);
-  const auto deadline = std::chrono::steady_clock::now() + kMeshReadTimeout;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
   MeshReply reply;
   std::string text;
   TriangleMesh mesh;
@@ -351,7 +350,7 @@ TriangleMesh load_mesh_file(const std::filesystem::path& path) {
   if (!received) {
     if (late) {
       throw Error(ErrorCode::kInvalidInput, path.string() + ": the mesh reader did not finish within " +
-                                                std::to_string(kMeshReadTimeout.count()) + " s");
+                                                check::format_number(timeout.count() / 1000.0) + " s");
     }
     if (WIFSIGNALED(status)) {
       throw Error(ErrorCode::kInvalidInput, path.string() + ": the mesh reader crashed on this file (signal " +

@@ -7,6 +7,7 @@
 // duplicated) on flat-faced ones.
 #pragma once
 
+#include <chrono>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -41,8 +42,11 @@ TriangleMesh make_hemisphere(int rings = 24, int segments = 96);
 // Reads an OBJ or PLY (any format assimp reads) as one mesh: every mesh of the file,
 // triangulated, with the file's node transforms applied, normals from the file or
 // smooth ones computed. Throws omnilux::Error (kNotFound, or kInvalidInput naming the
-// file) when it cannot be read or holds no triangles.
-TriangleMesh load_mesh_file(const std::filesystem::path& path);
+// file) when it cannot be read or holds no triangles. The file is read in a child process
+// that is given `timeout` before the file is refused as one the reader hangs on: a mesh
+// that takes longer than kMeshReadTimeout to parse is no mesh for a table-top object.
+inline constexpr std::chrono::milliseconds kMeshReadTimeout{30'000};
+TriangleMesh load_mesh_file(const std::filesystem::path& path, std::chrono::milliseconds timeout = kMeshReadTimeout);
 
 // x_world = position + R · (scale · x_object), R = Rz·Ry·Rx of rotation_deg.
 TriangleMesh transformed(const TriangleMesh& mesh, double scale, const Eigen::Matrix3d& rotation,
