@@ -5,9 +5,8 @@
 #   BUILD_TESTING (any compiler): NAME_replay, the harness with replay_main.cpp, and the
 #     test FuzzCorpusReplay.NAME, which feeds it every file of corpus/NAME and
 #     regressions/NAME (the crash reproducers), so that a fixed finding stays fixed.
-# open/NAME holds reproducers replayed by nothing: findings not fixed yet, or handled by a
-# time-out that a replay would wait for (assimp's PLY parser looping, which the mesh
-# reader's child process is killed for). A fix moves them to regressions/NAME.
+# A finding not fixed yet waits in open/NAME, replayed by nothing; its fix moves it to
+# regressions/NAME.
 
 if(OMNILUX_FUZZ AND NOT TARGET fuzzers)
   add_custom_target(fuzzers)

@@ -243,11 +243,13 @@ bool write_all(int fd, const void* data, std::size_t size) {
   return true;
 }
 
-// Reads `size` bytes before `deadline`; false on EOF, error or time-out.
+// Reads `size` bytes before `deadline`; false on EOF, error or time-out. The time left is
+// rounded up, so that a time-out returns only once the deadline has passed (which the
+// caller then tells from a crash).
 bool read_all(int fd, void* data, std::size_t size, std::chrono::steady_clock::time_point deadline) {
   char* p = static_cast<char*>(data);
   while (size > 0) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const auto left = std::chrono::ceil<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
     if (left.count() <= 0) return false;
     pollfd pfd{fd, POLLIN, 0};
     const int ready = ::poll(&pfd, 1, static_cast<int>(std::min<std::int64_t>(left.count(), 1000)));
@@ -292,8 +294,9 @@ bool read_all(int fd, void* data, std::size_t size, std::chrono::steady_clock::t
 }  // namespace
 
 // assimp reads dozens of formats and, on some broken files, asserts, leaks or loops
-// (fuzz/open/object_mesh_fuzzer): the file is read in a child process, so that a crash or
-// a hang there is an error naming the file, never the end of the daemon that reloads it.
+// (fuzz/regressions/object_mesh_fuzzer): the file is read in a child process, so that a
+// crash or a hang there is an error naming the file, never the end of the daemon that
+// reloads it.
 TriangleMesh load_mesh_file(const std::filesystem::path& path, std::chrono::milliseconds timeout) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) {

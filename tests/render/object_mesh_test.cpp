@@ -1,6 +1,7 @@
 #include "render/object_mesh.h"
 
 #include <Eigen/Geometry>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -118,22 +119,43 @@ TEST_F(MeshFileTest, QuadsAreTriangulated) {
   EXPECT_EQ(m.triangles.size(), 2u);
 }
 
+// The mesh file of a reproducer of the object-mesh fuzzer (fuzz/regressions/), without
+// the harness's first byte (which picks the format).
+std::string fuzz_reproducer(const std::string& name) {
+  const std::filesystem::path file = std::filesystem::path(OMNILUX_SOURCE_DIR) / "fuzz/regressions/object_mesh_fuzzer" / name;
+  std::ifstream in(file, std::ios::binary);
+  EXPECT_TRUE(in) << file;
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_FALSE(bytes.empty()) << file;
+  return bytes.empty() ? bytes : bytes.erase(0, 1);
+}
+
 // A PLY file on which assimp's own triangulation asserts (found by the object-mesh
 // fuzzer): the reader runs in a child process, so the abort is an error naming the file.
 TEST_F(MeshFileTest, AFileThatCrashesTheImporterIsAnErrorNamingIt) {
-  const std::filesystem::path reproducer =
-      std::filesystem::path(OMNILUX_SOURCE_DIR) / "fuzz/regressions/object_mesh_fuzzer/assimp_triangulate_assert.ply.bin";
-  std::ifstream in(reproducer, std::ios::binary);
-  ASSERT_TRUE(in) << reproducer;
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  ASSERT_FALSE(bytes.empty());
-  bytes.erase(0, 1);  // the harness's format byte
+  const std::string bytes = fuzz_reproducer("assimp_triangulate_assert.ply.bin");
   try {
     load_mesh_file(write("asserts.ply", bytes));
     FAIL() << "the file read as a mesh";
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), ErrorCode::kInvalidInput);
     EXPECT_NE(std::string(e.what()).find("asserts.ply"), std::string::npos) << e.what();
+  }
+}
+
+// A PLY file on which assimp's parser loops for ever (found by the object-mesh fuzzer):
+// the child is killed at the time-out, and the file is refused naming it. The loop does
+// not end, so the short time-out here cannot be met by a busy machine's slow read.
+TEST_F(MeshFileTest, AFileTheImporterHangsOnIsRefusedAtTheTimeOut) {
+  constexpr std::chrono::milliseconds kShortTimeout{500};
+  const std::string bytes = fuzz_reproducer("assimp_ply_parser_hang.ply.bin");
+  try {
+    load_mesh_file(write("hangs.ply", bytes), kShortTimeout);
+    FAIL() << "the file read as a mesh";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kInvalidInput);
+    EXPECT_NE(std::string(e.what()).find("hangs.ply"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("did not finish within 0.5 s"), std::string::npos) << e.what();
   }
 }
 
