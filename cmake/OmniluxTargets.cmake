@@ -11,6 +11,11 @@ function(omnilux_target_defaults target)
     list(JOIN OMNILUX_SANITIZE "," _san)
     target_compile_options(${target} PRIVATE -fsanitize=${_san} -fno-omit-frame-pointer -fno-sanitize-recover=all)
     target_link_options(${target} PUBLIC -fsanitize=${_san})
+    if("thread" IN_LIST OMNILUX_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      # GCC warns (-Wtsan) at each std::atomic_thread_fence, which ThreadSanitizer does
+      # not model: Asio's handler fences, inlined into every Beast read of the control API.
+      target_compile_options(${target} PRIVATE -Wno-tsan)
+    endif()
   endif()
 endfunction()
 
