@@ -51,7 +51,7 @@ Problems CameraOptions::validate() const {
   check::integer(problems, "width", width, 0, check::kMaxImageSidePx, "px (0: the driver's default)");
   check::integer(problems, "height", height, 0, check::kMaxImageSidePx, "px (0: the driver's default)");
   if ((width == 0) != (height == 0)) problem(width == 0 ? "width" : "height", "set width and height together");
-  check::number(problems, "exposure_us", exposure_us, kExposureUs);
+  check::number(problems, "exposure_us", exposure_us, check::kExposureUs);
   check::number(problems, "gain", gain, check::kGain);
   check::number(problems, "frame_rate_hz", frame_rate_hz, check::kFrameRateHz);
   if (centre_prior == "sigma") {
@@ -73,8 +73,8 @@ Problems CameraOptions::validate() const {
     }
   }
 
-  const bool min_ok = check::number(problems, "min_exposure_us", min_exposure_us, kExposureUs);
-  const bool max_ok = check::number(problems, "max_exposure_us", max_exposure_us, kExposureUs);
+  const bool min_ok = check::number(problems, "min_exposure_us", min_exposure_us, check::kExposureUs);
+  const bool max_ok = check::number(problems, "max_exposure_us", max_exposure_us, check::kExposureUs);
   if (min_ok && max_ok && max_exposure_us > 0 && min_exposure_us > max_exposure_us) {
     problem("max_exposure_us", "must be at least min_exposure_us");
   }

@@ -36,7 +36,6 @@ struct CapturePosition {
 };
 
 // How the replay driver serves its recording.
-inline constexpr check::Range kExposureUs = check::kExposureUs;
 // The longest time a light timeline may name.
 inline constexpr double kMaxTimelineS = check::kTimelineS.hi;
 

@@ -54,9 +54,6 @@ bool inside(const std::array<double, 3>& p, const std::array<double, 3>& lo, con
   return true;
 }
 
-// A camera's analogue gain: past 80 dB a typo rather than a sensor.
-constexpr check::Range kSimGain = check::kGain;
-
 // The checks both cameras share.
 void check_camera(Checker& c, const std::string& name, PixelFormat format, double frame_rate_hz,
                   const SensorOptions& sensor) {
@@ -284,7 +281,7 @@ Problems ViewportSimOptions::validate() const {
   c.number("exposure_us", exposure_us, {0, check::kExposureUs.hi, "µs (0: auto-exposed, then locked)"});
   c.number("calibration_exposure_us", calibration_exposure_us, {0, check::kExposureUs.hi, "µs (0: auto-exposed)"});
   check_exposure_limits(c, min_exposure_us, max_exposure_us);
-  check::number(problems, "gain", gain, kSimGain);
+  check::number(problems, "gain", gain, check::kGain);
   c.integer("supersampling", supersampling, 1, 16);
   c.integer("calibration_supersampling", calibration_supersampling, 1, 32);
   c.integer("edge_supersampling", edge_supersampling, 0, 32);
@@ -364,7 +361,7 @@ Problems FisheyeSimOptions::validate() const {
       break;
     }
   }
-  check::number(problems, "gain", gain, kSimGain);
+  check::number(problems, "gain", gain, check::kGain);
   c.integer("supersampling", supersampling, 1, 16);
   c.integer("edge_supersampling", edge_supersampling, 0, 32);
   c.nested("", sensor.validate());
