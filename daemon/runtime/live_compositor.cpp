@@ -91,7 +91,10 @@ bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64
 
   std::shared_ptr<const Composite> shared = composite;
   output_.publish(shared);
-  for (const auto& sink : *sinks_.load()) sink->consume(shared);
+  // Held in a name: a range-for over `*sinks_.load()` would drop the temporary owner
+  // before the loop, and a concurrent set_sinks() would free the vector under it.
+  const auto sinks = sinks_.load();
+  for (const auto& sink : *sinks) sink->consume(shared);
   // The first composite a state reaches the outputs with: the end of the builder's latency.
   if (shared->with_layers && map->generation != stamped_generation_) {
     stamped_generation_ = map->generation;
