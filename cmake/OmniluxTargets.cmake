@@ -16,6 +16,11 @@ function(omnilux_target_defaults target)
       # not model: Asio's handler fences, inlined into every Beast read of the control API.
       target_compile_options(${target} PRIVATE -Wno-tsan)
     endif()
+    get_target_property(_type ${target} TYPE)
+    if("thread" IN_LIST OMNILUX_SANITIZE AND _type STREQUAL "EXECUTABLE")
+      target_sources(${target} PRIVATE ${PROJECT_SOURCE_DIR}/cmake/tsan_serial_opencv.cpp)
+      target_link_libraries(${target} PRIVATE opencv_core)
+    endif()
   endif()
 endfunction()
 
