@@ -3,9 +3,12 @@
 function(omnilux_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
   if(OMNILUX_WERROR)
-    # GCC 12's -Wmaybe-uninitialized misfires on std::optional and Eigen expressions
-    # inlined across headers; it stays a warning, every other warning is an error.
-    target_compile_options(${target} PRIVATE -Werror -Wno-error=maybe-uninitialized)
+    target_compile_options(${target} PRIVATE -Werror)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      # GCC 12's -Wmaybe-uninitialized misfires on std::optional and Eigen expressions
+      # inlined across headers; it stays a warning, every other warning is an error.
+      target_compile_options(${target} PRIVATE -Wno-error=maybe-uninitialized)
+    endif()
   endif()
   if(OMNILUX_SANITIZE)
     list(JOIN OMNILUX_SANITIZE "," _san)
