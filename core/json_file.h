@@ -4,8 +4,10 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <exception>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -22,11 +24,19 @@ Result<nlohmann::json> read_json_file(const std::filesystem::path& path);
 // The fields of a JSON document, read with failures that name the field
 // ("lamps[2].normal: must be an array of 3 finite numbers") instead of the JSON
 // library's text, which names neither the file nor the field. The readers throw
-// JsonFieldError; the caller adds the file's name.
-struct JsonFieldError {
+// JsonFieldError; the caller adds the file's name. It is a std::exception, so one that a
+// reader failed to catch still ends as an error message, not in std::terminate.
+struct JsonFieldError : std::exception {
+  JsonFieldError(std::string field_name, std::string reason)
+      : field(std::move(field_name)), message(std::move(reason)), text_(field + ": " + message) {}
+  const char* what() const noexcept override { return text_.c_str(); }
+  const std::string& text() const { return text_; }
+
   std::string field;
   std::string message;
-  std::string text() const { return field + ": " + message; }
+
+ private:
+  std::string text_;
 };
 
 // "parent.key" ("key" at the top), "parent[i]".

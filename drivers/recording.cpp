@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "core/checks.h"
 #include "drivers/frame_png.h"
 
 namespace omnilux {
@@ -86,9 +87,9 @@ class ObjectReader {
   }
   int size(const std::string& key) {
     const std::int64_t v = integer(key);
-    // Far above any sensor; keeps width * height * channels inside int arithmetic.
-    constexpr std::int64_t kMaxSide = 1 << 15;
-    if (v <= 0 || v > kMaxSide) throw FieldError{path(key), fmt::format("must be between 1 and {}", kMaxSide)};
+    if (v <= 0 || v > check::kMaxImageSidePx) {
+      throw FieldError{path(key), fmt::format("must be between 1 and {}", check::kMaxImageSidePx)};
+    }
     return static_cast<int>(v);
   }
   std::array<double, 3> triple(const std::string& key) {
@@ -429,9 +430,7 @@ Status validate_manifest(const RecordingManifest& m) {
     }
     if (!names.insert(c.name).second) return problem(path + ".name", "camera '" + c.name + "' is listed twice");
     if (c.width <= 0 || c.height <= 0) return problem(path + ".width", "width and height must be positive");
-    if (!(c.frame_rate_hz > 0) || !std::isfinite(c.frame_rate_hz)) {
-      return problem(path + ".frame_rate_hz", "must be positive");
-    }
+    if (auto why = check::violation(c.frame_rate_hz, check::kFrameRateHz)) return problem(path + ".frame_rate_hz", *why);
     if (c.role == CameraRole::kViewport && !c.positions.empty()) {
       return problem(path + ".positions", "only fisheye cameras have capture positions");
     }
@@ -528,18 +527,16 @@ Status validate_manifest(const RecordingManifest& m) {
       return problem(path + ".width", fmt::format("frame is {}x{}, camera '{}' records {}x{}", f.width, f.height,
                                                   c->name, c->width, c->height));
     }
-    if (fisheye_role) {
-      if (!(f.exposure_us > 0)) return problem(path + ".exposure_us", "must be positive in a bracket or metering frame");
-      if (!(f.requested_exposure_us > 0)) {
-        return problem(path + ".requested_exposure_us", "must be positive in a bracket or metering frame");
-      }
-    } else {
-      if (f.exposure_us < 0) return problem(path + ".exposure_us", "must not be negative (0: unknown)");
-      if (f.requested_exposure_us < 0) {
-        return problem(path + ".requested_exposure_us", "must not be negative (0: unknown)");
-      }
+    // A bracket or metering frame's exposure is known; another frame's may be 0 (unknown).
+    const check::Range& exposure = fisheye_role ? check::kPositiveExposureUs : check::kExposureUs;
+    const char* exposure_note = fisheye_role ? " (a bracket or metering frame)" : " (0: unknown)";
+    for (const auto& [key, value] : {std::pair<const char*, double>{"exposure_us", f.exposure_us},
+                                     std::pair<const char*, double>{"requested_exposure_us", f.requested_exposure_us}}) {
+      if (auto why = check::violation(value, exposure)) return problem(path + "." + key, *why + exposure_note);
     }
-    if (f.gain < 0) return problem(path + ".gain", "must not be negative (0: unknown)");
+    if (f.gain != 0) {
+      if (auto why = check::violation(f.gain, check::kGain)) return problem(path + ".gain", *why + " (0: unknown)");
+    }
     if (f.timestamp_ns < 0) return problem(path + ".timestamp_ns", "must not be negative");
 
     StreamState& s =

@@ -6,6 +6,7 @@
 // scene's true light, and the composite is measured against it
 // (render/composite_metrics.h).
 #include <array>
+#include <charconv>
 #include <cstdio>
 #include <optional>
 
@@ -14,6 +15,7 @@
 
 #include "config/loader.h"
 #include "config/scene_loader.h"
+#include "core/checks.h"
 #include "core/error.h"
 #include "daemon/cli_checks.h"
 #include "daemon/command.h"
@@ -32,6 +34,24 @@
 
 namespace omnilux {
 namespace {
+
+// A display or camera gamma is about 1.8 to 2.6: past 10, a typo.
+constexpr check::Range kGamma{0, 10, "", true};
+
+// --response's text: srgb, linear or a gamma in kGamma.
+Result<ResponseLut> response_lut(const std::string& text) {
+  if (text == "srgb") return ResponseLut::srgb();
+  if (text == "linear") return ResponseLut::linear();
+  double gamma = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), gamma);
+  if (ec != std::errc() || end != text.data() + text.size()) {
+    return fail(ErrorCode::kInvalidArgument, "'" + text + "' is not srgb, linear or a gamma");
+  }
+  if (auto why = check::violation(gamma, kGamma)) {
+    return fail(ErrorCode::kInvalidArgument, "the gamma " + *why);
+  }
+  return ResponseLut::gamma(gamma);
+}
 
 int failed(const Failure& f) {
   std::fprintf(stderr, "omnilux composite: %s\n", f.message.c_str());
@@ -59,7 +79,13 @@ class CompositeCommand : public Command {
                    "Viewport calibration JSON (omnilux calibrate); default: the viewport camera's intrinsics_file");
     app.add_option("--layers", layers_file_, "Also write the layers as EXR (object radiance, coverage, shadow ratio)");
     app.add_option("--response", response_, "Viewport response: srgb, linear or a gamma such as 2.2")
-        ->default_val("srgb");
+        ->default_val("srgb")
+        ->check(CLI::Validator(
+            [](const std::string& text) {
+              Result<ResponseLut> lut = response_lut(text);
+              return lut.ok() ? std::string() : lut.error().message;
+            },
+            "srgb|linear|GAMMA"));
     app.add_option("--photometric-scale", fixed_scale_,
                    "Viewport linear value per unit of map radiance; 0: derive it from the board (default)")
         ->default_val(0.0)
@@ -321,17 +347,7 @@ class CompositeCommand : public Command {
     return 0;
   }
 
-  ResponseLut parse_response() const {
-    if (response_ == "srgb") return ResponseLut::srgb();
-    if (response_ == "linear") return ResponseLut::linear();
-    try {
-      std::size_t used = 0;
-      const double gamma = std::stod(response_, &used);
-      if (used == response_.size() && gamma > 0) return ResponseLut::gamma(gamma);
-    } catch (const std::exception&) {
-    }
-    throw Error(ErrorCode::kInvalidArgument, "--response: '" + response_ + "' is not srgb, linear or a gamma > 0");
-  }
+  ResponseLut parse_response() const { return response_lut(response_).value(); }
 
   std::string recording_dir_;
   std::string map_dir_;

@@ -233,6 +233,12 @@ std::vector<BadInputCase> all_cases() {
                               "WORK/rig.toml", "--out", "WORK/c.png", "--photometric-scale", scale},
                              {"--photometric-scale"}));
   }
+  for (const char* gamma : {"inf", "nan", "-2", "1e300"}) {
+    cases.push_back(cli_case(std::string("composite_response_") + (gamma[0] == '-' ? "negative" : gamma),
+                             {"composite", "--map", "WORK/no-map", "--config", "WORK/rig.toml", "--out", "WORK/c.png",
+                              "--response", gamma},
+                             {"--response", "gamma"}));
+  }
   cases.push_back(cli_case("sim_frames_0", {"sim", "--frames", "0", "--out", "WORK/sim"}, {"--frames", "[1, 10000]"}));
   cases.push_back(cli_case("sim_size_0", {"sim", "--size", "0", "--out", "WORK/sim"}, {"--size"}));
   cases.push_back(cli_case("calibrate_board_100000", {"calibrate", "--image", "WORK/blank.png", "--board", "100000x100000:0.025", "--out", "WORK/v.json"}, {"board.rows"}));
@@ -262,6 +268,11 @@ std::vector<BadInputCase> all_cases() {
                               fs::resize_file(m, fs::file_size(m) / 2);
                             },
                             map_args, {"manifest.json"}));
+  cases.push_back(file_case("manifest_exposure_1e300", "recording",
+                            [](const fs::path& w) {
+                              replace_in(w / "recording" / "manifest.json", "\"exposure_us\": 1000.0", "\"exposure_us\": 1e300");
+                            },
+                            map_args, {"manifest.json", "exposure_us"}));
   cases.push_back(file_case("manifest_width_a_string", "recording",
                             [](const fs::path& w) { replace_in(w / "recording" / "manifest.json", "\"width\": 32", "\"width\": \"32\""); },
                             map_args, {"manifest.json", "width"}));
