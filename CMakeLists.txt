@@ -32,16 +32,16 @@ include(OmniluxDependencies)
 
 configure_file(cmake/build_config.h.in ${PROJECT_BINARY_DIR}/generated/omnilux/build_config.h @ONLY)
 
-# The link graph points only down: core <- drivers, pipeline; pipeline <- render;
-# drivers, render <- sim; all of them <- config <- bench <- daemon.
-add_subdirectory(core)
-add_subdirectory(drivers)
-add_subdirectory(pipeline)
-add_subdirectory(render)
-add_subdirectory(sim)
-add_subdirectory(config)
-add_subdirectory(bench)
-add_subdirectory(daemon)
+# One library per folder, in link order (cmake/layers.cmake): each may include only the
+# folders before it, which the check_layers target verifies on every build.
+include(layers)
+foreach(_folder IN LISTS OMNILUX_LIBRARY_FOLDERS)
+  add_subdirectory(${_folder})
+endforeach()
+add_custom_target(check_layers ALL
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake
+  COMMENT "Checking that no library includes a folder above it"
+  VERBATIM)
 
 if(BUILD_TESTING)
   add_subdirectory(tests)

@@ -17,7 +17,7 @@ omnilux_library(bench
     sim_bench.cpp
     stages.cpp
   PUBLIC_LINKS
-    omnilux::runtime nlohmann_json::nlohmann_json)
+    omnilux::runtime omnilux::sim nlohmann_json::nlohmann_json)
 target_compile_definitions(omnilux_bench PRIVATE OMNILUX_BENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
   OMNILUX_SOURCE_SCENES_DIR="${PROJECT_SOURCE_DIR}/config/scenes"
   OMNILUX_INSTALLED_SCENES_DIR="${CMAKE_INSTALL_FULL_DATADIR}/omnilux/scenes")

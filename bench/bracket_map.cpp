@@ -1,8 +1,8 @@
 #include "bench/bracket_map.h"
 
-#include "pipeline/hdr_merge.h"
-#include "pipeline/map_builder.h"
-#include "pipeline/response_recovery.h"
+#include "pipeline/hdr/hdr_merge.h"
+#include "pipeline/hdr/response_recovery.h"
+#include "pipeline/map/map_builder.h"
 
 namespace omnilux::bench {
 namespace {

@@ -9,10 +9,10 @@
 
 #include <opencv2/core/mat.hpp>
 
-#include "pipeline/fisheye_camera.h"
-#include "pipeline/hdr_bracket.h"
-#include "pipeline/map_options.h"
-#include "pipeline/radiance_map.h"
+#include "pipeline/hdr/hdr_bracket.h"
+#include "pipeline/map/fisheye_camera.h"
+#include "pipeline/map/map_options.h"
+#include "pipeline/map/radiance_map.h"
 
 namespace omnilux::bench {
 

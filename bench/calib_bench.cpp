@@ -15,11 +15,11 @@
 
 #include "bench/stages.h"
 #include "core/error.h"
-#include "pipeline/board_calibration.h"
-#include "pipeline/board_layout.h"
-#include "pipeline/multiview_calibration.h"
-#include "pipeline/synthetic_board.h"
-#include "pipeline/tsai_calibration.h"
+#include "pipeline/calibration/board_calibration.h"
+#include "pipeline/calibration/board_layout.h"
+#include "pipeline/calibration/multiview_calibration.h"
+#include "pipeline/calibration/tsai_calibration.h"
+#include "sim/synthetic/synthetic_board.h"
 
 namespace omnilux::bench {
 namespace {

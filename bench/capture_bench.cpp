@@ -12,11 +12,11 @@
 #include <fmt/format.h>
 
 #include "bench/stages.h"
-#include "config/sim_aravis.h"
 #include "core/error.h"
 #include "drivers/aravis/aravis_camera.h"
 #include "drivers/aravis/aravis_fake.h"
 #include "drivers/camera.h"
+#include "sim/sim_aravis.h"
 
 namespace omnilux::bench {
 namespace {

@@ -11,11 +11,11 @@
 
 #include "bench/stages.h"
 #include "core/error.h"
-#include "pipeline/hdr_bracket.h"
-#include "pipeline/hdr_merge.h"
-#include "pipeline/hdr_synthetic.h"
-#include "pipeline/response_curve.h"
-#include "pipeline/response_recovery.h"
+#include "pipeline/hdr/hdr_bracket.h"
+#include "pipeline/hdr/hdr_merge.h"
+#include "pipeline/hdr/response_curve.h"
+#include "pipeline/hdr/response_recovery.h"
+#include "sim/synthetic/hdr_synthetic.h"
 
 namespace omnilux::bench {
 namespace {

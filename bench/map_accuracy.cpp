@@ -24,7 +24,7 @@ namespace {
 constexpr double kCornerVisibleM = 0.01;
 constexpr double kCornerInsetM = 0.001;
 // A lamp's corner is compared with what surrounds it within this many pixels of C1's
-// true image (a background cell of the blob detector, pipeline/features.cpp, and more),
+// true image (a background cell of the blob detector, pipeline/map/features.cpp, and more),
 // and stands out as a lamp when it is at least this much brighter.
 constexpr int kSurroundPx = 20;
 constexpr double kLampStandsOut = 2.0;

@@ -25,10 +25,10 @@
 #include <opencv2/core/mat.hpp>
 
 #include "core/ray.h"
-#include "pipeline/fisheye_camera.h"
-#include "pipeline/map_synthetic.h"
-#include "pipeline/radiance_map.h"
+#include "pipeline/map/fisheye_camera.h"
+#include "pipeline/map/radiance_map.h"
 #include "render/radiance_field.h"
+#include "sim/synthetic/map_synthetic.h"
 
 namespace omnilux {
 class SimRig;

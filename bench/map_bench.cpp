@@ -36,12 +36,12 @@
 #include "bench/bracket_map.h"
 #include "bench/map_accuracy.h"
 #include "bench/stages.h"
-#include "config/scene_loader.h"
 #include "core/error.h"
-#include "pipeline/map_builder.h"
-#include "pipeline/map_synthetic.h"
+#include "pipeline/map/map_builder.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_bracket.h"
 #include "sim/sim_rig.h"
+#include "sim/synthetic/map_synthetic.h"
 
 namespace omnilux::bench {
 namespace {

@@ -2,7 +2,7 @@
 // light integrator against a converged reference (the near-field uniform dome at
 // ν = 64), with the rays each traced and the time it took.
 //
-// The scene: the synthetic room of pipeline/map_synthetic.h (checkered walls, one
+// The scene: the synthetic room of sim/synthetic/map_synthetic.h (checkered walls, one
 // ceiling lamp 80 times the white walls) as a radiance map (its faces tessellated at
 // kBenchMapCellM with the room's radiance at the vertices), the table top at z = 0 and
 // three of the paper's test objects on it: a matte sphere, a shiny metal sphere and a
@@ -34,18 +34,18 @@
 #include "bench/bench_rig.h"
 #include "bench/bracket_map.h"
 #include "bench/stages.h"
-#include "config/scene_loader.h"
-#include "pipeline/map_synthetic.h"
-#include "pipeline/radiance_map.h"
+#include "pipeline/map/radiance_map.h"
 #include "render/composite_metrics.h"
 #include "render/compositor.h"
 #include "render/layer_renderer.h"
 #include "render/map_radiance_field.h"
 #include "render/method_choice.h"
 #include "render/photometric_link.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_bracket.h"
 #include "sim/sim_radiance_field.h"
 #include "sim/sim_rig.h"
+#include "sim/synthetic/map_synthetic.h"
 #include "sim/truth_lighting.h"
 
 namespace omnilux::bench {

@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "pipeline/radiance_map.h"
+#include "pipeline/map/radiance_map.h"
 
 namespace omnilux::bench {
 

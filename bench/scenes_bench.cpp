@@ -43,19 +43,19 @@
 
 #include <fmt/format.h>
 
+#include "app/sato_pipeline.h"
 #include "bench/bench_rig.h"
 #include "bench/map_accuracy.h"
 #include "bench/scene_goals.h"
 #include "bench/scenes_bench.h"
 #include "bench/stages.h"
-#include "config/scene_loader.h"
 #include "core/error.h"
-#include "daemon/runtime/daemon.h"
-#include "daemon/runtime/sato_pipeline.h"
-#include "pipeline/radiance_map_io.h"
+#include "pipeline/map/radiance_map_io.h"
 #include "render/composite_metrics.h"
 #include "render/compositor.h"
 #include "render/object_mesh.h"
+#include "runtime/daemon.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_bracket.h"
 #include "sim/sim_recording.h"
 #include "sim/sim_rig.h"

@@ -11,9 +11,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "bench/stages.h"
-#include "config/scene_loader.h"
 #include "sim/image_renderer.h"
 #include "sim/rig_cameras.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_bracket.h"
 #include "sim/sim_rig.h"
 

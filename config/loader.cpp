@@ -1,7 +1,7 @@
 #include "config/loader.h"
 
 #include "core/log.h"
-#include "pipeline/hdr_cfa.h"
+#include "pipeline/hdr/hdr_cfa.h"
 
 namespace omnilux {
 

@@ -8,13 +8,13 @@
 #include <vector>
 
 #include "config/rig_config.h"
-#include "config/schema.h"
 #include "core/result.h"
+#include "schema/schema.h"
 
 namespace omnilux {
 
 namespace config {
-// Pieces of the rig schema that the scene schema (config/scene_loader.h) shares.
+// Pieces of the rig schema that the scene schema (sim/scene_loader.h) shares.
 const Schema<CapturePosition>& capture_position_schema();
 std::vector<std::pair<std::string, PixelFormat>> pixel_format_choices();
 std::vector<std::pair<std::string, BoardPattern>> board_pattern_choices();

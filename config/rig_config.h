@@ -11,9 +11,9 @@
 #include "core/problem.h"
 #include "core/result.h"
 #include "drivers/camera_options.h"
-#include "pipeline/board_options.h"
-#include "pipeline/hdr_options.h"
-#include "pipeline/map_options.h"
+#include "pipeline/calibration/board_options.h"
+#include "pipeline/hdr/hdr_options.h"
+#include "pipeline/map/map_options.h"
 #include "render/object_options.h"
 #include "render/render_options.h"
 

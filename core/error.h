@@ -26,7 +26,7 @@ enum class ErrorCode {
 
 std::string_view error_code_name(ErrorCode code);
 
-// The exit status the CLI uses for an error of this kind (DESIGN §6): 2 for bad usage
+// The exit status the CLI uses for an error of this kind (docs/DESIGN.md §8): 2 for bad usage
 // or bad input, 1 for failures at run time.
 int exit_status(ErrorCode code);
 

@@ -7,7 +7,7 @@
 // streaming; stop() returns to configured, close() to closed from any state.
 //
 // Threads.
-// - The controlling thread (the one capture thread that owns the camera, DESIGN §5)
+// - The controlling thread (the one capture thread that owns the camera, docs/DESIGN.md §5)
 //   calls every public operation; they are not safe to call concurrently with each
 //   other. Every hook except acquire_frame_device() runs on it.
 // - The acquisition thread, owned by Camera and running between start() and stop(),

@@ -1,5 +1,5 @@
 // Recordings: what `omnilux sim` and `omnilux record` write and the replay driver reads
-// (DESIGN §6). A folder with a versioned manifest.json, one lossless PNG per frame in the
+// (docs/DESIGN.md §8). A folder with a versioned manifest.json, one lossless PNG per frame in the
 // frame's native layout, and optional ground truth under truth/. The schema is in the
 // README ("Recordings"); kRecordingVersion is the one this build reads and writes.
 //

@@ -39,7 +39,7 @@ function(omnilux_add_fuzzer name source)
 endfunction()
 
 omnilux_add_fuzzer(rig_config_fuzzer rig_config_fuzzer.cpp omnilux::config)
-omnilux_add_fuzzer(scene_fuzzer scene_fuzzer.cpp omnilux::config)
+omnilux_add_fuzzer(scene_fuzzer scene_fuzzer.cpp omnilux::sim)
 omnilux_add_fuzzer(manifest_fuzzer manifest_fuzzer.cpp omnilux::drivers)
 omnilux_add_fuzzer(truth_fuzzer truth_fuzzer.cpp omnilux::runtime)
 omnilux_add_fuzzer(willson_points_fuzzer willson_points_fuzzer.cpp omnilux::pipeline)

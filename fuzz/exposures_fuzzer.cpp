@@ -4,7 +4,7 @@
 
 #include "core/error.h"
 #include "fuzz_input.h"
-#include "pipeline/hdr_bracket.h"
+#include "pipeline/hdr/hdr_bracket.h"
 
 namespace {
 

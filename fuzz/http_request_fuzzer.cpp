@@ -9,8 +9,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "daemon/runtime/control_server.h"
 #include "fuzz_input.h"
+#include "runtime/control_server.h"
 
 namespace {
 

@@ -3,9 +3,9 @@
 #pragma once
 
 #include "fuzz_input.h"
-#include "pipeline/fisheye_camera.h"
-#include "pipeline/radiance_map.h"
-#include "pipeline/radiance_map_io.h"
+#include "pipeline/map/fisheye_camera.h"
+#include "pipeline/map/radiance_map.h"
+#include "pipeline/map/radiance_map_io.h"
 
 namespace omnilux::fuzz {
 

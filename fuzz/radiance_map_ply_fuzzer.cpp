@@ -2,7 +2,7 @@
 // valid.
 #include "fuzz_input.h"
 #include "map_fixture.h"
-#include "pipeline/radiance_map_io.h"
+#include "pipeline/map/radiance_map_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace omnilux;

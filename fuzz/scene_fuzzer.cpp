@@ -2,8 +2,8 @@
 // equal (scene_to_toml's promise).
 #include <cstdlib>
 
-#include "config/scene_loader.h"
 #include "fuzz_input.h"
+#include "sim/scene_loader.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace omnilux;

@@ -5,15 +5,15 @@
 #include <array>
 #include <map>
 
+#include "app/map_pipeline.h"
+#include "app/sato_pipeline.h"
 #include "config/loader.h"
-#include "daemon/runtime/map_pipeline.h"
-#include "daemon/runtime/sato_pipeline.h"
-#include "daemon/runtime/state_store.h"
 #include "fuzz_input.h"
 #include "map_fixture.h"
-#include "pipeline/radiance_map_io.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
+#include "pipeline/map/radiance_map_io.h"
 #include "render/layers.h"
+#include "runtime/state_store.h"
 
 namespace {
 

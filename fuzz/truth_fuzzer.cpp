@@ -1,6 +1,6 @@
 // A simulated recording's truth/truth.json, read for the fisheye lens as `omnilux map`
 // and a replaying daemon read it; the recording around it is fixed and valid.
-#include "daemon/runtime/rig_inputs.h"
+#include "app/rig_inputs.h"
 #include "drivers/recording.h"
 #include "fuzz_input.h"
 

@@ -1,6 +1,6 @@
 // A calibration data file of Willson's Tsai release (points).
 #include "fuzz_input.h"
-#include "pipeline/willson_files.h"
+#include "pipeline/calibration/willson_files.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size > omnilux::fuzz::kMaxTextBytes) return 0;

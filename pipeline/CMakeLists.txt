@@ -1,40 +1,40 @@
+# The method's three stages, one folder each: calibration/ (the board, Tsai's camera and
+# its calibration), hdr/ (brackets, the response curve, the merge) and map/ (the fisheye
+# model, features, stereo, the mesh and the radiance map, which reads the merged brackets).
 omnilux_library(pipeline
   SOURCES
-    board_calibration.cpp
-    board_detection.cpp
-    board_layout.cpp
-    board_options.cpp
-    auto_exposure.cpp
-    bracket_planner.cpp
-    calibration_report.cpp
-    delaunay.cpp
-    features.cpp
-    fisheye_camera.cpp
-    hdr_bracket.cpp
-    hdr_cfa.cpp
-    hdr_merge.cpp
-    hdr_options.cpp
-    hdr_preview.cpp
-    hdr_synthetic.cpp
-    lens_falloff.cpp
-    map_builder.cpp
-    map_lamps.cpp
-    map_debug.cpp
-    map_options.cpp
-    map_synthetic.cpp
-    mesh.cpp
-    radiance_map.cpp
-    radiance_map_io.cpp
-    radiance_texture.cpp
-    response_curve.cpp
-    response_recovery.cpp
-    stereo.cpp
-    strip_lamp.cpp
-    synthetic_board.cpp
-    multiview_calibration.cpp
-    tsai_calibration.cpp
-    tsai_camera.cpp
-    willson_files.cpp
+    calibration/board_calibration.cpp
+    calibration/board_detection.cpp
+    calibration/board_layout.cpp
+    calibration/board_options.cpp
+    calibration/calibration_report.cpp
+    calibration/multiview_calibration.cpp
+    calibration/tsai_calibration.cpp
+    calibration/tsai_camera.cpp
+    calibration/willson_files.cpp
+    hdr/auto_exposure.cpp
+    hdr/bracket_planner.cpp
+    hdr/hdr_bracket.cpp
+    hdr/hdr_cfa.cpp
+    hdr/hdr_merge.cpp
+    hdr/hdr_options.cpp
+    hdr/hdr_preview.cpp
+    hdr/response_curve.cpp
+    hdr/response_recovery.cpp
+    map/delaunay.cpp
+    map/features.cpp
+    map/fisheye_camera.cpp
+    map/lens_falloff.cpp
+    map/map_builder.cpp
+    map/map_debug.cpp
+    map/map_lamps.cpp
+    map/map_options.cpp
+    map/mesh.cpp
+    map/radiance_map.cpp
+    map/radiance_map_io.cpp
+    map/radiance_texture.cpp
+    map/stereo.cpp
+    map/strip_lamp.cpp
   PUBLIC_LINKS
     omnilux::core nlohmann_json::nlohmann_json
   PRIVATE_LINKS

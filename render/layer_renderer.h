@@ -17,8 +17,8 @@
 #include <stop_token>
 #include <string>
 
-#include "pipeline/radiance_map.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
+#include "pipeline/map/radiance_map.h"
 #include "render/layers.h"
 #include "render/light_integrator.h"
 #include "render/method_choice.h"

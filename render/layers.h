@@ -1,4 +1,4 @@
-// The layers the renderer hands the compositor, per viewport pixel (DESIGN §2):
+// The layers the renderer hands the compositor, per viewport pixel (docs/DESIGN.md §3):
 //
 //   object_radiance  what the virtual objects send towards the camera, in the radiance
 //                    map's units (linear RGB; photometric_scale turns it into the

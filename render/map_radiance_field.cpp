@@ -10,7 +10,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/radiance_texture.h"
+#include "pipeline/map/radiance_texture.h"
 #include "render/embree_scene.h"
 
 namespace omnilux {

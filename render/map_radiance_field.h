@@ -14,7 +14,7 @@
 #include <memory>
 #include <optional>
 
-#include "pipeline/radiance_map.h"
+#include "pipeline/map/radiance_map.h"
 #include "render/radiance_field.h"
 #include "render/table_patch.h"
 

@@ -20,9 +20,9 @@
 #include <opencv2/core.hpp>
 
 #include "core/result.h"
-#include "pipeline/board_options.h"
-#include "pipeline/radiance_map.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/board_options.h"
+#include "pipeline/calibration/tsai_camera.h"
+#include "pipeline/map/radiance_map.h"
 #include "render/response_lut.h"
 
 namespace omnilux {

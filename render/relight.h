@@ -35,7 +35,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/result.h"
-#include "pipeline/radiance_map.h"
+#include "pipeline/map/radiance_map.h"
 #include "render/layers.h"
 #include "render/table_patch.h"
 

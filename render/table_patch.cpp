@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "core/error.h"
-#include "pipeline/radiance_map.h"
+#include "pipeline/map/radiance_map.h"
 
 namespace omnilux {
 

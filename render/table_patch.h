@@ -13,7 +13,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
 #include "render/response_lut.h"
 
 namespace omnilux {

@@ -17,7 +17,7 @@
 
 #include <Eigen/Core>
 
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
 #include "sim/board_print.h"
 
 namespace omnilux {

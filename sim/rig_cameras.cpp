@@ -7,7 +7,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/error.h"
-#include "pipeline/lens_falloff.h"
+#include "pipeline/map/lens_falloff.h"
 
 namespace omnilux {
 

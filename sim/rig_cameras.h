@@ -7,8 +7,8 @@
 
 #include <opencv2/core/mat.hpp>
 
-#include "pipeline/fisheye_camera.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
+#include "pipeline/map/fisheye_camera.h"
 #include "sim/scene_options.h"
 
 namespace omnilux {

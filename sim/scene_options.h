@@ -1,5 +1,5 @@
 // The simulated lab rig's scene: plain options with defaults and validate(), read from
-// a scene file (config/scenes/*.toml) by config/scene_loader.h.
+// a scene file (config/scenes/*.toml) by sim/scene_loader.h.
 //
 // The default-constructed SceneOptions is the default lab (config/scenes/lab.toml
 // spells it out): a 6 × 5 × 3 m room lit by six ceiling strip lamps, a window, posters
@@ -22,7 +22,7 @@
 #include "core/problem.h"
 #include "drivers/camera_options.h"
 #include "drivers/pixel_format.h"
-#include "pipeline/board_options.h"
+#include "pipeline/calibration/board_options.h"
 
 namespace omnilux {
 

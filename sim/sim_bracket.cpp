@@ -5,10 +5,10 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/auto_exposure.h"
-#include "pipeline/hdr_cfa.h"
-#include "pipeline/hdr_options.h"
-#include "pipeline/map_options.h"
+#include "pipeline/hdr/auto_exposure.h"
+#include "pipeline/hdr/hdr_cfa.h"
+#include "pipeline/hdr/hdr_options.h"
+#include "pipeline/map/map_options.h"
 
 namespace omnilux {
 
@@ -75,7 +75,7 @@ std::vector<BracketFrame> sim_bracket_frames(const SimRig& rig, const std::strin
   const SimBracket bracket = sim_fisheye_bracket(rig, tag);
   std::vector<BracketFrame> frames;
   for (std::size_t k = 0; k < bracket.exposures_us.size(); ++k) {
-    // As the daemon merges them: exposure × gain (daemon/runtime/recorded_bracket.h).
+    // As the daemon merges them: exposure × gain (app/recorded_bracket.h).
     const double exposure = bracket.exposures_us[k];
     frames.push_back({rig.fisheye_frame(tag, k, {exposure, bracket.gain}, PixelFormat::kBgr8), exposure * bracket.gain,
                       tag + "/" + std::to_string(k)});

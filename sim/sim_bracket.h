@@ -1,10 +1,10 @@
 // The exposures the rig would take the simulated scene at. The fisheye's brackets: the
 // scene's fixed exposures when it lists them, else the plan the daemon makes from
-// metering frames (pipeline/bracket_planner.h, BracketPlanning): the merge's default
+// metering frames (pipeline/hdr/bracket_planner.h, BracketPlanning): the merge's default
 // options, the sRGB stand-in response, the fisheye's exposure and gain limits, the lens's field
 // within the map's θ_max, the first metering at the middle of the limits. The viewport's
 // calibration frame: the scene's calibration_exposure_us, else auto-exposed on the
-// board (pipeline/auto_exposure.h) from the live exposure (the middle of the range when
+// board (pipeline/hdr/auto_exposure.h) from the live exposure (the middle of the range when
 // that is auto too), as the daemon meters it; live frames of an auto viewport
 // (exposure_us = 0) are taken at that exposure, locked.
 #pragma once
@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "pipeline/bracket_planner.h"
-#include "pipeline/hdr_bracket.h"
+#include "pipeline/hdr/bracket_planner.h"
+#include "pipeline/hdr/hdr_bracket.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux {

@@ -40,7 +40,7 @@ struct SimRecordingOptions {
   std::string created_by = "omnilux sim";
   nlohmann::json source = nlohmann::json::object();  // scene file, seed: kept in the manifest
   std::vector<TruthBytes> extra_truth;               // e.g. the scene file as read
-  // A scene as TOML (config/scene_loader.h's scene_to_toml): set, a recording of a scene
+  // A scene as TOML (sim/scene_loader.h's scene_to_toml): set, a recording of a scene
   // whose light changes keeps each state's static scene as its truth,
   // truth/states/<i>/scene.toml (drivers/recording.h, state_scene_file()).
   std::function<std::string(const SceneOptions&)> scene_toml;

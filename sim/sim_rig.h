@@ -16,8 +16,8 @@
 #include <opencv2/core/mat.hpp>
 
 #include "drivers/pixel_format.h"
-#include "pipeline/fisheye_camera.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
+#include "pipeline/map/fisheye_camera.h"
 #include "sim/sensor.h"
 #include "sim/sim_scene.h"
 

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <numbers>
 
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
 #include "sim/sensor.h"
 #include "sim/sim_bracket.h"
 

@@ -22,7 +22,7 @@
 #include <optional>
 #include <vector>
 
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
 #include "render/geodesic_dome.h"
 #include "render/layer_lighting.h"
 #include "render/layer_renderer.h"

@@ -30,6 +30,14 @@ add_subdirectory(pipeline)
 add_subdirectory(render)
 add_subdirectory(sim)
 
+# The layers: no library includes a folder above it (cmake/layers.cmake), and the check
+# that says so fails where one does.
+add_test(NAME Layers.NoIncludeRunsUpTheLayers
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake)
+add_test(NAME Layers.TheCheckNamesEveryIncludeUpTheLayers
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/layers-test
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers_test.cmake)
+
 # The installed layout of the service (the package's and a local install's).
 add_test(NAME Install.TheServiceFilesLandWhereTheUnitLooks
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/install-test

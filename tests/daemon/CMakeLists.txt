@@ -22,7 +22,7 @@ omnilux_test(omnilux_daemon_tests
     service_notifier_test.cpp
     state_faults_test.cpp
     state_store_test.cpp
-  LINKS omnilux::daemon PkgConfig::HTTPLIB)
+  LINKS omnilux::cli PkgConfig::HTTPLIB)
 target_include_directories(omnilux_daemon_tests PRIVATE ${PROJECT_SOURCE_DIR})
 # The process tests run the binary itself.
 add_dependencies(omnilux_daemon_tests omnilux)

@@ -2,7 +2,7 @@
 // bracket is taken as listed, and otherwise the bracket is planned from metering frames,
 // within the camera's exposure range (or the config's narrower one), the same bracket a
 // simulated recording of that scene holds.
-#include "daemon/runtime/bracket_capture.h"
+#include "runtime/bracket_capture.h"
 
 #include <gtest/gtest.h>
 
@@ -13,7 +13,7 @@
 #include <numbers>
 
 #include "drivers/camera_registry.h"
-#include "pipeline/map_options.h"
+#include "pipeline/map/map_options.h"
 #include "sim/sim_bracket.h"
 #include "sim/sim_camera.h"
 #include "sim/sim_recording.h"

@@ -13,11 +13,11 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "tests/daemon/cli_run.h"
 #include "core/error.h"
-#include "pipeline/board_detection.h"
-#include "pipeline/synthetic_board.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/board_detection.h"
+#include "pipeline/calibration/tsai_camera.h"
+#include "sim/synthetic/synthetic_board.h"
+#include "tests/daemon/cli_run.h"
 #include "tests/test_data.h"
 
 namespace omnilux {

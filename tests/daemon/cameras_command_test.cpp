@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "omnilux/build_config.h"
 #include "tests/daemon/cli_run.h"
+#include "omnilux/build_config.h"
 
 namespace omnilux {
 namespace {

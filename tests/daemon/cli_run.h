@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "daemon/cli.h"
+#include "cli/cli.h"
 
 namespace omnilux::testing_cli {
 

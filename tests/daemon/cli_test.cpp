@@ -1,4 +1,4 @@
-#include "daemon/cli.h"
+#include "cli/cli.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "daemon/command.h"
+#include "cli/command.h"
 #include "tests/daemon/cli_run.h"
 
 namespace omnilux {

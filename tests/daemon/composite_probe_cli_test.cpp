@@ -15,10 +15,10 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "config/scene_loader.h"
 #include "core/exr_io.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
 #include "sim/rig_cameras.h"
+#include "sim/scene_loader.h"
 #include "tests/daemon/cli_run.h"
 #include "tests/drivers/recording_fixture.h"
 

@@ -1,4 +1,4 @@
-#include "daemon/runtime/control_server.h"
+#include "runtime/control_server.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>

@@ -1,7 +1,7 @@
-// The assembled runtime (daemon/runtime/daemon.h) on the replay backend with a fake map
+// The assembled runtime (runtime/daemon.h) on the replay backend with a fake map
 // pipeline: start-up build, outputs, persistence, failures, reconnects, the control API,
 // reload and bounded shutdown.
-#include "daemon/runtime/daemon.h"
+#include "runtime/daemon.h"
 
 #include <chrono>
 #include <filesystem>

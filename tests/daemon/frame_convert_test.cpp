@@ -1,4 +1,4 @@
-#include "daemon/runtime/frame_convert.h"
+#include "app/frame_convert.h"
 
 #include <gtest/gtest.h>
 

@@ -10,10 +10,10 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/exr_io.h"
+#include "pipeline/hdr/hdr_merge.h"
+#include "pipeline/hdr/response_curve.h"
+#include "sim/synthetic/hdr_synthetic.h"
 #include "tests/daemon/cli_run.h"
-#include "pipeline/hdr_merge.h"
-#include "pipeline/hdr_synthetic.h"
-#include "pipeline/response_curve.h"
 
 namespace omnilux {
 namespace {

@@ -1,4 +1,4 @@
-#include "daemon/runtime/latency_stats.h"
+#include "runtime/latency_stats.h"
 
 #include <random>
 

@@ -1,4 +1,4 @@
-#include "daemon/runtime/light_meter.h"
+#include "runtime/light_meter.h"
 
 #include <cmath>
 #include <random>

@@ -1,6 +1,6 @@
 // The live path: the compositor's bounded input, its use of the published map, and the
 // files output.
-#include "daemon/runtime/live_compositor.h"
+#include "runtime/live_compositor.h"
 
 #include <chrono>
 #include <filesystem>
@@ -10,8 +10,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/exr_io.h"
-#include "daemon/runtime/files_output.h"
-#include "daemon/runtime/light_meter.h"
+#include "runtime/files_output.h"
+#include "runtime/light_meter.h"
 #include "tests/daemon/runtime_fakes.h"
 
 namespace omnilux {

@@ -1,5 +1,5 @@
 // The map builder's triggers and failure handling, with a fake rig and a fake pipeline.
-#include "daemon/runtime/map_builder.h"
+#include "runtime/map_builder.h"
 
 #include <unistd.h>
 

@@ -14,8 +14,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "drivers/recording_writer.h"
-#include "pipeline/map_synthetic.h"
-#include "pipeline/radiance_map_io.h"
+#include "pipeline/map/radiance_map_io.h"
+#include "sim/synthetic/map_synthetic.h"
 #include "tests/daemon/cli_run.h"
 #include "tests/drivers/recording_fixture.h"
 

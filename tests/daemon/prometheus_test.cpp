@@ -1,4 +1,4 @@
-#include "daemon/runtime/prometheus.h"
+#include "runtime/prometheus.h"
 
 #include <array>
 

@@ -18,17 +18,17 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "config/scene_loader.h"
-#include "daemon/progress_bar.h"
-#include "daemon/runtime/rig_inputs.h"
+#include "app/rig_inputs.h"
+#include "cli/progress_bar.h"
 #include "drivers/recording.h"
-#include "omnilux/build_config.h"
-#include "pipeline/board_detection.h"
+#include "pipeline/calibration/board_detection.h"
 #include "sim/calibration_views.h"
 #include "sim/rig_cameras.h"
+#include "sim/scene_loader.h"
 #include "tests/daemon/cli_run.h"
 #include "tests/drivers/recording_fixture.h"
 #include "tests/sim/tiny_lab.h"
+#include "omnilux/build_config.h"
 
 namespace omnilux {
 namespace {

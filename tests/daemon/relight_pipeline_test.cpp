@@ -9,13 +9,13 @@
 
 #include <gtest/gtest.h>
 
+#include "app/frame_convert.h"
+#include "app/sato_pipeline.h"
 #include "bench/bench_rig.h"
-#include "config/scene_loader.h"
-#include "daemon/runtime/daemon.h"
-#include "daemon/runtime/frame_convert.h"
-#include "daemon/runtime/sato_pipeline.h"
 #include "drivers/recording.h"
 #include "render/composite_metrics.h"
+#include "runtime/daemon.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_recording.h"
 #include "sim/sim_rig.h"
 #include "tests/daemon/runtime_fakes.h"

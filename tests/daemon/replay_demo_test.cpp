@@ -15,15 +15,15 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "app/frame_convert.h"
 #include "config/loader.h"
-#include "config/scene_loader.h"
-#include "daemon/runtime/frame_convert.h"
-#include "daemon/runtime/state_store.h"
 #include "drivers/recording.h"
 #include "render/composite_metrics.h"
 #include "render/compositor.h"
 #include "render/object_mesh.h"
+#include "runtime/state_store.h"
 #include "sim/rig_cameras.h"
+#include "sim/scene_loader.h"
 #include "sim/truth_lighting.h"
 #include "tests/daemon/child_process.h"
 #include "tests/daemon/cli_run.h"
@@ -48,7 +48,7 @@ constexpr int kDomeFrequency = 8;
 // The whole run — start, calibration, a map build and render on a loaded 2-core
 // machine, then the frames — ends well within this.
 constexpr auto kRunTimeout = 300s;
-// SIGTERM must end the service within 2 s (DESIGN; the unit's TimeoutStopSec is larger).
+// SIGTERM must end the service within 2 s (docs/DESIGN.md §5; the unit's TimeoutStopSec is larger).
 constexpr auto kStopBudget = 2000ms;
 // A restart's start-up build reaches its render within this (capture, calibration,
 // merge and map take a few seconds at half size).

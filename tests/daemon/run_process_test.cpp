@@ -27,7 +27,7 @@ using testing::free_port;
 using testing::Process;
 using testing::read_all;
 
-// SIGTERM must end the service within 2 s (DESIGN, the unit's TimeoutStopSec is larger).
+// SIGTERM must end the service within 2 s (docs/DESIGN.md §5, the unit's TimeoutStopSec is larger).
 constexpr auto kStopBudget = 2000ms;
 
 std::string rig_toml(const fs::path& recording, const fs::path& work, int port, int every_n) {

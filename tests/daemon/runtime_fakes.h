@@ -16,8 +16,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
+#include "app/map_pipeline.h"
 #include "config/rig_config.h"
-#include "daemon/runtime/map_pipeline.h"
 #include "drivers/recording_writer.h"
 
 namespace omnilux::testing {

@@ -15,16 +15,16 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "app/sato_pipeline.h"
 #include "core/atomic_file.h"
-#include "daemon/runtime/daemon.h"
-#include "daemon/runtime/sato_pipeline.h"
-#include "daemon/runtime/state_store.h"
-#include "pipeline/lens_falloff.h"
-#include "pipeline/map_builder.h"
-#include "pipeline/map_synthetic.h"
-#include "pipeline/radiance_map_io.h"
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
+#include "pipeline/map/lens_falloff.h"
+#include "pipeline/map/map_builder.h"
+#include "pipeline/map/radiance_map_io.h"
 #include "render/layers.h"
+#include "runtime/daemon.h"
+#include "runtime/state_store.h"
+#include "sim/synthetic/map_synthetic.h"
 #include "tests/daemon/runtime_fakes.h"
 
 namespace omnilux {

@@ -1,4 +1,4 @@
-#include "daemon/runtime/state_store.h"
+#include "runtime/state_store.h"
 
 #include <cstdlib>
 #include <fstream>

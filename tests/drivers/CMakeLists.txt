@@ -12,7 +12,7 @@ endif()
 if(OMNILUX_HAVE_ARAVIS)
   target_sources(omnilux_drivers_tests PRIVATE aravis_camera_test.cpp)
   # The simulated rig through the GigE Vision fake: needs the sim and the HDR merge.
-  omnilux_test(omnilux_aravis_sim_tests SOURCES aravis_sim_test.cpp LINKS omnilux::config)
+  omnilux_test(omnilux_aravis_sim_tests SOURCES aravis_sim_test.cpp LINKS omnilux::sim)
 endif()
 
 if(OMNILUX_HAVE_LIBCAMERA)

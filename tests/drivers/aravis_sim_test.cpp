@@ -9,8 +9,8 @@
 #include <chrono>
 #include <cstdio>
 
-#include "config/sim_aravis.h"
 #include "drivers/aravis/aravis_camera.h"
+#include "sim/sim_aravis.h"
 
 namespace omnilux {
 namespace {

@@ -21,4 +21,4 @@ omnilux_test(omnilux_pipeline_tests
     tsai_hard_boards_test.cpp
     multiview_calibration_test.cpp
     tsai_camera_test.cpp
-  LINKS omnilux::pipeline Ceres::ceres)
+  LINKS omnilux::sim Ceres::ceres)

@@ -1,4 +1,4 @@
-#include "pipeline/board_detection.h"
+#include "pipeline/calibration/board_detection.h"
 
 #include <algorithm>
 #include <cmath>
@@ -12,8 +12,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
-#include "pipeline/board_calibration.h"
-#include "pipeline/synthetic_board.h"
+#include "pipeline/calibration/board_calibration.h"
+#include "sim/synthetic/synthetic_board.h"
 #include "tests/test_data.h"
 
 namespace omnilux {

@@ -1,4 +1,4 @@
-#include "pipeline/delaunay.h"
+#include "pipeline/map/delaunay.h"
 
 #include <gtest/gtest.h>
 

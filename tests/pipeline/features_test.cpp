@@ -1,8 +1,8 @@
-// Features of HDR fisheye images: the corners of strip lamps (pipeline/strip_lamp.h)
+// Features of HDR fisheye images: the corners of strip lamps (pipeline/map/strip_lamp.h)
 // against the true corners of rendered strips, at orientations, widths, skews and phases
 // on the pixel grid; no plain corner along a strip; panel lamps keep their outline's
 // corners.
-#include "pipeline/features.h"
+#include "pipeline/map/features.h"
 
 #include <array>
 #include <cmath>
@@ -11,7 +11,7 @@
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
-#include "pipeline/strip_lamp.h"
+#include "pipeline/map/strip_lamp.h"
 
 namespace omnilux {
 namespace {

@@ -1,4 +1,4 @@
-#include "pipeline/fisheye_camera.h"
+#include "pipeline/map/fisheye_camera.h"
 
 #include <gtest/gtest.h>
 

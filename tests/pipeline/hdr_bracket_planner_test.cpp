@@ -1,4 +1,4 @@
-#include "pipeline/bracket_planner.h"
+#include "pipeline/hdr/bracket_planner.h"
 
 #include <cmath>
 
@@ -6,7 +6,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/error.h"
-#include "pipeline/hdr_synthetic.h"
+#include "sim/synthetic/hdr_synthetic.h"
 
 namespace omnilux {
 namespace {

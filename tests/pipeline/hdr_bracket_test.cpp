@@ -1,4 +1,4 @@
-#include "pipeline/hdr_bracket.h"
+#include "pipeline/hdr/hdr_bracket.h"
 
 #include <filesystem>
 #include <fstream>
@@ -8,7 +8,7 @@
 #include <unistd.h>
 
 #include "core/error.h"
-#include "pipeline/hdr_cfa.h"
+#include "pipeline/hdr/hdr_cfa.h"
 
 namespace omnilux {
 namespace {

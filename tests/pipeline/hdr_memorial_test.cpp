@@ -10,8 +10,8 @@
 #include <opencv2/photo.hpp>
 
 #include "hdr_test_support.h"
-#include "pipeline/hdr_merge.h"
-#include "pipeline/response_recovery.h"
+#include "pipeline/hdr/hdr_merge.h"
+#include "pipeline/hdr/response_recovery.h"
 #include "tests/test_data.h"
 
 namespace omnilux {

@@ -1,4 +1,4 @@
-#include "pipeline/hdr_merge.h"
+#include "pipeline/hdr/hdr_merge.h"
 
 #include <cmath>
 
@@ -6,9 +6,9 @@
 
 #include "core/error.h"
 #include "hdr_test_support.h"
-#include "pipeline/hdr_preview.h"
-#include "pipeline/hdr_synthetic.h"
-#include "pipeline/response_recovery.h"
+#include "pipeline/hdr/hdr_preview.h"
+#include "pipeline/hdr/response_recovery.h"
+#include "sim/synthetic/hdr_synthetic.h"
 
 namespace omnilux {
 namespace {

@@ -1,4 +1,4 @@
-#include "pipeline/lens_falloff.h"
+#include "pipeline/map/lens_falloff.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "pipeline/map_builder.h"
+#include "pipeline/map/map_builder.h"
 
 #include <gtest/gtest.h>
 
@@ -9,9 +9,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
-#include "pipeline/hdr_merge.h"
-#include "pipeline/map_synthetic.h"
-#include "pipeline/radiance_texture.h"
+#include "pipeline/hdr/hdr_merge.h"
+#include "pipeline/map/radiance_texture.h"
+#include "sim/synthetic/map_synthetic.h"
 
 namespace omnilux {
 namespace {

@@ -1,8 +1,8 @@
-// The map's lamps (pipeline/map_lamps.h): a bright blob with triangulated corners
+// The map's lamps (pipeline/map/map_lamps.h): a bright blob with triangulated corners
 // becomes a plane that owns the blob's pixels; a Delaunay triangle in front of it (a bad
 // match) is dropped, one behind it shows the radiance around the blob, and the lamp's
 // own triangles cover its pixels on its plane.
-#include "pipeline/map_lamps.h"
+#include "pipeline/map/map_lamps.h"
 
 #include <gtest/gtest.h>
 

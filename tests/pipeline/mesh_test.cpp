@@ -1,6 +1,6 @@
 // The stereo mesh across an occlusion edge: a near thing's points are not joined to the
 // far ones around them in FEV1's image.
-#include "pipeline/mesh.h"
+#include "pipeline/map/mesh.h"
 
 #include <cmath>
 #include <numbers>

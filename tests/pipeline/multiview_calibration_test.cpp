@@ -1,4 +1,4 @@
-#include "pipeline/multiview_calibration.h"
+#include "pipeline/calibration/multiview_calibration.h"
 
 #include <cmath>
 #include <filesystem>
@@ -11,10 +11,10 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
-#include "pipeline/board_calibration.h"
-#include "pipeline/board_layout.h"
-#include "pipeline/synthetic_board.h"
-#include "pipeline/tsai_calibration.h"
+#include "pipeline/calibration/board_calibration.h"
+#include "pipeline/calibration/board_layout.h"
+#include "pipeline/calibration/tsai_calibration.h"
+#include "sim/synthetic/synthetic_board.h"
 #include "tests/test_data.h"
 
 namespace omnilux {

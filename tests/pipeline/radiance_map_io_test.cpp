@@ -1,4 +1,4 @@
-#include "pipeline/radiance_map_io.h"
+#include "pipeline/map/radiance_map_io.h"
 
 #include <gtest/gtest.h>
 
@@ -10,8 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "pipeline/map_builder.h"
-#include "pipeline/map_synthetic.h"
+#include "pipeline/map/map_builder.h"
+#include "sim/synthetic/map_synthetic.h"
 
 namespace omnilux {
 namespace {

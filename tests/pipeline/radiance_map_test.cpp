@@ -1,4 +1,4 @@
-#include "pipeline/radiance_map.h"
+#include "pipeline/map/radiance_map.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "pipeline/response_curve.h"
+#include "pipeline/hdr/response_curve.h"
 
 #include <cmath>
 #include <filesystem>

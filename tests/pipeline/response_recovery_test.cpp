@@ -1,4 +1,4 @@
-#include "pipeline/response_recovery.h"
+#include "pipeline/hdr/response_recovery.h"
 
 #include <cmath>
 #include <set>
@@ -7,7 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
-#include "pipeline/hdr_synthetic.h"
+#include "sim/synthetic/hdr_synthetic.h"
 
 namespace omnilux {
 namespace {

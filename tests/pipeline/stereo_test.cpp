@@ -1,4 +1,4 @@
-#include "pipeline/stereo.h"
+#include "pipeline/map/stereo.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "pipeline/tsai_calibration.h"
+#include "pipeline/calibration/tsai_calibration.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,10 +10,10 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
-#include "pipeline/board_layout.h"
-#include "pipeline/synthetic_board.h"
-#include "pipeline/tsai_residuals.h"
-#include "pipeline/willson_files.h"
+#include "pipeline/calibration/board_layout.h"
+#include "pipeline/calibration/tsai_residuals.h"
+#include "pipeline/calibration/willson_files.h"
+#include "sim/synthetic/synthetic_board.h"
 #include "tests/test_data.h"
 
 namespace omnilux {

@@ -1,4 +1,4 @@
-#include "pipeline/tsai_camera.h"
+#include "pipeline/calibration/tsai_camera.h"
 
 #include <cmath>
 #include <filesystem>

@@ -13,9 +13,9 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
-#include "pipeline/board_layout.h"
-#include "pipeline/synthetic_board.h"
-#include "pipeline/tsai_calibration.h"
+#include "pipeline/calibration/board_layout.h"
+#include "pipeline/calibration/tsai_calibration.h"
+#include "sim/synthetic/synthetic_board.h"
 
 namespace omnilux {
 namespace {

@@ -13,4 +13,4 @@ omnilux_test(omnilux_render_tests
     spherical_harmonics_test.cpp
     table_patch_test.cpp
     torrance_sparrow_test.cpp
-  LINKS omnilux::render)
+  LINKS omnilux::sim)

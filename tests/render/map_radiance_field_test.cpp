@@ -7,8 +7,8 @@
 
 #include <gtest/gtest.h>
 
-#include "pipeline/map_builder.h"
-#include "pipeline/map_synthetic.h"
+#include "pipeline/map/map_builder.h"
+#include "sim/synthetic/map_synthetic.h"
 
 namespace omnilux {
 namespace {

@@ -6,11 +6,11 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
-#include "pipeline/map_builder.h"
-#include "pipeline/map_synthetic.h"
+#include "pipeline/map/map_builder.h"
 #include "render/layer_renderer.h"
 #include "render/light_transfer.h"
 #include "render/map_radiance_field.h"
+#include "sim/synthetic/map_synthetic.h"
 
 namespace omnilux {
 namespace {

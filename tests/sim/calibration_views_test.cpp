@@ -12,10 +12,10 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
-#include "config/scene_loader.h"
 #include "sim/calibration_views.h"
 #include "sim/lighting.h"
 #include "sim/rig_cameras.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_camera.h"
 #include "sim/sim_rig.h"
 #include "tests/sim/tiny_lab.h"

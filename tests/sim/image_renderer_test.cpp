@@ -8,8 +8,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "config/scene_loader.h"
 #include "sim/image_renderer.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux {

@@ -12,10 +12,10 @@
 #include <limits>
 #include <numbers>
 
-#include "config/scene_loader.h"
-#include "pipeline/features.h"
-#include "pipeline/lens_falloff.h"
-#include "pipeline/map_builder.h"
+#include "pipeline/map/features.h"
+#include "pipeline/map/lens_falloff.h"
+#include "pipeline/map/map_builder.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux {

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "config/scene_loader.h"
+#include "sim/scene_loader.h"
 
 namespace omnilux {
 namespace {

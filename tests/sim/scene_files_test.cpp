@@ -7,7 +7,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "config/scene_loader.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux {

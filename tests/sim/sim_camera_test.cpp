@@ -9,9 +9,9 @@
 #include <fstream>
 
 #include "config/loader.h"
-#include "config/scene_loader.h"
-#include "config/sim_backend.h"
 #include "drivers/camera_registry.h"
+#include "sim/scene_loader.h"
+#include "sim/sim_backend.h"
 #include "sim/sim_bracket.h"
 #include "sim/sim_camera.h"
 #include "tests/sim/tiny_lab.h"

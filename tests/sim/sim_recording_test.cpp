@@ -14,9 +14,9 @@
 
 #include "core/exr_io.h"
 #include "drivers/recording.h"
+#include "sim/sensor.h"
 #include "sim/sim_bracket.h"
 #include "sim/sim_recording.h"
-#include "sim/sensor.h"
 #include "sim/sim_rig.h"
 
 namespace omnilux {

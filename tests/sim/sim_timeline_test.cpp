@@ -7,10 +7,10 @@
 
 #include <opencv2/core.hpp>
 
-#include "config/scene_loader.h"
 #include "drivers/camera_registry.h"
 #include "drivers/recording.h"
 #include "drivers/replay_camera.h"
+#include "sim/scene_loader.h"
 #include "sim/sim_recording.h"
 #include "sim/sim_rig.h"
 #include "tests/drivers/recording_fixture.h"

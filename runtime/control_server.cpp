@@ -1,0 +1,734 @@
+#include "runtime/control_server.h"
+
+#include <array>
+#include <atomic>
+#include <mutex>
+#include <optional>
+#include <sstream>
+#include <thread>
+
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <boost/asio/write.hpp>
+#include <boost/beast/core/flat_buffer.hpp>
+#include <boost/beast/http.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/log.h"
+#include "runtime/prometheus.h"
+
+namespace omnilux {
+
+namespace {
+
+namespace asio = boost::asio;
+namespace beast = boost::beast;
+namespace http = beast::http;
+using tcp = asio::ip::tcp;
+using error_code = boost::system::error_code;
+using Clock = std::chrono::steady_clock;
+using Request = http::request<http::string_body>;
+using Response = http::response<http::string_body>;
+using RequestParser = http::request_parser<http::string_body>;
+
+constexpr char kBoundary[] = "omnilux-frame";
+// A request line and headers: curl's and browsers' requests take well under a KiB.
+constexpr std::uint32_t kHeaderLimit = 8 * 1024;
+// A request body: no route reads one; room for a client that sends a little JSON anyway.
+constexpr std::uint64_t kBodyLimit = 64 * 1024;
+// Threads serving sockets: everything on them is non-blocking, two keep one busy core
+// from delaying every connection.
+constexpr int kIoThreads = 2;
+// Threads calling the handler and encoding images, which take locks and milliseconds.
+constexpr int kWorkThreads = 2;
+// Connections the kernel queues before they are accepted.
+constexpr int kListenBacklog = 128;
+// After a refusal, how long the server reads and discards what the client still sends
+// before it closes: closing with unread input resets the connection, and the client
+// may lose the response.
+constexpr std::chrono::milliseconds kLingerTimeout{1000};
+// Connections beyond max_connections answered 503 at once (each lingering as above);
+// more than these are closed unanswered.
+constexpr int kRefusalSlots = 64;
+// After a failed accept (out of descriptors), the pause before the next: no busy loop.
+constexpr std::chrono::milliseconds kAcceptRetry{100};
+// Discarded input read per call while lingering.
+constexpr std::size_t kDrainChunk = 4096;
+
+std::shared_ptr<spdlog::logger> logger() {
+  static const auto log = module_logger("http");
+  return log;
+}
+
+enum class Reject : std::size_t {
+  kHeaderTimeout,
+  kBodyTimeout,
+  kHeaderTooLarge,
+  kBodyTooLarge,
+  kMalformed,
+  kUnauthorized,
+  kTooManyConnections,
+  kTooManyStreams,
+  kWriteTimeout,
+  kCount
+};
+constexpr std::size_t kRejectCount = static_cast<std::size_t>(Reject::kCount);
+// The reason label of omnilux_http_rejected_total, in the order of Reject.
+constexpr std::array<const char*, kRejectCount> kRejectLabels = {
+    "header_timeout", "body_timeout",         "header_too_large", "body_too_large", "malformed",
+    "unauthorized",   "too_many_connections", "too_many_streams", "write_timeout"};
+
+Response json_response(http::status status, const nlohmann::json& body, unsigned version = 11) {
+  Response res(status, version);
+  res.set(http::field::content_type, "application/json");
+  // Replacing invalid UTF-8 (a path echoed in an error may hold any bytes) rather than throwing.
+  res.body() = body.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+  return res;
+}
+
+Response error_response(http::status status, const std::string& message, unsigned version = 11) {
+  return json_response(status, {{"error", message}}, version);
+}
+
+std::string_view sv(beast::string_view s) { return {s.data(), s.size()}; }
+
+std::string ms_text(std::chrono::milliseconds ms) { return std::to_string(ms.count()) + " ms"; }
+
+void set_limits(RequestParser& parser) {
+  parser.header_limit(kHeaderLimit);
+  parser.body_limit(kBodyLimit);
+}
+
+// What a refused request gets.
+struct Refusal {
+  http::status status;
+  Reject reason;
+  std::string message;
+};
+
+bool is_http_error(const error_code& ec) { return ec.category() == http::make_error_code(http::error::bad_method).category(); }
+
+// The refusal for a parser's error; none for a connection's failure or a client that
+// closed, which get no answer.
+std::optional<Refusal> refusal_for(const error_code& ec) {
+  if (ec == http::error::header_limit) {
+    return Refusal{http::status::request_header_fields_too_large, Reject::kHeaderTooLarge,
+                   "request header over " + std::to_string(kHeaderLimit) + " bytes"};
+  }
+  if (ec == http::error::body_limit) {
+    return Refusal{http::status::payload_too_large, Reject::kBodyTooLarge,
+                   "request body over " + std::to_string(kBodyLimit) + " bytes"};
+  }
+  if (ec == http::error::end_of_stream || ec == http::error::partial_message || !is_http_error(ec)) return std::nullopt;
+  return Refusal{http::status::bad_request, Reject::kMalformed, "malformed request: " + ec.message()};
+}
+
+// JPEG of the newest composite, encoded once however many clients stream it.
+class JpegCache {
+ public:
+  explicit JpegCache(int quality) : quality_(quality) {}
+  std::shared_ptr<const std::vector<uchar>> encode(const Composite& composite) {
+    std::lock_guard lock(mutex_);
+    if (bytes_ && index_ == composite.index) return bytes_;
+    auto bytes = std::make_shared<std::vector<uchar>>();
+    cv::imencode(".jpg", composite.image, *bytes, {cv::IMWRITE_JPEG_QUALITY, quality_});
+    bytes_ = std::move(bytes);
+    index_ = composite.index;
+    return bytes_;
+  }
+
+ private:
+  std::mutex mutex_;
+  int quality_;
+  std::uint64_t index_ = 0;
+  std::shared_ptr<const std::vector<uchar>> bytes_;
+};
+
+// The server's counters in the Prometheus text format.
+std::string server_metrics(const ControlServerStats& s) {
+  PrometheusWriter w;
+  w.counter("http_requests_total", "Control API requests read whole and answered.", static_cast<double>(s.requests));
+  w.gauge("http_open_connections", "Control API connections being served.", static_cast<double>(s.open_connections));
+  w.family("http_rejected_total", "counter", "Control API requests and connections refused or dropped, by reason.");
+  const std::array<std::uint64_t, kRejectCount> values = {
+      s.header_timeout, s.body_timeout,         s.header_too_large, s.body_too_large, s.malformed,
+      s.unauthorized,   s.too_many_connections, s.too_many_streams, s.write_timeout};
+  for (std::size_t i = 0; i < kRejectCount; ++i) w.sample(static_cast<double>(values[i]), {{"reason", kRejectLabels[i]}});
+  return w.text();
+}
+
+// A routed request: the response, or for a stream its header (the parts follow).
+struct Routed {
+  Response res;
+  bool stream = false;
+  std::optional<Reject> rejected;
+};
+
+// The method a path takes; none for an unknown path.
+std::optional<http::verb> method_of(std::string_view path, bool images) {
+  if (path == "/" || path == "/status" || path == "/metrics") return http::verb::get;
+  if (path == "/rebuild" || path == "/save") return http::verb::post;
+  if (images && (path == "/snapshot.png" || path == "/stream.mjpg")) return http::verb::get;
+  return std::nullopt;
+}
+
+Response snapshot(ControlHandler& handler, unsigned version) {
+  const auto composite = handler.composites().latest();
+  if (!composite) return error_response(http::status::service_unavailable, "no composite yet", version);
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", composite->image, png)) {
+    return error_response(http::status::internal_server_error, "PNG encoding failed", version);
+  }
+  Response res(http::status::ok, version);
+  res.set(http::field::content_type, "image/png");
+  res.set(http::field::cache_control, "no-store");
+  res.set("X-Omnilux-Composite", std::to_string(composite->index));
+  res.body().assign(reinterpret_cast<const char*>(png.data()), png.size());
+  return res;
+}
+
+Routed route_known(const Request& req, std::string_view path, ControlHandler& handler,
+                   const ControlServerOptions& options, const ControlServerStats& stats) {
+  const unsigned v = req.version();
+  Routed out;
+  if (path == "/") {
+    nlohmann::json endpoints = {"GET /status", "GET /metrics", "POST /rebuild", "POST /save"};
+    if (options.images) {
+      endpoints.push_back("GET /snapshot.png");
+      endpoints.push_back("GET /stream.mjpg");
+    }
+    out.res = json_response(http::status::ok, {{"service", "omnilux"}, {"endpoints", endpoints}}, v);
+  } else if (path == "/status") {
+    out.res = json_response(http::status::ok, handler.status(), v);
+  } else if (path == "/metrics") {
+    out.res = Response(http::status::ok, v);
+    out.res.set(http::field::content_type, "text/plain; version=0.0.4; charset=utf-8");
+    out.res.body() = handler.metrics() + server_metrics(stats);
+  } else if (path == "/rebuild") {
+    out.res = json_response(http::status::accepted, handler.request_rebuild(), v);
+  } else if (path == "/save") {
+    Result<std::vector<std::string>> files = handler.save_composite();
+    if (!files) {
+      out.res = error_response(files.error().code == ErrorCode::kNotFound ? http::status::conflict
+                                                                          : http::status::internal_server_error,
+                               files.error().message, v);
+    } else {
+      out.res = json_response(http::status::ok, {{"files", *files}}, v);
+    }
+  } else if (path == "/snapshot.png") {
+    out.res = snapshot(handler, v);
+  } else {  // /stream.mjpg: the parts follow, until the connection closes
+    out.stream = true;
+    out.res = Response(http::status::ok, v);
+    out.res.set(http::field::content_type, std::string("multipart/x-mixed-replace; boundary=") + kBoundary);
+    out.res.set(http::field::cache_control, "no-store");
+    out.res.keep_alive(false);
+  }
+  return out;
+}
+
+// Answers one whole request: authentication, then the route. Never throws: a handler's
+// exception is a 500 with its message.
+Routed route(const Request& req, ControlHandler& handler, const ControlServerOptions& options,
+             const ControlServerStats& stats) {
+  const unsigned v = req.version();
+  const std::string_view target = sv(req.target());
+  const std::string_view path = target.substr(0, target.find('?'));
+  Routed out;
+  if (!options.token.empty() && !bearer_token_matches(std::string(sv(req[http::field::authorization])), options.token)) {
+    out.res = error_response(http::status::unauthorized,
+                             "this control API needs \"Authorization: Bearer TOKEN\" with the configured http_token", v);
+    out.res.set(http::field::www_authenticate, "Bearer realm=\"omnilux\"");
+    out.rejected = Reject::kUnauthorized;
+  } else if (const auto method = method_of(path, options.images); !method) {
+    out.res = error_response(http::status::not_found, "no such endpoint: " + std::string(path), v);
+  } else if (req.method() != *method) {
+    out.res = error_response(http::status::method_not_allowed,
+                             std::string(path) + " takes " + std::string(sv(http::to_string(*method))), v);
+    out.res.set(http::field::allow, http::to_string(*method));
+  } else {
+    try {
+      out = route_known(req, path, handler, options, stats);
+    } catch (const std::exception& e) {
+      logger()->error("{} {}: {}", std::string(sv(req.method_string())), std::string(path), e.what());
+      out.res = error_response(http::status::internal_server_error, e.what(), v);
+    } catch (...) {
+      logger()->error("{} {}: unknown error", std::string(sv(req.method_string())), std::string(path));
+      out.res = error_response(http::status::internal_server_error, "unknown error", v);
+    }
+  }
+  logger()->debug("{} {} -> {}", std::string(sv(req.method_string())), std::string(path), out.res.result_int());
+  return out;
+}
+
+template <class Message>
+std::string serialized(const Message& message) {
+  std::ostringstream os;
+  os << message;
+  return os.str();
+}
+
+}  // namespace
+
+bool bearer_token_matches(const std::string& header, const std::string& token) {
+  static const std::string kScheme = "Bearer ";
+  if (token.empty() || header.size() != kScheme.size() + token.size() || header.compare(0, kScheme.size(), kScheme) != 0) {
+    return false;
+  }
+  unsigned char diff = 0;
+  for (std::size_t i = 0; i < token.size(); ++i) {
+    diff |= static_cast<unsigned char>(header[kScheme.size() + i] ^ token[i]);
+  }
+  return diff == 0;
+}
+
+std::string respond_to_request_bytes(std::string_view raw, ControlHandler& handler,
+                                     const ControlServerOptions& options) {
+  RequestParser parser;
+  set_limits(parser);
+  parser.eager(true);
+  error_code ec;
+  std::size_t used = 0;
+  bool incomplete = false;
+  while (!parser.is_done()) {
+    const std::size_t n = parser.put(asio::buffer(raw.data() + used, raw.size() - used), ec);
+    used += n;
+    if (ec == http::error::need_more) ec = {};
+    if (ec) break;
+    // The parser takes a header only whole: no progress means the input ends inside it.
+    if (!parser.is_done() && (n == 0 || used == raw.size())) {
+      incomplete = true;
+      break;
+    }
+  }
+  Response res;
+  if (!ec && !incomplete) {
+    Routed routed = route(parser.get(), handler, options, ControlServerStats{});
+    if (routed.stream) return serialized(routed.res.base());
+    res = std::move(routed.res);
+    res.keep_alive(parser.get().keep_alive());
+  } else {
+    const std::optional<Refusal> refusal = ec ? refusal_for(ec) : std::nullopt;
+    res = error_response(refusal ? refusal->status : http::status::bad_request,
+                         refusal ? refusal->message
+                         : ec    ? "malformed request: " + ec.message()
+                                 : std::string("incomplete request"));
+    res.keep_alive(false);  // the server closes after a refusal
+  }
+  res.prepare_payload();
+  return serialized(res);
+}
+
+struct ControlServer::Impl {
+  ControlServerOptions options;
+  ControlHandler& handler;
+  JpegCache jpeg;
+  int port = 0;
+  std::atomic<bool> stopping{false};
+  std::atomic<int> open{0};       // serving sessions
+  std::atomic<int> refusing{0};   // sessions answering 503 at accept
+  std::atomic<int> streams{0};
+  std::atomic<std::uint64_t> requests{0};
+  std::array<std::atomic<std::uint64_t>, kRejectCount> rejected{};
+
+  // Destroyed in stop(), the pool before the context its sessions' sockets live on.
+  std::optional<asio::io_context> io;
+  std::optional<tcp::acceptor> acceptor;
+  std::optional<asio::steady_timer> accept_retry;
+  std::optional<asio::thread_pool> work;
+  std::vector<std::thread> threads;
+  bool accept_failing = false;
+
+  Impl(ControlServerOptions o, ControlHandler& h)
+      : options(std::move(o)), handler(h), jpeg(options.jpeg_quality) {
+    io.emplace(kIoThreads);
+    acceptor.emplace(*io);
+    accept_retry.emplace(*io);
+    work.emplace(kWorkThreads);
+  }
+
+  void count(Reject reason) { ++rejected[static_cast<std::size_t>(reason)]; }
+
+  ControlServerStats stats() const {
+    auto get = [&](Reject r) { return rejected[static_cast<std::size_t>(r)].load(); };
+    ControlServerStats s;
+    s.requests = requests.load();
+    s.open_connections = static_cast<std::uint64_t>(std::max(0, open.load()));
+    s.header_timeout = get(Reject::kHeaderTimeout);
+    s.body_timeout = get(Reject::kBodyTimeout);
+    s.header_too_large = get(Reject::kHeaderTooLarge);
+    s.body_too_large = get(Reject::kBodyTooLarge);
+    s.malformed = get(Reject::kMalformed);
+    s.unauthorized = get(Reject::kUnauthorized);
+    s.too_many_connections = get(Reject::kTooManyConnections);
+    s.too_many_streams = get(Reject::kTooManyStreams);
+    s.write_timeout = get(Reject::kWriteTimeout);
+    return s;
+  }
+
+  void accept();
+  void admit(tcp::socket socket);
+};
+
+namespace {
+
+// One connection. Every operation runs on the socket's strand; a pending operation or
+// a task on the work pool holds the session. One deadline timer bounds whatever the
+// session waits for (the next request, its header, its body, a write): when it fires,
+// the socket's operations are cancelled and the session refuses or closes.
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  enum class Kind { kServe, kRefuse };
+
+  Session(ControlServer::Impl& server, tcp::socket socket, Kind kind)
+      : server_(server), socket_(std::move(socket)), deadline_(socket_.get_executor()),
+        pace_(socket_.get_executor()), kind_(kind) {
+    ++(kind_ == Kind::kServe ? server_.open : server_.refusing);
+  }
+
+  ~Session() {
+    --(kind_ == Kind::kServe ? server_.open : server_.refusing);
+    if (streaming_) --server_.streams;
+  }
+
+  void start() {
+    asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
+      if (self->kind_ == Kind::kRefuse) {
+        self->refuse({http::status::service_unavailable, Reject::kTooManyConnections,
+                      "too many open connections (" + std::to_string(self->server_.options.max_connections) + ")"});
+      } else {
+        self->read_request();
+      }
+    });
+  }
+
+ private:
+  void arm(std::chrono::milliseconds timeout) {
+    timed_out_ = false;
+    deadline_.expires_after(timeout);
+    deadline_.async_wait([self = shared_from_this()](error_code ec) {
+      // A wait that completed as the timer was set again belongs to the earlier deadline.
+      if (ec || self->deadline_.expiry() > Clock::now()) return;
+      self->timed_out_ = true;
+      error_code ignored;
+      self->socket_.cancel(ignored);
+    });
+  }
+
+  void disarm() { deadline_.cancel(); }
+
+  void read_request() {
+    parser_.emplace();
+    set_limits(*parser_);
+    if (requests_ == 0 || buffer_.size() > 0) {
+      read_header();
+      return;
+    }
+    // Kept alive: wait for the next request's first byte within the idle timeout.
+    arm(server_.options.idle_timeout);
+    socket_.async_wait(tcp::socket::wait_read, [self = shared_from_this()](error_code ec) {
+      if (ec || self->timed_out_) return self->close();
+      self->read_header();
+    });
+  }
+
+  void read_header() {
+    arm(server_.options.header_timeout);
+    http::async_read_header(socket_, buffer_, *parser_, [self = shared_from_this()](error_code ec, std::size_t) {
+      if (self->timed_out_) {
+        return self->refuse({http::status::request_timeout, Reject::kHeaderTimeout,
+                             "request header not complete within " + ms_text(self->server_.options.header_timeout)});
+      }
+      if (ec) return self->refuse_or_close(ec);
+      if (self->parser_->is_done()) return self->dispatch_request();
+      self->arm(self->server_.options.body_timeout);
+      http::async_read(self->socket_, self->buffer_, *self->parser_,
+                       [self](error_code body_ec, std::size_t) {
+                         if (self->timed_out_) {
+                           return self->refuse({http::status::request_timeout, Reject::kBodyTimeout,
+                                                "request body not complete within " +
+                                                    ms_text(self->server_.options.body_timeout)});
+                         }
+                         if (body_ec) return self->refuse_or_close(body_ec);
+                         self->dispatch_request();
+                       });
+    });
+  }
+
+  // The handler's calls off the IO threads; the answer back on the strand.
+  void dispatch_request() {
+    disarm();
+    ++requests_;
+    ++server_.requests;
+    auto request = std::make_shared<Request>(parser_->release());
+    keep_alive_ = request->keep_alive();
+    asio::post(*server_.work, [self = shared_from_this(), request] {
+      auto routed = std::make_shared<Routed>(
+          route(*request, self->server_.handler, self->server_.options, self->server_.stats()));
+      asio::post(self->socket_.get_executor(), [self, routed] { self->answer(std::move(*routed)); });
+    });
+  }
+
+  void answer(Routed routed) {
+    if (routed.rejected) server_.count(*routed.rejected);
+    if (!routed.stream) return write(std::move(routed.res), !keep_alive_ || server_.stopping);
+    if (server_.streams.fetch_add(1) >= server_.options.max_streams) {
+      --server_.streams;
+      return refuse({http::status::service_unavailable, Reject::kTooManyStreams,
+                     "too many open streams (" + std::to_string(server_.options.max_streams) + ")"});
+    }
+    streaming_ = true;
+    stream_head_ = serialized(routed.res.base());
+    arm(server_.options.write_timeout);
+    asio::async_write(socket_, asio::buffer(stream_head_), [self = shared_from_this()](error_code ec, std::size_t) {
+      if (!self->written(ec)) return;
+      // A client that closes is seen at once, not at the next part (which may never come).
+      self->drain();
+      self->next_part_ = Clock::now();
+      self->wait_for_part();
+    });
+  }
+
+  // After a write: true when it went through; otherwise the connection is closed (and a
+  // client that stopped reading counted).
+  bool written(const error_code& ec) {
+    disarm();
+    if (timed_out_) {
+      server_.count(Reject::kWriteTimeout);
+      logger()->debug("a client stopped reading for {}: dropped", ms_text(server_.options.write_timeout));
+    }
+    if (timed_out_ || ec) {
+      close();
+      return false;
+    }
+    return true;
+  }
+
+  void write(Response res, bool then_close) {
+    res.keep_alive(!then_close);
+    res.prepare_payload();
+    response_ = std::make_shared<Response>(std::move(res));
+    arm(server_.options.write_timeout);
+    http::async_write(socket_, *response_, [self = shared_from_this(), then_close](error_code ec, std::size_t) {
+      self->response_.reset();
+      if (!self->written(ec)) return;
+      if (then_close) return self->linger();
+      self->read_request();
+    });
+  }
+
+  void refuse(const Refusal& refusal) {
+    server_.count(refusal.reason);
+    logger()->debug("refused: {} {}", static_cast<int>(refusal.status), refusal.message);
+    write(error_response(refusal.status, refusal.message), true);
+  }
+
+  void refuse_or_close(const error_code& ec) {
+    if (const std::optional<Refusal> refusal = refusal_for(ec)) return refuse(*refusal);
+    close();
+  }
+
+  // Stream parts: at most one a period, each the newest composite once it is newer
+  // than the last one sent.
+  void wait_for_part() {
+    pace_.expires_at(next_part_);
+    pace_.async_wait([self = shared_from_this()](error_code ec) {
+      if (ec || self->server_.stopping) return self->close();
+      const auto composite = self->server_.handler.composites().latest();
+      if (!composite || composite->index <= self->sent_) {
+        self->next_part_ = Clock::now() + self->period();
+        return self->wait_for_part();
+      }
+      asio::post(*self->server_.work, [self, composite] {
+        auto jpeg = self->server_.jpeg.encode(*composite);
+        asio::post(self->socket_.get_executor(),
+                   [self, jpeg, index = composite->index] { self->write_part(std::move(jpeg), index); });
+      });
+    });
+  }
+
+  void write_part(std::shared_ptr<const std::vector<uchar>> jpeg, std::uint64_t index) {
+    part_head_ = std::string("--") + kBoundary + "\r\nContent-Type: image/jpeg\r\nContent-Length: " +
+                 std::to_string(jpeg->size()) + "\r\n\r\n";
+    static constexpr char kPartEnd[] = "\r\n";
+    const std::array<asio::const_buffer, 3> part = {asio::buffer(part_head_), asio::buffer(*jpeg),
+                                                    asio::buffer(kPartEnd, 2)};
+    arm(server_.options.write_timeout);
+    asio::async_write(socket_, part, [self = shared_from_this(), jpeg, index](error_code ec, std::size_t) {
+      if (!self->written(ec)) return;
+      self->sent_ = index;
+      self->next_part_ = std::max(self->next_part_ + self->period(), Clock::now());
+      self->wait_for_part();
+    });
+  }
+
+  Clock::duration period() const {
+    return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / server_.options.stream_fps));
+  }
+
+  // Half-closes, then discards what the client still sends until it closes too or
+  // kLingerTimeout passes, so that the response reaches it.
+  void linger() {
+    error_code ignored;
+    socket_.shutdown(tcp::socket::shutdown_send, ignored);
+    arm(kLingerTimeout);
+    drain();
+  }
+
+  void drain() {
+    socket_.async_read_some(asio::buffer(drain_), [self = shared_from_this()](error_code ec, std::size_t) {
+      if (ec || self->timed_out_) return self->close();
+      self->drain();
+    });
+  }
+
+  void close() {
+    disarm();
+    pace_.cancel();
+    error_code ignored;
+    socket_.close(ignored);
+  }
+
+  ControlServer::Impl& server_;
+  tcp::socket socket_;
+  asio::steady_timer deadline_;
+  asio::steady_timer pace_;
+  const Kind kind_;
+  bool timed_out_ = false;
+  beast::flat_buffer buffer_;
+  std::optional<RequestParser> parser_;
+  std::uint64_t requests_ = 0;
+  bool keep_alive_ = false;
+  std::shared_ptr<Response> response_;  // the response being written
+  bool streaming_ = false;
+  std::string stream_head_;
+  std::string part_head_;
+  Clock::time_point next_part_;
+  std::uint64_t sent_ = 0;
+  std::array<char, kDrainChunk> drain_{};
+};
+
+}  // namespace
+
+void ControlServer::Impl::accept() {
+  acceptor->async_accept(asio::make_strand(*io), [this](error_code ec, tcp::socket socket) {
+    if (stopping || ec == asio::error::operation_aborted) return;
+    if (ec) {
+      // Out of descriptors, most likely: try again shortly rather than spin.
+      if (!accept_failing) logger()->warn("control API: cannot accept connections: {}", ec.message());
+      accept_failing = true;
+      accept_retry->expires_after(kAcceptRetry);
+      accept_retry->async_wait([this](error_code wait_ec) {
+        if (!wait_ec) accept();
+      });
+      return;
+    }
+    accept_failing = false;
+    admit(std::move(socket));
+    accept();
+  });
+}
+
+// Runs on the acceptor's handler, one at a time: the count cannot grow meanwhile.
+void ControlServer::Impl::admit(tcp::socket socket) {
+  error_code ignored;
+  socket.set_option(tcp::no_delay(true), ignored);
+  if (open.load() < options.max_connections) {
+    std::make_shared<Session>(*this, std::move(socket), Session::Kind::kServe)->start();
+  } else if (refusing.load() < kRefusalSlots) {
+    std::make_shared<Session>(*this, std::move(socket), Session::Kind::kRefuse)->start();
+  } else {
+    count(Reject::kTooManyConnections);
+    socket.close(ignored);
+  }
+}
+
+ControlServer::ControlServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+ControlServer::~ControlServer() { stop(); }
+
+Result<std::unique_ptr<ControlServer>> ControlServer::start(const ControlServerOptions& options,
+                                                            ControlHandler& handler) {
+  const std::string where = "control API " + options.host + ":" + std::to_string(options.port);
+  using std::chrono::milliseconds;
+  for (const auto& [name, value] : {std::pair{"header_timeout", options.header_timeout},
+                                    std::pair{"body_timeout", options.body_timeout},
+                                    std::pair{"idle_timeout", options.idle_timeout},
+                                    std::pair{"write_timeout", options.write_timeout}}) {
+    if (value <= milliseconds::zero()) return fail(ErrorCode::kInvalidInput, where + ": " + name + " must be positive");
+  }
+  if (options.max_connections < 1 || options.max_streams < 0 || !(options.stream_fps > 0)) {
+    return fail(ErrorCode::kInvalidInput, where + ": max_connections >= 1, max_streams >= 0 and stream_fps > 0 needed");
+  }
+  if (options.port < 0 || options.port > 65535) return fail(ErrorCode::kInvalidInput, where + ": port not in 0..65535");
+
+  auto impl = std::make_unique<Impl>(options, handler);
+  error_code ec;
+  tcp::endpoint endpoint;
+  const asio::ip::address address = asio::ip::make_address(options.host, ec);
+  if (!ec) {
+    endpoint = tcp::endpoint(address, static_cast<unsigned short>(options.port));
+  } else {
+    tcp::resolver resolver(*impl->io);
+    const auto found = resolver.resolve(options.host, std::to_string(options.port),
+                                        tcp::resolver::passive | tcp::resolver::numeric_service, ec);
+    if (ec || found.empty()) return fail(ErrorCode::kIo, where + ": cannot resolve the host: " + ec.message());
+    endpoint = found.begin()->endpoint();
+  }
+  tcp::acceptor& acceptor = *impl->acceptor;
+  // SO_REUSEADDR lets a restart bind past the last run's TIME_WAIT connections; it never
+  // lets a second server share the port (SO_REUSEPORT would, and is not set).
+  if (acceptor.open(endpoint.protocol(), ec) || acceptor.set_option(tcp::acceptor::reuse_address(true), ec) ||
+      acceptor.bind(endpoint, ec) || acceptor.listen(kListenBacklog, ec)) {
+    return fail(ErrorCode::kIo,
+                where + ": cannot bind (address in use, or not an address of this machine): " + ec.message());
+  }
+  impl->port = acceptor.local_endpoint(ec).port();
+  impl->accept();
+  Impl* raw = impl.get();
+  for (int i = 0; i < kIoThreads; ++i) {
+    impl->threads.emplace_back([raw] {
+      // A handler's exception ends that handler, never the server.
+      for (;;) {
+        try {
+          raw->io->run();
+          return;
+        } catch (const std::exception& e) {
+          logger()->error("control API: {}", e.what());
+        }
+      }
+    });
+  }
+  logger()->info("control API listening on http://{}:{}/{}", options.host, raw->port,
+                 options.token.empty() ? "" : " (token required)");
+  return std::unique_ptr<ControlServer>(new ControlServer(std::move(impl)));
+}
+
+int ControlServer::port() const { return impl_->port; }
+
+const ControlServerOptions& ControlServer::options() const { return impl_->options; }
+
+ControlServerStats ControlServer::stats() const { return impl_->stats(); }
+
+void ControlServer::stop() {
+  if (!impl_ || impl_->stopping.exchange(true)) return;
+  Impl& s = *impl_;
+  s.io->stop();
+  for (std::thread& t : s.threads) t.join();
+  s.threads.clear();
+  // Single-threaded from here: the handler calls under way end, then destroying the
+  // pool and the context destroys every session their queues held, closing its socket.
+  s.accept_retry.reset();
+  s.acceptor.reset();
+  s.work->stop();
+  s.work->join();
+  s.work.reset();
+  s.io.reset();
+}
+
+}  // namespace omnilux
