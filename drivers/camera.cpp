@@ -1,5 +1,6 @@
 #include "drivers/camera.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -362,10 +363,24 @@ Status Camera::set_gain(double gain) {
 
 // ---- brackets -----------------------------------------------------------------------------
 
+Result<Frame> Camera::next_bracket_frame(const BracketOptions& bracket) {
+  if (!bracket.stop.stop_possible()) return next_frame(bracket.frame_timeout);
+  const auto deadline = std::chrono::steady_clock::now() + bracket.frame_timeout;
+  for (;;) {
+    if (bracket.stop.stop_requested()) return device_error(ErrorCode::kCancelled, "bracket cancelled: stopping");
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    Result<Frame> frame = next_frame(std::clamp(left, std::chrono::milliseconds(0), kCameraStopPoll));
+    if (frame.ok() || frame.error().code != ErrorCode::kTimeout) return frame;
+    if (left <= kCameraStopPoll) {
+      return device_error(ErrorCode::kTimeout, fmt::format("no frame within {} ms", bracket.frame_timeout.count()));
+    }
+  }
+}
+
 Result<Frame> Camera::take_bracket_frame(const ControlEpoch& epoch, const BracketOptions& bracket) {
   int settling = 0;
   for (;;) {
-    Result<Frame> frame = next_frame(bracket.frame_timeout);
+    Result<Frame> frame = next_bracket_frame(bracket);
     if (!frame.ok()) return frame;
     const std::optional<std::uint64_t> gate = epoch_start(epoch.id);
     if (!gate || frame->sequence < *gate) {
@@ -411,6 +426,7 @@ Result<std::vector<Frame>> Camera::capture_bracket(const std::vector<double>& ex
   std::vector<Frame> frames;
   Result<std::vector<Frame>> result = [&]() -> Result<std::vector<Frame>> {
     for (double requested : exposures_us) {
+      if (bracket.stop.stop_requested()) return device_error(ErrorCode::kCancelled, "bracket cancelled: stopping");
       Result<ControlEpoch> epoch = apply_exposure(requested);
       if (!epoch.ok()) return epoch.error();
       Result<Frame> frame = take_bracket_frame(*epoch, bracket);

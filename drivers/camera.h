@@ -82,7 +82,13 @@ struct BracketOptions {
   // Frames past the latency that may still carry the old exposure before the bracket
   // fails; they are discarded, never merged.
   int max_settle_frames = 8;
+  // When requested, the bracket ends within a poll slice (kCameraStopPoll) with
+  // kCancelled: a daemon that stops does not wait out a bracket.
+  std::stop_token stop;
 };
+
+// How often a bracket's wait for a frame looks at BracketOptions::stop.
+inline constexpr std::chrono::milliseconds kCameraStopPoll{50};
 
 // Counters since the camera was created; read from any thread.
 struct CameraStats {
@@ -229,6 +235,8 @@ class Camera {
   void acquisition_loop(const std::stop_token& stop);
   // Checks a frame from the device and fills what it left out; acquisition thread.
   Result<Frame> admit(Result<Frame> acquired);
+  // next_frame() within bracket.frame_timeout, looking at bracket.stop between slices.
+  Result<Frame> next_bracket_frame(const BracketOptions& bracket);
   Result<Frame> take_bracket_frame(const ControlEpoch& epoch, const BracketOptions& bracket);
 
   const CameraOptions options_;

@@ -21,7 +21,7 @@ CameraStats sum(const CameraStats& a, const CameraStats& b) {
 // Failures of a request rather than of the device: the camera stays open.
 bool is_request_failure(ErrorCode code) {
   return code == ErrorCode::kInvalidArgument || code == ErrorCode::kUnsupported || code == ErrorCode::kNotFound ||
-         code == ErrorCode::kInvalidFrame;
+         code == ErrorCode::kInvalidFrame || code == ErrorCode::kCancelled;
 }
 
 }  // namespace
@@ -148,7 +148,7 @@ std::future<Result<TakenBracket>> CameraWorker::capture_bracket(const std::strin
       promise->set_value(unavailable());
       return;
     }
-    Result<TakenBracket> taken = take_bracket(*camera, tag, planning, worker_options_.bracket);
+    Result<TakenBracket> taken = take_bracket(*camera, tag, planning, bracket_);
     if (!taken) {
       after_task_failure(taken.error());
     } else {
@@ -169,7 +169,7 @@ std::future<Result<AutoExposedFrame>> CameraWorker::auto_exposed_frame() {
       promise->set_value(unavailable());
       return;
     }
-    Result<AutoExposedFrame> taken = take_auto_exposed_frame(*camera, worker_options_.bracket);
+    Result<AutoExposedFrame> taken = take_auto_exposed_frame(*camera, bracket_);
     if (!taken) after_task_failure(taken.error());
     promise->set_value(std::move(taken));
   });
@@ -184,7 +184,7 @@ std::future<Result<Frame>> CameraWorker::metering_frame(double exposure_us) {
       promise->set_value(unavailable());
       return;
     }
-    Result<std::vector<Frame>> frames = camera->capture_bracket({exposure_us}, worker_options_.bracket);
+    Result<std::vector<Frame>> frames = camera->capture_bracket({exposure_us}, bracket_);
     if (!frames) {
       after_task_failure(frames.error());
       promise->set_value(frames.error());
@@ -272,6 +272,8 @@ void CameraWorker::wait_backoff(const std::stop_token& stop) {
 }
 
 void CameraWorker::run(const std::stop_token& stop) {
+  bracket_ = worker_options_.bracket;
+  bracket_.stop = stop;
   std::uint64_t invalid_reported = 0;
   while (!stop.stop_requested()) {
     if (!camera_) {

@@ -42,7 +42,7 @@ struct CameraWorkerOptions {
   std::chrono::milliseconds frame_poll{100};
   // A viewport with no frame for this long is stale; 0: five frame periods, at least 0.5 s.
   std::chrono::milliseconds stale_after{0};
-  BracketOptions bracket{std::chrono::milliseconds(1000), 8};
+  BracketOptions bracket{std::chrono::milliseconds(1000), 8, {}};
 };
 
 struct CameraWorkerStatus {
@@ -73,8 +73,8 @@ class CameraWorker {
 
   void start();
   // Asks the thread to stop: it finishes the driver call in progress (at most a frame
-  // poll or one bracket frame timeout), fails pending requests with kCancelled and closes
-  // the camera.
+  // poll; a bracket in progress ends within kCameraStopPoll with kCancelled), fails
+  // pending requests with kCancelled and closes the camera.
   void request_stop();
   void join();
   // Joins if the thread ends by `deadline`; false if it is still running.
@@ -114,6 +114,7 @@ class CameraWorker {
   ErrorLog& errors_;
 
   std::unique_ptr<Camera> camera_;  // worker thread only
+  BracketOptions bracket_;          // worker thread only: the options' with the thread's stop token
   std::chrono::milliseconds backoff_;
   std::optional<Failure> pending_disconnect_;  // set by a task, acted on by the loop
   std::string reported_error_;                 // the last failure reported, not to repeat it

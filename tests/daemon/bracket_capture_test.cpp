@@ -25,7 +25,7 @@ namespace {
 namespace fs = std::filesystem;
 
 // A first frame renders the scene; a loaded machine adds seconds.
-const BracketOptions kPatient{std::chrono::milliseconds(20000), 8};
+const BracketOptions kPatient{std::chrono::milliseconds(20000), 8, {}};
 // The daemon meters from its own frames (their own noise) where the simulated
 // recording meters from its: the plans agree to a fraction of a stop at either end.
 constexpr double kPlanAgreementStops = 0.5;

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <future>
+#include <stop_token>
 #include <thread>
 
 #include "drivers/camera.h"
@@ -151,6 +153,34 @@ TEST(Camera, BackpressureKeepsEveryFrame) {
     EXPECT_EQ(f->sequence, expected);
   }
   EXPECT_EQ(camera->stats().dropped, 0u);
+}
+
+// Longer than any test may run: a bracket that returns did so because it was stopped.
+constexpr auto kNeverTimesOut = std::chrono::hours(1);
+
+TEST(Camera, ABracketEndsWithCancelledWhenItsStopIsRequested) {
+  SensorScript script;
+  script.free_running = false;
+  script.metadata = true;
+  auto camera = ready_camera(script);
+  std::stop_source stop;
+  BracketOptions bracket;
+  bracket.frame_timeout = kNeverTimesOut;
+  bracket.stop = stop.get_token();
+  // The first exposure's frame comes; the second's never does, until the stop.
+  auto taken = std::async(std::launch::async, [&] { return camera->capture_bracket({500, 1000}, bracket); });
+  camera->allow(1);
+  wait_delivered(*camera, 1);
+  stop.request_stop();
+  Result<std::vector<Frame>> result = taken.get();
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.error().code, ErrorCode::kCancelled) << result.error().message;
+  EXPECT_EQ(camera->state(), CameraState::kConfigured) << "the stream started for the bracket is stopped";
+
+  // A stop requested before the bracket: no frame is waited for.
+  Result<std::vector<Frame>> again = camera->capture_bracket({500}, bracket);
+  ASSERT_FALSE(again.ok());
+  EXPECT_EQ(again.error().code, ErrorCode::kCancelled);
 }
 
 // A bracket's frames must be exposed with the exposure they are tagged with: the truth

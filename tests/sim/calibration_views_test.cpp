@@ -201,7 +201,9 @@ TEST(SimCameraViews, HoldsTheBoardAtEachViewThenLaysItOnTheTable) {
     }
     // Frames numbered before the selection may still be queued: a bracket frame is taken
     // from frames numbered after its exposure was set, which is after the selection.
-    Result<std::vector<Frame>> frames = camera.capture_bracket({settings.exposure_us}, {kFrameTimeout});
+    BracketOptions wait;
+    wait.frame_timeout = kFrameTimeout;
+    Result<std::vector<Frame>> frames = camera.capture_bracket({settings.exposure_us}, wait);
     EXPECT_TRUE(frames) << frames.error().message;
     return frames ? frames->front().image : cv::Mat();
   };
