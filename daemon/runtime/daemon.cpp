@@ -261,7 +261,9 @@ Status Daemon::start() {
   compositor_->start();
   builder_->start();
   if (options_.startup_rebuild) builder_->request(MapBuilder::Job::kBuild, "startup");
-  notifier_.status("starting: waiting for the first frame");
+  // Ready once it serves (HTTP up, workers running), not once a frame comes: a rig
+  // whose viewport is unplugged must run and say so, not be restarted by systemd.
+  notifier_.ready("started: waiting for the viewport's first frame");
   return {};
 }
 

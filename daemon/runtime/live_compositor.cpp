@@ -107,7 +107,7 @@ bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64
     if (shared->with_layers) ++status_.with_layers;
   }
   if (index_ == 1) {
-    notifier_.ready("live: first frame composited");
+    notifier_.status("live: first frame composited");
     module_logger("daemon")->info("first frame composited ({})", shared->with_layers ? "with the map" : "no map yet");
   }
   return shared->with_layers;

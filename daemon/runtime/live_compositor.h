@@ -1,7 +1,7 @@
 // The live path (DESIGN §2, §5): the compositor thread takes viewport frames from the
 // bounded queue the viewport's capture thread fills (drop oldest, counted), applies the
 // current map state, and hands each composite to the outputs. It sends the systemd
-// watchdog ping every turn and READY=1 after the first composite. With no new frame (a
+// watchdog ping every turn and a STATUS= line at the first composite. With no new frame (a
 // stale camera) it keeps the last composite on show, and re-composites the last live
 // frame when a new map state is published. It notes when each state is first shown
 // (PublishedMap::shown_ns), for the builder's latency.

@@ -1,4 +1,4 @@
-// The systemd service protocol (sd_notify): READY=1 once the first frame is composited,
+// The systemd service protocol (sd_notify): READY=1 once the daemon serves (Daemon::start),
 // WATCHDOG=1 from the compositor loop, STATUS= lines, RELOADING=1 and STOPPING=1.
 // Without $NOTIFY_SOCKET (not started by systemd) every call does nothing.
 // Thread-safe; watchdog() is cheap enough to call once per frame.

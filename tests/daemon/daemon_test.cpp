@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include "tests/daemon/notify_socket.h"
 #include "tests/daemon/runtime_fakes.h"
 
 namespace omnilux {
@@ -212,6 +213,23 @@ TEST_F(DaemonTest, ADisconnectedViewportIsRetriedWhileTheLastFrameShowsAsStale) 
   // Composites went on being served (the last frame) and the process is fine.
   EXPECT_TRUE(daemon->composites().latest());
   EXPECT_GE(daemon->errors().total(), 1U);
+  EXPECT_TRUE(daemon->stop(kStopBudget));
+}
+
+// Under systemd (Type=notify), a rig whose viewport gives no frame must still be
+// reported ready, or the unit would be failed and restarted instead of saying why.
+TEST_F(DaemonTest, IsReadyForSystemdBeforeAnyFrameComes) {
+  testing::NotifySocket socket;
+  ::setenv("NOTIFY_SOCKET", socket.path().c_str(), 1);
+  RigConfig r = rig();
+  r.cameras[0].device = (work_ / "no-such-recording").string();
+  auto daemon = make(r);
+  ASSERT_TRUE(daemon->start());
+  const std::vector<std::string> sent = socket.drain();
+  ::unsetenv("NOTIFY_SOCKET");
+  ASSERT_FALSE(sent.empty());
+  EXPECT_EQ(sent.front(), "READY=1\nSTATUS=started: waiting for the viewport's first frame");
+  EXPECT_FALSE(daemon->composites().latest());
   EXPECT_TRUE(daemon->stop(kStopBudget));
 }
 
