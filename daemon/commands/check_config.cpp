@@ -1,4 +1,5 @@
-// omnilux check-config: validate a config file, print the effective configuration.
+// omnilux check-config: validate a config file as `run` and a reload do, print the
+// effective configuration.
 #include <cstdio>
 #include <iostream>
 
@@ -6,6 +7,8 @@
 
 #include "config/loader.h"
 #include "daemon/command.h"
+#include "daemon/runtime/files_output.h"
+#include "daemon/runtime/sato_pipeline.h"
 
 namespace omnilux {
 namespace {
@@ -15,8 +18,13 @@ class CheckConfigCommand : public Command {
   void configure(CLI::App& app) override {
     app.add_option("file", file_, "Config file (TOML)");
     app.add_flag("--quiet,-q", quiet_, "Only validate; print nothing when valid");
+    app.add_flag("--keys-only", keys_only_,
+                 "Check the keys, not the files and folders they name (a config written away from its rig)");
     app.add_flag("--reference", reference_, "Print the reference of every config key (Markdown) and exit");
-    app.footer("Exit status: 0 valid, 2 invalid (one line per problem: FILE:LINE:COL: key.path: reason).");
+    app.footer(
+        "Checks what `run` checks before it opens a camera: the keys, and (unless --keys-only) the files a "
+        "rebuild reads (recordings, meshes, calibration and response files) and the output folders.\n"
+        "Exit status: 0 valid, 2 invalid (one line per problem: FILE:LINE:COL: key.path: reason).");
   }
 
   int run() override {
@@ -33,13 +41,30 @@ class CheckConfigCommand : public Command {
       std::cerr << load.report();
       return 2;
     }
+    if (!keys_only_ && !files_ok(*load.config)) return 2;
     if (!quiet_) std::cout << to_toml(*load.config);
     return 0;
   }
 
  private:
+  // What a rebuild turns the config into, made by the same functions `run` and a reload
+  // use, so a config check-config accepts is one the daemon accepts. Says why not on stderr.
+  bool files_ok(const RigConfig& config) const {
+    const RigConfig resolved = with_resolved_paths(config, file_);
+    if (Result<std::unique_ptr<MapPipeline>> pipeline = make_sato_pipeline(resolved, file_); !pipeline) {
+      std::fprintf(stderr, "%s: %s\n", file_.c_str(), pipeline.error().message.c_str());
+      return false;
+    }
+    if (Status s = check_files_outputs(resolved, file_); !s) {
+      std::fprintf(stderr, "%s\n", s.error().message.c_str());
+      return false;
+    }
+    return true;
+  }
+
   std::string file_;
   bool quiet_ = false;
+  bool keys_only_ = false;
   bool reference_ = false;
 };
 

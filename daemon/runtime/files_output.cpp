@@ -24,18 +24,38 @@ cv::Mat linearize_bgr8(const cv::Mat& bgr8, const std::vector<float>* lut) {
   return out;
 }
 
-Status prepare_files_outputs(const RigConfig& config, const fs::path& config_file) {
+namespace {
+
+// "rig.toml: outputs[1].dir: /srv/out", the name of output `i` in a reason.
+std::string output_field(const fs::path& config_file, std::size_t i, const OutputOptions& o) {
   const std::string source = config_file.empty() ? "" : config_file.string() + ": ";
+  return source + "outputs[" + std::to_string(i) + "].dir: " + o.dir;
+}
+
+}  // namespace
+
+Status check_files_outputs(const RigConfig& config, const fs::path& config_file) {
   for (std::size_t i = 0; i < config.outputs.size(); ++i) {
     const OutputOptions& o = config.outputs[i];
     if (o.kind != OutputKind::kFiles) continue;
-    const std::string field = source + "outputs[" + std::to_string(i) + "].dir: " + o.dir;
     std::error_code ec;
     if (fs::exists(o.dir, ec) && !fs::is_directory(o.dir, ec)) {
-      return fail(ErrorCode::kInvalidInput, field + " exists and is not a folder");
+      return fail(ErrorCode::kInvalidInput, output_field(config_file, i, o) + " exists and is not a folder");
     }
+  }
+  return {};
+}
+
+Status prepare_files_outputs(const RigConfig& config, const fs::path& config_file) {
+  if (Status s = check_files_outputs(config, config_file); !s) return s;
+  for (std::size_t i = 0; i < config.outputs.size(); ++i) {
+    const OutputOptions& o = config.outputs[i];
+    if (o.kind != OutputKind::kFiles) continue;
+    std::error_code ec;
     fs::create_directories(o.dir, ec);
-    if (ec) return fail(ErrorCode::kInvalidInput, field + ": cannot create the folder: " + ec.message());
+    if (ec) {
+      return fail(ErrorCode::kInvalidInput, output_field(config_file, i, o) + ": cannot create the folder: " + ec.message());
+    }
   }
   return {};
 }

@@ -30,10 +30,14 @@ struct FilesOutputStatus {
   std::string last_file;
 };
 
-// Creates the folder of every files output of `config` (read from `config_file`), or says
-// which one cannot be (kInvalidInput: "rig.toml: outputs[1].dir: /srv/out exists and is
-// not a folder"). The daemon calls it before it starts or reloads, so a bad folder is
-// refused, not logged per frame.
+// Says which files output of `config` (read from `config_file`) names a path that cannot
+// be its folder (kInvalidInput: "rig.toml: outputs[1].dir: /srv/out exists and is not a
+// folder"), changing nothing: what check-config runs.
+Status check_files_outputs(const RigConfig& config, const std::filesystem::path& config_file);
+
+// check_files_outputs(), then creates every folder, or says which one cannot be. The
+// daemon calls it before it starts or reloads, so a bad folder is refused, not logged
+// per frame.
 Status prepare_files_outputs(const RigConfig& config, const std::filesystem::path& config_file);
 
 class FilesOutput final : public CompositeSink {

@@ -28,16 +28,15 @@ struct RecordedBracket {
 };
 
 // Frames a camera delivered for one bracket, as merge input (`where` names them in
-// messages). Fails with kUnsupported for YUYV and kInvalidInput for an empty bracket or
-// frames of different formats.
+// messages). Fails with kInvalidInput for YUYV (its chroma is subsampled: not a merge
+// input), an empty bracket or frames of different formats.
 Result<RecordedBracket> bracket_from_frames(const std::vector<Frame>& frames, const std::string& where);
 
 // The bracket of `camera` at capture position `position`. Each frame's exposure is the
 // applied one (exposure_us) times its applied gain when that is known: the merged
 // radiance is per µs × gain, the same for brackets taken at different gains (C1 and C2
 // planned apart). Fails with kInvalidInput naming the manifest when there is no
-// such bracket, kUnsupported for YUYV (its chroma is subsampled: not a merge input),
-// and with the reader's message when an image is bad. `state`: the light state of a
+// such bracket or for YUYV, and with the reader's message when an image is bad. `state`: the light state of a
 // recording with a timeline (drivers/recording.h).
 Result<RecordedBracket> load_recorded_bracket(const Recording& recording, const std::string& camera,
                                               const std::string& position, int state = 0);

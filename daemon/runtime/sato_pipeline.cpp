@@ -806,12 +806,26 @@ class SatoPipeline final : public MapPipeline {
     return image;
   }
 
-  // The fisheye lens (rig_inputs.h).
+  // The fisheye lens (rig_inputs.h). The map is built with one lens model (its falloff
+  // tables, the merge's image size), so a second fisheye camera must have the same lens.
   Status pick_lens() {
     Result<RecordedIntrinsics> lens = fisheye_lens(fisheye_);
     if (!lens.ok()) return lens.error();
     intrinsics_ = lens->intrinsics;
     lens_source_ = lens->source;
+    for (const CameraOptions& c : config_.cameras) {
+      if (c.role != CameraRole::kFisheye || c.name == fisheye_.name) continue;
+      Result<RecordedIntrinsics> other = fisheye_lens(c);
+      if (!other.ok()) return other.error();
+      if (!(other->intrinsics == intrinsics_)) {
+        auto lens_text = [](const RecordedIntrinsics& k) {
+          return k.source + ", " + size_text(k.intrinsics.width, k.intrinsics.height);
+        };
+        return fail(ErrorCode::kInvalidInput, "cameras." + c.name + ": its lens (" + lens_text(*other) +
+                                                  ") differs from cameras." + fisheye_.name + "'s (" +
+                                                  lens_text(*lens) + "); the map is built with one fisheye lens");
+      }
+    }
     return {};
   }
 

@@ -208,6 +208,21 @@ std::vector<BadInputCase> all_cases() {
   cases.push_back(config_case("frame_rate_1e300", "width = 64\nheight = 48", "width = 64\nheight = 48\nframe_rate_hz = 1e300", {"cameras[0].frame_rate_hz"}));
   cases.push_back(config_case("object_scale_1e300", "scale_m = 0.04", "scale_m = 1e300", {"objects[0].scale_m"}));
   cases.push_back(config_case("rebuild_interval_1e300", "", "\n[map]\nrebuild_interval_s = 1e300\n", {"map.rebuild_interval_s"}));
+  // What a rebuild reads, checked by check-config as `run` checks it.
+  {
+    BadInputCase c = config_case("files_dir_is_a_file", "", "", {"outputs[0].dir", "not a folder"});
+    c.prepare = [](const fs::path& work) { std::ofstream(work / "out") << "a file, not a folder\n"; };
+    cases.push_back(c);
+  }
+  cases.push_back(config_case("mesh_file_missing", "primitive = \"sphere\"", "primitive = \"mesh\"\nmesh_file = \"no-such.obj\"",
+                              {"no-such.obj", "not found"}));
+  cases.push_back(config_case("second_fisheye_other_lens", "[[cameras.positions]]\ntag = \"C2\"",
+                              "[[cameras]]\nname = \"fisheye2\"\nrole = \"fisheye\"\ndriver = \"v4l2\"\n"
+                              "device = \"/dev/video9\"\nwidth = 48\nheight = 48\nexposures_us = [1000.0, 4000.0]\n"
+                              "[[cameras.positions]]\ntag = \"C2\"",
+                              {"cameras.fisheye2", "lens"}));
+  cases.push_back(config_case("intrinsics_file_missing", "role = \"viewport\"", "role = \"viewport\"\nintrinsics_file = \"no-such.json\"",
+                              {"no-such.json"}));
   // The same faults at `run`, which must refuse them before any rebuild can abort.
   cases.push_back(run_case("object_at_1e300", ball, "position_m = [1e300, 0.0, 0.04]", {"objects[0].position_m[0]"}));
   cases.push_back(run_case("render_threads_100000", "", "\n[render]\nthreads = 100000\n", {"render.threads"}));

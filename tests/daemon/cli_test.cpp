@@ -20,8 +20,10 @@ using testing_cli::run;
 
 const std::string kExample = std::string(OMNILUX_SOURCE_DIR) + "/config/examples/lab-replay.toml";
 
+// The example's replay reads a recording that the README's first command makes: its
+// keys are what this checks.
 TEST(Cli, CheckConfigPrintsTheEffectiveConfiguration) {
-  const CliRun r = run({"check-config", kExample});
+  const CliRun r = run({"check-config", "--keys-only", kExample});
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("[daemon]"), std::string::npos);
   EXPECT_NE(r.out.find("[[cameras.positions]]"), std::string::npos);
@@ -43,6 +45,23 @@ TEST(Cli, CheckConfigOfABrokenCopyExitsTwoNamingFileLineAndKey) {
   EXPECT_NE(r.err.find(broken.string() + ":"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find(": cameras[1].exposures_us: must be strictly increasing"), std::string::npos) << r.err;
   fs::remove(broken);
+}
+
+TEST(Cli, CheckConfigChecksTheFilesARebuildReadsUnlessKeysOnly) {
+  const fs::path dir = fs::temp_directory_path() / "omnilux-cli-files";
+  fs::create_directories(dir);
+  const fs::path config = dir / "rig.toml";
+  {
+    std::ifstream in(std::string(OMNILUX_SOURCE_DIR) + "/config/examples/lab-sim.toml");
+    std::ofstream out(config);
+    out << in.rdbuf() << "\n[[objects]]\nname = \"cup\"\nprimitive = \"mesh\"\nmesh_file = \"cup.obj\"\n"
+        << "position_m = [0.1, 0.0, 0.0]\nscale_m = 0.05\n";
+  }
+  const CliRun full = run({"check-config", "-q", config.string()});
+  EXPECT_EQ(full.status, 2);
+  EXPECT_NE(full.err.find((dir / "cup.obj").string()), std::string::npos) << full.err;
+  EXPECT_EQ(run({"check-config", "-q", "--keys-only", config.string()}).status, 0);
+  fs::remove_all(dir);
 }
 
 TEST(Cli, CheckConfigWithoutFileIsBadUsage) {
