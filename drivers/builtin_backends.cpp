@@ -14,28 +14,54 @@
 #endif
 
 namespace omnilux {
+namespace {
 
-std::vector<std::pair<DriverKind, CameraFactory>> builtin_backends() {
-  std::vector<std::pair<DriverKind, CameraFactory>> backends;
-  // One entry per backend compiled into drivers/; hardware backends guarded by their
-  // OMNILUX_WITH_* switch.
-  backends.emplace_back(DriverKind::kReplay, make_replay_camera);
+// A hardware backend this build left out: its listing says why.
+[[maybe_unused]] BuiltinBackend not_built(DriverKind kind, std::string why) {
+  BuiltinBackend b;
+  b.kind = kind;
+  b.list = [why = std::move(why)]() -> Result<std::vector<DeviceInfo>> {
+    return fail(ErrorCode::kUnsupported, "not built into this omnilux (" + why + ")");
+  };
+  return b;
+}
+
+std::vector<BuiltinBackend> make_table() {
+  std::vector<BuiltinBackend> table;
+  table.push_back({DriverKind::kReplay, true, make_replay_camera, {}, {}, {}});
+#if OMNILUX_WITH_V4L2
+  table.push_back({DriverKind::kV4l2, true,
+                   [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> { return make_v4l2_camera(options); },
+                   []() -> Result<std::vector<DeviceInfo>> { return list_v4l2_devices(); },
+                   "capture device(s) under /dev/video*", {}});
+#else
+  table.push_back(not_built(DriverKind::kV4l2, "OMNILUX_WITH_V4L2=OFF or linux/videodev2.h missing"));
+#endif
 #if OMNILUX_WITH_ARAVIS
-  backends.emplace_back(DriverKind::kAravis, [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> {
-    return make_aravis_camera(options);
-  });
+  table.push_back({DriverKind::kAravis, true,
+                   [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> { return make_aravis_camera(options); },
+                   []() -> Result<std::vector<DeviceInfo>> { return list_aravis_devices(); }, "device(s) discovered",
+                   query_aravis_device});
+#else
+  table.push_back(not_built(DriverKind::kAravis, "OMNILUX_WITH_ARAVIS=OFF or libaravis-dev missing"));
 #endif
 #if OMNILUX_WITH_LIBCAMERA
-  backends.emplace_back(DriverKind::kLibcamera, [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> {
-    return make_libcamera_camera(options);
-  });
+  table.push_back({DriverKind::kLibcamera, true,
+                   [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> {
+                     return make_libcamera_camera(options);
+                   },
+                   list_libcamera_devices, "camera(s)", {}});
+#else
+  table.push_back(not_built(DriverKind::kLibcamera, "OMNILUX_WITH_LIBCAMERA=OFF or libcamera-dev missing"));
 #endif
-#if OMNILUX_WITH_V4L2
-  backends.emplace_back(DriverKind::kV4l2, [](const CameraOptions& options) -> Result<std::unique_ptr<Camera>> {
-    return make_v4l2_camera(options);
-  });
-#endif
-  return backends;
+  return table;
+}
+
+}  // namespace
+
+const std::vector<BuiltinBackend>& builtin_backends() {
+  static const std::vector<BuiltinBackend> table = make_table();
+  return table;
 }
 
 }  // namespace omnilux

@@ -37,25 +37,15 @@ std::string_view camera_state_name(CameraState state) {
   return "?";
 }
 
-Camera::Camera(CameraOptions options) : options_(std::move(options)) {}
-
-Camera::~Camera() {
-  if (state_.load() != CameraState::kClosed || acquisition_.joinable()) {
-    // The hooks of the derived class are gone: nothing can be stopped cleanly here.
-    logger()->critical("{}: destroyed while {}; the backend's destructor must call shutdown()", describe(),
-                       camera_state_name(state_.load()));
-    acquisition_.request_stop();
-    if (acquisition_.joinable()) acquisition_.join();
-  }
+Camera::Camera(CameraOptions options, std::unique_ptr<CameraBackend> backend)
+    : options_(std::move(options)), backend_(std::move(backend)) {
+  backend_->camera_ = this;
 }
 
-void Camera::shutdown() { close(); }
+Camera::~Camera() { close(); }
 
-std::string Camera::describe() const { return fmt::format("camera '{}' ({})", options_.name, device_description()); }
-
-std::string Camera::device_description() const {
-  const std::string kind(driver_kind_name(options_.driver));
-  return options_.device.empty() ? kind + ", first device found" : kind + " " + options_.device;
+std::string Camera::describe() const {
+  return fmt::format("camera '{}' ({})", options_.name, backend_->device_description());
 }
 
 Failure Camera::device_error(ErrorCode code, const std::string& what) const {
@@ -79,20 +69,38 @@ Status Camera::require_state(std::initializer_list<CameraState> allowed, std::st
                                                                 join(names, " or "), camera_state_name(now)));
 }
 
-Result<AppliedControl> Camera::set_gain_device(double) {
+// ---- the backend's defaults and what its Camera lends it ---------------------------------
+
+const CameraOptions& CameraBackend::options() const { return camera_->options(); }
+const std::string& CameraBackend::name() const { return camera_->name(); }
+CameraState CameraBackend::state() const { return camera_->state(); }
+std::string CameraBackend::describe() const { return camera_->describe(); }
+
+Failure CameraBackend::device_error(ErrorCode code, const std::string& what) const {
+  return camera_->device_error(code, what);
+}
+
+void CameraBackend::set_backpressure(bool on) { camera_->queue_.set_backpressure(on); }
+
+std::string CameraBackend::device_description() const {
+  const std::string kind(driver_kind_name(options().driver));
+  return options().device.empty() ? kind + ", first device found" : kind + " " + options().device;
+}
+
+Result<AppliedControl> CameraBackend::set_gain_device(double) {
   return device_error(ErrorCode::kUnsupported, "unsupported control: gain");
 }
 
-Status Camera::select_position_device(const CapturePosition&) { return {}; }
+Status CameraBackend::select_position_device(const CapturePosition&) { return {}; }
 
-Status Camera::select_calibration_view_device(int) { return {}; }
+Status CameraBackend::select_calibration_view_device(int) { return {}; }
 
 // ---- lifecycle ----------------------------------------------------------------------------
 
 Status Camera::open() {
   if (Status s = require_state({CameraState::kClosed}, "open"); !s) return s;
-  if (Status s = open_device(); !s) return named(s.error());
-  capabilities_ = query_capabilities();
+  if (Status s = backend_->open_device(); !s) return named(s.error());
+  capabilities_ = backend_->query_capabilities();
   state_ = CameraState::kOpened;
   logger()->debug("{}: opened", describe());
   return {};
@@ -121,7 +129,7 @@ ConfigCheck Camera::validate(const StreamConfig& requested) const {
   }
   if (!(requested.gain > 0) || !std::isfinite(requested.gain)) return invalid("gain must be positive");
 
-  if (Status s = validate_device(check.config); !s) return invalid(s.error().message);
+  if (Status s = backend_->validate_device(check.config); !s) return invalid(s.error().message);
   const StreamConfig& c = check.config;
   if (c.width <= 0 || c.height <= 0 || !(c.frame_rate_hz > 0) || !(c.gain > 0) || !(c.exposure_us >= 0)) {
     return invalid(fmt::format("the backend proposed an unusable stream ({}, {} Hz, exposure {} us, gain {})",
@@ -140,7 +148,7 @@ Status Camera::configure(const StreamConfig& requested) {
     return named(fail(ErrorCode::kUnsupported, "cannot configure the stream: " + check.message));
   }
   if (check.status == ConfigStatus::kAdjusted) logger()->info("{}: configuration adjusted: {}", describe(), check.message);
-  if (Status s = configure_device(check.config); !s) return named(s.error());
+  if (Status s = backend_->configure_device(check.config); !s) return named(s.error());
   configured_ = check.config;
   {
     std::lock_guard lock(epochs_mutex_);
@@ -168,7 +176,7 @@ Status Camera::start() {
     epochs_ = {current};
     last_sequence_.reset();
   }
-  if (Status s = start_device(); !s) return named(s.error());
+  if (Status s = backend_->start_device(); !s) return named(s.error());
   acquisition_ = std::jthread([this](std::stop_token stop) { acquisition_loop(stop); });
   state_ = CameraState::kStreaming;
   return {};
@@ -178,7 +186,7 @@ void Camera::stop() {
   if (state_.load() != CameraState::kStreaming) return;
   acquisition_.request_stop();
   if (acquisition_.joinable()) acquisition_.join();
-  stop_device();
+  backend_->stop_device();
   queue_.close(device_error(ErrorCode::kCancelled, "stopped"));
   state_ = CameraState::kConfigured;
 }
@@ -186,7 +194,7 @@ void Camera::stop() {
 void Camera::close() {
   stop();
   if (state_.load() == CameraState::kClosed) return;
-  close_device();
+  backend_->close_device();
   position_index_.reset();
   state_ = CameraState::kClosed;
 }
@@ -195,7 +203,7 @@ void Camera::close() {
 
 void Camera::acquisition_loop(const std::stop_token& stop) {
   while (!stop.stop_requested()) {
-    Result<Frame> acquired = acquire_frame_device(stop);
+    Result<Frame> acquired = backend_->acquire_frame_device(stop);
     if (stop.stop_requested()) break;
     if (!acquired.ok()) {
       const ErrorCode code = acquired.error().code;
@@ -317,7 +325,7 @@ std::optional<std::uint64_t> Camera::epoch_start(std::uint64_t id) const {
 }
 
 Result<Camera::ControlEpoch> Camera::apply_exposure(double requested_us) {
-  Result<AppliedControl> applied = set_exposure_device(requested_us);
+  Result<AppliedControl> applied = backend_->set_exposure_device(requested_us);
   if (!applied.ok()) return named(applied.error());
   if (!(applied->value > 0) || !std::isfinite(applied->value)) {
     return device_error(ErrorCode::kInternal, fmt::format("the backend applied exposure {} us for a request of {} us",
@@ -348,7 +356,7 @@ Status Camera::set_gain(double gain) {
     return device_error(ErrorCode::kInvalidArgument, fmt::format("gain {} is not positive", gain));
   }
   if (!capabilities_.gain_control) return device_error(ErrorCode::kUnsupported, "unsupported control: gain");
-  Result<AppliedControl> applied = set_gain_device(gain);
+  Result<AppliedControl> applied = backend_->set_gain_device(gain);
   if (!applied.ok()) return named(applied.error());
   if (!(applied->value > 0) || !std::isfinite(applied->value)) {
     return device_error(ErrorCode::kInternal, fmt::format("the backend applied gain {} for {}", applied->value, gain));
@@ -458,7 +466,7 @@ Status Camera::select_position(const std::string& tag) {
       tags.push_back(options_.positions[i].tag);
       continue;
     }
-    if (Status s = select_position_device(options_.positions[i]); !s) return named(s.error());
+    if (Status s = backend_->select_position_device(options_.positions[i]); !s) return named(s.error());
     position_index_ = i;
     return {};
   }
@@ -481,7 +489,7 @@ Status Camera::select_calibration_view(int index) {
                         fmt::format("calibration view {} (views count from 0; {} is the board on the table)", index,
                                     kBoardOnTable));
   }
-  if (Status s = select_calibration_view_device(index); !s) return named(s.error());
+  if (Status s = backend_->select_calibration_view_device(index); !s) return named(s.error());
   return {};
 }
 
@@ -491,7 +499,7 @@ const CapturePosition* Camera::position() const {
 
 std::optional<std::vector<double>> Camera::recorded_bracket(const std::string& tag) const {
   if (state() == CameraState::kClosed) return std::nullopt;
-  return recorded_bracket_device(tag);
+  return backend_->recorded_bracket_device(tag);
 }
 
 CameraStats Camera::stats() const {

@@ -1,21 +1,21 @@
-// The camera interface every backend implements, after libcamera's PipelineHandler: the
-// public operations are non-virtual and do the bookkeeping (state machine, frame queue,
-// frame checks, exposure tagging, bracket settling); each backend overrides the
-// protected *_device() hooks.
+// A camera, after libcamera's Camera and PipelineHandler: `Camera` is the one final class
+// callers hold; it owns the bookkeeping (state machine, frame queue, frame checks, exposure
+// tagging, bracket settling) and the acquisition thread, and drives a `CameraBackend`,
+// the device side, one implementation per backend (replay, V4L2, Aravis, libcamera, sim).
 //
 // States: closed -> open() -> opened -> configure() -> configured -> start() ->
 // streaming; stop() returns to configured, close() to closed from any state.
 //
 // Threads.
 // - The controlling thread (the one capture thread that owns the camera, docs/DESIGN.md §5)
-//   calls every public operation; they are not safe to call concurrently with each
-//   other. Every hook except acquire_frame_device() runs on it.
-// - The acquisition thread, owned by Camera and running between start() and stop(),
-//   calls acquire_frame_device() in a loop, checks each frame and pushes it into the
-//   bounded queue (drop oldest, counted). set_exposure_device() and set_gain_device()
-//   run on the controlling thread while it streams: backends make them safe against a
-//   concurrent acquire_frame_device().
+//   calls every public operation; they are not safe to call concurrently with each other.
+// - The acquisition thread, owned by Camera and running between start() and stop(), calls
+//   the backend's acquire_frame_device() in a loop, checks each frame and pushes it into
+//   the bounded queue (drop oldest, counted). CameraBackend says which hook runs where.
 // - stats(), state() and name() may be called from any thread.
+//
+// Destruction: ~Camera closes the camera, which joins the acquisition thread, before the
+// backend is destroyed, so a backend's destructor only frees what it holds.
 #pragma once
 
 #include <atomic>
@@ -99,10 +99,82 @@ struct CameraStats {
   std::uint64_t discarded = 0;      // bracket frames taken before the exposure took effect
 };
 
-class Camera {
+class Camera;
+
+// The device side of a Camera: the hooks a backend implements. Only its Camera calls
+// them, in the order of its state machine (open_device() before any other, close_device()
+// last; configure_device() only with a configuration validate_device() accepted).
+//
+// Threads.
+// - acquire_frame_device() runs on the acquisition thread only, between start_device()
+//   and stop_device(): the thread starts after start_device() returns and is joined
+//   before stop_device() is called.
+// - Every other hook runs on the controlling thread. set_exposure_device(),
+//   set_gain_device(), select_position_device(), select_calibration_view_device() and
+//   recorded_bracket_device() may run while streaming: the backend makes them safe
+//   against a concurrent acquire_frame_device().
+// - device_description() also names errors of the acquisition thread: it may run on
+//   either thread.
+// - The backend is destroyed after its Camera closed it: no hook runs then.
+class CameraBackend {
  public:
-  explicit Camera(CameraOptions options);
-  virtual ~Camera();  // stops and closes; derived destructors must call shutdown() first
+  CameraBackend() = default;
+  virtual ~CameraBackend() = default;
+  CameraBackend(const CameraBackend&) = delete;
+  CameraBackend& operator=(const CameraBackend&) = delete;
+
+ protected:
+  // ---- hooks ----------------------------------------------------------------------------
+  virtual Status open_device() = 0;
+  virtual void close_device() {}
+  // Fills defaults (0 width/height) and adjusts to what the device will really do;
+  // returns a failure with the reason when it cannot deliver anything close.
+  virtual Status validate_device(StreamConfig& config) const = 0;
+  // Applies a validated configuration, including its exposure and gain.
+  virtual Status configure_device(const StreamConfig& config) = 0;
+  virtual Status start_device() = 0;
+  virtual void stop_device() = 0;
+  // Blocks until the next frame, a failure, or `stop` is requested; on stop it returns
+  // promptly (within about 100 ms) with kCancelled. kTimeout means "no frame yet" and is
+  // retried; kInvalidFrame is passed to the consumer and the stream goes on; any other
+  // failure ends the stream. The frame needs image, pixel_format, width, height and
+  // sequence; the rest is filled in when left 0.
+  virtual Result<Frame> acquire_frame_device(const std::stop_token& stop) = 0;
+  // Sets the exposure (µs) or gain and returns what the device accepted (read back) and,
+  // when the backend knows it, the sequence number of the first frame taken with it.
+  virtual Result<AppliedControl> set_exposure_device(double exposure_us) = 0;
+  virtual Result<AppliedControl> set_gain_device(double gain);  // default: unsupported control
+  virtual Status select_position_device(const CapturePosition& position);  // default: accepted
+  virtual Status select_calibration_view_device(int index);  // default: accepted (the operator moves the board)
+  virtual std::optional<std::vector<double>> recorded_bracket_device(const std::string& /*tag*/) const {
+    return std::nullopt;
+  }
+  // "replay /data/lab": the backend and its device, for Camera::describe().
+  virtual std::string device_description() const;
+  // Called once after open_device() succeeded.
+  virtual CameraCapabilities query_capabilities() const = 0;
+
+  // ---- what the owning Camera lends its backend; not usable in the constructor ---------
+  const CameraOptions& options() const;
+  const std::string& name() const;
+  CameraState state() const;
+  std::string describe() const;
+  // A failure whose message starts with describe().
+  Failure device_error(ErrorCode code, const std::string& what) const;
+  // With backpressure the acquisition thread waits for queue room instead of dropping
+  // (a replay served as fast as it is asked for).
+  void set_backpressure(bool on);
+
+ private:
+  friend class Camera;
+  Camera* camera_ = nullptr;  // set by the Camera that takes this backend
+};
+
+class Camera final {
+ public:
+  // `backend` (not null) serves this camera only.
+  Camera(CameraOptions options, std::unique_ptr<CameraBackend> backend);
+  ~Camera();  // closes, joining the acquisition thread, before the backend is destroyed
   Camera(const Camera&) = delete;
   Camera& operator=(const Camera&) = delete;
 
@@ -111,6 +183,8 @@ class Camera {
   CameraState state() const { return state_.load(); }
   // "camera 'fisheye' (replay /data/lab)": how errors and logs name the device.
   std::string describe() const;
+  // For what only the backend knows (aravis_transport_stats()).
+  const CameraBackend& backend() const { return *backend_; }
 
   Status open();
   // Negotiation without side effects; the camera must be open.
@@ -169,46 +243,6 @@ class Camera {
   static constexpr std::size_t kDefaultQueueFrames = 4;
   void set_queue_capacity(std::size_t frames) { queue_.set_capacity(frames); }
 
- protected:
-  // ---- hooks, one set per backend -----------------------------------------------------
-  virtual Status open_device() = 0;
-  virtual void close_device() {}
-  // Fills defaults (0 width/height) and adjusts to what the device will really do;
-  // returns a failure with the reason when it cannot deliver anything close.
-  virtual Status validate_device(StreamConfig& config) const = 0;
-  // Applies a validated configuration, including its exposure and gain.
-  virtual Status configure_device(const StreamConfig& config) = 0;
-  virtual Status start_device() = 0;
-  virtual void stop_device() = 0;
-  // Acquisition thread. Blocks until the next frame, a failure, or `stop` is requested;
-  // on stop it returns promptly (within about 100 ms) with kCancelled. kTimeout means
-  // "no frame yet" and is retried; kInvalidFrame is passed to the consumer and the stream
-  // goes on; any other failure ends the stream. The frame needs image, pixel_format,
-  // width, height and sequence; the rest is filled in when left 0.
-  virtual Result<Frame> acquire_frame_device(const std::stop_token& stop) = 0;
-  // Sets the exposure (µs) or gain and returns what the device accepted (read back) and,
-  // when the backend knows it, the sequence number of the first frame taken with it.
-  virtual Result<AppliedControl> set_exposure_device(double exposure_us) = 0;
-  virtual Result<AppliedControl> set_gain_device(double gain);  // default: unsupported control
-  virtual Status select_position_device(const CapturePosition& position);  // default: accepted
-  virtual Status select_calibration_view_device(int index);  // default: accepted (the operator moves the board)
-  virtual std::optional<std::vector<double>> recorded_bracket_device(const std::string& /*tag*/) const {
-    return std::nullopt;
-  }
-  // "replay /data/lab": the backend and its device, for describe().
-  virtual std::string device_description() const;
-  // Called once after open_device() succeeded.
-  virtual CameraCapabilities query_capabilities() const = 0;
-
-  // ---- helpers for backends -----------------------------------------------------------
-  // A failure whose message starts with describe().
-  Failure device_error(ErrorCode code, const std::string& what) const;
-  // With backpressure the acquisition thread waits for queue room instead of dropping
-  // (a replay served as fast as it is asked for).
-  void set_backpressure(bool on) { queue_.set_backpressure(on); }
-  // Derived destructors call this so no hook runs on a half-destroyed object.
-  void shutdown();
-
  private:
   // The exposure and gain in effect from a frame on, as DelayedControls keeps them.
   struct ControlEpoch {
@@ -222,7 +256,11 @@ class Camera {
     double gain = 0;
   };
 
+  friend class CameraBackend;  // lends it device_error() and the queue's backpressure
+
   Status require_state(std::initializer_list<CameraState> allowed, std::string_view operation) const;
+  // A failure whose message starts with describe().
+  Failure device_error(ErrorCode code, const std::string& what) const;
   // Prefixes describe() unless the message already names this camera.
   Failure named(Failure failure) const;
   // Sets the exposure on the device and records the epoch from which frames carry it.
@@ -240,6 +278,8 @@ class Camera {
   Result<Frame> take_bracket_frame(const ControlEpoch& epoch, const BracketOptions& bracket);
 
   const CameraOptions options_;
+  // Declared before the queue and the thread, so it is destroyed after them.
+  const std::unique_ptr<CameraBackend> backend_;
   std::atomic<CameraState> state_{CameraState::kClosed};
   CameraCapabilities capabilities_;
   StreamConfig configured_;

@@ -10,7 +10,9 @@ namespace {
 
 struct Registry {
   Registry() {
-    for (auto& [kind, factory] : builtin_backends()) factories[kind] = std::move(factory);
+    for (const BuiltinBackend& b : builtin_backends()) {
+      if (b.built) factories[b.kind] = b.make;
+    }
   }
   std::mutex mutex;
   std::map<DriverKind, CameraFactory> factories;

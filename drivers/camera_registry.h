@@ -1,8 +1,10 @@
 // The backend registry: how a [[cameras]] entry becomes a Camera without drivers/ knowing
-// every backend. drivers/ registers the backends it holds (replay and the hardware
-// backends built in); layers above register theirs (sim/ registers the `sim` backend)
-// before the first make_camera(). After libcamera's PipelineHandlerFactory, but with an
-// explicit call instead of static constructors, which static libraries would drop.
+// every backend. It starts with the backends of drivers/builtin_backends.h that were built
+// in (replay, and V4L2, Aravis, libcamera as configured). The `sim` backend lives above
+// drivers/: sim/ registers it in register_sim_backend() (sim/sim_backend.h), which cli/
+// calls before any subcommand runs and tests call themselves. After libcamera's
+// PipelineHandlerFactory, but with an explicit call instead of static constructors, which
+// static libraries would drop.
 #pragma once
 
 #include <functional>

@@ -129,11 +129,7 @@ std::shared_ptr<ReplayTimeline> shared_timeline(const Recording& recording, doub
   return timeline;
 }
 
-class ReplayCamera final : public Camera {
- public:
-  explicit ReplayCamera(CameraOptions options) : Camera(std::move(options)) {}
-  ~ReplayCamera() override { shutdown(); }
-
+class ReplayBackend final : public CameraBackend {
  protected:
   std::string device_description() const override { return "replay " + options().device; }
 
@@ -506,7 +502,7 @@ Result<std::unique_ptr<Camera>> make_replay_camera(const CameraOptions& options)
     return fail(ErrorCode::kInvalidArgument,
                 "camera '" + options.name + "': the replay driver needs device = the recording folder");
   }
-  return std::unique_ptr<Camera>(std::make_unique<ReplayCamera>(options));
+  return std::make_unique<Camera>(options, std::make_unique<ReplayBackend>());
 }
 
 }  // namespace omnilux

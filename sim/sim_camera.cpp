@@ -21,21 +21,18 @@ bool is_viewport(const CameraOptions& o) { return o.role == CameraRole::kViewpor
 
 }  // namespace
 
-SimCamera::SimCamera(CameraOptions options, SceneOptions scene, std::string scene_source)
-    : Camera(std::move(options)), scene_(std::move(scene)), scene_source_(std::move(scene_source)) {
-  const std::vector<CapturePosition>& positions =
-      this->options().positions.empty() ? scene_.fisheye.positions : this->options().positions;
+SimBackend::SimBackend(const CameraOptions& options, SceneOptions scene, std::string scene_source)
+    : scene_(std::move(scene)), scene_source_(std::move(scene_source)) {
+  const std::vector<CapturePosition>& positions = options.positions.empty() ? scene_.fisheye.positions : options.positions;
   position_ = positions.front();
 }
 
-SimCamera::~SimCamera() { shutdown(); }
-
-int SimCamera::native_width() const { return is_viewport(options()) ? scene_.viewport.width : scene_.fisheye.width; }
-int SimCamera::native_height() const {
+int SimBackend::native_width() const { return is_viewport(options()) ? scene_.viewport.width : scene_.fisheye.width; }
+int SimBackend::native_height() const {
   return is_viewport(options()) ? scene_.viewport.height : scene_.fisheye.height;
 }
 
-double SimCamera::default_exposure_us() const {
+double SimBackend::default_exposure_us() const {
   if (is_viewport(options())) {
     // An auto-exposed viewport streams at its auto-exposure, locked.
     return scene_.viewport.exposure_us > 0 || !rig_ ? scene_.viewport.exposure_us : sim_live_exposure_us(*rig_);
@@ -45,9 +42,9 @@ double SimCamera::default_exposure_us() const {
   return f.exposures_us.empty() ? std::sqrt(f.min_exposure_us * f.max_exposure_us) : f.exposures_us[f.exposures_us.size() / 2];
 }
 
-std::string SimCamera::device_description() const { return "sim " + scene_source_; }
+std::string SimBackend::device_description() const { return "sim " + scene_source_; }
 
-CameraCapabilities SimCamera::query_capabilities() const {
+CameraCapabilities SimBackend::query_capabilities() const {
   CameraCapabilities c;
   c.exposure_metadata = true;  // a render knows the exposure it was made with
   c.exposure_latency_frames = 0;
@@ -62,7 +59,7 @@ CameraCapabilities SimCamera::query_capabilities() const {
   return c;
 }
 
-Status SimCamera::open_device() {
+Status SimBackend::open_device() {
   try {
     rig_ = SimRig::shared(scene_);
   } catch (const Error& e) {
@@ -74,9 +71,9 @@ Status SimCamera::open_device() {
   return {};
 }
 
-void SimCamera::close_device() { rig_.reset(); }
+void SimBackend::close_device() { rig_.reset(); }
 
-Status SimCamera::validate_device(StreamConfig& config) const {
+Status SimBackend::validate_device(StreamConfig& config) const {
   // The scene fixes the image size: a different one is adjusted to it.
   config.width = native_width();
   config.height = native_height();
@@ -89,7 +86,7 @@ Status SimCamera::validate_device(StreamConfig& config) const {
   return {};
 }
 
-Status SimCamera::configure_device(const StreamConfig& config) {
+Status SimBackend::configure_device(const StreamConfig& config) {
   stream_ = config;
   std::lock_guard lock(mutex_);
   exposure_us_ = config.exposure_us;
@@ -97,16 +94,16 @@ Status SimCamera::configure_device(const StreamConfig& config) {
   return {};
 }
 
-Status SimCamera::start_device() {
+Status SimBackend::start_device() {
   std::lock_guard lock(mutex_);
   next_sequence_ = 0;
   next_due_ = std::chrono::steady_clock::now();
   return {};
 }
 
-void SimCamera::stop_device() {}
+void SimBackend::stop_device() {}
 
-Result<Frame> SimCamera::acquire_frame_device(const std::stop_token& stop) {
+Result<Frame> SimBackend::acquire_frame_device(const std::stop_token& stop) {
   std::chrono::steady_clock::time_point due;
   {
     std::lock_guard lock(mutex_);
@@ -142,7 +139,7 @@ Result<Frame> SimCamera::acquire_frame_device(const std::stop_token& stop) {
     if (is_viewport(options()) && board_view && *board_view >= 0) {
       frame.image = rig_->viewport_view_frame(*board_view, index, settings, stream_.pixel_format);
     } else if (is_viewport(options())) {
-      const bool board = board_view ? *board_view == kBoardOnTable
+      const bool board = board_view ? *board_view == Camera::kBoardOnTable
                                     : static_cast<double>(index) < kBoardSeconds * stream_.frame_rate_hz;
       frame.image = rig_->viewport_frame(index, settings, board, stream_.pixel_format);
     } else {
@@ -158,7 +155,7 @@ Result<Frame> SimCamera::acquire_frame_device(const std::stop_token& stop) {
   return frame;
 }
 
-Result<AppliedControl> SimCamera::set_exposure_device(double exposure_us) {
+Result<AppliedControl> SimBackend::set_exposure_device(double exposure_us) {
   std::lock_guard lock(mutex_);
   // A sensor takes what its range allows, as a real one does.
   if (!is_viewport(options())) {
@@ -168,20 +165,20 @@ Result<AppliedControl> SimCamera::set_exposure_device(double exposure_us) {
   return AppliedControl{exposure_us, next_sequence_};
 }
 
-Result<AppliedControl> SimCamera::set_gain_device(double gain) {
+Result<AppliedControl> SimBackend::set_gain_device(double gain) {
   std::lock_guard lock(mutex_);
   gain_ = gain;
   return AppliedControl{gain, next_sequence_};
 }
 
-Status SimCamera::select_position_device(const CapturePosition& position) {
+Status SimBackend::select_position_device(const CapturePosition& position) {
   if (is_viewport(options())) return fail(ErrorCode::kUnsupported, "a viewport camera has no capture positions");
   std::lock_guard lock(mutex_);
   position_ = position;
   return {};
 }
 
-Status SimCamera::select_calibration_view_device(int index) {
+Status SimBackend::select_calibration_view_device(int index) {
   if (index >= 0) {
     try {
       rig_->viewport_view_radiance(index);  // rendered here, so that the stream does not stall on it
@@ -215,7 +212,8 @@ Result<std::unique_ptr<Camera>> make_sim_camera(const CameraOptions& options, co
   if (effective.role == CameraRole::kFisheye && effective.positions.empty()) {
     effective.positions = scene.fisheye.positions;
   }
-  return std::unique_ptr<Camera>(new SimCamera(std::move(effective), scene, scene_source));
+  auto backend = std::make_unique<SimBackend>(effective, scene, scene_source);
+  return std::make_unique<Camera>(std::move(effective), std::move(backend));
 }
 
 }  // namespace omnilux

@@ -1,5 +1,5 @@
-// The `sim` camera backend: the simulated rig's renders served live through the Camera
-// interface, as a real camera would serve them.
+// The `sim` camera backend: the simulated rig's renders served live through a Camera, as
+// a real camera would serve them.
 //
 // A viewport camera streams background frames of the scene; for the first
 // `kBoardSeconds` of frames after open() the board lies on the table, so a daemon that
@@ -27,14 +27,14 @@
 
 namespace omnilux {
 
-class SimCamera : public Camera {
+class SimBackend final : public CameraBackend {
  public:
   // Seconds of viewport frames, from open(), that show the board on the table.
   static constexpr double kBoardSeconds = 2.0;
 
   // `scene` is the scene the device names; the rig is built (or shared) at open().
-  SimCamera(CameraOptions options, SceneOptions scene, std::string scene_source);
-  ~SimCamera() override;
+  // `options` are those of the Camera it will serve.
+  SimBackend(const CameraOptions& options, SceneOptions scene, std::string scene_source);
 
  protected:
   Status open_device() override;

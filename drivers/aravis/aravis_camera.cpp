@@ -170,10 +170,9 @@ Result<CameraPtr> connect(const std::string& device) {
 }
 
 
-class AravisCamera final : public Camera {
+class AravisBackend final : public CameraBackend {
  public:
-  AravisCamera(CameraOptions options, AravisOptions aravis) : Camera(std::move(options)), aravis_(aravis) {}
-  ~AravisCamera() override { shutdown(); }
+  explicit AravisBackend(AravisOptions aravis) : aravis_(aravis) {}
 
   AravisTransportStats transport() const {
     return {lost_buffers_.load(), triggers_.load(), reconnects_.load()};
@@ -402,7 +401,7 @@ class AravisCamera final : public Camera {
   }
 
   static void on_control_lost(ArvDevice*, gpointer self) {
-    static_cast<AravisCamera*>(self)->control_lost_ = true;
+    static_cast<AravisBackend*>(self)->control_lost_ = true;
   }
 
   // device_mutex_ held.
@@ -800,10 +799,11 @@ Problems AravisOptions::validate() const {
 namespace {
 
 // Fills what an open camera tells about itself.
-void describe_open_camera(ArvCamera* cam, AravisDeviceInfo& info) {
+void describe_open_camera(ArvCamera* cam, DeviceInfo& info) {
   GErrorHolder e;
-  info.pixel_formats = pixel_format_names(cam);
+  info.formats = pixel_format_names(cam);
   arv_camera_get_exposure_time_bounds(cam, &info.exposure_min_us, &info.exposure_max_us, e.out());
+  info.has_exposure = !e;
   const CameraFacts facts = query_facts(cam);
   info.software_trigger = facts.software_trigger;
   if (facts.gain) {
@@ -821,18 +821,18 @@ std::string string_or_empty(const char* s) { return s ? std::string(s) : std::st
 
 }  // namespace
 
-std::vector<AravisDeviceInfo> list_aravis_devices() {
-  std::vector<AravisDeviceInfo> devices;
+std::vector<DeviceInfo> list_aravis_devices() {
+  std::vector<DeviceInfo> devices;
   arv_update_device_list();
   const unsigned n = arv_get_n_devices();
   for (unsigned i = 0; i < n; ++i) {
-    AravisDeviceInfo info;
+    DeviceInfo info;
     info.id = string_or_empty(arv_get_device_id(i));
     info.vendor = string_or_empty(arv_get_device_vendor(i));
     info.model = string_or_empty(arv_get_device_model(i));
     info.serial = string_or_empty(arv_get_device_serial_nbr(i));
-    info.protocol = string_or_empty(arv_get_device_protocol(i));
-    info.address = string_or_empty(arv_get_device_address(i));
+    info.driver = string_or_empty(arv_get_device_protocol(i));
+    info.bus = string_or_empty(arv_get_device_address(i));
     GErrorHolder e;
     CameraPtr camera(arv_camera_new(info.id.c_str(), e.out()));
     if (camera) describe_open_camera(camera.get(), info);
@@ -842,27 +842,27 @@ std::vector<AravisDeviceInfo> list_aravis_devices() {
   return devices;
 }
 
-Result<AravisDeviceInfo> query_aravis_device(const std::string& id) {
+Result<DeviceInfo> query_aravis_device(const std::string& id) {
   Result<CameraPtr> camera = connect(id);
   if (!camera.ok()) return camera.error();
   ArvCamera* cam = camera->get();
-  AravisDeviceInfo info;
+  DeviceInfo info;
   GErrorHolder e;
   info.id = id;
   info.vendor = string_or_empty(arv_camera_get_vendor_name(cam, e.out()));
   info.model = string_or_empty(arv_camera_get_model_name(cam, e.out()));
   info.serial = string_or_empty(arv_camera_get_device_serial_number(cam, e.out()));
-  info.protocol = arv_camera_is_gv_device(cam) ? "GigEVision" : arv_camera_is_uv_device(cam) ? "USB3Vision" : "Fake";
+  info.driver = arv_camera_is_gv_device(cam) ? "GigEVision" : arv_camera_is_uv_device(cam) ? "USB3Vision" : "Fake";
   describe_open_camera(cam, info);
   return info;
 }
 
 std::unique_ptr<Camera> make_aravis_camera(const CameraOptions& options, const AravisOptions& aravis) {
-  return std::make_unique<AravisCamera>(options, aravis);
+  return std::make_unique<Camera>(options, std::make_unique<AravisBackend>(aravis));
 }
 
 AravisTransportStats aravis_transport_stats(const Camera& camera) {
-  if (const auto* a = dynamic_cast<const AravisCamera*>(&camera)) return a->transport();
+  if (const auto* a = dynamic_cast<const AravisBackend*>(&camera.backend())) return a->transport();
   return {};
 }
 

@@ -21,6 +21,7 @@
 #include "core/result.h"
 #include "drivers/camera.h"
 #include "drivers/camera_options.h"
+#include "drivers/device_info.h"
 
 namespace omnilux {
 
@@ -46,23 +47,12 @@ struct AravisTransportStats {
   std::uint64_t reconnects = 0;
 };
 
-// What `omnilux cameras` shows for one device.
-struct AravisDeviceInfo {
-  std::string id;        // what [[cameras]].device takes: "Basler-21234567"
-  std::string vendor, model, serial, protocol, address;
-  std::vector<std::string> pixel_formats;  // GenICam names
-  double exposure_min_us = 0, exposure_max_us = 0;
-  bool has_gain = false;
-  double gain_min = 0, gain_max = 0;  // linear
-  bool software_trigger = false;
-  std::string error;  // set when the device was seen but could not be opened
-};
-
-// Every device Aravis discovers. GigE Vision discovery broadcasts on every network
+// Every device Aravis discovers: vendor, model, serial, driver the protocol, bus the
+// address; formats by GenICam name. GigE Vision discovery broadcasts on every network
 // interface.
-std::vector<AravisDeviceInfo> list_aravis_devices();
+std::vector<DeviceInfo> list_aravis_devices();
 // One device by id or address, without discovery.
-Result<AravisDeviceInfo> query_aravis_device(const std::string& id);
+Result<DeviceInfo> query_aravis_device(const std::string& id);
 
 // An unopened Aravis camera; `options.device` is an Aravis device id or an IP address
 // (opened without discovery); empty: the first device found. "Fake_1" is Aravis's

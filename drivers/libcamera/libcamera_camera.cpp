@@ -88,11 +88,9 @@ lc::StreamRole role_for(PixelFormat format) {
   return pixel_format_is_bayer(format) ? lc::StreamRole::Raw : lc::StreamRole::Viewfinder;
 }
 
-class LibcameraCamera final : public Camera {
+class LibcameraBackend final : public CameraBackend {
  public:
-  LibcameraCamera(CameraOptions options, LibcameraOptions libcamera)
-      : Camera(std::move(options)), libcamera_(libcamera) {}
-  ~LibcameraCamera() override { shutdown(); }
+  explicit LibcameraBackend(LibcameraOptions libcamera) : libcamera_(libcamera) {}
 
  protected:
   Status open_device() override {
@@ -116,7 +114,7 @@ class LibcameraCamera final : public Camera {
       return fail(ErrorCode::kRuntime, "cannot acquire the camera (is another process using it?): " +
                                            std::string(std::strerror(-r)));
     }
-    camera_->disconnected.connect(this, &LibcameraCamera::on_disconnected);
+    camera_->disconnected.connect(this, &LibcameraBackend::on_disconnected);
     exposure_range_ = control_range<std::int32_t>(*camera_, lc::controls::ExposureTime);
     gain_range_ = control_range<float>(*camera_, lc::controls::AnalogueGain);
     return {};
@@ -132,7 +130,7 @@ class LibcameraCamera final : public Camera {
   }
 
   std::string device_description() const override {
-    return camera_ ? "libcamera " + camera_->id() : Camera::device_description();
+    return camera_ ? "libcamera " + camera_->id() : CameraBackend::device_description();
   }
 
   CameraCapabilities query_capabilities() const override {
@@ -204,7 +202,7 @@ class LibcameraCamera final : public Camera {
       }
       requests_.push_back(std::move(request));
     }
-    camera_->requestCompleted.connect(this, &LibcameraCamera::on_request_completed);
+    camera_->requestCompleted.connect(this, &LibcameraBackend::on_request_completed);
     lc::ControlList start_controls(camera_->controls());
     fill_controls(start_controls);
     const std::int64_t frame_us = std::llround(1e6 / config_.frame_rate_hz);
@@ -413,13 +411,13 @@ Problems LibcameraOptions::validate() const {
   return p;
 }
 
-Result<std::vector<LibcameraDeviceInfo>> list_libcamera_devices() {
+Result<std::vector<DeviceInfo>> list_libcamera_devices() {
   std::string error;
   std::shared_ptr<lc::CameraManager> manager = camera_manager(&error);
   if (!manager) return fail(ErrorCode::kRuntime, error);
-  std::vector<LibcameraDeviceInfo> devices;
+  std::vector<DeviceInfo> devices;
   for (const std::shared_ptr<lc::Camera>& camera : manager->cameras()) {
-    LibcameraDeviceInfo info;
+    DeviceInfo info;
     info.id = camera->id();
     if (std::optional<std::string> model = camera->properties().get(lc::properties::Model)) info.model = *model;
     if (auto e = control_range<std::int32_t>(*camera, lc::controls::ExposureTime)) {
@@ -434,7 +432,7 @@ Result<std::vector<LibcameraDeviceInfo>> list_libcamera_devices() {
     }
     if (std::unique_ptr<lc::CameraConfiguration> c = camera->generateConfiguration({lc::StreamRole::Raw})) {
       if (!c->empty()) {
-        for (const lc::PixelFormat& f : c->at(0).formats().pixelformats()) info.pixel_formats.push_back(f.toString());
+        for (const lc::PixelFormat& f : c->at(0).formats().pixelformats()) info.formats.push_back(f.toString());
       }
     }
     devices.push_back(std::move(info));
@@ -443,7 +441,7 @@ Result<std::vector<LibcameraDeviceInfo>> list_libcamera_devices() {
 }
 
 std::unique_ptr<Camera> make_libcamera_camera(const CameraOptions& options, const LibcameraOptions& libcamera) {
-  return std::make_unique<LibcameraCamera>(options, libcamera);
+  return std::make_unique<Camera>(options, std::make_unique<LibcameraBackend>(libcamera));
 }
 
 }  // namespace omnilux

@@ -13,6 +13,7 @@
 #include "core/result.h"
 #include "drivers/camera.h"
 #include "drivers/camera_options.h"
+#include "drivers/device_info.h"
 
 namespace omnilux {
 
@@ -25,19 +26,9 @@ struct LibcameraOptions {
   Problems validate() const;
 };
 
-// What `omnilux cameras` shows for one camera.
-struct LibcameraDeviceInfo {
-  std::string id;      // what [[cameras]].device takes
-  std::string model;
-  std::vector<std::string> pixel_formats;  // libcamera names of the raw/viewfinder stream
-  bool has_exposure = false;
-  double exposure_min_us = 0, exposure_max_us = 0;
-  bool has_gain = false;
-  double gain_min = 0, gain_max = 0;
-};
-
-// Starts libcamera's camera manager (one per process, shared) and lists its cameras.
-Result<std::vector<LibcameraDeviceInfo>> list_libcamera_devices();
+// Starts libcamera's camera manager (one per process, shared) and lists its cameras: id,
+// model, the formats of the raw stream by libcamera name, exposure and analogue gain.
+Result<std::vector<DeviceInfo>> list_libcamera_devices();
 
 // An unopened libcamera camera; `options.device` is a libcamera camera id (empty: the
 // first camera).

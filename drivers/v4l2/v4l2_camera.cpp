@@ -81,7 +81,7 @@ std::vector<std::uint32_t> enumerate_formats(V4l2DeviceIo& io, int fd) {
 // to unity gain); a control whose default is not positive cannot be scaled.
 bool gain_scalable(const Control& c) { return c.present && c.default_value > 0; }
 
-Result<V4l2DeviceInfo> describe_device(V4l2DeviceIo& io, int fd, const std::string& path) {
+Result<DeviceInfo> describe_device(V4l2DeviceIo& io, int fd, const std::string& path) {
   v4l2_capability cap{};
   if (xioctl(io, fd, VIDIOC_QUERYCAP, &cap) != 0) {
     return fail(ErrorCode::kIo, path + ": VIDIOC_QUERYCAP failed: " + errno_text(errno));
@@ -93,11 +93,11 @@ Result<V4l2DeviceInfo> describe_device(V4l2DeviceIo& io, int fd, const std::stri
   if (!(caps & V4L2_CAP_STREAMING)) {
     return fail(ErrorCode::kUnsupported, path + " does not support streaming I/O");
   }
-  V4l2DeviceInfo info;
-  info.path = path;
-  info.card = c_string(cap.card, sizeof cap.card);
+  DeviceInfo info;
+  info.id = path;
+  info.model = c_string(cap.card, sizeof cap.card);
   info.driver = c_string(cap.driver, sizeof cap.driver);
-  info.bus_info = c_string(cap.bus_info, sizeof cap.bus_info);
+  info.bus = c_string(cap.bus_info, sizeof cap.bus_info);
   for (std::uint32_t f : enumerate_formats(io, fd)) info.formats.push_back(fourcc_name(f));
   const Control exposure = query_control(io, fd, V4L2_CID_EXPOSURE_ABSOLUTE);
   if (exposure.present) {
@@ -130,11 +130,9 @@ std::vector<std::string> video_nodes() {
   return nodes;
 }
 
-class V4l2Camera final : public Camera {
+class V4l2Backend final : public CameraBackend {
  public:
-  V4l2Camera(CameraOptions options, V4l2Options v4l2, std::shared_ptr<V4l2DeviceIo> io)
-      : Camera(std::move(options)), v4l2_(v4l2), io_(std::move(io)) {}
-  ~V4l2Camera() override { shutdown(); }
+  V4l2Backend(V4l2Options v4l2, std::shared_ptr<V4l2DeviceIo> io) : v4l2_(v4l2), io_(std::move(io)) {}
 
  protected:
   Status open_device() override {
@@ -155,7 +153,7 @@ class V4l2Camera final : public Camera {
         reasons += " " + path + ": " + errno_text(err) + ";";
         continue;
       }
-      Result<V4l2DeviceInfo> info = describe_device(*io_, fd, path);
+      Result<DeviceInfo> info = describe_device(*io_, fd, path);
       if (!info.ok()) {
         io_->close(fd);
         if (!options().device.empty()) return info.error();
@@ -183,7 +181,7 @@ class V4l2Camera final : public Camera {
 
   std::string device_description() const override {
     if (path_.empty()) return options().device.empty() ? "v4l2, first device found" : "v4l2 " + options().device;
-    return "v4l2 " + path_ + (info_.card.empty() ? "" : " '" + info_.card + "'");
+    return "v4l2 " + path_ + (info_.model.empty() ? "" : " '" + info_.model + "'");
   }
 
   CameraCapabilities query_capabilities() const override {
@@ -555,7 +553,7 @@ class V4l2Camera final : public Camera {
   std::shared_ptr<V4l2DeviceIo> io_;
   int fd_ = -1;
   std::string path_;
-  V4l2DeviceInfo info_;
+  DeviceInfo info_;
   std::vector<std::uint32_t> formats_;
   Control exposure_, exposure_auto_, exposure_priority_, gain_;
   bool manual_exposure_ = false;
@@ -579,18 +577,18 @@ Problems V4l2Options::validate() const {
   return problems;
 }
 
-Result<V4l2DeviceInfo> query_v4l2_device(V4l2DeviceIo& io, const std::string& path) {
+Result<DeviceInfo> query_v4l2_device(V4l2DeviceIo& io, const std::string& path) {
   const int fd = io.open(path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) return fail(ErrorCode::kIo, "cannot open " + path + ": " + errno_text(errno));
-  Result<V4l2DeviceInfo> info = describe_device(io, fd, path);
+  Result<DeviceInfo> info = describe_device(io, fd, path);
   io.close(fd);
   return info;
 }
 
-std::vector<V4l2DeviceInfo> list_v4l2_devices(V4l2DeviceIo& io) {
-  std::vector<V4l2DeviceInfo> devices;
+std::vector<DeviceInfo> list_v4l2_devices(V4l2DeviceIo& io) {
+  std::vector<DeviceInfo> devices;
   for (const std::string& path : video_nodes()) {
-    Result<V4l2DeviceInfo> info = query_v4l2_device(io, path);
+    Result<DeviceInfo> info = query_v4l2_device(io, path);
     if (info.ok()) devices.push_back(std::move(info).value());
   }
   return devices;
@@ -598,7 +596,7 @@ std::vector<V4l2DeviceInfo> list_v4l2_devices(V4l2DeviceIo& io) {
 
 std::unique_ptr<Camera> make_v4l2_camera(const CameraOptions& options, const V4l2Options& v4l2,
                                          std::shared_ptr<V4l2DeviceIo> io) {
-  return std::make_unique<V4l2Camera>(options, v4l2, std::move(io));
+  return std::make_unique<Camera>(options, std::make_unique<V4l2Backend>(v4l2, std::move(io)));
 }
 
 }  // namespace omnilux

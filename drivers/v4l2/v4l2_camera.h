@@ -14,6 +14,7 @@
 #include "core/result.h"
 #include "drivers/camera.h"
 #include "drivers/camera_options.h"
+#include "drivers/device_info.h"
 #include "drivers/v4l2/device_io.h"
 
 namespace omnilux {
@@ -27,23 +28,12 @@ struct V4l2Options {
   Problems validate() const;
 };
 
-// What `omnilux cameras` shows for one device.
-struct V4l2DeviceInfo {
-  std::string path;       // /dev/video0
-  std::string card;       // "HD Pro Webcam C920"
-  std::string driver;     // "uvcvideo"
-  std::string bus_info;   // "usb-0000:00:14.0-1"
-  std::vector<std::string> formats;  // fourcc names the device lists ("YUYV", "MJPG")
-  bool has_exposure = false;
-  double exposure_min_us = 0, exposure_max_us = 0;
-  bool has_gain = false;
-  double gain_min = 0, gain_max = 0;  // linear, relative to the control's default
-};
-
-// Devices under /dev/video* that can capture (metadata nodes are skipped).
-std::vector<V4l2DeviceInfo> list_v4l2_devices(V4l2DeviceIo& io = *system_v4l2_io());
+// Devices under /dev/video* that can capture (metadata nodes are skipped): id is the node,
+// model the card, driver the kernel driver, bus the bus info, formats the fourccs the
+// device lists; gain is relative to the control's default.
+std::vector<DeviceInfo> list_v4l2_devices(V4l2DeviceIo& io = *system_v4l2_io());
 // One device; fails when it cannot be opened or does not capture video.
-Result<V4l2DeviceInfo> query_v4l2_device(V4l2DeviceIo& io, const std::string& path);
+Result<DeviceInfo> query_v4l2_device(V4l2DeviceIo& io, const std::string& path);
 
 // An unopened V4L2 camera. `options.device` is the node ("/dev/video0"); empty opens the
 // first capture device found.

@@ -8,12 +8,14 @@
 
 #include "drivers/camera.h"
 #include "drivers/camera_registry.h"
-#include "tests/drivers/scripted_camera.h"
+#include "tests/drivers/scripted_sensor.h"
 
 namespace omnilux {
 namespace {
 
 using omnilux::testing::ScriptedCamera;
+using omnilux::testing::ScriptedSensor;
+using omnilux::testing::scripted_camera;
 using omnilux::testing::SensorScript;
 using ::testing::HasSubstr;
 using namespace std::chrono_literals;
@@ -34,10 +36,10 @@ CameraOptions fisheye_options() {
   return o;
 }
 
-std::unique_ptr<ScriptedCamera> ready_camera(SensorScript script, CameraOptions options = fisheye_options()) {
-  auto camera = std::make_unique<ScriptedCamera>(options, script);
-  EXPECT_TRUE(camera->open_and_configure().ok());
-  return camera;
+ScriptedCamera ready_camera(SensorScript script, CameraOptions options = fisheye_options()) {
+  ScriptedCamera scripted = scripted_camera(std::move(options), script);
+  EXPECT_TRUE(scripted.camera->open_and_configure().ok());
+  return scripted;
 }
 
 // Waits until the acquisition thread has queued `n` frames.
@@ -49,7 +51,7 @@ void wait_delivered(const Camera& camera, std::uint64_t n) {
 }
 
 TEST(Camera, StateMachineRefusesOperationsOutOfOrder) {
-  ScriptedCamera camera(fisheye_options(), {});
+  Camera camera(fisheye_options(), std::make_unique<ScriptedSensor>(SensorScript{}));
   EXPECT_EQ(camera.state(), CameraState::kClosed);
   Status s = camera.start();
   ASSERT_FALSE(s.ok());
@@ -74,7 +76,7 @@ TEST(Camera, StateMachineRefusesOperationsOutOfOrder) {
 }
 
 TEST(Camera, NegotiationAnswersValidAdjustedOrInvalid) {
-  ScriptedCamera camera(fisheye_options(), {});
+  Camera camera(fisheye_options(), std::make_unique<ScriptedSensor>(SensorScript{}));
   ASSERT_TRUE(camera.open().ok());
 
   StreamConfig exact;
@@ -119,10 +121,10 @@ TEST(Camera, NegotiationAnswersValidAdjustedOrInvalid) {
 TEST(Camera, FullQueueDropsTheOldestAndCountsDrops) {
   SensorScript script;
   script.free_running = false;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   camera->set_queue_capacity(4);
   ASSERT_TRUE(camera->start().ok());
-  camera->allow(10);
+  sensor->allow(10);
   wait_delivered(*camera, 10);
   ASSERT_EQ(camera->stats().delivered, 10u);
   for (std::uint64_t expected = 1006; expected < 1010; ++expected) {
@@ -142,11 +144,11 @@ TEST(Camera, FullQueueDropsTheOldestAndCountsDrops) {
 TEST(Camera, BackpressureKeepsEveryFrame) {
   SensorScript script;
   script.free_running = false;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   camera->set_queue_capacity(2);
-  camera->set_backpressure(true);
+  sensor->set_backpressure(true);
   ASSERT_TRUE(camera->start().ok());
-  camera->allow(6);
+  sensor->allow(6);
   for (std::uint64_t expected = 1000; expected < 1006; ++expected) {
     Result<Frame> f = camera->next_frame(kFrameTimeout);
     ASSERT_TRUE(f.ok()) << f.error().message;
@@ -162,14 +164,14 @@ TEST(Camera, ABracketEndsWithCancelledWhenItsStopIsRequested) {
   SensorScript script;
   script.free_running = false;
   script.metadata = true;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   std::stop_source stop;
   BracketOptions bracket;
   bracket.frame_timeout = kNeverTimesOut;
   bracket.stop = stop.get_token();
   // The first exposure's frame comes; the second's never does, until the stop.
   auto taken = std::async(std::launch::async, [&] { return camera->capture_bracket({500, 1000}, bracket); });
-  camera->allow(1);
+  sensor->allow(1);
   wait_delivered(*camera, 1);
   stop.request_stop();
   Result<std::vector<Frame>> result = taken.get();
@@ -185,12 +187,12 @@ TEST(Camera, ABracketEndsWithCancelledWhenItsStopIsRequested) {
 
 // A bracket's frames must be exposed with the exposure they are tagged with: the truth
 // of the scripted sensor says what each frame really used.
-void expect_bracket_is_true(const ScriptedCamera& camera, const std::vector<Frame>& frames,
+void expect_bracket_is_true(const ScriptedSensor& sensor, const std::vector<Frame>& frames,
                             const std::vector<double>& requested) {
   ASSERT_EQ(frames.size(), requested.size());
   for (std::size_t i = 0; i < frames.size(); ++i) {
     EXPECT_EQ(frames[i].requested_exposure_us, requested[i]);
-    EXPECT_EQ(frames[i].exposure_us, camera.true_exposure(frames[i].sequence)) << "frame " << i;
+    EXPECT_EQ(frames[i].exposure_us, sensor.true_exposure(frames[i].sequence)) << "frame " << i;
     if (i > 0) {
       EXPECT_GT(frames[i].sequence, frames[i - 1].sequence);
     }
@@ -202,11 +204,11 @@ TEST(Camera, BracketWithoutMetadataWaitsOutTheLatency) {
     SCOPED_TRACE("latency " + std::to_string(latency));
     SensorScript script;
     script.latency_frames = latency;
-    auto camera = ready_camera(script);
+    auto [camera, sensor] = ready_camera(script);
     const std::vector<double> requested = {105, 400, 1600, 6400};
     Result<std::vector<Frame>> bracket = camera->capture_bracket(requested);
     ASSERT_TRUE(bracket.ok()) << bracket.error().message;
-    expect_bracket_is_true(*camera, *bracket, requested);
+    expect_bracket_is_true(*sensor, *bracket, requested);
     EXPECT_EQ((*bracket)[0].exposure_us, 110);  // rounded by the sensor to its 10 µs step
     EXPECT_EQ(camera->state(), CameraState::kConfigured);  // streamed just for the bracket
   }
@@ -216,12 +218,12 @@ TEST(Camera, BracketWithExactSequencesFromTheBackend) {
   SensorScript script;
   script.latency_frames = 2;
   script.exact_sequence = true;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   ASSERT_TRUE(camera->start().ok());
   const std::vector<double> requested = {100, 200, 400};
   Result<std::vector<Frame>> bracket = camera->capture_bracket(requested);
   ASSERT_TRUE(bracket.ok()) << bracket.error().message;
-  expect_bracket_is_true(*camera, *bracket, requested);
+  expect_bracket_is_true(*sensor, *bracket, requested);
   EXPECT_EQ(camera->state(), CameraState::kStreaming);  // the stream goes on
 }
 
@@ -232,11 +234,11 @@ TEST(Camera, BracketWithMetadataDiscardsFramesStillReportingTheOldExposure) {
   script.stale_metadata_frames = 3;
   CameraOptions options = fisheye_options();
   options.exposure_us = 50;  // a known streaming exposure, so stale metadata reports it
-  auto camera = ready_camera(script, options);
+  auto [camera, sensor] = ready_camera(script, options);
   const std::vector<double> requested = {100, 400, 1600};
   Result<std::vector<Frame>> bracket = camera->capture_bracket(requested);
   ASSERT_TRUE(bracket.ok()) << bracket.error().message;
-  expect_bracket_is_true(*camera, *bracket, requested);
+  expect_bracket_is_true(*sensor, *bracket, requested);
   // The stale frames of every exposure were thrown away: discarded by the bracket, or
   // dropped from the queue before it looked at them when the test thread was slow.
   const CameraStats stats = camera->stats();
@@ -249,7 +251,7 @@ TEST(Camera, BracketFailsWhenTheExposureNeverTakesEffect) {
   script.stale_metadata_frames = 50;
   CameraOptions options = fisheye_options();
   options.exposure_us = 50;
-  auto camera = ready_camera(script, options);
+  auto camera = ready_camera(script, options).camera;
   BracketOptions bracket_options;
   bracket_options.max_settle_frames = 5;
   Result<std::vector<Frame>> bracket = camera->capture_bracket({100, 400}, bracket_options);
@@ -261,7 +263,7 @@ TEST(Camera, BracketFailsWhenTheExposureNeverTakesEffect) {
 }
 
 TEST(Camera, BracketRejectsBadExposureLists) {
-  auto camera = ready_camera({});
+  auto camera = ready_camera({}).camera;
   for (const std::vector<double>& bad : {std::vector<double>{}, {100, 100}, {400, 100}, {-1, 100}}) {
     Result<std::vector<Frame>> r = camera->capture_bracket(bad);
     ASSERT_FALSE(r.ok());
@@ -272,14 +274,14 @@ TEST(Camera, BracketRejectsBadExposureLists) {
 TEST(Camera, StreamingFramesAreTaggedWithTheExposureInEffect) {
   SensorScript script;
   script.latency_frames = 2;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   ASSERT_TRUE(camera->start().ok());
   ASSERT_TRUE(camera->set_exposure(500).ok());
   // Whatever frames come, their tag is what they were taken with.
   for (int i = 0; i < 40; ++i) {
     Result<Frame> f = camera->next_frame(kFrameTimeout);
     ASSERT_TRUE(f.ok()) << f.error().message;
-    const double truth = camera->true_exposure(f->sequence);
+    const double truth = sensor->true_exposure(f->sequence);
     // Tagged frames either carry the new value and were taken with it, or are frames the
     // conservative estimate still credits to the old one (0: the camera's own setting).
     if (f->exposure_us == 500) {
@@ -296,9 +298,9 @@ TEST(Camera, InvalidFrameIsReportedAndTheStreamGoesOn) {
   SensorScript script;
   script.free_running = false;
   script.invalid_at = 1;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   ASSERT_TRUE(camera->start().ok());
-  camera->allow(3);
+  sensor->allow(3);
   ASSERT_TRUE(camera->next_frame(kFrameTimeout).ok());
   Result<Frame> bad = camera->next_frame(kFrameTimeout);
   ASSERT_FALSE(bad.ok());
@@ -315,9 +317,9 @@ TEST(Camera, DisconnectEndsTheStreamAfterTheQueuedFrames) {
   SensorScript script;
   script.free_running = false;
   script.disconnect_at = 2;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   ASSERT_TRUE(camera->start().ok());
-  camera->allow(5);
+  sensor->allow(5);
   ASSERT_TRUE(camera->next_frame(kFrameTimeout).ok());
   ASSERT_TRUE(camera->next_frame(kFrameTimeout).ok());
   for (int i = 0; i < 2; ++i) {
@@ -334,9 +336,9 @@ TEST(Camera, SequenceGapsCountAsLostFrames) {
   SensorScript script;
   script.free_running = false;
   script.skip_at = 2;
-  auto camera = ready_camera(script);
+  auto [camera, sensor] = ready_camera(script);
   ASSERT_TRUE(camera->start().ok());
-  camera->allow(4);
+  sensor->allow(4);
   std::vector<std::uint64_t> sequences;
   for (int i = 0; i < 4; ++i) {
     Result<Frame> f = camera->next_frame(kFrameTimeout);
@@ -348,7 +350,7 @@ TEST(Camera, SequenceGapsCountAsLostFrames) {
 }
 
 TEST(Camera, ControlsAndPositions) {
-  auto camera = ready_camera({});
+  auto camera = ready_camera({}).camera;
   Status gain = camera->set_gain(2.0);
   ASSERT_FALSE(gain.ok());
   EXPECT_EQ(gain.error().code, ErrorCode::kUnsupported);
@@ -357,7 +359,7 @@ TEST(Camera, ControlsAndPositions) {
 
   SensorScript with_gain;
   with_gain.gain_control = true;
-  auto gained = ready_camera(with_gain);
+  auto gained = ready_camera(with_gain).camera;
   ASSERT_TRUE(gained->set_gain(2.0).ok());
   ASSERT_TRUE(gained->start().ok());
   Result<Frame> f = gained->next_frame(kFrameTimeout);
@@ -378,7 +380,7 @@ TEST(CameraRegistry, BuildsRegisteredBackendsAndNamesMissingOnes) {
   CameraOptions options = fisheye_options();
   options.driver = DriverKind::kSim;
   CameraFactory previous = register_backend(DriverKind::kSim, [](const CameraOptions& o) {
-    return Result<std::unique_ptr<Camera>>(std::make_unique<ScriptedCamera>(o, SensorScript{}));
+    return Result<std::unique_ptr<Camera>>(scripted_camera(o).camera);
   });
   Result<std::unique_ptr<Camera>> made = make_camera(options);
   ASSERT_TRUE(made.ok()) << made.error().message;

@@ -15,7 +15,7 @@ using namespace std::chrono_literals;
 constexpr double kLineQuantisationRel = 0.05;
 
 TEST(LibcameraDevice, BracketFramesReportTheirExposure) {
-  Result<std::vector<LibcameraDeviceInfo>> devices = list_libcamera_devices();
+  Result<std::vector<DeviceInfo>> devices = list_libcamera_devices();
   if (!devices.ok()) GTEST_SKIP() << devices.error().message;
   if (devices->empty()) GTEST_SKIP() << "libcamera sees no camera";
   CameraOptions o;
@@ -37,7 +37,7 @@ TEST(LibcameraDevice, BracketFramesReportTheirExposure) {
 }
 
 TEST(LibcameraDevice, MissingCameraIsNotFound) {
-  Result<std::vector<LibcameraDeviceInfo>> devices = list_libcamera_devices();
+  Result<std::vector<DeviceInfo>> devices = list_libcamera_devices();
   if (!devices.ok()) GTEST_SKIP() << devices.error().message;
   CameraOptions o;
   o.name = "device";

@@ -362,9 +362,9 @@ TEST(V4l2Camera, GainIsRelativeToTheControlDefault) {
 
 TEST(V4l2Camera, ListsTheEmulatedDevice) {
   EmulatedV4l2Device device;
-  Result<V4l2DeviceInfo> info = query_v4l2_device(device, "/dev/video7");
+  Result<DeviceInfo> info = query_v4l2_device(device, "/dev/video7");
   ASSERT_TRUE(info.ok()) << info.error().message;
-  EXPECT_EQ(info->card, "Emulated UVC Camera");
+  EXPECT_EQ(info->model, "Emulated UVC Camera");
   EXPECT_THAT(info->formats, ::testing::ElementsAre("YUYV", "MJPG", "GREY", "RGB3", "BGR3", "RGGB"));
   EXPECT_DOUBLE_EQ(info->exposure_min_us, 100);
   EXPECT_DOUBLE_EQ(info->exposure_max_us, 200000);

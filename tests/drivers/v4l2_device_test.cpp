@@ -12,12 +12,12 @@ namespace {
 using namespace std::chrono_literals;
 
 TEST(V4l2Device, CapturesAFrameFromTheFirstDevice) {
-  const std::vector<V4l2DeviceInfo> devices = list_v4l2_devices();
+  const std::vector<DeviceInfo> devices = list_v4l2_devices();
   if (devices.empty()) GTEST_SKIP() << "no V4L2 capture device under /dev/video*";
   CameraOptions o;
   o.name = "device";
   o.driver = DriverKind::kV4l2;
-  o.device = devices.front().path;
+  o.device = devices.front().id;
   o.pixel_format = PixelFormat::kBgr8;
   auto camera = make_v4l2_camera(o);
   Status s = camera->open_and_configure();

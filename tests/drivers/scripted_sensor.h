@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -30,10 +31,9 @@ struct SensorScript {
   bool exact_sequence = false;  // set_exposure_device() says which frame first carries it
 };
 
-class ScriptedCamera final : public Camera {
+class ScriptedSensor final : public CameraBackend {
  public:
-  ScriptedCamera(CameraOptions options, SensorScript script) : Camera(std::move(options)), script_(script) {}
-  ~ScriptedCamera() override { shutdown(); }
+  explicit ScriptedSensor(SensorScript script) : script_(script) {}
 
   // Lets `n` more frames out when not free-running.
   void allow(int n) {
@@ -53,7 +53,7 @@ class ScriptedCamera final : public Camera {
     std::lock_guard lock(mutex_);
     return produced_;
   }
-  using Camera::set_backpressure;
+  using CameraBackend::set_backpressure;
 
  protected:
   Status open_device() override { return {}; }
@@ -168,5 +168,17 @@ class ScriptedCamera final : public Camera {
   std::vector<Pending> pending_;
   std::map<std::uint64_t, double> truth_;
 };
+
+// A Camera over a ScriptedSensor, with the sensor at hand to script and check it.
+struct ScriptedCamera {
+  std::unique_ptr<Camera> camera;
+  ScriptedSensor* sensor;  // owned by camera
+};
+
+inline ScriptedCamera scripted_camera(CameraOptions options, SensorScript script = {}) {
+  auto sensor = std::make_unique<ScriptedSensor>(script);
+  ScriptedSensor* raw = sensor.get();
+  return {std::make_unique<Camera>(std::move(options), std::move(sensor)), raw};
+}
 
 }  // namespace omnilux::testing
