@@ -29,16 +29,6 @@ std::vector<std::pair<std::string, PixelFormat>> pixel_format_choices() {
   return formats;
 }
 
-std::vector<std::pair<std::string, BoardPattern>> board_pattern_choices() {
-  return {{"symmetric_circles", BoardPattern::kSymmetricCircles},
-          {"asymmetric_circles", BoardPattern::kAsymmetricCircles},
-          {"chessboard", BoardPattern::kChessboard}};
-}
-
-std::vector<std::pair<std::string, BoardMarker>> board_marker_choices() {
-  return {{"none", BoardMarker::kNone}, {"corner", BoardMarker::kCorner}};
-}
-
 }  // namespace config
 
 namespace {
@@ -97,16 +87,10 @@ const Schema<CameraOptions>& camera_schema() {
     Schema<CameraOptions> s;
     s.value(&CameraOptions::name, "name", "Unique name of the camera.");
     s.required();
-    s.choice(&CameraOptions::role, "role", {{"viewport", CameraRole::kViewport}, {"fisheye", CameraRole::kFisheye}},
+    s.choice(&CameraOptions::role, "role", kCameraRoleNames,
              "What the camera does: the live viewport, or the fisheye that measures the light.");
     s.required();
-    s.choice(&CameraOptions::driver, "driver",
-             {{"replay", DriverKind::kReplay},
-              {"sim", DriverKind::kSim},
-              {"v4l2", DriverKind::kV4l2},
-              {"aravis", DriverKind::kAravis},
-              {"libcamera", DriverKind::kLibcamera}},
-             "Camera backend.");
+    s.choice(&CameraOptions::driver, "driver", kDriverKindNames, "Camera backend.");
     s.required();
     s.value(&CameraOptions::device, "device",
             "Recording folder (replay), scene file (sim), device node (v4l2), device id (aravis, libcamera); "
@@ -156,14 +140,12 @@ const Schema<CameraOptions>& camera_schema() {
 const Schema<BoardOptions>& board_schema() {
   static const Schema<BoardOptions> s = [] {
     Schema<BoardOptions> s;
-    s.choice(&BoardOptions::pattern, "pattern",
-             config::board_pattern_choices(),
-             "Calibration target on the table.");
+    s.choice(&BoardOptions::pattern, "pattern", kBoardPatternNames, "Calibration target on the table.");
     s.value(&BoardOptions::rows, "rows", "Dots (or inner corners) per column.");
     s.value(&BoardOptions::cols, "cols", "Dots (or inner corners) per row.");
     s.value(&BoardOptions::pitch_m, "pitch_m", "Centre-to-centre spacing in metres.");
     s.value(&BoardOptions::dot_diameter_m, "dot_diameter_m", "Dot diameter in metres (circle grids).");
-    s.choice(&BoardOptions::marker, "marker", config::board_marker_choices(),
+    s.choice(&BoardOptions::marker, "marker", kBoardMarkerNames,
              "How the board's orientation is fixed: by convention (+x the grid direction nearest the image's "
              "right), or by a larger dot at row 0, column 0.");
     s.value(&BoardOptions::marker_diameter_m, "marker_diameter_m",
@@ -193,7 +175,7 @@ const Schema<HdrOptions>& hdr_schema() {
             "Digital number at and above which a sample is saturated; 0: the largest value of bit_depth.");
     s.choice(&HdrOptions::cfa, "cfa", cfa_pattern_names(),
              "Bayer pattern of raw frames (first two pixels of the first row): merged per site, then demosaiced.");
-    s.choice(&HdrOptions::merge_weight, "merge_weight", {{"snr", MergeWeight::kSnr}, {"hat", MergeWeight::kHat}},
+    s.choice(&HdrOptions::merge_weight, "merge_weight", kMergeWeightNames,
              "Merge weight: hat × exposure (shot-noise optimal) or Debevec & Malik's hat.");
     s.value(&HdrOptions::threads, "threads", "Merge threads; 0: all cores.");
     s.value(&HdrOptions::max_step_stops, "max_step_stops", "Bracket planning: largest step between exposures, stops.");
@@ -276,11 +258,7 @@ const Schema<RenderOptions>& render_schema() {
     s.value(&RenderOptions::dome_frequency, "dome_frequency", "Geodesic dome frequency ν (10ν² + 2 nodes).");
     s.value(&RenderOptions::irradiance_rel_error, "irradiance_rel_error",
             "Error budget: the cheapest method meeting it is chosen; 0 uses dome_frequency as is.");
-    s.choice(&RenderOptions::method, "method",
-             {{"uniform-dome", IrradianceMethod::kUniformDome},
-              {"importance", IrradianceMethod::kImportance},
-              {"distant-env", IrradianceMethod::kDistantEnvironment},
-              {"sh9", IrradianceMethod::kSh9}},
+    s.choice(&RenderOptions::method, "method", kIrradianceMethodNames,
              "Irradiance method of every object without an error budget (with one, the budget chooses): "
              "importance (the map's bright parts as measured patches), the paper's uniform dome, the distant "
              "environment, or SH9 (matte objects).");
@@ -304,9 +282,7 @@ bool is_http(const OutputOptions& o) { return o.kind == OutputKind::kHttp; }
 const Schema<OutputOptions>& output_schema() {
   static const Schema<OutputOptions> s = [] {
     Schema<OutputOptions> s;
-    s.choice(&OutputOptions::kind, "kind",
-             {{"window", OutputKind::kWindow}, {"files", OutputKind::kFiles}, {"http", OutputKind::kHttp}},
-             "Where composites go.");
+    s.choice(&OutputOptions::kind, "kind", kOutputKindNames, "Where composites go.");
     s.required();
     s.value(&OutputOptions::monitor, "monitor", "Monitor index.");
     s.only_if(is_window, "kind = \"window\"");

@@ -17,8 +17,6 @@ namespace config {
 // Pieces of the rig schema that the scene schema (sim/scene_loader.h) shares.
 const Schema<CapturePosition>& capture_position_schema();
 std::vector<std::pair<std::string, PixelFormat>> pixel_format_choices();
-std::vector<std::pair<std::string, BoardPattern>> board_pattern_choices();
-std::vector<std::pair<std::string, BoardMarker>> board_marker_choices();
 }  // namespace config
 
 struct ConfigLoad {

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/problem.h"
 #include "core/result.h"
 #include "drivers/camera_options.h"
@@ -35,6 +36,8 @@ struct DaemonOptions {
 };
 
 enum class OutputKind { kWindow, kFiles, kHttp };
+inline constexpr EnumNames<OutputKind, 3> kOutputKindNames{
+    {{OutputKind::kWindow, "window"}, {OutputKind::kFiles, "files"}, {OutputKind::kHttp, "http"}}};
 enum class ImageFileFormat { kPng, kExr };
 
 struct OutputOptions {

@@ -27,21 +27,6 @@ bool valid_name(const std::string& name) {
 
 }  // namespace
 
-std::string_view driver_kind_name(DriverKind kind) {
-  switch (kind) {
-    case DriverKind::kReplay: return "replay";
-    case DriverKind::kSim: return "sim";
-    case DriverKind::kV4l2: return "v4l2";
-    case DriverKind::kAravis: return "aravis";
-    case DriverKind::kLibcamera: return "libcamera";
-  }
-  return "?";
-}
-
-std::string_view camera_role_name(CameraRole role) {
-  return role == CameraRole::kFisheye ? "fisheye" : "viewport";
-}
-
 Problems CameraOptions::validate() const {
   Problems problems;
   auto problem = [&](std::string field, std::string message) {

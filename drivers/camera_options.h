@@ -7,21 +7,28 @@
 #include <vector>
 
 #include "core/checks.h"
+#include "core/enum_names.h"
 #include "core/problem.h"
 #include "drivers/pixel_format.h"
 
 namespace omnilux {
 
 enum class CameraRole { kViewport, kFisheye };
-enum class DriverKind { kReplay, kSim, kV4l2, kAravis, kLibcamera };
+inline constexpr EnumNames<CameraRole, 2> kCameraRoleNames{{{CameraRole::kViewport, "viewport"},
+                                                            {CameraRole::kFisheye, "fisheye"}}};
+inline std::string_view camera_role_name(CameraRole role) { return name_of(kCameraRoleNames, role); }
 
-// The config names: "replay", "sim", "v4l2", "aravis", "libcamera".
-std::string_view driver_kind_name(DriverKind kind);
+enum class DriverKind { kReplay, kSim, kV4l2, kAravis, kLibcamera };
+inline constexpr EnumNames<DriverKind, 5> kDriverKindNames{{{DriverKind::kReplay, "replay"},
+                                                            {DriverKind::kSim, "sim"},
+                                                            {DriverKind::kV4l2, "v4l2"},
+                                                            {DriverKind::kAravis, "aravis"},
+                                                            {DriverKind::kLibcamera, "libcamera"}}};
+inline std::string_view driver_kind_name(DriverKind kind) { return name_of(kDriverKindNames, kind); }
 
 // The tags a capture position may have: "C1" ... "C9".
 const std::vector<std::string>& capture_tags();
 bool is_capture_tag(std::string_view tag);
-std::string_view camera_role_name(CameraRole role);
 
 // Where a fisheye capture is taken: the paper's C1 and C2, and further positions C3 ...
 // C9 that the map asks for where two views are weak (a lamp along the C1–C2 baseline).

@@ -139,9 +139,9 @@ RecordedCamera camera_from_json(const json& j, const std::string& path) {
   RecordedCamera c;
   c.name = r.string("name");
   const std::string role = r.string("role");
-  if (role == "viewport") c.role = CameraRole::kViewport;
-  else if (role == "fisheye") c.role = CameraRole::kFisheye;
-  else throw FieldError{r.path("role"), "must be \"viewport\" or \"fisheye\""};
+  const std::optional<CameraRole> parsed = value_of(kCameraRoleNames, role);
+  if (!parsed) throw FieldError{r.path("role"), "must be \"viewport\" or \"fisheye\""};
+  c.role = *parsed;
   c.pixel_format = r.pixel_format("pixel_format");
   c.width = r.size("width");
   c.height = r.size("height");

@@ -24,20 +24,6 @@ struct CosineWeight {
   Eigen::Vector3d operator()(const Eigen::Vector3d& l) const { return Eigen::Vector3d::Constant(std::max(0.0, n.dot(l))); }
 };
 
-}  // namespace
-
-std::string_view method_name(IrradianceMethod method) {
-  switch (method) {
-    case IrradianceMethod::kUniformDome: return "uniform-dome";
-    case IrradianceMethod::kImportance: return "importance";
-    case IrradianceMethod::kDistantEnvironment: return "distant-env";
-    case IrradianceMethod::kSh9: return "sh9";
-  }
-  return "?";
-}
-
-namespace {
-
 // The field seen from `origin` at every node of `dome`, and the importance threshold of
 // that view: kBrightFactor times its mean radiance (infinite for a black view).
 struct DomeView {
@@ -152,12 +138,7 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
     dim_dome_.emplace(kImportanceDimFrequency);
     lobe_dome_.emplace(kImportanceLobeFrequency);
   }
-  for (std::size_t k = 0; k < methods_.size(); ++k) {
-    if (methods_[k] == IrradianceMethod::kSh9 && !is_matte(objects_.objects()[k].material)) {
-      throw Error(ErrorCode::kInvalidArgument, "LightIntegrator: SH9 shading is for matte objects (ks = 0), not '" +
-                                                   objects_.objects()[k].name + "'");
-    }
-  }
+  for (std::size_t k = 0; k < methods_.size(); ++k) per_object_.push_back(make_method(methods_[k], k));
   centre_.resize(methods_.size());
   // Each object's view of the field, on its own thread: they share only the field.
   auto build = [&](std::size_t k) {
@@ -725,36 +706,230 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
   return sum;
 }
 
+void LightIntegrator::distant_view(std::size_t object, const Eigen::Vector3d& origin,
+                                   const std::vector<std::uint32_t>& nodes, std::vector<Eigen::Vector3f>& radiance,
+                                   std::vector<std::uint8_t>& blocked, std::vector<std::uint16_t>* components,
+                                   bool shadowed, std::size_t* rays) const {
+  thread_local std::vector<Ray> ray_buffer;
+  thread_local std::vector<float> t_far;
+  radiance.resize(nodes.size());
+  blocked.assign(nodes.size(), 0);
+  if (components) components->resize(nodes.size());
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    radiance[i] = centre_[object].radiance[nodes[i]];
+    if (components) (*components)[i] = centre_[object].node_component[nodes[i]];
+  }
+  if (!shadowed || objects_.empty()) return;
+  ray_buffer.resize(nodes.size());
+  t_far.assign(nodes.size(), std::numeric_limits<float>::infinity());
+  for (std::size_t i = 0; i < nodes.size(); ++i) ray_buffer[i] = Ray{origin, dome_.directions()[nodes[i]]};
+  objects_.occluded(ray_buffer, 0.0, t_far, blocked);
+  if (rays) *rays += nodes.size();
+}
+
+template <class Weight>
+Eigen::Vector3d LightIntegrator::sum_nodes(const GeodesicDome& dome, const std::vector<std::uint32_t>& nodes,
+                                           const std::vector<Eigen::Vector3f>& radiance,
+                                           const std::vector<std::uint8_t>& blocked, const Weight& weight,
+                                           const std::vector<std::uint16_t>* components, LightSplit* split) {
+  Eigen::Vector3d out = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (blocked[i]) continue;
+    const Eigen::Vector3d& l = dome.directions()[nodes[i]];
+    const Eigen::Vector3d value = weight(l).cwiseProduct(radiance[i].cast<double>()) * dome.solid_angles()[nodes[i]];
+    out += value;
+    if (split) split->add((*components)[i], value);
+  }
+  return out;
+}
+
+// One irradiance method for one object (render_options.h), each its own type behind
+// this interface, as pbrt's lights are: the integrator holds one per object and the
+// renderer asks it, never the method's name.
+class LightIntegrator::Method {
+ public:
+  Method(const LightIntegrator& integrator, std::size_t object) : li_(integrator), object_(object) {}
+  virtual ~Method() = default;
+  // Eq. 14 at p (on or near the object) with unit normal n.
+  virtual Eigen::Vector3d irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
+                                     std::size_t* rays) const = 0;
+  // Eq. 15 at a point of the object's surface seen from v, with the object's shadows.
+  virtual Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
+                                LightSplit* split) const = 0;
+
+ protected:
+  const LightIntegrator& li_;
+  const std::size_t object_;
+};
+
+namespace {
+
+// The per-channel Torrance-Sparrow weight of light from l, seen from v.
+struct ModelWeight {
+  const TorranceSparrow& model;
+  const Eigen::Vector3d& n;
+  const Eigen::Vector3d& v;
+  Eigen::Vector3d operator()(const Eigen::Vector3d& l) const { return model.weight(n, v, l); }
+};
+
+}  // namespace
+
+// The paper: the field and the shadows traced at the point, node by node.
+class LightIntegrator::UniformDome final : public LightIntegrator::Method {
+ public:
+  using Method::Method;
+  Eigen::Vector3d irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
+                             std::size_t* rays) const override {
+    return li_.irradiance(p, n, shadowed, rays);
+  }
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
+                        LightSplit* split) const override {
+    thread_local std::vector<Eigen::Vector3f> radiance;
+    thread_local std::vector<std::uint8_t> blocked;
+    thread_local std::vector<std::uint16_t> components;
+    const Eigen::Vector3d& n = hit.normal;
+    const std::vector<std::uint32_t> nodes = li_.dome_.hemisphere(n);
+    li_.trace_nodes(li_.dome_, hit.point + kRayOffsetM * n, nodes, true, radiance, blocked, rays,
+                    split ? &components : nullptr);
+    return sum_nodes(li_.dome_, nodes, radiance, blocked, ModelWeight{li_.objects_.model(object_), n, v},
+                     &components, split);
+  }
+};
+
+// L(p, d) ≈ L(c, d): the centre's view, the point's own shadow rays.
+class LightIntegrator::DistantEnvironment final : public LightIntegrator::Method {
+ public:
+  using Method::Method;
+  Eigen::Vector3d irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
+                             std::size_t* rays) const override {
+    thread_local std::vector<Eigen::Vector3f> radiance;
+    thread_local std::vector<std::uint8_t> blocked;
+    const std::vector<std::uint32_t> nodes = li_.dome_.hemisphere(n);
+    li_.distant_view(object_, p + kRayOffsetM * n, nodes, radiance, blocked, nullptr, shadowed, rays);
+    return sum_nodes(li_.dome_, nodes, radiance, blocked, CosineWeight{n}, nullptr, nullptr);
+  }
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
+                        LightSplit* split) const override {
+    thread_local std::vector<Eigen::Vector3f> radiance;
+    thread_local std::vector<std::uint8_t> blocked;
+    thread_local std::vector<std::uint16_t> components;
+    const Eigen::Vector3d& n = hit.normal;
+    const std::vector<std::uint32_t> nodes = li_.dome_.hemisphere(n);
+    li_.distant_view(object_, hit.point + kRayOffsetM * n, nodes, radiance, blocked, split ? &components : nullptr,
+                     true, rays);
+    return sum_nodes(li_.dome_, nodes, radiance, blocked, ModelWeight{li_.objects_.model(object_), n, v},
+                     &components, split);
+  }
+};
+
+// Matte objects: the irradiance of the centre's nine SH coefficients, no ray.
+class LightIntegrator::Sh9Irradiance final : public LightIntegrator::Method {
+ public:
+  Sh9Irradiance(const LightIntegrator& integrator, std::size_t object) : Method(integrator, object) {
+    const VirtualObject& o = li_.objects_.objects()[object];
+    if (!is_matte(o.material)) {
+      throw Error(ErrorCode::kInvalidArgument,
+                  "LightIntegrator: SH9 shading is for matte objects (ks = 0), not '" + o.name + "'");
+    }
+  }
+  Eigen::Vector3d irradiance(const Eigen::Vector3d&, const Eigen::Vector3d& n, bool, std::size_t*) const override {
+    return li_.centre_[object_].sh9.irradiance(n).cwiseMax(0.0);
+  }
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d&, std::size_t*, LightSplit* split) const override {
+    const Material& m = li_.objects_.model(hit.object).material();
+    const Eigen::Vector3d kd(m.kd[0], m.kd[1], m.kd[2]);
+    const Eigen::Vector3d& n = hit.normal;
+    const Eigen::Vector3d unclamped = kd.cwiseProduct(li_.centre_[object_].sh9.irradiance(n)) / std::numbers::pi;
+    if (split) {
+      // The clamp at zero is not linear: a channel it clamps has no part.
+      const auto& parts = li_.centre_[object_].sh9_parts;
+      for (std::size_t k = 0; k < parts.size(); ++k) {
+        Eigen::Vector3d part = kd.cwiseProduct(parts[k].irradiance(n)) / std::numbers::pi;
+        for (int c = 0; c < 3; ++c) {
+          if (!(unclamped[c] > 0)) part[c] = 0;
+        }
+        split->add(static_cast<std::uint16_t>(k), part);
+      }
+    }
+    return unclamped.cwiseMax(0.0);
+  }
+};
+
+// The light split by brightness (light_integrator.h): bright patches as area lights,
+// the dim rest from the centre with the parallax corrected, the specular lobe traced.
+class LightIntegrator::Importance final : public LightIntegrator::Method {
+ public:
+  using Method::Method;
+  Eigen::Vector3d irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, bool shadowed,
+                             std::size_t* rays) const override {
+    return li_.importance_sum(object_, p, n, shadowed, CosineWeight{n}, std::nullopt, std::nullopt, rays);
+  }
+  Eigen::Vector3d shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
+                        LightSplit* split) const override {
+    const TorranceSparrow& model = li_.objects_.model(hit.object);
+    const Eigen::Vector3d& n = hit.normal;
+    const ModelWeight weight{model, n, v};
+    Eigen::Vector3d out = Eigen::Vector3d::Zero();
+    std::optional<Cone> lobe;
+    const double radius = model.lobe_radius_rad(kLobeFraction);
+    if (!is_matte(model.material()) && radius <= kMaxTracedLobeRad && n.dot(v) > 0) {
+      lobe = Cone{2 * n.dot(v) * n - v, std::cos(radius)};
+      out += lobe_dim_light(hit, *lobe, weight, rays, split);
+    }
+    std::optional<Cone> exact;
+    if (!is_matte(model.material()) && n.dot(v) > 0) {
+      const double reach = model.lobe_radius_rad(kPooledLobeFraction);
+      exact = Cone{2 * n.dot(v) * n - v, reach < std::numbers::pi ? std::cos(reach) : -1.0};
+    }
+    return out + li_.importance_sum(object_, hit.point, n, true, weight, lobe, exact, rays, split, &model, v);
+  }
+
+ private:
+  // The dim light in the specular lobe about the mirror direction, traced at the point
+  // on the fine dome. A lamp in the lobe is its bright patches' (step 1 of
+  // importance_sum): a strip 0.011 rad wide between nodes 0.035 rad apart would light
+  // the highlight by whichever nodes land on it.
+  Eigen::Vector3d lobe_dim_light(const ObjectHit& hit, const Cone& lobe, const ModelWeight& weight,
+                                 std::size_t* rays, LightSplit* split) const {
+    thread_local std::vector<Eigen::Vector3f> radiance;
+    thread_local std::vector<std::uint8_t> blocked;
+    thread_local std::vector<std::uint16_t> components;
+    thread_local std::vector<std::uint32_t> lobe_nodes;
+    const Eigen::Vector3d& n = hit.normal;
+    const GeodesicDome& fine = *li_.lobe_dome_;
+    lobe_nodes.clear();
+    for (std::size_t i = 0; i < fine.size(); ++i) {
+      const Eigen::Vector3d& d = fine.directions()[i];
+      if (d.dot(n) > 0 && lobe.contains(d)) lobe_nodes.push_back(static_cast<std::uint32_t>(i));
+    }
+    li_.trace_nodes(fine, hit.point + kRayOffsetM * n, lobe_nodes, true, radiance, blocked, rays,
+                    split ? &components : nullptr);
+    const float bright = li_.centre_[object_].bright_threshold;
+    for (std::size_t i = 0; i < lobe_nodes.size(); ++i) {
+      if (radiance[i].maxCoeff() > bright) blocked[i] = 1;  // the bright patches' part
+    }
+    return sum_nodes(fine, lobe_nodes, radiance, blocked, weight, &components, split);
+  }
+};
+
+std::unique_ptr<const LightIntegrator::Method> LightIntegrator::make_method(IrradianceMethod method,
+                                                                            std::size_t object) const {
+  switch (method) {
+    case IrradianceMethod::kUniformDome: return std::make_unique<UniformDome>(*this, object);
+    case IrradianceMethod::kImportance: return std::make_unique<Importance>(*this, object);
+    case IrradianceMethod::kDistantEnvironment: return std::make_unique<DistantEnvironment>(*this, object);
+    case IrradianceMethod::kSh9: return std::make_unique<Sh9Irradiance>(*this, object);
+  }
+  throw Error(ErrorCode::kInvalidArgument, "LightIntegrator: unknown irradiance method");
+}
+
+// Here, where Method is complete.
+LightIntegrator::~LightIntegrator() = default;
+
 Eigen::Vector3d LightIntegrator::irradiance_by_method(std::size_t object, const Eigen::Vector3d& p,
                                                       const Eigen::Vector3d& n, bool shadowed,
                                                       std::size_t* rays) const {
-  switch (methods_[object]) {
-    case IrradianceMethod::kUniformDome: return irradiance(p, n, shadowed, rays);
-    case IrradianceMethod::kImportance:
-      return importance_sum(object, p, n, shadowed, CosineWeight{n}, std::nullopt, std::nullopt, rays);
-    case IrradianceMethod::kSh9: return centre_[object].sh9.irradiance(n).cwiseMax(0.0);
-    case IrradianceMethod::kDistantEnvironment: break;
-  }
-  const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
-  thread_local std::vector<Ray> ray_buffer;
-  thread_local std::vector<float> t_far;
-  thread_local std::vector<std::uint8_t> blocked;
-  const Eigen::Vector3d origin = p + kRayOffsetM * n;
-  blocked.assign(nodes.size(), 0);
-  if (shadowed && !objects_.empty()) {
-    ray_buffer.resize(nodes.size());
-    t_far.assign(nodes.size(), std::numeric_limits<float>::infinity());
-    for (std::size_t i = 0; i < nodes.size(); ++i) ray_buffer[i] = Ray{origin, dome_.directions()[nodes[i]]};
-    objects_.occluded(ray_buffer, 0.0, t_far, blocked);
-    if (rays) *rays += nodes.size();
-  }
-  Eigen::Vector3d e = Eigen::Vector3d::Zero();
-  for (std::size_t i = 0; i < nodes.size(); ++i) {
-    if (blocked[i]) continue;
-    const Eigen::Vector3d& d = dome_.directions()[nodes[i]];
-    e += centre_[object].radiance[nodes[i]].cast<double>() * (d.dot(n) * dome_.solid_angles()[nodes[i]]);
-  }
-  return e;
+  return per_object_[object]->irradiance(p, n, shadowed, rays);
 }
 
 Eigen::Vector3d LightIntegrator::table_importance(const Eigen::Vector3d& p, const Eigen::Vector3d& n,
@@ -933,95 +1108,7 @@ Eigen::Vector3d LightIntegrator::table_irradiance(const Eigen::Vector3d& p, cons
 
 Eigen::Vector3d LightIntegrator::shade(const ObjectHit& hit, const Eigen::Vector3d& v, std::size_t* rays,
                                        LightSplit* split) const {
-  const TorranceSparrow& model = objects_.model(hit.object);
-  const Eigen::Vector3d& n = hit.normal;
-  const IrradianceMethod method = methods_[hit.object];
-  const Eigen::Vector3d origin = hit.point + kRayOffsetM * n;
-  auto weight = [&](const Eigen::Vector3d& l) { return model.weight(n, v, l); };
-  if (method == IrradianceMethod::kSh9) {
-    const Eigen::Vector3d kd(model.material().kd[0], model.material().kd[1], model.material().kd[2]);
-    const Eigen::Vector3d unclamped = kd.cwiseProduct(centre_[hit.object].sh9.irradiance(n)) / std::numbers::pi;
-    if (split) {
-      // The clamp at zero is not linear: a channel it clamps has no part.
-      const auto& parts = centre_[hit.object].sh9_parts;
-      for (std::size_t k = 0; k < parts.size(); ++k) {
-        Eigen::Vector3d part = kd.cwiseProduct(parts[k].irradiance(n)) / std::numbers::pi;
-        for (int c = 0; c < 3; ++c) {
-          if (!(unclamped[c] > 0)) part[c] = 0;
-        }
-        split->add(static_cast<std::uint16_t>(k), part);
-      }
-    }
-    return unclamped.cwiseMax(0.0);
-  }
-  thread_local std::vector<Eigen::Vector3f> radiance;
-  thread_local std::vector<std::uint8_t> blocked;
-  thread_local std::vector<std::uint16_t> components;
-  if (method == IrradianceMethod::kImportance) {
-    Eigen::Vector3d out = Eigen::Vector3d::Zero();
-    std::optional<Cone> lobe;
-    const double radius = model.lobe_radius_rad(kLobeFraction);
-    if (!is_matte(model.material()) && radius <= kMaxTracedLobeRad && n.dot(v) > 0) {
-      // The specular lobe about the mirror direction, traced at the point on the fine dome:
-      // its dim part. A lamp in the lobe is its bright patches' (step 1 of importance_sum):
-      // a strip 0.011 rad wide between nodes 0.035 rad apart would light the highlight
-      // by whichever nodes land on it.
-      const Eigen::Vector3d mirror = 2 * n.dot(v) * n - v;
-      lobe = Cone{mirror, std::cos(radius)};
-      const GeodesicDome& fine = *lobe_dome_;
-      thread_local std::vector<std::uint32_t> lobe_nodes;
-      lobe_nodes.clear();
-      for (std::size_t i = 0; i < fine.size(); ++i) {
-        const Eigen::Vector3d& d = fine.directions()[i];
-        if (d.dot(n) > 0 && lobe->contains(d)) lobe_nodes.push_back(static_cast<std::uint32_t>(i));
-      }
-      trace_nodes(fine, origin, lobe_nodes, true, radiance, blocked, rays, split ? &components : nullptr);
-      const float bright = centre_[hit.object].bright_threshold;
-      for (std::size_t i = 0; i < lobe_nodes.size(); ++i) {
-        if (blocked[i] || radiance[i].maxCoeff() > bright) continue;
-        const Eigen::Vector3d& l = fine.directions()[lobe_nodes[i]];
-        const Eigen::Vector3d value =
-            weight(l).cwiseProduct(radiance[i].cast<double>()) * fine.solid_angles()[lobe_nodes[i]];
-        out += value;
-        if (split) split->add(components[i], value);
-      }
-    }
-    std::optional<Cone> exact;
-    if (!is_matte(model.material()) && n.dot(v) > 0) {
-      const double reach = model.lobe_radius_rad(kPooledLobeFraction);
-      exact = Cone{2 * n.dot(v) * n - v, reach < std::numbers::pi ? std::cos(reach) : -1.0};
-    }
-    return out + importance_sum(hit.object, hit.point, n, true, weight, lobe, exact, rays, split, &model, v);
-  }
-  const std::vector<std::uint32_t> nodes = dome_.hemisphere(n);
-  if (method == IrradianceMethod::kUniformDome) {
-    trace_nodes(dome_, origin, nodes, true, radiance, blocked, rays, split ? &components : nullptr);
-  } else {
-    // Distant environment: the centre's radiance, the point's own shadow rays.
-    thread_local std::vector<Ray> ray_buffer;
-    thread_local std::vector<float> t_far;
-    ray_buffer.resize(nodes.size());
-    t_far.assign(nodes.size(), std::numeric_limits<float>::infinity());
-    radiance.resize(nodes.size());
-    blocked.resize(nodes.size());
-    if (split) components.resize(nodes.size());
-    for (std::size_t i = 0; i < nodes.size(); ++i) {
-      ray_buffer[i] = Ray{origin, dome_.directions()[nodes[i]]};
-      radiance[i] = centre_[hit.object].radiance[nodes[i]];
-      if (split) components[i] = centre_[hit.object].node_component[nodes[i]];
-    }
-    objects_.occluded(ray_buffer, 0.0, t_far, blocked);
-    if (rays) *rays += nodes.size();
-  }
-  Eigen::Vector3d out = Eigen::Vector3d::Zero();
-  for (std::size_t i = 0; i < nodes.size(); ++i) {
-    if (blocked[i]) continue;
-    const Eigen::Vector3d& l = dome_.directions()[nodes[i]];
-    const Eigen::Vector3d value = weight(l).cwiseProduct(radiance[i].cast<double>()) * dome_.solid_angles()[nodes[i]];
-    out += value;
-    if (split) split->add(components[i], value);
-  }
-  return out;
+  return per_object_[hit.object]->shade(hit, v, rays, split);
 }
 
 double LightIntegrator::distant_environment_error(std::size_t object) const {

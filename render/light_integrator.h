@@ -46,6 +46,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string_view>
@@ -61,8 +62,6 @@
 #include "render/spherical_harmonics.h"
 
 namespace omnilux {
-
-std::string_view method_name(IrradianceMethod method);
 
 // Rays start this far off the surface along its normal (metres): well above float
 // round-off at room scale (1e-7 m at 3 m), well below any feature of an object.
@@ -121,6 +120,7 @@ class LightIntegrator : public LayerLighting {
   // With a `basis` (which must outlive the integrator), the sums can be split over it.
   LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
                   std::vector<IrradianceMethod> methods, const LightBasis* basis = nullptr);
+  ~LightIntegrator() override;
 
   const GeodesicDome& dome() const { return dome_; }
   IrradianceMethod method(std::size_t object) const { return methods_[object]; }
@@ -164,6 +164,14 @@ class LightIntegrator : public LayerLighting {
   std::size_t bright_patch_count(std::size_t object) const { return centre_[object].bright.size(); }
 
  private:
+  // The methods, one type each behind Method (light_integrator.cpp).
+  class Method;
+  class UniformDome;
+  class Importance;
+  class DistantEnvironment;
+  class Sh9Irradiance;
+  std::unique_ptr<const Method> make_method(IrradianceMethod method, std::size_t object) const;
+
   // `direction` is from the object's centre.
   struct BrightPatch : SurfacePatch {
     std::uint32_t cluster = 0;  // node of the lobe dome nearest its direction
@@ -244,6 +252,17 @@ class LightIntegrator : public LayerLighting {
   void trace_nodes(const GeodesicDome& dome, const Eigen::Vector3d& p, const std::vector<std::uint32_t>& nodes,
                    bool shadowed, std::vector<Eigen::Vector3f>& radiance, std::vector<std::uint8_t>& blocked,
                    std::size_t* rays, std::vector<std::uint16_t>* components = nullptr) const;
+  // kDistantEnvironment: the centre's radiance at the nodes, with the point's own
+  // occlusion by the objects (traced from `origin`) when `shadowed`.
+  void distant_view(std::size_t object, const Eigen::Vector3d& origin, const std::vector<std::uint32_t>& nodes,
+                    std::vector<Eigen::Vector3f>& radiance, std::vector<std::uint8_t>& blocked,
+                    std::vector<std::uint16_t>* components, bool shadowed, std::size_t* rays) const;
+  // Σ weight(l) · L · ω over the nodes not blocked; with `split`, by the nodes' components.
+  template <class Weight>
+  static Eigen::Vector3d sum_nodes(const GeodesicDome& dome, const std::vector<std::uint32_t>& nodes,
+                                   const std::vector<Eigen::Vector3f>& radiance, const std::vector<std::uint8_t>& blocked,
+                                   const Weight& weight, const std::vector<std::uint16_t>* components,
+                                   LightSplit* split);
   // The objects' bounding cones seen from `origin`, widened by `margin` radians.
   // A convex `on_object` (the point lies on its surface) casts no cone.
   std::vector<Cone> object_cones(const Eigen::Vector3d& origin, double margin,
@@ -277,6 +296,7 @@ class LightIntegrator : public LayerLighting {
   std::vector<Centre> centre_;
   // The object whose bright patches light the table by importance, if any.
   std::optional<std::size_t> table_object_;
+  std::vector<std::unique_ptr<const Method>> per_object_;  // one per object, of its method
 };
 
 }  // namespace omnilux

@@ -54,81 +54,84 @@ struct Candidate {
   double rays = 0;  // per test point
 };
 
-}  // namespace
-
-MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objects, const RenderOptions& options) {
+// Without a budget: the configured method for every object (SH9 only for matte ones).
+MethodChoice fixed_choice(const ObjectScene& objects, const RenderOptions& options) {
   const std::size_t count = objects.objects().size();
   MethodChoice choice;
-  choice.methods.assign(count, IrradianceMethod::kUniformDome);
+  choice.methods.assign(count, options.method);
   choice.estimated_rel_error.assign(count, 0.0);
   choice.rays_per_point.assign(count, 0.0);
-  if (options.irradiance_rel_error <= 0 || count == 0) {
-    choice.dome_frequency = options.dome_frequency;
-    std::ostringstream summary;
-    summary << method_name(options.method) << " at nu = " << options.dome_frequency << " (no error budget)";
-    for (std::size_t k = 0; k < count; ++k) {
-      const bool sh9_unfit = options.method == IrradianceMethod::kSh9 && !is_matte(objects.objects()[k].material);
-      choice.methods[k] = sh9_unfit ? IrradianceMethod::kUniformDome : options.method;
-      if (sh9_unfit) summary << "; " << objects.objects()[k].name << ": uniform-dome (sh9 is for matte objects)";
-    }
-    choice.summary = summary.str();
-    return choice;
+  choice.dome_frequency = options.dome_frequency;
+  std::ostringstream summary;
+  summary << method_name(options.method) << " at nu = " << options.dome_frequency << " (no error budget)";
+  for (std::size_t k = 0; k < count; ++k) {
+    if (options.method != IrradianceMethod::kSh9 || is_matte(objects.objects()[k].material)) continue;
+    choice.methods[k] = IrradianceMethod::kUniformDome;
+    summary << "; " << objects.objects()[k].name << ": uniform-dome (sh9 is for matte objects)";
   }
-  const double budget = options.irradiance_rel_error;
-  // The reference: the uniform dome at the finest frequency, or, when the field holds
-  // its bright parts as measured patches (the map's FEV1 pixels), importance there: a
-  // lamp thinner than the reference dome's spacing would make the dome the one in error.
-  const bool measured_patches = field.bright_patches(std::numeric_limits<float>::infinity()).has_value();
-  const std::vector<IrradianceMethod> reference_methods(
-      count, measured_patches ? IrradianceMethod::kImportance : IrradianceMethod::kUniformDome);
-  const LightIntegrator reference(field, objects, kBudgetReferenceFrequency, reference_methods);
-  std::vector<std::array<Eigen::Vector3d, 6>> truth(count);
-  std::vector<double> light(count, 0.0);  // per object: the largest max(E_ref) of its test points
+  choice.summary = summary.str();
+  return choice;
+}
+
+// What the candidates are measured against: E at each object's test points by the
+// reference integrator, and each object's light scale (the largest max(E)).
+struct ObjectTruth {
+  std::vector<std::array<Eigen::Vector3d, 6>> irradiance;
+  std::vector<double> light;
+};
+
+ObjectTruth object_truth(const LightIntegrator& reference, const ObjectScene& objects) {
+  const std::size_t count = objects.objects().size();
+  ObjectTruth truth{std::vector<std::array<Eigen::Vector3d, 6>>(count), std::vector<double>(count, 0.0)};
   for (std::size_t k = 0; k < count; ++k) {
     const auto points = test_points(objects.bounds(k));
     for (std::size_t i = 0; i < points.size(); ++i) {
-      truth[k][i] = reference.irradiance_by_method(k, points[i].p, points[i].n, true);
-      light[k] = std::max(light[k], truth[k][i].maxCoeff());
+      truth.irradiance[k][i] = reference.irradiance_by_method(k, points[i].p, points[i].n, true);
+      truth.light[k] = std::max(truth.light[k], truth.irradiance[k][i].maxCoeff());
     }
   }
+  return truth;
+}
 
+// Every candidate method at dome frequency `nu`, per object, with its error against
+// `truth` and its rays per test point.
+std::vector<std::vector<Candidate>> measure_candidates(const RadianceField& field, const ObjectScene& objects, int nu,
+                                                       const ObjectTruth& truth) {
+  const std::size_t count = objects.objects().size();
   const std::array<IrradianceMethod, 4> all = {IrradianceMethod::kSh9, IrradianceMethod::kDistantEnvironment,
                                                IrradianceMethod::kImportance, IrradianceMethod::kUniformDome};
-  // Every candidate at one frequency, per object.
-  auto measure = [&](int nu) {
-    std::vector<std::vector<Candidate>> out(count);
-    for (IrradianceMethod method : all) {
-      std::vector<IrradianceMethod> methods(count, method);
-      // SH9 only for matte objects: the others are measured with the uniform dome here
-      // and their SH9 candidate is skipped.
-      for (std::size_t k = 0; k < count; ++k) {
-        if (method == IrradianceMethod::kSh9 && !is_matte(objects.objects()[k].material)) {
-          methods[k] = IrradianceMethod::kUniformDome;
-        }
-      }
-      const LightIntegrator integrator(field, objects, nu, methods);
-      for (std::size_t k = 0; k < count; ++k) {
-        if (methods[k] != method) continue;
-        Candidate c{method};
-        const auto points = test_points(objects.bounds(k));
-        std::size_t rays = 0;
-        for (std::size_t i = 0; i < points.size(); ++i) {
-          c.error = std::max(c.error, rel_error(integrator.irradiance_by_method(k, points[i].p, points[i].n, true, &rays),
-                                                truth[k][i], light[k]));
-        }
-        c.rays = static_cast<double>(rays) / points.size();
-        out[k].push_back(c);
+  std::vector<std::vector<Candidate>> out(count);
+  for (IrradianceMethod method : all) {
+    std::vector<IrradianceMethod> methods(count, method);
+    // SH9 only for matte objects: the others are measured with the uniform dome here
+    // and their SH9 candidate is skipped.
+    for (std::size_t k = 0; k < count; ++k) {
+      if (method == IrradianceMethod::kSh9 && !is_matte(objects.objects()[k].material)) {
+        methods[k] = IrradianceMethod::kUniformDome;
       }
     }
-    return out;
-  };
+    const LightIntegrator integrator(field, objects, nu, methods);
+    for (std::size_t k = 0; k < count; ++k) {
+      if (methods[k] != method) continue;
+      Candidate c{method};
+      const auto points = test_points(objects.bounds(k));
+      std::size_t rays = 0;
+      for (std::size_t i = 0; i < points.size(); ++i) {
+        c.error = std::max(c.error, rel_error(integrator.irradiance_by_method(k, points[i].p, points[i].n, true, &rays),
+                                              truth.irradiance[k][i], truth.light[k]));
+      }
+      c.rays = static_cast<double>(rays) / points.size();
+      out[k].push_back(c);
+    }
+  }
+  return out;
+}
 
-  // The table around each object: the shadow ratio E2 / E1 (Eq. 17) at points on the
-  // table plane (z = 0, the board's) around its foot, against the reference's. The
-  // dome's frequency sets the table's sum too, so the budget holds it to the same
-  // number, as the mean absolute error of the ratio where either is in shadow (a
-  // single point in a penumbra differs by more between any two domes).
-  std::vector<Eigen::Vector3d> table_points;
+// Points on the table plane (z = 0, the board's) around each object's foot, where its
+// shadow falls; none under a foot (inside an object: no table to see).
+std::vector<Eigen::Vector3d> table_test_points(const ObjectScene& objects) {
+  const std::size_t count = objects.objects().size();
+  std::vector<Eigen::Vector3d> points;
   for (std::size_t k = 0; k < count; ++k) {
     const BoundingSphere& b = objects.bounds(k);
     if (b.centre.z() <= 0) continue;  // under the table plane: it shadows no table
@@ -137,35 +140,73 @@ MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objec
         const double angle = 2 * std::numbers::pi * a / kTableTestDirections;
         const Eigen::Vector3d p(b.centre.x() + radius * b.radius * std::cos(angle),
                                 b.centre.y() + radius * b.radius * std::sin(angle), 0.0);
-        bool under = false;  // under an object's foot: inside it, no table to see
+        bool under = false;
         for (std::size_t j = 0; j < count; ++j) {
           const BoundingSphere& o = objects.bounds(j);
           under |= (p - Eigen::Vector3d(o.centre.x(), o.centre.y(), 0)).norm() < kTableTestFootRadius * o.radius;
         }
-        if (!under) table_points.push_back(p);
+        if (!under) points.push_back(p);
       }
     }
   }
-  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
-  auto ratio_at = [&](const LightIntegrator& integrator, const Eigen::Vector3d& p) {
-    return shadow_ratio(integrator.table_irradiance(p, up), integrator.blocked_irradiance(p, up), 0);
-  };
-  std::vector<Eigen::Vector3d> table_truth;
-  for (const Eigen::Vector3d& p : table_points) table_truth.push_back(ratio_at(reference, p));
+  return points;
+}
 
-  // Per object, the cheapest candidate within the budget when there is one, else the
-  // most accurate.
-  auto pick = [&](const std::vector<std::vector<Candidate>>& candidates, bool within) {
-    std::vector<const Candidate*> best(count, nullptr);
-    for (std::size_t k = 0; k < count; ++k) {
-      for (const Candidate& c : candidates[k]) {
-        const bool better = within ? c.error <= budget && (!best[k] || c.rays < best[k]->rays)
-                                   : !best[k] || c.error < best[k]->error;
-        if (better) best[k] = &c;
-      }
+// The shadow ratio E2 / E1 (Eq. 17) on the table at p.
+Eigen::Vector3d table_ratio(const LightIntegrator& integrator, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  return shadow_ratio(integrator.table_irradiance(p, up), integrator.blocked_irradiance(p, up), 0);
+}
+
+// The mean absolute error of the table's shadow ratio against `truth`, over the points
+// where either is in shadow (a single point in a penumbra differs by more between any
+// two domes; points in full light would dilute it).
+double table_ratio_error(const LightIntegrator& integrator, const std::vector<Eigen::Vector3d>& points,
+                         const std::vector<Eigen::Vector3d>& truth) {
+  double sum = 0;
+  int shadowed = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3d r = table_ratio(integrator, points[i]);
+    if (std::min(r.minCoeff(), truth[i].minCoeff()) >= 1 - kTableShadowEpsilon) continue;
+    sum += (r - truth[i]).cwiseAbs().mean();
+    ++shadowed;
+  }
+  return shadowed > 0 ? sum / shadowed : 0.0;
+}
+
+// Per object, the cheapest candidate within the budget when `within`, else the most
+// accurate.
+std::vector<const Candidate*> pick(const std::vector<std::vector<Candidate>>& candidates, double budget, bool within) {
+  std::vector<const Candidate*> best(candidates.size(), nullptr);
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    for (const Candidate& c : candidates[k]) {
+      const bool better = within ? c.error <= budget && (!best[k] || c.rays < best[k]->rays)
+                                 : !best[k] || c.error < best[k]->error;
+      if (better) best[k] = &c;
     }
-    return best;
-  };
+  }
+  return best;
+}
+
+}  // namespace
+
+MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objects, const RenderOptions& options) {
+  const std::size_t count = objects.objects().size();
+  if (options.irradiance_rel_error <= 0 || count == 0) return fixed_choice(objects, options);
+  const double budget = options.irradiance_rel_error;
+  // The reference: the uniform dome at the finest frequency, or, when the field holds
+  // its bright parts as measured patches (the map's FEV1 pixels), importance there: a
+  // lamp thinner than the reference dome's spacing would make the dome the one in error.
+  const bool measured_patches = field.bright_patches(std::numeric_limits<float>::infinity()).has_value();
+  const std::vector<IrradianceMethod> reference_methods(
+      count, measured_patches ? IrradianceMethod::kImportance : IrradianceMethod::kUniformDome);
+  const LightIntegrator reference(field, objects, kBudgetReferenceFrequency, reference_methods);
+  const ObjectTruth truth = object_truth(reference, objects);
+  // The table around each object, against the reference's: the dome's frequency sets
+  // the table's sum too, so the budget holds it to the same number.
+  const std::vector<Eigen::Vector3d> table_points = table_test_points(objects);
+  std::vector<Eigen::Vector3d> table_truth;
+  for (const Eigen::Vector3d& p : table_points) table_truth.push_back(table_ratio(reference, p));
 
   std::vector<std::vector<Candidate>> candidates;
   std::vector<const Candidate*> best;
@@ -174,41 +215,33 @@ MethodChoice choose_methods(const RadianceField& field, const ObjectScene& objec
   double table_error = 0;
   for (int f : kBudgetFrequencies) {
     nu = f;
-    candidates = measure(f);
+    candidates = measure_candidates(field, objects, f, truth);
     met = std::all_of(candidates.begin(), candidates.end(), [&](const std::vector<Candidate>& cs) {
       return std::any_of(cs.begin(), cs.end(), [&](const Candidate& c) { return c.error <= budget; });
     });
-    best = pick(candidates, met);
+    best = pick(candidates, budget, met);
     if (!table_points.empty()) {
       std::vector<IrradianceMethod> methods(count);
       for (std::size_t k = 0; k < count; ++k) methods[k] = best[k]->method;
-      const LightIntegrator integrator(field, objects, f, methods);
-      double sum = 0;
-      int shadowed = 0;
-      for (std::size_t i = 0; i < table_points.size(); ++i) {
-        const Eigen::Vector3d r = ratio_at(integrator, table_points[i]);
-        if (std::min(r.minCoeff(), table_truth[i].minCoeff()) >= 1 - kTableShadowEpsilon) continue;
-        sum += (r - table_truth[i]).cwiseAbs().mean();
-        ++shadowed;
-      }
-      table_error = shadowed > 0 ? sum / shadowed : 0.0;
+      table_error = table_ratio_error(LightIntegrator(field, objects, f, methods), table_points, table_truth);
       met = met && table_error <= budget;
     }
     if (met) break;
   }
+
+  MethodChoice choice;
   choice.dome_frequency = nu;
   choice.met = met;
   choice.table_ratio_error = table_error;
   std::ostringstream summary;
   summary << "nu = " << nu << " for a budget of " << budget << (met ? "" : " (NOT met at the finest frequency)") << ":";
   for (std::size_t k = 0; k < count; ++k) {
-    const std::vector<Candidate>& cs = candidates[k];
-    choice.methods[k] = best[k]->method;
-    choice.estimated_rel_error[k] = best[k]->error;
-    choice.rays_per_point[k] = best[k]->rays;
+    choice.methods.push_back(best[k]->method);
+    choice.estimated_rel_error.push_back(best[k]->error);
+    choice.rays_per_point.push_back(best[k]->rays);
     summary << (k ? ";" : "") << " " << objects.objects()[k].name << ": " << method_name(best[k]->method)
             << " (estimated error " << best[k]->error << ", " << best[k]->rays << " rays per point; candidates";
-    for (const Candidate& c : cs) summary << " " << method_name(c.method) << " " << c.error;
+    for (const Candidate& c : candidates[k]) summary << " " << method_name(c.method) << " " << c.error;
     summary << ")";
   }
   if (!table_points.empty()) summary << "; table: shadow ratio error " << table_error << " (mean)";

@@ -3,12 +3,19 @@
 
 #include <array>
 
+#include "core/enum_names.h"
 #include "core/problem.h"
 
 namespace omnilux {
 
 // How an object's irradiance is summed (render/light_integrator.h).
 enum class IrradianceMethod { kUniformDome, kImportance, kDistantEnvironment, kSh9 };
+inline constexpr EnumNames<IrradianceMethod, 4> kIrradianceMethodNames{
+    {{IrradianceMethod::kUniformDome, "uniform-dome"},
+     {IrradianceMethod::kImportance, "importance"},
+     {IrradianceMethod::kDistantEnvironment, "distant-env"},
+     {IrradianceMethod::kSh9, "sh9"}}};
+inline std::string_view method_name(IrradianceMethod method) { return name_of(kIrradianceMethodNames, method); }
 
 struct RenderOptions {
   // Geodesic dome frequency ν: 10ν² + 2 nodes on the sphere. The paper's ~1048 nodes

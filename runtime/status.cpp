@@ -53,7 +53,7 @@ nlohmann::json status_json(const StatusSnapshot& s) {
     camera_drops += c.counters.dropped;
     stale = stale || c.stale;
     cameras.push_back({{"name", c.name},
-                       {"role", c.role == CameraRole::kViewport ? "viewport" : "fisheye"},
+                       {"role", std::string(camera_role_name(c.role))},
                        {"driver", std::string(driver_kind_name(c.driver))},
                        {"link", std::string(camera_link_name(c.link))},
                        {"stale", c.stale},

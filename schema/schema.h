@@ -21,6 +21,7 @@
 
 #include <toml++/toml.h>
 
+#include "core/enum_names.h"
 #include "core/problem.h"
 #include "core/result.h"
 #include "core/strings.h"
@@ -250,6 +251,11 @@ class Schema {
   Schema& choice(E T::*member, std::string key, std::vector<std::pair<std::string, E>> names, std::string doc) {
     return choice_at<E>(std::move(key), [member](auto& t) -> auto& { return t.*member; }, std::move(names),
                         std::move(doc));
+  }
+
+  template <class E, std::size_t N>
+  Schema& choice(E T::*member, std::string key, const EnumNames<E, N>& names, std::string doc) {
+    return choice(member, std::move(key), name_choices(names), std::move(doc));
   }
 
   // A string key whose values are given by name only (stored as the string itself).

@@ -117,7 +117,7 @@ const Schema<TableOptions>& table_schema() {
 const Schema<SimBoardOptions>& board_schema() {
   static const Schema<SimBoardOptions> s = [] {
     Schema<SimBoardOptions> s;
-    s.choice_at<BoardPattern>("pattern", [](auto& o) -> auto& { return o.board.pattern; }, config::board_pattern_choices(),
+    s.choice_at<BoardPattern>("pattern", [](auto& o) -> auto& { return o.board.pattern; }, name_choices(kBoardPatternNames),
                               "Printed target.");
     s.value_at<int>("rows", [](auto& o) -> auto& { return o.board.rows; }, "Dots (or inner corners) per column.");
     s.value_at<int>("cols", [](auto& o) -> auto& { return o.board.cols; }, "Dots (or inner corners) per row.");
@@ -125,7 +125,7 @@ const Schema<SimBoardOptions>& board_schema() {
                        "Centre-to-centre spacing, metres.");
     s.value_at<double>("dot_diameter_m", [](auto& o) -> auto& { return o.board.dot_diameter_m; },
                        "Dot diameter, metres.");
-    s.choice_at<BoardMarker>("marker", [](auto& o) -> auto& { return o.board.marker; }, config::board_marker_choices(),
+    s.choice_at<BoardMarker>("marker", [](auto& o) -> auto& { return o.board.marker; }, name_choices(kBoardMarkerNames),
                              "A larger dot at row 0, column 0, or none.");
     s.value_at<double>("albedo", [](auto& o) -> auto& { return o.board.albedo; }, "Reflectance of the white card.");
     s.value(&SimBoardOptions::margin_m, "margin_m", "White card beyond the outermost dots, metres.");

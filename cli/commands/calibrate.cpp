@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "app/rig_inputs.h"
+#include "cli/cli_checks.h"
 #include "cli/command.h"
 #include "config/loader.h"
 #include "core/error.h"
@@ -108,10 +109,9 @@ class CalibrateCommand : public Command {
     app.add_option("--points", points_, "Correspondences, one 'xw yw zw Xf Yf' per line (Willson's format)");
     app.add_option("--out", out_, "Calibration JSON to write (f, kappa1, cx, cy, sx, R, T, rms_px, verdict, ...)");
     app.add_option("--board", board_spec_, "Board ROWSxCOLS:PITCH_M, as 9x9:0.025 (default: the config's [board])");
-    app.add_option("--pattern", pattern_, "symmetric_circles, asymmetric_circles or chessboard")
-        ->check(CLI::IsMember({"symmetric_circles", "asymmetric_circles", "chessboard"}));
-    app.add_option("--marker", marker_, "none or corner: how the grid's orientation is fixed")
-        ->check(CLI::IsMember({"none", "corner"}));
+    app.add_option("--pattern", pattern_, names_text(kBoardPatternNames))->check(one_of(kBoardPatternNames));
+    app.add_option("--marker", marker_, names_text(kBoardMarkerNames) + ": how the grid's orientation is fixed")
+        ->check(one_of(kBoardMarkerNames));
     app.add_option("--config", config_, "Rig config whose [board] section gives the board");
     app.add_option("--sensor", sensor_,
                    "Camera constants ncx=..,nfx=..,dx=..,dy=..[,cx=..,cy=..] (default: dx = dy = 1, f in pixels)");
@@ -298,11 +298,8 @@ class CalibrateCommand : public Command {
       const Status s = apply_board_spec(board_spec_, board);
       if (!s.ok()) return s.error();
     }
-    if (pattern_ == "asymmetric_circles") board.pattern = BoardPattern::kAsymmetricCircles;
-    if (pattern_ == "chessboard") board.pattern = BoardPattern::kChessboard;
-    if (pattern_ == "symmetric_circles") board.pattern = BoardPattern::kSymmetricCircles;
-    if (marker_ == "corner") board.marker = BoardMarker::kCorner;
-    if (marker_ == "none") board.marker = BoardMarker::kNone;
+    if (!pattern_.empty()) board.pattern = value_of(kBoardPatternNames, pattern_).value();
+    if (!marker_.empty()) board.marker = value_of(kBoardMarkerNames, marker_).value();
     if (const Problems p = board.validate(); !p.empty()) {
       return fail(ErrorCode::kInvalidArgument, "board." + p.front().field + ": " + p.front().message);
     }

@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "app/recorded_bracket.h"
+#include "cli/cli_checks.h"
 #include "cli/command.h"
 #include "config/loader.h"
 #include "core/error.h"
@@ -118,8 +119,8 @@ class HdrCommand : public Command {
     app.add_option("--saturation-level", saturation_level_, "DN at and above which a sample is saturated");
     app.add_option("--cfa", cfa_, "Bayer pattern of raw frames: rg, gb, gr, bg (a recording's pixel format says it)")
         ->check(CLI::IsMember({"none", "rg", "gb", "gr", "bg"}));
-    app.add_option("--merge-weight", merge_weight_, "snr (hat × exposure) or hat")
-        ->check(CLI::IsMember({"snr", "hat"}));
+    app.add_option("--merge-weight", merge_weight_, names_text(kMergeWeightNames) + " (snr: hat × exposure)")
+        ->check(one_of(kMergeWeightNames));
     app.add_option("--threads", threads_, "Merge threads (0: all cores)");
     app.add_option("--plan", plan_, "Plan a bracket from this metering image instead of merging");
     app.add_option("--metering-exposure-us", metering_exposure_us_, "Exposure of the metering image, µs");
@@ -173,7 +174,7 @@ class HdrCommand : public Command {
     if (black_level_) o.black_level = *black_level_;
     if (saturation_level_) o.saturation_level = *saturation_level_;
     if (threads_) o.threads = *threads_;
-    if (merge_weight_) o.merge_weight = *merge_weight_ == "hat" ? MergeWeight::kHat : MergeWeight::kSnr;
+    if (merge_weight_) o.merge_weight = value_of(kMergeWeightNames, *merge_weight_).value();
     if (cfa_) o.cfa = parse_cfa_pattern(*cfa_).value_or(CfaPattern::kNone);
     const Problems problems = o.validate();
     if (!problems.empty()) {

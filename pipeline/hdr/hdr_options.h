@@ -3,6 +3,7 @@
 
 #include <string>
 
+#include "core/enum_names.h"
 #include "core/problem.h"
 
 namespace omnilux {
@@ -20,6 +21,7 @@ enum class MergeWeight {
   kSnr,  // hat(z) · X(z): for one pixel X ∝ Δt, the inverse variance of shot-noise-limited samples
   kHat,  // hat(z): Debevec & Malik's merge weight
 };
+inline constexpr EnumNames<MergeWeight, 2> kMergeWeightNames{{{MergeWeight::kSnr, "snr"}, {MergeWeight::kHat, "hat"}}};
 
 // Colour filter array of raw frames, named by the colours of the first two pixels of
 // the first row (as the bayer_* pixel formats are). kNone: frames are mono or colour.
