@@ -26,6 +26,11 @@ using Clock = std::chrono::steady_clock;
 constexpr double kExposureReadbackRel = 1e-6;
 // How long opening a GigE Vision camera that does not answer takes Aravis to give up.
 constexpr auto kConnectTimeout = std::chrono::milliseconds(3000);
+// How long past the moment the acquisition thread declares a triggered frame lost
+// (trigger_overdue) the controlling thread waits for that verdict: time for that
+// thread to be scheduled on a loaded machine. A verdict never comes only if the thread
+// is stuck.
+constexpr auto kInFlightVerdictMargin = std::chrono::milliseconds(1000);
 
 std::shared_ptr<spdlog::logger> logger() { return module_logger("drivers"); }
 
@@ -526,7 +531,7 @@ class AravisCamera final : public Camera {
   // exposed with the current value; changing it now would make its tag a guess.
   Status wait_no_frame_in_flight(std::unique_lock<std::mutex>& lock) {
     if (!triggered_) return {};
-    const auto deadline = Clock::now() + aravis_.trigger_timeout + std::chrono::milliseconds(100);
+    const auto deadline = overdue_at() + kInFlightVerdictMargin;
     while (in_flight_) {
       if (in_flight_changed_.wait_until(lock, deadline) == std::cv_status::timeout && in_flight_) {
         return fail(ErrorCode::kTimeout, "the triggered frame in flight did not arrive");
@@ -557,8 +562,14 @@ class AravisCamera final : public Camera {
   bool trigger_overdue() {
     std::lock_guard lock(device_mutex_);
     // A long exposure delays its frame by that much.
+    return in_flight_ && Clock::now() > overdue_at();
+  }
+
+  // device_mutex_ held: when the frame in flight is given up (its exposure and the
+  // trigger time-out after its trigger).
+  Clock::time_point overdue_at() const {
     const auto exposure = std::chrono::microseconds(static_cast<std::int64_t>(tag_exposure_us_));
-    return in_flight_ && Clock::now() - triggered_at_ > aravis_.trigger_timeout + exposure;
+    return triggered_at_ + aravis_.trigger_timeout + exposure;
   }
 
   Result<Frame> lose_frame(const std::string& why) {
