@@ -28,9 +28,10 @@ constexpr double kExposureReadbackRel = 1e-6;
 constexpr auto kConnectTimeout = std::chrono::milliseconds(3000);
 // How long past the moment the acquisition thread declares a triggered frame lost
 // (trigger_overdue) the controlling thread waits for that verdict: time for that
-// thread to be scheduled on a loaded machine. A verdict never comes only if the thread
-// is stuck.
-constexpr auto kInFlightVerdictMargin = std::chrono::milliseconds(1000);
+// thread to be scheduled on a loaded machine (it polls every 5 ms, but a starved host
+// or a sanitizer can hold it off for more than a second). A verdict never comes only if
+// the thread is stuck, so the margin only bounds that case.
+constexpr auto kInFlightVerdictMargin = std::chrono::milliseconds(5000);
 
 std::shared_ptr<spdlog::logger> logger() { return module_logger("drivers"); }
 
