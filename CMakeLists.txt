@@ -53,6 +53,8 @@ if(OMNILUX_FUZZ OR BUILD_TESTING)
 endif()
 
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# The README links into docs/; the generated benchmark tables link their plots in docs/bench/.
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs FILES_MATCHING PATTERN "*.md" PATTERN "*.png")
 include(OmniluxPackaging)
 
 omnilux_print_summary()

@@ -40,7 +40,7 @@ Result<RigConfig> load_config(const std::filesystem::path& file);
 // The effective configuration (defaults filled in) as TOML that parses back equal.
 std::string to_toml(const RigConfig& config);
 
-// The reference of every key: a Markdown table, the one the README carries.
+// The reference of every key: a Markdown table, the one docs/reference.md carries.
 std::vector<config::DocRow> config_reference();
 std::string config_reference_markdown();
 

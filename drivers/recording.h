@@ -1,7 +1,7 @@
 // Recordings: what `omnilux sim` and `omnilux record` write and the replay driver reads
 // (docs/DESIGN.md §8). A folder with a versioned manifest.json, one lossless PNG per frame in the
-// frame's native layout, and optional ground truth under truth/. The schema is in the
-// README ("Recordings"); kRecordingVersion is the one this build reads and writes.
+// frame's native layout, and optional ground truth under truth/. The schema is in
+// docs/usage.md ("Recordings"); kRecordingVersion is the one this build reads and writes.
 //
 // The reader trusts nothing: every field, every path and every image is checked, and
 // the first problem is returned as one line naming the file and the field.

@@ -1,4 +1,4 @@
-// Writes a recording folder (see drivers/recording.h and the README's "Recordings"):
+// Writes a recording folder (see drivers/recording.h and docs/usage.md's "Recordings"):
 // images as they are added, manifest.json last, so a folder without a manifest is an
 // unfinished recording. Every addition is checked against the same rules the reader
 // applies, so a finished recording always reads back.

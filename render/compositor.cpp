@@ -16,7 +16,8 @@ namespace {
 // out = table[ratio code][frame code], byte by byte. A gather of bytes does not
 // vectorise and the loop is bound by its loads (three per byte), so the 16-bit indices
 // are built 16 at a time by interleaving the two codes in SSE2 registers and read back
-// from a small buffer (two loads per byte; 20-25% faster than the plain loop).
+// from a small buffer (two loads per byte; faster than the plain loop, see
+// docs/benchmarks.md, "Trials behind the code").
 void apply_shadow(const std::uint8_t* table, const std::uint8_t* code, const std::uint8_t* in, std::uint8_t* out,
                   std::size_t n) {
   std::size_t i = 0;

@@ -457,7 +457,7 @@ std::optional<T> read_document(const Schema<T>& schema, std::string_view text, c
   return value;
 }
 
-// The reference rows as the README's Markdown table.
+// The reference rows as docs/reference.md's Markdown table.
 std::string reference_markdown(const std::vector<DocRow>& rows);
 
 }  // namespace omnilux::config

@@ -44,7 +44,7 @@ SceneOptions builtin_lab_scene();
 // The effective scene (defaults filled in) as TOML that parses back equal.
 std::string scene_to_toml(const SceneOptions& scene);
 
-// The reference of every scene key, a Markdown table (the README's "Scene reference").
+// The reference of every scene key, a Markdown table (docs/reference.md's "Scene keys").
 std::vector<config::DocRow> scene_reference();
 std::string scene_reference_markdown();
 

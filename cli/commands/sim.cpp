@@ -35,7 +35,7 @@ class SimCommand : public Command {
     app.add_flag("--reference", reference_, "Print the reference of every scene key (Markdown) and exit");
     app.footer(
         "Writes manifest.json, frames/ (a calibration frame, background viewport frames, a fisheye bracket at each "
-        "capture position) and truth/ (see the README's \"Recordings\"); a scene with [[events]] also records "
+        "capture position) and truth/ (see docs/usage.md, \"Recordings\"); a scene with [[events]] also records "
         "every later state of its light, its truth scene in truth/states/<i>/scene.toml. Exit status: 0 written, 2 "
         "bad scene or usage, 1 failure while rendering or writing.");
   }

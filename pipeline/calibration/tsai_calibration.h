@@ -55,12 +55,11 @@ struct TsaiCalibrationOptions {
   int max_iterations = 200;  // per Levenberg–Marquardt stage
   // How the full stage holds the image centre near its start (kFull only). One view of
   // a board determines the centre poorly when it is tilted little or the dots are noisy,
-  // and f with it: on the simulated board at 1 px noise and 45° tilt a free centre gives
-  // f within 4 %, a centre held 13 px off 0.7 %.
+  // and f with it (bench calib's free-centre and estimated-prior rows, docs/benchmarks.md).
   CentrePrior centre_prior = CentrePrior::kEstimated;
-  // kSigma's sigma (px). Only for a lens whose centre is known to that sigma: Willson's
-  // camera has its centre 33 px (6 % of the width) from the middle, and a 5 px prior
-  // moves its f by 7 %.
+  // kSigma's sigma (px). Only for a lens whose centre is known to that sigma: a real
+  // lens's centre is often tens of pixels from the middle (Willson's camera's is), and a
+  // tight prior on the middle then moves f by as much as a wrong centre does.
   double centre_prior_px = 0;
   PlaneSide camera_side = PlaneSide::kAny;  // coplanar points only
   // calibrate_tsai: f's uncertainty is also the delete-a-row (and -column) jackknife's

@@ -65,8 +65,8 @@ float fallback(const Job& job, const T* const* rows, int index, int channel, std
 
 // The samples of a block of one row. 8-bit samples are read as 64-bit words and split
 // by shifts: a load per sample beside the table's made the loads the loop's bound. Wider
-// samples are read one by one, which measured faster for them (their table index is
-// clamped anyway).
+// samples are read one by one, which is faster for them (their table index is clamped
+// anyway; docs/benchmarks.md, "Trials behind the code").
 template <class T, int n>
 class BlockSamples {
  public:
@@ -96,18 +96,11 @@ class BlockSamples<std::uint8_t, n> {
 // a sample without weight goes to `weightless(i)`. With SSE2, two samples share a
 // register and a block of samples is summed at once: a single sum would wait on its own
 // previous add for every frame (the add's latency, not the loads, bounds a one-sample
-// loop: 46 ms against this one's 15 ms, one thread, 1280 x 960 x 5). The quotients are
-// taken from the registers, so no sums go through memory (with the 8-bit words, 1280 x
-// 960 x 5 on one thread: 6.3 -> 4.7 ms). One table load per sample and frame is then
-// the bound: a trial that dropped half of them ran 28 % faster, one that dropped half
-// the byte splits 4 %, and a byte split of 17 % fewer instructions no faster. AVX2 and
-// AVX-512 gathers of the same entries measured slower (Zen 4 EPYC), AVX-512 VBMI
-// lookups in byte planes of the tables (vpermt2b, 64 samples at once) no faster, alone
-// or beside this loop, and skipping a frame's block where no sample has weight cost
-// more than it saved (few blocks are wholly saturated or black, even in the memorial).
-// Tables of two frames' sums, indexed by both samples (64 Ki entries per channel and
-// pair), halve the lookups but miss the L1 cache: 7 % faster (14 % were they cached),
-// for 3 MB of tables to build per set of exposures.
+// loop). The quotients are taken from the registers, so no sums go through memory. One
+// table load per sample and frame is then the bound. Gathers (AVX2, AVX-512), byte-plane
+// lookups (AVX-512 VBMI), skipping weightless blocks and two-frame tables were tried and
+// are not faster, or not by enough for what they cost (docs/benchmarks.md, "Trials
+// behind the code").
 template <class T, int period>
 struct SampleSums {
   const T* const* rows;      // per frame
@@ -151,8 +144,8 @@ struct SampleSums {
 #if defined(__SSE2__)
     // Blocks of whole periods, so that the k-th sample of every block has the same table.
     // 8-bit: 24 samples (8 colour pixels) or 16, which spreads a block's setup and its
-    // divisions over twice the samples of 12 (512 x 768 x 5 on one thread: 1.50 -> 1.36
-    // ms); wider samples, which take a register each, spill at that size (2.2 -> 4.2 ms).
+    // divisions over twice the samples of 12; wider samples, which take a register each,
+    // spill at that size.
     constexpr int kBlock = sizeof(T) == 1 ? (period == 3 ? 24 : 16) : (period == 3 ? 12 : 8);
     constexpr int kPairs = kBlock / 2;
     for (; i + kBlock <= count; i += kBlock) {
@@ -320,12 +313,11 @@ HdrImage HdrMerger::merge(const std::vector<BracketFrame>& frames) const {
 
   const int rows = first.rows;
   // Bands of rows on OpenCV's pool (TBB here), whose threads persist: a thread started
-  // per merge cost 50 us of a 0.8 ms merge (512 x 768 x 5). With all cores (threads 0)
-  // there are more bands than threads, handed out as threads come free, so one that
-  // loses its core for a while (a shared host, the live compositor beside a rebuild)
-  // holds up an eighth of the merge, not half (512 x 768 x 5 on a busy host: median 1.35
-  // -> 1.02 ms; the same on an idle one). A set thread count is that many bands, so that
-  // no more run at once.
+  // per merge is a noticeable share of a small merge. With all cores (threads 0) there
+  // are more bands than threads, handed out as threads come free, so one that loses its
+  // core for a while (a shared host, the live compositor beside a rebuild) holds up an
+  // eighth of the merge, not half. A set thread count is that many bands, so that no
+  // more run at once.
   constexpr int kBandsPerCore = 8;
   const int cores = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
   const int bands = std::clamp(threads_ > 0 ? threads_ : cores * kBandsPerCore, 1, std::max(1, rows));

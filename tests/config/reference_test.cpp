@@ -1,4 +1,4 @@
-// The README's config reference and the options structs stay in step: every key the
+// docs/reference.md's config keys and the options structs stay in step: every key the
 // schema knows is documented there, and every documented key exists.
 #include <gtest/gtest.h>
 
@@ -12,13 +12,13 @@
 namespace omnilux {
 namespace {
 
-std::set<std::string> documented_keys_in_readme() {
-  std::ifstream in(std::string(OMNILUX_SOURCE_DIR) + "/README.md");
+std::set<std::string> documented_keys_in_reference() {
+  std::ifstream in(std::string(OMNILUX_SOURCE_DIR) + "/docs/reference.md");
   std::set<std::string> keys;
   std::string line;
   bool in_reference = false;
   while (std::getline(in, line)) {
-    if (line.rfind("#", 0) == 0) in_reference = line == "### Reference";
+    if (line.rfind("#", 0) == 0) in_reference = line == "## Config keys";
     if (!in_reference) continue;
     // Reference rows look like: | `cameras[].exposures_us` | array of numbers | ... |
     if (line.rfind("| `", 0) != 0) continue;
@@ -28,23 +28,24 @@ std::set<std::string> documented_keys_in_readme() {
   return keys;
 }
 
-TEST(ConfigReference, ReadmeDocumentsExactlyTheKnownKeys) {
+TEST(ConfigReference, ReferenceDocumentsExactlyTheKnownKeys) {
   std::set<std::string> known;
   for (const auto& row : config_reference()) known.insert(row.key);
-  const std::set<std::string> documented = documented_keys_in_readme();
-  ASSERT_FALSE(documented.empty()) << "README.md has no config reference table";
+  const std::set<std::string> documented = documented_keys_in_reference();
+  ASSERT_FALSE(documented.empty()) << "docs/reference.md has no config keys table";
   for (const auto& k : known) {
-    EXPECT_TRUE(documented.count(k)) << k << " is not documented in README.md (see `omnilux check-config --reference`)";
+    EXPECT_TRUE(documented.count(k))
+        << k << " is not documented in docs/reference.md (see `omnilux check-config --reference`)";
   }
   for (const auto& k : documented) EXPECT_TRUE(known.count(k)) << k << " is documented but is not a config key";
 }
 
-TEST(ConfigReference, ReadmeTableIsTheGeneratedOne) {
-  std::ifstream in(std::string(OMNILUX_SOURCE_DIR) + "/README.md");
+TEST(ConfigReference, ReferenceTableIsTheGeneratedOne) {
+  std::ifstream in(std::string(OMNILUX_SOURCE_DIR) + "/docs/reference.md");
   std::stringstream text;
   text << in.rdbuf();
   EXPECT_NE(text.str().find(config_reference_markdown()), std::string::npos)
-      << "README.md's config reference differs from `omnilux check-config --reference`; paste its output";
+      << "docs/reference.md's config keys differ from `omnilux check-config --reference`; run scripts/update-docs";
 }
 
 TEST(ConfigReference, EveryRowHasTypeDefaultAndMeaning) {

@@ -152,14 +152,14 @@ TEST(SceneFiles, EverySceneRendersAtASmallSize) {
   }
 }
 
-// The README's scene reference is the generated one (`omnilux sim --reference`).
-TEST(SceneFiles, ReadmeSceneReferenceIsTheGeneratedOne) {
-  std::ifstream in(fs::path(OMNILUX_SOURCE_DIR) / "README.md");
+// docs/reference.md's scene keys are the generated ones (`omnilux sim --reference`).
+TEST(SceneFiles, ReferenceSceneKeysAreTheGeneratedOnes) {
+  std::ifstream in(fs::path(OMNILUX_SOURCE_DIR) / "docs" / "reference.md");
   std::stringstream text;
   text << in.rdbuf();
-  EXPECT_NE(text.str().find("### Scene reference"), std::string::npos);
+  EXPECT_NE(text.str().find("## Scene keys"), std::string::npos);
   EXPECT_NE(text.str().find(scene_reference_markdown()), std::string::npos)
-      << "README.md's scene reference differs from `omnilux sim --reference`; paste its output";
+      << "docs/reference.md's scene keys differ from `omnilux sim --reference`; run scripts/update-docs";
   for (const auto& row : scene_reference()) {
     EXPECT_FALSE(row.doc.empty()) << row.key;
   }
