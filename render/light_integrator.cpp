@@ -126,6 +126,270 @@ std::vector<Eigen::Vector3d> importance_irradiance(const RadianceField& field, s
   return out;
 }
 
+// The uniform dome from the object's centre c: the radiance, its SH9 and, with a basis,
+// each node's component. Returns the dome's hits.
+std::vector<FieldHit> LightIntegrator::view_on_dome(const Eigen::Vector3d& c, Centre& centre) const {
+  std::vector<Ray> rays(dome_.size());
+  std::vector<FieldHit> hits(dome_.size());
+  for (std::size_t i = 0; i < dome_.size(); ++i) rays[i] = Ray{c, dome_.directions()[i]};
+  centre.radiance.resize(dome_.size());
+  // The field from the centre sees through the object itself: the field holds only
+  // the real room.
+  field_.trace(rays, hits, centre.radiance);
+  for (std::size_t i = 0; i < dome_.size(); ++i) {
+    centre.sh9.accumulate(dome_.directions()[i], centre.radiance[i].cast<double>(), dome_.solid_angles()[i]);
+  }
+  if (basis_) {
+    centre.node_component.resize(dome_.size());
+    centre.sh9_parts.assign(basis_->size(), Sh9{});
+    for (std::size_t i = 0; i < dome_.size(); ++i) {
+      centre.node_component[i] = basis_->of_hit(hits[i]);
+      centre.sh9_parts[centre.node_component[i]].accumulate(dome_.directions()[i], centre.radiance[i].cast<double>(),
+                                                            dome_.solid_angles()[i]);
+    }
+  }
+  return hits;
+}
+
+// The bright patches from c: the field's own when it has them (the map: FEV1's pixels,
+// flux as measured), else the bright nodes of the bright dome; each in its lobe-dome
+// cluster and its shadow cluster (one per cluster and component).
+void LightIntegrator::find_bright_patches(const Eigen::Vector3d& c, const GeodesicDome& fine, Centre& centre) const {
+  const DomeView view = view_from(field_, fine, c);
+  const std::vector<FieldHit>& fine_hits = view.hits;
+  const std::vector<Eigen::Vector3f>& fine_radiance = view.radiance;
+  centre.bright_threshold = basis_ ? basis_->bright_threshold() : view.bright_threshold;
+  const GeodesicDome& lobe = *lobe_dome_;
+  std::map<std::pair<std::uint32_t, std::uint16_t>, std::uint32_t> shadow_cluster_of;
+  auto add_patch = [&](BrightPatch b) {
+    double best = -2;
+    for (std::size_t j = 0; j < lobe.size(); ++j) {
+      const double d = lobe.directions()[j].dot(b.direction);
+      if (d > best) best = d, b.cluster = static_cast<std::uint32_t>(j);
+    }
+    b.component = basis_ ? basis_->of_patch(b) : std::uint16_t{0};
+    const auto [it, fresh] = shadow_cluster_of.try_emplace({b.cluster, b.component}, centre.shadow_clusters);
+    if (fresh) ++centre.shadow_clusters;
+    b.shadow_cluster = it->second;
+    centre.bright.push_back(b);
+  };
+  if (const auto measured = field_.bright_patches(centre.bright_threshold)) {
+    centre.measured_patches = true;
+    for (const SurfacePatch& s : *measured) {
+      BrightPatch b;
+      b.radiance = s.radiance;
+      b.size = s.size;
+      b.group = s.group;
+      if (s.normal.isZero()) {
+        b.direction = s.direction;
+      } else {
+        b.point = s.point;
+        b.normal = s.normal;
+        b.direction = (s.point - c).normalized();
+      }
+      add_patch(b);
+    }
+    return;
+  }
+  for (std::size_t i = 0; i < fine.size(); ++i) {
+    if (!(fine_radiance[i].maxCoeff() > centre.bright_threshold)) continue;
+    BrightPatch b;
+    b.radiance = fine_radiance[i].cast<double>();
+    b.direction = fine.directions()[i];
+    const FieldHit& h = fine_hits[i];
+    if (h.distant() || !std::isfinite(h.distance)) {
+      b.size = fine.solid_angles()[i];
+    } else {
+      b.point = h.point.cast<double>();
+      b.normal = h.normal.cast<double>();
+      const double cos_c = std::max(std::abs(b.normal.dot(b.direction)), kMinPatchCos);
+      b.size = fine.solid_angles()[i] * static_cast<double>(h.distance) * h.distance / cos_c;
+    }
+    add_patch(b);
+  }
+}
+
+// The cull cells: the patches sorted into runs of one cell each.
+void LightIntegrator::Centre::sort_into_cull_cells() {
+  const GeodesicDome cull(kCullFrequency);
+  std::vector<std::uint32_t> cell(bright.size());
+  for (std::size_t i = 0; i < bright.size(); ++i) {
+    double best = -2;
+    for (std::size_t j = 0; j < cull.size(); ++j) {
+      const double d = cull.directions()[j].dot(bright[i].direction);
+      if (d > best) best = d, cell[i] = static_cast<std::uint32_t>(j);
+    }
+    // Distant patches in cells of their own.
+    if (bright[i].normal.isZero()) cell[i] += static_cast<std::uint32_t>(cull.size());
+  }
+  std::vector<std::size_t> order(bright.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return cell[a] < cell[b]; });
+  std::vector<BrightPatch> sorted;
+  sorted.reserve(order.size());
+  for (std::size_t i : order) sorted.push_back(bright[i]);
+  bright = std::move(sorted);
+  for (std::size_t i = 0; i < order.size();) {
+    std::size_t j = i;
+    while (j < order.size() && cell[order[j]] == cell[order[i]]) ++j;
+    Centre::CullCell c;
+    c.begin = static_cast<std::uint32_t>(i);
+    c.end = static_cast<std::uint32_t>(j);
+    c.distant = bright[i].normal.isZero();
+    if (c.distant) {
+      Eigen::Vector3d axis = Eigen::Vector3d::Zero();
+      for (std::size_t k = i; k < j; ++k) axis += bright[k].direction;
+      c.centre = axis.normalized();
+      double cos_min = 1;
+      for (std::size_t k = i; k < j; ++k) {
+        // A distant patch spans about the radius of a disc of its solid angle.
+        const double half = std::sqrt(bright[k].size / std::numbers::pi);
+        cos_min = std::min(cos_min, std::cos(std::acos(std::clamp(c.centre.dot(bright[k].direction), -1.0, 1.0)) + half));
+      }
+      c.radius = std::sqrt(std::max(0.0, 1 - cos_min * cos_min));
+      if (cos_min < 0) c.radius = 2;  // wider than a hemisphere: always tested
+    } else {
+      for (std::size_t k = i; k < j; ++k) c.centre += bright[k].point;
+      c.centre /= static_cast<double>(j - i);
+      for (std::size_t k = i; k < j; ++k) {
+        // A patch reaches about the radius of a disc of its area.
+        const double reach = std::sqrt(bright[k].size / std::numbers::pi);
+        c.radius = std::max(c.radius, (bright[k].point - c.centre).norm() + reach);
+      }
+    }
+    cull_cells.push_back(c);
+    i = j;
+  }
+}
+
+// The pooled clusters of the patches of each shadow cluster, seen from c.
+void LightIntegrator::Centre::pool_clusters(const Eigen::Vector3d& c) {
+  by_cluster.resize(bright.size());
+  for (std::size_t i = 0; i < bright.size(); ++i) by_cluster[i] = static_cast<std::uint32_t>(i);
+  std::stable_sort(by_cluster.begin(), by_cluster.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return bright[a].shadow_cluster < bright[b].shadow_cluster;
+  });
+  for (std::size_t i = 0; i < by_cluster.size();) {
+    std::size_t j = i;
+    const std::uint32_t id = bright[by_cluster[i]].shadow_cluster;
+    while (j < by_cluster.size() && bright[by_cluster[j]].shadow_cluster == id) ++j;
+    Centre::PooledCluster cluster;
+    cluster.begin = static_cast<std::uint32_t>(i);
+    cluster.end = static_cast<std::uint32_t>(j);
+    BrightPatch& pool = cluster.pooled;
+    const BrightPatch& first = bright[by_cluster[i]];
+    pool.cluster = first.cluster;
+    pool.component = first.component;
+    pool.shadow_cluster = first.shadow_cluster;
+    pool.group = first.group;
+    Eigen::Vector3d flux = Eigen::Vector3d::Zero();
+    bool distant = true;
+    for (std::size_t k = i; k < j; ++k) {
+      const BrightPatch& b = bright[by_cluster[k]];
+      flux += b.radiance * b.size;
+      pool.size += b.size;
+      if (!b.normal.isZero()) {
+        distant = false;
+        pool.point += b.size * b.point;
+        pool.normal += b.size * b.normal;
+      }
+      pool.direction += b.size * b.direction;
+    }
+    if (pool.size > 0) pool.radiance = flux / pool.size;
+    pool.direction.normalize();
+    // A cluster of distant and surface patches both (rare) is left unpooled.
+    bool mixed = false;
+    for (std::size_t k = i; k < j; ++k) mixed |= bright[by_cluster[k]].normal.isZero() != distant;
+    if (!distant && pool.size > 0) {
+      pool.point /= pool.size;
+      pool.normal.normalize();
+      pool.direction = (pool.point - c).normalized();
+    }
+    double min_cos = 1;
+    for (std::size_t k = i; k < j; ++k) {
+      const BrightPatch& b = bright[by_cluster[k]];
+      min_cos = std::min(min_cos, b.direction.dot(pool.direction));
+      // A patch's solid angle at a point goes with its own normal: patches that face
+      // apart (a cluster over two surfaces, or grazing ones) are not one patch.
+      if (!distant && !(b.normal.dot(pool.normal) >= kPooledNormalCos)) mixed = true;
+    }
+    cluster.sin_reach = mixed || !(pool.size > 0) ? 2.0 : std::sqrt(std::max(0.0, 1 - min_cos * min_cos));
+    pooled.push_back(cluster);
+    i = j;
+  }
+}
+
+// The dim rest from c on the dim dome (bright nodes zeroed), with each node's component.
+void LightIntegrator::view_dim_rest(const Eigen::Vector3d& c, Centre& centre) const {
+  const GeodesicDome& dim = *dim_dome_;
+  std::vector<Ray> dim_rays(dim.size());
+  std::vector<FieldHit> dim_hits(dim.size());
+  std::vector<Eigen::Vector3f> dim_radiance(dim.size());
+  for (std::size_t i = 0; i < dim.size(); ++i) dim_rays[i] = Ray{c, dim.directions()[i]};
+  field_.trace(dim_rays, dim_hits, dim_radiance);
+  centre.fine_dim.resize(dim.size());
+  for (std::size_t i = 0; i < dim.size(); ++i) {
+    centre.fine_dim[i] =
+        dim_radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : dim_radiance[i];
+  }
+  if (basis_) {
+    centre.fine_component.resize(dim.size());
+    for (std::size_t i = 0; i < dim.size(); ++i) centre.fine_component[i] = basis_->of_hit(dim_hits[i]);
+  }
+}
+
+// The dim rest's irradiance by normal, on the cube map (per component with `parts`).
+void LightIntegrator::Centre::tabulate_dim_irradiance(const GeodesicDome& dim, std::size_t parts) {
+  dim_irradiance.assign(kCubeSamples, Eigen::Vector3f::Zero());
+  dim_irradiance_parts.assign(kCubeSamples * parts * 3, 0.0f);
+  std::vector<std::uint32_t> lit;
+  for (std::size_t i = 0; i < dim.size(); ++i) {
+    if (!fine_dim[i].isZero()) lit.push_back(static_cast<std::uint32_t>(i));
+  }
+  for (int face = 0; face < 6; ++face) {
+    for (int j = 0; j < kCubeSide; ++j) {
+      for (int i = 0; i < kCubeSide; ++i) {
+        const Eigen::Vector3d normal = cube_direction(face, i, j);
+        const std::size_t cell = (static_cast<std::size_t>(face) * kCubeSide + j) * kCubeSide + i;
+        Eigen::Vector3d e = Eigen::Vector3d::Zero();
+        float* part = parts ? &dim_irradiance_parts[cell * parts * 3] : nullptr;
+        for (std::uint32_t node : lit) {
+          const double cos_theta = dim.directions()[node].dot(normal);
+          if (cos_theta <= 0) continue;
+          const Eigen::Vector3d value = fine_dim[node].cast<double>() * (cos_theta * dim.solid_angles()[node]);
+          e += value;
+          if (part) {
+            float* p = part + 3 * fine_component[node];
+            for (int c = 0; c < 3; ++c) p[c] += static_cast<float>(value[c]);
+          }
+        }
+        dim_irradiance[cell] = e.cast<float>();
+      }
+    }
+  }
+}
+
+// One object's view of the field: the uniform dome, and for kImportance the bright
+// patches, their cells and clusters, the dim rest and its table.
+void LightIntegrator::build_centre(std::size_t k, const std::optional<GeodesicDome>& bright_dome) {
+  const Eigen::Vector3d c = objects_.bounds(k).centre;
+  Centre& centre = centre_[k];
+  const std::vector<FieldHit> hits = view_on_dome(c, centre);
+  if (methods_[k] != IrradianceMethod::kImportance) return;
+  find_bright_patches(c, *bright_dome, centre);
+  centre.sort_into_cull_cells();
+  centre.pool_clusters(c);
+  view_dim_rest(c, centre);
+  centre.tabulate_dim_irradiance(*dim_dome_, basis_ ? basis_->size() : 0);
+  centre.coarse_dim.resize(dome_.size());
+  centre.coarse_distance.resize(dome_.size());
+  for (std::size_t i = 0; i < dome_.size(); ++i) {
+    centre.coarse_distance[i] = hits[i].distant() ? std::numeric_limits<float>::infinity() : hits[i].distance;
+    centre.coarse_dim[i] =
+        centre.radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : centre.radiance[i];
+  }
+}
+
 LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& objects, int dome_frequency,
                                  std::vector<IrradianceMethod> methods, const LightBasis* basis)
     : field_(field), objects_(objects), dome_(dome_frequency), methods_(std::move(methods)), basis_(basis) {
@@ -141,248 +405,6 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
   for (std::size_t k = 0; k < methods_.size(); ++k) per_object_.push_back(make_method(methods_[k], k));
   centre_.resize(methods_.size());
   // Each object's view of the field, on its own thread: they share only the field.
-  auto build = [&](std::size_t k) {
-    std::vector<Ray> rays(dome_.size());
-    std::vector<FieldHit> hits(dome_.size());
-    const Eigen::Vector3d c = objects_.bounds(k).centre;
-    for (std::size_t i = 0; i < dome_.size(); ++i) rays[i] = Ray{c, dome_.directions()[i]};
-    Centre& centre = centre_[k];
-    centre.radiance.resize(dome_.size());
-    // The field from the centre sees through the object itself: the field holds only
-    // the real room.
-    field_.trace(rays, hits, centre.radiance);
-    for (std::size_t i = 0; i < dome_.size(); ++i) {
-      centre.sh9.accumulate(dome_.directions()[i], centre.radiance[i].cast<double>(), dome_.solid_angles()[i]);
-    }
-    if (basis_) {
-      centre.node_component.resize(dome_.size());
-      centre.sh9_parts.assign(basis_->size(), Sh9{});
-      for (std::size_t i = 0; i < dome_.size(); ++i) {
-        centre.node_component[i] = basis_->of_hit(hits[i]);
-        centre.sh9_parts[centre.node_component[i]].accumulate(dome_.directions()[i], centre.radiance[i].cast<double>(),
-                                                              dome_.solid_angles()[i]);
-      }
-    }
-    if (methods_[k] != IrradianceMethod::kImportance) return;
-
-    // The view from the centre on the bright dome: the bright patches.
-    const GeodesicDome& fine = *bright_dome;
-    const DomeView view = view_from(field_, fine, c);
-    const std::vector<FieldHit>& fine_hits = view.hits;
-    const std::vector<Eigen::Vector3f>& fine_radiance = view.radiance;
-    centre.bright_threshold = basis_ ? basis_->bright_threshold() : view.bright_threshold;
-    const GeodesicDome& lobe = *lobe_dome_;
-    std::map<std::pair<std::uint32_t, std::uint16_t>, std::uint32_t> shadow_cluster_of;
-    auto add_patch = [&](BrightPatch b) {
-      double best = -2;
-      for (std::size_t j = 0; j < lobe.size(); ++j) {
-        const double d = lobe.directions()[j].dot(b.direction);
-        if (d > best) best = d, b.cluster = static_cast<std::uint32_t>(j);
-      }
-      b.component = basis_ ? basis_->of_patch(b) : std::uint16_t{0};
-      const auto [it, fresh] = shadow_cluster_of.try_emplace({b.cluster, b.component}, centre.shadow_clusters);
-      if (fresh) ++centre.shadow_clusters;
-      b.shadow_cluster = it->second;
-      centre.bright.push_back(b);
-    };
-    if (const auto measured = field_.bright_patches(centre.bright_threshold)) {
-      centre.measured_patches = true;
-      // The field's own bright patches (the map: FEV1's pixels), flux as measured.
-      for (const SurfacePatch& s : *measured) {
-        BrightPatch b;
-        b.radiance = s.radiance;
-        b.size = s.size;
-        b.group = s.group;
-        if (s.normal.isZero()) {
-          b.direction = s.direction;
-        } else {
-          b.point = s.point;
-          b.normal = s.normal;
-          b.direction = (s.point - c).normalized();
-        }
-        add_patch(b);
-      }
-    } else {
-      for (std::size_t i = 0; i < fine.size(); ++i) {
-        if (!(fine_radiance[i].maxCoeff() > centre.bright_threshold)) continue;
-        BrightPatch b;
-        b.radiance = fine_radiance[i].cast<double>();
-        b.direction = fine.directions()[i];
-        const FieldHit& h = fine_hits[i];
-        if (h.distant() || !std::isfinite(h.distance)) {
-          b.size = fine.solid_angles()[i];
-        } else {
-          b.point = h.point.cast<double>();
-          b.normal = h.normal.cast<double>();
-          const double cos_c = std::max(std::abs(b.normal.dot(b.direction)), kMinPatchCos);
-          b.size = fine.solid_angles()[i] * static_cast<double>(h.distance) * h.distance / cos_c;
-        }
-        add_patch(b);
-      }
-    }
-    // The cull cells: the patches sorted into runs of one cell each.
-    {
-      const GeodesicDome cull(kCullFrequency);
-      std::vector<std::uint32_t> cell(centre.bright.size());
-      for (std::size_t i = 0; i < centre.bright.size(); ++i) {
-        double best = -2;
-        for (std::size_t j = 0; j < cull.size(); ++j) {
-          const double d = cull.directions()[j].dot(centre.bright[i].direction);
-          if (d > best) best = d, cell[i] = static_cast<std::uint32_t>(j);
-        }
-        // Distant patches in cells of their own.
-        if (centre.bright[i].normal.isZero()) cell[i] += static_cast<std::uint32_t>(cull.size());
-      }
-      std::vector<std::size_t> order(centre.bright.size());
-      for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return cell[a] < cell[b]; });
-      std::vector<BrightPatch> sorted;
-      sorted.reserve(order.size());
-      for (std::size_t i : order) sorted.push_back(centre.bright[i]);
-      centre.bright = std::move(sorted);
-      for (std::size_t i = 0; i < order.size();) {
-        std::size_t j = i;
-        while (j < order.size() && cell[order[j]] == cell[order[i]]) ++j;
-        Centre::CullCell c;
-        c.begin = static_cast<std::uint32_t>(i);
-        c.end = static_cast<std::uint32_t>(j);
-        c.distant = centre.bright[i].normal.isZero();
-        if (c.distant) {
-          Eigen::Vector3d axis = Eigen::Vector3d::Zero();
-          for (std::size_t k = i; k < j; ++k) axis += centre.bright[k].direction;
-          c.centre = axis.normalized();
-          double cos_min = 1;
-          for (std::size_t k = i; k < j; ++k) {
-            // A distant patch spans about the radius of a disc of its solid angle.
-            const double half = std::sqrt(centre.bright[k].size / std::numbers::pi);
-            cos_min = std::min(cos_min, std::cos(std::acos(std::clamp(c.centre.dot(centre.bright[k].direction), -1.0, 1.0)) + half));
-          }
-          c.radius = std::sqrt(std::max(0.0, 1 - cos_min * cos_min));
-          if (cos_min < 0) c.radius = 2;  // wider than a hemisphere: always tested
-        } else {
-          for (std::size_t k = i; k < j; ++k) c.centre += centre.bright[k].point;
-          c.centre /= static_cast<double>(j - i);
-          for (std::size_t k = i; k < j; ++k) {
-            // A patch reaches about the radius of a disc of its area.
-            const double reach = std::sqrt(centre.bright[k].size / std::numbers::pi);
-            c.radius = std::max(c.radius, (centre.bright[k].point - c.centre).norm() + reach);
-          }
-        }
-        centre.cull_cells.push_back(c);
-        i = j;
-      }
-    }
-    // The pooled clusters.
-    {
-      centre.by_cluster.resize(centre.bright.size());
-      for (std::size_t i = 0; i < centre.bright.size(); ++i) centre.by_cluster[i] = static_cast<std::uint32_t>(i);
-      std::stable_sort(centre.by_cluster.begin(), centre.by_cluster.end(), [&](std::uint32_t a, std::uint32_t b) {
-        return centre.bright[a].shadow_cluster < centre.bright[b].shadow_cluster;
-      });
-      for (std::size_t i = 0; i < centre.by_cluster.size();) {
-        std::size_t j = i;
-        const std::uint32_t id = centre.bright[centre.by_cluster[i]].shadow_cluster;
-        while (j < centre.by_cluster.size() && centre.bright[centre.by_cluster[j]].shadow_cluster == id) ++j;
-        Centre::PooledCluster cluster;
-        cluster.begin = static_cast<std::uint32_t>(i);
-        cluster.end = static_cast<std::uint32_t>(j);
-        BrightPatch& pool = cluster.pooled;
-        const BrightPatch& first = centre.bright[centre.by_cluster[i]];
-        pool.cluster = first.cluster;
-        pool.component = first.component;
-        pool.shadow_cluster = first.shadow_cluster;
-        pool.group = first.group;
-        Eigen::Vector3d flux = Eigen::Vector3d::Zero();
-        bool distant = true;
-        for (std::size_t k = i; k < j; ++k) {
-          const BrightPatch& b = centre.bright[centre.by_cluster[k]];
-          flux += b.radiance * b.size;
-          pool.size += b.size;
-          if (!b.normal.isZero()) {
-            distant = false;
-            pool.point += b.size * b.point;
-            pool.normal += b.size * b.normal;
-          }
-          pool.direction += b.size * b.direction;
-        }
-        if (pool.size > 0) pool.radiance = flux / pool.size;
-        pool.direction.normalize();
-        // A cluster of distant and surface patches both (rare) is left unpooled.
-        bool mixed = false;
-        for (std::size_t k = i; k < j; ++k) mixed |= centre.bright[centre.by_cluster[k]].normal.isZero() != distant;
-        if (!distant && pool.size > 0) {
-          pool.point /= pool.size;
-          pool.normal.normalize();
-          pool.direction = (pool.point - c).normalized();
-        }
-        double min_cos = 1;
-        for (std::size_t k = i; k < j; ++k) {
-          const BrightPatch& b = centre.bright[centre.by_cluster[k]];
-          min_cos = std::min(min_cos, b.direction.dot(pool.direction));
-          // A patch's solid angle at a point goes with its own normal: patches that face
-          // apart (a cluster over two surfaces, or grazing ones) are not one patch.
-          if (!distant && !(b.normal.dot(pool.normal) >= kPooledNormalCos)) mixed = true;
-        }
-        cluster.sin_reach = mixed || !(pool.size > 0) ? 2.0 : std::sqrt(std::max(0.0, 1 - min_cos * min_cos));
-        centre.pooled.push_back(cluster);
-        i = j;
-      }
-    }
-    // The dim rest on the dim dome.
-    const GeodesicDome& dim = *dim_dome_;
-    std::vector<Ray> dim_rays(dim.size());
-    std::vector<FieldHit> dim_hits(dim.size());
-    std::vector<Eigen::Vector3f> dim_radiance(dim.size());
-    for (std::size_t i = 0; i < dim.size(); ++i) dim_rays[i] = Ray{c, dim.directions()[i]};
-    field_.trace(dim_rays, dim_hits, dim_radiance);
-    centre.fine_dim.resize(dim.size());
-    for (std::size_t i = 0; i < dim.size(); ++i) {
-      centre.fine_dim[i] =
-          dim_radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : dim_radiance[i];
-    }
-    if (basis_) {
-      centre.fine_component.resize(dim.size());
-      for (std::size_t i = 0; i < dim.size(); ++i) centre.fine_component[i] = basis_->of_hit(dim_hits[i]);
-    }
-    // The dim rest's irradiance by normal.
-    {
-      const std::size_t parts = basis_ ? basis_->size() : 0;
-      centre.dim_irradiance.assign(kCubeSamples, Eigen::Vector3f::Zero());
-      centre.dim_irradiance_parts.assign(kCubeSamples * parts * 3, 0.0f);
-      std::vector<std::uint32_t> lit;
-      for (std::size_t i = 0; i < dim.size(); ++i) {
-        if (!centre.fine_dim[i].isZero()) lit.push_back(static_cast<std::uint32_t>(i));
-      }
-      for (int face = 0; face < 6; ++face) {
-        for (int j = 0; j < kCubeSide; ++j) {
-          for (int i = 0; i < kCubeSide; ++i) {
-            const Eigen::Vector3d normal = cube_direction(face, i, j);
-            const std::size_t cell = (static_cast<std::size_t>(face) * kCubeSide + j) * kCubeSide + i;
-            Eigen::Vector3d e = Eigen::Vector3d::Zero();
-            float* part = parts ? &centre.dim_irradiance_parts[cell * parts * 3] : nullptr;
-            for (std::uint32_t node : lit) {
-              const double cos_theta = dim.directions()[node].dot(normal);
-              if (cos_theta <= 0) continue;
-              const Eigen::Vector3d value = centre.fine_dim[node].cast<double>() * (cos_theta * dim.solid_angles()[node]);
-              e += value;
-              if (part) {
-                float* p = part + 3 * centre.fine_component[node];
-                for (int c = 0; c < 3; ++c) p[c] += static_cast<float>(value[c]);
-              }
-            }
-            centre.dim_irradiance[cell] = e.cast<float>();
-          }
-        }
-      }
-    }
-    centre.coarse_dim.resize(dome_.size());
-    centre.coarse_distance.resize(dome_.size());
-    for (std::size_t i = 0; i < dome_.size(); ++i) {
-      centre.coarse_distance[i] = hits[i].distant() ? std::numeric_limits<float>::infinity() : hits[i].distance;
-      centre.coarse_dim[i] =
-          centre.radiance[i].maxCoeff() > centre.bright_threshold ? Eigen::Vector3f::Zero() : centre.radiance[i];
-    }
-  };
   const std::size_t threads =
       std::min<std::size_t>(methods_.size(), std::max(1u, std::thread::hardware_concurrency()));
   std::atomic<std::size_t> next{0};
@@ -391,7 +413,7 @@ LightIntegrator::LightIntegrator(const RadianceField& field, const ObjectScene& 
   auto work = [&] {
     for (std::size_t k = next++; k < methods_.size(); k = next++) {
       try {
-        build(k);
+        build_centre(k, bright_dome);
       } catch (...) {
         const std::lock_guard lock(failure_mutex);
         if (!failure) failure = std::current_exception();
@@ -472,35 +494,40 @@ Eigen::Vector3d LightIntegrator::irradiance(const Eigen::Vector3d& p, const Eige
   return e;
 }
 
-template <class Weight>
-Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
-                                                bool shadowed, const Weight& weight, const std::optional<Cone>& skip,
-                                                const std::optional<Cone>& exact, std::size_t* rays,
-                                                LightSplit* split, const TorranceSparrow* model,
-                                                const Eigen::Vector3d& v) const {
-  const Centre& centre = centre_[object];
-  const GeodesicDome& fine = *dim_dome_;
-  const Eigen::Vector3d origin = p + kRayOffsetM * n;
-  const bool shadows = shadowed && !objects_.empty();
-  const std::vector<Cone> cones =
-      shadows ? object_cones(origin, dome_.mean_spacing_rad(), object) : std::vector<Cone>{};
-  auto in_cones = [&](const Eigen::Vector3d& d) {
-    return std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(d); });
-  };
-  // A patch is one direction: its cone needs no dome cell's margin.
-  const std::vector<Cone> patch_cones = shadows ? object_cones(origin, 0.0, object) : std::vector<Cone>{};
-  auto in_patch_cones = [&](const Eigen::Vector3d& d) {
-    return std::any_of(patch_cones.begin(), patch_cones.end(), [&](const Cone& c) { return c.contains(d); });
-  };
-  auto skipped = [&](const Eigen::Vector3d& d) { return skip && skip->contains(d); };
+// A point of importance_sum: where its rays start, what may block them, what its
+// parts skip, and the sum they add to in turn (with `split`, by component too).
+struct LightIntegrator::ImportancePoint {
+  const Centre& centre;
+  std::size_t object;
+  Eigen::Vector3d origin;
+  Eigen::Vector3d n;
+  bool shadows;
+  std::vector<Cone> cones;        // the objects', widened by a dome cell
+  std::vector<Cone> patch_cones;  // a patch is one direction: no dome cell's margin
+  const std::optional<Cone>& skip;
+  LightSplit* split;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  auto add = [&](std::uint16_t component, const Eigen::Vector3d& value) {
+
+  bool in_cones(const Eigen::Vector3d& d) const {
+    return std::any_of(cones.begin(), cones.end(), [&](const Cone& c) { return c.contains(d); });
+  }
+  bool in_patch_cones(const Eigen::Vector3d& d) const {
+    return std::any_of(patch_cones.begin(), patch_cones.end(), [&](const Cone& c) { return c.contains(d); });
+  }
+  bool skipped(const Eigen::Vector3d& d) const { return skip && skip->contains(d); }
+  void add(std::uint16_t component, const Eigen::Vector3d& value) {
     sum += value;
     if (split) split->add(component, value);
-  };
+  }
+};
 
-  // 1. The bright patches, reprojected to p; one shadow ray per cluster of patches
-  // where an object may block them (towards the cluster's first patch).
+// 1. The bright patches, reprojected to p; one shadow ray per cluster of patches where
+// an object may block them (towards the cluster's first patch).
+template <class Weight>
+void LightIntegrator::add_bright_patches(ImportancePoint& at, const Weight& weight, const std::optional<Cone>& exact,
+                                         std::size_t* rays) const {
+  const Centre& centre = at.centre;
+  const Eigen::Vector3d& n = at.n;
   thread_local std::vector<Ray> shadow_rays;
   thread_local std::vector<float> shadow_far;
   thread_local std::vector<Eigen::Vector3d> shadow_value;
@@ -515,21 +542,21 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
   auto take_patch = [&](const BrightPatch& b) {
     Eigen::Vector3d l;
     double omega, distance;
-    if (!b.seen_from(origin, l, omega, distance)) return;
+    if (!b.seen_from(at.origin, l, omega, distance)) return;
     if (l.dot(n) <= 0) return;  // inside the lobe too: its traced nodes leave the bright part out
     const Eigen::Vector3d value = weight(l).cwiseProduct(b.radiance) * omega;
-    if (shadows && in_patch_cones(l)) {
+    if (at.shadows && at.in_patch_cones(l)) {
       int& slot = slot_of_cluster[b.shadow_cluster];
       if (slot < 0) {
         slot = static_cast<int>(shadow_rays.size());
-        shadow_rays.push_back(Ray{origin, l});
+        shadow_rays.push_back(Ray{at.origin, l});
         shadow_far.push_back(static_cast<float>(distance));
         shadow_value.push_back(Eigen::Vector3d::Zero());
         shadow_component.push_back(b.component);
       }
       shadow_value[slot] += value;
     } else {
-      add(b.component, value);
+      at.add(b.component, value);
     }
   };
   // Where the weight is not smooth over a cluster — the specular lobe (`exact`, widened
@@ -544,8 +571,8 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
       if (exact && exact->meets(u, cluster.sin_reach, cos_reach)) one_by_one = true;
       // Straddling the horizon: |u · n| within the reach.
       if (std::abs(u.dot(n)) <= cluster.sin_reach) one_by_one = true;
-      if (shadows) {
-        for (const Cone& cone : patch_cones) {
+      if (at.shadows) {
+        for (const Cone& cone : at.patch_cones) {
           if (cone.meets(u, cluster.sin_reach, cos_reach) && !cone.contains_all(u, cluster.sin_reach, cos_reach)) {
             one_by_one = true;
           }
@@ -558,81 +585,90 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
       take_patch(pool);
     }
   }
-  if (!shadow_rays.empty()) {
-    occluded.resize(shadow_rays.size());
-    objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
-    if (rays) *rays += shadow_rays.size();
-    for (std::size_t i = 0; i < shadow_rays.size(); ++i) {
-      if (!occluded[i]) add(shadow_component[i], shadow_value[i]);
-    }
+  if (shadow_rays.empty()) return;
+  occluded.resize(shadow_rays.size());
+  objects_.occluded(shadow_rays, 0.0, shadow_far, occluded);
+  if (rays) *rays += shadow_rays.size();
+  for (std::size_t i = 0; i < shadow_rays.size(); ++i) {
+    if (!occluded[i]) at.add(shadow_component[i], shadow_value[i]);
   }
+}
 
-  // 2. The dim rest from the centre, on the fine dome (no ray).
+// 2. The dim rest from the centre, on the fine dome (no ray).
+template <class Weight>
+void LightIntegrator::add_dim_rest(ImportancePoint& at, const Weight& weight, const std::optional<Cone>& exact,
+                                   const TorranceSparrow* model, const Eigen::Vector3d& v) const {
+  const Centre& centre = at.centre;
+  const GeodesicDome& fine = *dim_dome_;
+  const Eigen::Vector3d& n = at.n;
+  LightSplit* split = at.split;
   if (model && n.dot(v) > 0) {
     // Its diffuse part from the irradiance table, less what the skipped lobe holds (the
     // traced lobe has it); its specular part over the lobe's nodes.
     const Material& material = model->material();
     const Eigen::Vector3d kd_pi = Eigen::Vector3d(material.kd[0], material.kd[1], material.kd[2]) / std::numbers::pi;
     const Eigen::Vector3d ks(material.ks[0], material.ks[1], material.ks[2]);
-    const CubeLookup at = cube_lookup(n);
+    const CubeLookup cube = cube_lookup(n);
     Eigen::Vector3d e = Eigen::Vector3d::Zero();
-    for (int k = 0; k < 4; ++k) e += at.weight[k] * centre.dim_irradiance[at.index[k]].cast<double>();
-    sum += kd_pi.cwiseProduct(e);
+    for (int k = 0; k < 4; ++k) e += cube.weight[k] * centre.dim_irradiance[cube.index[k]].cast<double>();
+    at.sum += kd_pi.cwiseProduct(e);
     if (split) {
       const std::size_t parts = basis_->size();
       for (std::size_t c = 0; c < parts; ++c) {
         Eigen::Vector3d part = Eigen::Vector3d::Zero();
         for (int k = 0; k < 4; ++k) {
-          const float* p = &centre.dim_irradiance_parts[(at.index[k] * parts + c) * 3];
-          part += at.weight[k] * Eigen::Vector3d(p[0], p[1], p[2]);
+          const float* p = &centre.dim_irradiance_parts[(cube.index[k] * parts + c) * 3];
+          part += cube.weight[k] * Eigen::Vector3d(p[0], p[1], p[2]);
         }
         if (!part.isZero()) split->add(static_cast<std::uint16_t>(c), kd_pi.cwiseProduct(part));
       }
     }
     const bool specular = ks.maxCoeff() > 0;
-    if (skip || (specular && exact)) {
-      for (std::size_t i = 0; i < fine.size(); ++i) {
-        const Eigen::Vector3d& d = fine.directions()[i];
-        const bool in_skip = skipped(d), in_lobe = specular && exact && exact->contains(d);
-        if (!in_skip && !in_lobe) continue;
-        const double cos_theta = d.dot(n);
-        if (cos_theta <= 0 || centre.fine_dim[i].isZero()) continue;
-        const Eigen::Vector3d radiance = centre.fine_dim[i].cast<double>() * fine.solid_angles()[i];
-        const Eigen::Vector3d value = in_skip ? (-cos_theta * kd_pi).cwiseProduct(radiance).eval()
-                                              : (ks * model->specular_factor(n, v, d)).cwiseProduct(radiance).eval();
-        add(split ? centre.fine_component[i] : std::uint16_t{0}, value);
-      }
+    if (!at.skip && !(specular && exact)) return;
+    for (std::size_t i = 0; i < fine.size(); ++i) {
+      const Eigen::Vector3d& d = fine.directions()[i];
+      const bool in_skip = at.skipped(d), in_lobe = specular && exact && exact->contains(d);
+      if (!in_skip && !in_lobe) continue;
+      const double cos_theta = d.dot(n);
+      if (cos_theta <= 0 || centre.fine_dim[i].isZero()) continue;
+      const Eigen::Vector3d radiance = centre.fine_dim[i].cast<double>() * fine.solid_angles()[i];
+      const Eigen::Vector3d value = in_skip ? (-cos_theta * kd_pi).cwiseProduct(radiance).eval()
+                                            : (ks * model->specular_factor(n, v, d)).cwiseProduct(radiance).eval();
+      at.add(split ? centre.fine_component[i] : std::uint16_t{0}, value);
     }
   } else if (!model) {
     for (std::size_t i = 0; i < fine.size(); ++i) {
       const Eigen::Vector3d& d = fine.directions()[i];
-      if (d.dot(n) <= 0 || skipped(d) || centre.fine_dim[i].isZero()) continue;
+      if (d.dot(n) <= 0 || at.skipped(d) || centre.fine_dim[i].isZero()) continue;
       const Eigen::Vector3d value = weight(d).cwiseProduct(centre.fine_dim[i].cast<double>()) * fine.solid_angles()[i];
-      if (split) {
-        add(centre.fine_component[i], value);
-      } else {
-        sum += value;
-      }
+      at.add(split ? centre.fine_component[i] : std::uint16_t{0}, value);
     }
   }
+}
 
-  // 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)) where
-  // it is resolved, and what the objects block of it. A node whose surface, seen from
-  // the centre, shifts by less than the coarse dome's spacing between c and p keeps the
-  // centre's light (no field ray): traced at p, a checker edge shifted by less than a
-  // coarse cell only adds the coarse dome's aliasing to the sum (the synthetic room at
-  // ν = 6: 1.4 % mean irradiance error with every node traced, 0.4 % so).
-  const double shift = (origin - objects_.bounds(object).centre).norm();
+// 3. The coarse dome at p: the parallax of the dim rest (L_dim(p) - L_dim(c)) where it
+// is resolved, and what the objects block of it. A node whose surface, seen from the
+// centre, shifts by less than the coarse dome's spacing between c and p keeps the
+// centre's light (no field ray): traced at p, a checker edge shifted by less than a
+// coarse cell only adds the coarse dome's aliasing to the sum.
+template <class Weight>
+void LightIntegrator::add_coarse_parallax(ImportancePoint& at, const Weight& weight, std::size_t* rays) const {
+  const Centre& centre = at.centre;
+  const Eigen::Vector3d& origin = at.origin;
+  const double shift = (origin - objects_.bounds(at.object).centre).norm();
   const double min_parallax = dome_.mean_spacing_rad();
   thread_local std::vector<std::uint32_t> nodes;
   thread_local std::vector<std::uint32_t> kept;  // the centre's light, shadow rays only
+  thread_local std::vector<Ray> shadow_rays;
+  thread_local std::vector<float> shadow_far;
+  thread_local std::vector<std::uint8_t> occluded;
   nodes.clear();
   kept.clear();
   for (std::size_t i = 0; i < dome_.size(); ++i) {
     const Eigen::Vector3d& d = dome_.directions()[i];
-    if (d.dot(n) <= 0 || skipped(d)) continue;
+    if (d.dot(at.n) <= 0 || at.skipped(d)) continue;
     if (shift < min_parallax * centre.coarse_distance[i]) {
-      if (shadows && in_cones(d)) kept.push_back(static_cast<std::uint32_t>(i));
+      if (at.shadows && at.in_cones(d)) kept.push_back(static_cast<std::uint32_t>(i));
       continue;
     }
     nodes.push_back(static_cast<std::uint32_t>(i));
@@ -652,14 +688,10 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
       const Eigen::Vector3d& d = dome_.directions()[kept[i]];
       const Eigen::Vector3d value =
           weight(d).cwiseProduct(centre.coarse_dim[kept[i]].cast<double>()) * dome_.solid_angles()[kept[i]];
-      if (split) {
-        add(centre.node_component[kept[i]], -value);
-      } else {
-        sum -= value;
-      }
+      at.add(at.split ? centre.node_component[kept[i]] : std::uint16_t{0}, -value);
     }
   }
-  if (nodes.empty()) return sum;
+  if (nodes.empty()) return;
   thread_local std::vector<Ray> node_rays;
   thread_local std::vector<FieldHit> node_hits;
   thread_local std::vector<Eigen::Vector3f> node_radiance;
@@ -671,13 +703,13 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
   if (rays) *rays += nodes.size();
   // Shadow rays for the nodes inside the objects' cones.
   occluded.assign(nodes.size(), 0);
-  if (shadows) {
+  if (at.shadows) {
     shadow_rays.clear();
     shadow_far.clear();
     thread_local std::vector<std::size_t> which;
     which.clear();
     for (std::size_t i = 0; i < nodes.size(); ++i) {
-      if (!in_cones(node_rays[i].direction)) continue;
+      if (!at.in_cones(node_rays[i].direction)) continue;
       shadow_rays.push_back(node_rays[i]);
       shadow_far.push_back(node_hits[i].distance);
       which.push_back(i);
@@ -696,14 +728,36 @@ Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen:
                                       : node_radiance[i].cast<double>().eval();
     const Eigen::Vector3d seen = occluded[i] ? Eigen::Vector3d::Zero().eval() : dim_p;
     const Eigen::Vector3d w = weight(d) * dome_.solid_angles()[node];
-    if (split) {
-      add(basis_->of_hit(node_hits[i]), w.cwiseProduct(seen));
-      add(centre.node_component[node], -w.cwiseProduct(centre.coarse_dim[node].cast<double>()));
+    if (at.split) {
+      at.add(basis_->of_hit(node_hits[i]), w.cwiseProduct(seen));
+      at.add(centre.node_component[node], -w.cwiseProduct(centre.coarse_dim[node].cast<double>()));
     } else {
-      sum += w.cwiseProduct(seen - centre.coarse_dim[node].cast<double>());
+      at.sum += w.cwiseProduct(seen - centre.coarse_dim[node].cast<double>());
     }
   }
-  return sum;
+}
+
+template <class Weight>
+Eigen::Vector3d LightIntegrator::importance_sum(std::size_t object, const Eigen::Vector3d& p, const Eigen::Vector3d& n,
+                                                bool shadowed, const Weight& weight, const std::optional<Cone>& skip,
+                                                const std::optional<Cone>& exact, std::size_t* rays,
+                                                LightSplit* split, const TorranceSparrow* model,
+                                                const Eigen::Vector3d& v) const {
+  const Eigen::Vector3d origin = p + kRayOffsetM * n;
+  const bool shadows = shadowed && !objects_.empty();
+  ImportancePoint at{centre_[object],
+                     object,
+                     origin,
+                     n,
+                     shadows,
+                     shadows ? object_cones(origin, dome_.mean_spacing_rad(), object) : std::vector<Cone>{},
+                     shadows ? object_cones(origin, 0.0, object) : std::vector<Cone>{},
+                     skip,
+                     split};
+  add_bright_patches(at, weight, exact, rays);
+  add_dim_rest(at, weight, exact, model, v);
+  add_coarse_parallax(at, weight, rays);
+  return at.sum;
 }
 
 void LightIntegrator::distant_view(std::size_t object, const Eigen::Vector3d& origin,

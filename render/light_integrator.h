@@ -68,9 +68,9 @@ namespace omnilux {
 inline constexpr double kRayOffsetM = 1e-4;
 // kImportance: the dome the bright patches are found on (40962 nodes, 0.017 rad
 // apart, as fine as the converged reference), the dome of the dim rest seen from the
-// centre (no ray per point: ν = 32 resolves a 0.25 m checker 0.7 m away to 0.35 % mean
-// irradiance error where ν = 16 left 0.53 %), and the dome of the specular lobe and of
-// the shadow clusters.
+// centre (no ray per point; ν = 32 is where a checker a room's size away stops gaining
+// from a finer dome: docs/benchmarks.md, "Trials behind the code"), and the dome of the
+// specular lobe and of the shadow clusters.
 inline constexpr int kImportanceBrightFrequency = 64;
 inline constexpr int kImportanceDimFrequency = 32;
 inline constexpr int kImportanceLobeFrequency = 32;
@@ -136,8 +136,8 @@ class LightIntegrator : public LayerLighting {
   // Only directions inside an object's bounding cone are traced. E2 = E1 - blocked.
   // When an object uses kImportance and the field gave its bright patches (the map's
   // FEV1 pixels), the table is lit by importance too: every bright patch with its own
-  // shadow ray where an object may block it (a penumbra is made of them; the objects'
-  // per-cluster rays were measured 0.07 off the converged ratio in one), the dim rest
+  // shadow ray where an object may block it (a penumbra is made of them; one ray per
+  // cluster, as the objects use, visibly steps it), the dim rest
   // on the uniform dome at p. Otherwise by the uniform dome.
   Eigen::Vector3d blocked_irradiance(const Eigen::Vector3d& p, const Eigen::Vector3d& n, std::size_t* rays = nullptr,
                                      LightSplit* split = nullptr) const override;
@@ -222,7 +222,17 @@ class LightIntegrator : public LayerLighting {
     std::vector<std::uint16_t> node_component;
     std::vector<std::uint16_t> fine_component;
     std::vector<Sh9> sh9_parts;
+
+    // kImportance's steps after the bright patches are found (see build_centre).
+    void sort_into_cull_cells();
+    void pool_clusters(const Eigen::Vector3d& c);
+    void tabulate_dim_irradiance(const GeodesicDome& dim, std::size_t parts);
   };
+  // The steps of building one object's Centre (build_centre), from its centre c.
+  std::vector<FieldHit> view_on_dome(const Eigen::Vector3d& c, Centre& centre) const;
+  void find_bright_patches(const Eigen::Vector3d& c, const GeodesicDome& fine, Centre& centre) const;
+  void view_dim_rest(const Eigen::Vector3d& c, Centre& centre) const;
+  void build_centre(std::size_t k, const std::optional<GeodesicDome>& bright_dome);
   struct Cone {
     Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
     double cos_half = -1;  // -1: every direction
@@ -279,6 +289,17 @@ class LightIntegrator : public LayerLighting {
                                  const Weight& weight, const std::optional<Cone>& skip,
                                  const std::optional<Cone>& exact, std::size_t* rays, LightSplit* split = nullptr,
                                  const TorranceSparrow* model = nullptr, const Eigen::Vector3d& v = {}) const;
+
+  // importance_sum's three parts, each adding to the point's sum in turn.
+  struct ImportancePoint;
+  template <class Weight>
+  void add_bright_patches(ImportancePoint& at, const Weight& weight, const std::optional<Cone>& exact,
+                          std::size_t* rays) const;
+  template <class Weight>
+  void add_dim_rest(ImportancePoint& at, const Weight& weight, const std::optional<Cone>& exact,
+                    const TorranceSparrow* model, const Eigen::Vector3d& v) const;
+  template <class Weight>
+  void add_coarse_parallax(ImportancePoint& at, const Weight& weight, std::size_t* rays) const;
 
   // The table by importance (see blocked_irradiance): the sum over what the objects
   // block, or E1 unshadowed.

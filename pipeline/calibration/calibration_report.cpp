@@ -81,15 +81,12 @@ double tsai_cost(const TsaiCamera& camera, const CalibrationPoints& points, Tsai
   return r.squaredNorm();
 }
 
-CalibrationReport evaluate_calibration(const TsaiCamera& camera, const CalibrationPoints& points,
-                                       const EstimatedParameters& estimated, const CalibrationQualityOptions& options) {
-  CalibrationReport report;
+namespace {
+
+// Image plane, object space and Weng's NCE, as in Willson's cal_eval.c.
+void measure_errors(const TsaiCamera& camera, const CalibrationPoints& points, CalibrationReport& report) {
   const TsaiIntrinsics& k = camera.intrinsics;
   const int n = static_cast<int>(points.size());
-  report.point_count = n;
-  report.coplanar = std::all_of(points.begin(), points.end(), [](const CalibrationPoint& p) { return p.world.z() == 0; });
-
-  // Image plane, object space and Weng's NCE, as in Willson's cal_eval.c.
   double sum_px = 0, sum_px2 = 0, sum_obj2 = 0, sum_nce = 0, sum_nce2 = 0;
   const double fu = k.sx * k.f / k.dpx, fv = k.f / k.dpy;
   const double nce_scale = (1.0 / (fu * fu) + 1.0 / (fv * fv)) / 12.0;
@@ -122,13 +119,36 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
     report.nce_mean = sum_nce / n;
     report.nce_stddev = n > 1 ? std::sqrt(std::max(0.0, (sum_nce2 - sum_nce * sum_nce / n) / (n - 1))) : 0.0;
   }
-  report.tilt_deg = rad_to_deg(std::acos(std::clamp(std::abs(camera.R(2, 2)), 0.0, 1.0)));
   report.cost_image_px2 = sum_px2;
-  report.cost_sensor = tsai_cost(camera, points, TsaiCost::kUndistortedSensor);
+}
 
-  // Uncertainty: covariance sigma² (JᵀJ)⁻¹ over the estimated parameters, through an SVD
-  // of the column-scaled Jacobian so that the ill-conditioned f/Tz pair shows as a
-  // tiny singular value rather than as rounding noise.
+// One sigma per column of J for residuals of noise `sigma`: sigma² (JᵀJ)⁻¹'s diagonal,
+// through an SVD of the column-scaled Jacobian so that the ill-conditioned f/Tz pair
+// shows as a tiny singular value rather than as rounding noise. Infinite where the
+// columns are dependent.
+Eigen::VectorXd parameter_sigmas(const Eigen::MatrixXd& J, double sigma) {
+  const Eigen::Index m = J.cols();
+  Eigen::VectorXd sigmas = Eigen::VectorXd::Constant(m, kInfinity);
+  const Eigen::VectorXd scale = J.colwise().norm().transpose();
+  if ((scale.array() == 0).any()) return sigmas;
+  const Eigen::MatrixXd Js = J * scale.cwiseInverse().asDiagonal();
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Js, Eigen::ComputeThinV);
+  const Eigen::VectorXd& s = svd.singularValues();
+  // Columns have unit norm, so the largest singular value is O(1): below this
+  // ratio the parameters are numerically dependent.
+  constexpr double kRankTolerance = 1e-12;
+  if (s(m - 1) <= kRankTolerance * s(0)) return sigmas;
+  const Eigen::MatrixXd V = svd.matrixV() * s.cwiseInverse().asDiagonal();
+  for (Eigen::Index j = 0; j < m; ++j) sigmas[j] = sigma * V.row(j).norm() / scale[j];
+  return sigmas;
+}
+
+// The residual noise, its correlation between neighbours, and the uncertainties of the
+// estimated parameters (covariance over them, inflated by the correlation).
+void measure_uncertainty(const TsaiCamera& camera, const CalibrationPoints& points,
+                         const EstimatedParameters& estimated, const CalibrationQualityOptions& options,
+                         CalibrationReport& report) {
+  const TsaiIntrinsics& k = camera.intrinsics;
   std::vector<int> free = {tsai_detail::kRx, tsai_detail::kRy,  tsai_detail::kRz, tsai_detail::kTx,
                            tsai_detail::kTy, tsai_detail::kTz, tsai_detail::kF,  tsai_detail::kKappa1};
   if (estimated.centre) {
@@ -142,7 +162,7 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
   tsai_detail::residuals_and_jacobian(points, k, tsai_detail::params_from_camera(camera), residuals, full_jacobian);
   Eigen::MatrixXd J(full_jacobian.rows(), m);
   for (int j = 0; j < m; ++j) J.col(j) = full_jacobian.col(free[j]);
-  const int dof = 2 * n - m;
+  const int dof = 2 * static_cast<int>(points.size()) - m;
   report.noise_px = dof > 0 ? std::sqrt(residuals.squaredNorm() / dof) : kInfinity;
   // Residuals a smooth model error leaves (distortion beyond κ1, a board not quite flat)
   // are correlated between neighbouring dots, so they carry fewer independent
@@ -164,24 +184,7 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
       if (free[j] == tsai_detail::kCy) J(rows + 1, j) = sigma / estimated.centre_prior_px;
     }
   }
-  Eigen::VectorXd sigmas = Eigen::VectorXd::Constant(m, kInfinity);
-  if (dof > 0) {
-    Eigen::VectorXd scale = J.colwise().norm().transpose();
-    bool degenerate = (scale.array() == 0).any();
-    if (!degenerate) {
-      const Eigen::MatrixXd Js = J * scale.cwiseInverse().asDiagonal();
-      const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Js, Eigen::ComputeThinV);
-      const Eigen::VectorXd& s = svd.singularValues();
-      // Columns have unit norm, so the largest singular value is O(1): below this
-      // ratio the parameters are numerically dependent.
-      constexpr double kRankTolerance = 1e-12;
-      degenerate = s(m - 1) <= kRankTolerance * s(0);
-      if (!degenerate) {
-        const Eigen::MatrixXd V = svd.matrixV() * s.cwiseInverse().asDiagonal();
-        for (int j = 0; j < m; ++j) sigmas[j] = sigma * V.row(j).norm() / scale[j];
-      }
-    }
-  }
+  const Eigen::VectorXd sigmas = dof > 0 ? parameter_sigmas(J, sigma) : Eigen::VectorXd::Constant(m, kInfinity);
   auto sigma_of = [&](int param) {
     for (int j = 0; j < m; ++j) {
       if (free[j] == param) return sigmas[j];
@@ -191,10 +194,22 @@ CalibrationReport evaluate_calibration(const TsaiCamera& camera, const Calibrati
   report.f_rel_uncertainty = sigma_of(tsai_detail::kF) / k.f;
   report.kappa1_sigma = sigma_of(tsai_detail::kKappa1);
   report.cx_sigma_px = sigma_of(tsai_detail::kCx);
-  report.centre_estimated = estimated.centre;
   report.cy_sigma_px = sigma_of(tsai_detail::kCy);
   report.tz_rel_uncertainty = sigma_of(tsai_detail::kTz) / std::abs(camera.T.z());
+}
 
+}  // namespace
+
+CalibrationReport evaluate_calibration(const TsaiCamera& camera, const CalibrationPoints& points,
+                                       const EstimatedParameters& estimated, const CalibrationQualityOptions& options) {
+  CalibrationReport report;
+  report.point_count = static_cast<int>(points.size());
+  report.coplanar = std::all_of(points.begin(), points.end(), [](const CalibrationPoint& p) { return p.world.z() == 0; });
+  measure_errors(camera, points, report);
+  report.tilt_deg = rad_to_deg(std::acos(std::clamp(std::abs(camera.R(2, 2)), 0.0, 1.0)));
+  report.cost_sensor = tsai_cost(camera, points, TsaiCost::kUndistortedSensor);
+  measure_uncertainty(camera, points, estimated, options, report);
+  report.centre_estimated = estimated.centre;
   judge_calibration(report, options);
   return report;
 }
