@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/log.h"
 #include "omnilux/build_config.h"
 
 namespace omnilux::bench {
@@ -132,15 +133,23 @@ void Report::write_plot(const std::string& png_file) const {
     std::string method;
   };
   std::vector<Point> points;
+  bool measured = false;
   for (const Row& r : rows_) {
     if (!r.error.contains(plot_error_) || !r.error[plot_error_].is_number()) continue;
+    measured = true;
     const double e = r.error[plot_error_].get<double>();
     if (!(e > 0) || !(r.time_ms > 0)) continue;  // log axes: nothing to draw for zero
     points.push_back({std::log10(r.time_ms), std::log10(e), r.method});
   }
+  if (!measured) {
+    throw Error(ErrorCode::kInvalidInput, "bench " + stage_ + ": no row has the error '" + plot_error_ + "' to plot");
+  }
   if (points.empty()) {
-    throw Error(ErrorCode::kInvalidInput,
-                "bench " + stage_ + ": no row has a positive error '" + plot_error_ + "' to plot");
+    // Log axes cannot draw an error of 0 (a capture with no mismatched tag): the rows are
+    // in the JSON, and no plot is the honest picture of them.
+    module_logger("bench")->warn("bench {}: no row has a positive error '{}': no plot written to {}", stage_,
+                                 plot_error_, png_file);
+    return;
   }
   auto [tmin, tmax] = std::minmax_element(points.begin(), points.end(),
                                           [](const Point& a, const Point& b) { return a.log_time < b.log_time; });

@@ -69,7 +69,8 @@ class Report {
   // A fixed-width table, one line per row, for the terminal, then the summary.
   std::string table() const;
   // Log-log scatter of time against the plot error, one colour per method, as PNG.
-  // Throws omnilux::Error when the file cannot be written or no row has the error.
+  // Throws omnilux::Error when the file cannot be written or no row has the error; when
+  // every row's error is 0 (nothing on log axes) it warns and writes no file.
   void write_plot(const std::string& png_file) const;
 
  private:

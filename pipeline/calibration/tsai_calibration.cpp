@@ -357,210 +357,253 @@ TsaiCalibration inseparable_result(size_t point_count, double tilt_deg, const Ts
 // The Levenberg–Marquardt stages from `camera`, a camera of the world shifted by
 // `offset` (`shifted` are the points in that frame): all of them (f, Tz and κ1 first)
 // after the linear stage, or only the last one of `options.stages` for a refinement.
-TsaiCalibration optimise_stages(const CalibrationPoints& points, const CalibrationPoints& shifted,
-                                const Eigen::Vector3d& offset, const TsaiCamera& camera, bool coplanar,
-                                const TsaiCalibrationOptions& options, bool every_stage) {
-  const double start_tilt_deg = rad_to_deg(std::acos(std::clamp(std::abs(camera.R(2, 2)), 0.0, 1.0)));
-  const TsaiIntrinsics& constants = camera.intrinsics;
-  Params p = params_from_camera(camera);
-
-  // Units that make every parameter of order one for the optimiser.
-  double max_rd2 = 0;
-  for (const Eigen::Vector2d& d : distorted_sensor(points, constants, constants.sx)) {
-    max_rd2 = std::max(max_rd2, d.squaredNorm());
+// run() fits, choose() keeps the full stage's fit or the fixed centre's, result()
+// checks and reports what is kept.
+class StagedFit {
+ public:
+  StagedFit(const CalibrationPoints& points, const CalibrationPoints& shifted, const Eigen::Vector3d& offset,
+            const TsaiCamera& camera, bool coplanar, const TsaiCalibrationOptions& options, bool every_stage)
+      : points_(points),
+        shifted_(shifted),
+        offset_(offset),
+        constants_(camera.intrinsics),
+        coplanar_(coplanar),
+        options_(options),
+        every_stage_(every_stage),
+        last_(options.stages),
+        start_tilt_deg_(rad_to_deg(std::acos(std::clamp(std::abs(camera.R(2, 2)), 0.0, 1.0)))),
+        region_(physical_region(points, constants_)),
+        p_(params_from_camera(camera)) {
+    // Units that make every parameter of order one for the optimiser.
+    double max_rd2 = 0;
+    for (const Eigen::Vector2d& d : distorted_sensor(points, constants_, constants_.sx)) {
+      max_rd2 = std::max(max_rd2, d.squaredNorm());
+    }
+    const double distance = std::max(std::abs(camera.T.z()), camera.T.norm());
+    scale_.fill(1.0);
+    scale_[kTx] = scale_[kTy] = scale_[kTz] = distance > 0 ? distance : 1.0;
+    scale_[kF] = constants_.f;
+    scale_[kKappa1] = max_rd2 > 0 ? 1.0 / max_rd2 : 1.0;
+    scale_[kCx] = std::max(1.0, static_cast<double>(std::max(constants_.width, constants_.height)));
+    scale_[kCy] = scale_[kCx];
+    // A linear start outside the region (f of a nearly orthographic view) starts at its edge.
+    p_[kF] = std::clamp(p_[kF], region_.f_min * kEdgeFactor, region_.f_max / kEdgeFactor);
   }
-  const double distance = std::max(std::abs(camera.T.z()), camera.T.norm());
-  Params scale{};
-  scale.fill(1.0);
-  scale[kTx] = scale[kTy] = scale[kTz] = distance > 0 ? distance : 1.0;
-  scale[kF] = constants.f;
-  scale[kKappa1] = max_rd2 > 0 ? 1.0 / max_rd2 : 1.0;
-  scale[kCx] = std::max(1.0, static_cast<double>(std::max(constants.width, constants.height)));
-  scale[kCy] = scale[kCx];
 
-  const Region region = physical_region(points, constants);
-  // A linear start outside the region (f of a nearly orthographic view) starts at its edge.
-  p[kF] = std::clamp(p[kF], region.f_min * kEdgeFactor, region.f_max / kEdgeFactor);
-
-  const TsaiStages last = options.stages;
-  auto runs = [&](TsaiStages stage) { return last == stage || (every_stage && last > stage); };
-  int iterations = 0;
-  auto stage = [&]<size_t N>(Params& q, const std::array<int, N>& free, const CentrePriorTerm* prior = nullptr) {
-    iterations += optimise<static_cast<int>(N)>(shifted, constants, q, free, scale, options.cost, options.max_iterations, region, prior);
-  };
-  if (runs(TsaiStages::kBasic)) stage(p, std::array<int, 3>{kTz, kF, kKappa1});
-  auto no_centre_stage = [&](Params& q) {
-    if (coplanar) {
-      stage(q, std::array<int, 8>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1});
-    } else {
-      stage(q, std::array<int, 9>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx});
+  // The stages, the fixed-centre fit the full stage is compared with, and the full
+  // stage again under the centre's prior.
+  void run() {
+    if (runs(TsaiStages::kBasic)) stage(p_, std::array<int, 3>{kTz, kF, kKappa1});
+    if (runs(TsaiStages::kNoCentre)) no_centre_stage(p_);
+    if (last_ == TsaiStages::kFull) {
+      fixed_centre_ = p_;
+      if (!every_stage_) {  // a refinement: the fixed-centre fit from the start
+        (*fixed_centre_)[kCx] = constants_.cx;
+        (*fixed_centre_)[kCy] = constants_.cy;
+        no_centre_stage(*fixed_centre_);
+      }
     }
-  };
-  auto full_stage = [&](Params& q, const CentrePriorTerm* prior) {
-    if (coplanar) {
-      stage(q, std::array<int, 10>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy}, prior);
-    } else {
-      stage(q, std::array<int, 11>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx, kCx, kCy}, prior);
-    }
-  };
-  // The camera of parameters q in the caller's world frame, and whether it ran to the
-  // region's edge or put a point behind it.
-  auto camera_of = [&](const Params& q) {
-    TsaiCamera c = camera_from_params(q, constants);
-    c.T -= c.R * offset;  // x_c = R (x_w - o) + T'
-    return c;
-  };
-  auto collapsed = [&](const Params& q) {
-    if (!(q[kF] > region.f_min * kEdgeFactor && q[kF] < region.f_max / kEdgeFactor)) return true;
-    const TsaiCamera c = camera_of(q);
-    return std::any_of(points.begin(), points.end(), [&](const CalibrationPoint& point) {
-      return !((c.R * point.world + c.T).z() > 0);
-    });
-  };
-
-  if (runs(TsaiStages::kNoCentre)) no_centre_stage(p);
-  // The fixed-centre fit, which the full stage is compared with.
-  std::optional<Params> fixed_centre;
-  if (last == TsaiStages::kFull) {
-    fixed_centre = p;
-    if (!every_stage) {  // a refinement: the fixed-centre fit from the start
-      (*fixed_centre)[kCx] = constants.cx;
-      (*fixed_centre)[kCy] = constants.cy;
-      no_centre_stage(*fixed_centre);
-    }
-  }
-  if (runs(TsaiStages::kFull)) full_stage(p, nullptr);
-  double centre_prior_px = NAN;
-  if (last == TsaiStages::kFull && options.centre_prior != CentrePrior::kNone) {
-    // A free fit at the region's edge says nothing about the centre: it is held.
-    const bool free_collapsed = collapsed(p);
-    const CentreFit free_fit = centre_fit(shifted, constants, p, coplanar, options.cost);
-    centre_prior_px = options.centre_prior == CentrePrior::kSigma ? options.centre_prior_px
-                      : free_collapsed ? 0.0
-                                       : std::sqrt(estimated_prior_variance(free_fit.offset, free_fit.covariance));
-    const CentrePriorTerm prior{constants.cx, constants.cy, free_fit.noise / centre_prior_px};
-    if (centre_prior_px > 0 && prior.weight > 0 && std::isfinite(prior.weight)) {
-      // The prior's weight is the free fit's noise per residual over the prior's sigma:
-      // the maximum a posteriori centre under Gaussian image noise. A free fit that ran
-      // away starts the prior's stage from the fixed-centre one.
-      if (free_collapsed) p = *fixed_centre;
-      full_stage(p, &prior);
-    } else {
-      // The points explain none of the offset: the centre stays where it started.
-      p = *fixed_centre;
+    if (runs(TsaiStages::kFull)) full_stage(p_, nullptr);
+    if (last_ == TsaiStages::kFull && options_.centre_prior != CentrePrior::kNone) {
+      // A free fit at the region's edge says nothing about the centre: it is held.
+      const bool free_collapsed = collapsed(p_);
+      const CentreFit free_fit = centre_fit(shifted_, constants_, p_, coplanar_, options_.cost);
+      centre_prior_px_ = options_.centre_prior == CentrePrior::kSigma ? options_.centre_prior_px
+                         : free_collapsed ? 0.0
+                                          : std::sqrt(estimated_prior_variance(free_fit.offset, free_fit.covariance));
+      const CentrePriorTerm prior{constants_.cx, constants_.cy, free_fit.noise / centre_prior_px_};
+      if (centre_prior_px_ > 0 && prior.weight > 0 && std::isfinite(prior.weight)) {
+        // The prior's weight is the free fit's noise per residual over the prior's sigma:
+        // the maximum a posteriori centre under Gaussian image noise. A free fit that ran
+        // away starts the prior's stage from the fixed-centre one.
+        if (free_collapsed) p_ = *fixed_centre_;
+        full_stage(p_, &prior);
+      } else {
+        // The points explain none of the offset: the centre stays where it started.
+        p_ = *fixed_centre_;
+      }
     }
   }
 
-  EstimatedParameters estimated;
-  estimated.centre = last == TsaiStages::kFull;
-  estimated.sx = !coplanar && last != TsaiStages::kBasic;
   // The full stage's result unless it ran away or is worse conditioned than the fixed
   // centre's and not to be trusted.
-  std::string fallback;
-  std::optional<CalibrationReport> fixed_report;
-  auto fixed_centre_report = [&]() -> const CalibrationReport& {
-    if (!fixed_report) {
-      EstimatedParameters fixed = estimated;
-      fixed.centre = false;
-      fixed_report = evaluate_calibration(camera_of(*fixed_centre), points, fixed, options.quality);
-    }
-    return *fixed_report;
-  };
-  std::optional<CalibrationReport> report;
-  bool centre_rejected = false;  // the fixed centre is kept although the points reject it
-  // A lens's centre lies within a few per cent of the image's size from its middle.
-  constexpr double kLensCentreSpread = 0.03;
-  // A centre within this of the image's border ran to the region's edge.
-  constexpr double kCentreEdgePx = 0.5;
-  auto centre_at_edge = [&](const Params& q) {
-    return q[kCx] < region.cx_min + kCentreEdgePx || q[kCx] > region.cx_max - kCentreEdgePx ||
-           q[kCy] < region.cy_min + kCentreEdgePx || q[kCy] > region.cy_max - kCentreEdgePx;
-  };
-  if (fixed_centre && !(p == *fixed_centre) && !collapsed(*fixed_centre)) {
-    if (collapsed(p)) {
-      fallback = fmt::format("the full stage ran to f = {:.4g} px, the edge of the physical region: kept the fit "
-                             "with the centre fixed at its start",
-                             p[kF] / constants.dpy);
-    } else if (centre_at_edge(p)) {
-      fallback = fmt::format("the full stage ran the image centre to ({:.1f}, {:.1f}), the image's border: kept the "
-                             "fit with the centre fixed at its start",
-                             p[kCx], p[kCy]);
+  void choose() {
+    estimated_.centre = last_ == TsaiStages::kFull;
+    estimated_.sx = !coplanar_ && last_ != TsaiStages::kBasic;
+    if (!fixed_centre_ || p_ == *fixed_centre_ || collapsed(*fixed_centre_)) return;
+    bool centre_rejected = false;  // the fixed centre is kept although the points reject it
+    if (collapsed(p_)) {
+      fallback_ = fmt::format("the full stage ran to f = {:.4g} px, the edge of the physical region: kept the fit "
+                              "with the centre fixed at its start",
+                              p_[kF] / constants_.dpy);
+    } else if (centre_at_edge(p_)) {
+      fallback_ = fmt::format("the full stage ran the image centre to ({:.1f}, {:.1f}), the image's border: kept the "
+                              "fit with the centre fixed at its start",
+                              p_[kCx], p_[kCy]);
     } else {
-      report = evaluate_calibration(camera_of(p), points, estimated, options.quality);
+      report_ = evaluate_calibration(camera_of(p_), points_, estimated_, options_.quality);
       // The fixed centre is an alternative only where the points do not reject it: its
       // cost exceeds the full stage's by no more than chi-square with two degrees of
       // freedom allows at 99.9 %, in units of the full stage's noise.
       constexpr double kCentreChiSquare = 13.8;
-      const double noise2 = std::max(report->noise_px * report->noise_px, std::numeric_limits<double>::min());
+      const double noise2 = std::max(report_->noise_px * report_->noise_px, std::numeric_limits<double>::min());
       const bool centre_compatible =
-          (fixed_centre_report().cost_image_px2 - report->cost_image_px2) / noise2 <= kCentreChiSquare;
+          (fixed_centre_report().cost_image_px2 - report_->cost_image_px2) / noise2 <= kCentreChiSquare;
       // Willson's free centre (no prior) is kept unless it ran away. Otherwise an
       // ill-conditioned full stage gives way to a better-conditioned fixed centre that the
       // points do not reject, or that is itself to be trusted (then the reason says that
       // the points put the centre elsewhere).
       const CalibrationReport& fixed = fixed_centre_report();
-      if (options.centre_prior != CentrePrior::kNone && report->verdict == CalibrationVerdict::kIllConditioned &&
-          fixed.f_rel_uncertainty < report->f_rel_uncertainty &&
+      if (options_.centre_prior != CentrePrior::kNone && report_->verdict == CalibrationVerdict::kIllConditioned &&
+          fixed.f_rel_uncertainty < report_->f_rel_uncertainty &&
           (centre_compatible || fixed.verdict != CalibrationVerdict::kIllConditioned)) {
-        fallback = fmt::format("the full stage's f is determined only to {}: kept the fit with the centre fixed at "
-                               "its start, better conditioned{}",
-                               std::isfinite(report->f_rel_uncertainty)
-                                   ? fmt::format("±{:.1f}%", 100 * report->f_rel_uncertainty)
-                                   : std::string("nothing (singular Jacobian)"),
-                               centre_compatible ? "" : " (the points put the centre elsewhere: f may be biased)");
+        fallback_ = fmt::format("the full stage's f is determined only to {}: kept the fit with the centre fixed at "
+                                "its start, better conditioned{}",
+                                std::isfinite(report_->f_rel_uncertainty)
+                                    ? fmt::format("±{:.1f}%", 100 * report_->f_rel_uncertainty)
+                                    : std::string("nothing (singular Jacobian)"),
+                                centre_compatible ? "" : " (the points put the centre elsewhere: f may be biased)");
         centre_rejected = !centre_compatible;
       }
     }
-    if (!fallback.empty()) {
-      p = *fixed_centre;
-      estimated.centre = false;
-      report = fixed_centre_report();
-      if (centre_rejected) {
-        // The centre held where the points do not put it: f is as uncertain as a lens's
-        // centre is, which a prior of that spread says.
-        EstimatedParameters marginal = estimated;
-        marginal.centre = true;
-        marginal.centre_prior_px = kLensCentreSpread * std::max(constants.width, constants.height);
-        report->f_rel_uncertainty =
-            evaluate_calibration(camera_of(p), points, marginal, options.quality).f_rel_uncertainty;
-      }
+    if (fallback_.empty()) return;
+    p_ = *fixed_centre_;
+    estimated_.centre = false;
+    report_ = fixed_centre_report();
+    if (centre_rejected) {
+      // The centre held where the points do not put it: f is as uncertain as a lens's
+      // centre is, which a prior of that spread says.
+      EstimatedParameters marginal = estimated_;
+      marginal.centre = true;
+      marginal.centre_prior_px = kLensCentreSpread * std::max(constants_.width, constants_.height);
+      report_->f_rel_uncertainty =
+          evaluate_calibration(camera_of(p_), points_, marginal, options_.quality).f_rel_uncertainty;
     }
   }
 
-  const TsaiCamera result_camera = camera_of(p);
-  if (collapsed(p)) {
-    // Along the flat f/Tz valley of a weakly tilted board the optimum can run off to
-    // f -> 0 or f -> infinity (orthographic); elsewhere a collapse means the points are
-    // wrong. Either way no such camera is returned.
-    if (coplanar && start_tilt_deg < options.quality.weak_tilt_deg) {
-      return undetermined_result(
-          points.size(), start_tilt_deg,
-          fmt::format("the optimisation ran to f = {:.4g} px (the edge of the physical region: an orthographic or "
-                      "collapsed camera) from a board {:.1f}° from parallel to the image plane: this view does not "
-                      "determine f and Tz (tilt it by {:.0f}° or more, or calibrate the intrinsics from several views)",
-                      p[kF] / constants.dpy, start_tilt_deg, options.quality.weak_tilt_deg));
+  // The camera kept and its report; a camera that ran to the region's edge or below the
+  // board is refused.
+  TsaiCalibration result() const {
+    const TsaiCamera result_camera = camera_of(p_);
+    if (collapsed(p_)) {
+      // Along the flat f/Tz valley of a weakly tilted board the optimum can run off to
+      // f -> 0 or f -> infinity (orthographic); elsewhere a collapse means the points are
+      // wrong. Either way no such camera is returned.
+      if (coplanar_ && start_tilt_deg_ < options_.quality.weak_tilt_deg) {
+        return undetermined_result(
+            points_.size(), start_tilt_deg_,
+            fmt::format("the optimisation ran to f = {:.4g} px (the edge of the physical region: an orthographic or "
+                        "collapsed camera) from a board {:.1f}° from parallel to the image plane: this view does not "
+                        "determine f and Tz (tilt it by {:.0f}° or more, or calibrate the intrinsics from several "
+                        "views)",
+                        p_[kF] / constants_.dpy, start_tilt_deg_, options_.quality.weak_tilt_deg));
+      }
+      reject(fmt::format("the optimisation ended at f = {:.4g} px or with points behind the camera: the "
+                         "correspondences are inconsistent",
+                         p_[kF] / constants_.dpy));
     }
-    reject(fmt::format("the optimisation ended at f = {:.4g} px or with points behind the camera: the "
-                       "correspondences are inconsistent",
-                       p[kF] / constants.dpy));
+    if (coplanar_ && options_.camera_side == PlaneSide::kAbove && !(result_camera.centre().z() > 0)) {
+      reject("the camera comes out below the board plane (z < 0): the board or the world points are mirrored "
+             "(a left-handed world frame?)");
+    }
+    TsaiCalibration result;
+    result.report = report_ ? *report_ : evaluate_calibration(result_camera, points_, estimated_, options_.quality);
+    result.report.iterations = iterations_;
+    result.report.centre_prior_px = centre_prior_px_;
+    if (!std::isnan(centre_prior_px_)) result.report.centre_prior = centre_prior_name(options_.centre_prior);
+    result.report.stage = estimated_.centre ? "full" : last_ == TsaiStages::kBasic ? "basic" : "no-centre";
+    result.report.fallback = fallback_;
+    judge_calibration(result.report, options_.quality);
+    result.camera = result_camera;
+    module_logger("pipeline")->debug("Tsai calibration: {} points, f {:.6g}, kappa1 {:.6g}, RMS {:.4f} px, {} ({})",
+                                     points_.size(), result_camera.intrinsics.f, result_camera.intrinsics.kappa1,
+                                     result.report.rms_px, verdict_name(result.report.verdict), result.report.reason);
+    return result;
   }
-  if (coplanar && options.camera_side == PlaneSide::kAbove && !(result_camera.centre().z() > 0)) {
-    reject("the camera comes out below the board plane (z < 0): the board or the world points are mirrored "
-           "(a left-handed world frame?)");
+
+ private:
+  // A lens's centre lies within a few per cent of the image's size from its middle.
+  static constexpr double kLensCentreSpread = 0.03;
+  // A centre within this of the image's border ran to the region's edge.
+  static constexpr double kCentreEdgePx = 0.5;
+
+  bool runs(TsaiStages stage) const { return last_ == stage || (every_stage_ && last_ > stage); }
+
+  template <size_t N>
+  void stage(Params& q, const std::array<int, N>& free, const CentrePriorTerm* prior = nullptr) {
+    iterations_ += optimise<static_cast<int>(N)>(shifted_, constants_, q, free, scale_, options_.cost,
+                                                 options_.max_iterations, region_, prior);
   }
-  TsaiCalibration result;
-  result.report = report ? *report : evaluate_calibration(result_camera, points, estimated, options.quality);
-  result.report.iterations = iterations;
-  result.report.centre_prior_px = centre_prior_px;
-  if (!std::isnan(centre_prior_px)) result.report.centre_prior = centre_prior_name(options.centre_prior);
-  result.report.stage = estimated.centre ? "full" : last == TsaiStages::kBasic ? "basic" : "no-centre";
-  result.report.fallback = fallback;
-  judge_calibration(result.report, options.quality);
-  result.camera = result_camera;
-  module_logger("pipeline")->debug("Tsai calibration: {} points, f {:.6g}, kappa1 {:.6g}, RMS {:.4f} px, {} ({})",
-                                   points.size(), result_camera.intrinsics.f, result_camera.intrinsics.kappa1,
-                                   result.report.rms_px, verdict_name(result.report.verdict), result.report.reason);
-  return result;
+  void no_centre_stage(Params& q) {
+    if (coplanar_) {
+      stage(q, std::array<int, 8>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1});
+    } else {
+      stage(q, std::array<int, 9>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx});
+    }
+  }
+  void full_stage(Params& q, const CentrePriorTerm* prior) {
+    if (coplanar_) {
+      stage(q, std::array<int, 10>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kCx, kCy}, prior);
+    } else {
+      stage(q, std::array<int, 11>{kRx, kRy, kRz, kTx, kTy, kTz, kF, kKappa1, kSx, kCx, kCy}, prior);
+    }
+  }
+
+  // The camera of parameters q in the caller's world frame.
+  TsaiCamera camera_of(const Params& q) const {
+    TsaiCamera c = camera_from_params(q, constants_);
+    c.T -= c.R * offset_;  // x_c = R (x_w - o) + T'
+    return c;
+  }
+  // Whether q ran to the region's edge or put a point behind the camera.
+  bool collapsed(const Params& q) const {
+    if (!(q[kF] > region_.f_min * kEdgeFactor && q[kF] < region_.f_max / kEdgeFactor)) return true;
+    const TsaiCamera c = camera_of(q);
+    return std::any_of(points_.begin(), points_.end(), [&](const CalibrationPoint& point) {
+      return !((c.R * point.world + c.T).z() > 0);
+    });
+  }
+  bool centre_at_edge(const Params& q) const {
+    return q[kCx] < region_.cx_min + kCentreEdgePx || q[kCx] > region_.cx_max - kCentreEdgePx ||
+           q[kCy] < region_.cy_min + kCentreEdgePx || q[kCy] > region_.cy_max - kCentreEdgePx;
+  }
+  const CalibrationReport& fixed_centre_report() {
+    if (!fixed_report_) {
+      EstimatedParameters fixed = estimated_;
+      fixed.centre = false;
+      fixed_report_ = evaluate_calibration(camera_of(*fixed_centre_), points_, fixed, options_.quality);
+    }
+    return *fixed_report_;
+  }
+
+  const CalibrationPoints& points_;
+  const CalibrationPoints& shifted_;
+  const Eigen::Vector3d offset_;
+  const TsaiIntrinsics& constants_;
+  const bool coplanar_;
+  const TsaiCalibrationOptions& options_;
+  const bool every_stage_;
+  const TsaiStages last_;
+  const double start_tilt_deg_;
+  const Region region_;
+  Params p_;
+  Params scale_{};
+  int iterations_ = 0;
+  std::optional<Params> fixed_centre_;
+  double centre_prior_px_ = NAN;
+  EstimatedParameters estimated_;
+  std::string fallback_;
+  std::optional<CalibrationReport> report_;
+  std::optional<CalibrationReport> fixed_report_;
+};
+
+TsaiCalibration optimise_stages(const CalibrationPoints& points, const CalibrationPoints& shifted,
+                                const Eigen::Vector3d& offset, const TsaiCamera& camera, bool coplanar,
+                                const TsaiCalibrationOptions& options, bool every_stage) {
+  StagedFit fit(points, shifted, offset, camera, coplanar, options, every_stage);
+  fit.run();
+  fit.choose();
+  return fit.result();
 }
 
 // f's delete-a-group jackknife (Efron 1982): the calibration again without each row of

@@ -58,6 +58,16 @@ TEST(BenchReport, PlotWithoutThatErrorIsAnError) {
   EXPECT_THROW(r.write_plot("/tmp/never-written.png"), Error);
 }
 
+TEST(BenchReport, PlotOfErrorsThatAreAllZeroIsNotWritten) {
+  Report r("capture");
+  r.set_plot_error("exposure_mismatch");
+  r.add({"omnilux", {}, 50.0, {{"exposure_mismatch", 0}}});
+  const auto file = std::filesystem::temp_directory_path() / "omnilux-bench-zero-plot.png";
+  std::filesystem::remove(file);
+  r.write_plot(file.string());
+  EXPECT_FALSE(std::filesystem::exists(file));
+}
+
 TEST(BenchTiming, RunsWarmUpPlusRepeatsAndOrdersTheSpread) {
   int calls = 0;
   const Timing t = time_runs(5, [&] { ++calls; });
