@@ -55,6 +55,8 @@ endif()
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 # The README links into docs/; the generated benchmark tables link their plots in docs/bench/.
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs FILES_MATCHING PATTERN "*.md" PATTERN "*.png")
+# A fleet's Grafana dashboard and Prometheus rules (docs/usage.md, "A fleet of rigs").
+install(DIRECTORY deploy/ DESTINATION ${CMAKE_INSTALL_DATADIR}/omnilux/deploy)
 include(OmniluxPackaging)
 
 omnilux_print_summary()

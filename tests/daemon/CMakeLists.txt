@@ -7,6 +7,7 @@ omnilux_test(omnilux_daemon_tests
     composite_probe_cli_test.cpp
     control_server_test.cpp
     daemon_test.cpp
+    fleet_files_test.cpp
     frame_convert_test.cpp
     hdr_cli_test.cpp
     latency_stats_test.cpp
