@@ -79,4 +79,4 @@ tests:
               severity: warning
               instance: rig-a:8480
             exp_annotations:
-              summary: "rig-a:8480: 0.5 frames a second dropped"
+              summary: "rig-a:8480: 0.50 frames a second dropped"

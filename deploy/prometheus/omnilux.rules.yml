@@ -66,7 +66,7 @@ groups:
         labels:
           severity: warning
         annotations:
-          summary: "{{ $labels.instance }}: {{ $value | humanize }} frames a second dropped"
+          summary: '{{ $labels.instance }}: {{ printf "%.2f" $value }} frames a second dropped'
 
       - alert: OmniluxLatencyHigh
         expr: omnilux_frame_latency_p99_seconds > 0.1
