@@ -53,6 +53,14 @@ if(OMNILUX_FUZZ OR BUILD_TESTING)
 endif()
 
 install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# The web console: installed in share/omnilux/web, and copied to the build tree's
+# share/omnilux/web, where a daemon run from build/*/bin finds it the same way.
+file(GLOB OMNILUX_WEB_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/web/*)
+foreach(_web_file IN LISTS OMNILUX_WEB_FILES)
+  get_filename_component(_web_name ${_web_file} NAME)
+  configure_file(${_web_file} ${PROJECT_BINARY_DIR}/share/omnilux/web/${_web_name} COPYONLY)
+endforeach()
+install(FILES ${OMNILUX_WEB_FILES} DESTINATION ${CMAKE_INSTALL_DATADIR}/omnilux/web)
 # The README links into docs/; the generated benchmark tables link their plots in docs/bench/.
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs FILES_MATCHING PATTERN "*.md" PATTERN "*.png")
 # A fleet's Grafana dashboard and Prometheus rules (docs/usage.md, "A fleet of rigs").

@@ -45,6 +45,9 @@ const Schema<DaemonOptions>& daemon_schema() {
             "Control API address HOST:PORT (status, metrics, rebuild); empty disables it.");
     s.value(&DaemonOptions::http_token, "http_token",
             "Bearer token the control API requires; mandatory on a non-loopback address.");
+    s.value(&DaemonOptions::web_dir, "web_dir",
+            "Folder of the web console's files served at / (index.html, console.js, console.css); empty: "
+            "share/omnilux/web beside the binary's folder.");
     return s;
   }();
   return s;
@@ -383,6 +386,7 @@ RigConfig with_resolved_paths(const RigConfig& config, const std::filesystem::pa
   };
   RigConfig out = config;
   resolve(out.daemon.state_dir);
+  resolve(out.daemon.web_dir);
   for (CameraOptions& c : out.cameras) {
     if (c.driver == DriverKind::kReplay || c.driver == DriverKind::kSim) resolve(c.device);
     resolve(c.intrinsics_file);

@@ -29,6 +29,9 @@ struct DaemonOptions {
   std::string http_listen = "127.0.0.1:8480";
   // Bearer token the control API requires; mandatory on a non-loopback address.
   std::string http_token;
+  // The web console's files; empty: share/omnilux/web beside the binary's folder (where
+  // it is installed, or the build tree's copy).
+  std::string web_dir;
 
   bool operator==(const DaemonOptions&) const = default;
 

@@ -2,6 +2,8 @@
 
 #include <array>
 #include <atomic>
+#include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -169,9 +171,58 @@ struct Routed {
   std::optional<Reject> rejected;
 };
 
+// The console's files: a plain name of web_dir (no folder, no dot file), at most this big.
+constexpr std::uintmax_t kConsoleFileLimit = 1 << 20;
+constexpr std::string_view kConsolePrefix = "/console/";
+
+bool console_path(std::string_view path) { return path.substr(0, kConsolePrefix.size()) == kConsolePrefix; }
+
+std::string_view content_type_of(const std::filesystem::path& file) {
+  const std::string ext = file.extension().string();
+  if (ext == ".html") return "text/html; charset=utf-8";
+  if (ext == ".js") return "text/javascript; charset=utf-8";
+  if (ext == ".css") return "text/css; charset=utf-8";
+  if (ext == ".png") return "image/png";
+  if (ext == ".svg") return "image/svg+xml";
+  return "application/octet-stream";
+}
+
+// web_dir's file `name`, or none: a name that is not a plain file name of that folder,
+// or a file that is missing, unreadable or over kConsoleFileLimit.
+std::optional<std::string> console_file(const std::filesystem::path& web_dir, std::string_view name) {
+  if (web_dir.empty() || name.empty() || name.front() == '.' ||
+      name.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789._-") != std::string_view::npos) {
+    return std::nullopt;
+  }
+  const std::filesystem::path file = web_dir / std::string(name);
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec) || std::filesystem::file_size(file, ec) > kConsoleFileLimit || ec) {
+    return std::nullopt;
+  }
+  std::ifstream in(file, std::ios::binary);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  if (!in && !in.eof()) return std::nullopt;
+  return bytes.str();
+}
+
+// The console's page or one of its files, if the console has it.
+std::optional<Response> console_response(std::string_view path, const ControlServerOptions& options, unsigned version) {
+  const std::string_view name = path == "/" ? std::string_view("index.html") : path.substr(kConsolePrefix.size());
+  std::optional<std::string> bytes = console_file(options.web_dir, name);
+  if (!bytes) return std::nullopt;
+  Response res(http::status::ok, version);
+  res.set(http::field::content_type, std::string(content_type_of(std::string(name))));
+  res.set(http::field::cache_control, "no-cache");
+  res.body() = std::move(*bytes);
+  return res;
+}
+
 // The method a path takes; none for an unknown path.
 std::optional<http::verb> method_of(std::string_view path, bool images) {
-  if (path == "/" || path == "/status" || path == "/metrics") return http::verb::get;
+  if (path == "/" || path == "/api" || path == "/status" || path == "/metrics" || console_path(path)) {
+    return http::verb::get;
+  }
   if (path == "/rebuild" || path == "/save") return http::verb::post;
   if (images && (path == "/snapshot.png" || path == "/stream.mjpg")) return http::verb::get;
   return std::nullopt;
@@ -196,8 +247,9 @@ Routed route_known(const Request& req, std::string_view path, ControlHandler& ha
                    const ControlServerOptions& options, const ControlServerStats& stats) {
   const unsigned v = req.version();
   Routed out;
-  if (path == "/") {
-    nlohmann::json endpoints = {"GET /status", "GET /metrics", "POST /rebuild", "POST /save"};
+  if (path == "/" || path == "/api") {
+    nlohmann::json endpoints = {"GET /api", "GET /status", "GET /metrics", "POST /rebuild", "POST /save"};
+    if (!options.web_dir.empty()) endpoints.push_back("GET /console/FILE");
     if (options.images) {
       endpoints.push_back("GET /snapshot.png");
       endpoints.push_back("GET /stream.mjpg");
@@ -240,6 +292,18 @@ Routed route(const Request& req, ControlHandler& handler, const ControlServerOpt
   const std::string_view target = sv(req.target());
   const std::string_view path = target.substr(0, target.find('?'));
   Routed out;
+  // The console's page and files need no token (the page asks for it); a missing file
+  // is a 404, and "/" without a console lists the endpoints as /api does.
+  if (req.method() == http::verb::get && (path == "/" || console_path(path))) {
+    if (std::optional<Response> page = console_response(path, options, v)) {
+      out.res = std::move(*page);
+      return out;
+    }
+    if (console_path(path)) {
+      out.res = error_response(http::status::not_found, "no such console file: " + std::string(path), v);
+      return out;
+    }
+  }
   if (!options.token.empty() && !bearer_token_matches(std::string(sv(req[http::field::authorization])), options.token)) {
     out.res = error_response(http::status::unauthorized,
                              "this control API needs \"Authorization: Bearer TOKEN\" with the configured http_token", v);

@@ -1,5 +1,7 @@
 // The control API over HTTP (Boost.Beast on Asio, kept inside the .cpp):
-//   GET  /              JSON: the service and its endpoints
+//   GET  /              the web console (web_dir's index.html), else what /api says
+//   GET  /api           JSON: the service and its endpoints
+//   GET  /console/FILE  the console's scripts and styles (web_dir's FILE)
 //   GET  /status        JSON: cameras, rate, latency, drops, map age, rebuilds, errors
 //   GET  /metrics       Prometheus text format, every name prefixed omnilux_ (the
 //                       handler's, then the server's own omnilux_http_* counters)
@@ -7,7 +9,8 @@
 //   GET  /stream.mjpg   the composites as MJPEG at stream_fps (likewise)
 //   POST /rebuild       asks for a map rebuild (202)
 //   POST /save          writes the newest composite to every files output
-// With a token configured every request needs "Authorization: Bearer TOKEN", else 401.
+// With a token configured every request needs "Authorization: Bearer TOKEN", else 401;
+// the console's own files are served without it, so that the page can ask for it.
 // Errors are JSON {"error": "..."}. Sockets are served asynchronously by a couple of IO
 // threads, every request within deadlines and size limits (ControlServerOptions), so a
 // slow or hostile client holds one connection slot and nothing else. The handler's
@@ -16,6 +19,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -44,6 +48,8 @@ struct ControlServerOptions {
   std::string host = "127.0.0.1";
   int port = 8480;  // 0: any free port (tests)
   std::string token;  // empty: no authentication
+  // The web console's files (index.html and what it loads); empty: no console.
+  std::filesystem::path web_dir;
   // /snapshot.png and /stream.mjpg exist only with an http output.
   bool images = false;
   double stream_fps = 15;

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <future>
 #include <numbers>
 
@@ -34,6 +35,26 @@ Result<T> await(std::future<Result<T>>& future, const std::stop_token& stop) {
     if (stop.stop_requested()) return fail(ErrorCode::kCancelled, "stopped");
   }
   return future.get();
+}
+
+// The console's folder: `configured`, else share/omnilux/web beside the folder of the
+// running binary (bin/../share: the installed layout, which the build tree copies);
+// empty, with a warning, when it has no index.html (GET / then lists the endpoints).
+std::filesystem::path web_console_dir(const std::string& configured) {
+  std::filesystem::path dir = configured;
+  if (dir.empty()) {
+    std::error_code ec;
+    const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    if (ec) return {};
+    dir = exe.parent_path().parent_path() / "share" / "omnilux" / "web";
+  }
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(dir / "index.html", ec)) {
+    logger()->warn("the web console's files are not in {} (daemon.web_dir): GET / lists the endpoints instead",
+                   dir.string());
+    return {};
+  }
+  return dir;
 }
 
 const OutputOptions* find_output(const RigConfig& config, OutputKind kind) {
@@ -156,6 +177,7 @@ Status Daemon::start_http(const RigConfig& config) {
   o.host = hp->host;
   o.port = options_.http_port >= 0 ? options_.http_port : hp->port;
   o.token = config.daemon.http_token;
+  o.web_dir = web_console_dir(config.daemon.web_dir);
   if (const OutputOptions* http = find_output(config, OutputKind::kHttp)) {
     o.images = true;
     o.stream_fps = http->stream_fps;
@@ -410,7 +432,8 @@ Status Daemon::reload(const RigConfig& next) {
   const OutputOptions* old_http = find_output(old, OutputKind::kHttp);
   const OutputOptions* new_http = find_output(next, OutputKind::kHttp);
   const bool http_changed = old.daemon.http_listen != next.daemon.http_listen ||
-                            old.daemon.http_token != next.daemon.http_token || (old_http == nullptr) != (new_http == nullptr) ||
+                            old.daemon.http_token != next.daemon.http_token ||
+                            old.daemon.web_dir != next.daemon.web_dir || (old_http == nullptr) != (new_http == nullptr) ||
                             (old_http && new_http && !(*old_http == *new_http));
   if (http_changed) {
     std::unique_ptr<ControlServer> previous;

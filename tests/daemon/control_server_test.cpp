@@ -6,8 +6,11 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 #include <string_view>
 #include <thread>
@@ -204,6 +207,105 @@ TEST(ControlServer, StatusMetricsAndRebuild) {
   auto missing = client.Get("/nothing");
   ASSERT_TRUE(missing);
   EXPECT_EQ(missing->status, 404);
+}
+
+// The console's files in a folder of their own.
+class ConsoleFiles {
+ public:
+  ConsoleFiles() : dir_(std::filesystem::temp_directory_path() / ("omnilux-console-" + std::to_string(::getpid()))) {
+    std::filesystem::create_directories(dir_);
+    std::ofstream(dir_ / "index.html") << "<!doctype html><title>omnilux</title>";
+    std::ofstream(dir_ / "console.js") << "\"use strict\";";
+    std::ofstream(dir_ / "console.css") << "body {}";
+    std::ofstream(dir_.parent_path() / "outside.txt") << "not the console's";
+  }
+  ~ConsoleFiles() {
+    std::error_code ec;
+    std::filesystem::remove_all(dir_, ec);
+    std::filesystem::remove(dir_.parent_path() / "outside.txt", ec);
+  }
+  const std::filesystem::path& dir() const { return dir_; }
+
+ private:
+  std::filesystem::path dir_;
+};
+
+TEST(ControlServer, TheConsoleIsServedFromItsFolderAndApiListsTheEndpoints) {
+  FakeHandler handler;
+  const ConsoleFiles files;
+  ControlServerOptions o = local();
+  o.web_dir = files.dir();
+  auto server = ControlServer::start(o, handler);
+  ASSERT_TRUE(server.ok()) << server.error().message;
+  httplib::Client client("127.0.0.1", (*server)->port());
+
+  auto page = client.Get("/");
+  ASSERT_TRUE(page);
+  EXPECT_EQ(page->status, 200);
+  EXPECT_EQ(page->get_header_value("Content-Type"), "text/html; charset=utf-8");
+  EXPECT_NE(page->body.find("<title>omnilux</title>"), std::string::npos);
+  auto script = client.Get("/console/console.js");
+  ASSERT_TRUE(script);
+  EXPECT_EQ(script->status, 200);
+  EXPECT_EQ(script->get_header_value("Content-Type"), "text/javascript; charset=utf-8");
+  auto style = client.Get("/console/console.css");
+  ASSERT_TRUE(style);
+  EXPECT_EQ(style->get_header_value("Content-Type"), "text/css; charset=utf-8");
+
+  // Nothing but a plain file of the folder.
+  for (const char* path : {"/console/missing.js", "/console/..%2Foutside.txt", "/console/../outside.txt",
+                           "/console/.hidden", "/console/"}) {
+    auto r = client.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 404) << path;
+  }
+  auto api = client.Get("/api");
+  ASSERT_TRUE(api);
+  EXPECT_EQ(api->status, 200);
+  const nlohmann::json endpoints = nlohmann::json::parse(api->body)["endpoints"];
+  EXPECT_NE(std::find(endpoints.begin(), endpoints.end(), "GET /status"), endpoints.end()) << api->body;
+  EXPECT_NE(std::find(endpoints.begin(), endpoints.end(), "GET /console/FILE"), endpoints.end()) << api->body;
+}
+
+TEST(ControlServer, WithATokenTheConsoleLoadsAndEverythingElseIsRefused) {
+  FakeHandler handler;
+  const ConsoleFiles files;
+  ControlServerOptions o = local(true, "s3cret");
+  o.web_dir = files.dir();
+  auto server = ControlServer::start(o, handler);
+  ASSERT_TRUE(server.ok()) << server.error().message;
+  httplib::Client client("127.0.0.1", (*server)->port());
+  for (const char* path : {"/", "/console/console.js"}) {
+    auto r = client.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 200) << path;
+  }
+  for (const char* path : {"/api", "/status", "/metrics", "/snapshot.png"}) {
+    auto r = client.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 401) << path;
+  }
+  auto rebuild = client.Post("/rebuild");
+  ASSERT_TRUE(rebuild);
+  EXPECT_EQ(rebuild->status, 401);
+  EXPECT_EQ(handler.rebuilds_.load(), 0);
+  auto status = client.Get("/status", httplib::Headers{{"Authorization", "Bearer s3cret"}});
+  ASSERT_TRUE(status);
+  EXPECT_EQ(status->status, 200);
+}
+
+TEST(ControlServer, WithoutAConsoleTheRootListsTheEndpoints) {
+  FakeHandler handler;
+  auto server = ControlServer::start(local(), handler);
+  ASSERT_TRUE(server.ok()) << server.error().message;
+  httplib::Client client("127.0.0.1", (*server)->port());
+  auto root = client.Get("/");
+  ASSERT_TRUE(root);
+  EXPECT_EQ(root->status, 200);
+  EXPECT_EQ(nlohmann::json::parse(root->body)["service"], "omnilux");
+  auto file = client.Get("/console/console.js");
+  ASSERT_TRUE(file);
+  EXPECT_EQ(file->status, 404);
 }
 
 TEST(ControlServer, SnapshotIs503UntilAFrameThenAPng) {
