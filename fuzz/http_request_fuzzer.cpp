@@ -27,6 +27,7 @@ class FakeHandler : public ControlHandler {
   }
   nlohmann::json status() override { return {{"state", "live"}}; }
   std::string metrics() override { return "# TYPE omnilux_up gauge\nomnilux_up 1\n"; }
+  nlohmann::json history() override { return {{"interval_s", 1}, {"samples", nlohmann::json::array()}}; }
   nlohmann::json request_rebuild() override { return {{"accepted", true}}; }
   Result<std::vector<std::string>> save_composite() override { return fail(ErrorCode::kNotFound, "no files output"); }
   const CompositeSlot& composites() override { return slot_; }

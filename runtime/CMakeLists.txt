@@ -14,6 +14,7 @@ omnilux_library(runtime
     live_compositor.cpp
     map_builder.cpp
     map_slot.cpp
+    metrics_history.cpp
     prometheus.cpp
     service.cpp
     service_notifier.cpp

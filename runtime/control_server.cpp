@@ -220,7 +220,8 @@ std::optional<Response> console_response(std::string_view path, const ControlSer
 
 // The method a path takes; none for an unknown path.
 std::optional<http::verb> method_of(std::string_view path, bool images) {
-  if (path == "/" || path == "/api" || path == "/status" || path == "/metrics" || console_path(path)) {
+  if (path == "/" || path == "/api" || path == "/status" || path == "/history.json" || path == "/metrics" ||
+      console_path(path)) {
     return http::verb::get;
   }
   if (path == "/rebuild" || path == "/save") return http::verb::post;
@@ -248,7 +249,8 @@ Routed route_known(const Request& req, std::string_view path, ControlHandler& ha
   const unsigned v = req.version();
   Routed out;
   if (path == "/" || path == "/api") {
-    nlohmann::json endpoints = {"GET /api", "GET /status", "GET /metrics", "POST /rebuild", "POST /save"};
+    nlohmann::json endpoints = {"GET /api", "GET /status", "GET /history.json", "GET /metrics", "POST /rebuild",
+                                "POST /save"};
     if (!options.web_dir.empty()) endpoints.push_back("GET /console/FILE");
     if (options.images) {
       endpoints.push_back("GET /snapshot.png");
@@ -257,6 +259,8 @@ Routed route_known(const Request& req, std::string_view path, ControlHandler& ha
     out.res = json_response(http::status::ok, {{"service", "omnilux"}, {"endpoints", endpoints}}, v);
   } else if (path == "/status") {
     out.res = json_response(http::status::ok, handler.status(), v);
+  } else if (path == "/history.json") {
+    out.res = json_response(http::status::ok, handler.history(), v);
   } else if (path == "/metrics") {
     out.res = Response(http::status::ok, v);
     out.res.set(http::field::content_type, "text/plain; version=0.0.4; charset=utf-8");

@@ -3,6 +3,7 @@
 //   GET  /api           JSON: the service and its endpoints
 //   GET  /console/FILE  the console's scripts and styles (web_dir's FILE)
 //   GET  /status        JSON: cameras, rate, latency, drops, map age, rebuilds, errors
+//   GET  /history.json  JSON: the live path's last minutes, one sample a second
 //   GET  /metrics       Prometheus text format, every name prefixed omnilux_ (the
 //                       handler's, then the server's own omnilux_http_* counters)
 //   GET  /snapshot.png  the newest composite (with an [[outputs]] kind = "http")
@@ -37,6 +38,8 @@ class ControlHandler {
   virtual ~ControlHandler() = default;
   virtual nlohmann::json status() = 0;
   virtual std::string metrics() = 0;
+  // The live path's last minutes (MetricsHistory::json()).
+  virtual nlohmann::json history() = 0;
   // {"accepted": true, "pending": ...}; never waits for the build.
   virtual nlohmann::json request_rebuild() = 0;
   // The files written, one per files output; kNotFound before the first composite.

@@ -28,6 +28,8 @@ std::shared_ptr<spdlog::logger> logger() {
 
 // How often a wait on another thread's answer checks for shutdown.
 constexpr std::chrono::milliseconds kStopPoll{50};
+// Between two samples of the live path's history.
+constexpr std::chrono::seconds kHistoryInterval{1};
 
 template <class T>
 Result<T> await(std::future<Result<T>>& future, const std::stop_token& stop) {
@@ -263,10 +265,25 @@ Status Daemon::start() {
   compositor_->start();
   builder_->start();
   if (options_.startup_rebuild) builder_->request(MapBuilder::Job::kBuild, "startup");
+  history_thread_ = std::jthread([this](const std::stop_token& stop) { sample_history(stop); });
   // Ready once it serves (HTTP up, workers running), not once a frame comes: a rig
   // whose viewport is unplugged must run and say so, not be restarted by systemd.
   notifier_.ready("started: waiting for the viewport's first frame");
   return {};
+}
+
+void Daemon::sample_history(const std::stop_token& stop) {
+  std::mutex mutex;
+  std::condition_variable_any wake;
+  std::unique_lock lock(mutex);
+  // Woken only by the stop: a second between samples however long one takes.
+  while (!wake.wait_for(lock, stop, kHistoryInterval, [] { return false; }) && !stop.stop_requested()) {
+    const StatusSnapshot s = snapshot();
+    std::uint64_t dropped = s.compositor.input_dropped;
+    for (const CameraWorkerStatus& c : s.cameras) dropped += c.counters.dropped;
+    const LatencySummary& latency = s.compositor.latency;
+    history_.record(s.unix_ms, 1e3 * latency.p50_s, 1e3 * latency.p99_s, latency.fps, dropped);
+  }
 }
 
 void Daemon::finish(int status, const std::string& why) {
@@ -292,6 +309,8 @@ bool Daemon::stop(std::chrono::milliseconds budget) {
   logger()->info("stopping");
 
   // Ask every thread first, so that they wind down together, then join in order.
+  history_thread_.request_stop();
+  if (history_thread_.joinable()) history_thread_.join();  // it reads what the others own
   if (builder_) builder_->request_stop();
   const auto cameras = workers();
   for (const auto& w : cameras) w->request_stop();

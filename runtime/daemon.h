@@ -19,6 +19,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -36,6 +37,7 @@
 #include "runtime/live_compositor.h"
 #include "runtime/map_builder.h"
 #include "runtime/map_slot.h"
+#include "runtime/metrics_history.h"
 #include "runtime/service_notifier.h"
 #include "runtime/state_store.h"
 #include "runtime/status.h"
@@ -115,6 +117,7 @@ class Daemon final : public ControlHandler, private CaptureRig {
   StatusSnapshot snapshot();
   nlohmann::json status() override;
   std::string metrics() override;
+  nlohmann::json history() override { return history_.json(); }
   nlohmann::json request_rebuild() override;
   Result<std::vector<std::string>> save_composite() override;
   const CompositeSlot& composites() override { return composites_; }
@@ -143,6 +146,8 @@ class Daemon final : public ControlHandler, private CaptureRig {
   MapBuilderOptions builder_options(const RigConfig& config) const;
   void load_state(MapPipeline& pipeline);
   void finish(int status, const std::string& why = {});
+  // history_thread_: a sample of the live path every second until stopped.
+  void sample_history(const std::stop_token& stop);
 
   RuntimeOptions options_;
   RuntimeDependencies dependencies_;
@@ -173,6 +178,10 @@ class Daemon final : public ControlHandler, private CaptureRig {
   mutable std::mutex outputs_mutex_;
   std::vector<std::shared_ptr<FilesOutput>> files_;
   std::unique_ptr<ControlServer> http_;
+
+  // The live path's last minutes, sampled once a second by history_thread_.
+  MetricsHistory history_;
+  std::jthread history_thread_;
 
   std::atomic<bool> started_{false};
   std::atomic<bool> stopped_{false};

@@ -15,6 +15,7 @@ omnilux_test(omnilux_daemon_tests
     live_compositor_test.cpp
     map_builder_test.cpp
     map_cli_test.cpp
+    metrics_history_test.cpp
     prometheus_test.cpp
     record_command_test.cpp
     relight_pipeline_test.cpp

@@ -145,6 +145,7 @@ class FakeHandler : public ControlHandler {
     return {{"state", "running"}, {"frames", frames_.load()}};
   }
   std::string metrics() override { return "# TYPE omnilux_up gauge\nomnilux_up 1\n"; }
+  nlohmann::json history() override { return {{"interval_s", 1}, {"samples", nlohmann::json::array()}}; }
   nlohmann::json request_rebuild() override {
     ++rebuilds_;
     return {{"accepted", true}};
@@ -192,6 +193,11 @@ TEST(ControlServer, StatusMetricsAndRebuild) {
   EXPECT_EQ(status->status, 200);
   EXPECT_EQ(nlohmann::json::parse(status->body)["state"], "running");
   EXPECT_EQ(status->get_header_value("Content-Type"), "application/json");
+
+  auto history = client.Get("/history.json");
+  ASSERT_TRUE(history);
+  EXPECT_EQ(history->status, 200);
+  EXPECT_EQ(nlohmann::json::parse(history->body)["interval_s"], 1);
 
   auto metrics = client.Get("/metrics");
   ASSERT_TRUE(metrics);

@@ -267,6 +267,18 @@ TEST_F(DaemonTest, ControlApiAnswersWithTheTokenAndRefusesWithout) {
   EXPECT_EQ(snapshot->status, 200);
   EXPECT_EQ(snapshot->body.substr(1, 3), "PNG");
 
+  // The live path's history gains a sample a second, with the compositor's figures.
+  nlohmann::json samples;
+  ASSERT_TRUE(eventually([&] {
+    auto history = client.Get("/history.json", auth);
+    if (!history || history->status != 200) return false;
+    samples = nlohmann::json::parse(history->body)["samples"];
+    return samples.size() >= 2 && samples.back()["fps"].get<double>() > 0;
+  }));
+  EXPECT_LT(samples.front()["unix_ms"].get<std::int64_t>(), samples.back()["unix_ms"].get<std::int64_t>());
+  EXPECT_GE(samples.back()["p99_ms"].get<double>(), samples.back()["p50_ms"].get<double>());
+  EXPECT_EQ(client.Get("/history.json")->status, 401);
+
   auto rebuild = client.Post("/rebuild", auth, "", "text/plain");
   ASSERT_TRUE(rebuild);
   EXPECT_EQ(rebuild->status, 202);
