@@ -5,6 +5,7 @@ omnilux_test(omnilux_daemon_tests
     cameras_command_test.cpp
     cli_test.cpp
     composite_probe_cli_test.cpp
+    console_browser_test.cpp
     control_server_test.cpp
     daemon_test.cpp
     fleet_files_test.cpp
@@ -24,7 +25,7 @@ omnilux_test(omnilux_daemon_tests
     service_notifier_test.cpp
     state_faults_test.cpp
     state_store_test.cpp
-  LINKS omnilux::cli PkgConfig::HTTPLIB)
+  LINKS omnilux::cli PkgConfig::HTTPLIB Boost::headers)
 target_include_directories(omnilux_daemon_tests PRIVATE ${PROJECT_SOURCE_DIR})
 # The process tests run the binary itself.
 add_dependencies(omnilux_daemon_tests omnilux)
