@@ -11,6 +11,7 @@
 //   returns failures as results: implementations catch omnilux::Error at this boundary.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -23,10 +24,32 @@
 #include <opencv2/core.hpp>
 
 #include "config/rig_config.h"
+#include "core/enum_names.h"
 #include "core/result.h"
 #include "drivers/frame.h"
 
 namespace omnilux {
+
+// The images a person checks a state by (the console), 8-bit BGR: the two fisheye images
+// tone-mapped, the features and matches on each, the stereo mesh over FEV1, the board
+// calibration's overlay, and the viewport's layers (object coverage, grey; the shadow
+// ratio, clamped to [0, 1]).
+enum class MapView { kFev1, kFev2, kFeatures, kMatches, kMesh, kCalibration, kCoverage, kShadow };
+inline constexpr EnumNames<MapView, 8> kMapViewNames{{{MapView::kFev1, "fev1"},
+                                                      {MapView::kFev2, "fev2"},
+                                                      {MapView::kFeatures, "features"},
+                                                      {MapView::kMatches, "matches"},
+                                                      {MapView::kMesh, "mesh"},
+                                                      {MapView::kCalibration, "calibration"},
+                                                      {MapView::kCoverage, "coverage"},
+                                                      {MapView::kShadow, "shadow"}}};
+
+// A light probe for a person: the radiance map seen from above a table point, as a
+// tone-mapped equirectangular image (8-bit BGR, z up, the `probe` export's convention).
+struct ProbePreview {
+  cv::Mat image;
+  std::array<double, 3> at_m = {0, 0, 0};  // where it looks from, world frame
+};
 
 class MapState {
  public:
@@ -49,6 +72,24 @@ class MapState {
   // manifest: {"calibration": {...}, "map": {...}, "layers": {...}, "stage_ms": {...}}.
   // A relit state's "layers" has "relit": true and "estimated_rel_error".
   virtual nlohmann::json summary() const = 0;
+
+  // Any thread: the image `view` of this state; empty when the state has none (a state
+  // calibrated from a file has no calibration overlay, for example). Cheap: made once;
+  // the pixels are the state's own, to be read only.
+  virtual cv::Mat view(MapView view) const {
+    (void)view;
+    return {};
+  }
+
+  // Any thread (not the compositor's: it renders, tens of milliseconds): the probe above
+  // the table point the viewport's pixel (x, y) sees. kInvalidArgument, saying why, for
+  // a pixel off the image or one that does not see the table; kUnsupported for a
+  // state that cannot.
+  virtual Result<ProbePreview> probe_preview(double x, double y) const {
+    (void)x;
+    (void)y;
+    return fail(ErrorCode::kUnsupported, "this map state has no radiance map to probe");
+  }
 };
 
 // One bracket of a fisheye camera at one of the paper's capture positions.

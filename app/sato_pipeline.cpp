@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "app/frame_convert.h"
 #include "app/recorded_bracket.h"
@@ -17,15 +18,19 @@
 #include "pipeline/calibration/board_calibration.h"
 #include "pipeline/calibration/calibration_report.h"
 #include "pipeline/hdr/hdr_merge.h"
+#include "pipeline/hdr/hdr_preview.h"
 #include "pipeline/map/lens_falloff.h"
 #include "pipeline/map/map_builder.h"
 #include "pipeline/map/map_debug.h"
 #include "pipeline/map/radiance_map_io.h"
 #include "render/compositor.h"
 #include "render/layer_renderer.h"
+#include "render/map_radiance_field.h"
 #include "render/object_mesh.h"
 #include "render/photometric_link.h"
+#include "render/probe.h"
 #include "render/relight.h"
+#include "render/table_patch.h"
 
 namespace omnilux {
 
@@ -61,8 +66,9 @@ struct SatoParts {
   double live_exposure = 0;
   bool board_taken_now = false;  // the board image is under this build's light (not the state's)
   std::shared_ptr<const RadianceMap> map;
-  MapDebugImages debug;        // empty images for a loaded state
-  cv::Mat calibration_overlay;  // empty unless calibrated from the board in this process
+  MapDebugImages debug;        // a loaded state's are what its folder holds
+  cv::Mat calibration_overlay;  // empty unless calibrated from the board (in this process or the saved one's)
+  std::array<double, 4> table_extent_m = {0, 0, 0, 0};  // the render's: where a probe may be asked for
   Layers layers;
   std::vector<std::string> object_names;
   nlohmann::json summary;
@@ -80,7 +86,8 @@ class SatoState final : public MapState {
       : parts_(std::move(parts)),
         compositor_(parts_.layers, response),
         linear_(std::make_shared<std::vector<float>>(response.to_linear_table().begin(),
-                                                     response.to_linear_table().end())) {}
+                                                     response.to_linear_table().end())),
+        views_(make_views(parts_)) {}
 
   Status composite(const cv::Mat& frame_bgr8, cv::Mat& out) const override {
     try {
@@ -102,13 +109,8 @@ class SatoState final : public MapState {
       if (!parts_.board_image.empty()) write_png(dir / kBoardImageFile, parts_.board_image);
       const Status map = save_radiance_map(dir / kMapDir, *parts_.map);
       if (!map.ok()) return map;
-      const std::pair<const char*, const cv::Mat*> debug[] = {{"debug_features_fev1.png", &parts_.debug.features1},
-                                                              {"debug_features_fev2.png", &parts_.debug.features2},
-                                                              {"debug_mesh_fev1.png", &parts_.debug.wireframe},
-                                                              {kOverlayFile, &parts_.calibration_overlay}};
-      for (const auto& [name, image] : debug) {
-        if (!image->empty()) write_png(dir / kMapDir / name, *image);
-      }
+      write_map_debug(dir / kMapDir, parts_.debug);
+      if (!parts_.calibration_overlay.empty()) write_png(dir / kMapDir / kOverlayFile, parts_.calibration_overlay);
       const Status layers = save_layers(dir / kLayersFile, parts_.layers);
       if (!layers.ok()) return layers;
       nlohmann::json summary = parts_.summary;
@@ -122,15 +124,83 @@ class SatoState final : public MapState {
 
   nlohmann::json summary() const override { return parts_.summary; }
 
+  cv::Mat view(MapView view) const override { return views_[static_cast<std::size_t>(view)]; }
+
+  Result<ProbePreview> probe_preview(double x, double y) const override {
+    try {
+      Result<Eigen::Vector3d> point = table_point(x, y);
+      if (!point) return point.error();
+      const Eigen::Vector3d at = *point + Eigen::Vector3d(0, 0, kProbeLiftM);
+      const MapRadianceField field(*parts_.map);
+      const ExrImage probe = render_probe(field, at, {.width = kProbeWidthPx, .samples_per_axis = 2});
+      return ProbePreview{tonemap_preview(probe.bgr), {at.x(), at.y(), at.z()}};
+    } catch (const Error& e) {
+      return fail(e.code(), e.what());
+    }
+  }
+
   const SatoParts& parts() const { return parts_; }
 
  private:
+  // The probe looks from this far above the table point: the height of a small object's
+  // centre, so that the table under it is not a plane through the eye.
+  static constexpr double kProbeLiftM = 0.05;
+  static constexpr int kProbeWidthPx = 256;
+
+  // The point of the table's plane (z = 0) the viewport's pixel (x, y) sees, inside the
+  // table's extent (kUnboundedTableHalfM about the origin for an unbounded table).
+  Result<Eigen::Vector3d> table_point(double x, double y) const {
+    const int w = parts_.viewport.intrinsics.width, h = parts_.viewport.intrinsics.height;
+    const std::string pixel = fmt::format("pixel ({:g}, {:g})", x, y);
+    if (!(x >= 0 && x < w && y >= 0 && y < h)) {
+      return fail(ErrorCode::kInvalidArgument, fmt::format("{} is off the viewport's {}x{} image", pixel, w, h));
+    }
+    const Ray ray = parts_.viewport.ray_through_pixel(Eigen::Vector2d(x, y));
+    // Rays that graze the plane meet it far away, off any table.
+    if (!(ray.direction.z() * ray.origin.z() < 0)) {
+      return fail(ErrorCode::kInvalidArgument, pixel + " does not look at the table's plane");
+    }
+    const Eigen::Vector3d point = ray.at(-ray.origin.z() / ray.direction.z());
+    const std::array<double, 4>& e = parts_.table_extent_m;
+    const bool unbounded = e == std::array<double, 4>{0, 0, 0, 0};
+    const Eigen::Vector2d lo = unbounded ? Eigen::Vector2d::Constant(-kUnboundedTableHalfM) : Eigen::Vector2d(e[0], e[1]);
+    const Eigen::Vector2d hi = unbounded ? Eigen::Vector2d::Constant(kUnboundedTableHalfM) : Eigen::Vector2d(e[2], e[3]);
+    if (!(point.x() >= lo.x() && point.x() <= hi.x() && point.y() >= lo.y() && point.y() <= hi.y())) {
+      return fail(ErrorCode::kInvalidArgument,
+                  fmt::format("{} sees the table's plane at ({:.3f}, {:.3f}) m, off the table [{:g}, {:g}] x [{:g}, {:g}] m",
+                              pixel, point.x(), point.y(), lo.x(), hi.x(), lo.y(), hi.y()));
+    }
+    return Eigen::Vector3d(point.x(), point.y(), 0);
+  }
+
+  static std::array<cv::Mat, kMapViewNames.size()> make_views(const SatoParts& parts) {
+    std::array<cv::Mat, kMapViewNames.size()> views;
+    const auto set = [&](MapView v, cv::Mat image) { views[static_cast<std::size_t>(v)] = std::move(image); };
+    set(MapView::kFev1, parts.debug.fev1.empty() && parts.map ? tonemap_preview(parts.map->fev1_radiance)
+                                                              : parts.debug.fev1);
+    set(MapView::kFev2, parts.debug.fev2);
+    set(MapView::kFeatures, parts.debug.features1);
+    set(MapView::kMatches, parts.debug.features2);
+    set(MapView::kMesh, parts.debug.wireframe);
+    set(MapView::kCalibration, parts.calibration_overlay);
+    if (!parts.layers.coverage.empty()) {
+      cv::Mat coverage, shadow;
+      parts.layers.coverage.convertTo(coverage, CV_8U, 255.0);
+      cv::cvtColor(coverage, coverage, cv::COLOR_GRAY2BGR);
+      parts.layers.shadow_ratio.convertTo(shadow, CV_8UC3, 255.0);  // saturates: a ratio over 1 is white
+      set(MapView::kCoverage, coverage);
+      set(MapView::kShadow, shadow);
+    }
+    return views;
+  }
+
   static void write_png(const fs::path& path, const cv::Mat& image) {
     if (!cv::imwrite(path.string(), image)) throw Error(ErrorCode::kIo, path.string() + ": cannot be written");
   }
   SatoParts parts_;
   Compositor compositor_;
   std::shared_ptr<const std::vector<float>> linear_;
+  std::array<cv::Mat, kMapViewNames.size()> views_;
 };
 
 class Cancelled {};
@@ -207,7 +277,7 @@ class SatoPipeline final : public MapPipeline {
       parts.summary["stage_ms"] = nlohmann::json::object();
       parts.summary.erase("relight");
       render(parts, table_for(parts), progress, stop, 0.0);
-      return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
+      return std::shared_ptr<const MapState>(make_state(std::move(parts)));
     } catch (const Error& e) {
       return fail(e.code(), e.what());
     } catch (const Cancelled&) {
@@ -232,6 +302,11 @@ class SatoPipeline final : public MapPipeline {
       Result<RadianceMap> map = load_radiance_map(dir / kMapDir);
       if (!map.ok()) return map.error();
       parts.map = std::make_shared<const RadianceMap>(std::move(*map));
+      // For a person only: an image that does not read is left out.
+      parts.debug = read_map_debug(dir / kMapDir);
+      if (std::error_code ec; fs::is_regular_file(dir / kMapDir / kOverlayFile, ec)) {
+        parts.calibration_overlay = cv::imread((dir / kMapDir / kOverlayFile).string(), cv::IMREAD_COLOR);
+      }
       Result<Layers> layers = load_layers(dir / kLayersFile);
       if (!layers.ok()) return layers.error();
       parts.layers = std::move(*layers);
@@ -248,10 +323,10 @@ class SatoPipeline final : public MapPipeline {
       parts.live_exposure = saved_exposure(parts.summary, summary_file, "layers", "live_exposure_us");
       parts.object_names = saved_object_names(parts.summary, summary_file);
       parts.summary.erase("objects");
-      auto state = std::make_shared<const SatoState>(std::move(parts), response_);
+      auto loaded = make_state(std::move(parts));
       // Saved for other objects: the map and calibration still hold, the layers do not.
-      if (state->parts().object_names != object_names_) return rerender(*state, {}, {});
-      return std::shared_ptr<const MapState>(state);
+      if (loaded->parts().object_names != object_names_) return rerender(*loaded, {}, {});
+      return std::shared_ptr<const MapState>(loaded);
     } catch (const Error& e) {
       return fail(e.code(), e.what());
     } catch (const nlohmann::json::exception& e) {
@@ -265,6 +340,12 @@ class SatoPipeline final : public MapPipeline {
   }
 
  private:
+  // The state of `parts`, for this pipeline's config.
+  std::shared_ptr<const SatoState> make_state(SatoParts parts) const {
+    parts.table_extent_m = config_.render.table_extent_m;
+    return std::make_shared<const SatoState>(std::move(parts), response_);
+  }
+
   Result<std::shared_ptr<const MapState>> build_or_throw(const BuildInput& input, const SatoState* previous,
                                                          const ProgressFn& progress, const std::stop_token& stop) {
     const Clock::time_point start = Clock::now();
@@ -362,7 +443,7 @@ class SatoPipeline final : public MapPipeline {
     describe_build(parts, stage_ms, merge_stats, input.trigger);
     parts.summary["relight"] = relit;
     report(progress, "done", 1.0, stop);
-    return std::shared_ptr<const MapState>(std::make_shared<SatoState>(std::move(parts), response_));
+    return std::shared_ptr<const MapState>(make_state(std::move(parts)));
   }
 
   // The summary's sections of a build: the calibration, the map's own statistics (as its
@@ -439,7 +520,7 @@ class SatoPipeline final : public MapPipeline {
     interim.summary["layers"]["table"] = table ? "the viewport's frame" : "none";
     stage_ms["relight"] = 1000 * relit->seconds;
     interim.summary["stage_ms"] = stage_ms;
-    input.publish_interim(std::make_shared<SatoState>(std::move(interim), response_));
+    input.publish_interim(make_state(std::move(interim)));
     nlohmann::json out = figures;
     out["published"] = true;
     return out;

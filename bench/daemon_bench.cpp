@@ -14,6 +14,11 @@
 //                     connections to the control API, each trickling a header that never
 //                     ends and connecting again when refused; for at least 1.5 header
 //                     deadlines; the refusals by reason
+//   live-composite-two-consoles  the same with two web consoles open, each as the page
+//                     loads and polls: the map's six images once, the MJPEG stream of
+//                     the composites at the http output's 15 fps, /status every second
+//                     and /history.json every two; error.p99_ratio: its p99 over the
+//                     live-composite row's (the same rig, the same run, no console)
 //   live-composite-rebuilding  the same while a rebuild runs beside it
 //   live-passthrough  the same daemon without a map: frames shown as they come (the peer:
 //                     what conversion, queueing and the sinks cost without compositing)
@@ -31,6 +36,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -111,6 +117,14 @@ constexpr auto kSlowByteInterval = 100ms;
 // The slow-clients row runs at least this many of the server's header deadlines, so that
 // it sees the slow clients refused and connecting again.
 constexpr double kSlowClientsDeadlines = 1.5;
+// The console rows: as many consoles as a lab might keep open on one rig, each polling
+// as web/console.js does, the stream at the example config's rate.
+constexpr int kConsoles = 2;
+constexpr auto kConsoleStatusPeriod = 1s;
+constexpr auto kConsoleHistoryPeriod = 2s;
+constexpr double kConsoleStreamFps = 15;
+constexpr std::array<const char*, 6> kConsoleMapImages = {"fev1", "fev2", "features", "matches", "mesh",
+                                                          "calibration"};
 
 void check(const Status& s) {
   if (!s.ok()) throw Error(s.error().code, "bench daemon: " + s.error().message);
@@ -209,6 +223,75 @@ class SlowClients {
   std::jthread thread_;
 };
 
+// Web consoles on the control API: each reads /stream.mjpg on a connection of its own
+// and, on another thread, loads the map's images once and then polls /status and
+// /history.json as web/console.js does.
+class Consoles {
+ public:
+  Consoles(int port, int count) : port_(port) {
+    for (int i = 0; i < count; ++i) {
+      threads_.emplace_back([this](std::stop_token stop) { stream(stop); });
+      threads_.emplace_back([this](std::stop_token stop) { poll(stop); });
+    }
+  }
+  ~Consoles() { threads_.clear(); }  // stopped and joined
+
+  std::uint64_t stream_parts() const { return parts_; }
+  std::uint64_t requests() const { return requests_; }
+  std::uint64_t failed() const { return failed_; }
+
+ private:
+  void stream(const std::stop_token& stop) {
+    const int fd = send_loopback(port_, "GET /stream.mjpg HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+    if (fd < 0) {
+      ++failed_;
+      return;
+    }
+    static constexpr std::string_view kBoundary = "--omnilux-frame";
+    std::string tail;  // the end of what came, for a boundary split across reads
+    char chunk[16384];
+    while (!stop.stop_requested()) {
+      pollfd p{fd, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
+      if (n <= 0) {
+        ++failed_;
+        break;
+      }
+      tail.append(chunk, static_cast<std::size_t>(n));
+      for (std::size_t at = tail.find(kBoundary); at != std::string::npos; at = tail.find(kBoundary, at + 1)) ++parts_;
+      tail.erase(0, tail.size() > kBoundary.size() ? tail.size() - kBoundary.size() + 1 : 0);
+    }
+    ::close(fd);
+  }
+
+  void get(const std::string& path) {
+    ++requests_;
+    if (!http_get(port_, path)) ++failed_;
+  }
+
+  void poll(const std::stop_token& stop) {
+    for (const char* image : kConsoleMapImages) get(std::string("/map/") + image + ".png");
+    auto next_status = Clock::now(), next_history = Clock::now();
+    while (!stop.stop_requested()) {
+      const auto now = Clock::now();
+      if (now >= next_status) {
+        get("/status");
+        next_status += kConsoleStatusPeriod;
+      }
+      if (now >= next_history) {
+        get("/history.json");
+        next_history += kConsoleHistoryPeriod;
+      }
+      std::this_thread::sleep_until(std::min(next_status, next_history));
+    }
+  }
+
+  int port_;
+  std::atomic<std::uint64_t> parts_{0}, requests_{0}, failed_{0};
+  std::vector<std::jthread> threads_;  // last: joined before the counters go
+};
+
 // What a live row puts beside the daemon's live frames.
 struct LiveLoad {
   // A start-up rebuild, the frames measured until it ends (or the row's seconds pass).
@@ -217,6 +300,8 @@ struct LiveLoad {
   bool poll_status = false;
   // Slow clients held open on the control API meanwhile (with poll_status).
   int slow_clients = 0;
+  // Web consoles open meanwhile (with poll_status).
+  int consoles = 0;
 };
 
 struct LiveRun {
@@ -226,11 +311,14 @@ struct LiveRun {
   std::uint64_t status_failed = 0;
   std::string metrics;  // /metrics at the end
   std::uint64_t slow_reconnects = 0;
+  std::uint64_t console_parts = 0;     // stream parts the consoles received
+  std::uint64_t console_requests = 0;  // their other requests
+  std::uint64_t console_failed = 0;    // of which failed, and streams that broke
 };
 
 // Asks for /status every kStatusInterval for `seconds`, with `slow_clients` slow clients
-// open (all of them accepted before the first request).
-void poll_status(const Daemon& daemon, double seconds, int slow_clients, LiveRun& run) {
+// open (all of them accepted before the first request) and `consoles` consoles.
+void poll_status(const Daemon& daemon, double seconds, int slow_clients, int consoles, LiveRun& run) {
   const int port = daemon.http_port();
   if (port <= 0) throw Error(ErrorCode::kRuntime, "bench daemon: the control API did not start");
   std::optional<SlowClients> slow;
@@ -243,6 +331,8 @@ void poll_status(const Daemon& daemon, double seconds, int slow_clients, LiveRun
         },
         kShownTimeout, "the slow clients were not all accepted");
   }
+  std::optional<Consoles> open_consoles;
+  if (consoles > 0) open_consoles.emplace(port, consoles);
   const auto until = Clock::now() + std::chrono::duration<double>(seconds);
   for (auto next = Clock::now(); next < until; next += kStatusInterval) {
     std::this_thread::sleep_until(next);
@@ -256,6 +346,11 @@ void poll_status(const Daemon& daemon, double seconds, int slow_clients, LiveRun
   run.polled = true;
   run.metrics = http_get(port, "/metrics").value_or("");
   if (slow) run.slow_reconnects = slow->reconnects();
+  if (open_consoles) {
+    run.console_parts = open_consoles->stream_parts();
+    run.console_requests = open_consoles->requests();
+    run.console_failed = open_consoles->failed();
+  }
 }
 
 // Runs the daemon for `seconds` of live frames and returns the compositor's status (and
@@ -267,6 +362,11 @@ LiveRun run_live(RigConfig config, bool load_state, double seconds, const LiveLo
   if (load.poll_status) {
     config.daemon.http_listen = kLiveHttpListen;
     runtime.http_port = 0;
+    // The stream a console reads; idle (no encoding) while none is open.
+    OutputOptions http;
+    http.kind = OutputKind::kHttp;
+    http.stream_fps = kConsoleStreamFps;
+    config.outputs.push_back(http);
   }
   RuntimeDependencies dependencies;
   dependencies.make_pipeline = make_sato_pipeline;
@@ -282,7 +382,7 @@ LiveRun run_live(RigConfig config, bool load_state, double seconds, const LiveLo
   LiveRun run;
   if (!load.rebuilding) {
     if (load.poll_status) {
-      poll_status(daemon, seconds, load.slow_clients, run);
+      poll_status(daemon, seconds, load.slow_clients, load.consoles, run);
     } else {
       std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
     }
@@ -306,7 +406,8 @@ LiveRun run_live(RigConfig config, bool load_state, double seconds, const LiveLo
   return run;
 }
 
-Row live_row(const char* method, const RigConfig& config, const LiveRun& run, int slow_clients = 0) {
+Row live_row(const char* method, const RigConfig& config, const LiveRun& run, int slow_clients = 0,
+             int consoles = 0) {
   const CameraOptions& viewport = config.cameras.front();
   const LiveCompositorStatus& s = run.compositor;
   Row row{method,
@@ -339,6 +440,12 @@ Row live_row(const char* method, const RigConfig& config, const LiveRun& run, in
   }
   row.error["http_rejected"] = rejected;
   if (slow_clients > 0) row.error["slow_reconnects"] = run.slow_reconnects;
+  if (consoles > 0) {
+    row.params["consoles"] = consoles;
+    row.error["console_stream_parts"] = run.console_parts;
+    row.error["console_requests"] = run.console_requests;
+    row.error["console_failed"] = run.console_failed;
+  }
   return row;
 }
 
@@ -587,7 +694,14 @@ Report run_daemon_bench(const Options& options) {
     daemon.stop();
   }
 
-  report.add(live_row("live-composite", config, run_live(config, true, live_seconds, {.poll_status = true})));
+  Row alone = live_row("live-composite", config, run_live(config, true, live_seconds, {.poll_status = true}));
+  Row consoles = live_row("live-composite-two-consoles", config,
+                          run_live(config, true, live_seconds, {.poll_status = true, .consoles = kConsoles}), 0,
+                          kConsoles);
+  const double alone_p99 = alone.error["latency_p99_ms"].get<double>();
+  if (alone_p99 > 0) consoles.error["p99_ratio"] = consoles.error["latency_p99_ms"].get<double>() / alone_p99;
+  report.add(std::move(alone));
+  report.add(std::move(consoles));
   const double header_timeout_s = std::chrono::duration<double>(ControlServerOptions{}.header_timeout).count();
   const double slow_seconds = std::max(live_seconds, kSlowClientsDeadlines * header_timeout_s);
   report.add(live_row("live-composite-slow-clients", config,

@@ -12,7 +12,7 @@ const std::vector<Stage>& stages() {
       {"capture", "time per shutter bracket through Aravis's fake cameras, with packet loss", run_capture_bench},
 #endif
       {"composite", "live compositor per frame against memcpy, 1280x960 and 1920x1080", run_composite_bench},
-      {"daemon", "The daemon on a replayed sim rig: live latency p50/p99 at 30 fps with and without the map, with 50 slow HTTP clients, /status time, rebuild wall time, a change of light",
+      {"daemon", "The daemon on a replayed sim rig: live latency p50/p99 at 30 fps with and without the map, with 50 slow HTTP clients, with two web consoles open, /status time, rebuild wall time, a change of light",
        run_daemon_bench},
       {"hdr", "Response recovery and HDR merge against OpenCV's CalibrateDebevec/MergeDebevec and Robertson",
        run_hdr_bench},

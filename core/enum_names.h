@@ -59,4 +59,12 @@ std::vector<std::pair<std::string, E>> name_choices(const EnumNames<E, N>& table
   return out;
 }
 
+// The table's names in its order, joined by ", ": for a message ("one of ...").
+template <class E, std::size_t N>
+std::string joined_names(const EnumNames<E, N>& table) {
+  std::string out;
+  for (const EnumName<E>& e : table) out += (out.empty() ? "" : ", ") + std::string(e.name);
+  return out;
+}
+
 }  // namespace omnilux

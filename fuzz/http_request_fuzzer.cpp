@@ -2,6 +2,7 @@
 // limits and routed (respond_to_request_bytes). Every input gets one well-formed
 // response: a status line with a known code, a Content-Length that is the body's (a
 // stream: its header only), and a JSON {"error": ...} body for every error.
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <set>
@@ -15,6 +16,8 @@
 namespace {
 
 using namespace omnilux;
+
+[[noreturn]] void finding(const std::string& what, const std::string& response);
 
 // A handler without a daemon: fixed answers, one small composite.
 class FakeHandler : public ControlHandler {
@@ -31,6 +34,15 @@ class FakeHandler : public ControlHandler {
   nlohmann::json request_rebuild() override { return {{"accepted", true}}; }
   Result<std::vector<std::string>> save_composite() override { return fail(ErrorCode::kNotFound, "no files output"); }
   const CompositeSlot& composites() override { return slot_; }
+  Result<MapImage> map_image(MapView view) override {
+    if (view != MapView::kFev1) return fail(ErrorCode::kNotFound, "no such image in this map");
+    return MapImage{cv::Mat(4, 6, CV_8UC3, cv::Scalar(1, 2, 3)), 1};
+  }
+  Result<MapProbe> probe(double x, double y) override {
+    // The server hands over only finite numbers.
+    if (!std::isfinite(x) || !std::isfinite(y)) finding("a probe at a pixel that is not finite", "");
+    return MapProbe{ProbePreview{cv::Mat(2, 4, CV_8UC3, cv::Scalar(4, 5, 6)), {0, 0, 0.05}}, 1};
+  }
 
  private:
   CompositeSlot slot_;
@@ -41,7 +53,7 @@ class FakeHandler : public ControlHandler {
   std::abort();
 }
 
-void check(const std::string& response) {
+void check_response(const std::string& response) {
   static const std::set<int> kCodes = {200, 202, 400, 401, 404, 405, 409, 413, 431, 500, 503};
   if (response.rfind("HTTP/1.", 0) != 0 || response.size() < 12) finding("no status line", response);
   const int code = std::atoi(response.substr(9, 3).c_str());
@@ -77,6 +89,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   options.images = (data[0] & 1) != 0;
   if ((data[0] & 2) != 0) options.token = "fuzz-token";
   const std::string_view raw(reinterpret_cast<const char*>(data) + 1, size - 1);
-  check(respond_to_request_bytes(raw, handler, options));
+  check_response(respond_to_request_bytes(raw, handler, options));
   return 0;
 }

@@ -16,6 +16,7 @@ namespace omnilux {
 
 struct Composite {
   cv::Mat image;                   // BGR, 8 bits per channel
+  cv::Mat raw;                     // the live frame it was made from (BGR8; may share `image`'s pixels)
   std::uint64_t index = 0;         // composites since start, from 1
   std::uint64_t frame_sequence = 0;  // the camera's sequence number of the live frame
   std::int64_t frame_ns = 0;       // when the live frame was taken (steady clock)

@@ -2,6 +2,8 @@
 
 #include <array>
 #include <atomic>
+#include <charconv>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -19,8 +21,10 @@
 #include <boost/asio/write.hpp>
 #include <boost/beast/core/flat_buffer.hpp>
 #include <boost/beast/http.hpp>
+#include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/enum_names.h"
 #include "core/log.h"
 #include "runtime/prometheus.h"
 
@@ -130,24 +134,33 @@ std::optional<Refusal> refusal_for(const error_code& ec) {
   return Refusal{http::status::bad_request, Reject::kMalformed, "malformed request: " + ec.message()};
 }
 
-// JPEG of the newest composite, encoded once however many clients stream it.
+// What /stream.mjpg?layer= shows: the composites, the viewport's frames they were made
+// from, or one of the map's layers (a still, sent again when the map changes).
+enum class StreamLayer : std::size_t { kComposite, kRaw, kCoverage, kShadow, kCount };
+inline constexpr EnumNames<StreamLayer, 4> kStreamLayerNames{{{StreamLayer::kComposite, "composite"},
+                                                              {StreamLayer::kRaw, "raw"},
+                                                              {StreamLayer::kCoverage, "coverage"},
+                                                              {StreamLayer::kShadow, "shadow"}}};
+
+// The JPEG of the newest image of one stream layer, encoded once however many clients
+// stream it. `key` names the image: the composite's index, or the map's generation.
 class JpegCache {
  public:
   explicit JpegCache(int quality) : quality_(quality) {}
-  std::shared_ptr<const std::vector<uchar>> encode(const Composite& composite) {
+  std::shared_ptr<const std::vector<uchar>> encode(const cv::Mat& image, std::uint64_t key) {
     std::lock_guard lock(mutex_);
-    if (bytes_ && index_ == composite.index) return bytes_;
+    if (bytes_ && key_ == key) return bytes_;
     auto bytes = std::make_shared<std::vector<uchar>>();
-    cv::imencode(".jpg", composite.image, *bytes, {cv::IMWRITE_JPEG_QUALITY, quality_});
+    cv::imencode(".jpg", image, *bytes, {cv::IMWRITE_JPEG_QUALITY, quality_});
     bytes_ = std::move(bytes);
-    index_ = composite.index;
+    key_ = key;
     return bytes_;
   }
 
  private:
   std::mutex mutex_;
   int quality_;
-  std::uint64_t index_ = 0;
+  std::uint64_t key_ = 0;
   std::shared_ptr<const std::vector<uchar>> bytes_;
 };
 
@@ -168,8 +181,82 @@ std::string server_metrics(const ControlServerStats& s) {
 struct Routed {
   Response res;
   bool stream = false;
+  StreamLayer layer = StreamLayer::kComposite;  // of a stream
   std::optional<Reject> rejected;
 };
+
+// What a route needs besides the request: the server's handler, options and counters,
+// and the gate that lets one probe render at a time.
+struct RouteContext {
+  ControlHandler& handler;
+  const ControlServerOptions& options;
+  ControlServerStats stats;
+  std::mutex& probe_gate;
+};
+
+// The value of `name` in the target's query ("?a=1&b=2"); none when it is absent.
+// Values are taken as they are (no percent-decoding: every parameter is a number or a
+// plain name).
+std::optional<std::string_view> query_value(std::string_view target, std::string_view name) {
+  const std::size_t q = target.find('?');
+  if (q == std::string_view::npos) return std::nullopt;
+  std::string_view rest = target.substr(q + 1);
+  while (!rest.empty()) {
+    const std::size_t amp = rest.find('&');
+    const std::string_view pair = rest.substr(0, amp);
+    const std::size_t eq = pair.find('=');
+    if (pair.substr(0, eq) == name) return eq == std::string_view::npos ? std::string_view() : pair.substr(eq + 1);
+    if (amp == std::string_view::npos) break;
+    rest = rest.substr(amp + 1);
+  }
+  return std::nullopt;
+}
+
+// The query's number `name`, finite; else the reason, naming the endpoint and the parameter.
+Result<double> query_number(std::string_view target, std::string_view path, std::string_view name) {
+  const std::string where = std::string(path) + ": " + std::string(name);
+  const std::optional<std::string_view> text = query_value(target, name);
+  if (!text) return fail(ErrorCode::kInvalidArgument, where + " is missing (" + std::string(path) + "?x=X&y=Y)");
+  double value = 0;
+  const auto [end, ec] = std::from_chars(text->data(), text->data() + text->size(), value);
+  if (ec != std::errc() || end != text->data() + text->size() || !std::isfinite(value)) {
+    return fail(ErrorCode::kInvalidArgument, where + " must be a finite number, is \"" + std::string(*text) + "\"");
+  }
+  return value;
+}
+
+constexpr std::string_view kMapPrefix = "/map/";
+constexpr std::string_view kPngSuffix = ".png";
+
+bool map_path(std::string_view path) {
+  return path.size() > kMapPrefix.size() + kPngSuffix.size() && path.starts_with(kMapPrefix) &&
+         path.ends_with(kPngSuffix);
+}
+
+// A PNG response of an 8-bit image, with a header saying what it is of.
+Response png_response(const cv::Mat& image, std::string_view header, const std::string& value, unsigned version) {
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", image, png)) {
+    return error_response(http::status::internal_server_error, "PNG encoding failed", version);
+  }
+  Response res(http::status::ok, version);
+  res.set(http::field::content_type, "image/png");
+  res.set(http::field::cache_control, "no-store");
+  res.set(beast::string_view(header.data(), header.size()), value);
+  res.body().assign(reinterpret_cast<const char*>(png.data()), png.size());
+  return res;
+}
+
+// The status a handler's failure is answered with.
+http::status status_of(ErrorCode code) {
+  switch (code) {
+    case ErrorCode::kNotFound: return http::status::not_found;
+    case ErrorCode::kInvalidArgument:
+    case ErrorCode::kInvalidInput: return http::status::bad_request;
+    case ErrorCode::kUnsupported: return http::status::not_implemented;
+    default: return http::status::internal_server_error;
+  }
+}
 
 // The console's files: a plain name of web_dir (no folder, no dot file), at most this big.
 constexpr std::uintmax_t kConsoleFileLimit = 1 << 20;
@@ -221,7 +308,7 @@ std::optional<Response> console_response(std::string_view path, const ControlSer
 // The method a path takes; none for an unknown path.
 std::optional<http::verb> method_of(std::string_view path, bool images) {
   if (path == "/" || path == "/api" || path == "/status" || path == "/history.json" || path == "/metrics" ||
-      console_path(path)) {
+      path == "/probe.png" || console_path(path) || map_path(path)) {
     return http::verb::get;
   }
   if (path == "/rebuild" || path == "/save") return http::verb::post;
@@ -232,29 +319,52 @@ std::optional<http::verb> method_of(std::string_view path, bool images) {
 Response snapshot(ControlHandler& handler, unsigned version) {
   const auto composite = handler.composites().latest();
   if (!composite) return error_response(http::status::service_unavailable, "no composite yet", version);
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", composite->image, png)) {
-    return error_response(http::status::internal_server_error, "PNG encoding failed", version);
+  return png_response(composite->image, "X-Omnilux-Composite", std::to_string(composite->index), version);
+}
+
+Response map_image(ControlHandler& handler, std::string_view path, unsigned version) {
+  const std::string_view name = path.substr(kMapPrefix.size(), path.size() - kMapPrefix.size() - kPngSuffix.size());
+  const std::optional<MapView> view = value_of(kMapViewNames, name);
+  if (!view) {
+    return error_response(http::status::not_found,
+                          "no such map image: " + std::string(name) + " (one of " + joined_names(kMapViewNames) + ")",
+                          version);
   }
-  Response res(http::status::ok, version);
-  res.set(http::field::content_type, "image/png");
-  res.set(http::field::cache_control, "no-store");
-  res.set("X-Omnilux-Composite", std::to_string(composite->index));
-  res.body().assign(reinterpret_cast<const char*>(png.data()), png.size());
+  Result<MapImage> image = handler.map_image(*view);
+  if (!image) return error_response(status_of(image.error().code), image.error().message, version);
+  return png_response(image->image, "X-Omnilux-Map-Generation", std::to_string(image->generation), version);
+}
+
+Response probe(const Request& req, std::string_view path, ControlHandler& handler, std::mutex& gate) {
+  const unsigned v = req.version();
+  const std::string_view target = sv(req.target());
+  const Result<double> x = query_number(target, path, "x");
+  if (!x) return error_response(http::status::bad_request, x.error().message, v);
+  const Result<double> y = query_number(target, path, "y");
+  if (!y) return error_response(http::status::bad_request, y.error().message, v);
+  // A probe renders for tens of milliseconds on a thread the other requests share.
+  std::unique_lock lock(gate, std::try_to_lock);
+  if (!lock) return error_response(http::status::service_unavailable, "a probe is being rendered: try again", v);
+  Result<MapProbe> probe = handler.probe(*x, *y);
+  if (!probe) return error_response(status_of(probe.error().code), probe.error().message, v);
+  const auto& at = probe->probe.at_m;
+  Response res = png_response(probe->probe.image, "X-Omnilux-Probe-At", fmt::format("{:.4f},{:.4f},{:.4f}", at[0], at[1], at[2]), v);
+  res.set("X-Omnilux-Map-Generation", std::to_string(probe->generation));
   return res;
 }
 
-Routed route_known(const Request& req, std::string_view path, ControlHandler& handler,
-                   const ControlServerOptions& options, const ControlServerStats& stats) {
+Routed route_known(const Request& req, std::string_view path, RouteContext& context) {
+  ControlHandler& handler = context.handler;
+  const ControlServerOptions& options = context.options;
   const unsigned v = req.version();
   Routed out;
   if (path == "/" || path == "/api") {
-    nlohmann::json endpoints = {"GET /api", "GET /status", "GET /history.json", "GET /metrics", "POST /rebuild",
-                                "POST /save"};
+    nlohmann::json endpoints = {"GET /api", "GET /status", "GET /history.json", "GET /metrics", "GET /map/VIEW.png",
+                                "GET /probe.png?x=X&y=Y", "POST /rebuild", "POST /save"};
     if (!options.web_dir.empty()) endpoints.push_back("GET /console/FILE");
     if (options.images) {
       endpoints.push_back("GET /snapshot.png");
-      endpoints.push_back("GET /stream.mjpg");
+      endpoints.push_back("GET /stream.mjpg?layer=L");
     }
     out.res = json_response(http::status::ok, {{"service", "omnilux"}, {"endpoints", endpoints}}, v);
   } else if (path == "/status") {
@@ -264,7 +374,7 @@ Routed route_known(const Request& req, std::string_view path, ControlHandler& ha
   } else if (path == "/metrics") {
     out.res = Response(http::status::ok, v);
     out.res.set(http::field::content_type, "text/plain; version=0.0.4; charset=utf-8");
-    out.res.body() = handler.metrics() + server_metrics(stats);
+    out.res.body() = handler.metrics() + server_metrics(context.stats);
   } else if (path == "/rebuild") {
     out.res = json_response(http::status::accepted, handler.request_rebuild(), v);
   } else if (path == "/save") {
@@ -276,9 +386,22 @@ Routed route_known(const Request& req, std::string_view path, ControlHandler& ha
     } else {
       out.res = json_response(http::status::ok, {{"files", *files}}, v);
     }
+  } else if (map_path(path)) {
+    out.res = map_image(handler, path, v);
+  } else if (path == "/probe.png") {
+    out.res = probe(req, path, handler, context.probe_gate);
   } else if (path == "/snapshot.png") {
     out.res = snapshot(handler, v);
   } else {  // /stream.mjpg: the parts follow, until the connection closes
+    const std::string_view name = query_value(sv(req.target()), "layer").value_or("composite");
+    const std::optional<StreamLayer> layer = value_of(kStreamLayerNames, name);
+    if (!layer) {
+      out.res = error_response(http::status::bad_request, "/stream.mjpg: layer must be one of " +
+                                                              joined_names(kStreamLayerNames) + ", is \"" +
+                                                              std::string(name) + "\"", v);
+      return out;
+    }
+    out.layer = *layer;
     out.stream = true;
     out.res = Response(http::status::ok, v);
     out.res.set(http::field::content_type, std::string("multipart/x-mixed-replace; boundary=") + kBoundary);
@@ -290,8 +413,8 @@ Routed route_known(const Request& req, std::string_view path, ControlHandler& ha
 
 // Answers one whole request: authentication, then the route. Never throws: a handler's
 // exception is a 500 with its message.
-Routed route(const Request& req, ControlHandler& handler, const ControlServerOptions& options,
-             const ControlServerStats& stats) {
+Routed route(const Request& req, RouteContext& context) {
+  const ControlServerOptions& options = context.options;
   const unsigned v = req.version();
   const std::string_view target = sv(req.target());
   const std::string_view path = target.substr(0, target.find('?'));
@@ -321,7 +444,7 @@ Routed route(const Request& req, ControlHandler& handler, const ControlServerOpt
     out.res.set(http::field::allow, http::to_string(*method));
   } else {
     try {
-      out = route_known(req, path, handler, options, stats);
+      out = route_known(req, path, context);
     } catch (const std::exception& e) {
       logger()->error("{} {}: {}", std::string(sv(req.method_string())), std::string(path), e.what());
       out.res = error_response(http::status::internal_server_error, e.what(), v);
@@ -376,7 +499,9 @@ std::string respond_to_request_bytes(std::string_view raw, ControlHandler& handl
   }
   Response res;
   if (!ec && !incomplete) {
-    Routed routed = route(parser.get(), handler, options, ControlServerStats{});
+    std::mutex probe_gate;
+    RouteContext context{handler, options, ControlServerStats{}, probe_gate};
+    Routed routed = route(parser.get(), context);
     if (routed.stream) return serialized(routed.res.base());
     res = std::move(routed.res);
     res.keep_alive(parser.get().keep_alive());
@@ -395,7 +520,8 @@ std::string respond_to_request_bytes(std::string_view raw, ControlHandler& handl
 struct ControlServer::Impl {
   ControlServerOptions options;
   ControlHandler& handler;
-  JpegCache jpeg;
+  std::array<JpegCache, static_cast<std::size_t>(StreamLayer::kCount)> jpeg;
+  std::mutex probe_gate;
   int port = 0;
   std::atomic<bool> stopping{false};
   std::atomic<int> open{0};       // serving sessions
@@ -413,7 +539,9 @@ struct ControlServer::Impl {
   bool accept_failing = false;
 
   Impl(ControlServerOptions o, ControlHandler& h)
-      : options(std::move(o)), handler(h), jpeg(options.jpeg_quality) {
+      : options(std::move(o)), handler(h),
+        jpeg{JpegCache(options.jpeg_quality), JpegCache(options.jpeg_quality), JpegCache(options.jpeg_quality),
+             JpegCache(options.jpeg_quality)} {
     io.emplace(kIoThreads);
     acceptor.emplace(*io);
     accept_retry.emplace(*io);
@@ -536,8 +664,9 @@ class Session : public std::enable_shared_from_this<Session> {
     auto request = std::make_shared<Request>(parser_->release());
     keep_alive_ = request->keep_alive();
     asio::post(*server_.work, [self = shared_from_this(), request] {
-      auto routed = std::make_shared<Routed>(
-          route(*request, self->server_.handler, self->server_.options, self->server_.stats()));
+      RouteContext context{self->server_.handler, self->server_.options, self->server_.stats(),
+                           self->server_.probe_gate};
+      auto routed = std::make_shared<Routed>(route(*request, context));
       asio::post(self->socket_.get_executor(), [self, routed] { self->answer(std::move(*routed)); });
     });
   }
@@ -551,6 +680,7 @@ class Session : public std::enable_shared_from_this<Session> {
                      "too many open streams (" + std::to_string(server_.options.max_streams) + ")"});
     }
     streaming_ = true;
+    layer_ = routed.layer;
     stream_head_ = serialized(routed.res.base());
     arm(server_.options.write_timeout);
     asio::async_write(socket_, asio::buffer(stream_head_), [self = shared_from_this()](error_code ec, std::size_t) {
@@ -601,21 +731,34 @@ class Session : public std::enable_shared_from_this<Session> {
     close();
   }
 
-  // Stream parts: at most one a period, each the newest composite once it is newer
-  // than the last one sent.
+  // The newest image of the stream's layer and its key (a composite's index, a map's
+  // generation); an empty image when there is none yet.
+  std::pair<cv::Mat, std::uint64_t> newest_image() const {
+    if (layer_ == StreamLayer::kComposite || layer_ == StreamLayer::kRaw) {
+      const auto composite = server_.handler.composites().latest();
+      if (!composite) return {};
+      return {layer_ == StreamLayer::kRaw ? composite->raw : composite->image, composite->index};
+    }
+    Result<MapImage> image =
+        server_.handler.map_image(layer_ == StreamLayer::kCoverage ? MapView::kCoverage : MapView::kShadow);
+    if (!image) return {};
+    return {std::move(image->image), image->generation};
+  }
+
+  // Stream parts: at most one a period, each the newest image once it is newer than the
+  // last one sent.
   void wait_for_part() {
     pace_.expires_at(next_part_);
     pace_.async_wait([self = shared_from_this()](error_code ec) {
       if (ec || self->server_.stopping) return self->close();
-      const auto composite = self->server_.handler.composites().latest();
-      if (!composite || composite->index <= self->sent_) {
+      auto [image, key] = self->newest_image();
+      if (image.empty() || key <= self->sent_) {
         self->next_part_ = Clock::now() + self->period();
         return self->wait_for_part();
       }
-      asio::post(*self->server_.work, [self, composite] {
-        auto jpeg = self->server_.jpeg.encode(*composite);
-        asio::post(self->socket_.get_executor(),
-                   [self, jpeg, index = composite->index] { self->write_part(std::move(jpeg), index); });
+      asio::post(*self->server_.work, [self, image = std::move(image), key] {
+        auto jpeg = self->server_.jpeg[static_cast<std::size_t>(self->layer_)].encode(image, key);
+        asio::post(self->socket_.get_executor(), [self, jpeg, key] { self->write_part(std::move(jpeg), key); });
       });
     });
   }
@@ -674,6 +817,7 @@ class Session : public std::enable_shared_from_this<Session> {
   bool keep_alive_ = false;
   std::shared_ptr<Response> response_;  // the response being written
   bool streaming_ = false;
+  StreamLayer layer_ = StreamLayer::kComposite;
   std::string stream_head_;
   std::string part_head_;
   Clock::time_point next_part_;

@@ -6,8 +6,12 @@
 //   GET  /history.json  JSON: the live path's last minutes, one sample a second
 //   GET  /metrics       Prometheus text format, every name prefixed omnilux_ (the
 //                       handler's, then the server's own omnilux_http_* counters)
+//   GET  /map/VIEW.png  an image of the map in use (VIEW: kMapViewNames, fev1 ... shadow)
+//   GET  /probe.png?x=X&y=Y  a light probe above the table point the viewport pixel (X, Y)
+//                       sees, equirectangular and tone-mapped (X-Omnilux-Probe-At: x,y,z m)
 //   GET  /snapshot.png  the newest composite (with an [[outputs]] kind = "http")
-//   GET  /stream.mjpg   the composites as MJPEG at stream_fps (likewise)
+//   GET  /stream.mjpg[?layer=L]  MJPEG at stream_fps (likewise): L composite (default),
+//                       raw (the viewport's frames), coverage or shadow (the map's layers)
 //   POST /rebuild       asks for a map rebuild (202)
 //   POST /save          writes the newest composite to every files output
 // With a token configured every request needs "Authorization: Bearer TOKEN", else 401;
@@ -28,10 +32,22 @@
 
 #include <nlohmann/json.hpp>
 
+#include "app/map_pipeline.h"
 #include "core/result.h"
 #include "runtime/composite_slot.h"
 
 namespace omnilux {
+
+// An image of the map state in use, and which generation it is of.
+struct MapImage {
+  cv::Mat image;  // 8-bit BGR, the state's own pixels: read only
+  std::uint64_t generation = 0;
+};
+
+struct MapProbe {
+  ProbePreview probe;
+  std::uint64_t generation = 0;
+};
 
 class ControlHandler {
  public:
@@ -45,6 +61,11 @@ class ControlHandler {
   // The files written, one per files output; kNotFound before the first composite.
   virtual Result<std::vector<std::string>> save_composite() = 0;
   virtual const CompositeSlot& composites() = 0;
+  // kNotFound, saying why, when there is no map state yet or it has no such image.
+  virtual Result<MapImage> map_image(MapView view) = 0;
+  // MapState::probe_preview of the state in use; kNotFound when there is none yet. It
+  // renders: the server lets one run at a time.
+  virtual Result<MapProbe> probe(double x, double y) = 0;
 };
 
 struct ControlServerOptions {

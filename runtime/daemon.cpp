@@ -624,6 +624,25 @@ Result<std::vector<std::string>> Daemon::save_composite() {
   return written;
 }
 
+Result<MapImage> Daemon::map_image(MapView view) {
+  const auto map = maps_.current();
+  if (!map || !map->state) return fail(ErrorCode::kNotFound, "no map yet");
+  cv::Mat image = map->state->view(view);
+  if (image.empty()) {
+    return fail(ErrorCode::kNotFound, fmt::format("map generation {} has no {} image", map->generation,
+                                                  name_of(kMapViewNames, view)));
+  }
+  return MapImage{std::move(image), map->generation};
+}
+
+Result<MapProbe> Daemon::probe(double x, double y) {
+  const auto map = maps_.current();
+  if (!map || !map->state) return fail(ErrorCode::kNotFound, "no map yet");
+  Result<ProbePreview> probe = map->state->probe_preview(x, y);
+  if (!probe) return probe.error();
+  return MapProbe{std::move(probe).value(), map->generation};
+}
+
 std::string Daemon::status_line() const {
   const auto map = maps_.current();
   const LiveCompositorStatus c = compositor_ ? compositor_->status() : LiveCompositorStatus{};

@@ -121,6 +121,8 @@ class Daemon final : public ControlHandler, private CaptureRig {
   nlohmann::json request_rebuild() override;
   Result<std::vector<std::string>> save_composite() override;
   const CompositeSlot& composites() override { return composites_; }
+  Result<MapImage> map_image(MapView view) override;
+  Result<MapProbe> probe(double x, double y) override;
 
   // A one-line summary for systemd's STATUS= and the log.
   std::string status_line() const;

@@ -63,6 +63,7 @@ bool LiveCompositor::show(const cv::Mat& raw, std::uint64_t sequence, std::int64
   auto composite = std::make_shared<Composite>();
   composite->frame_sequence = sequence;
   composite->frame_ns = frame_ns;
+  composite->raw = raw;  // shared, not copied: the compositor never writes a frame it has shown
   if (map && map->state) {
     // Out of place: the composite is written once, not copied from the frame first.
     const Status s = map->state->composite(raw, composite->image);

@@ -187,21 +187,39 @@ async function pollHistory() {
 
 // ---- images ---------------------------------------------------------------------------
 
-// An image fetched with the token, shown from a blob URL.
+// An image fetched with the token, shown from a blob URL. Returns the response's
+// headers, or null when there is no image (the img's alt then says why).
 async function loadImage(img, path) {
   try {
     const response = await request(path);
     if (!response.ok) {
       img.removeAttribute("src");
       img.alt = (await response.json().catch(() => ({}))).error || "HTTP " + response.status;
-      return;
+      return null;
     }
     const url = URL.createObjectURL(await response.blob());
     if (img.src.startsWith("blob:")) URL.revokeObjectURL(img.src);
     img.src = url;
+    return response.headers;
   } catch (e) {
     showError(e.message);
+    return null;
   }
+}
+
+// The probe above the table point the viewport's pixel (x, y) sees.
+async function loadProbe(x, y) {
+  const caption = $("probe-caption");
+  caption.textContent = "probe at pixel " + x + ", " + y + "…";
+  const img = $("map-probe");
+  const headers = await loadImage(img, "/probe.png?x=" + x + "&y=" + y);
+  if (!headers) {
+    caption.textContent = "no probe at pixel " + x + ", " + y + ": " + img.alt;
+    return;
+  }
+  img.hidden = false;
+  const at = (headers.get("X-Omnilux-Probe-At") || "").split(",").map(Number);
+  caption.textContent = "probe at (" + at.map((v) => v.toFixed(3)).join(", ") + ") m, pixel " + x + ", " + y;
 }
 
 function loadMapImages() {
@@ -216,8 +234,10 @@ async function runStream() {
   const abort = new AbortController();
   streamAbort = abort;
   const img = $("live-image");
+  const shown = layer;
+  img.dataset.layerFrames = "0";
   try {
-    const response = await fetch("/stream.mjpg?layer=" + layer, { headers: headers(), signal: abort.signal });
+    const response = await fetch("/stream.mjpg?layer=" + shown, { headers: headers(), signal: abort.signal });
     if (response.status === 401) {
       $("token-form").hidden = false;
       throw new Error("refused: the stream needs the rig's control token (401)");
@@ -229,6 +249,7 @@ async function runStream() {
     for (;;) {
       const { done, value } = await reader.read();
       if (done) break;
+      if (streamAbort !== abort) return;  // a read that ended as another layer was picked
       const joined = new Uint8Array(buffer.length + value.length);
       joined.set(buffer);
       joined.set(value, buffer.length);
@@ -246,6 +267,8 @@ async function runStream() {
         if (img.src.startsWith("blob:")) URL.revokeObjectURL(img.src);
         img.src = url;
         img.dataset.frames = String(Number(img.dataset.frames || 0) + 1);
+        img.dataset.layer = shown;
+        img.dataset.layerFrames = String(Number(img.dataset.layerFrames) + 1);
         $("live-note").hidden = true;
         buffer = buffer.slice(stop + 2);  // the part's closing CRLF
       }
@@ -298,8 +321,7 @@ function setup() {
     const img = event.currentTarget;
     const x = Math.round((event.offsetX / img.clientWidth) * img.naturalWidth);
     const y = Math.round((event.offsetY / img.clientHeight) * img.naturalHeight);
-    $("probe-caption").textContent = "probe at pixel " + x + ", " + y;
-    loadImage($("map-probe"), "/probe.png?x=" + x + "&y=" + y);
+    loadProbe(x, y);
   });
   pollStatus();
   pollHistory();

@@ -11,7 +11,6 @@
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "app/recorded_bracket.h"
 #include "app/rig_inputs.h"
@@ -56,7 +55,8 @@ class MapCommand : public Command {
                    "or a response JSON written by omnilux hdr (default: the config's [hdr], else recover)");
     app.add_flag("--no-debug", no_debug_, "Do not write the debug PNGs");
     app.footer(
-        "Writes OUT/mesh.ply, OUT/fev1.exr, OUT/map.json and the debug images debug_features_fev1.png, "
+        "Writes OUT/mesh.ply, OUT/fev1.exr, OUT/map.json and the debug images debug_fev1.png, debug_fev2.png "
+        "(both views tone-mapped), debug_features_fev1.png, "
         "debug_features_fev2.png (features, and matches drawn as lines to the other view's pixel) and "
         "debug_mesh_fev1.png (the stereo mesh over FEV1, green trusted, red contradicted by FEV2).");
   }
@@ -230,14 +230,7 @@ class MapCommand : public Command {
   }
 
   void write_debug_images(const RadianceMap& map, const MapBuildTrace& trace) const {
-    const MapDebugImages debug = draw_map_debug(map, trace);
-    const std::pair<const char*, const cv::Mat*> files[] = {{"debug_features_fev1.png", &debug.features1},
-                                                            {"debug_features_fev2.png", &debug.features2},
-                                                            {"debug_mesh_fev1.png", &debug.wireframe}};
-    for (const auto& [name, image] : files) {
-      const fs::path path = fs::path(out_dir_) / name;
-      if (!cv::imwrite(path.string(), *image)) throw Error(ErrorCode::kIo, path.string() + ": cannot be written");
-    }
+    write_map_debug(out_dir_, draw_map_debug(map, trace));
   }
 
   std::string recording_dir_, out_dir_, config_file_, camera_, intrinsics_file_;

@@ -3,7 +3,10 @@
 #include <cmath>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
 
 #include "pipeline/hdr/hdr_preview.h"
 
@@ -21,13 +24,25 @@ void draw_features(cv::Mat& img, const std::vector<Feature>& features) {
   }
 }
 
+// Each image's file, for both the writer and the reader.
+template <class Images, class Fn>
+void for_each_file(Images& images, Fn&& fn) {
+  fn("debug_fev1.png", images.fev1);
+  fn("debug_fev2.png", images.fev2);
+  fn("debug_features_fev1.png", images.features1);
+  fn("debug_features_fev2.png", images.features2);
+  fn("debug_mesh_fev1.png", images.wireframe);
+}
+
 }  // namespace
 
 MapDebugImages draw_map_debug(const RadianceMap& map, const MapBuildTrace& trace) {
   MapDebugImages out;
-  out.features1 = tonemap_preview(map.fev1_radiance);
-  out.features2 = tonemap_preview(trace.fev2_radiance);
-  out.wireframe = out.features1.clone();
+  out.fev1 = tonemap_preview(map.fev1_radiance);
+  out.fev2 = tonemap_preview(trace.fev2_radiance);
+  out.features1 = out.fev1.clone();
+  out.features2 = out.fev2.clone();
+  out.wireframe = out.fev1.clone();
   draw_features(out.features1, trace.features1);
   draw_features(out.features2, trace.features2);
   for (const auto& m : trace.matches) {
@@ -51,6 +66,24 @@ MapDebugImages draw_map_debug(const RadianceMap& map, const MapBuildTrace& trace
     }
   }
   return out;
+}
+
+void write_map_debug(const std::filesystem::path& dir, const MapDebugImages& images) {
+  for_each_file(images, [&](const char* name, const cv::Mat& image) {
+    if (image.empty()) return;
+    const std::filesystem::path path = dir / name;
+    if (!cv::imwrite(path.string(), image)) throw Error(ErrorCode::kIo, path.string() + ": cannot be written");
+  });
+}
+
+MapDebugImages read_map_debug(const std::filesystem::path& dir) {
+  MapDebugImages images;
+  for_each_file(images, [&](const char* name, cv::Mat& image) {
+    std::error_code ec;
+    const std::filesystem::path path = dir / name;
+    if (std::filesystem::is_regular_file(path, ec)) image = cv::imread(path.string(), cv::IMREAD_COLOR);
+  });
+  return images;
 }
 
 }  // namespace omnilux

@@ -1,8 +1,10 @@
-// The web console in a real browser: `omnilux run` on a small replay recording serves
-// it, headless Chromium opens it, the stream and the status show, a click on "Rebuild
-// now" reaches the daemon, and a screenshot shows the composite with no error banner;
-// with a token, the page asks for it, works with it and says so when an action is
-// refused. Skips when Chromium is not installed (scripts/setup-deps installs it).
+// The web console in a real browser. `omnilux run` on a half-size replay of the simulated
+// lab serves it and headless Chromium opens it: the stream and the status show, the map's
+// images load once the map is built, a click on the table gives a probe, the layer
+// toggles show the layers, a click on "Rebuild now" rebuilds, and a screenshot shows
+// the composite with no error banner. With a token (on a tiny recording that builds no
+// map), the page asks for it, works with it and says so when an action is refused.
+// Skips when Chromium is not installed (scripts/setup-deps installs it).
 #include <signal.h>
 
 #include <chrono>
@@ -11,12 +13,19 @@
 #include <optional>
 #include <string>
 
+#include <Eigen/Core>  // before httplib.h, whose <resolv.h> defines _res, a name Eigen uses
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include "bench/bench_rig.h"
+#include "config/loader.h"
+#include "sim/scene_loader.h"
+#include "sim/sim_recording.h"
+#include "sim/sim_rig.h"
 #include "tests/daemon/child_process.h"
 #include "tests/daemon/devtools.h"
 #include "tests/daemon/runtime_fakes.h"
@@ -36,6 +45,18 @@ constexpr int kStreamFrames = 3;
 // The composite's pixels in the screenshot vary (the replayed frame and the objects); a
 // blank or missing image is one colour (standard deviation 0).
 constexpr double kMinImageStddev = 2.0;
+// The lab as the replay demo runs it: half size per side, a coarse dome, a few frames.
+constexpr double kLabScale = 0.5;
+constexpr int kLabDomeFrequency = 8;
+constexpr int kLabFrames = 4;
+// A build of that lab (calibration, merge, map, render) on a loaded 2-core machine.
+constexpr auto kBuildTimeout = 300s;
+// The layers as images: coverage is 0 off the objects, the shadow ratio 1 off the
+// shadows; JPEG keeps a flat area within a few codes of its value.
+constexpr int kJpegFlatCodes = 8;
+// The lab's objects cover a small part of its viewport and their shadows a small part of
+// the table: most of either layer is its background value.
+constexpr double kMinBackgroundShare = 0.5;
 
 std::string rig_toml(const fs::path& recording, const fs::path& work, int port, const std::string& token) {
   return "[daemon]\nstate_dir = \"" + (work / "state").string() + "\"\nhttp_listen = \"127.0.0.1:" +
@@ -65,10 +86,32 @@ class ConsoleBrowserTest : public ::testing::Test {
     if (!HasFailure() && !work_.empty()) fs::remove_all(work_);
   }
 
-  // Starts the daemon with `token` and waits for its first composite.
+  // A recording of the lab and a rig that replays it, serving the console on port_.
+  void write_lab_rig() {
+    SceneOptions scene = scaled_scene(builtin_lab_scene(), kLabScale);
+    scene.frames = kLabFrames;
+    const SimRig rig(scene);
+    const Result<RecordingManifest> written = write_sim_recording(rig, work_ / "lab", SimRecordingOptions{});
+    ASSERT_TRUE(written.ok()) << written.error().message;
+    RigConfig config = bench::replay_rig(scene, work_ / "lab", work_ / "state", bench::lab_test_objects());
+    config.render.dome_frequency = kLabDomeFrequency;
+    config.map.light_change_threshold = 0;  // the rebuilds here are asked for
+    config.daemon.http_listen = "127.0.0.1:" + std::to_string(port_);
+    OutputOptions http;
+    http.kind = OutputKind::kHttp;
+    http.stream_fps = 10;
+    config.outputs = {http};
+    std::ofstream(work_ / "rig.toml") << to_toml(config);
+    const auto& e = config.render.table_extent_m;
+    table_centre_pixel_ = rig.viewport_camera().project(Eigen::Vector3d((e[0] + e[2]) / 2, (e[1] + e[3]) / 2, 0));
+    viewport_size_ = cv::Size(config.cameras.front().width, config.cameras.front().height);
+  }
+
+  // Starts the daemon on rig.toml (the tiny test rig with `token` unless one is written)
+  // and waits for its first composite.
   void start_daemon(const std::string& token) {
     const fs::path config = work_ / "rig.toml";
-    std::ofstream(config) << rig_toml(work_ / "recording", work_, port_, token);
+    if (!fs::exists(config)) std::ofstream(config) << rig_toml(work_ / "recording", work_, port_, token);
     daemon_.emplace(std::vector<std::string>{OMNILUX_BINARY, "run", "--config", config.string()}, work_ / "run.log");
     ASSERT_TRUE(daemon_->ok());
     ASSERT_TRUE(eventually([&] { return composites(token) > 0; }, kPageTimeout)) << testing::read_all(work_ / "run.log");
@@ -115,9 +158,35 @@ class ConsoleBrowserTest : public ::testing::Test {
     EXPECT_EQ(daemon_->wait_exit(5s), 0);
   }
 
+  // The live image's bounds in the page and the device pixel ratio.
+  static nlohmann::json live_rect(testing::DevToolsPage& page) {
+    return page.evaluate(
+        "(() => { const r = document.getElementById('live-image').getBoundingClientRect();"
+        " return {x: r.x, y: r.y, w: r.width, h: r.height, dpr: window.devicePixelRatio}; })()");
+  }
+
+  // A screenshot of the page (kept in work_ as `name` for a person), and where the live
+  // image is in it.
+  std::pair<cv::Mat, cv::Rect> screenshot(testing::DevToolsPage& page, const std::string& name) const {
+    const nlohmann::json rect = live_rect(page);
+    const nlohmann::json shot = page.call("Page.captureScreenshot", {{"format", "png"}});
+    const cv::Mat image = cv::imdecode(testing::base64_decode(shot["data"].get<std::string>()), cv::IMREAD_COLOR);
+    if (image.empty()) return {};
+    cv::imwrite((work_ / name).string(), image);
+    const double dpr = rect["dpr"].get<double>();
+    const cv::Rect live = cv::Rect(static_cast<int>(rect["x"].get<double>() * dpr),
+                                   static_cast<int>(rect["y"].get<double>() * dpr),
+                                   static_cast<int>(rect["w"].get<double>() * dpr),
+                                   static_cast<int>(rect["h"].get<double>() * dpr)) &
+                          cv::Rect(0, 0, image.cols, image.rows);
+    return {image, live};
+  }
+
   std::optional<std::string> browser_binary_;
   fs::path work_;
   int port_ = 0;
+  Eigen::Vector2d table_centre_pixel_ = Eigen::Vector2d::Zero();  // the lab's, as the true viewport sees it
+  cv::Size viewport_size_;
   std::optional<testing::Process> daemon_;
   std::optional<testing::HeadlessBrowser> browser_;
 };
@@ -128,7 +197,15 @@ const std::string kStatusShown =
     "['live', 'degraded'].includes(document.getElementById('rig-state').textContent) && "
     "document.querySelectorAll('#cameras tbody tr').length === 2";
 
-TEST_F(ConsoleBrowserTest, ShowsTheStreamAndTheStatusAndRebuildsOnAClick) {
+// Share of a grey image's pixels within `codes` of `value`.
+double share_near(const cv::Mat& grey, int value, int codes) {
+  cv::Mat near;
+  cv::inRange(grey, cv::Scalar(std::max(0, value - codes)), cv::Scalar(std::min(255, value + codes)), near);
+  return static_cast<double>(cv::countNonZero(near)) / static_cast<double>(grey.total());
+}
+
+TEST_F(ConsoleBrowserTest, ShowsTheRigAndItsMapProbesTheTableTogglesTheLayersAndRebuildsOnAClick) {
+  ASSERT_NO_FATAL_FAILURE(write_lab_rig());
   ASSERT_NO_FATAL_FAILURE(start_daemon(""));
   auto page = open_console();
   ASSERT_TRUE(page) << testing::read_all(work_ / "browser" / "chromium.log");
@@ -137,38 +214,81 @@ TEST_F(ConsoleBrowserTest, ShowsTheStreamAndTheStatusAndRebuildsOnAClick) {
   EXPECT_EQ(page->evaluate("[...document.querySelectorAll('#cameras tbody tr')].map((r) => r.dataset.camera).sort().join()"),
             "fisheye,viewport");
 
-  // After the start-up build (this recording has no calibration frame, so it fails and
-  // the rig runs without a map): the next build is the click's.
-  ASSERT_TRUE(eventually([&] { return builds_done("") >= 1; }, kPageTimeout));
+  // The start-up build: the rig goes live with a map, and the page loads its images.
+  ASSERT_TRUE(eventually([&] { return builds_done("") >= 1; }, kBuildTimeout));
+  ASSERT_EQ((*status(""))["rebuild"]["builds_ok"], 1) << status("")->dump(2);
+  EXPECT_TRUE(until(*page, "document.getElementById('rig-state').textContent === 'live'"))
+      << page->evaluate("document.getElementById('rig-state').textContent");
+  for (const char* image : {"fev1", "fev2", "features", "matches", "mesh", "calibration"}) {
+    EXPECT_TRUE(until(*page, std::string("document.getElementById('map-") + image + "').naturalWidth > 0"))
+        << image << ": " << page->evaluate(std::string("document.getElementById('map-") + image + "').alt");
+  }
+
+  // A click on the table's centre in the live image: a probe from above that point.
+  const nlohmann::json rect = live_rect(*page);
+  const double at_x = rect["x"].get<double>() + table_centre_pixel_.x() / viewport_size_.width * rect["w"].get<double>();
+  const double at_y = rect["y"].get<double>() + table_centre_pixel_.y() / viewport_size_.height * rect["h"].get<double>();
+  for (const char* type : {"mousePressed", "mouseReleased"}) {
+    page->call("Input.dispatchMouseEvent",
+               {{"type", type}, {"x", at_x}, {"y", at_y}, {"button", "left"}, {"clickCount", 1}});
+  }
+  EXPECT_TRUE(until(*page, "document.getElementById('map-probe').naturalWidth === 2 * document.getElementById('map-probe').naturalHeight"))
+      << page->evaluate("document.getElementById('probe-caption').textContent");
+  EXPECT_TRUE(until(*page, "document.getElementById('probe-caption').textContent.startsWith('probe at (')"))
+      << page->evaluate("document.getElementById('probe-caption').textContent");
+
+  // The layer toggles: coverage is black off the objects and white on them, the shadow
+  // ratio white off the shadows and darker in them.
+  const auto show_layer = [&](const std::string& name) {
+    page->evaluate("document.querySelector('.tabs button[data-layer=\"" + name + "\"]').click()");
+    return until(*page, "document.getElementById('live-image').dataset.layer === '" + name +
+                            "' && Number(document.getElementById('live-image').dataset.layerFrames) >= 1");
+  };
+  // The live image of a screenshot, grey.
+  const auto live_grey = [&](const std::string& file) {
+    auto [image, live] = screenshot(*page, file);
+    cv::Mat grey;
+    if (live.area() > 0) cv::cvtColor(image(live), grey, cv::COLOR_BGR2GRAY);
+    return grey;
+  };
+  ASSERT_TRUE(show_layer("coverage"));
+  const cv::Mat coverage = live_grey("console-coverage.png");
+  ASSERT_FALSE(coverage.empty());
+  EXPECT_GT(share_near(coverage, 0, kJpegFlatCodes), kMinBackgroundShare) << "see " << work_ / "console-coverage.png";
+  EXPECT_GT(share_near(coverage, 255, kJpegFlatCodes), 0.0) << "see " << work_ / "console-coverage.png";
+  ASSERT_TRUE(show_layer("shadow"));
+  const cv::Mat shadow = live_grey("console-shadow.png");
+  ASSERT_FALSE(shadow.empty());
+  EXPECT_GT(share_near(shadow, 255, kJpegFlatCodes), kMinBackgroundShare) << "see " << work_ / "console-shadow.png";
+  EXPECT_LT(share_near(shadow, 255, kJpegFlatCodes), 1.0) << "see " << work_ / "console-shadow.png";
+  ASSERT_TRUE(show_layer("raw"));
+  ASSERT_TRUE(show_layer("composite"));
+
+  // Rebuild now: a second build, asked for by the page, that succeeds.
   page->evaluate("document.getElementById('action-rebuild').click()");
   EXPECT_TRUE(until(*page, "document.getElementById('action-result').textContent.startsWith('rebuild requested')"));
   EXPECT_TRUE(eventually(
       [&] {
         const auto s = status("");
-        return s && (*s)["rebuild"]["last"].is_object() && (*s)["rebuild"]["last"]["trigger"] == "request";
+        return s && (*s)["rebuild"]["last"].is_object() && (*s)["rebuild"]["last"]["trigger"] == "request" &&
+               (*s)["rebuild"]["builds_ok"] == 2;
       },
-      kPageTimeout));
+      kBuildTimeout))
+      << status("")->dump(2);
   EXPECT_TRUE(until(*page, "document.getElementById('rebuild-phase').textContent.startsWith('last: ')"));
   EXPECT_TRUE(page->evaluate("document.getElementById('error-banner').hidden").get<bool>())
       << page->evaluate("document.getElementById('error-banner').textContent");
 
-  // The screenshot shows the composite where the page puts it.
-  const nlohmann::json rect = page->evaluate(
-      "(() => { const r = document.getElementById('live-image').getBoundingClientRect();"
-      " return {x: r.x, y: r.y, w: r.width, h: r.height, dpr: window.devicePixelRatio}; })()");
-  const nlohmann::json shot = page->call("Page.captureScreenshot", {{"format", "png"}});
-  const std::vector<unsigned char> png = testing::base64_decode(shot["data"].get<std::string>());
-  const cv::Mat image = cv::imdecode(png, cv::IMREAD_COLOR);
+  // The screenshot shows the composite, with the objects, where the page puts it.
+  ASSERT_TRUE(until(*page, "Number(document.getElementById('live-image').dataset.layerFrames) >= " +
+                               std::to_string(kStreamFrames)));
+  auto [image, live] = screenshot(*page, "console.png");
   ASSERT_FALSE(image.empty());
-  cv::imwrite((work_ / "console.png").string(), image);
-  const double dpr = rect["dpr"].get<double>();
-  const cv::Rect live = cv::Rect(static_cast<int>(rect["x"].get<double>() * dpr), static_cast<int>(rect["y"].get<double>() * dpr),
-                                 static_cast<int>(rect["w"].get<double>() * dpr), static_cast<int>(rect["h"].get<double>() * dpr)) &
-                        cv::Rect(0, 0, image.cols, image.rows);
-  ASSERT_GT(live.area(), 0) << rect.dump();
+  ASSERT_GT(live.area(), 0) << live_rect(*page).dump();
   cv::Scalar mean, stddev;
   cv::meanStdDev(image(live), mean, stddev);
   EXPECT_GT(stddev[0] + stddev[1] + stddev[2], kMinImageStddev) << "the live image looks blank; see " << work_ / "console.png";
+  EXPECT_GT((*status(""))["compositor"]["with_layers"].get<std::uint64_t>(), 0U);
   stop_daemon();
 }
 

@@ -7,11 +7,14 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <string_view>
 #include <thread>
 #include <vector>
@@ -77,11 +80,16 @@ class RawClient {
   // What the server sends until `needle` is in it (empty: until it closes), it closes,
   // or kOwed passes.
   std::string read_until(std::string_view needle) {
+    return read_until_done([&](const std::string& got) { return !needle.empty() && got.find(needle) != std::string::npos; });
+  }
+
+  // What the server sends until done(all of it so far), it closes, or kOwed passes.
+  template <class Done>
+  std::string read_until_done(Done done) {
     std::string got;
     const auto deadline = std::chrono::steady_clock::now() + kOwed;
     char chunk[4096];
-    while (std::chrono::steady_clock::now() < deadline &&
-           (needle.empty() || got.find(needle) == std::string::npos)) {
+    while (std::chrono::steady_clock::now() < deadline && !done(got)) {
       pollfd p{fd_, POLLIN, 0};
       if (::poll(&p, 1, static_cast<int>(std::chrono::milliseconds(kPoll * 20).count())) <= 0) continue;
       const ssize_t n = ::recv(fd_, chunk, sizeof chunk, 0);
@@ -155,12 +163,39 @@ class FakeHandler : public ControlHandler {
     return std::vector<std::string>{"/tmp/x.png"};
   }
   const CompositeSlot& composites() override { return slot_; }
+  Result<MapImage> map_image(MapView view) override {
+    std::lock_guard lock(map_mutex_);
+    const cv::Mat& image = views_[static_cast<std::size_t>(view)];
+    if (image.empty()) return fail(ErrorCode::kNotFound, "no map yet");
+    return MapImage{image, map_generation_};
+  }
+  Result<MapProbe> probe(double x, double y) override {
+    std::lock_guard lock(map_mutex_);
+    probed_.emplace_back(x, y);
+    if (x > kProbeTableEdgePx) return fail(ErrorCode::kInvalidArgument, "pixel does not see the table");
+    return MapProbe{ProbePreview{cv::Mat(8, 16, CV_8UC3, cv::Scalar(1, 2, 3)), {x / 100, y / 100, 0.05}},
+                    map_generation_};
+  }
+
+  // The fake's probe refuses pixels right of this, as a state refuses one off the table.
+  static constexpr double kProbeTableEdgePx = 1000;
+
+  void set_view(MapView view, cv::Mat image, std::uint64_t generation) {
+    std::lock_guard lock(map_mutex_);
+    views_[static_cast<std::size_t>(view)] = std::move(image);
+    map_generation_ = generation;
+  }
+  std::vector<std::pair<double, double>> probed() {
+    std::lock_guard lock(map_mutex_);
+    return probed_;
+  }
 
   void publish(std::uint64_t index) {
     publish(index, cv::Mat(24, 32, CV_8UC3, cv::Scalar(10, 20, static_cast<double>(index % 250))));
   }
-  void publish(std::uint64_t index, cv::Mat image) {
+  void publish(std::uint64_t index, cv::Mat image, cv::Mat raw = {}) {
     auto c = std::make_shared<Composite>();
+    c->raw = raw.empty() ? image : std::move(raw);
     c->image = std::move(image);
     c->index = index;
     slot_.publish(std::move(c));
@@ -170,6 +205,12 @@ class FakeHandler : public ControlHandler {
   std::atomic<int> rebuilds_{0};
   std::atomic<int> frames_{0};
   CompositeSlot slot_;
+
+ private:
+  std::mutex map_mutex_;
+  std::array<cv::Mat, kMapViewNames.size()> views_;
+  std::uint64_t map_generation_ = 0;
+  std::vector<std::pair<double, double>> probed_;
 };
 
 ControlServerOptions local(bool images = true, std::string token = "") {
@@ -338,6 +379,157 @@ TEST(ControlServer, SnapshotIs503UntilAFrameThenAPng) {
   auto saved = client.Post("/save");
   ASSERT_TRUE(saved);
   EXPECT_EQ(saved->status, 200);
+}
+
+// The "error" of a JSON error body.
+std::string error_text(const std::string& body) { return nlohmann::json::parse(body).value("error", ""); }
+
+cv::Mat decode(const std::string& bytes) {
+  return cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())),
+                      cv::IMREAD_COLOR);
+}
+
+TEST(ControlServer, MapImagesByNameWithTheirGeneration) {
+  FakeHandler handler;
+  auto server = ControlServer::start(local(false), handler);
+  ASSERT_TRUE(server.ok());
+  httplib::Client client("127.0.0.1", (*server)->port());
+  auto none = client.Get("/map/fev1.png");
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->status, 404);
+  EXPECT_NE(none->body.find("no map yet"), std::string::npos) << none->body;
+
+  handler.set_view(MapView::kFev1, cv::Mat(20, 30, CV_8UC3, cv::Scalar(40, 50, 60)), 3);
+  auto fev1 = client.Get("/map/fev1.png");
+  ASSERT_TRUE(fev1);
+  ASSERT_EQ(fev1->status, 200) << fev1->body;
+  EXPECT_EQ(fev1->get_header_value("Content-Type"), "image/png");
+  EXPECT_EQ(fev1->get_header_value("X-Omnilux-Map-Generation"), "3");
+  const cv::Mat decoded = decode(fev1->body);
+  ASSERT_EQ(decoded.size(), cv::Size(30, 20));
+  EXPECT_EQ(decoded.at<cv::Vec3b>(5, 5), cv::Vec3b(40, 50, 60));
+
+  auto unknown = client.Get("/map/fev3.png");
+  ASSERT_TRUE(unknown);
+  EXPECT_EQ(unknown->status, 404);
+  EXPECT_NE(unknown->body.find("one of fev1, fev2, features, matches, mesh, calibration, coverage, shadow"),
+            std::string::npos)
+      << unknown->body;
+  for (const char* path : {"/map/.png", "/map/fev1", "/map/fev1.jpg"}) {
+    auto r = client.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 404) << path;
+  }
+  auto post = client.Post("/map/fev1.png");
+  ASSERT_TRUE(post);
+  EXPECT_EQ(post->status, 405);
+}
+
+TEST(ControlServer, ProbeTakesAFinitePixelAndSaysWhereItLooksFrom) {
+  FakeHandler handler;
+  auto server = ControlServer::start(local(false), handler);
+  ASSERT_TRUE(server.ok());
+  httplib::Client client("127.0.0.1", (*server)->port());
+  auto probe = client.Get("/probe.png?x=120.5&y=80");
+  ASSERT_TRUE(probe);
+  ASSERT_EQ(probe->status, 200) << probe->body;
+  EXPECT_EQ(probe->get_header_value("X-Omnilux-Probe-At"), "1.2050,0.8000,0.0500");
+  EXPECT_EQ(decode(probe->body).size(), cv::Size(16, 8));
+  ASSERT_EQ(handler.probed().size(), 1U);
+  EXPECT_EQ(handler.probed()[0], std::make_pair(120.5, 80.0));
+
+  // Each bad query names the parameter; none reaches the handler.
+  const std::pair<const char*, const char*> bad[] = {
+      {"/probe.png", "x is missing"},
+      {"/probe.png?x=1", "y is missing"},
+      {"/probe.png?x=abc&y=1", "x must be a finite number, is \"abc\""},
+      {"/probe.png?x=1&y=nan", "y must be a finite number, is \"nan\""},
+      {"/probe.png?x=inf&y=1", "x must be a finite number"},
+      {"/probe.png?x=1e999&y=1", "x must be a finite number"},
+      {"/probe.png?x=1px&y=1", "x must be a finite number"},
+      {"/probe.png?x=&y=1", "x must be a finite number"}};
+  for (const auto& [path, message] : bad) {
+    auto r = client.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 400) << path;
+    EXPECT_NE(error_text(r->body).find(message), std::string::npos) << path << ": " << r->body;
+  }
+  EXPECT_EQ(handler.probed().size(), 1U);
+
+  // The state's refusal, as it gave it.
+  auto off = client.Get("/probe.png?x=2000&y=1");
+  ASSERT_TRUE(off);
+  EXPECT_EQ(off->status, 400);
+  EXPECT_NE(off->body.find("does not see the table"), std::string::npos) << off->body;
+}
+
+TEST(ControlServer, MapImagesAndProbesNeedTheToken) {
+  FakeHandler handler;
+  handler.set_view(MapView::kFev1, cv::Mat(4, 4, CV_8UC3, cv::Scalar::all(9)), 1);
+  auto server = ControlServer::start(local(true, "s3cret"), handler);
+  ASSERT_TRUE(server.ok());
+  httplib::Client client("127.0.0.1", (*server)->port());
+  for (const char* path : {"/map/fev1.png", "/probe.png?x=1&y=1", "/stream.mjpg?layer=raw"}) {
+    auto r = client.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 401) << path;
+  }
+  EXPECT_TRUE(handler.probed().empty());
+  auto fev1 = client.Get("/map/fev1.png", httplib::Headers{{"Authorization", "Bearer s3cret"}});
+  ASSERT_TRUE(fev1);
+  EXPECT_EQ(fev1->status, 200);
+}
+
+// The first part of a stream, decoded; empty if none came whole.
+cv::Mat first_stream_part(int port, const std::string& target) {
+  RawClient client(port);
+  if (!client.send("GET " + target + " HTTP/1.1\r\nHost: a\r\n\r\n")) return {};
+  // The part's header says how long its JPEG is; done once that much follows it.
+  const auto jpeg_at = [](const std::string& got) -> std::optional<std::pair<std::size_t, std::size_t>> {
+    const std::size_t at = got.find("Content-Type: image/jpeg\r\nContent-Length: ");
+    const std::size_t body = got.find("\r\n\r\n", at);
+    if (at == std::string::npos || body == std::string::npos) return std::nullopt;
+    const std::size_t length = std::stoul(got.substr(at + 42));
+    if (got.size() < body + 4 + length) return std::nullopt;
+    return std::make_pair(body + 4, length);
+  };
+  const std::string got = client.read_until_done([&](const std::string& g) { return jpeg_at(g).has_value(); });
+  const auto part = jpeg_at(got);
+  if (!part) return {};
+  return decode(got.substr(part->first, part->second));
+}
+
+TEST(ControlServer, StreamLayersShowTheFrameOrTheMapsLayers) {
+  FakeHandler handler;
+  auto server = ControlServer::start(local(), handler);
+  ASSERT_TRUE(server.ok());
+  const int port = (*server)->port();
+  const cv::Scalar composite(200, 30, 30), raw(30, 200, 30), coverage(255, 255, 255), shadow(90, 90, 90);
+  handler.publish(1, cv::Mat(48, 64, CV_8UC3, composite), cv::Mat(48, 64, CV_8UC3, raw));
+  handler.set_view(MapView::kCoverage, cv::Mat(48, 64, CV_8UC3, coverage), 2);
+  handler.set_view(MapView::kShadow, cv::Mat(48, 64, CV_8UC3, shadow), 2);
+
+  // JPEG is lossy: a flat colour comes back within a few codes.
+  constexpr double kJpegFlatColourTolerance = 4;
+  const std::pair<const char*, cv::Scalar> layers[] = {{"/stream.mjpg", composite},
+                                                       {"/stream.mjpg?layer=composite", composite},
+                                                       {"/stream.mjpg?layer=raw", raw},
+                                                       {"/stream.mjpg?layer=coverage", coverage},
+                                                       {"/stream.mjpg?layer=shadow", shadow}};
+  for (const auto& [target, colour] : layers) {
+    const cv::Mat part = first_stream_part(port, target);
+    ASSERT_EQ(part.size(), cv::Size(64, 48)) << target;
+    const cv::Scalar mean = cv::mean(part);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(mean[c], colour[c], kJpegFlatColourTolerance) << target << " channel " << c;
+  }
+
+  httplib::Client client("127.0.0.1", port);
+  auto bad = client.Get("/stream.mjpg?layer=depth");
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 400);
+  EXPECT_NE(error_text(bad->body).find("layer must be one of composite, raw, coverage, shadow, is \"depth\""),
+            std::string::npos)
+      << bad->body;
 }
 
 TEST(ControlServer, ImagesOnlyWithAnHttpOutput) {

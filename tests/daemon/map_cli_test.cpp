@@ -98,8 +98,8 @@ TEST(MapCli, BuildsTheRadianceMapOfARecording) {
     EXPECT_NE(r.out.find(std::string(stage) + " "), std::string::npos) << stage << "\n" << r.out;
   }
   EXPECT_NE(r.out.find("nearest pixel"), std::string::npos) << r.out;
-  for (const char* file : {"mesh.ply", "fev1.exr", "map.json", "debug_features_fev1.png", "debug_features_fev2.png",
-                           "debug_mesh_fev1.png"}) {
+  for (const char* file : {"mesh.ply", "fev1.exr", "map.json", "debug_fev1.png", "debug_fev2.png",
+                           "debug_features_fev1.png", "debug_features_fev2.png", "debug_mesh_fev1.png"}) {
     EXPECT_TRUE(fs::exists(out / file)) << file;
   }
 

@@ -2,6 +2,7 @@
 // simulated lab: a rebuild under the same light relights the layers in use at once
 // (an interim state, close to them, not saved), then its full render replaces it; a
 // state loaded from disk has no light transfer, so its first rebuild renders in full.
+// The states' images and probes, which the console shows, built and loaded.
 #include <unistd.h>
 
 #include <chrono>
@@ -54,6 +55,7 @@ class RelightPipelineTest : public ::testing::Test {
     config_.render.dome_frequency = kDomeFrequency;
     config_.map.light_change_threshold = 0;  // the rebuilds here are asked for
     config_.outputs.clear();
+    table_centre_pixel_ = rig.viewport_camera().project(table_centre());
   }
   void TearDown() override {
     if (!HasFailure()) fs::remove_all(work_);
@@ -97,8 +99,14 @@ class RelightPipelineTest : public ::testing::Test {
     return to_bgr8(recording.load_image(f).value(), f.pixel_format).value();
   }
 
+  Eigen::Vector3d table_centre() const {
+    const auto& e = config_.render.table_extent_m;
+    return {(e[0] + e[2]) / 2, (e[1] + e[3]) / 2, 0};
+  }
+
   fs::path work_;
   RigConfig config_;
+  Eigen::Vector2d table_centre_pixel_;  // as the true viewport sees it
 };
 
 TEST_F(RelightPipelineTest, ARebuildShowsTheRelitLayersFirstAndALoadedStateRendersInFull) {
@@ -162,6 +170,67 @@ TEST_F(RelightPipelineTest, ARebuildShowsTheRelitLayersFirstAndALoadedStateRende
   EXPECT_NE(after_startup.last->summary["relight"]["reason"].get<std::string>().find("no light transfer"),
             std::string::npos)
       << after_startup.last->summary["relight"].dump();
+  EXPECT_TRUE(daemon->stop());
+}
+
+// The board calibration's error at the table, over the viewport's distance to it: the
+// point a probe looks from is where the calibrated camera, not the truth, sees the pixel.
+constexpr double kProbePointToleranceM = 0.02;
+
+bool all_8bit_colour(const cv::Mat& m) { return !m.empty() && m.type() == CV_8UC3; }
+
+TEST_F(RelightPipelineTest, TheStateShowsItsImagesProbesATablePointAndALoadedStateKeepsThem) {
+  std::array<cv::Mat, kMapViewNames.size()> built;
+  {
+    auto daemon = start(false);
+    ASSERT_TRUE(eventually([&] { return daemon->builder_status().builds_ok == 1; }, kBuildTimeout));
+    const auto map = daemon->maps().current();
+    const cv::Size viewport(config_.cameras.front().width, config_.cameras.front().height);
+    for (const auto& [view, name] : kMapViewNames) {
+      built[static_cast<std::size_t>(view)] = map->state->view(view);
+      const cv::Mat& image = built[static_cast<std::size_t>(view)];
+      ASSERT_TRUE(all_8bit_colour(image)) << name;
+      const bool of_viewport = view == MapView::kCalibration || view == MapView::kCoverage || view == MapView::kShadow;
+      if (of_viewport) {
+        EXPECT_EQ(image.size(), viewport) << name;
+      }
+    }
+    // The objects cover some of the viewport and shade some of the table.
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(built[static_cast<std::size_t>(MapView::kCoverage)].reshape(1), &lo, &hi);
+    EXPECT_EQ(lo, 0);
+    EXPECT_EQ(hi, 255);
+    cv::minMaxLoc(built[static_cast<std::size_t>(MapView::kShadow)].reshape(1), &lo, &hi);
+    EXPECT_LT(lo, 255);
+
+    const Eigen::Vector3d centre = table_centre();
+    const Eigen::Vector2d pixel = table_centre_pixel_;
+    const Result<MapProbe> probe = daemon->probe(pixel.x(), pixel.y());
+    ASSERT_TRUE(probe.ok()) << probe.error().message;
+    EXPECT_TRUE(all_8bit_colour(probe->probe.image));
+    EXPECT_EQ(probe->probe.image.cols, 2 * probe->probe.image.rows);
+    EXPECT_NEAR(probe->probe.at_m[0], centre.x(), kProbePointToleranceM);
+    EXPECT_NEAR(probe->probe.at_m[1], centre.y(), kProbePointToleranceM);
+    EXPECT_GT(probe->probe.at_m[2], 0);  // above the table, not in it
+    EXPECT_GT(cv::mean(probe->probe.image)[1], 0);  // it sees the lit room
+
+    // Off the image, and above the table's plane (the first row looks at the room).
+    for (const auto& [x, y] : {std::pair{-1.0, 10.0}, std::pair{10.0, 1e6}, std::pair{viewport.width / 2.0, 0.0}}) {
+      const Result<MapProbe> refused = daemon->probe(x, y);
+      ASSERT_FALSE(refused.ok()) << x << ", " << y;
+      EXPECT_EQ(refused.error().code, ErrorCode::kInvalidArgument) << refused.error().message;
+      EXPECT_NE(refused.error().message.find("pixel ("), std::string::npos) << refused.error().message;
+    }
+    EXPECT_TRUE(daemon->stop());
+  }
+  // A loaded state shows the same images: the saved ones are lossless.
+  auto daemon = start(true);
+  ASSERT_EQ(daemon->maps().current()->origin, "loaded");
+  for (const auto& [view, name] : kMapViewNames) {
+    const Result<MapImage> loaded = daemon->map_image(view);
+    ASSERT_TRUE(loaded.ok()) << name << ": " << loaded.error().message;
+    EXPECT_EQ(cv::norm(loaded->image, built[static_cast<std::size_t>(view)], cv::NORM_INF), 0) << name;
+  }
   EXPECT_TRUE(daemon->stop());
 }
 
