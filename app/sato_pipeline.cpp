@@ -67,7 +67,7 @@ struct SatoParts {
   bool board_taken_now = false;  // the board image is under this build's light (not the state's)
   std::shared_ptr<const RadianceMap> map;
   MapDebugImages debug;        // a loaded state's are what its folder holds
-  cv::Mat calibration_overlay;  // empty unless calibrated from the board (in this process or the saved one's)
+  cv::Mat calibration_overlay;  // of the calibration in use, when it came from the board
   std::array<double, 4> table_extent_m = {0, 0, 0, 0};  // the render's: where a probe may be asked for
   Layers layers;
   std::vector<std::string> object_names;
@@ -136,6 +136,8 @@ class SatoState final : public MapState {
       return ProbePreview{tonemap_preview(probe.bgr), {at.x(), at.y(), at.z()}};
     } catch (const Error& e) {
       return fail(e.code(), e.what());
+    } catch (const std::exception& e) {
+      return fail(ErrorCode::kInternal, fmt::format("the probe at pixel ({:g}, {:g}) could not be rendered: {}", x, y, e.what()));
     }
   }
 
@@ -599,6 +601,7 @@ class SatoPipeline final : public MapPipeline {
     if (previous != nullptr && check_viewport_size(previous->parts().viewport, "the state in use").ok()) {
       parts.viewport = previous->parts().viewport;
       parts.calibration = previous->parts().calibration;
+      parts.calibration_overlay = previous->parts().calibration_overlay;
       parts.board_image = previous->parts().board_image;
       parts.board_exposure = previous->parts().board_exposure;
       return;

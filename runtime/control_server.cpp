@@ -50,8 +50,11 @@ constexpr std::uint64_t kBodyLimit = 64 * 1024;
 // Threads serving sockets: everything on them is non-blocking, two keep one busy core
 // from delaying every connection.
 constexpr int kIoThreads = 2;
-// Threads calling the handler and encoding images, which take locks and milliseconds.
+// Threads calling the handler, which take locks and milliseconds.
 constexpr int kWorkThreads = 2;
+// Threads encoding images and rendering probes, tens of milliseconds each: apart from
+// the handler's, so that consoles loading images do not hold up /status.
+constexpr int kImageThreads = 2;
 // Connections the kernel queues before they are accepted.
 constexpr int kListenBacklog = 128;
 // After a refusal, how long the server reads and discards what the client still sends
@@ -186,12 +189,15 @@ struct Routed {
 };
 
 // What a route needs besides the request: the server's handler, options and counters,
-// and the gate that lets one probe render at a time.
+// the gate that lets one probe render at a time, and the map images' PNG.
+class MapPngCache;
+
 struct RouteContext {
   ControlHandler& handler;
   const ControlServerOptions& options;
   ControlServerStats stats;
   std::mutex& probe_gate;
+  MapPngCache& map_png;
 };
 
 // The value of `name` in the target's query ("?a=1&b=2"); none when it is absent.
@@ -233,12 +239,19 @@ bool map_path(std::string_view path) {
          path.ends_with(kPngSuffix);
 }
 
-// A PNG response of an 8-bit image, with a header saying what it is of.
-Response png_response(const cv::Mat& image, std::string_view header, const std::string& value, unsigned version) {
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", image, png)) {
-    return error_response(http::status::internal_server_error, "PNG encoding failed", version);
-  }
+// Whether a request's target is one the image threads answer (an encoding or a render).
+bool image_target(std::string_view target) {
+  const std::string_view path = target.substr(0, target.find('?'));
+  return map_path(path) || path == "/probe.png" || path == "/snapshot.png";
+}
+
+// PNG for people, fast: zlib's fastest level (a map image encodes in a fraction of the
+// default's time, a little larger).
+const std::vector<int> kPngParams = {cv::IMWRITE_PNG_COMPRESSION, 1};
+
+// A PNG response, with a header saying what it is of.
+Response png_bytes_response(const std::vector<uchar>& png, std::string_view header, const std::string& value,
+                            unsigned version) {
   Response res(http::status::ok, version);
   res.set(http::field::content_type, "image/png");
   res.set(http::field::cache_control, "no-store");
@@ -246,6 +259,39 @@ Response png_response(const cv::Mat& image, std::string_view header, const std::
   res.body().assign(reinterpret_cast<const char*>(png.data()), png.size());
   return res;
 }
+
+Response png_response(const cv::Mat& image, std::string_view header, const std::string& value, unsigned version) {
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", image, png, kPngParams)) {
+    return error_response(http::status::internal_server_error, "PNG encoding failed", version);
+  }
+  return png_bytes_response(png, header, value, version);
+}
+
+// The PNG of each map view, encoded once per map generation however many consoles load
+// it (a console loads all of them whenever the map changes).
+class MapPngCache {
+ public:
+  // The PNG of `image`, the view `view` of its generation; null when encoding fails.
+  std::shared_ptr<const std::vector<uchar>> encode(MapView view, const MapImage& image) {
+    Entry& e = entries_[static_cast<std::size_t>(view)];
+    std::lock_guard lock(e.mutex);  // a second console waits for the first's encoding
+    if (e.bytes && e.generation == image.generation) return e.bytes;
+    auto bytes = std::make_shared<std::vector<uchar>>();
+    if (!cv::imencode(".png", image.image, *bytes, kPngParams)) return nullptr;
+    e.bytes = std::move(bytes);
+    e.generation = image.generation;
+    return e.bytes;
+  }
+
+ private:
+  struct Entry {
+    std::mutex mutex;
+    std::uint64_t generation = 0;
+    std::shared_ptr<const std::vector<uchar>> bytes;
+  };
+  std::array<Entry, kMapViewNames.size()> entries_;
+};
 
 // The status a handler's failure is answered with.
 http::status status_of(ErrorCode code) {
@@ -322,7 +368,7 @@ Response snapshot(ControlHandler& handler, unsigned version) {
   return png_response(composite->image, "X-Omnilux-Composite", std::to_string(composite->index), version);
 }
 
-Response map_image(ControlHandler& handler, std::string_view path, unsigned version) {
+Response map_image(ControlHandler& handler, MapPngCache& cache, std::string_view path, unsigned version) {
   const std::string_view name = path.substr(kMapPrefix.size(), path.size() - kMapPrefix.size() - kPngSuffix.size());
   const std::optional<MapView> view = value_of(kMapViewNames, name);
   if (!view) {
@@ -332,7 +378,9 @@ Response map_image(ControlHandler& handler, std::string_view path, unsigned vers
   }
   Result<MapImage> image = handler.map_image(*view);
   if (!image) return error_response(status_of(image.error().code), image.error().message, version);
-  return png_response(image->image, "X-Omnilux-Map-Generation", std::to_string(image->generation), version);
+  const std::shared_ptr<const std::vector<uchar>> png = cache.encode(*view, *image);
+  if (!png) return error_response(http::status::internal_server_error, "PNG encoding failed", version);
+  return png_bytes_response(*png, "X-Omnilux-Map-Generation", std::to_string(image->generation), version);
 }
 
 Response probe(const Request& req, std::string_view path, ControlHandler& handler, std::mutex& gate) {
@@ -387,7 +435,7 @@ Routed route_known(const Request& req, std::string_view path, RouteContext& cont
       out.res = json_response(http::status::ok, {{"files", *files}}, v);
     }
   } else if (map_path(path)) {
-    out.res = map_image(handler, path, v);
+    out.res = map_image(handler, context.map_png, path, v);
   } else if (path == "/probe.png") {
     out.res = probe(req, path, handler, context.probe_gate);
   } else if (path == "/snapshot.png") {
@@ -500,7 +548,8 @@ std::string respond_to_request_bytes(std::string_view raw, ControlHandler& handl
   Response res;
   if (!ec && !incomplete) {
     std::mutex probe_gate;
-    RouteContext context{handler, options, ControlServerStats{}, probe_gate};
+    MapPngCache map_png;
+    RouteContext context{handler, options, ControlServerStats{}, probe_gate, map_png};
     Routed routed = route(parser.get(), context);
     if (routed.stream) return serialized(routed.res.base());
     res = std::move(routed.res);
@@ -522,6 +571,7 @@ struct ControlServer::Impl {
   ControlHandler& handler;
   std::array<JpegCache, static_cast<std::size_t>(StreamLayer::kCount)> jpeg;
   std::mutex probe_gate;
+  MapPngCache map_png;
   int port = 0;
   std::atomic<bool> stopping{false};
   std::atomic<int> open{0};       // serving sessions
@@ -530,11 +580,12 @@ struct ControlServer::Impl {
   std::atomic<std::uint64_t> requests{0};
   std::array<std::atomic<std::uint64_t>, kRejectCount> rejected{};
 
-  // Destroyed in stop(), the pool before the context its sessions' sockets live on.
+  // Destroyed in stop(), the pools before the context their sessions' sockets live on.
   std::optional<asio::io_context> io;
   std::optional<tcp::acceptor> acceptor;
   std::optional<asio::steady_timer> accept_retry;
   std::optional<asio::thread_pool> work;
+  std::optional<asio::thread_pool> images;
   std::vector<std::thread> threads;
   bool accept_failing = false;
 
@@ -546,6 +597,7 @@ struct ControlServer::Impl {
     acceptor.emplace(*io);
     accept_retry.emplace(*io);
     work.emplace(kWorkThreads);
+    images.emplace(kImageThreads);
   }
 
   void count(Reject reason) { ++rejected[static_cast<std::size_t>(reason)]; }
@@ -663,9 +715,10 @@ class Session : public std::enable_shared_from_this<Session> {
     ++server_.requests;
     auto request = std::make_shared<Request>(parser_->release());
     keep_alive_ = request->keep_alive();
-    asio::post(*server_.work, [self = shared_from_this(), request] {
+    asio::thread_pool& pool = image_target(sv(request->target())) ? *server_.images : *server_.work;
+    asio::post(pool, [self = shared_from_this(), request] {
       RouteContext context{self->server_.handler, self->server_.options, self->server_.stats(),
-                           self->server_.probe_gate};
+                           self->server_.probe_gate, self->server_.map_png};
       auto routed = std::make_shared<Routed>(route(*request, context));
       asio::post(self->socket_.get_executor(), [self, routed] { self->answer(std::move(*routed)); });
     });
@@ -756,7 +809,7 @@ class Session : public std::enable_shared_from_this<Session> {
         self->next_part_ = Clock::now() + self->period();
         return self->wait_for_part();
       }
-      asio::post(*self->server_.work, [self, image = std::move(image), key] {
+      asio::post(*self->server_.images, [self, image = std::move(image), key] {
         auto jpeg = self->server_.jpeg[static_cast<std::size_t>(self->layer_)].encode(image, key);
         asio::post(self->socket_.get_executor(), [self, jpeg, key] { self->write_part(std::move(jpeg), key); });
       });
@@ -934,12 +987,14 @@ void ControlServer::stop() {
   for (std::thread& t : s.threads) t.join();
   s.threads.clear();
   // Single-threaded from here: the handler calls under way end, then destroying the
-  // pool and the context destroys every session their queues held, closing its socket.
+  // pools and the context destroys every session their queues held, closing its socket.
   s.accept_retry.reset();
   s.acceptor.reset();
-  s.work->stop();
-  s.work->join();
-  s.work.reset();
+  for (std::optional<asio::thread_pool>* pool : {&s.work, &s.images}) {
+    (*pool)->stop();
+    (*pool)->join();
+    pool->reset();
+  }
   s.io.reset();
 }
 

@@ -58,17 +58,17 @@ constexpr int kJpegFlatCodes = 8;
 // the table: most of either layer is its background value.
 constexpr double kMinBackgroundShare = 0.5;
 
-std::string rig_toml(const fs::path& recording, const fs::path& work, int port, const std::string& token) {
-  return "[daemon]\nstate_dir = \"" + (work / "state").string() + "\"\nhttp_listen = \"127.0.0.1:" +
-         std::to_string(port) + "\"\nhttp_token = \"" + token +
-         "\"\n\n"
-         "[[cameras]]\nname = \"viewport\"\nrole = \"viewport\"\ndriver = \"replay\"\ndevice = \"" +
-         recording.string() + "\"\nwidth = 64\nheight = 48\n[cameras.replay]\nloop = true\n\n" +
-         "[[cameras]]\nname = \"fisheye\"\nrole = \"fisheye\"\ndriver = \"replay\"\ndevice = \"" + recording.string() +
-         "\"\nwidth = 32\nheight = 32\nexposures_us = [1000.0, 4000.0]\n"
-         "[[cameras.positions]]\ntag = \"C1\"\nposition_m = [-0.25, 0.3, 0.05]\n"
-         "[[cameras.positions]]\ntag = \"C2\"\nposition_m = [0.25, 0.3, 0.05]\n\n"
-         "[[outputs]]\nkind = \"http\"\nstream_fps = 10\n";
+// The runtime tests' tiny rig (it builds no map: its recording has no calibration frame)
+// with the control API on `port`, `token`, and the stream alone as output.
+std::string tiny_rig_toml(const fs::path& recording, const fs::path& work, int port, const std::string& token) {
+  RigConfig rig = testing::test_rig(recording, work);
+  rig.daemon.http_listen = "127.0.0.1:" + std::to_string(port);
+  rig.daemon.http_token = token;
+  OutputOptions http;
+  http.kind = OutputKind::kHttp;
+  http.stream_fps = 10;
+  rig.outputs = {http};
+  return to_toml(rig);
 }
 
 class ConsoleBrowserTest : public ::testing::Test {
@@ -111,7 +111,7 @@ class ConsoleBrowserTest : public ::testing::Test {
   // and waits for its first composite.
   void start_daemon(const std::string& token) {
     const fs::path config = work_ / "rig.toml";
-    if (!fs::exists(config)) std::ofstream(config) << rig_toml(work_ / "recording", work_, port_, token);
+    if (!fs::exists(config)) std::ofstream(config) << tiny_rig_toml(work_ / "recording", work_, port_, token);
     daemon_.emplace(std::vector<std::string>{OMNILUX_BINARY, "run", "--config", config.string()}, work_ / "run.log");
     ASSERT_TRUE(daemon_->ok());
     ASSERT_TRUE(eventually([&] { return composites(token) > 0; }, kPageTimeout)) << testing::read_all(work_ / "run.log");
@@ -276,6 +276,17 @@ TEST_F(ConsoleBrowserTest, ShowsTheRigAndItsMapProbesTheTableTogglesTheLayersAnd
       kBuildTimeout))
       << status("")->dump(2);
   EXPECT_TRUE(until(*page, "document.getElementById('rebuild-phase').textContent.startsWith('last: ')"));
+  // The rebuild kept the calibration, and with it the overlay the page shows.
+  {
+    httplib::Client client("127.0.0.1", port_);
+    auto overlay = client.Get("/map/calibration.png");
+    ASSERT_TRUE(overlay);
+    EXPECT_EQ(overlay->status, 200) << overlay->body;
+    // The rebuild's state (after its relit one), not the first build's.
+    EXPECT_EQ(overlay->get_header_value("X-Omnilux-Map-Generation"),
+              std::to_string((*status(""))["map"]["generation"].get<std::uint64_t>()));
+    EXPECT_NE(overlay->get_header_value("X-Omnilux-Map-Generation"), "1");
+  }
   EXPECT_TRUE(page->evaluate("document.getElementById('error-banner').hidden").get<bool>())
       << page->evaluate("document.getElementById('error-banner').textContent");
 

@@ -409,6 +409,17 @@ TEST(ControlServer, MapImagesByNameWithTheirGeneration) {
   ASSERT_EQ(decoded.size(), cv::Size(30, 20));
   EXPECT_EQ(decoded.at<cv::Vec3b>(5, 5), cv::Vec3b(40, 50, 60));
 
+  // A generation's images do not change: encoded once, served again as they were.
+  handler.set_view(MapView::kFev1, cv::Mat(20, 30, CV_8UC3, cv::Scalar(1, 1, 1)), 3);
+  auto again = client.Get("/map/fev1.png");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->body, fev1->body);
+  handler.set_view(MapView::kFev1, cv::Mat(20, 30, CV_8UC3, cv::Scalar(1, 1, 1)), 4);
+  auto next = client.Get("/map/fev1.png");
+  ASSERT_TRUE(next);
+  EXPECT_EQ(next->get_header_value("X-Omnilux-Map-Generation"), "4");
+  EXPECT_EQ(decode(next->body).at<cv::Vec3b>(5, 5), cv::Vec3b(1, 1, 1));
+
   auto unknown = client.Get("/map/fev3.png");
   ASSERT_TRUE(unknown);
   EXPECT_EQ(unknown->status, 404);
