@@ -804,7 +804,10 @@ class Session : public std::enable_shared_from_this<Session> {
     pace_.expires_at(next_part_);
     pace_.async_wait([self = shared_from_this()](error_code ec) {
       if (ec || self->server_.stopping) return self->close();
-      auto [image, key] = self->newest_image();
+      // Not a structured binding: clang before 16 cannot capture one.
+      std::pair<cv::Mat, std::uint64_t> newest = self->newest_image();
+      cv::Mat image = std::move(newest.first);
+      const std::uint64_t key = newest.second;
       if (image.empty() || key <= self->sent_) {
         self->next_part_ = Clock::now() + self->period();
         return self->wait_for_part();
