@@ -28,6 +28,7 @@
 #include "sim/sim_rig.h"
 #include "tests/daemon/child_process.h"
 #include "tests/daemon/devtools.h"
+#include "tests/daemon/lab_replay.h"
 #include "tests/daemon/runtime_fakes.h"
 
 namespace omnilux {
@@ -45,10 +46,6 @@ constexpr int kStreamFrames = 3;
 // The composite's pixels in the screenshot vary (the replayed frame and the objects); a
 // blank or missing image is one colour (standard deviation 0).
 constexpr double kMinImageStddev = 2.0;
-// The lab as the replay demo runs it: half size per side, a coarse dome, a few frames.
-constexpr double kLabScale = 0.5;
-constexpr int kLabDomeFrequency = 8;
-constexpr int kLabFrames = 4;
 // A build of that lab (calibration, merge, map, render) on a loaded 2-core machine.
 constexpr auto kBuildTimeout = 300s;
 // The layers as images: coverage is 0 off the objects, the shadow ratio 1 off the
@@ -88,22 +85,16 @@ class ConsoleBrowserTest : public ::testing::Test {
 
   // A recording of the lab and a rig that replays it, serving the console on port_.
   void write_lab_rig() {
-    SceneOptions scene = scaled_scene(builtin_lab_scene(), kLabScale);
-    scene.frames = kLabFrames;
-    const SimRig rig(scene);
-    const Result<RecordingManifest> written = write_sim_recording(rig, work_ / "lab", SimRecordingOptions{});
-    ASSERT_TRUE(written.ok()) << written.error().message;
-    RigConfig config = bench::replay_rig(scene, work_ / "lab", work_ / "state", bench::lab_test_objects());
-    config.render.dome_frequency = kLabDomeFrequency;
-    config.map.light_change_threshold = 0;  // the rebuilds here are asked for
+    testing::LabReplay lab;
+    ASSERT_NO_FATAL_FAILURE(testing::write_lab_replay(work_ / "lab", lab));  // beside the tiny recording
+    RigConfig& config = lab.config;
     config.daemon.http_listen = "127.0.0.1:" + std::to_string(port_);
     OutputOptions http;
     http.kind = OutputKind::kHttp;
     http.stream_fps = 10;
     config.outputs = {http};
     std::ofstream(work_ / "rig.toml") << to_toml(config);
-    const auto& e = config.render.table_extent_m;
-    table_centre_pixel_ = rig.viewport_camera().project(Eigen::Vector3d((e[0] + e[2]) / 2, (e[1] + e[3]) / 2, 0));
+    table_centre_pixel_ = lab.table_centre_pixel;
     viewport_size_ = cv::Size(config.cameras.front().width, config.cameras.front().height);
   }
 

@@ -19,6 +19,7 @@
 #include "sim/scene_loader.h"
 #include "sim/sim_recording.h"
 #include "sim/sim_rig.h"
+#include "tests/daemon/lab_replay.h"
 #include "tests/daemon/runtime_fakes.h"
 
 namespace omnilux {
@@ -28,11 +29,6 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using testing::eventually;
 
-// The recording at half size per side (640 x 480, 512²) and a coarse dome, as the
-// replay demo runs it: a build takes seconds.
-constexpr double kSceneScale = 0.5;
-constexpr int kDomeFrequency = 8;
-constexpr int kBackgroundFrames = 4;
 // A build (calibration, merge, map, render) on a loaded 2-core machine ends well within this.
 constexpr auto kBuildTimeout = 300000ms;
 // The same brackets give the same map: every component's scale is 1, so the relit
@@ -46,16 +42,11 @@ class RelightPipelineTest : public ::testing::Test {
   void SetUp() override {
     work_ = fs::temp_directory_path() / ("omnilux-relight-test-" + std::to_string(::getpid()));
     fs::remove_all(work_);
-    SceneOptions scene = scaled_scene(builtin_lab_scene(), kSceneScale);
-    scene.frames = kBackgroundFrames;
-    const SimRig rig(scene);
-    const Result<RecordingManifest> written = write_sim_recording(rig, work_ / "recording", SimRecordingOptions{});
-    ASSERT_TRUE(written.ok()) << written.error().message;
-    config_ = bench::replay_rig(scene, work_ / "recording", work_ / "state", bench::lab_test_objects());
-    config_.render.dome_frequency = kDomeFrequency;
-    config_.map.light_change_threshold = 0;  // the rebuilds here are asked for
-    config_.outputs.clear();
-    table_centre_pixel_ = rig.viewport_camera().project(table_centre());
+    testing::LabReplay lab;
+    ASSERT_NO_FATAL_FAILURE(testing::write_lab_replay(work_, lab));
+    config_ = lab.config;
+    table_centre_ = lab.table_centre;
+    table_centre_pixel_ = lab.table_centre_pixel;
   }
   void TearDown() override {
     if (!HasFailure()) fs::remove_all(work_);
@@ -99,13 +90,9 @@ class RelightPipelineTest : public ::testing::Test {
     return to_bgr8(recording.load_image(f).value(), f.pixel_format).value();
   }
 
-  Eigen::Vector3d table_centre() const {
-    const auto& e = config_.render.table_extent_m;
-    return {(e[0] + e[2]) / 2, (e[1] + e[3]) / 2, 0};
-  }
-
   fs::path work_;
   RigConfig config_;
+  Eigen::Vector3d table_centre_;
   Eigen::Vector2d table_centre_pixel_;  // as the true viewport sees it
 };
 
@@ -203,7 +190,7 @@ TEST_F(RelightPipelineTest, TheStateShowsItsImagesProbesATablePointAndALoadedSta
     cv::minMaxLoc(built[static_cast<std::size_t>(MapView::kShadow)].reshape(1), &lo, &hi);
     EXPECT_LT(lo, 255);
 
-    const Eigen::Vector3d centre = table_centre();
+    const Eigen::Vector3d centre = table_centre_;
     const Eigen::Vector2d pixel = table_centre_pixel_;
     const Result<MapProbe> probe = daemon->probe(pixel.x(), pixel.y());
     ASSERT_TRUE(probe.ok()) << probe.error().message;
